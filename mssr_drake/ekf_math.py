@@ -1,6 +1,12 @@
 """The EKF of §3 as plain numpy functions: odometry predict, corrections, gating.
 
-State x = (x, y, θ) of the robot's base. Odometry (the wheel speeds) is the
+State x = (x, y, θ) of the robot's base, optionally augmented (``len(x) ==
+STATE_SIZE``) with the errors that persist over a run and that a white-noise Q
+and R cannot model: the relative errors (e_R, e_L) of the wheel radii and e_b of
+the wheel base (Borenstein's UMBmark errors), and the laser's systematic range
+error b (the LMS's ±15 mm). They are random constants the filter estimates
+along with the pose; odometry then integrates R(1 + e_R), R(1 + e_L) and
+L(1 + e_b), and a laser range predicts r + b. Odometry (the wheel speeds) is the
 predict step's input (SPEC §3 interpretation, eq. 11/12 erratum):
 
     (2)  Δs = R (ω_R + ω_L) Δt / 2,  Δθ = R (ω_R − ω_L) Δt / L
@@ -34,29 +40,81 @@ def chi2_gate(probability: float, dof: int) -> float:
     raise ValueError(f"chi2_gate: {dof} degrees of freedom not supported")
 
 
+#: The augmented state's layout: the pose, then the run's systematic errors.
+RIGHT_RADIUS_ERROR, LEFT_RADIUS_ERROR, WHEEL_BASE_ERROR, RANGE_BIAS = 3, 4, 5, 6
+STATE_SIZE = 7
+ODOMETRY_ERRORS = slice(3, 6)
+
+
 def odometry_predict(x, omega_R, omega_L, dt, R, L):
-    """Eq. 2: the pose after Δt at wheel speeds (ω_R, ω_L), with A = ∂f/∂x and W = ∂f/∂ω."""
-    ds_R, ds_L = dt * R * omega_R, dt * R * omega_L
+    """Eq. 2: the pose after Δt at wheel speeds (ω_R, ω_L), with A = ∂f/∂x and W = ∂f/∂ω.
+
+    For an augmented ``x`` the wheels are R(1 + e_R), R(1 + e_L) and L(1 + e_b)
+    with the state's errors, the errors are constant, and A has their columns.
+    """
+    x = np.asarray(x, float)
+    n = len(x)
+    augmented = n >= 6
+    e_R, e_L, e_b = (x[3], x[4], x[5]) if augmented else (0.0, 0.0, 0.0)
+    R_R, R_L, L_b = R * (1 + e_R), R * (1 + e_L), L * (1 + e_b)
+    ds_R, ds_L = dt * R_R * omega_R, dt * R_L * omega_L
     ds = (ds_R + ds_L) / 2
-    dth = (ds_R - ds_L) / L
+    dth = (ds_R - ds_L) / L_b
     a = x[2] + dth / 2
     c, s = math.cos(a), math.sin(a)
-    x_next = np.array([x[0] + ds * c, x[1] + ds * s, x[2] + dth])
-    A = np.array([[1.0, 0.0, -ds * s], [0.0, 1.0, ds * c], [0.0, 0.0, 1.0]])
-    k = dt * R
-    W = k * np.array([[c / 2 - ds * s / (2 * L), c / 2 + ds * s / (2 * L)],
-                      [s / 2 + ds * c / (2 * L), s / 2 - ds * c / (2 * L)],
-                      [1.0 / L, -1.0 / L]])
+    x_next = x.copy()
+    x_next[:3] = (x[0] + ds * c, x[1] + ds * s, x[2] + dth)
+
+    def column(g, h):
+        """∂(x, y, θ)⁺/∂p for a parameter p with ∂Δs/∂p = g and ∂Δθ/∂p = h."""
+        return (g * c - ds * s * h / 2, g * s + ds * c * h / 2, h)
+
+    A = np.eye(n)
+    A[0, 2], A[1, 2] = -ds * s, ds * c
+    if augmented:
+        k = dt * R
+        A[:3, 3] = column(k * omega_R / 2, k * omega_R / L_b)
+        A[:3, 4] = column(k * omega_L / 2, -k * omega_L / L_b)
+        A[:3, 5] = column(0.0, -dth / (1 + e_b))
+    W = np.zeros((n, 2))
+    W[:3, 0] = column(dt * R_R / 2, dt * R_R / L_b)
+    W[:3, 1] = column(dt * R_L / 2, -dt * R_L / L_b)
     return x_next, A, W
 
 
-def predict(x, P, omega_R, omega_L, dt, *, R, L, delta, q_floor=0.0):
-    """Eq. 5–7. ``q_floor`` [(rad/s)²] keeps Q positive when the wheels stand still."""
+def predict(x, P, omega_R, omega_L, dt, *, R, L, delta, q_floor=0.0, error_walk=0.0):
+    """Eq. 5–7. ``q_floor`` [(rad/s)²] keeps Q positive when the wheels stand still;
+    ``error_walk`` [1/√s] lets an augmented state's odometry errors drift as a random walk."""
     x_next, A, W = odometry_predict(x, omega_R, omega_L, dt, R, L)
     Q = np.diag([delta * omega_R**2 + q_floor, delta * omega_L**2 + q_floor])
     P_next = A @ P @ A.T + W @ Q @ W.T
+    if error_walk and len(x_next) >= 6:
+        P_next[ODOMETRY_ERRORS, ODOMETRY_ERRORS] += np.eye(3) * (error_walk**2 * dt)
     x_next[2] = wrap(x_next[2])
     return x_next, 0.5 * (P_next + P_next.T)
+
+
+def pose_back(x, odometry_now, odometry_then):
+    """The estimate ``x`` taken back to an earlier time: moved back by the odometry's own
+    motion between then and now (``odometry_*``: dead-reckoned poses), the motion
+    expressed in the robot's frame. Returns (x_then, J = ∂x_then/∂x).
+
+    A measurement taken then is predicted from x_then, so the corrections the filter
+    made since (to then and now alike) count, and none is applied twice.
+    """
+    x = np.asarray(x, float)
+    c0, s0 = math.cos(odometry_now[2]), math.sin(odometry_now[2])
+    dx, dy = odometry_now[0] - odometry_then[0], odometry_now[1] - odometry_then[1]
+    bx, by = c0 * dx + s0 * dy, -s0 * dx + c0 * dy        # the motion in the robot's frame
+    c, s = math.cos(x[2]), math.sin(x[2])
+    x_then = x.copy()
+    x_then[0] = x[0] - (c * bx - s * by)
+    x_then[1] = x[1] - (s * bx + c * by)
+    x_then[2] = wrap(x[2] - wrap(odometry_now[2] - odometry_then[2]))
+    J = np.eye(len(x))
+    J[0, 2] = s * bx + c * by
+    J[1, 2] = -(c * bx - s * by)
+    return x_then, J
 
 
 def sensor_position(x, offset):
@@ -68,17 +126,20 @@ def sensor_position(x, offset):
 
 
 def range_bearing(x, landmark, offset=(0.0, 0.0)):
-    """(r, ψ) of a landmark from a sensor at ``offset`` on the base, and H = ∂(r, ψ)/∂x."""
+    """(r, ψ) of a landmark from a sensor at ``offset`` on the base, and H = ∂(r, ψ)/∂x.
+    An augmented state's range bias b adds to r (the laser's systematic error)."""
     p, dp = sensor_position(x, offset)
     dx, dy = landmark[0] - p[0], landmark[1] - p[1]
     q = dx * dx + dy * dy
     r = math.sqrt(q)
     psi = float(wrap(math.atan2(dy, dx) - x[2]))
+    H = np.zeros((2, len(x)))
     # d/dθ of (dx, dy) is −dp.
-    H = np.array([
-        [-dx / r, -dy / r, -(dx * dp[0] + dy * dp[1]) / r],
-        [dy / q, -dx / q, (dy * dp[0] - dx * dp[1]) / q - 1.0],
-    ])
+    H[0, :3] = (-dx / r, -dy / r, -(dx * dp[0] + dy * dp[1]) / r)
+    H[1, :3] = (dy / q, -dx / q, (dy * dp[0] - dx * dp[1]) / q - 1.0)
+    if len(x) > RANGE_BIAS:
+        r += x[RANGE_BIAS]
+        H[0, RANGE_BIAS] = 1.0
     return np.array([r, psi]), H
 
 
@@ -90,7 +151,9 @@ def bearing(x, landmark, offset=(0.0, 0.0)):
 
 def heading(x):
     """The compass model θ, and H = ∂θ/∂x."""
-    return np.array([x[2]]), np.array([[0.0, 0.0, 1.0]])
+    H = np.zeros((1, len(x)))
+    H[0, 2] = 1.0
+    return np.array([x[2]]), H
 
 
 def innovation(z, z_pred, angular):

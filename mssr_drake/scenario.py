@@ -195,21 +195,34 @@ class EkfParams:
     use_compass: bool = True
     use_laser_landmarks: bool = True
     use_camera: bool = True
-    # δ of eq. 7 as the filter assumes it (Q = diag(δ ω_R², δ ω_L²)): ten times
-    # the encoders' own, to cover what Q does not model (the wheels' systematic
-    # errors), so that the filter stays consistent (`mssr montecarlo ekf`).
-    delta: float = dc.field(default=1e-2, metadata=_nonnegative())
-    # A floor under Q [(rad/s)²] so that P grows a little even at rest.
+    # δ of eq. 7 as the filter assumes it (Q = diag(δ ω_R², δ ω_L²)): the encoders'.
+    delta: float = dc.field(default=1e-3, metadata=_nonnegative())
+    # A floor under Q [(rad/s)²] so that P grows a little even at rest (and covers
+    # the encoders' quantisation: 1 tick of 2048 in 20 ms is 0.15 rad/s, though it
+    # does not accumulate).
     q_floor: float = dc.field(default=1e-4, metadata=_nonnegative())
-    # R (eq. 12): the corrections' standard deviations, from the data sheets.
-    # (HMR3000: 0.5° RMS. LMS mm mode: 5 mm 1σ plus up to 15 mm systematic, and a
-    # post's centre from its few beams: up to half a beam (0.5°) off in bearing;
-    # errors that persist from frame to frame, which a white-noise R must
-    # over-cover for the filter to stay consistent. Pixy: 1 px of a 320 px,
-    # 75° image ≈ 0.27°.)
-    compass_std_deg: float = dc.field(default=0.6, metadata=_positive("deg"))
-    landmark_range_std: float = dc.field(default=0.05, metadata=_positive("m"))
-    landmark_bearing_std_deg: float = dc.field(default=1.0, metadata=_positive("deg"))
+    # The errors that persist over a run, estimated as states (random constants
+    # with these prior standard deviations; 0 trusts the nominal value and does not
+    # estimate it): each wheel's relative radius error and the wheel base's
+    # (UMBmark's E_d and E_b), and the laser's systematic range error [m] (the LMS's
+    # ±15 mm: a uniform error's 1σ is bound/√3).
+    wheel_radius_error_std: float = dc.field(default=0.003, metadata=_nonnegative())
+    wheel_base_error_std: float = dc.field(default=0.012, metadata=_nonnegative())
+    laser_range_bias_std: float = dc.field(default=0.009, metadata=_nonnegative("m"))
+    # How fast the odometry errors may drift [1/√s] (tyre wear, load): a random walk.
+    odometry_error_walk: float = dc.field(default=1e-4, metadata=_nonnegative("1/sqrt(s)"))
+    # R (eq. 12): the corrections' standard deviations. HMR3000: 0.5° RMS. Pixy: 1 px
+    # of a 320 px, 75° image ≈ 0.27°. A laser landmark: the LMS's 5 mm 1σ, and a post's
+    # centre placed from its few beams (one beam at a lateral offset u on a post of
+    # radius a = 4 cm misses the mean a(1 − π/4) by up to 3 cm, 0.9 cm 1σ; its bearing
+    # is off by up to half a beam, 0.29° 1σ of the 1° resolution) — measured 0.9 cm and
+    # 0.24° per reading. Those centre errors are fixed by the geometry, so readings a
+    # few cm apart share part of them: R is 1.5 times the per-reading σ, which brings
+    # the filter's heading NEES from 1.4 to 1.2 per degree of freedom (`mssr
+    # montecarlo ekf`).
+    compass_std_deg: float = dc.field(default=0.5, metadata=_positive("deg"))
+    landmark_range_std: float = dc.field(default=0.015, metadata=_positive("m"))
+    landmark_bearing_std_deg: float = dc.field(default=0.4, metadata=_positive("deg"))
     camera_bearing_std_deg: float = dc.field(default=0.3, metadata=_positive("deg"))
     # The χ² (Mahalanobis) gate's probability, per sensor.
     gate_probability: float = 0.997

@@ -5,8 +5,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from mssr_drake.ekf_math import (associate, bearing, chi2_gate, gated_update, heading,
-                                 odometry_predict, predict, range_bearing, wrap)
+from mssr_drake.ekf_math import (RANGE_BIAS, STATE_SIZE, associate, bearing, chi2_gate,
+                                 gated_update, heading, odometry_predict, pose_back, predict,
+                                 range_bearing, wrap)
 
 finite = st.floats(-5, 5, allow_nan=False)
 
@@ -24,6 +25,47 @@ def test_odometry_jacobians(x, y, th, wR, wL):
     np.testing.assert_allclose(W, _numeric_jacobian(
         lambda u: odometry_predict(state, u[0], u[1], 0.02, 0.08, 0.4)[0], np.array([wR, wL])),
         atol=1e-7)
+
+
+small = st.floats(-0.05, 0.05)
+
+
+@given(finite, finite, st.floats(-3, 3), small, small, small, small, st.floats(-20, 20),
+       st.floats(-20, 20))
+def test_augmented_odometry_jacobians(x, y, th, e_R, e_L, e_b, b, wR, wL):
+    """With the wheel errors in the state, A has their columns (and b's, which odometry
+    leaves alone)."""
+    state = np.array([x, y, th, e_R, e_L, e_b, b])
+    x_next, A, W = odometry_predict(state, wR, wL, 0.02, 0.08, 0.4)
+    np.testing.assert_array_equal(x_next[3:], state[3:])
+    np.testing.assert_allclose(A, _numeric_jacobian(
+        lambda s: odometry_predict(s, wR, wL, 0.02, 0.08, 0.4)[0], state), atol=1e-7)
+    np.testing.assert_allclose(W, _numeric_jacobian(
+        lambda u: odometry_predict(state, u[0], u[1], 0.02, 0.08, 0.4)[0], np.array([wR, wL])),
+        atol=1e-7)
+
+
+def test_augmented_odometry_drives_the_erroneous_wheels():
+    """e_R, e_L, e_b scale the radii and the wheel base as the plant's actual wheels do."""
+    state = np.array([0, 0, 0, 0.01, -0.01, 0.02, 0.0])
+    x, _, _ = odometry_predict(state, 10.0, 10.0, 0.1, 0.08, 0.4)
+    ds_R, ds_L = 0.08 * 1.01, 0.08 * 0.99
+    dth = (ds_R - ds_L) / (0.4 * 1.02)
+    np.testing.assert_allclose(x[:3], [(ds_R + ds_L) / 2 * math.cos(dth / 2),
+                                       (ds_R + ds_L) / 2 * math.sin(dth / 2), dth])
+
+
+@given(finite, finite, st.floats(-3.1, 3.1), small, finite, finite)
+def test_augmented_measurement_jacobians(x, y, th, b, mx, my):
+    state = np.array([x, y, th, 0.01, -0.01, 0.02, b])
+    m = np.array([mx, my])
+    if np.hypot(*(m - state[:2])) < 0.5:
+        return
+    z, H = range_bearing(state, m, (0.23, 0.04))
+    assert z[0] == pytest.approx(range_bearing(state[:3], m, (0.23, 0.04))[0][0] + b)
+    np.testing.assert_allclose(H, _numeric_jacobian(
+        lambda s: range_bearing(s, m, (0.23, 0.04))[0], state), atol=1e-6)
+    assert H[1, RANGE_BIAS] == 0 and heading(state)[1].shape == (1, STATE_SIZE)
 
 
 def test_eq2_straight_and_turning():
@@ -89,14 +131,16 @@ def test_nearest_neighbour_association():
 
 
 def test_covariance_stays_symmetric_positive_definite_over_1e5_steps():
+    """The augmented filter (pose and the run's systematic errors), as the Ekf runs it."""
     rng = np.random.default_rng(42)
-    x, P = np.zeros(3), np.diag([0.01, 0.01, 0.01])
+    x, P = np.zeros(STATE_SIZE), np.diag([0.01, 0.01, 0.01, 1e-5, 1e-5, 1e-4, 1e-4])
     landmarks = rng.uniform(-10, 10, (8, 2))
     Rm2 = np.diag([0.02**2, math.radians(0.5) ** 2])
     worst = math.inf
     for k in range(100_000):
         wR, wL = rng.uniform(-12, 12, 2)
-        x, P = predict(x, P, wR, wL, 0.02, R=0.08, L=0.4, delta=0.01, q_floor=1e-6)
+        x, P = predict(x, P, wR, wL, 0.02, R=0.08, L=0.4, delta=0.01, q_floor=1e-6,
+                       error_walk=1e-4)
         if k % 3 == 0:
             z_pred, H = heading(x)
             x, P, _, _ = gated_update(x, P, [x[2] + rng.normal(0, 0.01)], z_pred, H,
@@ -111,3 +155,23 @@ def test_covariance_stays_symmetric_positive_definite_over_1e5_steps():
             worst = min(worst, np.linalg.eigvalsh(P).min())
     assert np.array_equal(P, P.T)
     assert np.linalg.eigvalsh(P).min() > 0 and worst > 0
+
+
+@given(finite, finite, st.floats(-3, 3), st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1),
+       st.floats(-3, 3))
+def test_pose_back_undoes_the_odometry_motion(x, y, th, bx, by, dth, th_odo):
+    """Taken back by the motion odometry made (in its own frame), the estimate is where the
+    same motion, made from there, ends at the estimate; J is its Jacobian."""
+    def moved(p, b, d):
+        c, s = math.cos(p[2]), math.sin(p[2])
+        return np.array([p[0] + c * b[0] - s * b[1], p[1] + s * b[0] + c * b[1], wrap(p[2] + d)])
+
+    then_odo = np.array([0.3, -0.2, th_odo])
+    now_odo = moved(then_odo, (bx, by), dth)
+    state = np.array([x, y, th, 0.01, 0.0, 0.0, 0.005])
+    back, J = pose_back(state, now_odo, then_odo)
+    np.testing.assert_allclose(moved(back, (bx, by), dth)[:2], state[:2], atol=1e-9)
+    assert abs(wrap(moved(back, (bx, by), dth)[2] - th)) < 1e-9
+    np.testing.assert_array_equal(back[3:], state[3:])
+    np.testing.assert_allclose(J, _numeric_jacobian(
+        lambda s: pose_back(s, now_odo, then_odo)[0], state), atol=1e-6)

@@ -96,6 +96,20 @@ def test_nees_consistency_band():
     assert r["band95"] == pytest.approx([2.02, 4.17], abs=0.01)
 
 
+def test_fused_filter_is_consistent():
+    """The fused EKF's average NEES over seeded samples of the study's route (20 s of it)
+    stays near its 3 degrees of freedom: neither the inflated pessimism nor the
+    overconfidence of an unmodelled systematic error."""
+    scenario = load_scenario(scenario_name="montecarlo_ekf",
+                             scenario_text=["simulation_duration: 20.0"])
+    with local_executor(2) as executor:
+        records = run_study("ekf", scenario, runs=6, seed=11, executor=executor, progress=False)
+    r = nees_consistency(records, "odometry+compass+lrf+camera")
+    assert r["samples"] == 6
+    assert 2.4 < r["average_nees"] < 3.6, r["average_nees"]
+    assert r["fraction_of_steps_inside_band"] >= 0.85 and r["consistent"]
+
+
 def test_montecarlo_command(tmp_path, capsys):
     code = main(["montecarlo", "ekf", "--runs", "2", "--workers", "2", "--seed", "5", "--quiet",
                  "--out", str(tmp_path), "--set", SHORT[0]])

@@ -81,6 +81,40 @@ def test_fig11_full_fusion_beats_odometry_by_far(fig11):
     assert header[:4] == ["t", "x", "y", "theta"] and "odometry_x" in header
 
 
+def test_fig11_fusion_learns_the_systematic_errors(fig11):
+    """The augmented state's wheel and laser errors end near the simulated ones, with a
+    standard deviation well under their prior's."""
+    from mssr_drake.scenario import EkfParams
+
+    errors = json.loads((fig11 / "summary.json").read_text())["systematic_errors"]
+    prior = EkfParams()
+    priors = {"right_wheel_radius_error": prior.wheel_radius_error_std,
+              "left_wheel_radius_error": prior.wheel_radius_error_std,
+              "wheel_base_error": prior.wheel_base_error_std,
+              "laser_range_bias_m": prior.laser_range_bias_std}
+    for name, e in errors.items():
+        assert abs(e["estimated"] - e["true"]) < 3 * e["std"], name
+        assert e["std"] < priors[name] / 2, name
+
+
+def test_a_correction_moves_the_past_estimate_too():
+    """A measurement of the past is predicted from the current estimate moved back by the
+    odometry since: a correction just made counts (none is applied twice)."""
+    from mssr_drake.systems.ekf import EkfState
+
+    s = EkfState(x=np.array([1.0, 0.0, 0.0, 0, 0, 0, 0]), P=np.eye(7), time_valid=0.04,
+                 odometry=np.array([1.0, 0.0, 0.0]),
+                 history=[(0.0, np.array([0.9, 0.0, 0.0])), (0.02, np.array([0.95, 0.0, 0.0]))])
+    np.testing.assert_allclose(s.state_at(0.01)[0][:3], [0.925, 0, 0])
+    s.x[:3] = [1.0, 0.2, 0.1]                   # a correction now
+    back, _ = s.state_at(0.01)
+    c, sn = math.cos(0.1), math.sin(0.1)
+    np.testing.assert_allclose(back[:3], [1.0 - 0.075 * c, 0.2 - 0.075 * sn, 0.1])
+    s.wheel_speeds, s.wheels = (1.0, 1.0), (0.1, 0.4)   # after the estimate's time: carried on
+    ahead, _ = s.state_at(0.06)
+    np.testing.assert_allclose(ahead[:3], [1.0 + 0.002 * c, 0.2 + 0.002 * sn, 0.1])
+
+
 def test_ekf_rejects_non_finite_and_outlier_measurements():
     from mssr_drake.scenario import EkfParams, RobotParams
     from mssr_drake.systems.ekf import Ekf
@@ -135,7 +169,7 @@ def test_ekf_coasts_on_missing_odometry_and_counts_skipped_readings():
     state = ekf.GetOutputPort("state").Eval(context)
     assert state.odometry_invalid == 2
     assert state.P[0, 0] > P0[0, 0] and state.P[2, 2] > P0[2, 2]   # it may have moved, turned
-    np.testing.assert_allclose(state.x, [0, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(state.x, np.zeros(7), atol=1e-12)
 
 
 def test_landmarks_at_rest_are_used_once():

@@ -26,7 +26,7 @@ from statistics import NormalDist
 
 import numpy as np
 
-from mssr_drake.results import save_figure, write_bytes_atomic, write_json
+from mssr_drake.results import save_figure, write_bytes_atomic, write_csv, write_json
 
 STUDIES = {}
 
@@ -252,6 +252,10 @@ def write_study(out: Path, study_name: str, records: list[dict], *, runs: int, s
         if consistency:
             series = consistency.pop("anees_series")
             summary["consistency"] = consistency
+            lo, hi = consistency["band95"]
+            write_csv(out / "nees.csv", {"step": np.arange(len(series)), "average_nees": series,
+                                         "band95_low": np.full(len(series), lo),
+                                         "band95_high": np.full(len(series), hi)})
             fig, ax = plt.subplots(figsize=(9, 4))
             ax.plot(np.arange(len(series)), series, label="average NEES")
             for bound in consistency["band95"]:

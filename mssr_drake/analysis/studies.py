@@ -34,7 +34,8 @@ def _seeded(scenario, seed):
 @study("ekf")
 def ekf_study(scenario, seed):
     """One fig. 11 run with random noise and random systematic odometry errors."""
-    from mssr_drake.experiments.localization import errors_against_truth, run_localization
+    from mssr_drake.experiments.localization import (DRIVING, errors_against_truth,
+                                                     run_localization, systematic_errors)
 
     s, rng = _seeded(scenario, seed)
     e = s.sensors.encoders
@@ -56,9 +57,14 @@ def ekf_study(scenario, seed):
     fused = metrics["odometry+compass+lrf+camera"]
     fused["mean_nees"] = float(np.mean(nees))
     fused["nees_series"] = nees.tolist()          # for the consistency test across samples
-    # The sample's drawn odometry errors (inputs, not metrics: a list, so no statistics).
-    fused["odometry_errors"] = [e.right_wheel_radius_error, e.left_wheel_radius_error,
-                                e.wheel_base_error]
+    # The sample's systematic errors, drawn and estimated (lists, so no statistics), and
+    # the estimated odometry errors' normalised squared error (χ² with 3 dof if consistent).
+    report = systematic_errors(s, run["states"][DRIVING])
+    fused["systematic_errors_true"] = [v["true"] for v in report.values()]
+    fused["systematic_errors_estimated"] = [v["estimated"] for v in report.values()]
+    fused["odometry_errors_nees"] = float(sum(
+        ((v["estimated"] - v["true"]) / v["std"]) ** 2 for k, v in report.items()
+        if k != "laser_range_bias_m" and v["std"] > 0))
     return metrics
 
 

@@ -81,6 +81,24 @@ def run_localization(scenario: Scenario, *, log_covariance: bool = False):
     return result
 
 
+#: The systematic errors the EKF estimates (ekf_math's augmented state), in its order.
+SYSTEMATIC_ERRORS = ("right_wheel_radius_error", "left_wheel_radius_error", "wheel_base_error",
+                     "laser_range_bias_m")
+
+
+def systematic_errors(scenario: Scenario, state) -> dict:
+    """The run's systematic errors: the simulated ones, the EKF's final estimate of each and
+    its standard deviation."""
+    from mssr_drake.station import scanner_systematic_bias
+
+    e = scenario.sensors.encoders
+    true = (e.right_wheel_radius_error, e.left_wheel_radius_error, e.wheel_base_error,
+            scanner_systematic_bias(scenario))
+    std = np.sqrt(np.diag(state.P)[3:])
+    return {name: {"true": float(t), "estimated": float(x), "std": float(sd)}
+            for name, t, x, sd in zip(SYSTEMATIC_ERRORS, true, state.x[3:], std)}
+
+
 def nees_series(t, truth, estimate, P, period):
     """eᵀ P⁻¹ e of each logged estimate, e against the truth at the estimate's time."""
     valid = ekf_valid_times(t, period)
@@ -195,6 +213,9 @@ def run_fig11(out: str | Path, *, scenario_file=None, overrides=()) -> dict:
         "simulated_time_s": run["end_time"],
         "configs": configs,
         "fusion_improvement_factor": odometry["rmse_position_m"] / fused["rmse_position_m"],
+        # What the full fusion learned of the wheels and the laser (the laser's estimate
+        # also takes in the landmark detector's own mean error, about −2 mm).
+        "systematic_errors": systematic_errors(scenario, run["states"][DRIVING]),
         "warnings": warnings,
         "figures": [p.name for p in figures],
     }

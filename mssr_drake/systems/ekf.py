@@ -36,16 +36,28 @@ class EkfState:
     last_used_at: dict = dc.field(default_factory=dict)
     last_nis: dict = dc.field(default_factory=lambda: {s: math.nan for s in SENSORS})
     nis_sum: dict = dc.field(default_factory=lambda: {s: 0.0 for s in SENSORS})
-    # (time_valid, x) of the last updates, to evaluate a measurement against the
-    # pose at the time it was taken (out-of-sequence measurements).
+    # The odometry alone, dead-reckoned (x, y, θ), now and as (time_valid, pose) over the
+    # last HISTORY_S: a measurement taken in the past is predicted from the current
+    # estimate moved back by the odometry's motion since (out-of-sequence measurements).
+    odometry: np.ndarray = dc.field(default_factory=lambda: np.zeros(3))
     history: list = dc.field(default_factory=list)
+    # The last wheel speeds (ω_R, ω_L) and the wheels (R, L), to carry the odometry on
+    # to a measurement taken after the time the estimate is of.
+    wheel_speeds: tuple = (0.0, 0.0)
+    wheels: tuple = (1.0, 1.0)
 
-    def pose_at(self, t: float) -> np.ndarray:
-        """The estimate at time ``t`` (interpolated in the history; the current one after it)."""
-        if not self.history or t >= self.time_valid:
-            return self.x
+    def odometry_at(self, t: float) -> np.ndarray:
+        """The dead-reckoned pose at time ``t``: interpolated in the history, or carried on
+        at the last wheel speeds after the estimate's time."""
+        if t > self.time_valid:
+            moved, _, _ = ekf_math.odometry_predict(
+                np.concatenate([self.odometry, self.x[3:]]), *self.wheel_speeds,
+                t - self.time_valid, *self.wheels)
+            return moved[:3]
+        if not self.history or t == self.time_valid:
+            return self.odometry
         times = [h[0] for h in self.history] + [self.time_valid]
-        poses = [h[1] for h in self.history] + [self.x]
+        poses = [h[1] for h in self.history] + [self.odometry]
         if t <= times[0]:
             return poses[0]
         k = int(np.searchsorted(times, t)) - 1
@@ -54,12 +66,18 @@ class EkfState:
         delta[2] = ekf_math.wrap(delta[2])
         return poses[k] + u * delta
 
+    def state_at(self, t: float):
+        """The estimate of the state at time ``t``, and its Jacobian ∂x_t/∂x."""
+        return ekf_math.pose_back(self.x, self.odometry, self.odometry_at(t))
+
 #: How long the EKF remembers its past estimates [s].
 HISTORY_S = 0.5
 
 
 class Ekf(LeafSystem):
-    """Extended Kalman filter over the pose (x, y, θ) (eq. 2–12).
+    """Extended Kalman filter over the pose (x, y, θ) (eq. 2–12), augmented with the
+    run's systematic errors: the wheels' radius and wheel-base errors and the laser's
+    range bias (the layout of :mod:`mssr_drake.ekf_math`).
 
     .. pydrake_system::
 
@@ -74,10 +92,12 @@ class Ekf(LeafSystem):
         - covariance
         - nis
         - state
+        - systematic_errors
 
-    - ``pose_estimate``: x̂ = (x, y, θ); ``covariance``: P, row-major (9);
-      ``nis``: the last NIS of (compass, laser landmarks, camera), NaN before
-      any; ``state``: the whole :class:`EkfState` (counters included).
+    - ``pose_estimate``: x̂ = (x, y, θ); ``covariance``: the pose's P, row-major
+      (9); ``nis``: the last NIS of (compass, laser landmarks, camera), NaN before
+      any; ``systematic_errors``: the estimated (e_R, e_L, e_b, b); ``state``:
+      the whole :class:`EkfState` (the augmented x and P, counters included).
 
     The update runs half an encoder period after the encoders, so that it
     integrates the wheel speeds just measured; ``time_valid`` in the state is
@@ -98,10 +118,14 @@ class Ekf(LeafSystem):
             "laser_landmarks": self.DeclareAbstractInputPort("landmarks", Value(Measurement())),
             "camera": self.DeclareAbstractInputPort("bearings", Value(Measurement())),
         }
-        sp = params.initial_position_std
-        P0 = np.diag([sp**2, sp**2, math.radians(params.initial_heading_std_deg) ** 2])
-        x0 = np.asarray(x0, float).copy()
-        self._state = self.DeclareAbstractState(Value(EkfState(x=x0, P=P0)))
+        sp, se = params.initial_position_std, params.wheel_radius_error_std
+        P0 = np.diag([sp**2, sp**2, math.radians(params.initial_heading_std_deg) ** 2,
+                      se**2, se**2, params.wheel_base_error_std**2,
+                      params.laser_range_bias_std**2])
+        x0 = np.concatenate([np.asarray(x0, float)[:3], np.zeros(ekf_math.STATE_SIZE - 3)])
+        initial = EkfState(x=x0, P=P0, odometry=x0[:3].copy(),
+                           wheels=(robot.wheel_radius, robot.wheel_base))
+        self._state = self.DeclareAbstractState(Value(initial))
         self.DeclareStateOutputPort("state", self._state)
         ticket = {self.abstract_state_ticket(self._state)}
         self.DeclareVectorOutputPort("pose_estimate", BasicVector(3), self._calc_pose,
@@ -110,6 +134,10 @@ class Ekf(LeafSystem):
                                      prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort("nis", BasicVector(3), self._calc_nis,
                                      prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort(
+            "systematic_errors", BasicVector(ekf_math.STATE_SIZE - 3),
+            lambda context, out: out.SetFromVector(self._get(context).x[3:]),
+            prerequisites_of_calc=ticket)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, period / 2, self._update)
         self.gates = {"compass": ekf_math.chi2_gate(params.gate_probability, 1),
                       "laser_landmarks": ekf_math.chi2_gate(params.gate_probability, 2),
@@ -126,10 +154,10 @@ class Ekf(LeafSystem):
         return context.get_abstract_state(int(self._state)).get_value()
 
     def _calc_pose(self, context, out):
-        out.SetFromVector(self._get(context).x)
+        out.SetFromVector(self._get(context).x[:3])
 
     def _calc_cov(self, context, out):
-        out.SetFromVector(self._get(context).P.ravel())
+        out.SetFromVector(self._get(context).P[:3, :3].ravel())
 
     def _calc_nis(self, context, out):
         s = self._get(context)
@@ -139,23 +167,31 @@ class Ekf(LeafSystem):
         old = self._get(context)
         now_valid = context.get_time() - self.period / 2
         history = [h for h in old.history if h[0] > now_valid - HISTORY_S]
-        history.append((old.time_valid, old.x.copy()))
+        history.append((old.time_valid, old.odometry.copy()))
         new = EkfState(x=old.x.copy(), P=old.P.copy(), time_valid=now_valid,
+                       odometry=old.odometry.copy(), wheels=old.wheels,
                        last_seq=dict(old.last_seq), counts={k: list(v) for k, v in old.counts.items()},
                        last_nis=dict(old.last_nis), nis_sum=dict(old.nis_sum), history=history,
                        odometry_invalid=old.odometry_invalid, last_used_at=dict(old.last_used_at))
         omega = np.asarray(self._wheels.Eval(context))
         if np.all(np.isfinite(omega)):
+            moved, _, _ = ekf_math.odometry_predict(
+                np.concatenate([new.odometry, new.x[3:]]), omega[0], omega[1], self.period,
+                self.robot.wheel_radius, self.robot.wheel_base)
+            new.odometry = moved[:3]
+            new.wheel_speeds = (float(omega[0]), float(omega[1]))
             new.x, new.P = ekf_math.predict(new.x, new.P, omega[0], omega[1], self.period,
                                             R=self.robot.wheel_radius, L=self.robot.wheel_base,
-                                            delta=self.params.delta, q_floor=self.params.q_floor)
+                                            delta=self.params.delta, q_floor=self.params.q_floor,
+                                            error_walk=self.params.odometry_error_walk)
         else:
             # No odometry: the pose stays, but it may have moved at up to full speed.
             new.odometry_invalid += 1
             w = self.robot.max_wheel_speed
             new.x, new.P = ekf_math.predict(new.x, new.P, 0.0, 0.0, self.period,
                                             R=self.robot.wheel_radius, L=self.robot.wheel_base,
-                                            delta=0.0, q_floor=w * w)
+                                            delta=0.0, q_floor=w * w,
+                                            error_walk=self.params.odometry_error_walk)
         for sensor, port in self._inputs.items():
             if not self.enabled[sensor] or not port.HasValue(context):
                 continue
@@ -189,19 +225,23 @@ class Ekf(LeafSystem):
 
     def _correct(self, s: EkfState, sensor: str, z, ident: int, t_measured: float):
         """One correction. The prediction h(x) is made from the estimate at the time the
-        measurement was taken (the robot has moved since); H from that estimate too."""
+        measurement was taken (the current one moved back by the odometry since), and
+        H = ∂h/∂x_then · ∂x_then/∂x."""
         counts = s.counts[sensor]
         if not np.all(np.isfinite(z)):
             counts[2] += 1
             return
         Rm, gate = self.R[sensor], self.gates[sensor]
-        x_then = s.pose_at(t_measured) if math.isfinite(t_measured) else s.x
+        if math.isfinite(t_measured):
+            x_then, J = s.state_at(t_measured)
+        else:
+            x_then, J = s.x, np.eye(len(s.x))
         if sensor == "compass":
             z_pred, H = ekf_math.heading(x_then)
             angular = [0]
         elif sensor == "laser_landmarks":
             j, z_pred, H, _ = ekf_math.associate(
-                x_then, s.P, z, self.reflectors,
+                x_then, J @ s.P @ J.T, z, self.reflectors,
                 lambda x, m: ekf_math.range_bearing(x, m, self.laser_offset), Rm, [1], gate)
             if j < 0:
                 counts[1] += 1
@@ -213,7 +253,8 @@ class Ekf(LeafSystem):
                 return
             z_pred, H = ekf_math.bearing(x_then, self.camera_landmarks[ident], self.camera_offset)
             angular = [0]
-        s.x, s.P, value, ok = ekf_math.gated_update(s.x, s.P, z, z_pred, H, Rm, angular, gate)
+        s.x, s.P, value, ok = ekf_math.gated_update(s.x, s.P, z, z_pred, H @ J, Rm, angular,
+                                                    gate)
         s.last_nis[sensor] = value
         if ok:
             counts[0] += 1

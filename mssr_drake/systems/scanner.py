@@ -35,6 +35,9 @@ DAZZLE = 0x1FFE
 ABOVE_MAXIMUM = 0x1FF7
 RANGE_MASK = 0x1FFF
 FLAG_SHIFT = 13
+#: How often the simulated scanner samples the robot's pose [s], to place each beam at
+#: the pose of its own time (a frame's beams span one to four mirror revolutions).
+POSE_SAMPLE_PERIOD = 0.005
 
 
 def beam_angles(params: LaserScannerParams) -> np.ndarray:
@@ -219,6 +222,17 @@ class LaserScan:
     reflector: np.ndarray = dc.field(default_factory=lambda: np.zeros(0, np.uint8))
 
 
+def interpolate_pose_samples(t, times, poses):
+    """Poses at times ``t`` interpolated in the samples (``times`` increasing, ``poses``
+    (n, 3)), the heading the short way round; held before the first and after the last."""
+    poses = np.asarray(poses, float)
+    heading = poses[0, 2] + np.concatenate(
+        [[0.0], np.cumsum(np.remainder(np.diff(poses[:, 2]) + math.pi, 2 * math.pi) - math.pi)])
+    out = np.stack([np.interp(t, times, poses[:, 0]), np.interp(t, times, poses[:, 1]),
+                    np.interp(t, times, heading)], axis=-1)
+    return out
+
+
 def interpolate_poses(t, t0, pose0, t1, pose1):
     """Poses at times ``t`` on the straight line from (t0, pose0) to (t1, pose1)."""
     t = np.asarray(t, float)
@@ -252,8 +266,9 @@ class TiltingLaserScanner(LeafSystem):
     - ``pitch``: the mount's pitch now [rad] (what the tilt servo is told).
 
     An unrestricted periodic update completes a frame at each period: its
-    beams are cast from the poses interpolated between the previous update's
-    and this one's, at each beam's own time and pitch.
+    beams are cast at each beam's own time and pitch, from the poses
+    interpolated in the base pose sampled every POSE_SAMPLE_PERIOD over the
+    frame's revolutions (a turning robot's beams each see it where it was).
     """
 
     def __init__(self, *, world: World, geometry: RobotGeometry, params: LaserScannerParams,
@@ -267,8 +282,12 @@ class TiltingLaserScanner(LeafSystem):
         self._pose = self.DeclareVectorInputPort("base_pose", 3)
         self._noise = self.DeclareVectorInputPort("range_noise", self.angles.size)
         self._scan_state = self.DeclareAbstractState(Value(LaserScan()))
-        # (previous update time, previous pose (3), frame counter)
-        self._memory = self.DeclareDiscreteState(np.array([np.nan, 0, 0, 0, 0.0]))
+        # the frame counter; the base pose sampled as rows (t, x, y, θ), oldest first
+        self._memory = self.DeclareDiscreteState(np.array([0.0]))
+        self._samples_n = int(math.ceil(-self.offsets.min() / POSE_SAMPLE_PERIOD)) + 2
+        self._samples = self.DeclareDiscreteState(
+            np.tile([np.nan, 0.0, 0.0, 0.0], self._samples_n))
+        self.DeclarePeriodicDiscreteUpdateEvent(POSE_SAMPLE_PERIOD, 0.0, self._sample_pose)
         self.DeclareStateOutputPort("scan", self._scan_state)
         self.DeclareVectorOutputPort("pitch", BasicVector(1), self._calc_pitch)
         offset = params.sweep_start_time if params.mode != "fixed" else 0.0
@@ -279,7 +298,7 @@ class TiltingLaserScanner(LeafSystem):
 
     def _calc_pitch(self, context, output):
         memory = context.get_discrete_state(self._memory).value()
-        frame = int(memory[4])
+        frame = int(memory[0])
         output.SetAtIndex(0, float(sweep_pitch(self.params, context.get_time(), frame)))
 
     def _update(self, context, state):
@@ -288,12 +307,12 @@ class TiltingLaserScanner(LeafSystem):
         pose = np.array(self._pose.Eval(context))
         if not np.all(np.isfinite(pose)):
             raise ValueError(f"TiltingLaserScanner: base_pose is not finite at t = {t}: {pose}")
-        t_prev, pose_prev, frame = memory[0], memory[1:4], int(memory[4])
+        frame = int(memory[0])
         beam_times = t + self.offsets
-        if np.isfinite(t_prev):
-            poses = interpolate_poses(beam_times, t_prev, pose_prev, t, pose)
-        else:
-            poses = np.broadcast_to(pose, beam_times.shape + (3,))
+        samples = context.get_discrete_state(self._samples).value().reshape(-1, 4)
+        samples = np.vstack([samples[np.isfinite(samples[:, 0]) & (samples[:, 0] < t)],
+                             np.concatenate([[t], pose])])
+        poses = interpolate_pose_samples(beam_times, samples[:, 0], samples[:, 1:])
         pitch = sweep_pitch(self.params, beam_times, frame)
         ranges, hit, _, _ = cast_frames(self.world, poses[None], pitch[None], self.angles,
                                         self.geometry, self.params.max_range)
@@ -309,8 +328,14 @@ class TiltingLaserScanner(LeafSystem):
                          angles=self.angles, beam_times=beam_times, pitch=pitch, words=words,
                          ranges=measured, reflector=level)
         state.get_mutable_abstract_state(int(self._scan_state)).set_value(scan)
-        state.get_mutable_discrete_state().get_mutable_vector(int(self._memory)).SetFromVector(
-            np.array([t, pose[0], pose[1], pose[2], frame + 1.0]))
+        state.get_mutable_discrete_state().get_mutable_vector(int(self._memory)).SetAtIndex(
+            0, frame + 1.0)
+
+    def _sample_pose(self, context, discrete_state):
+        samples = context.get_discrete_state(self._samples).value().reshape(-1, 4)
+        pose = np.asarray(self._pose.Eval(context))
+        rows = np.vstack([samples[1:], np.concatenate([[context.get_time()], pose])])
+        discrete_state.get_mutable_vector(int(self._samples)).SetFromVector(rows.ravel())
 
     def get_base_pose_input_port(self):
         return self._pose
