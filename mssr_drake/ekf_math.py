@@ -63,22 +63,26 @@ def odometry_predict(x, omega_R, omega_L, dt, R, L):
     a = x[2] + dth / 2
     c, s = math.cos(a), math.sin(a)
     x_next = x.copy()
-    x_next[:3] = (x[0] + ds * c, x[1] + ds * s, x[2] + dth)
-
-    def column(g, h):
-        """∂(x, y, θ)⁺/∂p for a parameter p with ∂Δs/∂p = g and ∂Δθ/∂p = h."""
-        return (g * c - ds * s * h / 2, g * s + ds * c * h / 2, h)
-
+    x_next[0], x_next[1], x_next[2] = x[0] + ds * c, x[1] + ds * s, x[2] + dth
+    # ∂(x, y, θ)⁺/∂p for a parameter p with ∂Δs/∂p = g and ∂Δθ/∂p = h is
+    # (g c − Δs s h/2, g s + Δs c h/2, h).
+    gR, hR, gL, hL = dt * R_R / 2, dt * R_R / L_b, dt * R_L / 2, -dt * R_L / L_b
+    k = ds / 2
+    W3 = np.array([[gR * c - k * s * hR, gL * c - k * s * hL],
+                   [gR * s + k * c * hR, gL * s + k * c * hL],
+                   [hR, hL]])
+    if not augmented:
+        A = np.array([[1.0, 0.0, -ds * s], [0.0, 1.0, ds * c], [0.0, 0.0, 1.0]])
+        return x_next, A, W3
     A = np.eye(n)
     A[0, 2], A[1, 2] = -ds * s, ds * c
-    if augmented:
-        k = dt * R
-        A[:3, 3] = column(k * omega_R / 2, k * omega_R / L_b)
-        A[:3, 4] = column(k * omega_L / 2, -k * omega_L / L_b)
-        A[:3, 5] = column(0.0, -dth / (1 + e_b))
+    # the errors' columns: g, h of e_R and e_L are ω·(those of ω) / (1 + e); e_b's h = −Δθ/(1 + e_b)
+    A[:3, 3] = W3[:, 0] * (omega_R / (1 + e_R))
+    A[:3, 4] = W3[:, 1] * (omega_L / (1 + e_L))
+    hb = -dth / (1 + e_b)
+    A[0, 5], A[1, 5], A[2, 5] = -k * s * hb, k * c * hb, hb
     W = np.zeros((n, 2))
-    W[:3, 0] = column(dt * R_R / 2, dt * R_R / L_b)
-    W[:3, 1] = column(dt * R_L / 2, -dt * R_L / L_b)
+    W[:3] = W3
     return x_next, A, W
 
 
@@ -86,8 +90,8 @@ def predict(x, P, omega_R, omega_L, dt, *, R, L, delta, q_floor=0.0, error_walk=
     """Eq. 5–7. ``q_floor`` [(rad/s)²] keeps Q positive when the wheels stand still;
     ``error_walk`` [1/√s] lets an augmented state's odometry errors drift as a random walk."""
     x_next, A, W = odometry_predict(x, omega_R, omega_L, dt, R, L)
-    Q = np.diag([delta * omega_R**2 + q_floor, delta * omega_L**2 + q_floor])
-    P_next = A @ P @ A.T + W @ Q @ W.T
+    q = np.array([delta * omega_R**2 + q_floor, delta * omega_L**2 + q_floor])  # Q's diagonal
+    P_next = A @ P @ A.T + (W * q) @ W.T
     if error_walk and len(x_next) >= 6:
         P_next[ODOMETRY_ERRORS, ODOMETRY_ERRORS] += np.eye(3) * (error_walk**2 * dt)
     x_next[2] = wrap(x_next[2])
