@@ -54,6 +54,8 @@ def odometry_predict(x, omega_R, omega_L, dt, R, L):
     """
     x = np.asarray(x, float)
     n = len(x)
+    if n not in (3, 6, STATE_SIZE):
+        raise ValueError(f"odometry_predict: a state of 3, 6 or {STATE_SIZE} entries, not {n}")
     augmented = n >= 6
     e_R, e_L, e_b = (x[3], x[4], x[5]) if augmented else (0.0, 0.0, 0.0)
     R_R, R_L, L_b = R * (1 + e_R), R * (1 + e_L), L * (1 + e_b)
@@ -88,12 +90,14 @@ def odometry_predict(x, omega_R, omega_L, dt, R, L):
 
 def predict(x, P, omega_R, omega_L, dt, *, R, L, delta, q_floor=0.0, error_walk=0.0):
     """Eq. 5–7. ``q_floor`` [(rad/s)²] keeps Q positive when the wheels stand still;
-    ``error_walk`` [1/√s] lets an augmented state's odometry errors drift as a random walk."""
+    ``error_walk`` [1/√s] (a scalar, or one per odometry error) lets an augmented state's
+    odometry errors drift as a random walk."""
     x_next, A, W = odometry_predict(x, omega_R, omega_L, dt, R, L)
     q = np.array([delta * omega_R**2 + q_floor, delta * omega_L**2 + q_floor])  # Q's diagonal
     P_next = A @ P @ A.T + (W * q) @ W.T
-    if error_walk and len(x_next) >= 6:
-        P_next[ODOMETRY_ERRORS, ODOMETRY_ERRORS] += np.eye(3) * (error_walk**2 * dt)
+    if len(x_next) >= 6 and np.any(error_walk):
+        P_next[ODOMETRY_ERRORS, ODOMETRY_ERRORS] += np.diag(
+            np.broadcast_to(np.asarray(error_walk, float) ** 2 * dt, (3,)))
     x_next[2] = wrap(x_next[2])
     return x_next, 0.5 * (P_next + P_next.T)
 

@@ -31,6 +31,16 @@ instead of ``base.pose_measured``:
 
 With ``scenario.waypoints`` a WaypointSequencer feeds the controller the
 waypoints and then the goal (and there is no ``goal_pose`` input).
+
+With ``scenario.navigation.enabled`` (a world needed) the map is navigated: the
+GlobalPlanner plans on ``navigation_map`` from the start's 3D scan to
+``scenario.goal_pose`` and feeds the controller its reference poses; the
+PotentialField (laser and ``sonar.ranges`` / ``sonar.times`` in) and the
+SafetyArbiter stand between the controller and the wheels:
+
+- ``planner_status`` (out): (status code, replans, reference index, path length);
+  ``plan`` (out): the ``PlannerState``.
+- ``field_status`` (out), ``safety_status`` (out), ``obstacles`` (out).
 """
 
 import numpy as np
@@ -39,6 +49,9 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from mssr_drake.scenario import EkfParams, Scenario
 from mssr_drake.systems.ekf import Ekf
 from mssr_drake.systems.lyapunov import LyapunovPoseController
+from mssr_drake.systems.planner import GlobalPlanner
+from mssr_drake.systems.potential_field import PotentialField
+from mssr_drake.systems.safety import SafetyArbiter
 from mssr_drake.systems.projection import HeightBandProjector, OccupancyGrid
 from mssr_drake.systems.scanner import frame_period
 from mssr_drake.systems.sensors import LaserLandmarkDetector
@@ -114,7 +127,13 @@ def MakeNavigation(scenario: Scenario, *, extra_ekfs: dict[str, EkfParams] | Non
         else:
             builder.ConnectInput(pose_input, port)
 
-    if scenario.waypoints:
+    navigating = scenario.navigation.enabled
+    if navigating and scenario.world is None:
+        raise ValueError("MakeNavigation: navigation needs a world (its map and sensors)")
+    if navigating and scenario.waypoints:
+        raise ValueError("MakeNavigation: navigation plans its own waypoints; "
+                         "leave scenario.waypoints empty")
+    if scenario.waypoints and not navigating:   # (navigating: the planner feeds it, below)
         route = [w.to_vector() for w in scenario.waypoints] + [scenario.goal_pose.to_vector()]
         sequencer = builder.AddNamedSystem("waypoints", WaypointSequencer(
             waypoints=route, tolerance=scenario.waypoint_tolerance,
@@ -122,10 +141,12 @@ def MakeNavigation(scenario: Scenario, *, extra_ekfs: dict[str, EkfParams] | Non
         connect_pose(sequencer.GetInputPort("pose"))
         builder.Connect(sequencer.GetOutputPort("goal_pose"), controller.get_goal_pose_input_port())
         builder.ExportOutput(sequencer.GetOutputPort("waypoint_index"), "waypoint_index")
-    else:
+    elif not navigating:
         builder.ExportInput(controller.get_goal_pose_input_port(), "goal_pose")
-    builder.ExportOutput(controller.get_wheel_speed_command_output_port(), "base.wheel_speed_command")
-    builder.ExportOutput(controller.get_twist_command_output_port(), "twist_command")
+    if not navigating:
+        builder.ExportOutput(controller.get_wheel_speed_command_output_port(),
+                             "base.wheel_speed_command")
+        builder.ExportOutput(controller.get_twist_command_output_port(), "twist_command")
     builder.ExportOutput(controller.get_status_output_port(), "controller_status")
     if scenario.world is not None:
         period = frame_period(scenario.scanner)
@@ -140,9 +161,64 @@ def MakeNavigation(scenario: Scenario, *, extra_ekfs: dict[str, EkfParams] | Non
         connect_pose(projector.GetInputPort("pose"))
         builder.ExportOutput(projector.GetOutputPort("occupancy_grid"), "navigation_map")
         builder.ExportOutput(projector.GetOutputPort("point_cloud"), "point_cloud")
+        if navigating:
+            _add_map_navigation(builder, scenario, geometry, controller, projector, scan,
+                                connect_pose, ekfs.get(""))
     diagram = builder.Build()
     diagram.set_name("navigation")
     return diagram
+
+
+def plan_time(scenario: Scenario) -> float:
+    """When the planner plans: once the start's 3D sweep is in the map (a sweep scanner and
+    ``navigation.plan_after_sweep``), else after the first few fixed frames."""
+    p = scenario.scanner
+    period = frame_period(p)
+    if p.mode == "sweep" and scenario.navigation.plan_after_sweep:
+        return p.sweep_start_time + (p.sweep_frames - 1) * period + 1.5 * period
+    return 3.5 * period
+
+
+def _add_map_navigation(builder, scenario, geometry, controller, projector, scan, connect_pose,
+                        ekf):
+    nav = scenario.navigation
+    period = scenario.controller.update_period
+    planner = builder.AddNamedSystem("planner", GlobalPlanner(
+        goal_pose=scenario.goal_pose.to_vector(), period=5 * period,
+        plan_time=plan_time(scenario),
+        robot_radius=geometry.footprint_radius + nav.inflation_margin, margin=nav.planner_margin,
+        waypoint_tolerance=nav.waypoint_tolerance, replan_period=nav.replan_period,
+        unknown_is_free=nav.unknown_is_free))
+    field = builder.AddNamedSystem("potential_field", PotentialField(
+        params=nav, robot=scenario.robot, geometry=geometry, period=period))
+    safety = builder.AddNamedSystem("safety", SafetyArbiter(
+        params=nav, robot=scenario.robot, geometry=geometry, period=period))
+    builder.Connect(projector.GetOutputPort("occupancy_grid"),
+                    planner.GetInputPort("navigation_map"))
+    for system in (planner, field, safety):
+        connect_pose(system.GetInputPort("pose"))
+    builder.Connect(field.GetOutputPort("obstacles"), planner.GetInputPort("obstacles"))
+    builder.Connect(field.GetOutputPort("status"), planner.GetInputPort("field_status"))
+    builder.Connect(controller.get_status_output_port(), planner.GetInputPort("controller_status"))
+    builder.Connect(planner.GetOutputPort("reference_pose"), controller.get_goal_pose_input_port())
+    builder.Connect(planner.GetOutputPort("reference_pose"), field.GetInputPort("reference_pose"))
+    builder.ConnectInput(scan, field.GetInputPort("scan"))
+    builder.ExportInput(field.GetInputPort("sonar_ranges"), "sonar.ranges")
+    builder.ExportInput(field.GetInputPort("sonar_times"), "sonar.times")
+    builder.Connect(controller.get_twist_command_output_port(),
+                    safety.GetInputPort("controller_twist"))
+    builder.Connect(field.GetOutputPort("twist"), safety.GetInputPort("field_twist"))
+    builder.Connect(field.GetOutputPort("status"), safety.GetInputPort("field_status"))
+    builder.Connect(field.GetOutputPort("obstacles"), safety.GetInputPort("obstacles"))
+    if ekf is not None:
+        builder.Connect(ekf.GetOutputPort("estimate_time"), safety.GetInputPort("estimate_time"))
+    builder.ExportOutput(safety.GetOutputPort("wheel_speed_command"), "base.wheel_speed_command")
+    builder.ExportOutput(safety.GetOutputPort("twist_command"), "twist_command")
+    builder.ExportOutput(safety.GetOutputPort("safety_status"), "safety_status")
+    builder.ExportOutput(field.GetOutputPort("status"), "field_status")
+    builder.ExportOutput(field.GetOutputPort("obstacles"), "obstacles")
+    builder.ExportOutput(planner.GetOutputPort("planner_status"), "planner_status")
+    builder.ExportOutput(planner.GetOutputPort("plan"), "plan")
 
 
 def ConnectToStation(builder: DiagramBuilder, station: Diagram, navigation: Diagram) -> list[str]:

@@ -397,3 +397,39 @@ def _cast_small_blocks(prims, blocks, ranges, hit, rays_W, origins, axis_x, axis
     better = best < flat_ranges
     flat_ranges[better] = best[better]
     flat_hit[better] = which[better]
+
+
+def surface_normals(prims: Primitives, hit, points_W) -> np.ndarray:
+    """Outward unit normals (n, 3) of the primitives ``hit`` (n,) at their surface points
+    ``points_W`` (n, 3); zeros where ``hit`` is −1."""
+    hit = np.asarray(hit, np.int64)
+    points_W = np.asarray(points_W, float).reshape(-1, 3)
+    normals = np.zeros_like(points_W)
+    valid = hit >= 0
+    if not valid.any():
+        return normals
+    b = hit[valid]
+    R, half, kind = prims.R_WG[b], prims.half[b], prims.kind[b]
+    p_G = np.einsum("nji,nj->ni", R, points_W[valid] - prims.p_WG[b])   # Rᵀ (p − p_WG)
+    n_G = np.zeros_like(p_G)
+    box = kind == BOX
+    if box.any():                 # the face whose slab the point is deepest at
+        ratio = np.abs(p_G[box]) / np.maximum(half[box], 1e-12)
+        axis = np.argmax(ratio, axis=1)
+        rows = np.nonzero(box)[0]
+        n_G[rows, axis] = np.sign(p_G[box][np.arange(len(rows)), axis])
+    cyl = kind == CYLINDER
+    if cyl.any():                 # a cap, or the side radially
+        p = p_G[cyl]
+        radial = np.hypot(p[:, 0], p[:, 1])
+        cap = np.abs(p[:, 2]) / np.maximum(half[cyl, 2], 1e-12) > radial / np.maximum(
+            half[cyl, 0], 1e-12)
+        side = np.column_stack([p[:, 0], p[:, 1], np.zeros(len(p))])
+        n_G[cyl] = np.where(cap[:, None], np.column_stack(
+            [np.zeros(len(p)), np.zeros(len(p)), np.sign(p[:, 2])]), side)
+    sph = kind == SPHERE
+    n_G[sph] = p_G[sph]
+    n_G[kind == HALFSPACE] = (0.0, 0.0, 1.0)
+    n_W = np.einsum("nij,nj->ni", R, n_G)
+    normals[valid] = n_W / np.maximum(np.linalg.norm(n_W, axis=1, keepdims=True), 1e-12)
+    return normals

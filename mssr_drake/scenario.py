@@ -177,6 +177,29 @@ class CameraParams:
 
 
 @dc.dataclass
+class SonarParams:
+    """The SRF08-like ultrasonic ring of fig. 7 (front and both sides; the frames named
+    sonar_* of the robot's SDF), fired one ranger after another."""
+
+    # One ranging takes about 65 ms (the SRF08 holds its first echo ~65 ms after 0x51).
+    ranging_period: float = dc.field(default=0.065, metadata=_positive("s"))
+    min_range: float = dc.field(default=0.03, metadata=_positive("m"))
+    max_range: float = dc.field(default=6.0, metadata=_positive("m"))
+    # The beam: a cone of this half-angle about the ranger's axis (SRF08: about 55° wide),
+    # cast as rays_azimuth × rays_elevation rays; it ranges in whole centimetres.
+    cone_half_angle_deg: float = dc.field(default=27.5, metadata=_positive("deg"))
+    cone_half_angle_vertical_deg: float = dc.field(default=10.0, metadata=_nonnegative("deg"))
+    rays_azimuth: int = 9
+    rays_elevation: int = 3
+    resolution: float = dc.field(default=0.01, metadata=_positive("m"))
+    noise_std: float = dc.field(default=0.01, metadata=_nonnegative("m"))
+    # A surface hit more obliquely than this reflects the ping away: such a ray returns an
+    # echo only with oblique_echo_probability (the sonar may miss an oblique wall).
+    critical_incidence_deg: float = dc.field(default=45.0, metadata=_positive("deg"))
+    oblique_echo_probability: float = 0.3
+
+
+@dc.dataclass
 class SensorParams:
     """The simulated sensors; each has its own rate and its own seeded noise."""
 
@@ -184,6 +207,50 @@ class SensorParams:
     compass: CompassParams = dc.field(default_factory=CompassParams)
     laser_landmarks: LaserLandmarkParams = dc.field(default_factory=LaserLandmarkParams)
     camera: CameraParams = dc.field(default_factory=CameraParams)
+    sonar: SonarParams = dc.field(default_factory=SonarParams)
+
+
+@dc.dataclass
+class NavigationParams:
+    """Map-based navigation (§4, SPEC §8): the global planner, the potential field, the
+    arbiter and the safety limits. Off: the controller drives to the goal (or through
+    ``waypoints``) directly."""
+
+    enabled: bool = False
+    # --- the global planner
+    # The obstacles are inflated by the robot's footprint radius (from its SDF) plus
+    # this margin [m]; cells within planner_margin more cost more.
+    inflation_margin: float = dc.field(default=0.05, metadata=_nonnegative("m"))
+    planner_margin: float = dc.field(default=0.3, metadata=_nonnegative("m"))
+    # Plan through cells the scan has not seen (optimistic), or not.
+    unknown_is_free: bool = True
+    # The next reference pose once within this distance of the current one [m].
+    waypoint_tolerance: float = dc.field(default=0.2, metadata=_positive("m"))
+    replan_period: float = dc.field(default=1.0, metadata=_positive("s"))
+    # --- the potential field (eq. 13–16, SPEC §4)
+    d_0: float = dc.field(default=0.7, metadata=_positive("m"))       # §4: d_0 = 0.7 m
+    k_att: float = dc.field(default=10.0, metadata=_positive())       # §4: k_att = 10
+    k_rep: float = dc.field(default=10.0, metadata=_positive())       # §4: k_rep = 10
+    # Obstacles within ±field_of_view_deg of the heading count (§4: ±60°); θ_obs is the
+    # goal direction turned steer_deg away from the obstacle's side (§4: 60°).
+    field_of_view_deg: float = dc.field(default=60.0, metadata=_positive("deg"))
+    steer_deg: float = dc.field(default=60.0, metadata=_positive("deg"))
+    # A local minimum: the potential field active and the reference no closer by
+    # stall_progress [m] over stall_time [s].
+    stall_time: float = dc.field(default=4.0, metadata=_positive("s"))
+    stall_progress: float = dc.field(default=0.1, metadata=_positive("m"))
+    # How long a sensed obstacle point is remembered by the potential field [s].
+    obstacle_memory: float = dc.field(default=0.7, metadata=_positive("s"))
+    # --- safety
+    max_linear_acceleration: float = dc.field(default=0.5, metadata=_positive("m/s^2"))
+    max_angular_acceleration: float = dc.field(default=3.0, metadata=_positive("rad/s^2"))
+    # No forward motion while an obstacle is within stop_distance [m] ahead of the
+    # body (in its width); also slower, so that it can stop within the rest.
+    stop_distance: float = dc.field(default=0.1, metadata=_positive("m"))
+    # A pose estimate or sensor older than this [s] ramps the speed to zero.
+    watchdog_timeout: float = dc.field(default=0.5, metadata=_positive("s"))
+    # The start's 3D scan: the robot stands while the scanner sweeps, then plans.
+    plan_after_sweep: bool = True
 
 
 @dc.dataclass
@@ -350,6 +417,7 @@ class Scenario:
     map: MapParams = dc.field(default_factory=MapParams)
     sensors: SensorParams = dc.field(default_factory=SensorParams)
     ekf: EkfParams = dc.field(default_factory=EkfParams)
+    navigation: NavigationParams = dc.field(default_factory=NavigationParams)
 
 
 # ---------------------------------------------------------------------------

@@ -53,6 +53,8 @@ def build_closed_loop(scenario: Scenario, *, goal: np.ndarray | None = None,
         goal_source = builder.AddNamedSystem("goal", ConstantVectorSource(goal))
         builder.Connect(goal_source.get_output_port(), navigation.GetInputPort("goal_pose"))
     builder.ExportOutput(navigation.GetOutputPort("controller_status"), "controller_status")
+    if navigation.HasOutputPort("planner_status"):
+        builder.ExportOutput(navigation.GetOutputPort("planner_status"), "planner_status")
     loggers = {}
     for name in list(LOGGED_SIGNALS) + list(extra_logs):
         system = station if station.HasOutputPort(name) else navigation
@@ -76,7 +78,22 @@ def make_simulator(scenario: Scenario, loop: ClosedLoop,
     plant = station_plant(loop.station)
     pose0 = np.asarray(scenario.initial_pose.to_vector() if initial_pose is None else initial_pose)
     plant.set_pose(plant.GetMyMutableContextFromRoot(context), pose0)
-    if scenario.stop_at_goal:
+    if loop.diagram.HasOutputPort("planner_status"):
+        # Navigating: the run ends at the goal (if stop_at_goal) or when no path is left.
+        from mssr_drake.systems.planner import FAILED, REACHED
+
+        planner_port = loop.diagram.GetOutputPort("planner_status")
+
+        def monitor(root_context):
+            code = int(planner_port.Eval(root_context)[0])
+            if code == FAILED:
+                return EventStatus.ReachedTermination(loop.diagram, "no path to the goal")
+            if code == REACHED and scenario.stop_at_goal:
+                return EventStatus.ReachedTermination(loop.diagram, "goal reached")
+            return EventStatus.DidNothing()
+
+        simulator.set_monitor(monitor)
+    elif scenario.stop_at_goal:
         status_port = loop.diagram.GetOutputPort("controller_status")
 
         def monitor(root_context):

@@ -20,6 +20,9 @@ With a world (``scenario.world``), the sensors too:
 - ``encoders.wheel_speed`` (out): the wheel speeds the encoders measured.
 - ``compass.heading`` (out): the compass's latest reading (a ``Measurement``).
 - ``camera.bearings`` (out): the camera's latest bearings (a ``Measurement``).
+- ``sonar.ranges``, ``sonar.times`` (out): each ultrasonic ranger's last range
+  [m] (NaN: no echo) and when it was measured, in the order of the robot's
+  sonar_* frames.
 
 Simulation only (as manipulation's station exports its ``query_object``):
 
@@ -34,6 +37,7 @@ from pydrake.systems.primitives import RandomSource
 from mssr_drake.scenario import Scenario
 from mssr_drake.systems.plant import DifferentialDrivePlant, WheelGeometry
 from mssr_drake.systems.scanner import TiltingLaserScanner
+from mssr_drake.systems.sonar import SonarRing
 from mssr_drake.systems.sensors import BlobCamera, BoundedNoisePoseSensor, Compass, WheelEncoders
 from mssr_drake.world import load_robot_geometry, load_world, resolve_world_path
 
@@ -85,10 +89,28 @@ def MakeStation(scenario: Scenario, *, hardware: bool = False) -> Diagram:
         builder.ExportOutput(scanner.GetOutputPort("scan"), "scanner.scan")
         builder.ExportOutput(scanner.GetOutputPort("pitch"), "scanner.pitch")
         _add_ekf_sensors(builder, scenario, plant, world)
+        _add_sonar(builder, scenario, plant, world)
     builder.ExportOutput(plant.get_pose_output_port(), "ground_truth.pose")
     diagram = builder.Build()
     diagram.set_name("station")
     return diagram
+
+
+def _add_sonar(builder, scenario: Scenario, plant, world) -> None:
+    params = scenario.sensors.sonar
+    sonar = builder.AddNamedSystem("sonar", SonarRing(
+        world=world, sonars=load_robot_geometry().sonars, params=params))
+    builder.Connect(plant.get_pose_output_port(), sonar.GetInputPort("base_pose"))
+    uniform = builder.AddNamedSystem("sonar_echo", RandomSource(
+        RandomDistribution.kUniform, sonar.GetInputPort("uniform").size(),
+        sampling_interval_sec=params.ranging_period))
+    builder.Connect(uniform.get_output_port(), sonar.GetInputPort("uniform"))
+    if params.noise_std > 0:
+        noise = builder.AddNamedSystem("sonar_noise", RandomSource(
+            RandomDistribution.kGaussian, 1, sampling_interval_sec=params.ranging_period))
+        builder.Connect(noise.get_output_port(), sonar.GetInputPort("noise"))
+    builder.ExportOutput(sonar.GetOutputPort("ranges"), "sonar.ranges")
+    builder.ExportOutput(sonar.GetOutputPort("times"), "sonar.times")
 
 
 def actual_wheels(scenario: Scenario) -> WheelGeometry | None:

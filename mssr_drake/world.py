@@ -21,6 +21,7 @@ Anything but Box, Cylinder, Sphere and a plane (HalfSpace) is refused with a
 """
 
 import dataclasses as dc
+import math
 from pathlib import Path
 
 import numpy as np
@@ -275,6 +276,8 @@ class RobotGeometry:
     height: float         # the robot's overall height [m]
     footprint_radius: float  # the radius of a circle around the body in x-y [m]
     camera_offset: np.ndarray = dc.field(default_factory=lambda: np.array([0.12, 0.0, 1.05]))
+    # The ultrasonic rangers: name -> (p_BS (3,), yaw [rad]) of each frame named sonar_*.
+    sonars: dict = dc.field(default_factory=dict)
 
     def laser_offset_xy(self) -> np.ndarray:
         """The optical centre's (x, y) in the base frame at zero pitch (the EKF's LRF offset)."""
@@ -355,10 +358,18 @@ def load_robot_geometry(path: str | Path = ROBOT_SDF) -> RobotGeometry:
     if plant.HasFrameNamed("camera", model):
         camera_offset = plant.CalcRelativeTransform(
             context, base, plant.GetFrameByName("camera", model)).translation().copy()
+    sonars = {}
+    for index in plant.GetFrameIndices(model):
+        frame = plant.get_frame(index)
+        if frame.name().startswith("sonar_"):
+            X = plant.CalcRelativeTransform(context, base, frame)
+            R = X.rotation().matrix()
+            sonars[frame.name()] = (X.translation().copy(), float(math.atan2(R[1, 0], R[0, 0])))
     height, footprint = _robot_extent(path)
     return RobotGeometry(R_BP=X_BP.rotation().matrix(), p_BP=X_BP.translation().copy(),
                          R_PL=X_PL.rotation().matrix(), p_PL=X_PL.translation().copy(),
-                         height=height, footprint_radius=footprint, camera_offset=camera_offset)
+                         height=height, footprint_radius=footprint, camera_offset=camera_offset,
+                         sonars=sonars)
 
 
 def _robot_extent(path: Path) -> tuple[float, float]:

@@ -127,3 +127,17 @@ def test_non_finite_pose_is_refused():
     with pytest.raises(ValueError, match="base_pose is not finite"):
         _scan_once("models/worlds/arch_corridor.sdf", [np.nan, 0.0, 0.0],
                    LaserScannerParams(mode="fixed"))
+
+
+def test_beam_poses_interpolated_in_the_pose_samples():
+    """Headings interpolate the short way across ±π; times outside the samples hold the ends."""
+    from mssr_drake.systems.scanner import interpolate_pose_samples
+
+    times = np.array([0.0, 0.005, 0.010])
+    poses = np.array([[0.0, 0.0, 3.10], [0.01, 0.0, -3.13], [0.02, 0.0, -3.08]])
+    out = interpolate_pose_samples(np.array([-1.0, 0.0025, 0.0075, 1.0]), times, poses)
+    np.testing.assert_allclose(out[:, 0], [0.0, 0.005, 0.015, 0.02])
+    expected = [3.10, 3.10 + (2 * np.pi - 6.23) / 2, 3.10 + (2 * np.pi - 6.23) + 0.025,
+                3.10 + (2 * np.pi - 6.23) + 0.05]
+    np.testing.assert_allclose(np.remainder(out[:, 2] - np.array(expected) + np.pi, 2 * np.pi)
+                               - np.pi, 0.0, atol=1e-12)

@@ -35,7 +35,8 @@ def _seeded(scenario, seed):
 def ekf_study(scenario, seed):
     """One fig. 11 run with random noise and random systematic odometry errors."""
     from mssr_drake.experiments.localization import (DRIVING, errors_against_truth,
-                                                     run_localization, systematic_errors)
+                                                     odometry_errors_nees, run_localization,
+                                                     systematic_errors)
 
     s, rng = _seeded(scenario, seed)
     e = s.sensors.encoders
@@ -62,9 +63,7 @@ def ekf_study(scenario, seed):
     report = systematic_errors(s, run["states"][DRIVING])
     fused["systematic_errors_true"] = [v["true"] for v in report.values()]
     fused["systematic_errors_estimated"] = [v["estimated"] for v in report.values()]
-    fused["odometry_errors_nees"] = float(sum(
-        ((v["estimated"] - v["true"]) / v["std"]) ** 2 for k, v in report.items()
-        if k != "laser_range_bias_m" and v["std"] > 0))
+    fused["odometry_errors_nees"] = odometry_errors_nees(s, run["states"][DRIVING])
     return metrics
 
 

@@ -99,6 +99,19 @@ def systematic_errors(scenario: Scenario, state) -> dict:
             for name, t, x, sd in zip(SYSTEMATIC_ERRORS, true, state.x[3:], std)}
 
 
+def odometry_errors_nees(scenario: Scenario, state) -> float:
+    """The estimated wheel errors' normalised squared error eᵀ P⁻¹ e (their 3×3 block of P;
+    χ² with 3 degrees of freedom if the filter is consistent), over the errors estimated."""
+    report = systematic_errors(scenario, state)
+    names = SYSTEMATIC_ERRORS[:3]
+    e = np.array([report[n]["estimated"] - report[n]["true"] for n in names])
+    P = state.P[3:6, 3:6]
+    keep = np.diag(P) > 0
+    if not keep.any():
+        return float("nan")
+    return float(e[keep] @ np.linalg.solve(P[np.ix_(keep, keep)], e[keep]))
+
+
 def nees_series(t, truth, estimate, P, period):
     """eᵀ P⁻¹ e of each logged estimate, e against the truth at the estimate's time."""
     valid = ekf_valid_times(t, period)

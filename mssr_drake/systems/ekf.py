@@ -44,12 +44,12 @@ class EkfState:
     # The last wheel speeds (ω_R, ω_L) and the wheels (R, L), to carry the odometry on
     # to a measurement taken after the time the estimate is of.
     wheel_speeds: tuple = (0.0, 0.0)
-    wheels: tuple = (1.0, 1.0)
+    wheels: tuple | None = None        # (wheel radius, wheel base) [m]
 
     def odometry_at(self, t: float) -> np.ndarray:
         """The dead-reckoned pose at time ``t``: interpolated in the history, or carried on
         at the last wheel speeds after the estimate's time."""
-        if t > self.time_valid:
+        if t > self.time_valid and self.wheels is not None:
             moved, _, _ = ekf_math.odometry_predict(
                 np.concatenate([self.odometry, self.x[3:]]), *self.wheel_speeds,
                 t - self.time_valid, *self.wheels)
@@ -93,10 +93,12 @@ class Ekf(LeafSystem):
         - nis
         - state
         - systematic_errors
+        - estimate_time
 
     - ``pose_estimate``: x̂ = (x, y, θ); ``covariance``: the pose's P, row-major
       (9); ``nis``: the last NIS of (compass, laser landmarks, camera), NaN before
-      any; ``systematic_errors``: the estimated (e_R, e_L, e_b, b); ``state``:
+      any; ``systematic_errors``: the estimated (e_R, e_L, e_b, b);
+      ``estimate_time``: the time the estimate is of; ``state``:
       the whole :class:`EkfState` (the augmented x and P, counters included).
 
     The update runs half an encoder period after the encoders, so that it
@@ -123,6 +125,9 @@ class Ekf(LeafSystem):
                       se**2, se**2, params.wheel_base_error_std**2,
                       params.laser_range_bias_std**2])
         x0 = np.concatenate([np.asarray(x0, float)[:3], np.zeros(ekf_math.STATE_SIZE - 3)])
+        # The random walk only for the errors estimated (a zero prior trusts the nominal).
+        self.error_walk = params.odometry_error_walk * (np.array(
+            [se, se, params.wheel_base_error_std]) > 0)
         initial = EkfState(x=x0, P=P0, odometry=x0[:3].copy(),
                            wheels=(robot.wheel_radius, robot.wheel_base))
         self._state = self.DeclareAbstractState(Value(initial))
@@ -134,6 +139,10 @@ class Ekf(LeafSystem):
                                      prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort("nis", BasicVector(3), self._calc_nis,
                                      prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort(
+            "estimate_time", BasicVector(1),
+            lambda context, out: out.SetAtIndex(0, self._get(context).time_valid),
+            prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort(
             "systematic_errors", BasicVector(ekf_math.STATE_SIZE - 3),
             lambda context, out: out.SetFromVector(self._get(context).x[3:]),
@@ -168,6 +177,8 @@ class Ekf(LeafSystem):
         now_valid = context.get_time() - self.period / 2
         history = [h for h in old.history if h[0] > now_valid - HISTORY_S]
         history.append((old.time_valid, old.odometry.copy()))
+        # Every field carried over; wheel_speeds is left at (0, 0) until a finite odometry
+        # sample sets it (without odometry the estimate coasts, standing).
         new = EkfState(x=old.x.copy(), P=old.P.copy(), time_valid=now_valid,
                        odometry=old.odometry.copy(), wheels=old.wheels,
                        last_seq=dict(old.last_seq), counts={k: list(v) for k, v in old.counts.items()},
@@ -183,7 +194,7 @@ class Ekf(LeafSystem):
             new.x, new.P = ekf_math.predict(new.x, new.P, omega[0], omega[1], self.period,
                                             R=self.robot.wheel_radius, L=self.robot.wheel_base,
                                             delta=self.params.delta, q_floor=self.params.q_floor,
-                                            error_walk=self.params.odometry_error_walk)
+                                            error_walk=self.error_walk)
         else:
             # No odometry: the pose stays, but it may have moved at up to full speed.
             new.odometry_invalid += 1
@@ -191,7 +202,7 @@ class Ekf(LeafSystem):
             new.x, new.P = ekf_math.predict(new.x, new.P, 0.0, 0.0, self.period,
                                             R=self.robot.wheel_radius, L=self.robot.wheel_base,
                                             delta=0.0, q_floor=w * w,
-                                            error_walk=self.params.odometry_error_walk)
+                                            error_walk=self.error_walk)
         for sensor, port in self._inputs.items():
             if not self.enabled[sensor] or not port.HasValue(context):
                 continue

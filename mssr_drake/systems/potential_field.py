@@ -1,0 +1,222 @@
+"""Obstacle avoidance by potential field (§4, fig. 7–8; SPEC §4 and §7).
+
+The obstacles are what the sensors see now: the laser's latest frame (the far
+ones) and each ultrasonic ranger's latest echo (the near ones, at the front
+and the sides), placed in the world by the pose estimate at their times. Only
+those within ±60° of the heading count (the rangers look forward and aside).
+
+    (13) V_att = −k_att [(X − X_g) cos θ_g + (Y − Y_g) sin θ_g] = k_att · distance to the goal
+    (14) ω = −k_att (θ − θ_g),  θ_g = atan2(Y_g − Y, X_g − X)
+    (15) V_rep^i = ½ k_rep (1/d_i − 1/d_0) / d_i²  if d_i < d_0, else 0
+    (16) ω = −k_att (θ − θ_obs),  θ_obs = θ_g turned 60° away from the obstacle's side
+
+(SPEC §7: θ_obs uses the goal direction; every command is saturated to the
+robot's limits.) d_i is measured from the body (its footprint circle). The
+linear speed is V_att − Σ V_rep, saturated to [0, v_max] and scaled by the
+cosine of the heading error (no driving on while turned away). A local
+minimum — the field active and the goal no closer by ``stall_progress`` over
+``stall_time`` — is flagged for the planner, which replans around what the
+sensors saw.
+"""
+
+import dataclasses as dc
+import math
+
+import numpy as np
+from pydrake.common.value import Value
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from mssr_drake.scenario import NavigationParams, RobotParams
+from mssr_drake.systems.lyapunov import wrap_angle
+from mssr_drake.systems.scanner import LaserScan
+
+
+def potential_field_command(pose, goal_xy, obstacles_W, params: NavigationParams,
+                            robot: RobotParams, body_radius: float) -> dict:
+    """Eq. 13–16 for one pose. Returns v, omega, active (an obstacle within d_0 in view),
+    distance (the nearest in view, from the body; inf if none), bearing (its direction
+    in the robot's frame)."""
+    pose = np.asarray(pose, float)
+    goal_xy = np.asarray(goal_xy, float)
+    to_goal = goal_xy - pose[:2]
+    theta_goal = math.atan2(to_goal[1], to_goal[0])
+    v_att = params.k_att * math.hypot(*to_goal)                                  # eq. 13
+    obstacles_W = np.asarray(obstacles_W, float).reshape(-1, 2)
+    rel = obstacles_W - pose[:2]
+    d = np.hypot(rel[:, 0], rel[:, 1]) - body_radius
+    bearing = wrap_angle(np.arctan2(rel[:, 1], rel[:, 0]) - pose[2])
+    view = np.abs(bearing) < math.radians(params.field_of_view_deg)
+    distance, nearest_bearing = math.inf, 0.0
+    if view.any():
+        k = int(np.argmin(np.where(view, d, np.inf)))
+        distance, nearest_bearing = float(d[k]), float(bearing[k])
+    active = distance < params.d_0
+    if active:
+        near = view & (d < params.d_0)
+        dd = np.maximum(d[near], 1e-3)
+        v_rep = float(np.sum(0.5 * params.k_rep * (1 / dd - 1 / params.d_0) / dd**2))  # eq. 15
+        steer = math.radians(params.steer_deg)
+        theta_target = theta_goal + (steer if nearest_bearing < 0 else -steer)    # SPEC §7
+    else:
+        v_rep = 0.0
+        theta_target = theta_goal
+    error = float(wrap_angle(pose[2] - theta_target))
+    omega = -params.k_att * error                                                # eq. 14 / 16
+    v = min(max(v_att - v_rep, 0.0), robot.max_linear_speed) * max(0.0, math.cos(error))
+    omega = min(max(omega, -robot.max_angular_speed), robot.max_angular_speed)
+    return {"v": v, "omega": omega, "active": active, "distance": distance,
+            "bearing": nearest_bearing}
+
+
+def sonar_points_W(ranges, poses, positions_B, yaws_B) -> np.ndarray:
+    """World (x, y) of each ranger's echo along its axis, for the base poses (k, 3) it was
+    measured at; rows with no echo (NaN) left out."""
+    ranges = np.asarray(ranges, float)
+    poses = np.asarray(poses, float).reshape(-1, 3)
+    ok = np.isfinite(ranges) & np.all(np.isfinite(poses), axis=1)
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    px, py = positions_B[:, 0], positions_B[:, 1]
+    yaw = poses[:, 2] + yaws_B
+    x = poses[:, 0] + c * px - s * py + ranges * np.cos(yaw)
+    y = poses[:, 1] + s * px + c * py + ranges * np.sin(yaw)
+    return np.column_stack([x, y])[ok]
+
+
+@dc.dataclass
+class FieldState:
+    laser_points: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 2)))
+    laser_frame: int = -1
+    laser_time: float = math.nan
+    sonar_points: np.ndarray = dc.field(default_factory=lambda: np.full((0, 2), np.nan))
+    sonar_times: np.ndarray = dc.field(default_factory=lambda: np.zeros(0))
+    history: list = dc.field(default_factory=list)       # [(t, pose)] of the last 0.5 s
+    command: tuple = (0.0, 0.0)
+    active: bool = False
+    distance: float = math.inf
+    local_minimum: bool = False
+    window: tuple = (math.nan, math.inf, None)            # (start time, distance then, reference)
+
+    def obstacles(self, now: float, memory: float) -> np.ndarray:
+        fresh = np.isfinite(self.sonar_times) & (now - self.sonar_times <= memory)
+        sonar = self.sonar_points[fresh & np.all(np.isfinite(self.sonar_points), axis=1)]
+        laser = self.laser_points if now - self.laser_time <= memory else np.zeros((0, 2))
+        return np.vstack([laser, sonar])
+
+
+class PotentialField(LeafSystem):
+    """The potential field of §4 on the obstacles that the laser and the sonar ring see.
+
+    .. pydrake_system::
+
+        name: PotentialField
+        input_ports:
+        - pose
+        - reference_pose
+        - scan
+        - sonar_ranges
+        - sonar_times
+        output_ports:
+        - twist
+        - status
+        - obstacles
+
+    - ``pose``: the pose estimate; ``reference_pose``: the goal it attracts to
+      (the planner's current reference pose).
+    - ``scan``: the LMS frames (the sweep's and the fixed-pitch ones after it);
+      returns between ``z_min`` and ``z_max`` above the floor are obstacles.
+    - ``sonar_ranges`` / ``sonar_times``: the ring's last echoes and their times.
+    - ``twist``: (v, ω) of eq. 13–16; ``status``: (active, distance from the
+      body to the nearest obstacle in view [m], local_minimum, time of the
+      last laser frame, time of the last sonar echo).
+    - ``obstacles``: the obstacle points now, (n, 2) world (abstract).
+    """
+
+    def __init__(self, *, params: NavigationParams, robot: RobotParams, geometry, period: float,
+                 z_min: float = 0.05, z_max: float | None = None):
+        LeafSystem.__init__(self)
+        self.params, self.robot, self.geometry = params, robot, geometry
+        self.body_radius = geometry.footprint_radius
+        self.z_min = z_min
+        self.z_max = geometry.height + 0.05 if z_max is None else z_max
+        names = list(geometry.sonars)
+        self.sonar_positions = np.array([geometry.sonars[n][0] for n in names]).reshape(-1, 3)
+        self.sonar_yaws = np.array([geometry.sonars[n][1] for n in names])
+        self._pose = self.DeclareVectorInputPort("pose", 3)
+        self._reference = self.DeclareVectorInputPort("reference_pose", 3)
+        self._scan = self.DeclareAbstractInputPort("scan", Value(LaserScan()))
+        self._sonar_ranges = self.DeclareVectorInputPort("sonar_ranges", len(names))
+        self._sonar_times = self.DeclareVectorInputPort("sonar_times", len(names))
+        initial = FieldState(sonar_points=np.full((len(names), 2), np.nan),
+                             sonar_times=np.full(len(names), np.nan))
+        self._state = self.DeclareAbstractState(Value(initial))
+        ticket = {self.abstract_state_ticket(self._state)}
+        self.DeclareVectorOutputPort("twist", BasicVector(2), lambda c, o: o.SetFromVector(
+            self._get(c).command), prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("status", BasicVector(5), self._calc_status,
+                                     prerequisites_of_calc=ticket)
+        self.DeclareAbstractOutputPort(
+            "obstacles", lambda: Value(np.zeros((0, 2))), self._calc_obstacles,
+            prerequisites_of_calc={self.abstract_state_ticket(self._state),
+                                   self.time_ticket()})
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
+
+    def _get(self, context) -> FieldState:
+        return context.get_abstract_state(int(self._state)).get_value()
+
+    def _calc_status(self, context, out):
+        s = self._get(context)
+        last_sonar = np.nanmax(s.sonar_times) if np.isfinite(s.sonar_times).any() else math.nan
+        out.SetFromVector([float(s.active), s.distance, float(s.local_minimum), s.laser_time,
+                           last_sonar])
+
+    def _calc_obstacles(self, context, out):
+        out.set_value(self._get(context).obstacles(context.get_time(), self.params.obstacle_memory))
+
+    def _pose_at(self, s: FieldState, times, pose_now):
+        from mssr_drake.systems.projection import _poses_at
+
+        if len(s.history) < 2:
+            return np.broadcast_to(pose_now, np.shape(times) + (3,))
+        return _poses_at(s.history, times)
+
+    def _update(self, context, state):
+        from mssr_drake.systems.projection import points_from_scan
+
+        old = self._get(context)
+        now = context.get_time()
+        pose = np.asarray(self._pose.Eval(context), float)
+        s = dc.replace(old, sonar_points=old.sonar_points.copy(),
+                       sonar_times=old.sonar_times.copy(),
+                       history=[h for h in old.history if h[0] > now - 0.5] + [(now, pose)])
+        scan = self._scan.Eval(context)
+        if scan.frame >= 0 and scan.frame != s.laser_frame:
+            poses = self._pose_at(s, scan.beam_times, pose)
+            points = points_from_scan(scan, poses, self.geometry)
+            keep = np.all(np.isfinite(points), axis=1) & (points[:, 2] >= self.z_min) \
+                & (points[:, 2] <= self.z_max)
+            s.laser_points, s.laser_frame, s.laser_time = points[keep, :2], scan.frame, scan.time
+        times = np.asarray(self._sonar_times.Eval(context), float)
+        new = np.isfinite(times) & ~(times == s.sonar_times)
+        if new.any():
+            ranges = np.asarray(self._sonar_ranges.Eval(context), float)
+            for k in np.nonzero(new)[0]:
+                p = self._pose_at(s, np.array([times[k]]), pose)[0]
+                pts = sonar_points_W(ranges[k:k + 1], p[None], self.sonar_positions[k:k + 1],
+                                     self.sonar_yaws[k:k + 1])
+                s.sonar_points[k] = pts[0] if len(pts) else (np.nan, np.nan)
+                s.sonar_times[k] = times[k]
+        reference = np.asarray(self._reference.Eval(context), float)
+        obstacles = s.obstacles(now, self.params.obstacle_memory)
+        cmd = potential_field_command(pose, reference[:2], obstacles, self.params, self.robot,
+                                      self.body_radius)
+        s.command, s.active, s.distance = (cmd["v"], cmd["omega"]), cmd["active"], cmd["distance"]
+        # Local minima: no progress towards the reference while the field steers.
+        to_ref = math.hypot(*(reference[:2] - pose[:2]))
+        start, d_then, ref_then = s.window
+        same_ref = ref_then is not None and np.allclose(ref_then, reference[:2])
+        if not cmd["active"] or not same_ref or not math.isfinite(start):
+            s.window, s.local_minimum = (now, to_ref, reference[:2].copy()), False
+        elif now - start >= self.params.stall_time:
+            s.local_minimum = d_then - to_ref < self.params.stall_progress
+            s.window = (now, to_ref, reference[:2].copy())
+        state.get_mutable_abstract_state(int(self._state)).set_value(s)
