@@ -6,7 +6,7 @@ OUT    ?= results
 
 BENCH_VENV ?= .venv-bench
 
-.PHONY: demo test stability fig5 fig11 bench clean
+.PHONY: demo test stability fig5 fig11 fig12 fig13 bench clean
 
 $(BIN)/mssr: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -14,9 +14,10 @@ $(BIN)/mssr: pyproject.toml
 	$(BIN)/pip install --quiet -e '.[test]'
 	touch $@
 
-# The main job. Until the navigation issue lands it is the fig. 12 experiment.
+# The main job: navigation on the built-in default scenario (fig. 13's arch run):
+# the 3D scan, the map, the plan, the drive with the EKF in the loop.
 demo: $(BIN)/mssr
-	$(BIN)/mssr experiment fig12 --out $(OUT)/fig12
+	$(BIN)/mssr navigate --out $(OUT)/demo
 
 test: $(BIN)/mssr
 	$(BIN)/python -m pytest -q
@@ -29,6 +30,12 @@ fig5: $(BIN)/mssr
 
 fig11: $(BIN)/mssr
 	$(BIN)/mssr experiment fig11 --out $(OUT)/fig11
+
+fig12: $(BIN)/mssr
+	$(BIN)/mssr experiment fig12 --out $(OUT)/fig12
+
+fig13: $(BIN)/mssr
+	$(BIN)/mssr experiment fig13 --out $(OUT)/fig13
 
 # The benchmarks, in a venv of their own: the peers they measure against
 # (benchmarks/requirements.txt) are not the package's dependencies.

@@ -78,3 +78,56 @@ montecarlo_noise:
   stop_at_goal: false
   # A goal tolerance a noisy pose can meet (see the stability analysis, f).
   controller: {position_tolerance: 0.02, heading_tolerance_deg: 2.0}
+
+# Fig. 13–14 (§6): navigation in the arch corridor from (0, 0, 0) to (0, 7, 0)
+# on the 2D map made from the 3D scan taken at the start (the robot stands
+# during the 10 s sweep, then plans and drives with the EKF in the loop).
+# `mssr experiment fig13` runs these three.
+fig13_arch:
+  world: arch_corridor
+  initial_pose: {x: 0.0, y: 0.0, theta_deg: 0.0}
+  goal_pose: {x: 0.0, y: 7.0, theta_deg: 0.0}
+  simulation_duration: 90.0
+  controller: {position_tolerance: 0.05, heading_tolerance_deg: 3.0, final_alignment: true}
+  scanner: {mode: sweep, field_of_view_deg: 180.0, sweep_start_time: 3.0}
+  map: {origin_x: -3.0, origin_y: -2.0, width: 6.0, height: 11.0}
+  ekf: {enabled: true}
+  navigation: {enabled: true}
+# The same route with a low crate on it: below the height band, so not in the
+# map; the sonar and the laser see it and the potential field avoids it.
+fig13_arch_obstacle:
+  world: arch_corridor_obstacle
+  initial_pose: {x: 0.0, y: 0.0, theta_deg: 0.0}
+  goal_pose: {x: 0.0, y: 7.0, theta_deg: 0.0}
+  simulation_duration: 90.0
+  controller: {position_tolerance: 0.05, heading_tolerance_deg: 3.0, final_alignment: true}
+  scanner: {mode: sweep, field_of_view_deg: 180.0, sweep_start_time: 3.0}
+  map: {origin_x: -3.0, origin_y: -2.0, width: 6.0, height: 11.0}
+  ekf: {enabled: true}
+  navigation: {enabled: true}
+# The same map made from a single 2D scan at the laser's 0.40 m instead of the
+# height band: the gate's posts are all it shows, so the path goes through the
+# gate and the robot, taller than the crossbar, hits it.
+fig13_arch_2d_only:
+  world: arch_corridor
+  initial_pose: {x: 0.0, y: 0.0, theta_deg: 0.0}
+  goal_pose: {x: 0.0, y: 7.0, theta_deg: 0.0}
+  simulation_duration: 90.0
+  controller: {position_tolerance: 0.05, heading_tolerance_deg: 3.0, final_alignment: true}
+  scanner: {mode: fixed, fixed_pitch_deg: 0.0, field_of_view_deg: 180.0}
+  map: {origin_x: -3.0, origin_y: -2.0, width: 6.0, height: 11.0, height_band_min: 0.3,
+        height_band_max: 0.5, frames: all}
+  ekf: {enabled: true}
+  navigation: {enabled: true}
+
+# The built-in default of `mssr navigate` (and `make demo`): fig. 13's arch run;
+# --world/--start/--goal replace its world (the map then covers that world) and poses.
+navigate:
+  world: arch_corridor
+  initial_pose: {x: 0.0, y: 0.0, theta_deg: 0.0}
+  goal_pose: {x: 0.0, y: 7.0, theta_deg: 0.0}
+  simulation_duration: 120.0
+  controller: {position_tolerance: 0.05, heading_tolerance_deg: 3.0, final_alignment: true}
+  scanner: {mode: sweep, field_of_view_deg: 180.0, sweep_start_time: 3.0}
+  ekf: {enabled: true}
+  navigation: {enabled: true}

@@ -99,6 +99,33 @@ def _cmd_fig11(args) -> int:
     return 0 if summary["reached_goal"] else 1
 
 
+def _cmd_fig13(args) -> int:
+    from mssr_drake.experiments.navigation import run_fig13
+
+    _prepare_out(args.out)
+    summary = run_fig13(args.out, scenario_file=args.scenario_file, overrides=args.overrides)
+    _print_summary(summary, args.out)
+    runs = {r["name"]: r for r in summary["runs"]}
+    ok = all(runs[n]["reached_goal"] and runs[n]["collisions"] == 0
+             for n in ("arch", "arch+obstacle"))
+    return 0 if ok else 1
+
+
+def _cmd_navigate(args) -> int:
+    from mssr_drake.experiments.navigation import DEFAULT_NAVIGATION_SCENARIO, run_navigate
+
+    _prepare_out(args.out)
+    summary = run_navigate(args.out, world=args.world, start=args.start, goal=args.goal,
+                           scenario_file=args.scenario_file,
+                           scenario_name=args.scenario_name or DEFAULT_NAVIGATION_SCENARIO,
+                           overrides=args.overrides)
+    _print_summary(summary, args.out)
+    if not summary["reached_goal"]:
+        print(f"mssr: the goal was not reached: {summary.get('failure', '')}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def _pose(text: str):
     try:
         values = [float(v) for v in text.split(",")]
@@ -255,6 +282,13 @@ def make_parser() -> argparse.ArgumentParser:
     _add_scenario_options(fig11, with_name=False)
     fig11.set_defaults(run=_cmd_fig11)
 
+    fig13 = experiments.add_parser(
+        "fig13", help="fig. 13-14: navigation through the arch corridor on the 3D scan's map "
+                      "(arch, arch+obstacle, arch_2d_only)")
+    _add_out(fig13)
+    _add_scenario_options(fig13, with_name=False)
+    fig13.set_defaults(run=_cmd_fig13)
+
     fig5 = experiments.add_parser(
         "fig5", help="fig. 4-5: the 3D sweep in the arch corridor, its band, the 3D vs 2D map")
     _add_out(fig5)
@@ -269,6 +303,19 @@ def make_parser() -> argparse.ArgumentParser:
     _add_out(mapping)
     _add_scenario_options(mapping)
     mapping.set_defaults(run=_cmd_map)
+
+    navigate = commands.add_parser(
+        "navigate", help="scan, map, plan and drive to a goal with the EKF in the loop")
+    navigate.add_argument("--world", default=None,
+                          help="an SDF world (a path, or a name in models/worlds/); default: "
+                               "the scenario's")
+    navigate.add_argument("--start", type=_pose, default=None, metavar="x,y,theta_deg",
+                          help="the start pose (default: the scenario's)")
+    navigate.add_argument("--goal", type=_pose, default=None, metavar="x,y,theta_deg",
+                          help="the goal pose (default: the scenario's)")
+    _add_out(navigate)
+    _add_scenario_options(navigate)
+    navigate.set_defaults(run=_cmd_navigate)
 
     montecarlo = commands.add_parser("montecarlo", help="a Monte Carlo study over many samples")
     montecarlo.add_argument("study", choices=["ekf", "noise"],

@@ -188,7 +188,8 @@ def _add_map_navigation(builder, scenario, geometry, controller, projector, scan
         plan_time=plan_time(scenario),
         robot_radius=geometry.footprint_radius + nav.inflation_margin, margin=nav.planner_margin,
         waypoint_tolerance=nav.waypoint_tolerance, replan_period=nav.replan_period,
-        unknown_is_free=nav.unknown_is_free))
+        unknown_is_free=nav.unknown_is_free, block_distance=geometry.footprint_radius,
+        face_goal=nav.face_goal_before_scan))
     field = builder.AddNamedSystem("potential_field", PotentialField(
         params=nav, robot=scenario.robot, geometry=geometry, period=period))
     safety = builder.AddNamedSystem("safety", SafetyArbiter(

@@ -241,6 +241,10 @@ class NavigationParams:
     stall_progress: float = dc.field(default=0.1, metadata=_positive("m"))
     # How long a sensed obstacle point is remembered by the potential field [s].
     obstacle_memory: float = dc.field(default=0.7, metadata=_positive("s"))
+    # Sonar sees the near obstacles (§4): an echo farther than this [m] is not one. (Its
+    # place is only known to within the beam, ±27.5°: far echoes would smear across
+    # the way.)
+    sonar_obstacle_range: float = dc.field(default=1.5, metadata=_positive("m"))
     # --- safety
     max_linear_acceleration: float = dc.field(default=0.5, metadata=_positive("m/s^2"))
     max_angular_acceleration: float = dc.field(default=3.0, metadata=_positive("rad/s^2"))
@@ -249,8 +253,11 @@ class NavigationParams:
     stop_distance: float = dc.field(default=0.1, metadata=_positive("m"))
     # A pose estimate or sensor older than this [s] ramps the speed to zero.
     watchdog_timeout: float = dc.field(default=0.5, metadata=_positive("s"))
-    # The start's 3D scan: the robot stands while the scanner sweeps, then plans.
+    # The start's 3D scan: the robot stands while the scanner sweeps, then plans; before
+    # the sweep (scanner.sweep_start_time) it turns to face the goal, so that the scan's
+    # half-space covers the way ahead.
     plan_after_sweep: bool = True
+    face_goal_before_scan: bool = True
 
 
 @dc.dataclass

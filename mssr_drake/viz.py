@@ -95,3 +95,35 @@ def sweep_replay_html(world: World, cloud, pose, path: str | Path, *, frame_time
     meshcat.SetCameraPose(base - 4.0 * ahead + [0, 0, 4.5], base + 3.0 * ahead + [0, 0, 0.5])
     html = meshcat.StaticHtml()
     return write_bytes_atomic(path, html.encode())
+
+
+def drive_replay_html(world: World, t, poses, path: str | Path, *, planned_xy=None,
+                      height: float = 1.1, frames_per_second: float = 10.0) -> Path:
+    """Writes an offline HTML replay of a drive: the robot moves along ``poses`` (N, 3) at
+    times ``t``, over the world, with the planned path (k, 2) drawn on the floor."""
+    from pydrake.geometry import MeshcatAnimation, Rgba
+    from pydrake.math import RigidTransform, RotationMatrix
+
+    meshcat = _meshcat()
+    draw_world(meshcat, world)
+    draw_robot(meshcat, poses[0], height=height)
+    if planned_xy is not None and len(planned_xy) > 1:
+        line = np.vstack([np.asarray(planned_xy, float).T, np.full(len(planned_xy), 0.02)])
+        meshcat.SetLine("plan", line, 3.0, Rgba(0.1, 0.6, 0.1, 1.0))
+    trail = np.vstack([np.asarray(poses, float)[:, :2].T, np.full(len(poses), 0.03)])
+    meshcat.SetLine("driven", trail, 2.0, Rgba(0.2, 0.2, 0.9, 1.0))
+    animation = MeshcatAnimation(frames_per_second)
+    t = np.asarray(t, float)
+    frame_times = np.arange(0.0, t[-1] + 1e-9, 1.0 / frames_per_second)
+    for k, tk in enumerate(frame_times):
+        i = min(int(np.searchsorted(t, tk)), len(t) - 1)
+        x, y, th = poses[i]
+        animation.SetTransform(k, "robot", RigidTransform(RotationMatrix.MakeZRotation(th),
+                                                          [x, y, height / 2]))
+    meshcat.SetAnimation(animation)
+    lo, hi = world.xy_bounds()
+    centre = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, 0.0])
+    span = float(max(hi[0] - lo[0], hi[1] - lo[1]))
+    meshcat.SetCameraPose(centre + [0.0, -0.9 * span, 0.9 * span], centre)
+    html = meshcat.StaticHtml()
+    return write_bytes_atomic(path, html.encode())

@@ -402,3 +402,79 @@ def _robot_extent(path: Path) -> tuple[float, float]:
         raise WorldError(f"{path}: the robot has no collision geometry")
     corners = np.concatenate(corners)
     return float(corners[:, 2].max()), float(np.max(np.hypot(corners[:, 0], corners[:, 1])))
+
+
+class ClearanceChecker:
+    """The robot's collision geometry (its SDF) against the world's, at given poses.
+
+    ``clearance(pose)`` is SceneGraph's signed distance between the robot and the
+    nearest world geometry other than the ground (negative: they overlap by that
+    much), capped at ``max_distance``, with that geometry's name. The robot's base
+    stands 2 mm above the floor, so the wheels do not touch it.
+    """
+
+    def __init__(self, world_path: str | Path, robot_path: str | Path = ROBOT_SDF, *,
+                 max_distance: float = 2.0, ground_height: float = 0.01):
+        from pydrake.multibody.parsing import Parser
+        from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+        from pydrake.systems.framework import DiagramBuilder
+
+        self.max_distance = max_distance
+        with quiet_drake():
+            builder = DiagramBuilder()
+            self.plant, self.scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+            parser = Parser(self.plant)
+            parser.AddModels(str(world_path))
+            (robot,) = parser.AddModels(str(robot_path))
+            self.plant.Finalize()
+            self.diagram = builder.Build()
+        self.context = self.diagram.CreateDefaultContext()
+        self.plant_context = self.plant.GetMyMutableContextFromRoot(self.context)
+        self.sg_context = self.scene_graph.GetMyContextFromRoot(self.context)
+        self.base = self.plant.GetBodyByName("base_link", robot)
+        self.robot_ids = set()
+        for body_index in self.plant.GetBodyIndices(robot):
+            self.robot_ids.update(self.plant.GetCollisionGeometriesForBody(
+                self.plant.get_body(body_index)))
+        query = self.scene_graph.get_query_output_port().Eval(self.sg_context)
+        inspector = query.inspector()
+        self.ground = set()
+        for gid in inspector.GetAllGeometryIds():
+            if gid in self.robot_ids:
+                continue
+            converted = _shape_to_primitive(inspector.GetShape(gid))
+            if converted is None:
+                continue
+            if converted[0] == HALFSPACE:
+                self.ground.add(gid)
+                continue
+            X = query.GetPoseInWorld(gid)
+            prims = Primitives([converted[0]], [X.rotation().matrix()], [X.translation()],
+                               [converted[1]])
+            if prims.corners_W[0][:, 2].max() <= ground_height:
+                self.ground.add(gid)
+
+    def clearance(self, pose) -> tuple[float, str]:
+        from pydrake.math import RigidTransform, RotationMatrix
+
+        self.plant.SetFreeBodyPose(
+            self.plant_context, self.base,
+            RigidTransform(RotationMatrix.MakeZRotation(float(pose[2])),
+                           [float(pose[0]), float(pose[1]), 0.002]))
+        query = self.scene_graph.get_query_output_port().Eval(self.sg_context)
+        best, name = self.max_distance, ""
+        for pair in query.ComputeSignedDistancePairwiseClosestPoints(self.max_distance):
+            a, b = pair.id_A in self.robot_ids, pair.id_B in self.robot_ids
+            if a == b:
+                continue
+            other = pair.id_B if a else pair.id_A
+            if other in self.ground:
+                continue
+            if pair.distance < best:
+                best, name = float(pair.distance), query.inspector().GetName(other)
+        return best, name
+
+    def along(self, poses) -> tuple[np.ndarray, list]:
+        """The clearance and the nearest geometry's name at each pose (N, 3)."""
+        out = [self.clearance(p) for p in np.asarray(poses, float).reshape(-1, 3)]
+        return np.array([o[0] for o in out]), [o[1] for o in out]

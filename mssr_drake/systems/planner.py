@@ -257,6 +257,7 @@ class PlannerState:
     reference: np.ndarray = dc.field(default_factory=lambda: np.full(3, np.nan))
     message: str = ""
     first_plan_length: float = math.nan
+    first_plan_points: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 2)))
     last_replan: float = -math.inf
     map_occupied: int = -1
     # the obstacle points sensed so far (world (x, y)), kept for the plans after
@@ -291,18 +292,24 @@ class GlobalPlanner(LeafSystem):
     - ``plan``: the :class:`PlannerState` (path, waypoints, status, replans).
     - ``planner_status``: (status code, replans, reference index, path length).
 
-    It plans at ``plan_time`` (when the start's 3D scan is in the map), moves to
-    the next reference pose within ``waypoint_tolerance``, and replans (at most
-    every ``replan_period``) when a sensed obstacle comes within the robot's
-    radius of the rest of the path, when the map changed under it, or on a
-    local minimum; the obstacles sensed are remembered for the plans after.
+    Until ``plan_time`` (when the start's 3D scan is in the map) the reference
+    is the start position turned to face the goal (``face_goal``: the scan
+    covers the half-space ahead, so it looks where the robot will go). It then
+    plans, moves to the next reference pose within ``waypoint_tolerance``, and
+    replans (at most every ``replan_period``) when a sensed obstacle comes
+    within ``block_distance`` of the rest of the path, when the map changed
+    under it, or on a local minimum; the obstacles sensed are remembered for the
+    plans after.
     """
 
     def __init__(self, *, goal_pose, period: float, plan_time: float, robot_radius: float,
                  margin: float, waypoint_tolerance: float, replan_period: float,
-                 unknown_is_free: bool = True):
+                 unknown_is_free: bool = True, block_distance: float | None = None,
+                 face_goal: bool = True):
         LeafSystem.__init__(self)
         self.goal = np.asarray(goal_pose, float)
+        self.block_distance = robot_radius if block_distance is None else block_distance
+        self.face_goal = face_goal
         self.plan_time, self.robot_radius, self.margin = plan_time, robot_radius, margin
         self.tolerance, self.replan_period = waypoint_tolerance, replan_period
         self.unknown_is_free = unknown_is_free
@@ -356,6 +363,10 @@ class GlobalPlanner(LeafSystem):
         s = dc.replace(old, reference=old.reference.copy())
         pose = np.asarray(self._pose.Eval(context))
         now = context.get_time()
+        if s.status == WAITING and not np.all(np.isfinite(s.reference)):
+            s.reference = pose.copy()
+            if self.face_goal and math.hypot(*(self.goal[:2] - pose[:2])) > 1e-6:
+                s.reference[2] = math.atan2(self.goal[1] - pose[1], self.goal[0] - pose[0])
         if s.status == WAITING and now >= self.plan_time - 1e-9:
             grid = self._map.Eval(context)
             s.map_occupied = int(grid.occupied().sum())
@@ -365,7 +376,7 @@ class GlobalPlanner(LeafSystem):
                 s.reference = pose.copy()
             else:
                 s.status, s.plan, s.index = FOLLOWING, plan, 0
-                s.first_plan_length = plan.length
+                s.first_plan_length, s.first_plan_points = plan.length, plan.points.copy()
                 s.reference = plan.waypoints[0].copy()
         elif s.status == FOLLOWING:
             last = len(s.plan.waypoints) - 1
@@ -381,7 +392,7 @@ class GlobalPlanner(LeafSystem):
                 grid = self._map.Eval(context)
                 occupied = int(grid.occupied().sum())
                 why = None
-                if points_near_path(rest, sensed, self.robot_radius):
+                if points_near_path(rest, sensed, self.block_distance):
                     why = "an obstacle sensed on the path"
                 elif self._field_status.Eval(context)[2] > 0.5:
                     why = "no progress (a local minimum of the potential field)"

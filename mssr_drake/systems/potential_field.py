@@ -124,7 +124,9 @@ class PotentialField(LeafSystem):
       (the planner's current reference pose).
     - ``scan``: the LMS frames (the sweep's and the fixed-pitch ones after it);
       returns between ``z_min`` and ``z_max`` above the floor are obstacles.
-    - ``sonar_ranges`` / ``sonar_times``: the ring's last echoes and their times.
+    - ``sonar_ranges`` / ``sonar_times``: the ring's last echoes and their times
+      (an echo beyond ``sonar_obstacle_range`` is not an obstacle: the near ones
+      are the sonar's, the far ones the laser's).
     - ``twist``: (v, ω) of eq. 13–16; ``status``: (active, distance from the
       body to the nearest obstacle in view [m], local_minimum, time of the
       last laser frame, time of the last sonar echo).
@@ -191,7 +193,7 @@ class PotentialField(LeafSystem):
         scan = self._scan.Eval(context)
         if scan.frame >= 0 and scan.frame != s.laser_frame:
             poses = self._pose_at(s, scan.beam_times, pose)
-            points = points_from_scan(scan, poses, self.geometry)
+            points, _, _ = points_from_scan(scan, poses, self.geometry)
             keep = np.all(np.isfinite(points), axis=1) & (points[:, 2] >= self.z_min) \
                 & (points[:, 2] <= self.z_max)
             s.laser_points, s.laser_frame, s.laser_time = points[keep, :2], scan.frame, scan.time
@@ -199,6 +201,7 @@ class PotentialField(LeafSystem):
         new = np.isfinite(times) & ~(times == s.sonar_times)
         if new.any():
             ranges = np.asarray(self._sonar_ranges.Eval(context), float)
+            ranges = np.where(ranges <= self.params.sonar_obstacle_range, ranges, np.nan)
             for k in np.nonzero(new)[0]:
                 p = self._pose_at(s, np.array([times[k]]), pose)[0]
                 pts = sonar_points_W(ranges[k:k + 1], p[None], self.sonar_positions[k:k + 1],

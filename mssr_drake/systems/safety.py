@@ -7,8 +7,9 @@
 - a stop zone: no forward motion while an obstacle is within ``stop_distance``
   ahead of the body in its width, and no more speed than stops the robot
   within what is left of its braking distance;
-- a watchdog: a pose estimate or sensor older than ``watchdog_timeout`` ramps
-  the speed to zero at the deceleration limit (and holds it there).
+- a watchdog: a pose estimate or sensor that stopped coming (its latest older
+  than ``watchdog_timeout``) ramps the speed to zero at the deceleration limit
+  (and holds it there until it comes again).
 """
 
 import math
@@ -111,11 +112,9 @@ class SafetyArbiter(LeafSystem):
             times.append(float(self._estimate_time.Eval(context)[0]))
         if self.watch_sensors:
             times += [status[3], status[4]]
-        for t in times:
-            age = now - t if math.isfinite(t) else now   # not started yet: aged from t = 0
-            if age > timeout:
-                return True
-        return False
+        # A stream that has not started yet (the laser before its sweep) is not stale: it
+        # is one that stopped that trips the watchdog.
+        return any(math.isfinite(t) and now - t > timeout for t in times)
 
     def _update(self, context, discrete_state):
         previous = context.get_discrete_state(self._state).value()[0:2]

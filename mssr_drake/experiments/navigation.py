@@ -1,0 +1,263 @@
+"""Map-based navigation (§4, §6 fig. 13–14): scan, map, plan, drive with the EKF in the loop.
+
+:func:`run_navigation` runs one scenario with ``navigation.enabled`` and
+returns its logs and metrics; :func:`write_navigation_run` writes one run's
+``log.csv``, ``trajectory.png`` and ``replay.html``. ``mssr navigate`` is one
+run in any world; ``mssr experiment fig13`` is the paper's three:
+
+- ``arch``: ``arch_corridor.sdf`` from (0, 0, 0) to (0, 7, 0) on the 2D map
+  from the 3D scan taken at the start (the gate's crossbar is in the band);
+- ``arch+obstacle``: the same with a low crate on the route, below the band
+  and so not in the map, that the potential field avoids;
+- ``arch_2d_only``: the same map made from a single 2D scan at 0.40 m instead of
+  the band: the gate looks open, and the robot heads through it.
+
+Collisions are checked against the true geometry with the robot's collision
+geometry from its SDF (:class:`~mssr_drake.world.ClearanceChecker`).
+"""
+
+import copy
+import math
+from pathlib import Path
+
+import numpy as np
+
+from mssr_drake.navigation import initial_grid
+from mssr_drake.plotting import draw_pose, plt
+from mssr_drake.results import save_figure, write_csv, write_json
+from mssr_drake.scenario import Scenario, ScenarioError, load_scenario
+from mssr_drake.simulation import build_closed_loop, make_simulator
+from mssr_drake.systems.planner import FAILED, REACHED, STATUS_NAMES, PlanningError
+from mssr_drake.world import ClearanceChecker, load_world, resolve_world_path, robot_collisions
+
+#: fig. 13's runs and their scenario names in models/mssr.scenarios.yaml.
+FIG13_RUNS = {"arch": "fig13_arch", "arch+obstacle": "fig13_arch_obstacle",
+              "arch_2d_only": "fig13_arch_2d_only"}
+
+#: The built-in default scenario of ``mssr navigate`` (and of ``make demo``).
+DEFAULT_NAVIGATION_SCENARIO = "navigate"
+
+NAVIGATION_LOGS = ("pose_estimate", "planner_status", "field_status", "safety_status")
+
+
+def check_navigation_scenario(scenario: Scenario) -> None:
+    """Refuses, with one line, a start or goal outside the world or the map or where the
+    robot would stand inside an obstacle."""
+    if scenario.world is None:
+        raise ScenarioError("navigation needs a world (scenario.world or --world)")
+    world_path = resolve_world_path(scenario.world)
+    world = load_world(world_path)
+    grid = initial_grid(scenario)
+    lo, hi = world.xy_bounds()
+    ny, nx = grid.shape
+    g_lo, g_hi = grid.origin, grid.origin + grid.resolution * np.array([nx, ny])
+    for what, pose in (("start", scenario.initial_pose), ("goal", scenario.goal_pose)):
+        p = np.array(pose.to_vector())
+        where = f"{what} ({pose.x:g}, {pose.y:g}, {pose.theta_deg:g}°)"
+        if not np.all(np.isfinite(p)):
+            raise ScenarioError(f"{where}: not finite")
+        if not (lo[0] <= p[0] <= hi[0] and lo[1] <= p[1] <= hi[1]):
+            raise ScenarioError(f"{where}: outside the world (x in [{lo[0]:g}, {hi[0]:g}], "
+                                f"y in [{lo[1]:g}, {hi[1]:g}])")
+        if not (g_lo[0] <= p[0] < g_hi[0] and g_lo[1] <= p[1] < g_hi[1]):
+            raise ScenarioError(f"{where}: outside the map (x in [{g_lo[0]:g}, {g_hi[0]:g}), "
+                                f"y in [{g_lo[1]:g}, {g_hi[1]:g}); see the map keys)")
+        hits = robot_collisions(world_path, p)
+        if hits:
+            name, part, depth = hits[0]
+            raise ScenarioError(f"{where}: the robot would stand inside '{name}': its "
+                                f"{part.split('::')[-1]} overlaps it by {100 * depth:.0f} cm")
+
+
+def collision_events(clearance: np.ndarray) -> int:
+    """How many times the robot came into contact (runs of negative clearance)."""
+    touching = np.asarray(clearance) < 0
+    return int(np.count_nonzero(touching[1:] & ~touching[:-1]) + (1 if touching[:1].any() else 0))
+
+
+def run_navigation(scenario: Scenario) -> dict:
+    """Simulates one navigation run; returns its logs, final plan, map and metrics."""
+    check_navigation_scenario(scenario)
+    s = copy.deepcopy(scenario)
+    s.navigation.enabled = True
+    loop = build_closed_loop(s, extra_logs=NAVIGATION_LOGS)
+    simulator = make_simulator(s, loop)
+    try:
+        simulator.AdvanceTo(s.simulation_duration)
+    except PlanningError as e:
+        raise ScenarioError(str(e)) from None
+    context = simulator.get_context()
+    for logger in loop.loggers.values():   # the final state too (a stop between two logs)
+        logger.ForcedPublish(logger.GetMyContextFromRoot(context))
+    logs = {name: loop.loggers[name].FindLog(context) for name in loop.loggers}
+    t = logs["ground_truth.pose"].sample_times().copy()
+    truth = logs["ground_truth.pose"].data().T.copy()
+    series = {name: log.data().T.copy() for name, log in logs.items()}
+    nav_context = loop.navigation.GetMyContextFromRoot(context)
+    plan = loop.navigation.GetOutputPort("plan").Eval(nav_context)
+    grid = loop.navigation.GetOutputPort("navigation_map").Eval(nav_context)
+    checker = ClearanceChecker(resolve_world_path(s.world))
+    clearance, nearest = checker.along(truth)
+    status = series["planner_status"]
+    code = int(status[-1, 0])
+    goal = np.array(s.goal_pose.to_vector())
+    final_error = float(np.hypot(*(truth[-1, :2] - goal[:2])))
+    reached_time = None
+    hit = np.nonzero(status[:, 0] == REACHED)[0]
+    if len(hit):
+        reached_time = float(t[hit[0]])
+    k_min = int(np.argmin(clearance))
+    metrics = {
+        "reached_goal": code == REACHED,
+        "collisions": collision_events(clearance),
+        "min_clearance_m": float(clearance[k_min]),
+        "min_clearance_geometry": nearest[k_min],
+        "time_s": reached_time if reached_time is not None else float(context.get_time()),
+        "path_length_m": float(np.sum(np.hypot(*np.diff(truth[:, :2], axis=0).T))),
+        "planned_length_m": (float(plan.first_plan_length)
+                             if math.isfinite(plan.first_plan_length) else None),
+        "replans": int(plan.replans),
+        "first_plan": [[round(float(x), 3), round(float(y), 3)] for x, y in plan.first_plan_points],
+        "final_position_error_m": final_error,
+        "planner": STATUS_NAMES[code],
+        "message": plan.message,
+        "field_active_fraction": float(np.mean(series["field_status"][:, 0] > 0.5)),
+    }
+    if code == FAILED:
+        metrics["failure"] = plan.message or "no path to the goal"
+    elif code != REACHED:
+        metrics["failure"] = f"the goal was not reached in {s.simulation_duration:g} s"
+    return {"t": t, "truth": truth, "series": series, "clearance": clearance, "plan": plan,
+            "grid": grid, "metrics": metrics, "scenario": s}
+
+
+def write_navigation_run(run: dict, out: Path, *, name: str, replay: bool = True) -> dict:
+    """One run's log.csv, trajectory.png (and replay.html) into ``out``; its summary row."""
+    out.mkdir(parents=True, exist_ok=True)
+    t, truth, series = run["t"], run["truth"], run["series"]
+    est = series.get("pose_estimate", truth)
+    twist = series["twist_command"]
+    write_csv(out / "log.csv", {
+        "t": t, "x": truth[:, 0], "y": truth[:, 1], "theta": truth[:, 2],
+        "x_estimate": est[:, 0], "y_estimate": est[:, 1], "theta_estimate": est[:, 2],
+        "v": twist[:, 0], "omega": twist[:, 1], "clearance": run["clearance"],
+        "planner_status": series["planner_status"][:, 0],
+        "field_active": series["field_status"][:, 0],
+        "obstacle_distance": np.minimum(series["field_status"][:, 1], 1e6),
+        "stop_zone": series["safety_status"][:, 1], "watchdog": series["safety_status"][:, 2]})
+    plot_runs([(name, run)], out / "trajectory.png", title=f"mssr navigate: {name}")
+    files = ["log.csv", "trajectory.png"]
+    if replay:
+        from mssr_drake.viz import drive_replay_html
+
+        world = load_world(resolve_world_path(run["scenario"].world))
+        drive_replay_html(world, t, truth, out / "replay.html", planned_xy=run["plan"].first_plan_points,
+                          height=1.1)
+        files.append("replay.html")
+    return {"name": name, **run["metrics"], "files": files}
+
+
+def plot_runs(runs, path: Path, *, title: str) -> Path:
+    """Each run's map, plan and trajectories side by side (like fig. 13)."""
+    n = len(runs)
+    fig, axes = plt.subplots(1, n, figsize=(5.2 * n, 6.2), squeeze=False)
+    for ax, (name, run) in zip(axes[0], runs):
+        grid = run["grid"]
+        tri = grid.trinary()
+        image = np.full(tri.shape, 0.8)
+        image[tri == 0] = 1.0
+        image[tri == 1] = 0.0
+        ny, nx = tri.shape
+        extent = [grid.origin[0], grid.origin[0] + nx * grid.resolution,
+                  grid.origin[1], grid.origin[1] + ny * grid.resolution]
+        ax.imshow(image, origin="lower", extent=extent, cmap="gray", vmin=0, vmax=1,
+                  interpolation="nearest")
+        planner = run["plan"]
+        first, last = planner.first_plan_points, planner.plan.points
+        if len(first):
+            ax.plot(first[:, 0], first[:, 1], "--", color="orange", lw=1.2, label="first plan")
+        if len(last) and planner.replans:
+            ax.plot(last[:, 0], last[:, 1], "g--", lw=1.2, label="last plan")
+        truth = run["truth"]
+        collided = run["clearance"] < 0
+        ax.plot(truth[:, 0], truth[:, 1], "b-", lw=2, label="driven (true)")
+        est = run["series"].get("pose_estimate")
+        if est is not None:
+            ax.plot(est[:, 0], est[:, 1], "c:", lw=1.2, label="EKF estimate")
+        if collided.any():
+            ax.plot(truth[collided, 0], truth[collided, 1], "rx", ms=5, label="collision")
+        s = run["scenario"]
+        draw_pose(ax, *s.initial_pose.to_vector(), color="k", label="start")
+        draw_pose(ax, *s.goal_pose.to_vector(), color="m", label="goal")
+        m = run["metrics"]
+        ax.set_title(f"{name}: {'reached' if m['reached_goal'] else 'NOT reached'}, "
+                     f"{m['collisions']} collision(s)\nclearance ≥ {100 * m['min_clearance_m']:.0f}"
+                     f" cm, {m['time_s']:.1f} s, {m['path_length_m']:.1f} m", fontsize=9)
+        lo, hi = load_world(resolve_world_path(s.world)).xy_bounds(0.3)
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        ax.set_aspect("equal")
+        ax.set_xlabel("X [m]")
+        ax.set_ylabel("Y [m]")
+        ax.legend(loc="lower right", fontsize=7)
+    fig.suptitle(title)
+    return save_figure(fig, path)
+
+
+def run_navigate(out, *, world=None, start=None, goal=None, scenario_file=None,
+                 scenario_name=None, overrides=()) -> dict:
+    """``mssr navigate``: one run into ``out`` (log.csv, trajectory.png, replay.html,
+    summary.json)."""
+    out = Path(out)
+    scenario = load_scenario(filename=scenario_file, scenario_name=scenario_name,
+                             scenario_text=list(overrides))
+    if world is not None:
+        scenario.world = str(world)
+        scenario.map.origin_x = scenario.map.origin_y = None
+    if start is not None:
+        scenario.initial_pose.x, scenario.initial_pose.y, scenario.initial_pose.theta_deg = start
+    if goal is not None:
+        scenario.goal_pose.x, scenario.goal_pose.y, scenario.goal_pose.theta_deg = goal
+    if world is not None and (scenario.map.origin_x is None or scenario.map.origin_y is None):
+        lo, hi = load_world(resolve_world_path(scenario.world)).xy_bounds(1.0)
+        scenario.map.origin_x, scenario.map.origin_y = float(lo[0]), float(lo[1])
+        scenario.map.width, scenario.map.height = float(hi[0] - lo[0]), float(hi[1] - lo[1])
+    try:
+        run = run_navigation(scenario)
+    except ScenarioError as e:
+        summary = {"command": "navigate", "world": str(scenario.world), "reached_goal": False,
+                   "error": str(e)}
+        out.mkdir(parents=True, exist_ok=True)
+        write_json(out / "summary.json", summary)
+        raise
+    row = write_navigation_run(run, out, name="navigate")
+    summary = {"command": "navigate", "world": str(scenario.world),
+               "start": _pose_dict(scenario.initial_pose), "goal": _pose_dict(scenario.goal_pose),
+               **{k: v for k, v in row.items() if k != "name"}}
+    write_json(out / "summary.json", summary)
+    return summary
+
+
+def _pose_dict(pose) -> dict:
+    return {"x": pose.x, "y": pose.y, "theta_deg": pose.theta_deg}
+
+
+def run_fig13(out, *, scenario_file=None, overrides=()) -> dict:
+    """Fig. 13–14: the three runs into ``out``/<run>/ and fig13.png, summary.json."""
+    out = Path(out)
+    runs, rows = [], []
+    for name, scenario_name in FIG13_RUNS.items():
+        scenario = load_scenario(filename=scenario_file, scenario_name=scenario_name,
+                                 scenario_text=list(overrides))
+        run = run_navigation(scenario)
+        folder = name.replace("+", "_")
+        row = write_navigation_run(run, out / folder, name=name, replay=name == "arch+obstacle")
+        row["files"] = [f"{folder}/{f}" for f in row["files"]]
+        rows.append(row)
+        runs.append((name, run))
+    figure = plot_runs(runs, out / "fig13.png",
+                       title="Fig. 13: navigation on the 2D map from the 3D scan")
+    summary = {"experiment": "fig13", "runs": rows, "figures": [figure.name],
+               "replay": "arch_obstacle/replay.html"}
+    write_json(out / "summary.json", summary)
+    return summary

@@ -1,0 +1,278 @@
+import json
+import math
+
+import numpy as np
+import pytest
+
+from mssr_drake.cli import main
+from mssr_drake.raycast import BOX, HALFSPACE, Primitives, surface_normals
+from mssr_drake.scenario import NavigationParams, RobotParams, SonarParams, load_scenario
+from mssr_drake.systems.planner import (astar, dilate, inflate, path_waypoints, plan_on_grid,
+                                        points_near_path, smooth_path)
+from mssr_drake.systems.potential_field import potential_field_command, sonar_points_W
+from mssr_drake.systems.projection import OccupancyGrid
+from mssr_drake.systems.safety import free_distance_ahead, limit_twist
+from mssr_drake.systems.sonar import cone_directions, obstacles_for_sonar, sonar_range
+
+
+def _box(center, half, yaw=0.0):
+    c, s = math.cos(yaw), math.sin(yaw)
+    R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+    return BOX, R, np.asarray(center, float), np.asarray(half, float)
+
+
+def _prims(*items):
+    kinds, Rs, ps, hs = zip(*items)
+    return Primitives(list(kinds), list(Rs), list(ps), list(hs))
+
+
+# --- the planner's math
+
+
+def test_dilate_is_a_disk():
+    mask = np.zeros((21, 21), bool)
+    mask[10, 10] = True
+    grown = dilate(mask, 3.0)
+    i, j = np.nonzero(grown)
+    assert grown.sum() == 29 and np.max(np.hypot(i - 10, j - 10)) <= 3.0
+
+
+def test_astar_finds_the_shortest_way_round_a_wall():
+    blocked = np.zeros((30, 30), bool)
+    blocked[15, 0:25] = True             # a wall with a gap at the right end
+    cost = np.ones(blocked.shape)
+    path = astar(blocked, cost, (5, 5), (25, 5))
+    assert path[0] == (5, 5) and path[-1] == (25, 5)
+    assert all(not blocked[c] for c in path)
+    assert any(j >= 25 for i, j in path if i == 15)    # through the gap
+    steps = np.diff(np.array(path), axis=0)
+    assert np.all(np.max(np.abs(steps), axis=1) == 1)  # 8-connected
+    blocked[15, :] = True
+    assert astar(blocked, cost, (5, 5), (25, 5)) is None
+
+
+def test_no_diagonal_through_a_blocked_corner():
+    blocked = np.zeros((3, 3), bool)
+    blocked[0, 1] = blocked[1, 0] = True
+    assert astar(blocked, np.ones((3, 3)), (0, 0), (1, 1)) is None
+
+
+def test_smoothing_keeps_the_corners_only():
+    blocked = np.zeros((30, 30), bool)
+    blocked[10:20, 10:20] = True
+    path = astar(blocked, np.ones(blocked.shape), (5, 15), (25, 15))
+    corners = smooth_path(blocked, path)
+    assert corners[0] == (5, 15) and corners[-1] == (25, 15) and 3 <= len(corners) <= 4
+    assert len(corners) < len(path)
+
+
+def test_waypoints_head_along_their_segments_and_end_at_the_goal():
+    wps = path_waypoints(np.array([[0, 0], [1, 0], [1, 2]]), [1.0, 2.0, 0.5])
+    np.testing.assert_allclose(wps, [[1, 0, 0], [1, 2, 0.5]])
+
+
+def _room_grid(gap: bool):
+    """A 6 m × 6 m room with a wall across at y = 3 (a 1.2 m gap at x ∈ [4.2, 5.4] or none)."""
+    g = OccupancyGrid.empty((0.0, 0.0), 0.05, 6.0, 6.0)
+    xs, ys = g.cell_centres()
+    row = int(3.0 / 0.05)
+    g.hits[row, :] = 5
+    if gap:
+        g.hits[row, (xs > 4.2) & (xs < 5.4)] = 0
+    return g
+
+
+def test_plan_on_grid_goes_through_the_gap_and_clears_the_inflated_wall():
+    plan = plan_on_grid(_room_grid(True), np.zeros((0, 2)), (1.0, 1.0), (1.0, 5.0, 0.0),
+                        robot_radius=0.35, margin=0.2)
+    assert plan is not None
+    np.testing.assert_allclose(plan.points[0], [1, 1])
+    np.testing.assert_allclose(plan.points[-1], [1, 5])
+    crossing = [p for p in plan.points if abs(p[1] - 3.0) < 0.5]
+    assert crossing and all(4.2 + 0.3 <= p[0] <= 5.4 - 0.3 for p in crossing)
+    assert plan.length > 2 * math.hypot(4.55 - 1.0, 2.0) - 1e-9   # at least via the gap
+    assert plan_on_grid(_room_grid(False), np.zeros((0, 2)), (1.0, 1.0), (1.0, 5.0, 0.0),
+                        robot_radius=0.35, margin=0.2) is None
+    # A sensed obstacle in the gap closes it too.
+    assert plan_on_grid(_room_grid(True), np.array([[4.8, 3.0]]), (1.0, 1.0), (1.0, 5.0, 0.0),
+                        robot_radius=0.35, margin=0.2) is None
+
+
+def test_points_near_path():
+    path = np.array([[0.0, 0.0], [2.0, 0.0]])
+    assert points_near_path(path, np.array([[1.0, 0.2]]), 0.3)
+    assert not points_near_path(path, np.array([[1.0, 0.4], [2.5, 0.0]]), 0.3)
+
+
+def test_inflate_blocks_the_radius_and_costs_the_margin():
+    obstacles = np.zeros((41, 41), bool)
+    obstacles[20, 20] = True
+    blocked, cost = inflate(obstacles, 0.05, 0.3, 0.2)
+    assert blocked[20, 26] and not blocked[20, 28]
+    assert cost[20, 30] > 1 and cost[20, 40] == 1
+
+
+# --- the potential field (eq. 13–16)
+
+
+def test_attraction_alone_is_eq_13_14_saturated():
+    p = NavigationParams()
+    robot = RobotParams()
+    cmd = potential_field_command([0, 0, 0], [0.03, 0.0], np.zeros((0, 2)), p, robot, 0.3)
+    assert not cmd["active"] and cmd["v"] == pytest.approx(10 * 0.03) and cmd["omega"] == 0
+    cmd = potential_field_command([0, 0, 0], [0.0, 5.0], np.zeros((0, 2)), p, robot, 0.3)
+    assert cmd["omega"] == robot.max_angular_speed     # −k_att (0 − 90°), saturated
+    assert cmd["v"] == pytest.approx(0.0, abs=1e-12)   # turned 90° away: cos(error) = 0
+
+
+def test_repulsion_steers_60_degrees_away_from_the_obstacle_side():
+    p = NavigationParams()
+    robot = RobotParams(max_angular_speed=100.0)
+    body = 0.3
+    # Goal straight ahead; an obstacle 0.5 m from the body, 20° to the right.
+    obstacle = np.array([[0.8 * math.cos(-0.35), 0.8 * math.sin(-0.35)]])
+    cmd = potential_field_command([0, 0, 0], [5.0, 0.0], obstacle, p, robot, body)
+    assert cmd["active"] and cmd["distance"] == pytest.approx(0.5)
+    assert cmd["omega"] == pytest.approx(10 * math.radians(60))    # θ_obs = θ_g + 60° (left)
+    left = obstacle * [1, -1]
+    cmd = potential_field_command([0, 0, 0], [5.0, 0.0], left, p, robot, body)
+    assert cmd["omega"] == pytest.approx(-10 * math.radians(60))
+    # Eq. 15 slows the robot only once V_rep comes near V_att (eq. 13 is unbounded).
+    near = np.array([[0.3 + 0.12, 0.0]])
+    cmd = potential_field_command([0, 0, 0], [1.0, 0.0], near, p, robot, body)
+    v_rep = 0.5 * 10 * (1 / 0.12 - 1 / 0.7) / 0.12**2
+    assert v_rep > 10 * 1.0 and cmd["v"] == 0.0
+    # Behind the robot (outside ±60°): no repulsion.
+    behind = np.array([[-0.5, 0.0]])
+    assert not potential_field_command([0, 0, 0], [5.0, 0.0], behind, p, robot, body)["active"]
+
+
+def test_sonar_points_along_the_axis():
+    pts = sonar_points_W([1.0, np.nan], np.array([[1.0, 2.0, math.pi / 2]] * 2),
+                         np.array([[0.2, 0.0, 0.2], [0.0, 0.1, 0.2]]), np.array([0.0, 0.5]))
+    np.testing.assert_allclose(pts, [[1.0, 2.0 + 0.2 + 1.0]], atol=1e-12)
+
+
+# --- the sonar ring
+
+
+def test_sonar_ranges_a_wall_ahead_and_misses_an_oblique_one():
+    params = SonarParams(noise_std=0.0)
+    wall = _prims(_box([2.0, 0.0, 1.0], [0.05, 3.0, 1.0]))
+    d = cone_directions(params)
+    r = sonar_range(wall, np.array([0.0, 0.0, 0.22]), d, params, np.ones(len(d)))
+    assert r == pytest.approx(1.95, abs=0.011)
+    # The same wall turned 70°: every ray meets it past the critical incidence.
+    oblique = _prims(_box([2.0, 0.0, 1.0], [0.05, 3.0, 1.0], yaw=math.radians(70)))
+    d0 = cone_directions(SonarParams(cone_half_angle_deg=5.0, rays_azimuth=3))
+    p5 = SonarParams(cone_half_angle_deg=5.0, rays_azimuth=3, noise_std=0.0)
+    assert math.isnan(sonar_range(oblique, np.zeros(3) + [0, 0, 0.22], d0, p5, np.ones(len(d0))))
+    lucky = sonar_range(oblique, np.zeros(3) + [0, 0, 0.22], d0, p5, np.zeros(len(d0)))
+    assert math.isfinite(lucky)      # an echo by chance (uniform < oblique_echo_probability)
+
+
+def test_sonar_does_not_range_the_ground():
+    ground = _prims((HALFSPACE, np.eye(3), np.zeros(3), np.zeros(3)),
+                    _box([0, 0, -0.05], [10, 10, 0.05]), _box([3, 0, 0.5], [0.1, 0.1, 0.5]))
+    seen = obstacles_for_sonar(ground)
+    assert len(seen) == 1 and seen.p_WG[0, 0] == 3
+
+
+def test_surface_normals_of_a_box():
+    prims = _prims(_box([0, 0, 0], [1, 2, 3]))
+    n = surface_normals(prims, [0, 0, -1], np.array([[1.0, 0.5, 0.2], [0.2, -2.0, 1.0],
+                                                     [9, 9, 9]]))
+    np.testing.assert_allclose(n, [[1, 0, 0], [0, -1, 0], [0, 0, 0]], atol=1e-12)
+
+
+# --- safety
+
+
+def test_free_distance_ahead_and_limits():
+    pts = np.array([[1.0, 0.1], [0.8, 0.6], [-1.0, 0.0]])
+    assert free_distance_ahead([0, 0, 0], pts, half_width=0.3, front=0.3) == pytest.approx(0.7)
+    assert free_distance_ahead([0, 0, math.pi], pts, half_width=0.3, front=0.3) == \
+        pytest.approx(0.7)
+    p = NavigationParams(max_linear_acceleration=0.5, max_angular_acceleration=2.0)
+    v, w = limit_twist(5.0, -5.0, (0.0, 0.0), 0.02, p, RobotParams())
+    assert v == pytest.approx(0.01) and w == pytest.approx(-0.04)
+
+
+# --- the experiments and the command
+
+
+@pytest.fixture(scope="module")
+def fig13(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fig13")
+    code = main(["experiment", "fig13", "--out", str(out)])
+    return out, code
+
+
+def test_fig13_runs(fig13):
+    out, code = fig13
+    summary = json.loads((out / "summary.json").read_text())
+    runs = {r["name"]: r for r in summary["runs"]}
+    assert set(runs) == {"arch", "arch+obstacle", "arch_2d_only"}
+    for name in ("arch", "arch+obstacle"):
+        r = runs[name]
+        assert r["reached_goal"] and r["collisions"] == 0, name
+        assert r["min_clearance_m"] > 0.1 and r["time_s"] > 10 and r["path_length_m"] > 7
+        # round the gate: the crossbar is in the 3D scan's map
+        log = np.genfromtxt(out / name.replace("+", "_") / "log.csv", delimiter=",", names=True)
+        crossing = np.abs(log["y"] - 3.5) < 0.2
+        assert np.all(np.abs(log["x"][crossing]) > 0.75), name
+    assert code == 0
+    # 2D only: the map shows the gate open, and the first plan heads through it.
+    r = runs["arch_2d_only"]
+    assert r["planned_length_m"] == pytest.approx(7.0, abs=0.05)
+    first = np.array(r["first_plan"])
+    at_gate = np.interp(3.5, first[:, 1], first[:, 0])
+    assert abs(at_gate) < 0.6
+    for name in ("arch", "arch+obstacle"):
+        first = np.array(runs[name]["first_plan"])
+        assert abs(np.interp(3.5, first[:, 1], first[:, 0])) > 0.75, name
+    assert (out / "fig13.png").read_bytes().startswith(b"\x89PNG")
+    html = (out / "arch_obstacle" / "replay.html").read_text()
+    assert "<html" in html.lower() and "meshcat" in html.lower()
+
+
+def test_navigate_refuses_a_start_inside_an_obstacle(tmp_path, capsys):
+    code = main(["navigate", "--start", "0.7,3.5,0", "--out", str(tmp_path)])
+    assert code == 2 and "inside 'arch_gate::" in capsys.readouterr().err
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["reached_goal"] is False and "inside" in summary["error"]
+
+
+def test_navigate_refuses_a_goal_outside_the_world(tmp_path, capsys):
+    code = main(["navigate", "--goal", "0,20,0", "--out", str(tmp_path)])
+    assert code == 2 and "outside the world" in capsys.readouterr().err
+
+
+def test_navigate_reports_an_unreachable_goal(tmp_path, capsys):
+    """A goal behind a wall across the corridor: the planner finds no path, the run ends
+    early, and the summary says why."""
+    world = tmp_path / "closed.sdf"
+    world.write_text("""<?xml version="1.0"?>
+<sdf version="1.9"><world name="closed">
+  <model name="floor"><static>true</static><link name="l">
+    <collision name="floor"><pose>0 3 -0.05 0 0 0</pose><geometry><box><size>6 10 0.1</size></box></geometry></collision></link></model>
+  <model name="walls"><static>true</static><link name="l">
+    <collision name="south"><pose>0 -1.5 1 0 0 0</pose><geometry><box><size>5 0.1 2</size></box></geometry></collision>
+    <collision name="north"><pose>0 7.5 1 0 0 0</pose><geometry><box><size>5 0.1 2</size></box></geometry></collision>
+    <collision name="west"><pose>-2.5 3 1 0 0 0</pose><geometry><box><size>0.1 9 2</size></box></geometry></collision>
+    <collision name="east"><pose>2.5 3 1 0 0 0</pose><geometry><box><size>0.1 9 2</size></box></geometry></collision>
+    <collision name="across"><pose>0 3 1 0 0 0</pose><geometry><box><size>5 0.1 2</size></box></geometry></collision>
+  </link></model>
+</world></sdf>""")
+    code = main(["navigate", "--world", str(world), "--start", "0,0,90", "--goal", "0,6,90",
+                 "--out", str(tmp_path / "out"), "--set", "simulation_duration: 40.0"])
+    assert code == 1
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["reached_goal"] is False and summary["planner"] == "no path to the goal"
+    assert "no path" in summary["failure"] and summary["time_s"] < 20
+    assert summary["collisions"] == 0
+
+
+def test_navigation_scenario_loads_with_its_keys():
+    s = load_scenario(scenario_name="navigate")
+    assert s.navigation.enabled and s.navigation.d_0 == 0.7 and s.navigation.k_att == 10
