@@ -131,3 +131,14 @@ navigate:
   scanner: {mode: sweep, field_of_view_deg: 180.0, sweep_start_time: 3.0}
   ekf: {enabled: true}
   navigation: {enabled: true}
+
+# `mssr montecarlo navigation`: each sample a random corridor (6 m x 12 m, 2-4
+# boxes, tables or arches between the start (0, 0, 90°) and the goal (0, 9, 90°);
+# mssr_drake/analysis/random_worlds.py), its own sensor noise, the EKF in the loop.
+montecarlo_navigation:
+  world: arch_corridor        # each sample replaces it by its random corridor
+  simulation_duration: 120.0
+  controller: {position_tolerance: 0.05, heading_tolerance_deg: 3.0, final_alignment: true}
+  scanner: {mode: sweep, field_of_view_deg: 180.0, sweep_start_time: 1.0}
+  ekf: {enabled: true}
+  navigation: {enabled: true}

@@ -318,9 +318,10 @@ def make_parser() -> argparse.ArgumentParser:
     navigate.set_defaults(run=_cmd_navigate)
 
     montecarlo = commands.add_parser("montecarlo", help="a Monte Carlo study over many samples")
-    montecarlo.add_argument("study", choices=["ekf", "noise"],
+    montecarlo.add_argument("study", choices=["ekf", "noise", "navigation"],
                             help="ekf: fig. 11's configurations under random noise and odometry "
-                                 "errors; noise: the final error against the noise level")
+                                 "errors; noise: the final error against the noise level; "
+                                 "navigation: random corridors, success and path length")
     montecarlo.add_argument("--runs", type=_positive_int, default=20, help="how many samples")
     montecarlo.add_argument("--seed", type=int, default=0, help="the study's seed")
     montecarlo.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1,

@@ -148,8 +148,8 @@ def summarize(records: list[dict]) -> dict:
     for r in ok:
         for config, metrics in r["metrics"].items():
             for metric, value in metrics.items():
-                if isinstance(value, (int, float)):
-                    configs.setdefault(config, {}).setdefault(metric, []).append(value)
+                if isinstance(value, (int, float)):   # a flag (bool) counts as 0 or 1
+                    configs.setdefault(config, {}).setdefault(metric, []).append(float(value))
     return {config: {metric: mean_and_ci(values) for metric, values in metrics.items()}
             for config, metrics in configs.items()}
 

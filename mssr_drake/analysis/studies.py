@@ -104,3 +104,46 @@ def noise_study(scenario, seed):
         metrics[f"ekf@{level:g}"] = {"noise_level": level, "final_position_error_m": p,
                                      "final_heading_error_deg": h}
     return metrics
+
+
+@study("navigation")
+def navigation_study(scenario, seed):
+    """One navigation run through a random corridor (random_worlds), with sensor noise."""
+    import tempfile
+    from pathlib import Path
+
+    from mssr_drake.analysis.random_worlds import GOAL, LENGTH, START, WIDTH, random_corridor
+    from mssr_drake.analysis.random_worlds import true_shortest_path
+    from mssr_drake.experiments.navigation import run_navigation
+    from mssr_drake.navigation import initial_grid
+    from mssr_drake.scenario import Pose2d
+    from mssr_drake.world import load_robot_geometry, load_world
+
+    s, rng = _seeded(scenario, seed)
+    text = random_corridor(rng)
+    s.initial_pose, s.goal_pose = Pose2d(*START), Pose2d(*GOAL)
+    s.map.origin_x, s.map.origin_y = -WIDTH / 2 - 0.5, -2.0
+    s.map.width, s.map.height = WIDTH + 1.0, LENGTH + 1.0
+    with tempfile.TemporaryDirectory(prefix="mssr_world_") as folder:
+        path = Path(folder) / "random_corridor.sdf"
+        path.write_text(text)
+        s.world = str(path)
+        geometry = load_robot_geometry()
+        shortest = true_shortest_path(load_world(path), initial_grid(s), START[:2],
+                                      np.asarray(s.goal_pose.to_vector()),
+                                      robot_radius=geometry.footprint_radius
+                                      + s.navigation.inflation_margin,
+                                      robot_height=geometry.height)
+        m = run_navigation(s)["metrics"]
+    exists = shortest is not None
+    reached = bool(m["reached_goal"])
+    return {"navigation": {
+        "path_exists": exists,
+        # where a path exists: at the goal without a collision; where none: reported so
+        "success": (reached and m["collisions"] == 0) if exists else not reached,
+        "reached_goal": reached, "collisions": m["collisions"],
+        "min_clearance_m": m["min_clearance_m"], "time_s": m["time_s"],
+        "path_length_m": m["path_length_m"],
+        "shortest_path_m": shortest if exists else math.nan,
+        "path_ratio": m["path_length_m"] / shortest if exists and reached else math.nan,
+        "replans": m["replans"]}}
