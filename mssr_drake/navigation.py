@@ -191,7 +191,7 @@ def _add_map_navigation(builder, scenario, geometry, controller, projector, scan
         unknown_is_free=nav.unknown_is_free, block_distance=geometry.footprint_radius,
         face_goal=nav.face_goal_before_scan))
     field = builder.AddNamedSystem("potential_field", PotentialField(
-        params=nav, robot=scenario.robot, geometry=geometry, period=period))
+        params=nav, robot=scenario.robot, geometry=geometry, period=nav.field_period))
     safety = builder.AddNamedSystem("safety", SafetyArbiter(
         params=nav, robot=scenario.robot, geometry=geometry, period=period))
     builder.Connect(projector.GetOutputPort("occupancy_grid"),

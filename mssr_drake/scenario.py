@@ -239,6 +239,9 @@ class NavigationParams:
     # stall_progress [m] over stall_time [s].
     stall_time: float = dc.field(default=4.0, metadata=_positive("s"))
     stall_progress: float = dc.field(default=0.1, metadata=_positive("m"))
+    # The potential field's update period [s] (its sensors: the laser ~9 Hz, each
+    # ranger ~3 Hz, the ring ~15 Hz).
+    field_period: float = dc.field(default=0.05, metadata=_positive("s"))
     # How long a sensed obstacle point is remembered by the potential field [s].
     obstacle_memory: float = dc.field(default=0.7, metadata=_positive("s"))
     # Sonar sees the near obstacles (§4): an echo farther than this [m] is not one. (Its

@@ -104,7 +104,7 @@ def test_a_correction_moves_the_past_estimate_too():
 
     s = EkfState(x=np.array([1.0, 0.0, 0.0, 0, 0, 0, 0]), P=np.eye(7), time_valid=0.04,
                  odometry=np.array([1.0, 0.0, 0.0]),
-                 history=[(0.0, np.array([0.9, 0.0, 0.0])), (0.02, np.array([0.95, 0.0, 0.0]))])
+                 history=np.array([[0.0, 0.9, 0.0, 0.0], [0.02, 0.95, 0.0, 0.0]]))
     np.testing.assert_allclose(s.state_at(0.01)[0][:3], [0.925, 0, 0])
     s.x[:3] = [1.0, 0.2, 0.1]                   # a correction now
     back, _ = s.state_at(0.01)

@@ -40,7 +40,8 @@ class EkfState:
     # last HISTORY_S: a measurement taken in the past is predicted from the current
     # estimate moved back by the odometry's motion since (out-of-sequence measurements).
     odometry: np.ndarray = dc.field(default_factory=lambda: np.zeros(3))
-    history: list = dc.field(default_factory=list)
+    # rows (time_valid, x, y, θ), oldest first (one array: Drake copies the state often)
+    history: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 4)))
     # The last wheel speeds (ω_R, ω_L) and the wheels (R, L), to carry the odometry on
     # to a measurement taken after the time the estimate is of.
     wheel_speeds: tuple = (0.0, 0.0)
@@ -54,10 +55,10 @@ class EkfState:
                 np.concatenate([self.odometry, self.x[3:]]), *self.wheel_speeds,
                 t - self.time_valid, *self.wheels)
             return moved[:3]
-        if not self.history or t == self.time_valid:
+        if not len(self.history) or t == self.time_valid:
             return self.odometry
-        times = [h[0] for h in self.history] + [self.time_valid]
-        poses = [h[1] for h in self.history] + [self.odometry]
+        times = np.append(self.history[:, 0], self.time_valid)
+        poses = np.vstack([self.history[:, 1:], self.odometry])
         if t <= times[0]:
             return poses[0]
         k = int(np.searchsorted(times, t)) - 1
@@ -175,8 +176,8 @@ class Ekf(LeafSystem):
     def _update(self, context, state):
         old = self._get(context)
         now_valid = context.get_time() - self.period / 2
-        history = [h for h in old.history if h[0] > now_valid - HISTORY_S]
-        history.append((old.time_valid, old.odometry.copy()))
+        history = np.vstack([old.history[old.history[:, 0] > now_valid - HISTORY_S],
+                             np.concatenate([[old.time_valid], old.odometry])])
         # Every field carried over; wheel_speeds is left at (0, 0) until a finite odometry
         # sample sets it (without odometry the estimate coasts, standing).
         new = EkfState(x=old.x.copy(), P=old.P.copy(), time_valid=now_valid,

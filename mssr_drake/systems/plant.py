@@ -121,6 +121,7 @@ def DifferentialDrivePlant_(T):
             LeafSystem_[T].__init__(self, converter)
             self.robot = robot if robot is not None else RobotParams()
             self.wheels = wheels
+            self._actual = wheels if wheels is not None else WheelGeometry.nominal(self.robot)
             pose_state = self.DeclareContinuousState(3)
             self._command = self.DeclareVectorInputPort("wheel_speed_command", 2)
             self._pose = self.DeclareStateOutputPort("pose", pose_state)
@@ -142,8 +143,19 @@ def DifferentialDrivePlant_(T):
 
         def DoCalcTimeDerivatives(self, context, derivatives):
             state = context.get_continuous_state_vector()
-            pose = state.value() if T is float else state.CopyToVector()
             command = self._wheel_command(context)
+            if T is float:   # the same as differential_drive_derivatives, in scalars (hot path)
+                theta = state.GetAtIndex(2)
+                limit = self.robot.max_wheel_speed
+                omega_R = min(max(float(command[0]), -limit), limit)
+                omega_L = min(max(float(command[1]), -limit), limit)
+                w = self._actual
+                v = (w.right_radius * omega_R + w.left_radius * omega_L) / 2
+                omega = (w.right_radius * omega_R - w.left_radius * omega_L) / w.wheel_base
+                derivatives.get_mutable_vector().SetFromVector(
+                    [v * math.cos(theta), v * math.sin(theta), omega])
+                return
+            pose = state.CopyToVector()
             pose_dot, _ = differential_drive_derivatives(pose, command[0], command[1], self.robot,
                                                          self.wheels)
             derivatives.get_mutable_vector().SetFromVector(pose_dot)

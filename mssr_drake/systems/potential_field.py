@@ -28,7 +28,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from mssr_drake.scenario import NavigationParams, RobotParams
 from mssr_drake.systems.lyapunov import wrap_angle
-from mssr_drake.systems.scanner import LaserScan
+from mssr_drake.systems.scanner import LaserScan, interpolate_pose_samples
 
 
 def potential_field_command(pose, goal_xy, obstacles_W, params: NavigationParams,
@@ -89,7 +89,9 @@ class FieldState:
     laser_time: float = math.nan
     sonar_points: np.ndarray = dc.field(default_factory=lambda: np.full((0, 2), np.nan))
     sonar_times: np.ndarray = dc.field(default_factory=lambda: np.zeros(0))
-    history: list = dc.field(default_factory=list)       # [(t, pose)] of the last 0.5 s
+    # rows (t, x, y, θ) of the pose estimate over the last 0.5 s (one array: Drake
+    # copies the state at every update)
+    history: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 4)))
     command: tuple = (0.0, 0.0)
     active: bool = False
     distance: float = math.inf
@@ -175,11 +177,9 @@ class PotentialField(LeafSystem):
         out.set_value(self._get(context).obstacles(context.get_time(), self.params.obstacle_memory))
 
     def _pose_at(self, s: FieldState, times, pose_now):
-        from mssr_drake.systems.projection import _poses_at
-
         if len(s.history) < 2:
             return np.broadcast_to(pose_now, np.shape(times) + (3,))
-        return _poses_at(s.history, times)
+        return interpolate_pose_samples(times, s.history[:, 0], s.history[:, 1:])
 
     def _update(self, context, state):
         from mssr_drake.systems.projection import points_from_scan
@@ -189,7 +189,8 @@ class PotentialField(LeafSystem):
         pose = np.asarray(self._pose.Eval(context), float)
         s = dc.replace(old, sonar_points=old.sonar_points.copy(),
                        sonar_times=old.sonar_times.copy(),
-                       history=[h for h in old.history if h[0] > now - 0.5] + [(now, pose)])
+                       history=np.vstack([old.history[old.history[:, 0] > now - 0.5],
+                                          np.concatenate([[now], pose])]))
         scan = self._scan.Eval(context)
         if scan.frame >= 0 and scan.frame != s.laser_frame:
             poses = self._pose_at(s, scan.beam_times, pose)
@@ -216,7 +217,8 @@ class PotentialField(LeafSystem):
         # Local minima: no progress towards the reference while the field steers.
         to_ref = math.hypot(*(reference[:2] - pose[:2]))
         start, d_then, ref_then = s.window
-        same_ref = ref_then is not None and np.allclose(ref_then, reference[:2])
+        same_ref = ref_then is not None and abs(ref_then[0] - reference[0]) < 1e-9 \
+            and abs(ref_then[1] - reference[1]) < 1e-9
         if not cmd["active"] or not same_ref or not math.isfinite(start):
             s.window, s.local_minimum = (now, to_ref, reference[:2].copy()), False
         elif now - start >= self.params.stall_time:

@@ -37,7 +37,7 @@ RANGE_MASK = 0x1FFF
 FLAG_SHIFT = 13
 #: How often the simulated scanner samples the robot's pose [s], to place each beam at
 #: the pose of its own time (a frame's beams span one to four mirror revolutions).
-POSE_SAMPLE_PERIOD = 0.005
+POSE_SAMPLE_PERIOD = 0.01
 
 
 def beam_angles(params: LaserScannerParams) -> np.ndarray:
