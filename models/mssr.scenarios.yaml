@@ -120,7 +120,9 @@ fig13_arch_2d_only:
   ekf: {enabled: true}
   navigation: {enabled: true}
 
-# The built-in default of `mssr navigate` (and `make demo`): fig. 13's arch run;
+# The built-in default of `mssr navigate` (and `make demo`): fig. 13's arch run, but the
+# scanner keeps sweeping up and down while the robot drives (the map and the potential
+# field see what the start's scan missed, e.g. a thin table top far away);
 # --world/--start/--goal replace its world (the map then covers that world) and poses.
 navigate:
   world: arch_corridor
@@ -128,7 +130,7 @@ navigate:
   goal_pose: {x: 0.0, y: 7.0, theta_deg: 0.0}
   simulation_duration: 120.0
   controller: {position_tolerance: 0.05, heading_tolerance_deg: 3.0, final_alignment: true}
-  scanner: {mode: sweep, field_of_view_deg: 180.0, sweep_start_time: 3.0}
+  scanner: {mode: continuous, field_of_view_deg: 180.0, sweep_start_time: 3.0}
   ekf: {enabled: true}
   navigation: {enabled: true}
 
@@ -139,6 +141,6 @@ montecarlo_navigation:
   world: arch_corridor        # each sample replaces it by its random corridor
   simulation_duration: 120.0
   controller: {position_tolerance: 0.05, heading_tolerance_deg: 3.0, final_alignment: true}
-  scanner: {mode: sweep, field_of_view_deg: 180.0, sweep_start_time: 1.0}
+  scanner: {mode: continuous, field_of_view_deg: 180.0, sweep_start_time: 1.0}
   ekf: {enabled: true}
   navigation: {enabled: true}

@@ -123,6 +123,11 @@ def _cmd_navigate(args) -> int:
     if not summary["reached_goal"]:
         print(f"mssr: the goal was not reached: {summary.get('failure', '')}", file=sys.stderr)
         return 1
+    if summary["collisions"]:
+        print(f"mssr: the robot collided {summary['collisions']} time(s) "
+              f"(min clearance {summary['min_clearance_m']:.3f} m, "
+              f"{summary['min_clearance_geometry']})", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -170,11 +170,12 @@ def MakeNavigation(scenario: Scenario, *, extra_ekfs: dict[str, EkfParams] | Non
 
 
 def plan_time(scenario: Scenario) -> float:
-    """When the planner plans: once the start's 3D sweep is in the map (a sweep scanner and
-    ``navigation.plan_after_sweep``), else after the first few fixed frames."""
+    """When the planner plans: once the start's 3D sweep is in the map (a sweeping scanner,
+    once or continuously, and ``navigation.plan_after_sweep``), else after the first few
+    fixed frames."""
     p = scenario.scanner
     period = frame_period(p)
-    if p.mode == "sweep" and scenario.navigation.plan_after_sweep:
+    if p.mode in ("sweep", "continuous") and scenario.navigation.plan_after_sweep:
         return p.sweep_start_time + (p.sweep_frames - 1) * period + 1.5 * period
     return 3.5 * period
 
@@ -189,7 +190,7 @@ def _add_map_navigation(builder, scenario, geometry, controller, projector, scan
         robot_radius=geometry.footprint_radius + nav.inflation_margin, margin=nav.planner_margin,
         waypoint_tolerance=nav.waypoint_tolerance, replan_period=nav.replan_period,
         unknown_is_free=nav.unknown_is_free, block_distance=geometry.footprint_radius,
-        face_goal=nav.face_goal_before_scan))
+        face_goal=nav.face_goal_before_scan, recent_memory=nav.recent_memory))
     field = builder.AddNamedSystem("potential_field", PotentialField(
         params=nav, robot=scenario.robot, geometry=geometry, period=nav.field_period))
     safety = builder.AddNamedSystem("safety", SafetyArbiter(
@@ -198,11 +199,12 @@ def _add_map_navigation(builder, scenario, geometry, controller, projector, scan
                     planner.GetInputPort("navigation_map"))
     for system in (planner, field, safety):
         connect_pose(system.GetInputPort("pose"))
-    builder.Connect(field.GetOutputPort("obstacles"), planner.GetInputPort("obstacles"))
+    builder.Connect(field.GetOutputPort("laser_obstacles"), planner.GetInputPort("obstacles"))
     builder.Connect(field.GetOutputPort("status"), planner.GetInputPort("field_status"))
     builder.Connect(controller.get_status_output_port(), planner.GetInputPort("controller_status"))
     builder.Connect(planner.GetOutputPort("reference_pose"), controller.get_goal_pose_input_port())
     builder.Connect(planner.GetOutputPort("reference_pose"), field.GetInputPort("reference_pose"))
+    builder.Connect(planner.GetOutputPort("plan"), field.GetInputPort("plan"))
     builder.ConnectInput(scan, field.GetInputPort("scan"))
     builder.ExportInput(field.GetInputPort("sonar_ranges"), "sonar.ranges")
     builder.ExportInput(field.GetInputPort("sonar_times"), "sonar.times")

@@ -227,6 +227,10 @@ class NavigationParams:
     # The next reference pose once within this distance of the current one [m].
     waypoint_tolerance: float = dc.field(default=0.2, metadata=_positive("m"))
     replan_period: float = dc.field(default=1.0, metadata=_positive("s"))
+    # A replan goes round every obstacle point sensed so far; if that leaves no path, round
+    # those sensed in the last recent_memory [s] (older ones may be misplaced by the
+    # estimate's drift), then on the map alone; only then is there no path.
+    recent_memory: float = dc.field(default=10.0, metadata=_positive("s"))
     # --- the potential field (eq. 13–16, SPEC §4)
     d_0: float = dc.field(default=0.7, metadata=_positive("m"))       # §4: d_0 = 0.7 m
     k_att: float = dc.field(default=10.0, metadata=_positive())       # §4: k_att = 10
@@ -234,6 +238,11 @@ class NavigationParams:
     # Obstacles within ±field_of_view_deg of the heading count (§4: ±60°); θ_obs is the
     # goal direction turned steer_deg away from the obstacle's side (§4: 60°).
     field_of_view_deg: float = dc.field(default=60.0, metadata=_positive("deg"))
+    # With a plan, only the obstacles within the footprint radius plus this margin [m] of
+    # the path still to drive count for the field: the plan already keeps its distance
+    # from what the map holds (so the field does not shut a door the plan goes through);
+    # what it did not know of, the field avoids. Negative: every obstacle counts (§4).
+    field_path_margin: float = 0.03
     steer_deg: float = dc.field(default=60.0, metadata=_positive("deg"))
     # A local minimum: the potential field active and the reference no closer by
     # stall_progress [m] over stall_time [s].

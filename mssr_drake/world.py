@@ -278,6 +278,10 @@ class RobotGeometry:
     camera_offset: np.ndarray = dc.field(default_factory=lambda: np.array([0.12, 0.0, 1.05]))
     # The ultrasonic rangers: name -> (p_BS (3,), yaw [rad]) of each frame named sonar_*.
     sonars: dict = dc.field(default_factory=dict)
+    # The body's plan-view extent in the base frame [m]: front (max x), rear (min x), half width.
+    front: float = 0.25
+    rear: float = -0.25
+    half_width: float = 0.22
 
     def laser_offset_xy(self) -> np.ndarray:
         """The optical centre's (x, y) in the base frame at zero pitch (the EKF's LRF offset)."""
@@ -365,15 +369,17 @@ def load_robot_geometry(path: str | Path = ROBOT_SDF) -> RobotGeometry:
             X = plant.CalcRelativeTransform(context, base, frame)
             R = X.rotation().matrix()
             sonars[frame.name()] = (X.translation().copy(), float(math.atan2(R[1, 0], R[0, 0])))
-    height, footprint = _robot_extent(path)
-    return RobotGeometry(R_BP=X_BP.rotation().matrix(), p_BP=X_BP.translation().copy(),
+    height, footprint, (front, rear, half_width) = _robot_extent(path)
+    return RobotGeometry(front=front, rear=rear, half_width=half_width,
+                         R_BP=X_BP.rotation().matrix(), p_BP=X_BP.translation().copy(),
                          R_PL=X_PL.rotation().matrix(), p_PL=X_PL.translation().copy(),
                          height=height, footprint_radius=footprint, camera_offset=camera_offset,
                          sonars=sonars)
 
 
-def _robot_extent(path: Path) -> tuple[float, float]:
-    """The robot's height and footprint radius, from its collision geometry."""
+def _robot_extent(path: Path) -> tuple[float, float, tuple[float, float, float]]:
+    """The robot's height, footprint radius and (front, rear, half width), from its
+    collision geometry."""
     from pydrake.geometry import Role
     from pydrake.multibody.parsing import Parser
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
@@ -401,7 +407,9 @@ def _robot_extent(path: Path) -> tuple[float, float]:
     if not corners:
         raise WorldError(f"{path}: the robot has no collision geometry")
     corners = np.concatenate(corners)
-    return float(corners[:, 2].max()), float(np.max(np.hypot(corners[:, 0], corners[:, 1])))
+    return (float(corners[:, 2].max()), float(np.max(np.hypot(corners[:, 0], corners[:, 1]))),
+            (float(corners[:, 0].max()), float(corners[:, 0].min()),
+             float(np.abs(corners[:, 1]).max())))
 
 
 class ClearanceChecker:

@@ -142,6 +142,9 @@ def test_repulsion_steers_60_degrees_away_from_the_obstacle_side():
     cmd = potential_field_command([0, 0, 0], [1.0, 0.0], near, p, robot, body)
     v_rep = 0.5 * 10 * (1 / 0.12 - 1 / 0.7) / 0.12**2
     assert v_rep > 10 * 1.0 and cmd["v"] == 0.0
+    # Beyond the goal: not in the way; at the goal (atan2 of nothing): nothing to avoid.
+    assert not potential_field_command([0, 0, 0], [0.3, 0.0], obstacle, p, robot, body)["active"]
+    assert not potential_field_command([0, 0, 0], [0.0, 0.0], obstacle, p, robot, body)["active"]
     # Behind the robot (outside ±60°): no repulsion.
     behind = np.array([[-0.5, 0.0]])
     assert not potential_field_command([0, 0, 0], [5.0, 0.0], behind, p, robot, body)["active"]
@@ -193,6 +196,8 @@ def test_free_distance_ahead_and_limits():
     assert free_distance_ahead([0, 0, 0], pts, half_width=0.3, front=0.3) == pytest.approx(0.7)
     assert free_distance_ahead([0, 0, math.pi], pts, half_width=0.3, front=0.3) == \
         pytest.approx(0.7)
+    beside = np.array([[0.05, 0.1]])     # within the body's length: not ahead of its front
+    assert free_distance_ahead([0, 0, 0], beside, half_width=0.3, front=0.3) == math.inf
     p = NavigationParams(max_linear_acceleration=0.5, max_angular_acceleration=2.0)
     v, w = limit_twist(5.0, -5.0, (0.0, 0.0), 0.02, p, RobotParams())
     assert v == pytest.approx(0.01) and w == pytest.approx(-0.04)
@@ -220,7 +225,7 @@ def test_fig13_runs(fig13):
         # round the gate: the crossbar is in the 3D scan's map
         log = np.genfromtxt(out / name.replace("+", "_") / "log.csv", delimiter=",", names=True)
         crossing = np.abs(log["y"] - 3.5) < 0.2
-        assert np.all(np.abs(log["x"][crossing]) > 0.75), name
+        assert np.all(np.abs(log["x"][crossing]) > 0.95), name
     assert code == 0
     # 2D only: the map shows the gate open, and the first plan heads through it.
     r = runs["arch_2d_only"]
@@ -230,17 +235,22 @@ def test_fig13_runs(fig13):
     assert abs(at_gate) < 0.6
     for name in ("arch", "arch+obstacle"):
         first = np.array(runs[name]["first_plan"])
-        assert abs(np.interp(3.5, first[:, 1], first[:, 0])) > 0.75, name
+        assert abs(np.interp(3.5, first[:, 1], first[:, 0])) > 0.95, name
     assert (out / "fig13.png").read_bytes().startswith(b"\x89PNG")
     html = (out / "arch_obstacle" / "replay.html").read_text()
     assert "<html" in html.lower() and "meshcat" in html.lower()
 
 
 def test_navigate_refuses_a_start_inside_an_obstacle(tmp_path, capsys):
-    code = main(["navigate", "--start", "0.7,3.5,0", "--out", str(tmp_path)])
+    code = main(["navigate", "--start", "0.9,3.5,0", "--out", str(tmp_path)])
     assert code == 2 and "inside 'arch_gate::" in capsys.readouterr().err
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["reached_goal"] is False and "inside" in summary["error"]
+
+
+def test_navigate_refuses_a_start_without_room_to_turn(tmp_path, capsys):
+    code = main(["navigate", "--start", "2.2,1,90", "--out", str(tmp_path)])
+    assert code == 2 and "no room to turn in place" in capsys.readouterr().err
 
 
 def test_navigate_refuses_a_goal_outside_the_world(tmp_path, capsys):
@@ -265,11 +275,11 @@ def test_navigate_reports_an_unreachable_goal(tmp_path, capsys):
   </link></model>
 </world></sdf>""")
     code = main(["navigate", "--world", str(world), "--start", "0,0,90", "--goal", "0,6,90",
-                 "--out", str(tmp_path / "out"), "--set", "simulation_duration: 40.0"])
+                 "--out", str(tmp_path / "out"), "--set", "simulation_duration: 60.0"])
     assert code == 1
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["reached_goal"] is False and summary["planner"] == "no path to the goal"
-    assert "no path" in summary["failure"] and summary["time_s"] < 20
+    assert "no path" in summary["failure"] and summary["time_s"] < 50   # ended early
     assert summary["collisions"] == 0
 
 

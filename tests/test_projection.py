@@ -156,7 +156,7 @@ def test_map_command_outputs(table_map):
 
 
 def test_a_pose_inside_an_obstacle_is_refused(tmp_path, capsys):
-    code = main(["map", "--world", "arch_corridor", "--pose", "0.7,3.5,0", "--out", str(tmp_path)])
+    code = main(["map", "--world", "arch_corridor", "--pose", "0.9,3.5,0", "--out", str(tmp_path)])
     err = capsys.readouterr().err
     assert code == 2 and "inside 'arch_gate::" in err and "Traceback" not in err
 

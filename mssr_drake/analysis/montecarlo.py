@@ -187,8 +187,9 @@ def plot_distributions(records: list[dict], path: Path, *, title: str) -> Path:
     colors = {config: f"C{k}" for k, config in enumerate(summary)}
     for ax, metric in zip(axes[0], metrics):
         for config in summary:
-            values = [r["metrics"][config][metric] for r in records
+            values = [float(r["metrics"][config][metric]) for r in records
                       if r["error"] is None and metric in r["metrics"].get(config, {})]
+            values = [v for v in values if math.isfinite(v)]   # flags as 0/1; NaN: none
             if values:
                 ax.hist(values, bins=min(20, max(3, len(values) // 2)), alpha=0.5, label=config,
                         color=colors[config])

@@ -75,13 +75,24 @@ def random_corridor(rng: np.random.Generator, *, obstacles: tuple[int, int] = (2
 
 
 def true_obstacle_grid(world: World, grid: OccupancyGrid, robot_height: float) -> np.ndarray:
-    """The cells whose column, from 2 cm up to ``robot_height``, meets any primitive."""
+    """The cells whose centre lies in the plan view of a primitive whose height interval
+    meets [2 cm, ``robot_height``] (the corridors' primitives are upright)."""
+    from mssr_drake.raycast import HALFSPACE, Primitives
+    from mssr_drake.world import contained_in
+
     xs, ys = grid.cell_centres()
     X, Y = np.meshgrid(xs, ys)
+    prims = world.primitives
+    z_lo = prims.corners_W[:, :, 2].min(axis=1)
+    z_hi = prims.corners_W[:, :, 2].max(axis=1)
+    keep = (prims.kind != HALFSPACE) & (z_hi >= 0.02) & (z_lo <= robot_height)
     occupied = np.zeros(X.shape, bool)
-    for z in np.arange(0.02, robot_height + 1e-9, 0.05):
+    for b in np.nonzero(keep)[0]:
+        one = Primitives(prims.kind[b:b + 1], prims.R_WG[b:b + 1], prims.p_WG[b:b + 1],
+                         prims.half[b:b + 1])
+        z = prims.p_WG[b, 2]            # test the plan view at the primitive's own centre height
         points = np.column_stack([X.ravel(), Y.ravel(), np.full(X.size, z)])
-        occupied |= (world.contains(points) >= 0).reshape(X.shape)
+        occupied |= (contained_in(one, points) >= 0).reshape(X.shape)
     return occupied
 
 

@@ -139,8 +139,10 @@ def navigation_study(scenario, seed):
     reached = bool(m["reached_goal"])
     return {"navigation": {
         "path_exists": exists,
-        # where a path exists: at the goal without a collision; where none: reported so
-        "success": (reached and m["collisions"] == 0) if exists else not reached,
+        # where a path exists: at the goal without a collision; where none: the planner
+        # reporting that there is none (not a time-out), without a collision
+        "success": (reached and m["collisions"] == 0) if exists
+        else (m["planner"] == "no path to the goal" and m["collisions"] == 0),
         "reached_goal": reached, "collisions": m["collisions"],
         "min_clearance_m": m["min_clearance_m"], "time_s": m["time_s"],
         "path_length_m": m["path_length_m"],

@@ -67,6 +67,16 @@ def check_navigation_scenario(scenario: Scenario) -> None:
             name, part, depth = hits[0]
             raise ScenarioError(f"{where}: the robot would stand inside '{name}': its "
                                 f"{part.split('::')[-1]} overlaps it by {100 * depth:.0f} cm")
+    # The robot turns in place at the start (to face the goal for its scan): it needs room.
+    checker = ClearanceChecker(world_path)
+    p = np.array(scenario.initial_pose.to_vector())
+    for heading in np.radians(np.arange(0.0, 360.0, 15.0)):
+        clearance, name = checker.clearance([p[0], p[1], heading])
+        if clearance < 0:
+            raise ScenarioError(
+                f"start ({p[0]:g}, {p[1]:g}): no room to turn in place there: at "
+                f"{np.degrees(heading):.0f}° the robot would overlap '{name}' by "
+                f"{-100 * clearance:.0f} cm")
 
 
 def collision_events(clearance: np.ndarray) -> int:

@@ -180,8 +180,8 @@ def plan_on_grid(grid, obstacles_W, start_xy, goal_pose, *, robot_radius: float,
     """Plans from ``start_xy`` to ``goal_pose`` on an :class:`OccupancyGrid` with the sensed
     obstacle points ``obstacles_W`` (n, 2) marked too. None when no path exists.
 
-    ``clear_start_radius`` frees the blocked cells around the start (the robot may stand
-    inside an inflated margin, it cannot stand inside an obstacle).
+    ``clear_start_radius`` frees the blocked cells around a blocked start (the robot may
+    stand inside an inflated margin, it cannot stand inside an obstacle).
     """
     occupied = grid.occupied().copy()
     if not unknown_is_free:
@@ -197,7 +197,7 @@ def plan_on_grid(grid, obstacles_W, start_xy, goal_pose, *, robot_radius: float,
     if not gin[0]:
         raise PlanningError(f"the goal ({goal_pose[0]:.2f}, {goal_pose[1]:.2f}) is outside the map")
     start, goal = (int(srow[0]), int(scol[0])), (int(grow[0]), int(gcol[0]))
-    if clear_start_radius > 0 and not occupied[start]:
+    if clear_start_radius > 0 and blocked[start] and not occupied[start]:
         near = np.zeros_like(blocked)
         near[start] = True
         near = dilate(near, clear_start_radius / grid.resolution)
@@ -214,12 +214,12 @@ def plan_on_grid(grid, obstacles_W, start_xy, goal_pose, *, robot_radius: float,
                 length=path_length(points))
 
 
-def points_near_path(points_xy, obstacles_W, distance: float) -> bool:
-    """Whether an obstacle point lies within ``distance`` of the polyline ``points_xy``."""
+def distances_to_path(points_xy, obstacles_W) -> np.ndarray:
+    """Each obstacle point's distance to the polyline ``points_xy`` (inf without a segment)."""
     obstacles_W = np.asarray(obstacles_W, float).reshape(-1, 2)
     pts = np.asarray(points_xy, float).reshape(-1, 2)
-    if not len(obstacles_W) or len(pts) < 2:
-        return False
+    if len(pts) < 2:
+        return np.full(len(obstacles_W), np.inf)
     a, b = pts[:-1], pts[1:]
     d = b - a
     L2 = np.maximum(np.sum(d * d, axis=1), 1e-12)
@@ -227,7 +227,12 @@ def points_near_path(points_xy, obstacles_W, distance: float) -> bool:
     u = np.clip(np.sum(rel * d[None], axis=2) / L2[None], 0.0, 1.0)
     closest = a[None] + u[..., None] * d[None]
     dist = np.hypot(*(obstacles_W[:, None, :] - closest).transpose(2, 0, 1))
-    return bool(np.any(dist < distance))
+    return dist.min(axis=1) if len(obstacles_W) else np.zeros(0)
+
+
+def points_near_path(points_xy, obstacles_W, distance: float) -> bool:
+    """Whether an obstacle point lies within ``distance`` of the polyline ``points_xy``."""
+    return bool(np.any(distances_to_path(points_xy, obstacles_W) < distance))
 
 
 def path_free_on_grid(grid, points_xy, *, robot_radius: float) -> bool:
@@ -259,9 +264,17 @@ class PlannerState:
     first_plan_length: float = math.nan
     first_plan_points: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 2)))
     last_replan: float = -math.inf
+    stalls: int = 0        # replans on a local minimum since the last reference passed
     map_occupied: int = -1
-    # the obstacle points sensed so far (world (x, y)), kept for the plans after
-    memory: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 2)))
+    def remaining_path(self, pose) -> np.ndarray:
+        """The path still to drive while following: the pose, then the corners after the
+        current reference's predecessor (empty otherwise)."""
+        if self.status != FOLLOWING or not len(self.plan.points):
+            return np.zeros((0, 2))
+        return np.vstack([np.asarray(pose, float)[:2], self.plan.points[self.index + 1:]])
+
+    # the obstacle points sensed so far, kept for the plans after: rows (x, y, time last seen)
+    memory: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 3)))
 
 
 class GlobalPlanner(LeafSystem):
@@ -299,17 +312,20 @@ class GlobalPlanner(LeafSystem):
     replans (at most every ``replan_period``) when a sensed obstacle comes
     within ``block_distance`` of the rest of the path, when the map changed
     under it, or on a local minimum; the obstacles sensed are remembered for the
-    plans after.
+    plans after. More than ``max_stalls`` local minima before the next reference
+    pose is reached is a failure (no progress), as is no path.
     """
 
     def __init__(self, *, goal_pose, period: float, plan_time: float, robot_radius: float,
                  margin: float, waypoint_tolerance: float, replan_period: float,
                  unknown_is_free: bool = True, block_distance: float | None = None,
-                 face_goal: bool = True):
+                 face_goal: bool = True, recent_memory: float = 10.0, max_stalls: int = 5):
         LeafSystem.__init__(self)
         self.goal = np.asarray(goal_pose, float)
         self.block_distance = robot_radius if block_distance is None else block_distance
         self.face_goal = face_goal
+        self.recent_memory = recent_memory
+        self.max_stalls = max_stalls
         self.plan_time, self.robot_radius, self.margin = plan_time, robot_radius, margin
         self.tolerance, self.replan_period = waypoint_tolerance, replan_period
         self.unknown_is_free = unknown_is_free
@@ -345,10 +361,18 @@ class GlobalPlanner(LeafSystem):
                             margin=self.margin, unknown_is_free=self.unknown_is_free,
                             clear_start_radius=self.robot_radius + self.margin)
 
-    def _replan(self, s: PlannerState, grid, pose, now, why: str) -> None:
+    def _replan(self, s: PlannerState, grid, pose, now, why: str, sensed) -> None:
+        """A new plan round everything sensed; failing that, round what was sensed in the
+        last ``recent_memory`` seconds (older points may be misplaced, or gone); failing
+        that, round what the sensors see now. No path even then is a failure."""
         s.replans += 1
         s.last_replan = now
-        plan = self._plan(grid, s.memory, pose)
+        recent = s.memory[s.memory[:, 2] >= now - self.recent_memory, :2]
+        for points, how in ((s.memory[:, :2], ""), (recent, ", round the recent obstacles only"),
+                            (sensed, ", round the obstacles in view only")):
+            plan = self._plan(grid, points, pose)
+            if plan is not None:
+                break
         if plan is None:
             s.status = FAILED
             s.message = f"no path to the goal ({why})"
@@ -356,7 +380,7 @@ class GlobalPlanner(LeafSystem):
         else:
             s.plan, s.index = plan, 0
             s.reference = plan.waypoints[0].copy()
-            s.message = f"replanned: {why}"
+            s.message = f"replanned: {why}{how}"
 
     def _update(self, context, state):
         old = self._get(context)
@@ -370,7 +394,7 @@ class GlobalPlanner(LeafSystem):
         if s.status == WAITING and now >= self.plan_time - 1e-9:
             grid = self._map.Eval(context)
             s.map_occupied = int(grid.occupied().sum())
-            plan = self._plan(grid, s.memory, pose)
+            plan = self._plan(grid, s.memory[:, :2], pose)
             if plan is None:
                 s.status, s.message = FAILED, "no path from the start to the goal on the map"
                 s.reference = pose.copy()
@@ -384,6 +408,7 @@ class GlobalPlanner(LeafSystem):
                     < self.tolerance:
                 s.index += 1
                 s.reference = s.plan.waypoints[s.index].copy()
+                s.stalls = 0
             if s.index == last and self._controller_status.Eval(context)[0] > 0.5:
                 s.status = REACHED
             if s.status == FOLLOWING and now - s.last_replan >= self.replan_period:
@@ -396,22 +421,35 @@ class GlobalPlanner(LeafSystem):
                     why = "an obstacle sensed on the path"
                 elif self._field_status.Eval(context)[2] > 0.5:
                     why = "no progress (a local minimum of the potential field)"
+                    s.stalls += 1
+                    if s.stalls > self.max_stalls:
+                        s.status, s.reference = FAILED, pose.copy()
+                        s.message = (f"no progress to the goal after {self.max_stalls} replans "
+                                     "(a local minimum of the potential field)")
+                        why = None
                 elif occupied != s.map_occupied:
                     s.map_occupied = occupied
                     if not path_free_on_grid(grid, rest, robot_radius=self.robot_radius):
                         why = "the map changed under the path"
                 if why is not None:
-                    s.memory = _merge_points(s.memory, sensed, 0.5 * grid.resolution)
-                    self._replan(s, grid, pose, now, why)
+                    s.memory = _merge_points(s.memory, sensed, now, 0.5 * grid.resolution)
+                    self._replan(s, grid, pose, now, why, sensed)
         state.get_mutable_abstract_state(int(self._state)).set_value(s)
 
 
-def _merge_points(memory: np.ndarray, new: np.ndarray, spacing: float) -> np.ndarray:
-    """``memory`` with the points of ``new`` farther than ``spacing`` from all of it."""
+def _merge_points(memory: np.ndarray, new: np.ndarray, now: float, spacing: float) -> np.ndarray:
+    """``memory`` (rows x, y, time last seen) with ``new`` points (x, y) seen at ``now``: those
+    within ``spacing`` of a remembered one refresh its time, the others are added."""
     if not len(new):
         return memory
     if not len(memory):
-        return new.copy()
-    d = np.min(np.hypot(*(new[:, None, :] - memory[None]).transpose(2, 0, 1)), axis=1)
-    keep = new[d > spacing]
-    return np.vstack([memory, keep]) if len(keep) else memory
+        return np.column_stack([new, np.full(len(new), now)])
+    d = np.hypot(*(new[:, None, :] - memory[None, :, :2]).transpose(2, 0, 1))
+    nearest = np.argmin(d, axis=1)
+    near = d[np.arange(len(new)), nearest] <= spacing
+    memory = memory.copy()
+    memory[nearest[near], 2] = now
+    fresh = new[~near]
+    if not len(fresh):
+        return memory
+    return np.vstack([memory, np.column_stack([fresh, np.full(len(fresh), now)])])

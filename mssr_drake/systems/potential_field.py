@@ -11,7 +11,9 @@ those within ±60° of the heading count (the rangers look forward and aside).
     (16) ω = −k_att (θ − θ_obs),  θ_obs = θ_g turned 60° away from the obstacle's side
 
 (SPEC §7: θ_obs uses the goal direction; every command is saturated to the
-robot's limits.) d_i is measured from the body (its footprint circle). The
+robot's limits.) d_i is measured from the body (its footprint circle); only
+obstacles nearer than the goal count (one beyond it is not in the way, and at
+the goal, where atan2 of a zero offset is arbitrary, nothing does). The
 linear speed is V_att − Σ V_rep, saturated to [0, v_max] and scaled by the
 cosine of the heading error (no driving on while turned away). A local
 minimum — the field active and the goal no closer by ``stall_progress`` over
@@ -43,9 +45,13 @@ def potential_field_command(pose, goal_xy, obstacles_W, params: NavigationParams
     v_att = params.k_att * math.hypot(*to_goal)                                  # eq. 13
     obstacles_W = np.asarray(obstacles_W, float).reshape(-1, 2)
     rel = obstacles_W - pose[:2]
-    d = np.hypot(rel[:, 0], rel[:, 1]) - body_radius
+    centre_distance = np.hypot(rel[:, 0], rel[:, 1])
+    d = centre_distance - body_radius
     bearing = wrap_angle(np.arctan2(rel[:, 1], rel[:, 0]) - pose[2])
-    view = np.abs(bearing) < math.radians(params.field_of_view_deg)
+    # In view: within ±60° of the heading, and nearer than the goal (an obstacle beyond the
+    # goal is not in the way; and at the goal there is nothing to avoid).
+    view = (np.abs(bearing) < math.radians(params.field_of_view_deg)) \
+        & (centre_distance < math.hypot(*to_goal))
     distance, nearest_bearing = math.inf, 0.0
     if view.any():
         k = int(np.argmin(np.where(view, d, np.inf)))
@@ -117,22 +123,28 @@ class PotentialField(LeafSystem):
         - scan
         - sonar_ranges
         - sonar_times
+        - plan (optional)
         output_ports:
         - twist
         - status
         - obstacles
+        - laser_obstacles
 
     - ``pose``: the pose estimate; ``reference_pose``: the goal it attracts to
       (the planner's current reference pose).
     - ``scan``: the LMS frames (the sweep's and the fixed-pitch ones after it);
       returns between ``z_min`` and ``z_max`` above the floor are obstacles.
+    - ``plan``: the planner's ``PlannerState``; with it (and ``field_path_margin`` ≥ 0)
+      only the obstacles near the path still to drive count.
     - ``sonar_ranges`` / ``sonar_times``: the ring's last echoes and their times
       (an echo beyond ``sonar_obstacle_range`` is not an obstacle: the near ones
       are the sonar's, the far ones the laser's).
     - ``twist``: (v, ω) of eq. 13–16; ``status``: (active, distance from the
       body to the nearest obstacle in view [m], local_minimum, time of the
       last laser frame, time of the last sonar echo).
-    - ``obstacles``: the obstacle points now, (n, 2) world (abstract).
+    - ``obstacles``: the obstacle points now, (n, 2) world (abstract);
+      ``laser_obstacles``: the laser's alone (a sonar echo is placed on its beam's
+      axis, up to its half-angle off: good for keeping away, not for a map).
     """
 
     def __init__(self, *, params: NavigationParams, robot: RobotParams, geometry, period: float,
@@ -150,6 +162,7 @@ class PotentialField(LeafSystem):
         self._scan = self.DeclareAbstractInputPort("scan", Value(LaserScan()))
         self._sonar_ranges = self.DeclareVectorInputPort("sonar_ranges", len(names))
         self._sonar_times = self.DeclareVectorInputPort("sonar_times", len(names))
+        self._plan = self.DeclareAbstractInputPort("plan", Value(object()))
         initial = FieldState(sonar_points=np.full((len(names), 2), np.nan),
                              sonar_times=np.full(len(names), np.nan))
         self._state = self.DeclareAbstractState(Value(initial))
@@ -160,6 +173,10 @@ class PotentialField(LeafSystem):
                                      prerequisites_of_calc=ticket)
         self.DeclareAbstractOutputPort(
             "obstacles", lambda: Value(np.zeros((0, 2))), self._calc_obstacles,
+            prerequisites_of_calc={self.abstract_state_ticket(self._state),
+                                   self.time_ticket()})
+        self.DeclareAbstractOutputPort(
+            "laser_obstacles", lambda: Value(np.zeros((0, 2))), self._calc_laser_obstacles,
             prerequisites_of_calc={self.abstract_state_ticket(self._state),
                                    self.time_ticket()})
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
@@ -175,6 +192,11 @@ class PotentialField(LeafSystem):
 
     def _calc_obstacles(self, context, out):
         out.set_value(self._get(context).obstacles(context.get_time(), self.params.obstacle_memory))
+
+    def _calc_laser_obstacles(self, context, out):
+        s = self._get(context)
+        fresh = context.get_time() - s.laser_time <= self.params.obstacle_memory
+        out.set_value(s.laser_points if fresh else np.zeros((0, 2)))
 
     def _pose_at(self, s: FieldState, times, pose_now):
         if len(s.history) < 2:
@@ -211,17 +233,26 @@ class PotentialField(LeafSystem):
                 s.sonar_times[k] = times[k]
         reference = np.asarray(self._reference.Eval(context), float)
         obstacles = s.obstacles(now, self.params.obstacle_memory)
+        if self.params.field_path_margin >= 0 and self._plan.HasValue(context) and len(obstacles):
+            from mssr_drake.systems.planner import distances_to_path
+
+            path = self._plan.Eval(context).remaining_path(pose)
+            if len(path) >= 2:
+                near = distances_to_path(path, obstacles) \
+                    < self.body_radius + self.params.field_path_margin
+                obstacles = obstacles[near]
         cmd = potential_field_command(pose, reference[:2], obstacles, self.params, self.robot,
                                       self.body_radius)
         s.command, s.active, s.distance = (cmd["v"], cmd["omega"]), cmd["active"], cmd["distance"]
         # Local minima: no progress towards the reference while the field steers.
+        # (A window per reference: a field that flips on and off is still watched.)
         to_ref = math.hypot(*(reference[:2] - pose[:2]))
         start, d_then, ref_then = s.window
         same_ref = ref_then is not None and abs(ref_then[0] - reference[0]) < 1e-9 \
             and abs(ref_then[1] - reference[1]) < 1e-9
-        if not cmd["active"] or not same_ref or not math.isfinite(start):
+        if not same_ref or not math.isfinite(start):
             s.window, s.local_minimum = (now, to_ref, reference[:2].copy()), False
         elif now - start >= self.params.stall_time:
-            s.local_minimum = d_then - to_ref < self.params.stall_progress
+            s.local_minimum = cmd["active"] and d_then - to_ref < self.params.stall_progress
             s.window = (now, to_ref, reference[:2].copy())
         state.get_mutable_abstract_state(int(self._state)).set_value(s)

@@ -24,7 +24,8 @@ from mssr_drake.systems.plant import twist_to_wheel_speeds, wheel_speeds_to_twis
 
 def free_distance_ahead(pose, obstacles_W, *, half_width: float, front: float) -> float:
     """The distance [m] from the body's front to the nearest obstacle point in the strip of
-    ``half_width`` ahead of it (inf if none). ``front``: the body's front from the base origin."""
+    ``half_width`` ahead of it (inf if none). ``front``: the body's front from the base origin;
+    a point beside the body (behind its front) is not ahead."""
     obstacles_W = np.asarray(obstacles_W, float).reshape(-1, 2)
     if not len(obstacles_W):
         return math.inf
@@ -32,7 +33,7 @@ def free_distance_ahead(pose, obstacles_W, *, half_width: float, front: float) -
     rel = obstacles_W - np.asarray(pose[:2], float)
     x = c * rel[:, 0] + s * rel[:, 1]
     y = -s * rel[:, 0] + c * rel[:, 1]
-    ahead = (x > 0) & (np.abs(y) <= half_width)
+    ahead = (x > front) & (np.abs(y) <= half_width)
     return float(np.min(x[ahead]) - front) if ahead.any() else math.inf
 
 
@@ -82,8 +83,10 @@ class SafetyArbiter(LeafSystem):
                  watch_sensors: bool = True):
         LeafSystem.__init__(self)
         self.params, self.robot, self.period = params, robot, period
-        self.half_width = geometry.footprint_radius
-        self.front = geometry.footprint_radius
+        # The stop zone: the strip the body sweeps going forward (its SDF's extent, 3 cm more
+        # each side).
+        self.half_width = geometry.half_width + 0.03
+        self.front = geometry.front
         self.watch_sensors = watch_sensors
         self._controller = self.DeclareVectorInputPort("controller_twist", 2)
         self._field = self.DeclareVectorInputPort("field_twist", 2)
