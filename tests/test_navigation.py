@@ -233,6 +233,7 @@ def test_fig13_runs(fig13):
     first = np.array(r["first_plan"])
     at_gate = np.interp(3.5, first[:, 1], first[:, 0])
     assert abs(at_gate) < 0.6
+    assert r["collisions"] > 0 and r["min_clearance_geometry"] == "arch_gate::crossbar"
     for name in ("arch", "arch+obstacle"):
         first = np.array(runs[name]["first_plan"])
         assert abs(np.interp(3.5, first[:, 1], first[:, 0])) > 0.95, name
