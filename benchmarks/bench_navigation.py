@@ -112,7 +112,8 @@ def main():
         rows.append((sim_s, wall_s, peer))
     print(f"fig13_arch closed loop, {args.repeat} runs, one core")
     for sim_s, wall_s, peer in rows:
-        line = f"ours  {sim_s:6.1f} s simulated in {wall_s:6.2f} s: {sim_s / wall_s:6.1f} sim-s/wall-s"
+        line = (f"ours  {sim_s:6.1f} s simulated in {wall_s:6.2f} s: "
+                f"{sim_s / wall_s:6.1f} sim-s/wall-s")
         if peer is not None:
             line += (f"   IR-SIM {peer[0]:6.1f} s in {peer[1]:6.2f} s: "
                      f"{peer[0] / peer[1]:6.1f} sim-s/wall-s   ratio ours/IR-SIM "

@@ -28,6 +28,7 @@ from mssr_drake.results import save_figure, write_csv, write_json
 from mssr_drake.scenario import Scenario, ScenarioError, load_scenario
 from mssr_drake.simulation import build_closed_loop, make_simulator
 from mssr_drake.systems.planner import FAILED, REACHED, STATUS_NAMES, PlanningError
+from mssr_drake.systems.projection import draw_map
 from mssr_drake.world import ClearanceChecker, load_world, resolve_world_path, robot_collisions
 
 #: fig. 13's runs and their scenario names in models/mssr.scenarios.yaml.
@@ -161,7 +162,8 @@ def write_navigation_run(run: dict, out: Path, *, name: str, replay: bool = True
         from mssr_drake.viz import drive_replay_html
 
         world = load_world(resolve_world_path(run["scenario"].world))
-        drive_replay_html(world, t, truth, out / "replay.html", planned_xy=run["plan"].first_plan_points,
+        drive_replay_html(world, t, truth, out / "replay.html",
+                          planned_xy=run["plan"].first_plan_points,
                           height=1.1)
         files.append("replay.html")
     return {"name": name, **run["metrics"], "files": files}
@@ -172,16 +174,7 @@ def plot_runs(runs, path: Path, *, title: str) -> Path:
     n = len(runs)
     fig, axes = plt.subplots(1, n, figsize=(5.2 * n, 6.2), squeeze=False)
     for ax, (name, run) in zip(axes[0], runs):
-        grid = run["grid"]
-        tri = grid.trinary()
-        image = np.full(tri.shape, 0.8)
-        image[tri == 0] = 1.0
-        image[tri == 1] = 0.0
-        ny, nx = tri.shape
-        extent = [grid.origin[0], grid.origin[0] + nx * grid.resolution,
-                  grid.origin[1], grid.origin[1] + ny * grid.resolution]
-        ax.imshow(image, origin="lower", extent=extent, cmap="gray", vmin=0, vmax=1,
-                  interpolation="nearest")
+        draw_map(ax, run["grid"])
         planner = run["plan"]
         first, last = planner.first_plan_points, planner.plan.points
         if len(first):

@@ -1,4 +1,6 @@
-"""The global planner: the 2D navigation map turned into the reference poses O₁, O₂, … (§5, SPEC §8).
+"""The global planner: the 2D navigation map turned into the reference poses O₁, O₂, …
+
+(§5, SPEC §8.)
 
 The math, on numpy grids (row i is y, column j is x, as in :class:`OccupancyGrid`):
 

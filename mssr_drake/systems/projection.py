@@ -399,11 +399,8 @@ def _parse_pgm(data: bytes) -> np.ndarray:
     return pixels.reshape(ny, nx)
 
 
-def save_map_png(grid: OccupancyGrid, path: str | Path, *, title: str = "", extra=None) -> Path:
-    """The map as a picture: occupied black, free white, unknown grey, in world metres."""
-    from mssr_drake.plotting import plt
-    from mssr_drake.results import save_figure
-
+def draw_map(ax, grid: OccupancyGrid) -> None:
+    """The map on ``ax``: occupied black, free white, unknown grey, in world metres."""
     tri = grid.trinary()
     image = np.full(tri.shape, 0.8)
     image[tri == 0] = 1.0
@@ -411,9 +408,18 @@ def save_map_png(grid: OccupancyGrid, path: str | Path, *, title: str = "", extr
     ny, nx = tri.shape
     extent = [grid.origin[0], grid.origin[0] + nx * grid.resolution,
               grid.origin[1], grid.origin[1] + ny * grid.resolution]
-    fig, ax = plt.subplots(figsize=(6.5, 6.5 * ny / max(nx, 1) + 0.5))
     ax.imshow(image, origin="lower", extent=extent, cmap="gray", vmin=0, vmax=1,
               interpolation="nearest")
+
+
+def save_map_png(grid: OccupancyGrid, path: str | Path, *, title: str = "", extra=None) -> Path:
+    """The map as a picture (:func:`draw_map`), with ``extra(ax)`` drawn over it."""
+    from mssr_drake.plotting import plt
+    from mssr_drake.results import save_figure
+
+    ny, nx = grid.shape
+    fig, ax = plt.subplots(figsize=(6.5, 6.5 * ny / max(nx, 1) + 0.5))
+    draw_map(ax, grid)
     if extra is not None:
         extra(ax)
     ax.set_xlabel("X [m]")
