@@ -1,0 +1,289 @@
+"""The SICK LMS 2xx serial protocol (DEVICES.md): the codec, bytes ⇄ values, no I/O.
+
+A telegram is ``STX(0x02) ADR LEN_L LEN_H CMD DATA… [STATUS] CRC_L CRC_H``; LEN
+counts CMD + DATA (+ STATUS in the scanner's replies). There is no end byte and
+no escaping, so frames are found by length and CRC: :class:`TelegramStream`
+takes bytes as they come and gives back the telegrams, the lone ACK (0x06) and
+NAK (0x15) bytes, and counts what it had to skip, resynchronising after garbage
+or a bad CRC by dropping one byte and searching again.
+
+The driver over a pyserial port and the LeafSystem build on this module.
+"""
+
+import dataclasses as dc
+
+import numpy as np
+
+from mssr_drake.systems.scanner import ABOVE_MAXIMUM, FLAG_SHIFT, RANGE_MASK, decode_words
+
+STX, ACK, NAK = 0x02, 0x06, 0x15
+HOST_ADDRESS = 0x00
+#: The longest LEN a telegram of the LMS 2xx can have (401 values of 2 bytes and a few more).
+MAX_LENGTH = 1024
+
+# Commands (the host's) and the scanner's reply codes (the request's + 0x80).
+CMD_MODE, CMD_SCAN, CMD_STATUS, CMD_TYPE, CMD_VARIANT = 0x20, 0x30, 0x31, 0x3A, 0x3B
+CMD_READ_CONFIG, CMD_WRITE_CONFIG = 0x74, 0x77
+REPLY_POWER_ON, REPLY_REFUSED, REPLY_MEASURED = 0x90, 0x92, 0xB0
+MODE_INSTALLATION, MODE_STREAM, MODE_ON_REQUEST = 0x00, 0x24, 0x25
+BAUD_MODES = {9600: 0x42, 19200: 0x41, 38400: 0x40, 500000: 0x48}
+#: The variants: (angle [deg], resolution [1/100 deg]) -> values per scan.
+VARIANTS = {(180, 100): 181, (180, 50): 361, (100, 100): 101, (100, 50): 201, (100, 25): 401}
+UNIT_CM, UNIT_MM = 0, 1
+
+
+class LmsProtocolError(ValueError):
+    """Bytes that are not a valid LMS 2xx telegram, or values a telegram cannot carry."""
+
+
+def crc16(data: bytes) -> int:
+    """The LMS 2xx CRC-16 over ``data`` (from STX to the byte before the CRC)."""
+    crc = prev = 0
+    for b in bytes(data):
+        if crc & 0x8000:
+            crc = ((crc & 0x7FFF) << 1) ^ 0x8005
+        else:
+            crc = (crc << 1) & 0xFFFF
+        crc ^= (prev << 8) | b
+        prev = b
+    return crc & 0xFFFF
+
+
+@dc.dataclass(frozen=True)
+class Telegram:
+    """One telegram: its address, command (reply code), data, and a reply's status byte."""
+
+    address: int
+    command: int
+    data: bytes = b""
+    status: int | None = None
+
+    @property
+    def is_reply(self) -> bool:
+        return self.status is not None
+
+
+def encode_telegram(command: int, data: bytes = b"", *, address: int = HOST_ADDRESS,
+                    status: int | None = None) -> bytes:
+    """A whole telegram with its CRC (a reply when ``status`` is given)."""
+    for name, value in (("address", address), ("command", command)):
+        if not 0 <= value <= 0xFF:
+            raise LmsProtocolError(f"LMS telegram: {name} {value} is not a byte")
+    if status is not None and not 0 <= status <= 0xFF:
+        raise LmsProtocolError(f"LMS telegram: status {status} is not a byte")
+    body = bytes([command]) + bytes(data) + (bytes([status]) if status is not None else b"")
+    if len(body) > MAX_LENGTH:
+        raise LmsProtocolError(f"LMS telegram: {len(body)} bytes is longer than {MAX_LENGTH}")
+    head = bytes([STX, address, len(body) & 0xFF, len(body) >> 8]) + body
+    crc = crc16(head)
+    return head + bytes([crc & 0xFF, crc >> 8])
+
+
+def decode_telegram(frame: bytes, *, reply: bool) -> Telegram:
+    """One whole telegram (``reply``: the scanner's, with a status byte)."""
+    frame = bytes(frame)
+    if len(frame) < 7 - (0 if reply else 1):
+        raise LmsProtocolError(f"LMS telegram: {len(frame)} bytes is too short")
+    if frame[0] != STX:
+        raise LmsProtocolError(f"LMS telegram: starts with 0x{frame[0]:02X}, not STX")
+    length = frame[2] | (frame[3] << 8)
+    if length < (2 if reply else 1) or length > MAX_LENGTH:
+        raise LmsProtocolError(f"LMS telegram: length {length} out of range")
+    if len(frame) != 4 + length + 2:
+        raise LmsProtocolError(f"LMS telegram: {len(frame)} bytes for a length of {length}")
+    crc = frame[-2] | (frame[-1] << 8)
+    if crc16(frame[:-2]) != crc:
+        raise LmsProtocolError(f"LMS telegram: bad CRC 0x{crc:04X} "
+                               f"(computed 0x{crc16(frame[:-2]):04X})")
+    body = frame[4:4 + length]
+    if reply:
+        return Telegram(frame[1], body[0], body[1:-1], body[-1])
+    return Telegram(frame[1], body[0], body[1:])
+
+
+@dc.dataclass
+class StreamCounters:
+    telegrams: int = 0
+    acks: int = 0
+    naks: int = 0
+    bad_crc: int = 0
+    bad_length: int = 0
+    bytes_skipped: int = 0
+
+
+class TelegramStream:
+    """The telegrams, ACKs and NAKs in a byte stream, found by length and CRC.
+
+    ``feed(data)`` returns what became complete: :class:`Telegram` objects and the
+    strings ``"ACK"`` and ``"NAK"``. A byte that starts no valid frame is skipped
+    (counted); a frame whose CRC fails loses its first byte only, so a real frame
+    that began inside it is still found. It never raises on any input.
+    """
+
+    def __init__(self, *, replies: bool = True):
+        self.replies = replies
+        self.buffer = bytearray()
+        self.counters = StreamCounters()
+
+    def feed(self, data: bytes) -> list:
+        self.buffer += data
+        out = []
+        c = self.counters
+        while self.buffer:
+            b = self.buffer[0]
+            if b == ACK or b == NAK:
+                out.append("ACK" if b == ACK else "NAK")
+                c.acks += b == ACK
+                c.naks += b == NAK
+                del self.buffer[0]
+                continue
+            if b != STX:
+                c.bytes_skipped += 1
+                del self.buffer[0]
+                continue
+            if len(self.buffer) < 4:
+                break
+            length = self.buffer[2] | (self.buffer[3] << 8)
+            if length < (2 if self.replies else 1) or length > MAX_LENGTH:
+                c.bad_length += 1
+                c.bytes_skipped += 1
+                del self.buffer[0]
+                continue
+            end = 4 + length + 2
+            if len(self.buffer) < end:
+                # Incomplete, or a 0x02 inside other bytes that reads as a long frame: if a
+                # whole valid frame starts later in what has come, that one is real.
+                later = self._next_valid_frame(1)
+                if later is None:
+                    break
+                c.bytes_skipped += later
+                del self.buffer[:later]
+                continue
+            try:
+                telegram = decode_telegram(bytes(self.buffer[:end]), reply=self.replies)
+            except LmsProtocolError:
+                c.bad_crc += 1
+                c.bytes_skipped += 1
+                del self.buffer[0]
+                continue
+            c.telegrams += 1
+            out.append(telegram)
+            del self.buffer[:end]
+        return out
+
+
+    def _next_valid_frame(self, start: int):
+        """The position of the first whole, valid telegram at or after ``start``, or None."""
+        buf = self.buffer
+        k = buf.find(STX, start)
+        while k >= 0:
+            if len(buf) - k >= 4:
+                length = buf[k + 2] | (buf[k + 3] << 8)
+                end = k + 4 + length + 2
+                if (2 if self.replies else 1) <= length <= MAX_LENGTH and end <= len(buf):
+                    try:
+                        decode_telegram(bytes(buf[k:end]), reply=self.replies)
+                        return k
+                    except LmsProtocolError:
+                        pass
+            k = buf.find(STX, k + 1)
+        return None
+
+
+# --- requests (host -> scanner)
+
+def request_status() -> bytes:
+    return encode_telegram(CMD_STATUS)
+
+
+def request_type() -> bytes:
+    return encode_telegram(CMD_TYPE)
+
+
+def request_scan() -> bytes:
+    """One scan's measured values (``30 01``)."""
+    return encode_telegram(CMD_SCAN, b"\x01")
+
+
+def set_mode(mode: int, password: bytes = b"") -> bytes:
+    """``20 mode``: 0x24 stream, 0x25 on request, 0x00 + "SICK_LMS" installation."""
+    return encode_telegram(CMD_MODE, bytes([mode]) + password)
+
+
+def set_baud(baud: int) -> bytes:
+    if baud not in BAUD_MODES:
+        raise LmsProtocolError(f"LMS: no baud rate {baud} (one of {sorted(BAUD_MODES)})")
+    return set_mode(BAUD_MODES[baud])
+
+
+def set_variant(angle: int, resolution_centideg: int) -> bytes:
+    """``3B angle resolution``: the field (100° or 180°) and its resolution (25/50/100)."""
+    if (angle, resolution_centideg) not in VARIANTS:
+        raise LmsProtocolError(f"LMS: no variant {angle}°/{resolution_centideg / 100:g}° "
+                               f"(0.25° only with the 100° field)")
+    return encode_telegram(CMD_VARIANT, angle.to_bytes(2, "little")
+                           + resolution_centideg.to_bytes(2, "little"))
+
+
+# --- measured values (B0)
+
+@dc.dataclass(frozen=True)
+class MeasuredValues:
+    """A B0 telegram's values: the raw words, and in mm units the ranges and flag bits."""
+
+    words: np.ndarray           # (n,) uint16
+    unit: int                   # UNIT_CM or UNIT_MM
+    status: int | None = None
+
+    def ranges_m(self) -> np.ndarray:
+        """Ranges [m]; NaN for the error codes (0x1FF7 up: no echo, dazzle, too far)."""
+        ranges, _ = decode_words(self.words)
+        return ranges if self.unit == UNIT_MM else ranges * 10.0
+
+    def flags(self) -> np.ndarray:
+        """Bits 13–15 (field A/B/dazzle, or the reflector level 0–7); 0 on error codes."""
+        return decode_words(self.words)[1]
+
+
+def encode_measured_values(words, *, unit: int = UNIT_MM) -> bytes:
+    """A B0 telegram's data: the info word (values, unit), then one LE word per beam."""
+    words = np.asarray(words, dtype=np.int64)
+    if words.ndim != 1 or not 1 <= words.size <= 0x3FF:
+        raise LmsProtocolError(f"LMS B0: {words.size} values (1 to 1023)")
+    if words.min() < 0 or words.max() > 0xFFFF:
+        raise LmsProtocolError("LMS B0: a value is not a 16-bit word")
+    if unit not in (UNIT_CM, UNIT_MM):
+        raise LmsProtocolError(f"LMS B0: unit {unit} (0 cm, 1 mm)")
+    info = words.size | (unit << 14)
+    return info.to_bytes(2, "little") + words.astype("<u2").tobytes()
+
+
+def decode_measured_values(telegram: Telegram) -> MeasuredValues:
+    """The values of a B0 reply."""
+    if telegram.command != REPLY_MEASURED:
+        raise LmsProtocolError(f"LMS: 0x{telegram.command:02X} is not a B0 telegram")
+    data = telegram.data
+    if len(data) < 2:
+        raise LmsProtocolError("LMS B0: no info word")
+    info = data[0] | (data[1] << 8)
+    count, unit = info & 0x3FF, info >> 14
+    if unit not in (UNIT_CM, UNIT_MM):
+        raise LmsProtocolError(f"LMS B0: unit bits {unit:02b}")
+    if len(data) != 2 + 2 * count:
+        raise LmsProtocolError(f"LMS B0: {len(data) - 2} bytes for {count} values")
+    words = np.frombuffer(data[2:], dtype="<u2").astype(np.uint16)
+    return MeasuredValues(words=words, unit=unit, status=telegram.status)
+
+
+def measured_values_reply(words, *, status: int = 0x10, address: int = 0x80,
+                          unit: int = UNIT_MM) -> bytes:
+    """The scanner's whole B0 telegram (what an emulator sends)."""
+    return encode_telegram(REPLY_MEASURED, encode_measured_values(words, unit=unit),
+                           address=address, status=status)
+
+
+__all__ = ["ABOVE_MAXIMUM", "FLAG_SHIFT", "RANGE_MASK", "LmsProtocolError", "MeasuredValues",
+           "Telegram", "TelegramStream", "crc16", "decode_measured_values", "decode_telegram",
+           "encode_measured_values", "encode_telegram", "measured_values_reply",
+           "request_scan", "request_status", "request_type", "set_baud", "set_mode",
+           "set_variant"]
