@@ -51,6 +51,7 @@ bench: $(BENCH_VENV)/bin/python
 	$(BENCH_VENV)/bin/python benchmarks/bench_ekf.py
 	$(BENCH_VENV)/bin/python benchmarks/bench_montecarlo.py
 	$(BENCH_VENV)/bin/python benchmarks/bench_navigation.py
+	$(BENCH_VENV)/bin/python benchmarks/bench_lms_codec.py
 
 clean:
 	rm -rf $(VENV) $(BENCH_VENV) $(OUT) .pytest_cache

@@ -1,0 +1,104 @@
+"""The Honeywell HMR3000 compass's NMEA 0183 output (DEVICES.md): the codec, no I/O.
+
+Sentences such as ``$HCHDT,128.0,T*22`` (true heading) and
+``$PTNTHPR,354.9,N,5.2,N,0.2,N*3A`` (heading, pitch, roll, each with its status:
+N normal, O/P/C/L/M/… an alarm); the checksum is the XOR of the bytes between
+``$`` and ``*``. :class:`CompassStream` turns the byte stream into readings.
+"""
+
+import dataclasses as dc
+import math
+
+from mssr_drake.hw.lines import LineStream
+
+
+class NmeaError(ValueError):
+    """A line that is not a valid NMEA sentence of the HMR3000."""
+
+
+def checksum(body: bytes) -> int:
+    value = 0
+    for b in body:
+        value ^= b
+    return value
+
+
+def encode_sentence(fields) -> bytes:
+    body = ",".join(str(f) for f in fields).encode("ascii")
+    if b"$" in body or b"*" in body:
+        raise NmeaError("NMEA: a field may not hold '$' or '*'")
+    return b"$" + body + b"*" + f"{checksum(body):02X}".encode() + b"\r\n"
+
+
+def decode_sentence(line: bytes) -> list[str]:
+    """The fields of one sentence (``line`` with or without its CR LF)."""
+    line = bytes(line).strip(b"\r\n")
+    if not line.startswith(b"$"):
+        raise NmeaError(f"NMEA: {line[:20]!r} does not start with '$'")
+    star = line.rfind(b"*")
+    if star < 0 or len(line) != star + 3:
+        raise NmeaError(f"NMEA: {line[:20]!r} has no '*hh' checksum")
+    body = line[1:star]
+    try:
+        given = int(line[star + 1:], 16)
+        text = body.decode("ascii")
+    except (ValueError, UnicodeDecodeError):
+        raise NmeaError(f"NMEA: {line[:20]!r} is not ASCII with a hex checksum") from None
+    if given != checksum(body):
+        raise NmeaError(f"NMEA: checksum {given:02X}, computed {checksum(body):02X}")
+    return text.split(",")
+
+
+@dc.dataclass(frozen=True)
+class CompassReading:
+    heading_deg: float                   # 0–360, clockwise from north (true)
+    pitch_deg: float = math.nan
+    roll_deg: float = math.nan
+    alarm: bool = False                  # a status other than N (e.g. magnetic disturbance)
+
+
+def heading_sentence(heading_deg: float) -> bytes:
+    return encode_sentence(["HCHDT", f"{heading_deg % 360.0:.1f}", "T"])
+
+
+def thpr_sentence(heading_deg: float, pitch_deg: float = 0.0, roll_deg: float = 0.0,
+                  status: str = "N") -> bytes:
+    return encode_sentence(["PTNTHPR", f"{heading_deg % 360.0:.1f}", status,
+                            f"{pitch_deg:.1f}", status, f"{roll_deg:.1f}", status])
+
+
+def decode_reading(fields: list[str]) -> CompassReading:
+    """A reading from an HDT or PTNTHPR sentence's fields."""
+    try:
+        if fields[0].endswith("HDT") and len(fields) == 3:
+            return CompassReading(heading_deg=float(fields[1]))
+        if fields[0] == "PTNTHPR" and len(fields) == 7:
+            h, p, r = float(fields[1]), float(fields[3]), float(fields[5])
+            return CompassReading(h, p, r, alarm=any(s != "N" for s in fields[2:7:2]))
+    except ValueError:
+        raise NmeaError(f"NMEA: {','.join(fields)[:40]!r}: not numbers") from None
+    raise NmeaError(f"NMEA: {fields[0][:12]!r} with {len(fields)} fields is not a compass "
+                    "sentence")
+
+
+def compass_heading_to_theta(heading_deg: float) -> float:
+    """The robot's θ [rad] (counter-clockwise from the world's x = east) of a compass
+    heading (clockwise from north)."""
+    return math.remainder(math.radians(90.0 - heading_deg), 2 * math.pi)
+
+
+class CompassStream:
+    """Readings from the compass's byte stream; bad sentences counted, never raised."""
+
+    def __init__(self):
+        self.lines = LineStream(terminator=b"\n", max_length=82)
+        self.errors = 0
+
+    def feed(self, data: bytes) -> list[CompassReading]:
+        out = []
+        for line in self.lines.feed(data):
+            try:
+                out.append(decode_reading(decode_sentence(line)))
+            except NmeaError:
+                self.errors += 1
+        return out

@@ -1,0 +1,94 @@
+"""The Pololu Maestro servo controller's compact protocol (DEVICES.md): the codec, no I/O.
+
+Set Target ``0x84, channel, target & 0x7F, target >> 7`` (target in quarter-µs),
+Get Position ``0x90, channel`` answered by two bytes, low first. The tilt mount's
+pitch maps linearly onto the servo's pulse (:class:`ServoCalibration`).
+"""
+
+import dataclasses as dc
+import math
+
+SET_TARGET, GET_POSITION = 0x84, 0x90
+
+
+class MaestroError(ValueError):
+    """A command or reply that the compact protocol cannot carry."""
+
+
+def set_target(channel: int, target_quarter_us: int) -> bytes:
+    if not 0 <= channel <= 23:
+        raise MaestroError(f"Maestro: channel {channel} (0–23)")
+    if not 0 <= target_quarter_us <= 0x3FFF:
+        raise MaestroError(f"Maestro: target {target_quarter_us} (0–16383 quarter-µs)")
+    return bytes([SET_TARGET, channel, target_quarter_us & 0x7F, target_quarter_us >> 7])
+
+
+def get_position(channel: int) -> bytes:
+    if not 0 <= channel <= 23:
+        raise MaestroError(f"Maestro: channel {channel} (0–23)")
+    return bytes([GET_POSITION, channel])
+
+
+def decode_position(reply: bytes) -> int:
+    if len(reply) != 2:
+        raise MaestroError(f"Maestro: a position is 2 bytes, not {len(reply)}")
+    return reply[0] | (reply[1] << 8)
+
+
+@dc.dataclass(frozen=True)
+class ServoCalibration:
+    """Pitch ⇄ pulse: ``centre_us`` at 0°, ``us_per_degree`` nose up, within the limits."""
+
+    centre_us: float = 1500.0
+    us_per_degree: float = 10.0
+    min_us: float = 1000.0
+    max_us: float = 2000.0
+
+    def target(self, pitch_rad: float) -> int:
+        us = self.centre_us + self.us_per_degree * math.degrees(pitch_rad)
+        if not self.min_us <= us <= self.max_us:
+            raise MaestroError(f"Maestro: pitch {math.degrees(pitch_rad):.1f}° needs {us:.0f} µs, "
+                               f"outside [{self.min_us:g}, {self.max_us:g}]")
+        return int(round(4 * us))
+
+    def pitch(self, target_quarter_us: int) -> float:
+        return math.radians((target_quarter_us / 4.0 - self.centre_us) / self.us_per_degree)
+
+
+class CommandStream:
+    """The emulator's side: Set Target and Get Position commands from the host's bytes.
+    ``feed`` returns ("target", channel, value) and ("position?", channel) tuples; a byte
+    that starts no command is skipped and counted."""
+
+    def __init__(self):
+        self.buffer = bytearray()
+        self.skipped = 0
+
+    def feed(self, data: bytes) -> list[tuple]:
+        self.buffer += data
+        out = []
+        while self.buffer:
+            b = self.buffer[0]
+            if b == SET_TARGET:
+                if len(self.buffer) < 4:
+                    break
+                ch, lo, hi = self.buffer[1], self.buffer[2], self.buffer[3]
+                if ch > 23 or lo > 0x7F or hi > 0x7F:
+                    self.skipped += 1
+                    del self.buffer[0]
+                    continue
+                out.append(("target", ch, lo | (hi << 7)))
+                del self.buffer[:4]
+            elif b == GET_POSITION:
+                if len(self.buffer) < 2:
+                    break
+                if self.buffer[1] > 23:
+                    self.skipped += 1
+                    del self.buffer[0]
+                    continue
+                out.append(("position?", self.buffer[1]))
+                del self.buffer[:2]
+            else:
+                self.skipped += 1
+                del self.buffer[0]
+        return out

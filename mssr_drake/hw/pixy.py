@@ -1,0 +1,97 @@
+"""The Pixy (CMUcam5) camera's UART block output (DEVICES.md): the codec, no I/O.
+
+16-bit little-endian words. A frame starts with two sync words 0xAA55 in a row
+(the second is its first block's); each block is ``sync, checksum, signature,
+x, y, width, height`` with checksum = the sum of the five fields (mod 2¹⁶). The
+bearing of a blob comes from its x: the image is 320 px over the lens's 75°.
+"""
+
+import dataclasses as dc
+import math
+import struct
+
+SYNC = 0xAA55
+WIDTH_PX, HEIGHT_PX = 320, 200
+HORIZONTAL_FOV_DEG = 75.0
+
+
+class PixyError(ValueError):
+    """Values that a Pixy block cannot carry."""
+
+
+@dc.dataclass(frozen=True)
+class Block:
+    signature: int
+    x: int
+    y: int
+    width: int
+    height: int
+
+    def fields(self):
+        return (self.signature, self.x, self.y, self.width, self.height)
+
+
+def encode_frame(blocks) -> bytes:
+    """A frame: its extra sync word, then each block with its own sync and checksum. A frame
+    without blocks is not sent (the camera sends nothing then)."""
+    blocks = list(blocks)
+    if not blocks:
+        return b""
+    out = struct.pack("<H", SYNC)
+    for b in blocks:
+        fields = b.fields()
+        if any(not 0 <= f <= 0xFFFF for f in fields):
+            raise PixyError(f"Pixy: a block field out of 16 bits: {fields}")
+        out += struct.pack("<7H", SYNC, sum(fields) & 0xFFFF, *fields)
+    return out
+
+
+def bearing_from_x(x: float, *, width_px: int = WIDTH_PX,
+                   fov_deg: float = HORIZONTAL_FOV_DEG) -> float:
+    """The bearing φ [rad] of a blob at column ``x`` (left of centre is positive)."""
+    f = (width_px / 2) / math.tan(math.radians(fov_deg) / 2)
+    return math.atan2(width_px / 2 - x, f)
+
+
+class PixyStream:
+    """Frames of blocks from the camera's bytes. ``feed`` returns each complete frame as a
+    list of :class:`Block` (a frame ends where the next one starts); blocks whose checksum
+    fails are dropped and counted; it resynchronises on the sync words."""
+
+    def __init__(self):
+        self.buffer = bytearray()
+        self.current: list[Block] | None = None
+        self.bad_checksum = 0
+        self.bytes_skipped = 0
+
+    def _word(self, i):
+        return self.buffer[i] | (self.buffer[i + 1] << 8)
+
+    def feed(self, data: bytes) -> list[list[Block]]:
+        self.buffer += data
+        frames = []
+        while len(self.buffer) >= 2:
+            if self._word(0) != SYNC:
+                self.bytes_skipped += 1
+                del self.buffer[0]
+                continue
+            if len(self.buffer) < 4:
+                break
+            if self._word(2) == SYNC:          # two syncs: a new frame begins
+                if self.current is not None:
+                    frames.append(self.current)
+                self.current = []
+                del self.buffer[:2]             # the second sync is the first block's
+                continue
+            if len(self.buffer) < 14:
+                break
+            words = struct.unpack_from("<7H", self.buffer, 0)
+            if (sum(words[2:]) & 0xFFFF) != words[1]:
+                self.bad_checksum += 1
+                self.bytes_skipped += 2
+                del self.buffer[:2]
+                continue
+            if self.current is not None:
+                self.current.append(Block(*words[2:]))
+            del self.buffer[:14]
+        return frames

@@ -1,0 +1,166 @@
+"""The small devices' codecs: round trips, and random bytes never raise."""
+
+import math
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mssr_drake.hw import hmr3000, maestro, pixy, roboteq, srf08
+from mssr_drake.hw.lines import LineStream
+
+# --- HMR3000 (NMEA 0183)
+
+
+def test_nmea_examples_of_devices_md():
+    assert hmr3000.checksum(b"HCHDT,128.0,T") == 0x22
+    assert hmr3000.decode_sentence(b"$HCHDT,128.0,T*22\r\n") == ["HCHDT", "128.0", "T"]
+    assert hmr3000.decode_sentence(b"$PTNTHPR,354.9,N,5.2,N,0.2,N*3A")[1] == "354.9"
+    with pytest.raises(hmr3000.NmeaError):
+        hmr3000.decode_sentence(b"$HCHDT,128.0,T*23")
+
+
+@given(st.floats(0, 359.9), st.floats(-80, 80), st.floats(-80, 80), st.sampled_from("NOPCLM"))
+def test_compass_round_trip(heading, pitch, roll, status):
+    stream = hmr3000.CompassStream()
+    (r1,) = stream.feed(hmr3000.heading_sentence(heading))
+    (r2,) = stream.feed(hmr3000.thpr_sentence(heading, pitch, roll, status))
+    assert math.isclose(r1.heading_deg, round(heading, 1) % 360, abs_tol=0.051)
+    assert abs(r2.pitch_deg - pitch) <= 0.051 and abs(r2.roll_deg - roll) <= 0.051
+    assert r2.alarm == (status != "N")
+
+
+def test_heading_to_theta():
+    assert hmr3000.compass_heading_to_theta(90.0) == pytest.approx(0.0)        # east
+    assert hmr3000.compass_heading_to_theta(0.0) == pytest.approx(math.pi / 2)  # north
+
+
+@settings(max_examples=200)
+@given(st.binary(max_size=600))
+def test_compass_random_bytes_never_raise(data):
+    stream = hmr3000.CompassStream()
+    readings = stream.feed(data + b"\n" + hmr3000.heading_sentence(12.5))
+    assert readings and readings[-1].heading_deg == 12.5      # the next line is read
+
+
+def test_a_corrupt_sentence_is_counted_and_the_next_read():
+    stream = hmr3000.CompassStream()
+    bad = bytearray(hmr3000.heading_sentence(45.0))
+    bad[8] ^= 0x01
+    out = stream.feed(bytes(bad) + hmr3000.heading_sentence(46.0))
+    assert [r.heading_deg for r in out] == [46.0] and stream.errors == 1
+
+
+def test_line_stream_drops_overlong_garbage():
+    lines = LineStream(max_length=10)
+    assert lines.feed(b"x" * 50) == [] and lines.overlong == 1
+    assert lines.feed(b"ok\n") == [b"ok"]
+
+
+# --- Pololu Maestro
+
+
+@given(st.integers(0, 23), st.integers(0, 0x3FFF))
+def test_maestro_round_trip(channel, target):
+    (cmd,) = maestro.CommandStream().feed(maestro.set_target(channel, target))
+    assert cmd == ("target", channel, target)
+    assert maestro.decode_position(bytes([target & 0xFF, target >> 8])) == target
+
+
+@given(st.floats(-30, 30))
+def test_servo_calibration_round_trip(pitch_deg):
+    cal = maestro.ServoCalibration()
+    t = cal.target(math.radians(pitch_deg))
+    assert abs(math.degrees(cal.pitch(t)) - pitch_deg) <= 0.25 / 10 / 4 * 4
+
+
+def test_servo_outside_its_range_is_refused():
+    with pytest.raises(maestro.MaestroError):
+        maestro.ServoCalibration().target(math.radians(80))
+
+
+@settings(max_examples=200)
+@given(st.binary(max_size=300))
+def test_maestro_random_bytes_never_raise(data):
+    out = maestro.CommandStream().feed(data + maestro.get_position(3))
+    assert all(c[0] in ("target", "position?") for c in out)
+
+
+# --- Pixy
+
+
+blocks = st.lists(st.builds(pixy.Block, st.integers(1, 7), st.integers(0, 319),
+                            st.integers(0, 199), st.integers(1, 320), st.integers(1, 200)),
+                  min_size=1, max_size=5)
+END = [pixy.Block(1, 0, 0, 1, 1)]
+
+
+@given(st.lists(blocks, min_size=1, max_size=4), st.integers(1, 30))
+def test_pixy_frames_round_trip_through_any_chunking(frames, chunk):
+    """(A frame is known to have ended when the next begins: one more closes the last.)"""
+    data = b"".join(pixy.encode_frame(f) for f in frames) + pixy.encode_frame(END)
+    stream = pixy.PixyStream()
+    got = []
+    for i in range(0, len(data), chunk):
+        got += stream.feed(data[i:i + chunk])
+    expected = [f for f in frames]
+    # a checksum that happens to equal the sync word would read as a frame start: rare
+    if all(sum(b.fields()) & 0xFFFF != pixy.SYNC for f in frames for b in f):
+        assert got == expected
+
+
+def test_pixy_bearing():
+    assert pixy.bearing_from_x(160) == 0.0
+    assert pixy.bearing_from_x(0) == pytest.approx(math.radians(37.5))
+    assert pixy.bearing_from_x(320) == pytest.approx(-math.radians(37.5))
+
+
+@settings(max_examples=200)
+@given(st.binary(max_size=600))
+def test_pixy_random_bytes_never_raise(data):
+    stream = pixy.PixyStream()
+    for frame in stream.feed(data):
+        assert all(isinstance(b, pixy.Block) for b in frame)
+
+
+# --- SRF08 behind the USB-I2C adapter
+
+
+@given(st.sampled_from(srf08.DEFAULT_ADDRESSES), st.floats(0.03, 6.0))
+def test_srf08_round_trip(address, range_m):
+    cmds = srf08.AdapterCommandStream().feed(srf08.start_ranging(address)
+                                             + srf08.read_range(address))
+    assert cmds == [("write", address, 0, bytes([srf08.RANGE_CM])), ("read", address, 2, 2)]
+    assert srf08.decode_range(srf08.encode_range(range_m)) == pytest.approx(range_m, abs=0.005)
+    assert math.isnan(srf08.decode_range(srf08.encode_range(float("nan"))))
+
+
+@settings(max_examples=200)
+@given(st.binary(max_size=300))
+def test_adapter_random_bytes_never_raise(data):
+    srf08.AdapterCommandStream().feed(data)
+
+
+# --- Roboteq
+
+
+@given(st.integers(-3000, 3000), st.integers(-3000, 3000))
+def test_roboteq_commands_and_replies(right, left):
+    assert roboteq.speed_command(right, left) == f"!S 1 {right}_!S 2 {left}\r".encode()
+    stream = roboteq.ReplyStream()
+    out = stream.feed(b"?C\r" + roboteq.encode_reply("C", [right, left]) + b"+\r-\r")
+    assert out == [("C", [right, left]), True, False]
+
+
+def test_roboteq_watchdog():
+    assert roboteq.watchdog_command(200) == b"^RWD 200\r"
+    with pytest.raises(roboteq.RoboteqError):
+        roboteq.watchdog_command(-1)
+
+
+@settings(max_examples=200)
+@given(st.binary(max_size=400))
+def test_roboteq_random_bytes_never_raise(data):
+    stream = roboteq.ReplyStream()
+    for reply in stream.feed(data):
+        assert reply in (True, False) or isinstance(reply, tuple)
