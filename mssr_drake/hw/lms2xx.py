@@ -287,3 +287,102 @@ __all__ = ["ABOVE_MAXIMUM", "FLAG_SHIFT", "RANGE_MASK", "LmsProtocolError", "Mea
            "encode_measured_values", "encode_telegram", "measured_values_reply",
            "request_scan", "request_status", "request_type", "set_baud", "set_mode",
            "set_variant"]
+
+
+# --- the driver (host side, over a SerialLink)
+
+#: The scanner's replies to the mode (0x20) and variant (0x3B) requests.
+REPLY_MODE, REPLY_VARIANT, REPLY_STATUS, REPLY_TYPE = 0xA0, 0xBB, 0xB1, 0xBA
+
+
+class Lms2xxDriver:
+    """The LMS 2xx start-up of DEVICES.md, then the streamed scans.
+
+    ``start()``: find the baud rate (9600, then 38400, 19200), stop any stream, read the
+    type, set the variant, raise the baud rate, start streaming. ``poll()``: the scans
+    that arrived since (``MeasuredValues``), the stream resynchronising by itself;
+    ``stop()`` ends the stream. A refused request (0x92) raises LmsProtocolError.
+    """
+
+    DETECT_ORDER = (9600, 38400, 19200)
+
+    def __init__(self, link, *, variant=(180, 100), baud: int = 38400,
+                 reply_timeout: float = 0.3, mode_timeout: float = 3.0):
+        if variant not in VARIANTS:
+            raise LmsProtocolError(f"LMS: no variant {variant}")
+        if baud not in BAUD_MODES:
+            raise LmsProtocolError(f"LMS: no baud rate {baud}")
+        self.link, self.variant, self.baud = link, variant, baud
+        # ACK within 60 ms; a mode change can take 3 s (DEVICES.md)
+        self.reply_timeout, self.mode_timeout = reply_timeout, mode_timeout
+        self.stream = TelegramStream(replies=True)
+        self.type_string = ""
+        self.scans = 0
+        self.nak = 0
+
+    def _request(self, frame: bytes, reply_code: int, timeout: float | None = None):
+        """Sends ``frame``; the reply telegram with ``reply_code`` (None on a time-out).
+        Other telegrams that come meanwhile (streamed scans) are dropped."""
+        import time
+
+        timeout = self.reply_timeout if timeout is None else timeout
+        # Whatever is still on the line (a late or repeated answer) is not this request's.
+        self.stream.feed(self.link.read_available())
+        for _attempt in range(2):
+            self.link.write(frame)
+            deadline = time.monotonic() + timeout
+            nak = False
+            while time.monotonic() < deadline and not nak:
+                for item in self.stream.feed(self.link.read_available(wait=0.01)):
+                    if item == "NAK":
+                        self.nak += 1
+                        nak = True
+                    elif isinstance(item, Telegram) and item.command == REPLY_REFUSED:
+                        raise LmsProtocolError(f"LMS: request 0x{frame[4]:02X} refused")
+                    elif isinstance(item, Telegram) and item.command == reply_code:
+                        return item
+            if not nak:
+                return None
+        return None
+
+    def detect_baud(self) -> int | None:
+        for baud in self.DETECT_ORDER:
+            self.link.set_baudrate(baud)
+            self.link.reset_input()
+            self.stream = TelegramStream(replies=True)
+            if self._request(request_status(), REPLY_STATUS) is not None:
+                return baud
+        return None
+
+    def start(self) -> None:
+        baud = self.detect_baud()
+        if baud is None:
+            raise LmsProtocolError(f"LMS on {self.link.url}: no answer at "
+                                   f"{', '.join(map(str, self.DETECT_ORDER))} baud")
+        if self._request(set_mode(MODE_ON_REQUEST), REPLY_MODE, self.mode_timeout) is None:
+            raise LmsProtocolError("LMS: the stream does not stop")
+        reply = self._request(request_type(), REPLY_TYPE)
+        self.type_string = reply.data.decode("ascii", "replace") if reply else ""
+        reply = self._request(set_variant(*self.variant), REPLY_VARIANT, self.mode_timeout)
+        if reply is None or not reply.data or reply.data[0] != 0x01:
+            raise LmsProtocolError(f"LMS: variant {self.variant} not accepted")
+        if baud != self.baud:
+            if self._request(set_baud(self.baud), REPLY_MODE, self.mode_timeout) is None:
+                raise LmsProtocolError(f"LMS: the change to {self.baud} baud was not answered")
+            self.link.set_baudrate(self.baud)
+        if self._request(set_mode(MODE_STREAM), REPLY_MODE, self.mode_timeout) is None:
+            raise LmsProtocolError("LMS: the stream does not start")
+
+    def poll(self) -> list[MeasuredValues]:
+        out = []
+        for item in self.stream.feed(self.link.read_available()):
+            if isinstance(item, Telegram) and item.command == REPLY_MEASURED:
+                try:
+                    out.append(decode_measured_values(item))
+                except LmsProtocolError:
+                    self.stream.counters.bad_length += 1
+        self.scans += len(out)
+        return out
+
+    def stop(self) -> None:
+        self.link.write(set_mode(MODE_ON_REQUEST))

@@ -1,0 +1,75 @@
+"""A pseudo-terminal whose other end a driver opens as a real tty."""
+
+import os
+import select
+import termios
+import threading
+import tty
+
+_SPEEDS = {getattr(termios, f"B{b}"): b for b in (9600, 19200, 38400, 57600, 115200, 230400,
+                                                   460800, 500000) if hasattr(termios, f"B{b}")}
+
+
+class PtyDevice:
+    """Owns a pty pair and a thread that hands what the host writes to ``on_bytes``
+    and calls ``on_tick`` every ``tick`` seconds. ``path`` is the tty the host opens;
+    ``host_baud()`` the rate the host set on it (a device answers only at its own)."""
+
+    def __init__(self, *, tick: float = 0.005):
+        self.master, self.slave = os.openpty()
+        tty.setraw(self.master)
+        self.path = os.ttyname(self.slave)
+        self.tick = tick
+        self._stop = threading.Event()
+        self._thread = None
+
+    def host_baud(self) -> int | None:
+        try:
+            return _SPEEDS.get(termios.tcgetattr(self.slave)[5])
+        except termios.error:
+            return None
+
+    def send(self, data: bytes) -> None:
+        try:
+            os.write(self.master, data)
+        except OSError:
+            pass
+
+    def on_bytes(self, data: bytes) -> None:       # overridden by the device
+        pass
+
+    def on_tick(self) -> None:                     # overridden by the device
+        pass
+
+    def _run(self):
+        while not self._stop.is_set():
+            ready, _, _ = select.select([self.master], [], [], self.tick)
+            if ready:
+                try:
+                    data = os.read(self.master, 4096)
+                except OSError:
+                    data = b""
+                if data:
+                    self.on_bytes(data)
+            self.on_tick()
+
+    def start(self) -> "PtyDevice":
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+        return self
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
+        for fd in (self.master, self.slave):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc):
+        self.close()

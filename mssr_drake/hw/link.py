@@ -1,0 +1,99 @@
+"""A serial link over pyserial that any device driver reads and writes through.
+
+It opens any pyserial URL (``/dev/tty…``, ``socket://host:port``,
+``rfc2217://…``), never blocks longer than its timeout, and when the port fails
+(unplugged, closed by the other side) it closes it, counts the failure and tries
+to reopen it at most every ``reconnect_period`` — a driver keeps polling and the
+link comes back by itself.
+"""
+
+import time
+
+import serial
+
+
+class SerialLink:
+    def __init__(self, url: str, *, baudrate: int = 9600, timeout: float = 0.05,
+                 reconnect_period: float = 0.5, clock=time.monotonic):
+        self.url, self.baudrate, self.timeout = url, baudrate, timeout
+        self.reconnect_period, self.clock = reconnect_period, clock
+        self.port = None
+        self.failures = 0
+        self._last_attempt = -float("inf")
+
+    @property
+    def is_open(self) -> bool:
+        return self.port is not None
+
+    def open(self) -> bool:
+        """Opens the port (once per reconnect_period at most); whether it is open."""
+        if self.port is not None:
+            return True
+        now = self.clock()
+        if now - self._last_attempt < self.reconnect_period:
+            return False
+        self._last_attempt = now
+        try:
+            self.port = serial.serial_for_url(self.url, baudrate=self.baudrate,
+                                              timeout=self.timeout, write_timeout=self.timeout)
+        except (serial.SerialException, OSError, ValueError):
+            self.failures += 1
+            self.port = None
+        return self.port is not None
+
+    def close(self) -> None:
+        if self.port is not None:
+            try:
+                self.port.close()
+            except (serial.SerialException, OSError):
+                pass
+        self.port = None
+
+    def _fail(self) -> None:
+        self.failures += 1
+        self.close()
+
+    def set_baudrate(self, baudrate: int) -> None:
+        self.baudrate = baudrate
+        if self.port is not None:
+            try:
+                self.port.baudrate = baudrate
+            except (serial.SerialException, OSError, ValueError):
+                self._fail()
+
+    def write(self, data: bytes) -> bool:
+        if not self.open():
+            return False
+        try:
+            self.port.write(data)
+            self.port.flush()
+            return True
+        except (serial.SerialException, OSError):
+            self._fail()
+            return False
+
+    def read_available(self, wait: float = 0.0) -> bytes:
+        """What has arrived (waiting up to ``wait`` seconds for the first byte)."""
+        if not self.open():
+            return b""
+        try:
+            n = self.port.in_waiting
+            if n:
+                return self.port.read(n)
+            if wait > 0:
+                self.port.timeout = wait
+                data = self.port.read(1)
+                self.port.timeout = self.timeout
+                if data:
+                    return data + self.port.read(self.port.in_waiting)
+            return b""
+        except (serial.SerialException, OSError, TypeError):
+            self._fail()
+            return b""
+
+    def reset_input(self) -> None:
+        if self.port is not None:
+            try:
+                self.port.reset_input_buffer()
+            except (serial.SerialException, OSError):
+                self._fail()
