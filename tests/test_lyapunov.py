@@ -171,3 +171,23 @@ def test_final_alignment_turns_in_place_inside_the_position_tolerance():
     assert pose_control_step([2.008, 2.0, 0.3], goal, 0.0, c, ROBOT, 1.0)["aligning"] == 1.0
     assert pose_control_step([2.008, 2.0, 0.3], goal, 0.0, c, ROBOT, 0.0)["aligning"] == 0.0
     assert pose_control_step([2.008, 2.0, 0.3], goal, 0.0, CONTROLLER, ROBOT, 1.0)["aligning"] == 0.0
+
+
+@given(st.lists(st.floats(-5, 5), min_size=3, max_size=3),
+       st.lists(st.floats(-5, 5), min_size=3, max_size=3),
+       st.sampled_from([0.0, 1.0]), st.sampled_from([0.0, 1.0]), st.booleans(),
+       st.sampled_from([1e-3, 0.05, 0.5]))
+def test_the_scalar_step_is_the_vectorised_one(pose, goal, at_goal, aligning, align, tol):
+    """The LeafSystem's scalar hot path gives what pose_control_step gives, flag for flag."""
+    import dataclasses as dc
+
+    from mssr_drake.scenario import LyapunovControllerParams, RobotParams
+    from mssr_drake.systems.lyapunov import _pose_control_step_scalar, pose_control_step
+
+    controller = dc.replace(LyapunovControllerParams(), final_alignment=align,
+                            position_tolerance=tol)
+    robot = RobotParams()
+    a = pose_control_step(np.array(pose), np.array(goal), at_goal, controller, robot, aligning)
+    b = _pose_control_step_scalar(pose, goal, at_goal, controller, robot, aligning)
+    for key in a:
+        np.testing.assert_allclose(float(a[key]), b[key], rtol=1e-12, atol=1e-12, err_msg=key)

@@ -17,6 +17,8 @@ The math is plain vectorised numpy over arrays of shape (...,), generic enough
 to run on AutoDiffXd (and, for the law itself, on symbolic Expression).
 """
 
+import math
+
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.symbolic import Expression
@@ -257,6 +259,55 @@ def pose_control_step(pose, goal, at_goal_before, controller: LyapunovController
     }
 
 
+def _pose_control_step_scalar(pose, goal, at_goal_before, controller, robot,
+                              aligning_before=0.0):
+    """:func:`pose_control_step` for one float pose, in Python scalars (the controller's
+    hot path in a simulation; a test holds it equal to the vectorised one)."""
+    x, y, theta = (float(v) for v in pose)
+    gx, gy, gtheta = (float(v) for v in goal)
+    zero = {"v": 0.0, "omega": 0.0, "omega_R": 0.0, "omega_L": 0.0, "at_goal": 0.0,
+            "aligning": 0.0, "invalid_input": 1.0}
+    if not all(math.isfinite(v) for v in (x, y, theta, gx, gy, gtheta)):
+        return zero
+    dx, dy = gx - x, gy - y
+    rho = math.sqrt(dx * dx + dy * dy)
+    bearing = gtheta if rho <= RHO_UNDEFINED_BEARING else math.atan2(dy, dx)
+    alpha, phi = wrap_angle(bearing - theta), wrap_angle(bearing - gtheta)
+    heading_error = wrap_angle(theta - gtheta)
+    c = controller
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v, omega = lyapunov_command(rho, alpha, phi, k_v=c.k_v, k_alpha=c.k_alpha, h=c.h,
+                                    law=c.law)
+    v, omega = float(v), float(omega)
+
+    def limits(v, omega):
+        s = 1.0 / max(1.0, abs(v) / robot.max_linear_speed, abs(omega) / robot.max_angular_speed)
+        v, omega = s * v, s * omega
+        w_R = (v + omega * robot.wheel_base / 2) / robot.wheel_radius
+        w_L = (v - omega * robot.wheel_base / 2) / robot.wheel_radius
+        s = 1.0 / max(1.0, abs(w_R) / robot.max_wheel_speed, abs(w_L) / robot.max_wheel_speed)
+        return s * w_R, s * w_L, s * v, s * omega
+
+    omega_R, omega_L, v, omega = limits(v, omega) if math.isfinite(v) and math.isfinite(omega) \
+        else (math.nan, math.nan, math.nan, math.nan)
+    valid = math.isfinite(omega_R) and math.isfinite(omega_L)
+    widen = 2.0 if at_goal_before > 0.5 else 1.0
+    at_goal = valid and rho < c.position_tolerance * widen \
+        and abs(heading_error) < math.radians(c.heading_tolerance_deg) * widen
+    aligning = False
+    if c.final_alignment:
+        near = at_goal_before > 0.5 or aligning_before > 0.5
+        aligning = rho < c.position_tolerance * (2.0 if near else 1.0) and not at_goal
+        if aligning:
+            omega_R, omega_L, v, omega = limits(0.0, -c.k_alpha * heading_error)
+            valid = True
+    if not valid or at_goal:
+        v = omega = omega_R = omega_L = 0.0
+    return {"v": v, "omega": omega, "omega_R": omega_R, "omega_L": omega_L,
+            "at_goal": float(at_goal), "aligning": float(aligning),
+            "invalid_input": float(not valid)}
+
+
 def _pose_control_step_autodiff(pose, goal, at_goal_before, controller, robot,
                                 aligning_before=0.0):
     """:func:`pose_control_step` for one AutoDiffXd pose (the derivatives flow through)."""
@@ -331,7 +382,7 @@ def LyapunovPoseController_(T):
                 period_sec=self.controller.update_period, offset_sec=0.0, update=self._update)
             # So that the held command is the law's from t = 0 on, not a zero default.
             self.DeclareInitializationDiscreteUpdateEvent(update=self._update)
-            self._step = pose_control_step if T is float else _pose_control_step_autodiff
+            self._step = _pose_control_step_scalar if T is float else _pose_control_step_autodiff
             self._dtype = float if T is float else object
 
         def _construct_copy(self, other, converter=None):
