@@ -9,7 +9,12 @@ N normal, O/P/C/L/M/… an alarm); the checksum is the XOR of the bytes between
 import dataclasses as dc
 import math
 
+import numpy as np
+from pydrake.common.value import Value
+from pydrake.systems.framework import BasicVector, LeafSystem
+
 from mssr_drake.hw.lines import LineStream
+from mssr_drake.systems.sensors import Measurement
 
 
 class NmeaError(ValueError):
@@ -102,3 +107,70 @@ class CompassStream:
             except NmeaError:
                 self.errors += 1
         return out
+
+
+# --- the driver and the LeafSystem (host side)
+
+class Hmr3000Driver:
+    """Reads the compass's sentences from a :class:`~mssr_drake.hw.link.SerialLink`;
+    ``poll()`` returns the readings that came since (the link reopens by itself)."""
+
+    def __init__(self, link):
+        self.link = link
+        self.stream = CompassStream()
+        self.readings = 0
+
+    def poll(self) -> list[CompassReading]:
+        out = self.stream.feed(self.link.read_available())
+        self.readings += len(out)
+        return out
+
+
+class Hmr3000Compass(LeafSystem):
+    """The HMR3000 on a serial port, as the navigation sees the simulated compass.
+
+    .. pydrake_system::
+
+        name: Hmr3000Compass
+        output_ports:
+        - heading
+        - age
+
+    Every ``period`` it polls the driver and latches the newest reading into state:
+    ``heading`` is a ``Measurement`` of θ [rad] (the world's angle, counter-clockwise
+    from x: ``theta_offset_deg`` − the compass heading; 90 when x is east), ``age`` how
+    old it is [s] (inf before the first). Readings with an alarm status (not N: e.g. a
+    magnetic disturbance) are counted in ``alarms`` and not used.
+    """
+
+    def __init__(self, *, driver: Hmr3000Driver, period: float = 0.02,
+                 theta_offset_deg: float = 90.0):
+        LeafSystem.__init__(self)
+        self.driver, self.offset = driver, theta_offset_deg
+        self.alarms = 0
+        self._state = self.DeclareAbstractState(Value(Measurement()))
+        self.DeclareStateOutputPort("heading", self._state)
+        self.DeclareVectorOutputPort("age", BasicVector(1), self._calc_age,
+                                     prerequisites_of_calc={
+                                         self.abstract_state_ticket(self._state),
+                                         self.time_ticket()})
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
+
+    def _get(self, context) -> Measurement:
+        return context.get_abstract_state(int(self._state)).get_value()
+
+    def _calc_age(self, context, out):
+        m = self._get(context)
+        out.SetAtIndex(0, context.get_time() - m.time if m.seq >= 0 else math.inf)
+
+    def _update(self, context, state):
+        readings = self.driver.poll()
+        good = [r for r in readings if not r.alarm]
+        self.alarms += len(readings) - len(good)
+        if not good:
+            return
+        old = self._get(context)
+        theta = math.remainder(math.radians(self.offset - good[-1].heading_deg), 2 * math.pi)
+        state.get_mutable_abstract_state(int(self._state)).set_value(Measurement(
+            seq=old.seq + 1, time=context.get_time(), values=np.array([[theta]]),
+            ids=np.array([-1])))
