@@ -6,6 +6,11 @@ queries such as ``?C`` (encoder counts) and ``?S`` (speeds, RPM) are answered
 motors when commands stop coming. Channel 1 is the right wheel, 2 the left.
 """
 
+import math
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
 from mssr_drake.hw.lines import LineStream
 
 
@@ -77,3 +82,105 @@ class ReplyStream:
             if reply is not None:
                 out.append(reply)
         return out
+
+
+# --- the driver and the LeafSystem (host side)
+
+class RoboteqDriver:
+    """Wheel speeds to the controller, encoder counts back, over a SerialLink.
+
+    ``counts_per_revolution``: encoder counts per wheel turn (after the gearing).
+    ``configure(watchdog_ms)`` arms the controller's serial watchdog: with no command
+    for that long, it stops the motors by itself.
+    """
+
+    def __init__(self, link, *, counts_per_revolution: int = 8192):
+        self.link, self.cpr = link, counts_per_revolution
+        self.replies = ReplyStream()
+        self.counts = None                 # (time, right, left) of the latest ?C answer
+        self.refused = 0
+
+    def configure(self, watchdog_ms: int) -> None:
+        self.link.write(watchdog_command(watchdog_ms))
+
+    def command(self, omega_R: float, omega_L: float) -> None:
+        rpm = [0 if not math.isfinite(w) else int(round(w * 60 / (2 * math.pi)))
+               for w in (omega_R, omega_L)]
+        self.link.write(speed_command(rpm[0], rpm[1]) + query("C"))
+
+    def stop(self) -> None:
+        self.link.write(speed_command(0, 0))
+
+    def poll(self, now: float):
+        """Reads what came; returns (time, right, left) counts if new ones arrived."""
+        fresh = None
+        for reply in self.replies.feed(self.link.read_available()):
+            if reply is False:
+                self.refused += 1
+            elif isinstance(reply, tuple) and reply[0] == "C" and len(reply[1]) == 2:
+                fresh = (now, reply[1][0], reply[1][1])
+        if fresh is not None:
+            self.counts = fresh
+        return fresh
+
+
+class RoboteqBase(LeafSystem):
+    """The drive base on a serial port, behind the same ports as the simulated base.
+
+    .. pydrake_system::
+
+        name: RoboteqBase
+        input_ports:
+        - wheel_speed_command
+        output_ports:
+        - wheel_speed_measured
+        - age
+
+    A publish event every ``period`` writes the command (rad/s → RPM) and asks for the
+    encoder counts; an update event reads the answers and latches the wheel speeds from
+    the last two counts; ``age`` is how old they are [s]. A command that is not finite
+    sends zero. ``stop()`` sends zero at once (every way out calls it).
+    """
+
+    def __init__(self, *, driver: RoboteqDriver, period: float = 0.02, watchdog_ms: int = 200):
+        LeafSystem.__init__(self)
+        self.driver, self.period = driver, period
+        driver.configure(watchdog_ms)
+        self._command = self.DeclareVectorInputPort("wheel_speed_command", 2)
+        # speeds (2), time of the newest counts, their counts (2)
+        self._state = self.DeclareDiscreteState(np.array([0.0, 0.0, np.nan, 0.0, 0.0]))
+        self.DeclareVectorOutputPort(
+            "wheel_speed_measured", BasicVector(2),
+            lambda c, o: o.SetFromVector(c.get_discrete_state(self._state).value()[:2]),
+            prerequisites_of_calc={self.discrete_state_ticket(self._state)})
+        self.DeclareVectorOutputPort("age", BasicVector(1), self._calc_age,
+                                     prerequisites_of_calc={
+                                         self.discrete_state_ticket(self._state),
+                                         self.time_ticket()})
+        self.DeclarePeriodicPublishEvent(period, 0.0, self._publish)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, period / 2, self._update)
+
+    def _calc_age(self, context, out):
+        t = context.get_discrete_state(self._state).value()[2]
+        out.SetAtIndex(0, context.get_time() - t if np.isfinite(t) else np.inf)
+
+    def _publish(self, context):
+        command = np.asarray(self._command.Eval(context), float)
+        if not np.all(np.isfinite(command)):
+            command = np.zeros(2)
+        self.driver.command(command[0], command[1])
+
+    def _update(self, context, discrete_state):
+        state = context.get_discrete_state(self._state).value().copy()
+        fresh = self.driver.poll(context.get_time())
+        if fresh is None:
+            return
+        t, right, left = fresh
+        if np.isfinite(state[2]) and t > state[2]:
+            scale = 2 * math.pi / self.driver.cpr / (t - state[2])
+            state[0], state[1] = (right - state[3]) * scale, (left - state[4]) * scale
+        state[2:5] = (t, right, left)
+        discrete_state.get_mutable_vector(self._state).SetFromVector(state)
+
+    def stop(self) -> None:
+        self.driver.stop()
