@@ -8,6 +8,9 @@ pitch maps linearly onto the servo's pulse (:class:`ServoCalibration`).
 import dataclasses as dc
 import math
 
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
 SET_TARGET, GET_POSITION = 0x84, 0x90
 
 
@@ -92,3 +95,76 @@ class CommandStream:
                 self.skipped += 1
                 del self.buffer[0]
         return out
+
+
+# --- the driver and the LeafSystem (host side)
+
+class MaestroDriver:
+    """The tilt servo on a Maestro channel, over a SerialLink."""
+
+    def __init__(self, link, *, channel: int = 0, calibration: ServoCalibration | None = None):
+        self.link, self.channel = link, channel
+        self.calibration = calibration or ServoCalibration()
+        self.buffer = bytearray()
+
+    def command_pitch(self, pitch_rad: float) -> None:
+        self.link.write(set_target(self.channel, self.calibration.target(pitch_rad))
+                        + get_position(self.channel))
+
+    def poll(self) -> float | None:
+        """The newest position's pitch [rad] among the answers that came, or None."""
+        self.buffer += self.link.read_available()
+        latest = None
+        while len(self.buffer) >= 2:
+            latest = self.calibration.pitch(decode_position(bytes(self.buffer[:2])))
+            del self.buffer[:2]
+        return latest
+
+
+class MaestroTilt(LeafSystem):
+    """The laser's tilt mount on a Maestro: commanded by pitch, its position read back.
+
+    .. pydrake_system::
+
+        name: MaestroTilt
+        input_ports:
+        - pitch_command
+        output_ports:
+        - pitch
+        - age
+
+    A publish event every ``period`` sets the target and asks for the position; an update
+    latches the position's pitch [rad]; ``age`` is how old it is [s]. A pitch outside
+    the servo's calibrated range is refused with MaestroError (never sent).
+    """
+
+    def __init__(self, *, driver: MaestroDriver, period: float = 0.02):
+        LeafSystem.__init__(self)
+        self.driver = driver
+        self._command = self.DeclareVectorInputPort("pitch_command", 1)
+        self._state = self.DeclareDiscreteState(np.array([np.nan, np.nan]))   # pitch, time
+        self.DeclareVectorOutputPort(
+            "pitch", BasicVector(1),
+            lambda c, o: o.SetAtIndex(0, c.get_discrete_state(self._state).value()[0]),
+            prerequisites_of_calc={self.discrete_state_ticket(self._state)})
+        self.DeclareVectorOutputPort("age", BasicVector(1), self._calc_age,
+                                     prerequisites_of_calc={
+                                         self.discrete_state_ticket(self._state),
+                                         self.time_ticket()})
+        self.DeclarePeriodicPublishEvent(period, 0.0, self._publish)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, period / 2, self._update)
+
+    def _calc_age(self, context, out):
+        t = context.get_discrete_state(self._state).value()[1]
+        out.SetAtIndex(0, context.get_time() - t if np.isfinite(t) else np.inf)
+
+    def _publish(self, context):
+        pitch = float(self._command.Eval(context)[0])
+        if math.isfinite(pitch):
+            self.driver.command_pitch(pitch)
+
+    def _update(self, context, discrete_state):
+        pitch = self.driver.poll()
+        if pitch is not None:
+            discrete_state.get_mutable_vector(self._state).SetFromVector(
+                [pitch, context.get_time()])

@@ -7,6 +7,9 @@ register 0 and holds the first echo in registers 2 (high) and 3 (low) about
 65 ms later; 0 is no echo. Addresses are the 8-bit ones (0xE0, 0xE2, … 0xFE).
 """
 
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
 I2C_AD1 = 0x55
 RANGE_CM = 0x51
 DEFAULT_ADDRESSES = (0xE0, 0xE2, 0xE4, 0xE6, 0xE8)
@@ -76,3 +79,84 @@ class AdapterCommandStream:
             out.append(("write", address, register, bytes(self.buffer[4:4 + count])))
             del self.buffer[:4 + count]
         return out
+
+
+# --- the driver and the LeafSystem (host side)
+
+class Srf08RingDriver:
+    """The rangers behind one USB-I2C adapter, fired one after another.
+
+    ``step()`` asks the ranger fired one step ago for its echo and fires the next; the
+    answers come back in order (2 bytes per read, 1 per write), matched up in ``poll()``.
+    """
+
+    def __init__(self, link, *, addresses=DEFAULT_ADDRESSES):
+        self.link, self.addresses = link, list(addresses)
+        self.pending = []                  # what each expected answer is: ("w",) / ("r", k)
+        self.buffer = bytearray()
+        self.next = 0
+        self.fired = None                  # the ranger fired last step
+
+    def step(self) -> None:
+        out = b""
+        if self.fired is not None:
+            out += read_range(self.addresses[self.fired])
+            self.pending.append(("r", self.fired))
+        k = self.next
+        out += start_ranging(self.addresses[k])
+        self.pending.append(("w",))
+        self.fired, self.next = k, (k + 1) % len(self.addresses)
+        self.link.write(out)
+
+    def poll(self) -> list[tuple[int, float]]:
+        """(ranger index, range [m] or NaN) for each echo read since."""
+        self.buffer += self.link.read_available()
+        out = []
+        while self.pending:
+            kind = self.pending[0]
+            size = 2 if kind[0] == "r" else 1
+            if len(self.buffer) < size:
+                break
+            chunk = bytes(self.buffer[:size])
+            del self.buffer[:size]
+            self.pending.pop(0)
+            if kind[0] == "r":
+                out.append((kind[1], decode_range(chunk)))
+        return out
+
+
+class Srf08Ring(LeafSystem):
+    """The ultrasonic ring on its adapter, behind the simulated ring's ports.
+
+    .. pydrake_system::
+
+        name: Srf08Ring
+        output_ports:
+        - ranges
+        - times
+
+    Every ``ranging_period`` (65 ms: the SRF08's) the next ranger is fired and the
+    previous one read: ``ranges`` [m] (NaN: no echo) and ``times`` (when each was
+    read) in the order of ``addresses``, as :class:`~mssr_drake.systems.sonar.SonarRing`.
+    """
+
+    def __init__(self, *, driver: Srf08RingDriver, ranging_period: float = 0.065):
+        LeafSystem.__init__(self)
+        self.driver = driver
+        n = len(driver.addresses)
+        self._state = self.DeclareDiscreteState(np.full(2 * n, np.nan))
+        ticket = {self.discrete_state_ticket(self._state)}
+        self.DeclareVectorOutputPort("ranges", BasicVector(n), lambda c, o: o.SetFromVector(
+            c.get_discrete_state(self._state).value()[:n]), prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("times", BasicVector(n), lambda c, o: o.SetFromVector(
+            c.get_discrete_state(self._state).value()[n:]), prerequisites_of_calc=ticket)
+        self.DeclarePeriodicPublishEvent(ranging_period, 0.0, lambda c: self.driver.step())
+        self.DeclarePeriodicDiscreteUpdateEvent(ranging_period, ranging_period / 2,
+                                                self._update)
+
+    def _update(self, context, discrete_state):
+        n = len(self.driver.addresses)
+        state = context.get_discrete_state(self._state).value().copy()
+        for k, r in self.driver.poll():
+            state[k], state[n + k] = r, context.get_time()
+        discrete_state.get_mutable_vector(self._state).SetFromVector(state)

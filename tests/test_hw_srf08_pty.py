@@ -1,0 +1,29 @@
+"""The SRF08 ring's LeafSystem against the adapter emulator over a pseudo-terminal."""
+
+import math
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+
+from mssr_drake.hw.emulators.srf08 import Srf08Emulator
+from mssr_drake.hw.link import SerialLink
+from mssr_drake.hw.srf08 import DEFAULT_ADDRESSES, Srf08Ring, Srf08RingDriver
+
+RANGES = {a: 0.5 + 0.25 * i for i, a in enumerate(DEFAULT_ADDRESSES)}
+
+
+def test_the_ring_reads_every_ranger_in_turn():
+    with Srf08Emulator(range_m=lambda a: RANGES[a] if a != 0xE4 else math.nan,
+                       ranging_time=0.03) as device:
+        link = SerialLink(device.path, baudrate=19200)
+        ring = Srf08Ring(driver=Srf08RingDriver(link), ranging_period=0.04)
+        simulator = Simulator(ring)
+        simulator.set_target_realtime_rate(1.0)
+        simulator.AdvanceTo(0.5)                      # 12 steps: every ranger read twice
+        context = simulator.get_context()
+        ranges = ring.GetOutputPort("ranges").Eval(context)
+        times = ring.GetOutputPort("times").Eval(context)
+        expected = [RANGES[a] if a != 0xE4 else math.nan for a in DEFAULT_ADDRESSES]
+        np.testing.assert_allclose(ranges, expected, atol=0.005)   # whole cm; E4: no echo
+        assert np.all(np.isfinite(times)) and device.rangings >= 10
+        link.close()
