@@ -65,3 +65,31 @@ def test_no_scanner_on_the_line_is_a_clear_error():
         with pytest.raises(lms.LmsProtocolError, match="no answer"):
             lms.Lms2xxDriver(link, reply_timeout=0.1).start()
         link.close()
+
+
+def test_the_scanner_system_makes_laser_scans_like_the_simulated_one():
+    from pydrake.systems.analysis import Simulator
+
+    from mssr_drake.scenario import LaserScannerParams
+    from mssr_drake.systems.scanner import beam_angles
+
+    params = LaserScannerParams(field_of_view_deg=180.0, mode="sweep", sweep_start_time=0.0)
+    with Lms2xxEmulator(scan_words=_words) as device:
+        link = SerialLink(device.path, baudrate=9600, timeout=0.02)
+        driver = lms.Lms2xxDriver(link, variant=(180, 100), baud=38400)
+        driver.start()
+        scanner = lms.Lms2xxScanner(driver=driver, params=params)
+        simulator = Simulator(scanner)
+        simulator.set_target_realtime_rate(1.0)
+        simulator.AdvanceTo(0.6)
+        context = simulator.get_context()
+        scan = scanner.GetOutputPort("scan").Eval(context)
+        assert scan.frame >= 3 and scan.sweep_frame
+        np.testing.assert_array_equal(scan.words, _words(181))
+        np.testing.assert_array_equal(scan.angles, beam_angles(params))
+        assert np.all(scan.beam_times <= scan.time) and np.all(np.diff(scan.pitch) >= 0)
+        assert scanner.GetOutputPort("age").Eval(context)[0] < 0.2
+        pitch_now = scanner.GetOutputPort("pitch").Eval(context)[0]
+        assert np.radians(-5) <= pitch_now <= np.radians(30)     # the sweep profile
+        driver.stop()
+        link.close()

@@ -13,8 +13,12 @@ The driver over a pyserial port and the LeafSystem build on this module.
 import dataclasses as dc
 
 import numpy as np
+from pydrake.common.value import Value
+from pydrake.systems.framework import BasicVector, LeafSystem
 
-from mssr_drake.systems.scanner import ABOVE_MAXIMUM, FLAG_SHIFT, RANGE_MASK, decode_words
+from mssr_drake.systems.scanner import (ABOVE_MAXIMUM, FLAG_SHIFT, RANGE_MASK, LaserScan,
+                                        beam_angles, beam_time_offsets, decode_words,
+                                        sweep_pitch)
 
 STX, ACK, NAK = 0x02, 0x06, 0x15
 HOST_ADDRESS = 0x00
@@ -282,7 +286,8 @@ def measured_values_reply(words, *, status: int = 0x10, address: int = 0x80,
                            address=address, status=status)
 
 
-__all__ = ["ABOVE_MAXIMUM", "FLAG_SHIFT", "RANGE_MASK", "LmsProtocolError", "MeasuredValues",
+__all__ = ["ABOVE_MAXIMUM", "FLAG_SHIFT", "RANGE_MASK", "Lms2xxDriver", "Lms2xxScanner",
+           "LmsProtocolError", "MeasuredValues",
            "Telegram", "TelegramStream", "crc16", "decode_measured_values", "decode_telegram",
            "encode_measured_values", "encode_telegram", "measured_values_reply",
            "request_scan", "request_status", "request_type", "set_baud", "set_mode",
@@ -386,3 +391,80 @@ class Lms2xxDriver:
 
     def stop(self) -> None:
         self.link.write(set_mode(MODE_ON_REQUEST))
+
+
+# --- the LeafSystem
+
+class Lms2xxScanner(LeafSystem):
+    """The LMS 2xx on a serial port, behind the simulated scanner's ports.
+
+    .. pydrake_system::
+
+        name: Lms2xxScanner
+        input_ports:
+        - pitch_measured (optional)
+        output_ports:
+        - scan
+        - pitch
+        - age
+
+    Every ``period`` it polls the (started) driver and makes each scan that came a
+    ``LaserScan`` as the simulated scanner does: its words, ranges and reflector
+    levels, its beams' angles and times (the frame taken as complete when it
+    arrived), and their pitch — the tilt's measured pitch if ``pitch_measured`` is
+    connected, else the sweep profile's. ``pitch`` is the sweep profile now: what the
+    tilt servo is told, so the mount moves in step with the scans. ``age``: how old
+    the latest scan is [s].
+    """
+
+    def __init__(self, *, driver: Lms2xxDriver, params, period: float = 0.01):
+        LeafSystem.__init__(self)
+        self.driver, self.params = driver, params
+        self.angles = beam_angles(params)
+        self.offsets = beam_time_offsets(params)
+        self._pitch_in = self.DeclareVectorInputPort("pitch_measured", 1)
+        self._scan = self.DeclareAbstractState(Value(LaserScan()))
+        self.DeclareStateOutputPort("scan", self._scan)
+        self.DeclareVectorOutputPort("pitch", BasicVector(1), self._calc_pitch)
+        self.DeclareVectorOutputPort("age", BasicVector(1), self._calc_age,
+                                     prerequisites_of_calc={
+                                         self.abstract_state_ticket(self._scan),
+                                         self.time_ticket()})
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
+
+    def _frame(self, context) -> int:
+        return context.get_abstract_state(int(self._scan)).get_value().frame
+
+    def _calc_pitch(self, context, out):
+        out.SetAtIndex(0, float(sweep_pitch(self.params, context.get_time(),
+                                            self._frame(context) + 1)))
+
+    def _calc_age(self, context, out):
+        scan = context.get_abstract_state(int(self._scan)).get_value()
+        out.SetAtIndex(0, context.get_time() - scan.time if scan.frame >= 0 else np.inf)
+
+    def _update(self, context, state):
+        scans = self.driver.poll()
+        if not scans:
+            return
+        values = scans[-1]
+        t = context.get_time()
+        if len(values.words) != len(self.angles):
+            self.driver.stream.counters.bad_length += 1   # not the configured variant
+            return
+        frame = self._frame(context) + len(scans)
+        beam_times = t + self.offsets
+        if self._pitch_in.HasValue(context):
+            pitch = np.full(len(self.angles), float(self._pitch_in.Eval(context)[0]))
+        else:
+            pitch = sweep_pitch(self.params, beam_times, frame)
+        ranges, level = values.ranges_m(), values.flags()
+        p = self.params
+        scan = LaserScan(frame=frame, time=t,
+                         sweep_frame=p.mode == "continuous"
+                         or (p.mode == "sweep" and frame < p.sweep_frames
+                             and t >= p.sweep_start_time),
+                         angles=self.angles, beam_times=beam_times, pitch=pitch,
+                         words=values.words.copy(), ranges=ranges,
+                         reflector=level.astype(np.uint8))
+        state.get_mutable_abstract_state(int(self._scan)).set_value(scan)
