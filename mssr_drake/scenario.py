@@ -325,6 +325,32 @@ class EkfParams:
     initial_estimate_offset: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
 
 
+@dc.dataclass
+class HardwareParams:
+    """The real robot's serial devices (DEVICES.md): each one's pyserial URL (a tty,
+    ``socket://host:port`` or ``rfc2217://…``) and settings, for ``MakeStation(hardware=True)``."""
+
+    lms_port: str = "/dev/ttyUSB0"
+    lms_baud: int = 38400                 # raised to this after the start-up at 9600
+    tilt_port: str = "/dev/ttyACM0"
+    tilt_channel: int = 0
+    tilt_centre_us: float = 1500.0        # the servo's pulse at 0° pitch
+    tilt_us_per_degree: float = 10.0
+    base_port: str = "/dev/ttyUSB1"
+    base_baud: int = 115200
+    base_counts_per_revolution: int = 8192
+    base_watchdog_ms: int = 200           # the Roboteq stops its motors after this silence
+    compass_port: str = "/dev/ttyUSB2"
+    compass_baud: int = 19200
+    compass_theta_offset_deg: float = 90.0   # θ = this − the compass heading
+    sonar_port: str = "/dev/ttyUSB3"
+    sonar_addresses: list[int] = dc.field(default_factory=lambda: [0xE0, 0xE2, 0xE4, 0xE6, 0xE8])
+    camera_port: str = "/dev/ttyUSB4"
+    camera_baud: int = 19200
+    # The control period of the device systems' polls [s].
+    poll_period: float = dc.field(default=0.01, metadata=_positive("s"))
+
+
 LASER_MODES = ("sweep", "fixed", "continuous")
 
 
@@ -437,6 +463,7 @@ class Scenario:
     sensors: SensorParams = dc.field(default_factory=SensorParams)
     ekf: EkfParams = dc.field(default_factory=EkfParams)
     navigation: NavigationParams = dc.field(default_factory=NavigationParams)
+    hardware: HardwareParams = dc.field(default_factory=HardwareParams)
 
 
 # ---------------------------------------------------------------------------

@@ -56,9 +56,9 @@ def scanner_systematic_bias(scenario: Scenario) -> float:
 def MakeStation(scenario: Scenario, *, hardware: bool = False) -> Diagram:
     """Builds the station Diagram for ``scenario``; see the module docstring for its ports."""
     if hardware:
-        raise NotImplementedError(
-            "MakeStation(hardware=True): the serial device stacks are not built yet "
-            "(the hardware I/O issue adds them behind these same port names)")
+        from mssr_drake.hw.station import MakeHardwareStation
+
+        return MakeHardwareStation(scenario)
     builder = DiagramBuilder()
     plant = builder.AddNamedSystem(BASE, DifferentialDrivePlant(
         robot=scenario.robot, wheels=actual_wheels(scenario)))

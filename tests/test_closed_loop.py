@@ -32,11 +32,6 @@ def test_noisy_station_keeps_its_port_names(scenario):
     assert _ports(MakeStation(noisy), "out") == _ports(MakeStation(scenario), "out")
 
 
-def test_hardware_station_is_not_built_yet(scenario):
-    with pytest.raises(NotImplementedError, match="hardware"):
-        MakeStation(scenario, hardware=True)
-
-
 def test_batch_loop_reproduces_the_drake_diagram():
     s = load_scenario(scenario_name="fig12_60")
     s.stop_at_goal = False

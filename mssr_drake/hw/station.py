@@ -1,0 +1,130 @@
+"""The hardware station: the six serial device systems behind the simulated station's ports.
+
+``MakeHardwareStation(scenario)`` (what ``MakeStation(scenario, hardware=True)``
+calls) opens each device's port from ``scenario.hardware``, runs the LMS start-up,
+and exports the ports the navigation diagram reads and drives:
+
+- ``base.wheel_speed_command`` (in) → the Roboteq; ``base.wheel_speed_measured`` and
+  ``encoders.wheel_speed`` (out): the wheel speeds from its encoder counts;
+- ``base.pose_measured`` (out): the base's odometry (eq. 2 on those speeds);
+- ``scanner.scan``, ``scanner.pitch`` (out): the LMS scans, the tilt's pitch
+  command (the mount moves in step with the sweep);
+- ``compass.heading``, ``camera.bearings``, ``sonar.ranges``, ``sonar.times`` (out);
+- ``<device>.age`` (out) for each device: how old its latest data is [s].
+
+There is no ``ground_truth.pose``: a real robot has none. ``stop(station)`` sends
+the base a zero command at once (every way out of a run calls it); the Roboteq's
+own serial watchdog stops the motors if commands stop coming.
+"""
+
+import math
+
+import numpy as np
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
+
+from mssr_drake import ekf_math
+from mssr_drake.hw.hmr3000 import Hmr3000Compass, Hmr3000Driver
+from mssr_drake.hw.link import SerialLink
+from mssr_drake.hw.lms2xx import Lms2xxDriver, Lms2xxScanner
+from mssr_drake.hw.maestro import MaestroDriver, MaestroTilt, ServoCalibration
+from mssr_drake.hw.pixy import PixyCamera, PixyDriver
+from mssr_drake.hw.roboteq import RoboteqBase, RoboteqDriver
+from mssr_drake.hw.srf08 import Srf08Ring, Srf08RingDriver
+from mssr_drake.scenario import Scenario
+
+
+class WheelOdometry(LeafSystem):
+    """The base's pose from its wheel speeds (eq. 2), integrated every ``period``.
+
+    .. pydrake_system::
+
+        name: WheelOdometry
+        input_ports:
+        - wheel_speed
+        output_ports:
+        - pose
+    """
+
+    def __init__(self, *, robot, period: float, initial_pose):
+        LeafSystem.__init__(self)
+        self.robot, self.period = robot, period
+        self._speeds = self.DeclareVectorInputPort("wheel_speed", 2)
+        self._pose = self.DeclareDiscreteState(np.asarray(initial_pose, float))
+        self.DeclareStateOutputPort("pose", self._pose)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+
+    def _update(self, context, discrete_state):
+        omega = np.asarray(self._speeds.Eval(context), float)
+        if not np.all(np.isfinite(omega)):
+            return
+        pose = context.get_discrete_state(self._pose).value()
+        moved, _, _ = ekf_math.odometry_predict(pose, omega[0], omega[1], self.period,
+                                                self.robot.wheel_radius, self.robot.wheel_base)
+        moved[2] = math.remainder(moved[2], 2 * math.pi)
+        discrete_state.get_mutable_vector(self._pose).SetFromVector(moved)
+
+
+def MakeHardwareStation(scenario: Scenario):
+    """The hardware station Diagram for ``scenario`` (see the module docstring)."""
+    hw = scenario.hardware
+    period = hw.poll_period
+    builder = DiagramBuilder()
+
+    lms_link = SerialLink(hw.lms_port, baudrate=9600)
+    lms_driver = Lms2xxDriver(lms_link, variant=(int(round(scenario.scanner.field_of_view_deg)),
+                                                 int(round(100 * scenario.scanner
+                                                           .angular_resolution_deg))),
+                              baud=hw.lms_baud)
+    lms_driver.start()
+    scanner = builder.AddNamedSystem("scanner", Lms2xxScanner(
+        driver=lms_driver, params=scenario.scanner, period=period))
+    tilt = builder.AddNamedSystem("tilt", MaestroTilt(driver=MaestroDriver(
+        SerialLink(hw.tilt_port, baudrate=115200), channel=hw.tilt_channel,
+        calibration=ServoCalibration(centre_us=hw.tilt_centre_us,
+                                     us_per_degree=hw.tilt_us_per_degree)), period=period))
+    builder.Connect(scanner.GetOutputPort("pitch"), tilt.GetInputPort("pitch_command"))
+    builder.Connect(tilt.GetOutputPort("pitch"), scanner.GetInputPort("pitch_measured"))
+
+    base = builder.AddNamedSystem("base", RoboteqBase(driver=RoboteqDriver(
+        SerialLink(hw.base_port, baudrate=hw.base_baud),
+        counts_per_revolution=hw.base_counts_per_revolution),
+        period=scenario.controller.update_period, watchdog_ms=hw.base_watchdog_ms))
+    odometry = builder.AddNamedSystem("odometry", WheelOdometry(
+        robot=scenario.robot, period=scenario.controller.update_period,
+        initial_pose=scenario.initial_pose.to_vector()))
+    builder.Connect(base.GetOutputPort("wheel_speed_measured"),
+                    odometry.GetInputPort("wheel_speed"))
+    compass = builder.AddNamedSystem("compass", Hmr3000Compass(
+        driver=Hmr3000Driver(SerialLink(hw.compass_port, baudrate=hw.compass_baud)),
+        period=period, theta_offset_deg=hw.compass_theta_offset_deg))
+    sonar = builder.AddNamedSystem("sonar", Srf08Ring(
+        driver=Srf08RingDriver(SerialLink(hw.sonar_port, baudrate=19200),
+                               addresses=hw.sonar_addresses),
+        ranging_period=scenario.sensors.sonar.ranging_period))
+    camera = builder.AddNamedSystem("camera", PixyCamera(
+        driver=PixyDriver(SerialLink(hw.camera_port, baudrate=hw.camera_baud)), period=period))
+
+    builder.ExportInput(base.GetInputPort("wheel_speed_command"), "base.wheel_speed_command")
+    builder.ExportOutput(base.GetOutputPort("wheel_speed_measured"), "base.wheel_speed_measured")
+    builder.ExportOutput(base.GetOutputPort("wheel_speed_measured"), "encoders.wheel_speed")
+    builder.ExportOutput(odometry.GetOutputPort("pose"), "base.pose_measured")
+    builder.ExportOutput(scanner.GetOutputPort("scan"), "scanner.scan")
+    builder.ExportOutput(scanner.GetOutputPort("pitch"), "scanner.pitch")
+    builder.ExportOutput(compass.GetOutputPort("heading"), "compass.heading")
+    builder.ExportOutput(camera.GetOutputPort("bearings"), "camera.bearings")
+    builder.ExportOutput(sonar.GetOutputPort("ranges"), "sonar.ranges")
+    builder.ExportOutput(sonar.GetOutputPort("times"), "sonar.times")
+    for name, system in (("scanner", scanner), ("tilt", tilt), ("base", base),
+                         ("compass", compass), ("camera", camera)):
+        builder.ExportOutput(system.GetOutputPort("age"), f"{name}.age")
+    diagram = builder.Build()
+    diagram.set_name("hardware_station")
+    return diagram
+
+
+def stop(station) -> None:
+    """Sends the base a zero command now (an exception, Ctrl-C, a stale sensor)."""
+    station.GetSubsystemByName("base").stop()
+
+
+__all__ = ["MakeHardwareStation", "WheelOdometry", "stop"]

@@ -1,0 +1,76 @@
+"""The hardware station on the six device emulators, over pseudo-terminals, in real time."""
+
+import math
+import time
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from mssr_drake.hw import pixy
+from mssr_drake.hw.emulators.hmr3000 import Hmr3000Emulator
+from mssr_drake.hw.emulators.lms2xx import Lms2xxEmulator
+from mssr_drake.hw.emulators.maestro import MaestroEmulator
+from mssr_drake.hw.emulators.pixy import PixyEmulator
+from mssr_drake.hw.emulators.roboteq import RoboteqEmulator
+from mssr_drake.hw.emulators.srf08 import Srf08Emulator
+from mssr_drake.hw.station import stop
+from mssr_drake.navigation import MakeNavigation
+from mssr_drake.scenario import load_scenario
+from mssr_drake.station import MakeStation
+
+
+@pytest.fixture
+def devices():
+    emulators = {"lms": Lms2xxEmulator(), "tilt": MaestroEmulator(), "base": RoboteqEmulator(),
+                 "compass": Hmr3000Emulator(heading_deg=lambda: 0.0, rate_hz=20.0),
+                 "sonar": Srf08Emulator(range_m=lambda a: 1.5),
+                 "camera": PixyEmulator(blocks=lambda: [pixy.Block(2, 160, 100, 10, 10)])}
+    for e in emulators.values():
+        e.start()
+    yield emulators
+    for e in emulators.values():
+        e.close()
+
+
+def _scenario(devices, **extra):
+    ports = {"lms_port": devices["lms"].path, "tilt_port": devices["tilt"].path,
+             "base_port": devices["base"].path, "compass_port": devices["compass"].path,
+             "sonar_port": devices["sonar"].path, "camera_port": devices["camera"].path}
+    text = "hardware: {" + ", ".join(f"{k}: '{v}'" for k, v in ports.items()) + "}"
+    return load_scenario(scenario_text=[text, "scanner: {mode: continuous, field_of_view_deg: "
+                                              "180.0, sweep_duration: 10.0}"])
+
+
+def test_the_hardware_station_has_the_simulated_ports_and_data_flows(devices):
+    scenario = _scenario(devices)
+    station = MakeStation(scenario, hardware=True)
+    # The navigation diagram finds every port it reads (but the simulation-only ground truth).
+    navigation = MakeNavigation(load_scenario(scenario_name="navigate"))
+    needed = {navigation.get_input_port(i).get_name() for i in range(navigation.num_input_ports())}
+    have = {station.get_output_port(i).get_name() for i in range(station.num_output_ports())}
+    assert needed <= have
+    builder = DiagramBuilder()
+    builder.AddNamedSystem("station", station)
+    command = builder.AddSystem(ConstantVectorSource([4.0, 4.0]))
+    builder.Connect(command.get_output_port(), station.GetInputPort("base.wheel_speed_command"))
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.set_target_realtime_rate(1.0)
+    simulator.AdvanceTo(1.0)
+    c = station.GetMyContextFromRoot(simulator.get_context())
+    out = lambda name: station.GetOutputPort(name).Eval(c)  # noqa: E731
+    assert out("scanner.scan").frame >= 3
+    assert out("compass.heading").values[0, 0] == pytest.approx(math.pi / 2)   # north
+    assert out("camera.bearings").ids.tolist() == [1]
+    assert np.nanmax(out("sonar.ranges")) == pytest.approx(1.5)
+    np.testing.assert_allclose(out("base.wheel_speed_measured"), [4.0, 4.0], rtol=0.1)
+    assert out("base.pose_measured")[0] > 0.1                      # odometry moved forward
+    for name in ("scanner", "tilt", "base", "compass", "camera"):
+        assert out(f"{name}.age")[0] < 0.3, name
+    assert devices["tilt"].target                                  # the mount was commanded
+    stop(station)                         # every way out sends the base zero at once
+    time.sleep(0.1)
+    assert devices["base"].rpm == [0.0, 0.0]
