@@ -10,11 +10,9 @@ import dataclasses as dc
 import math
 
 import numpy as np
-from pydrake.common.value import Value
-from pydrake.systems.framework import BasicVector, LeafSystem
 
+from mssr_drake.hw.device_system import MeasurementDevice
 from mssr_drake.hw.lines import LineStream
-from mssr_drake.systems.sensors import Measurement
 
 
 class NmeaError(ValueError):
@@ -126,7 +124,7 @@ class Hmr3000Driver:
         return out
 
 
-class Hmr3000Compass(LeafSystem):
+class Hmr3000Compass(MeasurementDevice):
     """The HMR3000 on a serial port, as the navigation sees the simulated compass.
 
     .. pydrake_system::
@@ -145,32 +143,15 @@ class Hmr3000Compass(LeafSystem):
 
     def __init__(self, *, driver: Hmr3000Driver, period: float = 0.02,
                  theta_offset_deg: float = 90.0):
-        LeafSystem.__init__(self)
+        MeasurementDevice.__init__(self, name="heading", period=period)
         self.driver, self.offset = driver, theta_offset_deg
         self.alarms = 0
-        self._state = self.DeclareAbstractState(Value(Measurement()))
-        self.DeclareStateOutputPort("heading", self._state)
-        self.DeclareVectorOutputPort("age", BasicVector(1), self._calc_age,
-                                     prerequisites_of_calc={
-                                         self.abstract_state_ticket(self._state),
-                                         self.time_ticket()})
-        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
 
-    def _get(self, context) -> Measurement:
-        return context.get_abstract_state(int(self._state)).get_value()
-
-    def _calc_age(self, context, out):
-        m = self._get(context)
-        out.SetAtIndex(0, context.get_time() - m.time if m.seq >= 0 else math.inf)
-
-    def _update(self, context, state):
+    def read(self, context):
         readings = self.driver.poll()
         good = [r for r in readings if not r.alarm]
         self.alarms += len(readings) - len(good)
         if not good:
-            return
-        old = self._get(context)
+            return None
         theta = math.remainder(math.radians(self.offset - good[-1].heading_deg), 2 * math.pi)
-        state.get_mutable_abstract_state(int(self._state)).set_value(Measurement(
-            seq=old.seq + 1, time=context.get_time(), values=np.array([[theta]]),
-            ids=np.array([-1])))
+        return np.array([[theta]]), np.array([-1])

@@ -11,6 +11,8 @@ import math
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from mssr_drake.hw.device_system import declare_sample_age
+
 SET_TARGET, GET_POSITION = 0x84, 0x90
 
 
@@ -147,16 +149,9 @@ class MaestroTilt(LeafSystem):
             "pitch", BasicVector(1),
             lambda c, o: o.SetAtIndex(0, c.get_discrete_state(self._state).value()[0]),
             prerequisites_of_calc={self.discrete_state_ticket(self._state)})
-        self.DeclareVectorOutputPort("age", BasicVector(1), self._calc_age,
-                                     prerequisites_of_calc={
-                                         self.discrete_state_ticket(self._state),
-                                         self.time_ticket()})
+        declare_sample_age(self, self._state, 1)
         self.DeclarePeriodicPublishEvent(period, 0.0, self._publish)
         self.DeclarePeriodicDiscreteUpdateEvent(period, period / 2, self._update)
-
-    def _calc_age(self, context, out):
-        t = context.get_discrete_state(self._state).value()[1]
-        out.SetAtIndex(0, context.get_time() - t if np.isfinite(t) else np.inf)
 
     def _publish(self, context):
         pitch = float(self._command.Eval(context)[0])

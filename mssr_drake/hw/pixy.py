@@ -11,10 +11,8 @@ import math
 import struct
 
 import numpy as np
-from pydrake.common.value import Value
-from pydrake.systems.framework import BasicVector, LeafSystem
 
-from mssr_drake.systems.sensors import Measurement
+from mssr_drake.hw.device_system import MeasurementDevice
 
 SYNC = 0xAA55
 WIDTH_PX, HEIGHT_PX = 320, 200
@@ -116,7 +114,7 @@ class PixyDriver:
         return self.stream.feed(self.link.read_available())
 
 
-class PixyCamera(LeafSystem):
+class PixyCamera(MeasurementDevice):
     """The Pixy on a serial port, behind the simulated camera's port.
 
     .. pydrake_system::
@@ -134,31 +132,14 @@ class PixyCamera(LeafSystem):
 
     def __init__(self, *, driver: PixyDriver, period: float = 0.02,
                  width_px: int = WIDTH_PX, fov_deg: float = HORIZONTAL_FOV_DEG):
-        LeafSystem.__init__(self)
+        MeasurementDevice.__init__(self, name="bearings", period=period)
         self.driver, self.width_px, self.fov_deg = driver, width_px, fov_deg
-        self._state = self.DeclareAbstractState(Value(Measurement()))
-        self.DeclareStateOutputPort("bearings", self._state)
-        self.DeclareVectorOutputPort("age", BasicVector(1), self._calc_age,
-                                     prerequisites_of_calc={
-                                         self.abstract_state_ticket(self._state),
-                                         self.time_ticket()})
-        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
 
-    def _get(self, context) -> Measurement:
-        return context.get_abstract_state(int(self._state)).get_value()
-
-    def _calc_age(self, context, out):
-        m = self._get(context)
-        out.SetAtIndex(0, context.get_time() - m.time if m.seq >= 0 else math.inf)
-
-    def _update(self, context, state):
+    def read(self, context):
         frames = self.driver.poll()
         if not frames:
-            return
+            return None
         blocks = frames[-1]
-        old = self._get(context)
         values = np.array([[bearing_from_x(b.x, width_px=self.width_px, fov_deg=self.fov_deg)]
                            for b in blocks]).reshape(-1, 1)
-        ids = np.array([b.signature - 1 for b in blocks], dtype=np.int64)
-        state.get_mutable_abstract_state(int(self._state)).set_value(Measurement(
-            seq=old.seq + 1, time=context.get_time(), values=values, ids=ids))
+        return values, np.array([b.signature - 1 for b in blocks], dtype=np.int64)

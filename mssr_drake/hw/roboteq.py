@@ -11,6 +11,7 @@ import math
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from mssr_drake.hw.device_system import declare_sample_age
 from mssr_drake.hw.lines import LineStream
 
 
@@ -153,16 +154,9 @@ class RoboteqBase(LeafSystem):
             "wheel_speed_measured", BasicVector(2),
             lambda c, o: o.SetFromVector(c.get_discrete_state(self._state).value()[:2]),
             prerequisites_of_calc={self.discrete_state_ticket(self._state)})
-        self.DeclareVectorOutputPort("age", BasicVector(1), self._calc_age,
-                                     prerequisites_of_calc={
-                                         self.discrete_state_ticket(self._state),
-                                         self.time_ticket()})
+        declare_sample_age(self, self._state, 2)
         self.DeclarePeriodicPublishEvent(period, 0.0, self._publish)
         self.DeclarePeriodicDiscreteUpdateEvent(period, period / 2, self._update)
-
-    def _calc_age(self, context, out):
-        t = context.get_discrete_state(self._state).value()[2]
-        out.SetAtIndex(0, context.get_time() - t if np.isfinite(t) else np.inf)
 
     def _publish(self, context):
         command = np.asarray(self._command.Eval(context), float)
