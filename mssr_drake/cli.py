@@ -131,6 +131,33 @@ def _cmd_navigate(args) -> int:
     return 0
 
 
+def _cmd_hw_probe(args) -> int:
+    from mssr_drake.hw.commands import ProbeError, probe
+
+    _prepare_out(args.out)
+    try:
+        summary = probe(args.device, args.port, count=args.count, out=args.out,
+                        timeout=args.timeout, baud=args.baud)
+    except ProbeError as e:
+        print(f"mssr: {e}", file=sys.stderr)
+        return 1
+    _print_summary(summary, args.out)
+    return 0
+
+
+def _cmd_hw_emulate(args) -> int:
+    import time as _time
+
+    from mssr_drake.hw.commands import make_emulator
+
+    with make_emulator(args.device) as device:
+        print(device.path, flush=True)
+        deadline = _time.monotonic() + args.seconds if args.seconds else None
+        while deadline is None or _time.monotonic() < deadline:
+            _time.sleep(0.1)
+    return 0
+
+
 def _pose(text: str):
     try:
         values = [float(v) for v in text.split(",")]
@@ -321,6 +348,26 @@ def make_parser() -> argparse.ArgumentParser:
     _add_out(navigate)
     _add_scenario_options(navigate)
     navigate.set_defaults(run=_cmd_navigate)
+
+    hw = commands.add_parser("hw", help="the real robot's serial devices")
+    hw_commands = hw.add_subparsers(dest="hw_command", required=True, metavar="COMMAND")
+    devices = ["lms", "tilt", "base", "compass", "sonar", "camera"]
+    probe = hw_commands.add_parser("probe", help="read a few readings from one device")
+    probe.add_argument("device", choices=devices)
+    probe.add_argument("--port", required=True,
+                       help="a pyserial URL: /dev/ttyUSB0, socket://host:port, rfc2217://...")
+    probe.add_argument("--count", type=_positive_int, default=10, help="how many readings")
+    probe.add_argument("--timeout", type=float, default=10.0, help="at most this long [s]")
+    probe.add_argument("--baud", type=_positive_int, default=None,
+                       help="the port's rate (default: the device's usual one)")
+    _add_out(probe)
+    probe.set_defaults(run=_cmd_hw_probe)
+    emulate = hw_commands.add_parser(
+        "emulate", help="stand in for one device on a pseudo-terminal (prints its path)")
+    emulate.add_argument("device", choices=devices)
+    emulate.add_argument("--seconds", type=float, default=0.0,
+                         help="stop after this long (default: until Ctrl-C)")
+    emulate.set_defaults(run=_cmd_hw_emulate)
 
     montecarlo = commands.add_parser("montecarlo", help="a Monte Carlo study over many samples")
     montecarlo.add_argument("study", choices=["ekf", "noise", "navigation"],
