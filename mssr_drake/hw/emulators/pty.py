@@ -13,9 +13,20 @@ _SPEEDS = {getattr(termios, f"B{b}"): b for b in (9600, 19200, 38400, 57600, 115
 class PtyDevice:
     """Owns a pty pair and a thread that hands what the host writes to ``on_bytes``
     and calls ``on_tick`` every ``tick`` seconds. ``path`` is the tty the host opens;
-    ``host_baud()`` the rate the host set on it (a device answers only at its own)."""
+    ``host_baud()`` the rate the host set on it (a device answers only at its own).
 
-    def __init__(self, *, tick: float = 0.005):
+    Faults on what it sends (for the fault tests): ``byte_error_rate`` (each byte
+    flipped with this probability), ``truncate_probability`` (a message cut short at
+    a random point), from a seeded generator."""
+
+    def __init__(self, *, tick: float = 0.005, seed: int = 0):
+        import numpy as np
+
+        self.rng = np.random.default_rng(seed)
+        self.byte_error_rate = 0.0
+        self.truncate_probability = 0.0
+        self.corrupted_bytes = 0
+        self.truncated = 0
         self.master, self.slave = os.openpty()
         tty.setraw(self.master)
         self.path = os.ttyname(self.slave)
@@ -30,6 +41,18 @@ class PtyDevice:
             return None
 
     def send(self, data: bytes) -> None:
+        if self.byte_error_rate and data:
+            flip = self.rng.random(len(data)) < self.byte_error_rate
+            if flip.any():
+                data = bytearray(data)
+                for i in flip.nonzero()[0]:
+                    data[i] ^= int(self.rng.integers(1, 256))
+                self.corrupted_bytes += int(flip.sum())
+                data = bytes(data)
+        if self.truncate_probability and len(data) > 1 \
+                and self.rng.random() < self.truncate_probability:
+            data = data[:int(self.rng.integers(1, len(data)))]
+            self.truncated += 1
         try:
             os.write(self.master, data)
         except OSError:

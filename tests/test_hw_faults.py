@@ -1,0 +1,76 @@
+"""Faults on the line: byte errors, truncated frames, garbage, silence. No crash, errors
+counted, resynchronised at the next good frame, readings back when the device is."""
+
+import time
+
+import numpy as np
+
+from mssr_drake.hw import lms2xx as lms
+from mssr_drake.hw.emulators.hmr3000 import Hmr3000Emulator
+from mssr_drake.hw.emulators.lms2xx import Lms2xxEmulator
+from mssr_drake.hw.hmr3000 import Hmr3000Driver
+from mssr_drake.hw.link import SerialLink
+
+
+def _words(n):
+    return np.arange(n, dtype=np.uint16) + 1000
+
+
+def test_lms_stream_survives_byte_errors_and_truncation():
+    with Lms2xxEmulator(scan_words=_words) as device:
+        link = SerialLink(device.path, baudrate=9600, timeout=0.02)
+        driver = lms.Lms2xxDriver(link, variant=(180, 100), baud=38400)
+        driver.start()
+        device.byte_error_rate = 1e-3          # ~0.3 errors per 372-byte scan
+        device.truncate_probability = 0.1
+        sent_before = device.sent_scans
+        scans = []
+        deadline = time.monotonic() + 1.5
+        while time.monotonic() < deadline:
+            scans += driver.poll()
+            time.sleep(0.01)
+        sent = device.sent_scans - sent_before
+        link.close()
+    assert device.corrupted_bytes > 0 and device.truncated > 0
+    assert all(np.array_equal(s.words, _words(181)) for s in scans)   # never a wrong scan
+    c = driver.stream.counters
+    assert c.bad_crc + c.bytes_skipped > 0                           # the errors, counted
+    # each fault costs its own frame (and a truncated one, the next's head at most)
+    lost = sent - len(scans)
+    assert lost <= 2 * (device.truncated + device.corrupted_bytes) + 1
+
+
+def test_compass_silent_then_back():
+    with Hmr3000Emulator(heading_deg=lambda: 20.0, rate_hz=20.0) as device:
+        link = SerialLink(device.path, baudrate=19200)
+        driver = Hmr3000Driver(link)
+        driver.poll()                          # opens the port
+        time.sleep(0.2)
+        assert driver.poll()
+        device.silent = True
+        time.sleep(0.3)
+        driver.poll()
+        time.sleep(0.2)
+        assert driver.poll() == []
+        device.silent = False
+        deadline, back = time.monotonic() + 1.0, []
+        while not back and time.monotonic() < deadline:
+            back = driver.poll()
+            time.sleep(0.01)
+        assert back and back[-1].heading_deg == 20.0                  # within 1 s
+        link.close()
+
+
+def test_compass_with_byte_errors_counts_bad_sentences():
+    with Hmr3000Emulator(heading_deg=lambda: 33.3, rate_hz=50.0) as device:
+        device.byte_error_rate = 0.02
+        link = SerialLink(device.path, baudrate=19200)
+        driver = Hmr3000Driver(link)
+        readings = []
+        deadline = time.monotonic() + 1.0
+        while time.monotonic() < deadline:
+            readings += driver.poll()
+            time.sleep(0.01)
+        link.close()
+    assert readings and all(r.heading_deg == 33.3 for r in readings)
+    assert driver.stream.errors > 0
