@@ -274,6 +274,33 @@ class LaserLandmarkDetector(LeafSystem):
                         ids=np.full(values.shape[0], -1), source_frame=scan.frame, times=times))
 
 
+def landmarks_in_view(world, pose, camera_offset, params) -> list[tuple[int, float]]:
+    """(index, bearing φ [rad]) of each of the world's coloured landmarks that a camera at
+    ``camera_offset`` (x, y, z in the base frame) on a base at ``pose`` sees: within its
+    range and field of view, and with nothing in front of it."""
+    from mssr_drake.raycast import cast_rays
+
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    cam = np.array([pose[0] + c * camera_offset[0] - s * camera_offset[1],
+                    pose[1] + s * camera_offset[0] + c * camera_offset[1], camera_offset[2]])
+    half_fov = math.radians(params.horizontal_fov_deg) / 2
+    half_vfov = math.radians(params.vertical_fov_deg) / 2
+    seen = []
+    for j, landmark in enumerate(world.landmarks):
+        delta = landmark["p_W"] - cam
+        distance = float(np.linalg.norm(delta))
+        phi = math.remainder(math.atan2(delta[1], delta[0]) - pose[2], 2 * math.pi)
+        elevation = math.atan2(delta[2], math.hypot(delta[0], delta[1]) * math.cos(phi))
+        if distance > params.max_range or abs(phi) > half_fov or abs(elevation) > half_vfov:
+            continue
+        hit_range, _ = cast_rays(world.primitives, cam[None], (delta / distance)[None],
+                                 max_range=distance)
+        if hit_range[0] < distance - 0.15:   # something stands in front of it
+            continue
+        seen.append((j, phi))
+    return seen
+
+
 class BlobCamera(_MeasurementSensor):
     """A Pixy-like camera: the bearing φ to each coloured landmark in view (§3).
 
@@ -303,28 +330,11 @@ class BlobCamera(_MeasurementSensor):
         self.focal_px = (params.width_px / 2) / math.tan(math.radians(params.horizontal_fov_deg) / 2)
 
     def measure(self, context, pose):
-        from mssr_drake.raycast import cast_rays
-
         p = self.params
-        c, s = math.cos(pose[2]), math.sin(pose[2])
-        cam = np.array([pose[0] + c * self.offset[0] - s * self.offset[1],
-                        pose[1] + s * self.offset[0] + c * self.offset[1], self.offset[2]])
         rows, ids = [], []
         noise = self._noise.Eval(context) if self._noise.HasValue(context) else None
         detect = self._detect.Eval(context) if self._detect.HasValue(context) else None
-        half_fov = math.radians(p.horizontal_fov_deg) / 2
-        half_vfov = math.radians(p.vertical_fov_deg) / 2
-        for j, landmark in enumerate(self.world.landmarks):
-            delta = landmark["p_W"] - cam
-            distance = float(np.linalg.norm(delta))
-            phi = math.remainder(math.atan2(delta[1], delta[0]) - pose[2], 2 * math.pi)
-            elevation = math.atan2(delta[2], math.hypot(delta[0], delta[1]) * math.cos(phi))
-            if distance > p.max_range or abs(phi) > half_fov or abs(elevation) > half_vfov:
-                continue
-            hit_range, _ = cast_rays(self.world.primitives, cam[None], (delta / distance)[None],
-                                     max_range=distance)
-            if hit_range[0] < distance - 0.15:   # something stands in front of it
-                continue
+        for j, phi in landmarks_in_view(self.world, pose, self.offset, p):
             if detect is not None and detect[j] > p.detection_probability:
                 continue
             column = self.focal_px * math.tan(phi)
