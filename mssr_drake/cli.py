@@ -145,6 +145,33 @@ def _cmd_hw_probe(args) -> int:
     return 0
 
 
+def _cmd_hw_run(args) -> int:
+    from mssr_drake.hw.run import run_hardware
+    from mssr_drake.scenario import load_scenario
+
+    scenario = load_scenario(filename=args.scenario_file, scenario_name=args.scenario_name,
+                             scenario_text=args.overrides)
+    _prepare_out(args.out)
+    summary = run_hardware(scenario, args.out, record=args.record)
+    summary.pop("estimates")
+    _print_summary(summary, args.out)
+    return 0 if summary["reached_goal"] else 1
+
+
+def _cmd_hw_replay(args) -> int:
+    from mssr_drake.hw.record import RecordError
+    from mssr_drake.hw.run import replay_recording
+
+    _prepare_out(args.out)
+    try:
+        summary = replay_recording(args.recording, args.out)
+    except (RecordError, OSError) as e:
+        raise UsageError(str(e)) from None
+    summary.pop("estimates")
+    _print_summary(summary, args.out)
+    return 0
+
+
 def _cmd_hw_emulate(args) -> int:
     import time as _time
 
@@ -362,6 +389,17 @@ def make_parser() -> argparse.ArgumentParser:
                        help="the port's rate (default: the device's usual one)")
     _add_out(probe)
     probe.set_defaults(run=_cmd_hw_probe)
+    run = hw_commands.add_parser(
+        "run", help="the navigation diagram on the robot's serial devices, in real time")
+    run.add_argument("--record", default=None, metavar="FILE",
+                     help="keep every port's bytes in FILE (append-only; mssr hw replay)")
+    _add_out(run)
+    _add_scenario_options(run)
+    run.set_defaults(run=_cmd_hw_run)
+    replay = hw_commands.add_parser("replay", help="a recorded run through the same diagram")
+    replay.add_argument("recording", help="the FILE of mssr hw run --record")
+    _add_out(replay)
+    replay.set_defaults(run=_cmd_hw_replay)
     emulate = hw_commands.add_parser(
         "emulate", help="stand in for one device on a pseudo-terminal (prints its path)")
     emulate.add_argument("device", choices=devices)

@@ -53,12 +53,15 @@ def scanner_systematic_bias(scenario: Scenario) -> float:
     return float(rng.uniform(-bound, bound)) if bound > 0 else 0.0
 
 
-def MakeStation(scenario: Scenario, *, hardware: bool = False) -> Diagram:
-    """Builds the station Diagram for ``scenario``; see the module docstring for its ports."""
+def MakeStation(scenario: Scenario, *, hardware: bool = False, recorder=None,
+                replay=None) -> Diagram:
+    """Builds the station Diagram for ``scenario``; see the module docstring for its ports.
+    With ``hardware``, ``recorder`` and ``replay`` go to
+    :func:`mssr_drake.hw.station.MakeHardwareStation`."""
     if hardware:
         from mssr_drake.hw.station import MakeHardwareStation
 
-        return MakeHardwareStation(scenario)
+        return MakeHardwareStation(scenario, recorder=recorder, replay=replay)
     builder = DiagramBuilder()
     plant = builder.AddNamedSystem(BASE, DifferentialDrivePlant(
         robot=scenario.robot, wheels=actual_wheels(scenario)))

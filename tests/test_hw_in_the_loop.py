@@ -52,3 +52,34 @@ def test_navigation_reaches_the_goal_on_the_emulated_robot():
         pose = robot.pose.copy()
     assert code == REACHED, f"planner status {code} at t = {simulator.get_context().get_time()}"
     assert np.hypot(pose[0] - 0.0, pose[1] - 2.0) < 0.15        # the true pose, near the goal
+
+
+def test_a_recorded_run_replays_to_the_same_estimates(tmp_path):
+    """``--record`` keeps every port's bytes; the replay, through the same diagram, gives
+    the very estimates of the live run."""
+    from mssr_drake.hw.record import read_recording
+    from mssr_drake.hw.run import replay_recording, run_hardware
+
+    short = SCENARIO + ["simulation_duration: 4.0"]
+    with EmulatedRobot(load_scenario(scenario_text=short)) as robot:
+        ports = "hardware: {" + ", ".join(f"{k}: '{v}'" for k, v in robot.ports().items()) + "}"
+        live = run_hardware(load_scenario(scenario_text=short + [ports]), tmp_path / "live",
+                            record=tmp_path / "run.rec")
+    assert live["time_s"] > 3.9
+    records = read_recording(tmp_path / "run.rec")
+    assert {r[1] for r in records} >= {0, 1, 2, 3, 4, 5}
+    replayed = replay_recording(tmp_path / "run.rec", tmp_path / "replay")
+    np.testing.assert_array_equal(replayed["estimates"], live["estimates"])
+    moved = np.hypot(*(live["estimates"][-1, :2] - live["estimates"][0, :2]))
+    assert moved > 0.1                                   # it did drive
+    # The command does the same, from the file alone (the scenario is in it).
+    import json
+
+    from mssr_drake.cli import main
+    assert main(["hw", "replay", str(tmp_path / "run.rec"), "--out", str(tmp_path / "cli")]) == 0
+    summary = json.loads((tmp_path / "cli" / "summary.json").read_text())
+    assert summary["final_estimate"] == [float(v) for v in live["estimates"][-1]]
+    # A killed run leaves a readable file: a torn last record is left out.
+    data = (tmp_path / "run.rec").read_bytes()
+    (tmp_path / "torn.rec").write_bytes(data[:-3])
+    assert len(read_recording(tmp_path / "torn.rec")) == len(records) - 1

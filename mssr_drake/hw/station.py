@@ -64,29 +64,50 @@ class WheelOdometry(LeafSystem):
         discrete_state.get_mutable_vector(self._pose).SetFromVector(moved)
 
 
-def MakeHardwareStation(scenario: Scenario):
-    """The hardware station Diagram for ``scenario`` (see the module docstring)."""
+def MakeHardwareStation(scenario: Scenario, *, recorder=None, replay=None):
+    """The hardware station Diagram for ``scenario`` (see the module docstring).
+
+    ``recorder``: a :class:`~mssr_drake.hw.record.Recorder` that keeps every device's bytes
+    from here on (the LMS start-up before it). ``replay``: the records of a recording to
+    play back instead of the devices (nothing is opened; the LMS is taken as streaming).
+    """
+    from mssr_drake.hw.record import DEVICE_NAMES, RecordingLink, ReplayLink
+    from mssr_drake.hw.lms2xx import TelegramStream
+
     hw = scenario.hardware
     period = hw.poll_period
     builder = DiagramBuilder()
 
-    lms_link = SerialLink(hw.lms_port, baudrate=9600)
-    lms_driver = Lms2xxDriver(lms_link, variant=(int(round(scenario.scanner.field_of_view_deg)),
-                                                 int(round(100 * scenario.scanner
-                                                           .angular_resolution_deg))),
-                              baud=hw.lms_baud)
-    lms_driver.start()
+    def link(device: str, url: str, baud: int):
+        index = DEVICE_NAMES.index(device)
+        if replay is not None:
+            return ReplayLink(replay, index, url=f"replay:{device}")
+        raw = SerialLink(url, baudrate=baud)
+        return RecordingLink(raw, recorder, index) if recorder is not None else raw
+
+    variant = (int(round(scenario.scanner.field_of_view_deg)),
+               int(round(100 * scenario.scanner.angular_resolution_deg)))
+    if replay is not None:
+        lms_driver = Lms2xxDriver(link("lms", hw.lms_port, hw.lms_baud), variant=variant,
+                                  baud=hw.lms_baud)
+    else:
+        lms_link = SerialLink(hw.lms_port, baudrate=9600)
+        lms_driver = Lms2xxDriver(lms_link, variant=variant, baud=hw.lms_baud)
+        lms_driver.start()
+        lms_driver.stream = TelegramStream(replies=True)   # the run starts on a clean stream
+        if recorder is not None:
+            lms_driver.link = RecordingLink(lms_link, recorder, DEVICE_NAMES.index("lms"))
     scanner = builder.AddNamedSystem("scanner", Lms2xxScanner(
         driver=lms_driver, params=scenario.scanner, period=period))
     tilt = builder.AddNamedSystem("tilt", MaestroTilt(driver=MaestroDriver(
-        SerialLink(hw.tilt_port, baudrate=115200), channel=hw.tilt_channel,
+        link("tilt", hw.tilt_port, 115200), channel=hw.tilt_channel,
         calibration=ServoCalibration(centre_us=hw.tilt_centre_us,
                                      us_per_degree=hw.tilt_us_per_degree)), period=period))
     builder.Connect(scanner.GetOutputPort("pitch"), tilt.GetInputPort("pitch_command"))
     builder.Connect(tilt.GetOutputPort("pitch"), scanner.GetInputPort("pitch_measured"))
 
     base = builder.AddNamedSystem("base", RoboteqBase(driver=RoboteqDriver(
-        SerialLink(hw.base_port, baudrate=hw.base_baud),
+        link("base", hw.base_port, hw.base_baud),
         counts_per_revolution=hw.base_counts_per_revolution),
         period=scenario.controller.update_period, watchdog_ms=hw.base_watchdog_ms))
     odometry = builder.AddNamedSystem("odometry", WheelOdometry(
@@ -95,14 +116,14 @@ def MakeHardwareStation(scenario: Scenario):
     builder.Connect(base.GetOutputPort("wheel_speed_measured"),
                     odometry.GetInputPort("wheel_speed"))
     compass = builder.AddNamedSystem("compass", Hmr3000Compass(
-        driver=Hmr3000Driver(SerialLink(hw.compass_port, baudrate=hw.compass_baud)),
+        driver=Hmr3000Driver(link("compass", hw.compass_port, hw.compass_baud)),
         period=period, theta_offset_deg=hw.compass_theta_offset_deg))
     sonar = builder.AddNamedSystem("sonar", Srf08Ring(
-        driver=Srf08RingDriver(SerialLink(hw.sonar_port, baudrate=19200),
+        driver=Srf08RingDriver(link("sonar", hw.sonar_port, 19200),
                                addresses=hw.sonar_addresses),
         ranging_period=scenario.sensors.sonar.ranging_period))
     camera = builder.AddNamedSystem("camera", PixyCamera(
-        driver=PixyDriver(SerialLink(hw.camera_port, baudrate=hw.camera_baud)), period=period))
+        driver=PixyDriver(link("camera", hw.camera_port, hw.camera_baud)), period=period))
 
     builder.ExportInput(base.GetInputPort("wheel_speed_command"), "base.wheel_speed_command")
     builder.ExportOutput(base.GetOutputPort("wheel_speed_measured"), "base.wheel_speed_measured")

@@ -1,0 +1,124 @@
+"""Recording a hardware run's bytes, and replaying them through the same diagram.
+
+A recording is one append-only file: a header line, then one record per read or
+write on any device's link — ``<d B B I``: the wall time, the device's index,
+0 read / 1 write, the length — and the bytes. Each record is flushed as it is
+written, so a run that is killed leaves a readable file (a torn last record is
+ignored when it is read back).
+
+Replay is by call order: the i-th ``read_available()`` of a device's link in the
+replay returns what the i-th one returned live. The device systems poll at fixed
+periods of the diagram's clock, so the i-th call falls at the same simulated time,
+and the same bytes give the same estimates, exactly.
+"""
+
+import struct
+from pathlib import Path
+
+MAGIC = b"MSSRREC1\n"
+_HEAD = struct.Struct("<dBBI")
+READ, WRITE, SCENARIO = 0, 1, 2
+SCENARIO_DEVICE = 255
+DEVICE_NAMES = ("lms", "tilt", "base", "compass", "sonar", "camera")
+
+
+class RecordError(ValueError):
+    """A file that is not a recording."""
+
+
+class Recorder:
+    """Appends records to ``path`` (created, or appended to)."""
+
+    def __init__(self, path: str | Path):
+        import time
+
+        self.path = Path(path)
+        fresh = not self.path.exists() or self.path.stat().st_size == 0
+        self.file = open(self.path, "ab", buffering=0)
+        if fresh:
+            self.file.write(MAGIC)
+        self.clock = time.time
+
+    def record(self, device: int, kind: int, data: bytes) -> None:
+        self.file.write(_HEAD.pack(self.clock(), device, kind, len(data)) + bytes(data))
+
+    def close(self) -> None:
+        self.file.close()
+
+
+def recorded_scenario(records) -> str:
+    """The scenario YAML the run was recorded with."""
+    for r in records:
+        if r[1] == SCENARIO_DEVICE and r[2] == SCENARIO:
+            return r[3].decode("utf-8")
+    raise RecordError("the recording holds no scenario")
+
+
+def read_recording(path: str | Path) -> list[tuple[float, int, int, bytes]]:
+    """Every whole record of a recording (a torn last one is left out)."""
+    data = Path(path).read_bytes()
+    if not data.startswith(MAGIC):
+        raise RecordError(f"{path}: not an mssr recording")
+    out, i = [], len(MAGIC)
+    while i + _HEAD.size <= len(data):
+        t, device, kind, n = _HEAD.unpack_from(data, i)
+        if i + _HEAD.size + n > len(data):
+            break
+        out.append((t, device, kind, data[i + _HEAD.size:i + _HEAD.size + n]))
+        i += _HEAD.size + n
+    return out
+
+
+class RecordingLink:
+    """A link that passes everything through and records it."""
+
+    def __init__(self, link, recorder: Recorder, device: int):
+        self.link, self.recorder, self.device = link, recorder, device
+
+    def __getattr__(self, name):
+        return getattr(self.link, name)
+
+    def read_available(self, wait: float = 0.0) -> bytes:
+        data = self.link.read_available(wait)
+        self.recorder.record(self.device, READ, data)
+        return data
+
+    def write(self, data: bytes) -> bool:
+        self.recorder.record(self.device, WRITE, data)
+        return self.link.write(data)
+
+
+class ReplayLink:
+    """A link that gives back one device's recorded reads in order; writes go nowhere."""
+
+    def __init__(self, records, device: int, url: str = "replay"):
+        self.reads = [r[3] for r in records if r[1] == device and r[2] == READ]
+        self.index = 0
+        self.url = url
+        self.failures = 0
+
+    @property
+    def is_open(self) -> bool:
+        return True
+
+    def open(self) -> bool:
+        return True
+
+    def close(self) -> None:
+        pass
+
+    def set_baudrate(self, baudrate: int) -> None:
+        pass
+
+    def reset_input(self) -> None:
+        pass
+
+    def write(self, data: bytes) -> bool:
+        return True
+
+    def read_available(self, wait: float = 0.0) -> bytes:
+        if self.index >= len(self.reads):
+            return b""
+        data = self.reads[self.index]
+        self.index += 1
+        return data
