@@ -177,6 +177,21 @@ def _cmd_hw_emulate(args) -> int:
 
     from mssr_drake.hw.commands import make_emulator
 
+    if args.device == "robot":       # all six, driven by a simulated robot in the world
+        from mssr_drake.hw.emulators.robot import EmulatedRobot
+        from mssr_drake.scenario import load_scenario
+
+        scenario = load_scenario(filename=args.scenario_file, scenario_name=args.scenario_name,
+                                 scenario_text=args.overrides)
+        if scenario.world is None:
+            raise UsageError("mssr hw emulate robot: the scenario needs a world")
+        with EmulatedRobot(scenario) as robot:
+            print("hardware: {" + ", ".join(f"{k}: '{v}'" for k, v in robot.ports().items())
+                  + "}", flush=True)
+            deadline = _time.monotonic() + args.seconds if args.seconds else None
+            while deadline is None or _time.monotonic() < deadline:
+                _time.sleep(0.1)
+        return 0
     with make_emulator(args.device) as device:
         print(device.path, flush=True)
         deadline = _time.monotonic() + args.seconds if args.seconds else None
@@ -402,9 +417,13 @@ def make_parser() -> argparse.ArgumentParser:
     replay.set_defaults(run=_cmd_hw_replay)
     emulate = hw_commands.add_parser(
         "emulate", help="stand in for one device on a pseudo-terminal (prints its path)")
-    emulate.add_argument("device", choices=devices)
+    emulate.add_argument("device", choices=devices + ["robot"],
+                         help="one device (fixed readings), or robot: all six driven by a "
+                              "simulated robot in the scenario's world (prints the hardware "
+                              "keys for --set)")
     emulate.add_argument("--seconds", type=float, default=0.0,
                          help="stop after this long (default: until Ctrl-C)")
+    _add_scenario_options(emulate)
     emulate.set_defaults(run=_cmd_hw_emulate)
 
     montecarlo = commands.add_parser("montecarlo", help="a Monte Carlo study over many samples")

@@ -83,3 +83,27 @@ def test_a_recorded_run_replays_to_the_same_estimates(tmp_path):
     data = (tmp_path / "run.rec").read_bytes()
     (tmp_path / "torn.rec").write_bytes(data[:-3])
     assert len(read_recording(tmp_path / "torn.rec")) == len(records) - 1
+
+
+def test_a_scanner_that_stops_stops_the_robot():
+    """Safety: the LMS goes quiet mid-drive; the watchdog ramps the base to a standstill."""
+    far = SCENARIO[:2] + ["goal_pose: {x: 0.0, y: 6.0, theta_deg: 90.0}"] + SCENARIO[3:]
+    with EmulatedRobot(load_scenario(scenario_text=far)) as robot:
+        ports = "hardware: {" + ", ".join(f"{k}: '{v}'" for k, v in robot.ports().items()) + "}"
+        scenario = load_scenario(scenario_text=far + [ports])
+        builder = DiagramBuilder()
+        station = builder.AddNamedSystem("station", MakeStation(scenario, hardware=True))
+        navigation = builder.AddNamedSystem("navigation", MakeNavigation(scenario))
+        ConnectToStation(builder, station, navigation)
+        simulator = Simulator(builder.Build())
+        simulator.set_target_realtime_rate(1.0)
+        try:
+            simulator.AdvanceTo(3.0)
+            assert any(abs(r) > 0 for r in robot.base.rpm)          # driving
+            robot.lms.streaming = False                             # the scanner goes quiet
+            simulator.AdvanceTo(5.5)   # 0.5 s watchdog + 1 s ramp at 0.5 m/s² (+ margin)
+            context = navigation.GetMyContextFromRoot(simulator.get_context())
+            assert navigation.GetOutputPort("safety_status").Eval(context)[2] == 1.0
+            assert robot.base.rpm == [0.0, 0.0]
+        finally:
+            stop(station)
