@@ -107,3 +107,39 @@ def test_a_scanner_that_stops_stops_the_robot():
             assert robot.base.rpm == [0.0, 0.0]
         finally:
             stop(station)
+
+
+def test_killing_the_control_process_stops_the_base_and_leaves_a_readable_recording(tmp_path):
+    """kill -9 the `mssr hw run` process mid-drive: no code of ours runs any more, the
+    Roboteq's serial watchdog stops the motors by itself, and the recording reads back."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from mssr_drake.hw.record import read_recording
+
+    far = SCENARIO[:2] + ["goal_pose: {x: 0.0, y: 6.0, theta_deg: 90.0}"] + SCENARIO[3:]
+    with EmulatedRobot(load_scenario(scenario_text=far)) as robot:
+        ports = "hardware: {" + ", ".join(f"{k}: '{v}'" for k, v in robot.ports().items()) + "}"
+        sets = sum((["--set", s] for s in far + [ports]), [])
+        child = subprocess.Popen([sys.executable, "-m", "mssr_drake.cli", "hw", "run",
+                                  "--record", str(tmp_path / "run.rec"),
+                                  "--out", str(tmp_path / "out"), *sets],
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        deadline = time.monotonic() + 60
+        while not any(abs(r) > 0 for r in robot.base.rpm):
+            assert child.poll() is None, child.stderr.read().decode()[-2000:]
+            assert time.monotonic() < deadline, "the robot never drove"
+            time.sleep(0.05)
+        time.sleep(0.5)
+        os.kill(child.pid, signal.SIGKILL)
+        killed = time.monotonic()
+        child.wait()
+        while not robot.base.stopped_by_watchdog and time.monotonic() < killed + 2:
+            time.sleep(0.01)
+        assert robot.base.stopped_by_watchdog and robot.base.rpm == [0.0, 0.0]
+        assert robot.base.stop_time - killed < 0.2 + 0.05          # the 200 ms watchdog
+    records = read_recording(tmp_path / "run.rec")
+    assert len(records) > 100

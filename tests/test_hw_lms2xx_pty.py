@@ -93,3 +93,18 @@ def test_the_scanner_system_makes_laser_scans_like_the_simulated_one():
         assert np.radians(-5) <= pitch_now <= np.radians(30)     # the sweep profile
         driver.stop()
         link.close()
+
+
+def test_a_power_cycle_is_seen_and_the_driver_starts_again():
+    with Lms2xxEmulator(scan_words=_words) as device:
+        link = SerialLink(device.path, baudrate=9600, timeout=0.02)
+        driver = lms.Lms2xxDriver(link, variant=(180, 100), baud=38400)
+        driver.start()
+        _poll(driver, 0.3)
+        device.power_on()            # back at 9600, values on request, and 0x90 sent
+        _poll(driver, 0.2)
+        assert driver.power_on_seen == 1 and driver.needs_restart
+        driver.start()               # found again at 9600, and streaming at 38400
+        assert device.streaming and device.baud == 38400 and not driver.needs_restart
+        assert _poll(driver, 0.4)
+        link.close()

@@ -324,6 +324,10 @@ class Lms2xxDriver:
         self.type_string = ""
         self.scans = 0
         self.nak = 0
+        # 0x90 power-on telegrams seen while streaming: the scanner restarted (at 9600, values
+        # on request) and must be started again (``needs_restart``).
+        self.power_on_seen = 0
+        self.needs_restart = False
 
     def _request(self, frame: bytes, reply_code: int, timeout: float | None = None):
         """Sends ``frame``; the reply telegram with ``reply_code`` (None on a time-out).
@@ -377,11 +381,15 @@ class Lms2xxDriver:
             self.link.set_baudrate(self.baud)
         if self._request(set_mode(MODE_STREAM), REPLY_MODE, self.mode_timeout) is None:
             raise LmsProtocolError("LMS: the stream does not start")
+        self.needs_restart = False
 
     def poll(self) -> list[MeasuredValues]:
         out = []
         for item in self.stream.feed(self.link.read_available()):
-            if isinstance(item, Telegram) and item.command == REPLY_MEASURED:
+            if isinstance(item, Telegram) and item.command == REPLY_POWER_ON:
+                self.power_on_seen += 1
+                self.needs_restart = True
+            elif isinstance(item, Telegram) and item.command == REPLY_MEASURED:
                 try:
                     out.append(decode_measured_values(item))
                 except LmsProtocolError:

@@ -82,6 +82,12 @@ class Lms2xxEmulator(PtyDevice):
         self.send(lms.measured_values_reply(words, address=self.address))
         self.sent_scans += 1
 
+    def power_on(self) -> None:
+        """A power cycle: 9600 baud, values on request, and the 0x90 power-on telegram."""
+        self.baud, self.streaming = 9600, False
+        self.send(lms.encode_telegram(lms.REPLY_POWER_ON, self.type_string.encode(),
+                                      address=self.address, status=0x10))
+
     def frame_period(self) -> float:
         """One scan per mirror revolution, or as often as the line carries one."""
         n = lms.VARIANTS[self.variant]
