@@ -151,8 +151,13 @@ def _cmd_hw_run(args) -> int:
 
     scenario = load_scenario(filename=args.scenario_file, scenario_name=args.scenario_name,
                              scenario_text=args.overrides)
+    from mssr_drake.hw.record import RecordError
+
     _prepare_out(args.out)
-    summary = run_hardware(scenario, args.out, record=args.record)
+    try:
+        summary = run_hardware(scenario, args.out, record=args.record)
+    except RecordError as e:
+        raise UsageError(str(e)) from None
     summary.pop("estimates")
     _print_summary(summary, args.out)
     return 0 if summary["reached_goal"] else 1

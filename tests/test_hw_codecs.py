@@ -164,3 +164,58 @@ def test_roboteq_random_bytes_never_raise(data):
     stream = roboteq.ReplyStream()
     for reply in stream.feed(data):
         assert reply in (True, False) or isinstance(reply, tuple)
+
+
+class _FakeLink:
+    def __init__(self, ok=True):
+        self.ok, self.written, self.incoming = ok, [], b""
+
+    def write(self, data):
+        self.written.append(data)
+        return self.ok
+
+    def read_available(self, wait=0.0):
+        data, self.incoming = self.incoming, b""
+        return data
+
+
+def test_sonar_answers_never_misalign_after_a_silent_adapter():
+    link = _FakeLink(ok=False)
+    driver = srf08.Srf08RingDriver(link)
+    for _ in range(10):
+        driver.step()                    # writes fail: nothing is waited for
+    assert driver.pending == []
+    link.ok = True
+    driver.step()                        # fires ranger k (no read yet)
+    fired = driver.fired
+    link.incoming = b"\x01"
+    driver.poll()
+    driver.step()                        # reads ranger k, fires the next
+    link.incoming = srf08.encode_range(1.23) + b"\x01"
+    assert driver.poll() == [(fired, 1.23)]
+
+
+def test_a_corrupt_servo_answer_is_dropped_and_a_far_pitch_clamped():
+    link = _FakeLink()
+    driver = maestro.MaestroDriver(link)
+    link.incoming = bytes([0xFF, 0x7F])                 # 8191.75 µs: not a servo position
+    assert driver.poll() is None and driver.bad_positions == 1
+    driver.command_pitch(math.radians(80))              # beyond the 2000 µs end
+    assert driver.clamped == 1
+    assert link.written[-1][:4] == maestro.set_target(0, 4 * 2000)
+
+
+def test_a_non_finite_heading_is_not_a_reading():
+    with pytest.raises(hmr3000.NmeaError):
+        hmr3000.decode_reading(["HCHDT", "inf", "T"])
+    stream = hmr3000.CompassStream()
+    assert stream.feed(hmr3000.encode_sentence(["HCHDT", "nan", "T"])) == []
+    assert stream.errors == 1
+
+
+def test_a_recording_holds_one_run(tmp_path):
+    from mssr_drake.hw.record import Recorder, RecordError
+
+    Recorder(tmp_path / "a.rec").close()
+    with pytest.raises(RecordError, match="one run"):
+        Recorder(tmp_path / "a.rec")

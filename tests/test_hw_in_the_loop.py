@@ -4,6 +4,7 @@ the six emulators over pseudo-terminals driven by a simulated robot, in real tim
 import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
+from pydrake.systems.primitives import ConstantVectorSource
 
 from mssr_drake.hw.emulators.robot import EmulatedRobot
 from mssr_drake.hw.station import stop
@@ -143,3 +144,56 @@ def test_killing_the_control_process_stops_the_base_and_leaves_a_readable_record
         assert robot.base.stop_time - killed < 0.2 + 0.05          # the 200 ms watchdog
     records = read_recording(tmp_path / "run.rec")
     assert len(records) > 100
+
+
+def test_the_hardware_sweep_maps_what_the_simulated_one_does():
+    """The tilt moves in step with the scans: a standing 3D sweep through the hardware
+    station (on the emulated robot) gives the map the simulated station's sweep gives."""
+    from mssr_drake.simulation import build_closed_loop, make_simulator
+
+    sweep = ["world: arch_corridor", "initial_pose: {x: 0.0, y: 0.0, theta_deg: 90.0}",
+             "goal_pose: {x: 0.0, y: 0.0, theta_deg: 90.0}", "stop_at_goal: false",
+             "scanner: {mode: sweep, field_of_view_deg: 180.0, range_noise_std: 0.0, "
+             "range_bias_bound: 0.0}",                  # the paper's 81 frames in 10 s
+             "simulation_duration: 10.5"]
+    simulated = load_scenario(scenario_text=sweep)
+    loop = build_closed_loop(simulated)
+    sim = make_simulator(simulated, loop)
+    sim.AdvanceTo(10.5)
+    grid_sim = loop.navigation.GetOutputPort("navigation_map").Eval(
+        loop.navigation.GetMyContextFromRoot(sim.get_context()))
+    with EmulatedRobot(simulated) as robot:
+        ports = "hardware: {" + ", ".join(f"{k}: '{v}'" for k, v in robot.ports().items()) + "}"
+        scenario = load_scenario(scenario_text=sweep + [ports])
+        builder = DiagramBuilder()
+        station = builder.AddNamedSystem("station", MakeStation(scenario, hardware=True))
+        navigation = builder.AddNamedSystem("navigation", MakeNavigation(scenario))
+        ConnectToStation(builder, station, navigation)
+        goal = builder.AddSystem(ConstantVectorSource(scenario.goal_pose.to_vector()))
+        builder.Connect(goal.get_output_port(), navigation.GetInputPort("goal_pose"))
+        simulator = Simulator(builder.Build())
+        simulator.set_target_realtime_rate(1.0)
+        try:
+            simulator.AdvanceTo(10.5)
+        finally:
+            stop(station)
+        nav_context = navigation.GetMyContextFromRoot(simulator.get_context())
+        grid_hw = navigation.GetOutputPort("navigation_map").Eval(nav_context)
+        cloud = navigation.GetOutputPort("point_cloud").Eval(nav_context)
+    assert cloud.frames >= 70                                    # the sweep's frames came
+    from mssr_drake.systems.planner import dilate
+
+    occ_sim, occ_hw = grid_sim.occupied(), grid_hw.occupied()
+    assert occ_sim.sum() > 20 and occ_hw.sum() > 20
+    # Each map's occupied cells lie within a cell of the other's (the frames' timing and
+    # pitches differ a little: the servo's, the line's).
+    near_sim, near_hw = dilate(occ_sim, 1.5), dilate(occ_hw, 1.5)
+    assert np.mean(near_hw[occ_sim]) > 0.6       # real time: the frames' pitches and times vary
+    # The sweep really tilted: the gate's crossbar (0.85–1.0 m, over the posts' gap) is in
+    # the band map, which a scanner left level at 0.40 m could never put there; and what
+    # only the hardware sweep marks lies, mostly, on the gate.
+    xs, ys = grid_hw.cell_centres()
+    X, Y = np.meshgrid(xs, ys)
+    assert np.sum(occ_hw & (np.abs(X) < 0.7) & (np.abs(Y - 3.5) < 0.15)) >= 5
+    rows, _ = np.nonzero(occ_hw & ~near_sim)
+    assert np.sum(np.abs(ys[rows] - 3.5) >= 0.15) <= 0.1 * occ_hw.sum()

@@ -72,14 +72,20 @@ def thpr_sentence(heading_deg: float, pitch_deg: float = 0.0, roll_deg: float = 
 
 def decode_reading(fields: list[str]) -> CompassReading:
     """A reading from an HDT or PTNTHPR sentence's fields."""
+    def number(text):
+        value = float(text)
+        if not math.isfinite(value):
+            raise ValueError(text)
+        return value
+
     try:
         if fields[0].endswith("HDT") and len(fields) == 3:
-            return CompassReading(heading_deg=float(fields[1]))
+            return CompassReading(heading_deg=number(fields[1]))
         if fields[0] == "PTNTHPR" and len(fields) == 7:
-            h, p, r = float(fields[1]), float(fields[3]), float(fields[5])
+            h, p, r = number(fields[1]), number(fields[3]), number(fields[5])
             return CompassReading(h, p, r, alarm=any(s != "N" for s in fields[2:7:2]))
     except ValueError:
-        raise NmeaError(f"NMEA: {','.join(fields)[:40]!r}: not numbers") from None
+        raise NmeaError(f"NMEA: {','.join(fields)[:40]!r}: not finite numbers") from None
     raise NmeaError(f"NMEA: {fields[0][:12]!r} with {len(fields)} fields is not a compass "
                     "sentence")
 

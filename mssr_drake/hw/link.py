@@ -61,7 +61,10 @@ class SerialLink:
             except (serial.SerialException, OSError, ValueError):
                 self._fail()
 
-    def write(self, data: bytes) -> bool:
+    def write(self, data: bytes, *, force: bool = False) -> bool:
+        """Writes ``data``; ``force`` tries to reopen a failed port now (a stop command)."""
+        if force:
+            self._last_attempt = -float("inf")
         if not self.open():
             return False
         try:

@@ -11,6 +11,7 @@ The driver over a pyserial port and the LeafSystem build on this module.
 """
 
 import dataclasses as dc
+import math
 
 import numpy as np
 from pydrake.common.value import Value
@@ -428,6 +429,7 @@ class Lms2xxScanner(LeafSystem):
     def __init__(self, *, driver: Lms2xxDriver, params, period: float = 0.01):
         LeafSystem.__init__(self)
         self.driver, self.params = driver, params
+        self._last_restart = -math.inf
         self.angles = beam_angles(params)
         self.offsets = beam_time_offsets(params)
         self._pitch_in = self.DeclareVectorInputPort("pitch_measured", 1)
@@ -444,34 +446,47 @@ class Lms2xxScanner(LeafSystem):
         return context.get_abstract_state(int(self._scan)).get_value().frame
 
     def _calc_pitch(self, context, out):
-        out.SetAtIndex(0, float(sweep_pitch(self.params, context.get_time(),
-                                            self._frame(context) + 1)))
+        p, t = self.params, context.get_time()
+        in_sweep = p.mode != "sweep" or p.sweep_start_time <= t <= p.sweep_start_time \
+            + p.sweep_duration
+        out.SetAtIndex(0, float(sweep_pitch(p, t, 0 if in_sweep else p.sweep_frames)))
 
     def _calc_age(self, context, out):
         scan = context.get_abstract_state(int(self._scan)).get_value()
         out.SetAtIndex(0, context.get_time() - scan.time if scan.frame >= 0 else np.inf)
 
     def _update(self, context, state):
+        t = context.get_time()
+        if self.driver.needs_restart and t - self._last_restart >= 2.0:
+            self._last_restart = t           # the scanner restarted: start it again
+            try:
+                self.driver.start()
+            except LmsProtocolError:
+                pass                         # tried again in 2 s; the scans' age grows
         scans = self.driver.poll()
         if not scans:
             return
         values = scans[-1]
-        t = context.get_time()
         if len(values.words) != len(self.angles):
             self.driver.stream.counters.bad_length += 1   # not the configured variant
             return
         frame = self._frame(context) + len(scans)
         beam_times = t + self.offsets
-        if self._pitch_in.HasValue(context):
-            pitch = np.full(len(self.angles), float(self._pitch_in.Eval(context)[0]))
-        else:
-            pitch = sweep_pitch(self.params, beam_times, frame)
-        ranges, level = values.ranges_m(), values.flags()
         p = self.params
-        scan = LaserScan(frame=frame, time=t,
-                         sweep_frame=p.mode == "continuous"
-                         or (p.mode == "sweep" and frame < p.sweep_frames
-                             and t >= p.sweep_start_time),
+        # The sweep runs on the clock (its frames come at the line's rate, not one per pitch
+        # step as in the simulation): a frame belongs to it while the sweep is on.
+        in_sweep = p.mode == "continuous" or (
+            p.mode == "sweep" and p.sweep_start_time <= t <= p.sweep_start_time
+            + p.sweep_duration)
+        profile_frame = 0 if in_sweep else p.sweep_frames
+        measured = float(self._pitch_in.Eval(context)[0]) \
+            if self._pitch_in.HasValue(context) else math.nan
+        if math.isfinite(measured):          # the tilt's reading, once there is one
+            pitch = np.full(len(self.angles), measured)
+        else:
+            pitch = sweep_pitch(p, beam_times, profile_frame)
+        ranges, level = values.ranges_m(), values.flags()
+        scan = LaserScan(frame=frame, time=t, sweep_frame=in_sweep,
                          angles=self.angles, beam_times=beam_times, pitch=pitch,
                          words=values.words.copy(), ranges=ranges,
                          reflector=level.astype(np.uint8))

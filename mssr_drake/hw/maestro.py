@@ -108,18 +108,33 @@ class MaestroDriver:
         self.link, self.channel = link, channel
         self.calibration = calibration or ServoCalibration()
         self.buffer = bytearray()
+        self.clamped = 0
+        self.bad_positions = 0
 
     def command_pitch(self, pitch_rad: float) -> None:
-        self.link.write(set_target(self.channel, self.calibration.target(pitch_rad))
+        """Sets the target (clamped to the servo's range; counted) and asks the position."""
+        cal = self.calibration
+        lo, hi = (math.radians((u - cal.centre_us) / cal.us_per_degree)
+                  for u in (cal.min_us, cal.max_us))
+        if not lo <= pitch_rad <= hi:
+            self.clamped += 1
+            pitch_rad = min(max(pitch_rad, lo), hi)
+        self.buffer.clear()        # an answer still pending is dropped: no misaligned pairs
+        self.link.write(set_target(self.channel, cal.target(pitch_rad))
                         + get_position(self.channel))
 
     def poll(self) -> float | None:
-        """The newest position's pitch [rad] among the answers that came, or None."""
+        """The newest position's pitch [rad] among the answers that came, or None; a value
+        outside the servo's calibrated range (a corrupted answer) is dropped and counted."""
         self.buffer += self.link.read_available()
         latest = None
         while len(self.buffer) >= 2:
-            latest = self.calibration.pitch(decode_position(bytes(self.buffer[:2])))
+            target = decode_position(bytes(self.buffer[:2]))
             del self.buffer[:2]
+            if 4 * self.calibration.min_us <= target <= 4 * self.calibration.max_us:
+                latest = self.calibration.pitch(target)
+            else:
+                self.bad_positions += 1
         return latest
 
 
@@ -137,7 +152,7 @@ class MaestroTilt(LeafSystem):
 
     A publish event every ``period`` sets the target and asks for the position; an update
     latches the position's pitch [rad]; ``age`` is how old it is [s]. A pitch outside
-    the servo's calibrated range is refused with MaestroError (never sent).
+    the servo's calibrated range is clamped to it (and counted).
     """
 
     def __init__(self, *, driver: MaestroDriver, period: float = 0.02):

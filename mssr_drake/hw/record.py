@@ -27,16 +27,17 @@ class RecordError(ValueError):
 
 
 class Recorder:
-    """Appends records to ``path`` (created, or appended to)."""
+    """Appends records to a new file ``path`` (one run per file: an existing, non-empty
+    file is refused, so that two runs are never mixed)."""
 
     def __init__(self, path: str | Path):
         import time
 
         self.path = Path(path)
-        fresh = not self.path.exists() or self.path.stat().st_size == 0
+        if self.path.exists() and self.path.stat().st_size > 0:
+            raise RecordError(f"{self.path}: exists; a recording holds one run")
         self.file = open(self.path, "ab", buffering=0)
-        if fresh:
-            self.file.write(MAGIC)
+        self.file.write(MAGIC)
         self.clock = time.time
 
     def record(self, device: int, kind: int, data: bytes) -> None:
@@ -83,9 +84,9 @@ class RecordingLink:
         self.recorder.record(self.device, READ, data)
         return data
 
-    def write(self, data: bytes) -> bool:
+    def write(self, data: bytes, **options) -> bool:
         self.recorder.record(self.device, WRITE, data)
-        return self.link.write(data)
+        return self.link.write(data, **options)
 
 
 class ReplayLink:
@@ -113,7 +114,7 @@ class ReplayLink:
     def reset_input(self) -> None:
         pass
 
-    def write(self, data: bytes) -> bool:
+    def write(self, data: bytes, **options) -> bool:
         return True
 
     def read_available(self, wait: float = 0.0) -> bytes:

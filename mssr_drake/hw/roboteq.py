@@ -100,17 +100,24 @@ class RoboteqDriver:
         self.replies = ReplyStream()
         self.counts = None                 # (time, right, left) of the latest ?C answer
         self.refused = 0
+        self.watchdog_ms = None
+        self._armed_at_failures = 0
 
     def configure(self, watchdog_ms: int) -> None:
+        self.watchdog_ms = watchdog_ms
+        self._armed_at_failures = getattr(self.link, "failures", 0)
         self.link.write(watchdog_command(watchdog_ms))
 
     def command(self, omega_R: float, omega_L: float) -> None:
+        if self.watchdog_ms is not None and getattr(self.link, "failures", 0) \
+                != self._armed_at_failures:
+            self.configure(self.watchdog_ms)     # the port came back: arm the watchdog again
         rpm = [0 if not math.isfinite(w) else int(round(w * 60 / (2 * math.pi)))
                for w in (omega_R, omega_L)]
         self.link.write(speed_command(rpm[0], rpm[1]) + query("C"))
 
     def stop(self) -> None:
-        self.link.write(speed_command(0, 0))
+        self.link.write(speed_command(0, 0), force=True)
 
     def poll(self, now: float):
         """Reads what came; returns (time, right, left) counts if new ones arrived."""
@@ -140,12 +147,15 @@ class RoboteqBase(LeafSystem):
     A publish event every ``period`` writes the command (rad/s → RPM) and asks for the
     encoder counts; an update event reads the answers and latches the wheel speeds from
     the last two counts; ``age`` is how old they are [s]. A command that is not finite
-    sends zero. ``stop()`` sends zero at once (every way out calls it).
+    sends zero, and so does any command while the encoders have not answered for
+    ``stale_timeout`` (their speeds then read zero: the odometry does not drift on).
+    ``stop()`` sends zero at once (every way out calls it).
     """
 
-    def __init__(self, *, driver: RoboteqDriver, period: float = 0.02, watchdog_ms: int = 200):
+    def __init__(self, *, driver: RoboteqDriver, period: float = 0.02, watchdog_ms: int = 200,
+                 stale_timeout: float = 0.5):
         LeafSystem.__init__(self)
-        self.driver, self.period = driver, period
+        self.driver, self.period, self.stale_timeout = driver, period, stale_timeout
         driver.configure(watchdog_ms)
         self._command = self.DeclareVectorInputPort("wheel_speed_command", 2)
         # speeds (2), time of the newest counts, their counts (2)
@@ -160,14 +170,20 @@ class RoboteqBase(LeafSystem):
 
     def _publish(self, context):
         command = np.asarray(self._command.Eval(context), float)
-        if not np.all(np.isfinite(command)):
-            command = np.zeros(2)
+        t = context.get_discrete_state(self._state).value()[2]
+        stale = np.isfinite(t) and context.get_time() - t > self.stale_timeout
+        if not np.all(np.isfinite(command)) or stale:
+            command = np.zeros(2)            # no encoder answers: do not drive blind
         self.driver.command(command[0], command[1])
 
     def _update(self, context, discrete_state):
         state = context.get_discrete_state(self._state).value().copy()
         fresh = self.driver.poll(context.get_time())
         if fresh is None:
+            if np.isfinite(state[2]) and context.get_time() - state[2] > self.stale_timeout \
+                    and (state[0] or state[1]):
+                state[0] = state[1] = 0.0    # stale speeds are not integrated on
+                discrete_state.get_mutable_vector(self._state).SetFromVector(state)
             return
         t, right, left = fresh
         if np.isfinite(state[2]) and t > state[2]:

@@ -57,11 +57,22 @@ def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
 
     simulator.set_monitor(monitor)
     ended = "the run's duration"
+    import signal
+    import threading
+
+    def terminate(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, terminate)   # SIGTERM stops as Ctrl-C does
     try:
         simulator.AdvanceTo(scenario.simulation_duration)
     except KeyboardInterrupt:
         ended = "interrupted"
     finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
         if replay is None:
             stop(station)              # an exception, Ctrl-C or the end: the base stops
         if recorder is not None:

@@ -98,15 +98,20 @@ class Srf08RingDriver:
         self.fired = None                  # the ranger fired last step
 
     def step(self) -> None:
-        out = b""
+        # What the last step's answers did not bring in time is dropped: the queue never
+        # outlives a step, so a lost byte or a silent adapter cannot misalign it for good.
+        self.pending.clear()
+        self.buffer.clear()
+        out, expected = b"", []
         if self.fired is not None:
             out += read_range(self.addresses[self.fired])
-            self.pending.append(("r", self.fired))
+            expected.append(("r", self.fired))
         k = self.next
         out += start_ranging(self.addresses[k])
-        self.pending.append(("w",))
+        expected.append(("w",))
         self.fired, self.next = k, (k + 1) % len(self.addresses)
-        self.link.write(out)
+        if self.link.write(out):
+            self.pending = expected
 
     def poll(self) -> list[tuple[int, float]]:
         """(ranger index, range [m] or NaN) for each echo read since."""
