@@ -30,15 +30,18 @@ class RoboteqEmulator(PtyDevice):
     def _handle(self, cmd: str) -> None:
         parts = cmd.split()
         ok = True
-        if parts[:1] == ["!S"] and len(parts) == 3 and parts[1] in ("1", "2"):
-            self.rpm[int(parts[1]) - 1] = float(parts[2])
-            self.last_command, self.stopped_by_watchdog = time.monotonic(), False
-        elif parts == ["?C"]:
-            self.send(roboteq.encode_reply("C", [round(c) for c in self.counts]))
-            return
-        elif parts[:1] == ["^RWD"] and len(parts) == 2:
-            self.watchdog_ms = int(parts[1])
-        else:
+        try:
+            if parts[:1] == ["!S"] and len(parts) == 3 and parts[1] in ("1", "2"):
+                self.rpm[int(parts[1]) - 1] = float(int(parts[2]))
+                self.last_command, self.stopped_by_watchdog = time.monotonic(), False
+            elif parts == ["?C"]:
+                self.send(roboteq.encode_reply("C", [round(c) for c in self.counts]))
+                return
+            elif parts[:1] == ["^RWD"] and len(parts) == 2:
+                self.watchdog_ms = int(parts[1])
+            else:
+                ok = False
+        except ValueError:                   # garbage on the line: refused, as the device does
             ok = False
         self.send(b"+\r" if ok else b"-\r")
 
