@@ -16,10 +16,9 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from mssr_drake.hw.emulators.robot import EmulatedRobot
+from mssr_drake.hw.run import add_hardware_loop
 from mssr_drake.hw.station import stop
-from mssr_drake.navigation import ConnectToStation, MakeNavigation
 from mssr_drake.scenario import load_scenario
-from mssr_drake.station import MakeStation
 
 SCENARIO = ["world: arch_corridor", "initial_pose: {x: 0.0, y: 0.0, theta_deg: 90.0}",
             "goal_pose: {x: 0.0, y: 2.5, theta_deg: 90.0}",
@@ -45,9 +44,7 @@ def main():
         ports = "hardware: {" + ", ".join(f"{k}: '{v}'" for k, v in robot.ports().items()) + "}"
         scenario = load_scenario(scenario_text=SCENARIO + [ports])
         builder = DiagramBuilder()
-        station = builder.AddNamedSystem("station", MakeStation(scenario, hardware=True))
-        navigation = builder.AddNamedSystem("navigation", MakeNavigation(scenario))
-        ConnectToStation(builder, station, navigation)
+        station, _ = add_hardware_loop(builder, scenario)
         period = scenario.controller.update_period
         probe = builder.AddSystem(WallClockProbe(period))
         simulator = Simulator(builder.Build())

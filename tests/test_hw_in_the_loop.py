@@ -7,10 +7,9 @@ from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import ConstantVectorSource
 
 from mssr_drake.hw.emulators.robot import EmulatedRobot
+from mssr_drake.hw.run import add_hardware_loop
 from mssr_drake.hw.station import stop
-from mssr_drake.navigation import ConnectToStation, MakeNavigation
 from mssr_drake.scenario import load_scenario
-from mssr_drake.station import MakeStation
 from mssr_drake.systems.planner import FAILED, REACHED
 
 
@@ -30,9 +29,7 @@ def test_navigation_reaches_the_goal_on_the_emulated_robot():
         ports = "hardware: {" + ", ".join(f"{k}: '{v}'" for k, v in robot.ports().items()) + "}"
         scenario = load_scenario(scenario_text=SCENARIO + [ports])
         builder = DiagramBuilder()
-        station = builder.AddNamedSystem("station", MakeStation(scenario, hardware=True))
-        navigation = builder.AddNamedSystem("navigation", MakeNavigation(scenario))
-        ConnectToStation(builder, station, navigation)
+        station, navigation = add_hardware_loop(builder, scenario)
         diagram = builder.Build()
         simulator = Simulator(diagram)
         simulator.set_target_realtime_rate(1.0)
@@ -93,9 +90,7 @@ def test_a_scanner_that_stops_stops_the_robot():
         ports = "hardware: {" + ", ".join(f"{k}: '{v}'" for k, v in robot.ports().items()) + "}"
         scenario = load_scenario(scenario_text=far + [ports])
         builder = DiagramBuilder()
-        station = builder.AddNamedSystem("station", MakeStation(scenario, hardware=True))
-        navigation = builder.AddNamedSystem("navigation", MakeNavigation(scenario))
-        ConnectToStation(builder, station, navigation)
+        station, navigation = add_hardware_loop(builder, scenario)
         simulator = Simulator(builder.Build())
         simulator.set_target_realtime_rate(1.0)
         try:
@@ -166,9 +161,7 @@ def test_the_hardware_sweep_maps_what_the_simulated_one_does():
         ports = "hardware: {" + ", ".join(f"{k}: '{v}'" for k, v in robot.ports().items()) + "}"
         scenario = load_scenario(scenario_text=sweep + [ports])
         builder = DiagramBuilder()
-        station = builder.AddNamedSystem("station", MakeStation(scenario, hardware=True))
-        navigation = builder.AddNamedSystem("navigation", MakeNavigation(scenario))
-        ConnectToStation(builder, station, navigation)
+        station, navigation = add_hardware_loop(builder, scenario)
         goal = builder.AddSystem(ConstantVectorSource(scenario.goal_pose.to_vector()))
         builder.Connect(goal.get_output_port(), navigation.GetInputPort("goal_pose"))
         simulator = Simulator(builder.Build())

@@ -14,6 +14,16 @@ from mssr_drake.station import MakeStation
 from mssr_drake.systems.planner import FAILED, REACHED, STATUS_NAMES
 
 
+def add_hardware_loop(builder, scenario: Scenario, *, recorder=None, replay=None):
+    """The hardware station and the navigation diagram of ``scenario``, wired by port
+    name into ``builder``; returns (station, navigation)."""
+    station = builder.AddNamedSystem("station", MakeStation(
+        scenario, hardware=True, recorder=recorder, replay=replay))
+    navigation = builder.AddNamedSystem("navigation", MakeNavigation(scenario))
+    ConnectToStation(builder, station, navigation)
+    return station, navigation
+
+
 def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
                  realtime: bool = True) -> dict:
     """Runs ``scenario``'s navigation on the hardware station (or on ``replay``'s records)
@@ -29,10 +39,7 @@ def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
         recorder = Recorder(record)
         recorder.record(SCENARIO_DEVICE, SCENARIO, scenario_to_text(scenario).encode())
     builder = DiagramBuilder()
-    station = builder.AddNamedSystem("station", MakeStation(
-        scenario, hardware=True, recorder=recorder, replay=replay))
-    navigation = builder.AddNamedSystem("navigation", MakeNavigation(scenario))
-    ConnectToStation(builder, station, navigation)
+    station, navigation = add_hardware_loop(builder, scenario, recorder=recorder, replay=replay)
     period = scenario.log_period
     if navigation.HasOutputPort("pose_estimate"):
         estimate_port = navigation.GetOutputPort("pose_estimate")
@@ -109,4 +116,4 @@ def replay_recording(path, out) -> dict:
     return run_hardware(scenario, out, replay=records, realtime=False)
 
 
-__all__ = ["run_hardware", "replay_recording"]
+__all__ = ["add_hardware_loop", "run_hardware", "replay_recording"]
