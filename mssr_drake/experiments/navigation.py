@@ -41,9 +41,10 @@ DEFAULT_NAVIGATION_SCENARIO = "navigate"
 NAVIGATION_LOGS = ("pose_estimate", "planner_status", "field_status", "safety_status")
 
 
-def check_navigation_scenario(scenario: Scenario) -> None:
+def check_navigation_scenario(scenario: Scenario) -> ClearanceChecker:
     """Refuses, with one line, a start or goal outside the world or the map or where the
-    robot would stand inside an obstacle."""
+    robot would stand inside an obstacle, or a start with no room to turn in place.
+    Returns the world's clearance checker (for the run's collision check)."""
     if scenario.world is None:
         raise ScenarioError("navigation needs a world (scenario.world or --world)")
     world_path = resolve_world_path(scenario.world)
@@ -78,6 +79,7 @@ def check_navigation_scenario(scenario: Scenario) -> None:
                 f"start ({p[0]:g}, {p[1]:g}): no room to turn in place there: at "
                 f"{np.degrees(heading):.0f}° the robot would overlap '{name}' by "
                 f"{-100 * clearance:.0f} cm")
+    return checker
 
 
 def collision_events(clearance: np.ndarray) -> int:
@@ -88,7 +90,7 @@ def collision_events(clearance: np.ndarray) -> int:
 
 def run_navigation(scenario: Scenario) -> dict:
     """Simulates one navigation run; returns its logs, final plan, map and metrics."""
-    check_navigation_scenario(scenario)
+    checker = check_navigation_scenario(scenario)
     s = copy.deepcopy(scenario)
     s.navigation.enabled = True
     loop = build_closed_loop(s, extra_logs=NAVIGATION_LOGS)
@@ -107,7 +109,6 @@ def run_navigation(scenario: Scenario) -> dict:
     nav_context = loop.navigation.GetMyContextFromRoot(context)
     plan = loop.navigation.GetOutputPort("plan").Eval(nav_context)
     grid = loop.navigation.GetOutputPort("navigation_map").Eval(nav_context)
-    checker = ClearanceChecker(resolve_world_path(s.world))
     clearance, nearest = checker.along(truth)
     status = series["planner_status"]
     code = int(status[-1, 0])

@@ -445,11 +445,22 @@ class Lms2xxScanner(LeafSystem):
     def _frame(self, context) -> int:
         return context.get_abstract_state(int(self._scan)).get_value().frame
 
+    def _in_sweep(self, t: float) -> bool:
+        """Whether the scanner sweeps at ``t``: always (continuous), during the sweep's
+        window (sweep), never (fixed). The hardware's frames come at the line's rate, not
+        one per pitch step as in the simulation, so the sweep runs on the clock."""
+        p = self.params
+        return p.mode == "continuous" or (
+            p.mode == "sweep" and p.sweep_start_time <= t <= p.sweep_start_time + p.sweep_duration)
+
+    def _profile_pitch(self, times, now: float):
+        """The sweep profile's pitch at ``times`` (fixed when no sweep is on at ``now``)."""
+        return sweep_pitch(self.params, times, 0 if self._in_sweep(now)
+                           else self.params.sweep_frames)
+
     def _calc_pitch(self, context, out):
-        p, t = self.params, context.get_time()
-        in_sweep = p.mode != "sweep" or p.sweep_start_time <= t <= p.sweep_start_time \
-            + p.sweep_duration
-        out.SetAtIndex(0, float(sweep_pitch(p, t, 0 if in_sweep else p.sweep_frames)))
+        t = context.get_time()
+        out.SetAtIndex(0, float(self._profile_pitch(t, t)))
 
     def _calc_age(self, context, out):
         scan = context.get_abstract_state(int(self._scan)).get_value()
@@ -472,21 +483,14 @@ class Lms2xxScanner(LeafSystem):
             return
         frame = self._frame(context) + len(scans)
         beam_times = t + self.offsets
-        p = self.params
-        # The sweep runs on the clock (its frames come at the line's rate, not one per pitch
-        # step as in the simulation): a frame belongs to it while the sweep is on.
-        in_sweep = p.mode == "continuous" or (
-            p.mode == "sweep" and p.sweep_start_time <= t <= p.sweep_start_time
-            + p.sweep_duration)
-        profile_frame = 0 if in_sweep else p.sweep_frames
         measured = float(self._pitch_in.Eval(context)[0]) \
             if self._pitch_in.HasValue(context) else math.nan
         if math.isfinite(measured):          # the tilt's reading, once there is one
             pitch = np.full(len(self.angles), measured)
         else:
-            pitch = sweep_pitch(p, beam_times, profile_frame)
+            pitch = self._profile_pitch(beam_times, t)
         ranges, level = values.ranges_m(), values.flags()
-        scan = LaserScan(frame=frame, time=t, sweep_frame=in_sweep,
+        scan = LaserScan(frame=frame, time=t, sweep_frame=self._in_sweep(t),
                          angles=self.angles, beam_times=beam_times, pitch=pitch,
                          words=values.words.copy(), ranges=ranges,
                          reflector=level.astype(np.uint8))
