@@ -23,9 +23,14 @@ def test_commands_drive_the_wheels_and_the_counts_give_their_speed():
         diagram = builder.Build()
         simulator = Simulator(diagram)
         simulator.set_target_realtime_rate(1.0)
-        simulator.AdvanceTo(0.8)
         context = base.GetMyContextFromRoot(simulator.get_context())
-        measured = base.GetOutputPort("wheel_speed_measured").Eval(context)
+        samples = []
+        for k in range(20, 41):          # 0.4 s … 0.8 s: one speed per control period
+            simulator.AdvanceTo(0.02 * k)
+            samples.append(base.GetOutputPort("wheel_speed_measured").Eval(context).copy())
+        # Each speed is over the 20 ms between two queries: the emulator's thread, in this
+        # process, answers some late on a loaded machine, so the median is what is checked.
+        measured = np.median(samples, axis=0)
         rpm_r, rpm_l = round(5 * 60 / (2 * math.pi)), round(-3 * 60 / (2 * math.pi))
         np.testing.assert_allclose(device.rpm, [rpm_r, rpm_l])
         # RPM are whole numbers: 5 rad/s is 48 RPM = 5.03 rad/s

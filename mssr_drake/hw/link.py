@@ -5,6 +5,11 @@ It opens any pyserial URL (``/dev/tty…``, ``socket://host:port``,
 (unplugged, closed by the other side) it closes it, counts the failure and tries
 to reopen it at most every ``reconnect_period`` — a driver keeps polling and the
 link comes back by itself.
+
+``write_time`` and ``read_time`` are the link clock's times of the latest write and
+read: a driver stamps a device's samples with them (the device samples when asked),
+so a reading's time is the real one, not the diagram's; a recording keeps them and a
+replay gives them back.
 """
 
 import time
@@ -20,6 +25,7 @@ class SerialLink:
         self.port = None
         self.failures = 0
         self._last_attempt = -float("inf")
+        self.write_time = self.read_time = float("nan")
 
     @property
     def is_open(self) -> bool:
@@ -65,6 +71,7 @@ class SerialLink:
         """Writes ``data``; ``force`` tries to reopen a failed port now (a stop command)."""
         if force:
             self._last_attempt = -float("inf")
+        self.write_time = self.clock()
         if not self.open():
             return False
         try:
@@ -77,6 +84,7 @@ class SerialLink:
 
     def read_available(self, wait: float = 0.0) -> bytes:
         """What has arrived (waiting up to ``wait`` seconds for the first byte)."""
+        self.read_time = self.clock()
         if not self.open():
             return b""
         try:

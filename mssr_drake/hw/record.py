@@ -1,7 +1,8 @@
 """Recording a hardware run's bytes, and replaying them through the same diagram.
 
 A recording is one append-only file: a header line, then one record per read or
-write on any device's link — ``<d B B I``: the wall time, the device's index,
+write on any device's link — ``<d B B I``: the time on the link's clock (its
+``read_time`` / ``write_time``; the wall time for the scenario), the device's index,
 0 read / 1 write, the length — and the bytes. Each record is flushed as it is
 written, so a run that is killed leaves a readable file (a torn last record is
 ignored when it is read back).
@@ -9,7 +10,8 @@ ignored when it is read back).
 Replay is by call order: the i-th ``read_available()`` of a device's link in the
 replay returns what the i-th one returned live. The device systems poll at fixed
 periods of the diagram's clock, so the i-th call falls at the same simulated time,
-and the same bytes give the same estimates, exactly.
+and the same bytes give the same estimates, exactly; the replay link gives back the
+recorded read and write times too, for the drivers that stamp samples with them.
 """
 
 import struct
@@ -40,8 +42,10 @@ class Recorder:
         self.file.write(MAGIC)
         self.clock = time.time
 
-    def record(self, device: int, kind: int, data: bytes) -> None:
-        self.file.write(_HEAD.pack(self.clock(), device, kind, len(data)) + bytes(data))
+    def record(self, device: int, kind: int, data: bytes, t: float | None = None) -> None:
+        """One record; ``t`` defaults to the wall time."""
+        t = self.clock() if t is None else t
+        self.file.write(_HEAD.pack(t, device, kind, len(data)) + bytes(data))
 
     def close(self) -> None:
         self.file.close()
@@ -81,20 +85,24 @@ class RecordingLink:
 
     def read_available(self, wait: float = 0.0) -> bytes:
         data = self.link.read_available(wait)
-        self.recorder.record(self.device, READ, data)
+        self.recorder.record(self.device, READ, data, self.link.read_time)
         return data
 
     def write(self, data: bytes, **options) -> bool:
-        self.recorder.record(self.device, WRITE, data)
-        return self.link.write(data, **options)
+        written = self.link.write(data, **options)
+        self.recorder.record(self.device, WRITE, data, self.link.write_time)
+        return written
 
 
 class ReplayLink:
-    """A link that gives back one device's recorded reads in order; writes go nowhere."""
+    """A link that gives back one device's recorded reads in order, with their times;
+    writes go nowhere (the i-th one takes the i-th recorded write's time)."""
 
     def __init__(self, records, device: int, url: str = "replay"):
-        self.reads = [r[3] for r in records if r[1] == device and r[2] == READ]
-        self.index = 0
+        self.reads = [(r[0], r[3]) for r in records if r[1] == device and r[2] == READ]
+        self.write_times = [r[0] for r in records if r[1] == device and r[2] == WRITE]
+        self.index = self.write_index = 0
+        self.read_time = self.write_time = float("nan")
         self.url = url
         self.failures = 0
 
@@ -115,11 +123,14 @@ class ReplayLink:
         pass
 
     def write(self, data: bytes, **options) -> bool:
+        if self.write_index < len(self.write_times):
+            self.write_time = self.write_times[self.write_index]
+            self.write_index += 1
         return True
 
     def read_available(self, wait: float = 0.0) -> bytes:
         if self.index >= len(self.reads):
             return b""
-        data = self.reads[self.index]
+        self.read_time, data = self.reads[self.index]
         self.index += 1
         return data

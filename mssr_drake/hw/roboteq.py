@@ -99,6 +99,7 @@ class RoboteqDriver:
         self.link, self.cpr = link, counts_per_revolution
         self.replies = ReplyStream()
         self.counts = None                 # (time, right, left) of the latest ?C answer
+        self.query_time = float("nan")     # the link clock's time of the latest ?C
         self.refused = 0
         self.watchdog_ms = None
         self._armed_at_failures = 0
@@ -115,18 +116,20 @@ class RoboteqDriver:
         rpm = [0 if not math.isfinite(w) else int(round(w * 60 / (2 * math.pi)))
                for w in (omega_R, omega_L)]
         self.link.write(speed_command(rpm[0], rpm[1]) + query("C"))
+        self.query_time = self.link.write_time   # the controller counts when asked
 
     def stop(self) -> None:
         self.link.write(speed_command(0, 0), force=True)
 
     def poll(self, now: float):
-        """Reads what came; returns (time, right, left) counts if new ones arrived."""
+        """Reads what came; returns (now, right, left, sampled) if new counts arrived:
+        ``sampled`` is the link clock's time of the query they answer (the latest one)."""
         fresh = None
         for reply in self.replies.feed(self.link.read_available()):
             if reply is False:
                 self.refused += 1
             elif isinstance(reply, tuple) and reply[0] == "C" and len(reply[1]) == 2:
-                fresh = (now, reply[1][0], reply[1][1])
+                fresh = (now, reply[1][0], reply[1][1], self.query_time)
         if fresh is not None:
             self.counts = fresh
         return fresh
@@ -146,7 +149,9 @@ class RoboteqBase(LeafSystem):
 
     A publish event every ``period`` writes the command (rad/s → RPM) and asks for the
     encoder counts; an update event reads the answers and latches the wheel speeds from
-    the last two counts; ``age`` is how old they are [s]. A command that is not finite
+    the last two counts, over the time between the queries they answer on the link's
+    clock (the diagram's clock jitters against the device's in real time); ``age`` is
+    how old they are [s]. A command that is not finite
     sends zero, and so does any command while the encoders have not answered for
     ``stale_timeout`` (their speeds then read zero: the odometry does not drift on).
     ``stop()`` sends zero at once (every way out calls it).
@@ -158,8 +163,8 @@ class RoboteqBase(LeafSystem):
         self.driver, self.period, self.stale_timeout = driver, period, stale_timeout
         driver.configure(watchdog_ms)
         self._command = self.DeclareVectorInputPort("wheel_speed_command", 2)
-        # speeds (2), time of the newest counts, their counts (2)
-        self._state = self.DeclareDiscreteState(np.array([0.0, 0.0, np.nan, 0.0, 0.0]))
+        # speeds (2), time of the newest counts, their counts (2), their link time
+        self._state = self.DeclareDiscreteState(np.array([0.0, 0.0, np.nan, 0.0, 0.0, np.nan]))
         self.DeclareVectorOutputPort(
             "wheel_speed_measured", BasicVector(2),
             lambda c, o: o.SetFromVector(c.get_discrete_state(self._state).value()[:2]),
@@ -185,11 +190,13 @@ class RoboteqBase(LeafSystem):
                 state[0] = state[1] = 0.0    # stale speeds are not integrated on
                 discrete_state.get_mutable_vector(self._state).SetFromVector(state)
             return
-        t, right, left = fresh
-        if np.isfinite(state[2]) and t > state[2]:
-            scale = 2 * math.pi / self.driver.cpr / (t - state[2])
+        t, right, left, sampled = fresh
+        if not np.isfinite(sampled):
+            sampled = t                      # a link without a clock: the diagram's time
+        if np.isfinite(state[5]) and sampled > state[5]:
+            scale = 2 * math.pi / self.driver.cpr / (sampled - state[5])
             state[0], state[1] = (right - state[3]) * scale, (left - state[4]) * scale
-        state[2:5] = (t, right, left)
+        state[2:6] = (t, right, left, sampled)
         discrete_state.get_mutable_vector(self._state).SetFromVector(state)
 
     def stop(self) -> None:

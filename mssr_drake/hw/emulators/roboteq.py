@@ -35,6 +35,7 @@ class RoboteqEmulator(PtyDevice):
                 self.rpm[int(parts[1]) - 1] = float(int(parts[2]))
                 self.last_command, self.stopped_by_watchdog = time.monotonic(), False
             elif parts == ["?C"]:
+                self._integrate(time.monotonic())    # the counts run on between ticks
                 self.send(roboteq.encode_reply("C", [round(c) for c in self.counts]))
                 return
             elif parts[:1] == ["^RWD"] and len(parts) == 2:
@@ -45,12 +46,15 @@ class RoboteqEmulator(PtyDevice):
             ok = False
         self.send(b"+\r" if ok else b"-\r")
 
+    def _integrate(self, now: float) -> None:
+        dt, self._last_tick = now - self._last_tick, now
+        for k in range(2):
+            self.counts[k] += self.rpm[k] / 60.0 * self.cpr * dt
+
     def on_tick(self) -> None:
         now = time.monotonic()
-        dt, self._last_tick = now - self._last_tick, now
+        self._integrate(now)
         if self.watchdog_ms and now - self.last_command > self.watchdog_ms / 1000 \
                 and any(self.rpm):
             self.rpm = [0.0, 0.0]
             self.stopped_by_watchdog, self.stop_time = True, now
-        for k in range(2):
-            self.counts[k] += self.rpm[k] / 60.0 * self.cpr * dt
