@@ -88,18 +88,35 @@ def odometry_predict(x, omega_R, omega_L, dt, R, L):
     return x_next, A, W
 
 
+def odometry_pose(pose, x, omega_R, omega_L, dt, R, L):
+    """Eq. 2 for the pose alone: ``pose`` (x, y, θ) after Δt, with the wheels corrected by
+    the odometry errors of the estimate ``x`` when it is augmented (no Jacobians)."""
+    e_R, e_L, e_b = (x[3], x[4], x[5]) if len(x) >= 6 else (0.0, 0.0, 0.0)
+    R_R, R_L, L_b = R * (1 + e_R), R * (1 + e_L), L * (1 + e_b)   # as odometry_predict
+    ds_R, ds_L = dt * R_R * omega_R, dt * R_L * omega_L
+    ds, dth = (ds_R + ds_L) / 2, (ds_R - ds_L) / L_b
+    a = pose[2] + dth / 2
+    return np.array([pose[0] + ds * math.cos(a), pose[1] + ds * math.sin(a), pose[2] + dth])
+
+
 def predict(x, P, omega_R, omega_L, dt, *, R, L, delta, q_floor=0.0, error_walk=0.0):
     """Eq. 5–7. ``q_floor`` [(rad/s)²] keeps Q positive when the wheels stand still;
     ``error_walk`` [1/√s] (a scalar, or one per odometry error) lets an augmented state's
     odometry errors drift as a random walk."""
     x_next, A, W = odometry_predict(x, omega_R, omega_L, dt, R, L)
-    q = np.array([delta * omega_R**2 + q_floor, delta * omega_L**2 + q_floor])  # Q's diagonal
-    P_next = A @ P @ A.T + (W * q) @ W.T
+    # W has rows only for the pose: W Q Wᵀ is the pose block's, Q = diag(q) (eq. 7)
+    q = np.array([delta * omega_R * omega_R + q_floor, delta * omega_L * omega_L + q_floor])
+    W3 = W[:3]
+    P_next = A @ P @ A.T
+    P_next[:3, :3] += (W3 * q) @ W3.T
     if len(x_next) >= 6 and np.any(error_walk):
-        P_next[ODOMETRY_ERRORS, ODOMETRY_ERRORS] += np.diag(
-            np.broadcast_to(np.asarray(error_walk, float) ** 2 * dt, (3,)))
-    x_next[2] = wrap(x_next[2])
-    return x_next, 0.5 * (P_next + P_next.T)
+        walk = np.broadcast_to(np.asarray(error_walk, float), (3,))
+        for k in range(3):
+            P_next[3 + k, 3 + k] += walk[k] * walk[k] * dt
+    x_next[2] = wrap(float(x_next[2]))
+    P_next += P_next.T
+    P_next *= 0.5
+    return x_next, P_next
 
 
 def pose_back(x, odometry_now, odometry_then):

@@ -55,6 +55,9 @@ class Primitives:
             "bij,bkj->bki", self.R_WG, _CUBE[None, :, :] * self.half[:, None, :])
         self.bounded = self.kind != HALFSPACE
         self.bounding_radius = np.linalg.norm(self.half, axis=1)
+        # (kind, indices of that kind), in the order of the kinds
+        self.kind_groups = [(int(k), np.flatnonzero(self.kind == k))
+                            for k in np.unique(self.kind)]
 
     def __len__(self):
         return int(self.kind.size)
@@ -75,8 +78,8 @@ def intersect_pairs(prims: Primitives, origins, directions, index):
         return t
     R = prims.R_WG[index]
     # Into the geometry frame: o_G = R_WGᵀ (o − p), d_G = R_WGᵀ d.
-    o = np.einsum("mji,mj->mi", R, origins - prims.p_WG[index])
-    d = np.einsum("mji,mj->mi", R, directions)
+    o = np.matmul((origins - prims.p_WG[index])[:, None, :], R)[:, 0]
+    d = np.matmul(directions[:, None, :], R)[:, 0]
     half = prims.half[index]
     kind = prims.kind[index]
     for k in np.unique(kind):
@@ -100,6 +103,17 @@ def _box(o, d, half):
         lo, hi = np.fmin(t1, t2), np.fmax(t1, t2)  # fmin/fmax drop the NaN of 0·inf
         near = lo if near is None else np.fmax(near, lo)
         far = hi if far is None else np.fmin(far, hi)
+    hit = (near <= far) & (far > _T_MIN)
+    return np.where(hit, np.where(near > _T_MIN, near, far), np.inf)
+
+
+def _box_stacked(o, d, half):
+    """:func:`_box` with the three axes stacked first: o, d, half (3, …)."""
+    inv = 1.0 / d
+    t1 = (-half - o) * inv
+    t2 = (half - o) * inv
+    near = np.fmin(t1, t2).max(axis=0)    # fmin/fmax drop the NaN of 0·inf
+    far = np.fmax(t1, t2).min(axis=0)
     hit = (near <= far) & (far > _T_MIN)
     return np.where(hit, np.where(near > _T_MIN, near, far), np.inf)
 
@@ -195,11 +209,18 @@ def _reduce_first_hit(ray_id, t, prim_index, n_rays, max_range):
 
 
 def cast_rays(prims: Primitives, origins, directions, *, max_range=np.inf, chunk=200_000):
-    """Casts unit-direction rays against every primitive; returns (range, hit index)."""
+    """Casts unit-direction rays against every primitive; returns (range, hit index).
+
+    Dense: per kind of primitive, the rays are brought into every primitive's frame
+    at once, (primitives × rays) arrays with no gathers, in chunks of about ``chunk``
+    pairs; a ray's first hit is the smallest distance over them (the lowest index on
+    a tie)."""
     origins = np.atleast_2d(np.asarray(origins, float))
     directions = np.atleast_2d(np.asarray(directions, float))
-    origins = np.broadcast_to(origins, directions.shape)
+    one_origin = origins.shape[0] == 1
     n, b = directions.shape[0], len(prims)
+    if not one_origin and origins.shape != directions.shape:
+        origins = np.broadcast_to(origins, directions.shape)
     ranges = np.full(n, np.inf)
     hit = np.full(n, -1, dtype=np.int64)
     if b == 0 or n == 0:
@@ -207,11 +228,32 @@ def cast_rays(prims: Primitives, origins, directions, *, max_range=np.inf, chunk
     rays_per_chunk = max(1, chunk // b)
     for start in range(0, n, rays_per_chunk):
         stop = min(n, start + rays_per_chunk)
-        ray = np.repeat(np.arange(start, stop), b)
-        prim = np.tile(np.arange(b), stop - start)
-        t = intersect_pairs(prims, origins[ray], directions[ray], prim)
-        r, h = _reduce_first_hit(ray - start, t, prim, stop - start, max_range)
-        ranges[start:stop], hit[start:stop] = r, h
+        o_W = origins if one_origin else origins[start:stop]
+        d_W = directions[start:stop]
+        best = np.full(stop - start, np.inf)
+        which = np.full(stop - start, -1, dtype=np.int64)
+        for kind, index in prims.kind_groups:
+            R = prims.R_WG[index]                                        # (g, 3, 3)
+            # Into the geometry frames: o_G = R_WGᵀ (o − p), d_G = R_WGᵀ d, as (3, g, m).
+            rel = o_W[None, :, :] - prims.p_WG[index][:, None, :]        # (g, 1 or m, 3)
+            o = np.matmul(rel, R).transpose(2, 0, 1)        # (matmul: einsum is slow here)
+            d = (d_W @ R.transpose(1, 0, 2).reshape(3, -1)).reshape(
+                len(d_W), len(index), 3).transpose(2, 1, 0)
+            half = prims.half[index].T[:, :, None]                       # (3, g, 1)
+            if kind == BOX:
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    t = _box_stacked(o, d, half)
+            else:
+                t = _intersect_one(kind, tuple(o), tuple(d), tuple(half))
+            if t.shape[1] != stop - start:
+                t = np.broadcast_to(t, (len(index), stop - start))
+            j = np.argmin(t, axis=0)
+            t_min = t[j, np.arange(stop - start)]
+            first = index[j]
+            better = (t_min < best) | ((t_min == best) & (first < which))
+            best[better], which[better] = t_min[better], first[better]
+        found = best <= max_range
+        ranges[start:stop][found], hit[start:stop][found] = best[found], which[found]
     return ranges, hit
 
 
@@ -410,7 +452,7 @@ def surface_normals(prims: Primitives, hit, points_W) -> np.ndarray:
         return normals
     b = hit[valid]
     R, half, kind = prims.R_WG[b], prims.half[b], prims.kind[b]
-    p_G = np.einsum("nji,nj->ni", R, points_W[valid] - prims.p_WG[b])   # Rᵀ (p − p_WG)
+    p_G = np.matmul((points_W[valid] - prims.p_WG[b])[:, None, :], R)[:, 0]   # Rᵀ (p − p_WG)
     n_G = np.zeros_like(p_G)
     box = kind == BOX
     if box.any():                 # the face whose slab the point is deepest at
@@ -430,6 +472,6 @@ def surface_normals(prims: Primitives, hit, points_W) -> np.ndarray:
     sph = kind == SPHERE
     n_G[sph] = p_G[sph]
     n_G[kind == HALFSPACE] = (0.0, 0.0, 1.0)
-    n_W = np.einsum("nij,nj->ni", R, n_G)
+    n_W = np.matmul(R, n_G[:, :, None])[:, :, 0]
     normals[valid] = n_W / np.maximum(np.linalg.norm(n_W, axis=1, keepdims=True), 1e-12)
     return normals

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from mssr_drake.raycast import (BOX, CYLINDER, HALFSPACE, SPHERE, Primitives, cast_fans,
-                                cast_rays, fan_directions)
+                                cast_rays, fan_directions, intersect_pairs)
 from mssr_drake.world import WorldError, load_world
 
 
@@ -75,6 +75,33 @@ def _fans(F, A, yaw=0.4):
     axis_x = np.tile(right, (F, 1))
     axis_y = np.cos(pitch)[:, None] * forward + np.sin(pitch)[:, None] * np.array([0, 0, 1.0])
     return origins, axis_x, axis_y, np.radians(np.linspace(40, 140, A))
+
+
+def _pairwise(prims, origins, directions, max_range):
+    """Every (ray, primitive) pair through intersect_pairs, the nearest hit per ray."""
+    n, b = len(directions), len(prims)
+    origins = np.broadcast_to(origins, directions.shape)
+    ray, prim = np.repeat(np.arange(n), b), np.tile(np.arange(b), n)
+    t = intersect_pairs(prims, origins[ray], directions[ray], prim).reshape(n, b)
+    t = np.where(t <= max_range, t, np.inf)
+    hit = np.where(np.isfinite(t.min(axis=1)), np.argmin(t, axis=1), -1)
+    return t.min(axis=1), hit
+
+
+@pytest.mark.parametrize("seed, one_origin", [(3, True), (4, False), (5, True)])
+def test_dense_cast_equals_every_pair(seed, one_origin):
+    rng = np.random.default_rng(seed)
+    prims = _random_world(rng, n=15)
+    directions = rng.normal(size=(300, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    origins = (rng.uniform(-3, 3, (1, 3)) if one_origin
+               else rng.uniform(-3, 3, (300, 3)))
+    origins[:, 2] = np.abs(origins[:, 2]) + 0.1
+    r, hit = cast_rays(prims, origins, directions, max_range=6.0, chunk=1000)  # chunked too
+    rb, hb = _pairwise(prims, origins, directions, 6.0)
+    np.testing.assert_array_equal(hit, hb)
+    np.testing.assert_allclose(r, rb, rtol=1e-12)
+    assert 0.2 < np.isfinite(r).mean() < 1.0
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

@@ -14,6 +14,7 @@ from pydrake.common.value import Value
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from mssr_drake import ekf_math
+from mssr_drake.copying import CheapCopy
 from mssr_drake.scenario import EkfParams, RobotParams
 from mssr_drake.systems.sensors import Measurement
 
@@ -23,7 +24,7 @@ SENSORS = ("compass", "laser_landmarks", "camera")
 
 
 @dc.dataclass
-class EkfState:
+class EkfState(CheapCopy):
     x: np.ndarray
     P: np.ndarray
     time_valid: float = 0.0
@@ -51,10 +52,8 @@ class EkfState:
         """The dead-reckoned pose at time ``t``: interpolated in the history, or carried on
         at the last wheel speeds after the estimate's time."""
         if t > self.time_valid and self.wheels is not None:
-            moved, _, _ = ekf_math.odometry_predict(
-                np.concatenate([self.odometry, self.x[3:]]), *self.wheel_speeds,
-                t - self.time_valid, *self.wheels)
-            return moved[:3]
+            return ekf_math.odometry_pose(self.odometry, self.x, *self.wheel_speeds,
+                                          t - self.time_valid, *self.wheels)
         if not len(self.history) or t == self.time_valid:
             return self.odometry
         times = np.append(self.history[:, 0], self.time_valid)
@@ -174,23 +173,21 @@ class Ekf(LeafSystem):
         out.SetFromVector([s.last_nis[k] for k in SENSORS])
 
     def _update(self, context, state):
-        old = self._get(context)
+        # Drake hands the update a copy of the current state: it is changed in place.
+        new = state.get_mutable_abstract_state(int(self._state)).get_mutable_value()
         now_valid = context.get_time() - self.period / 2
-        history = np.vstack([old.history[old.history[:, 0] > now_valid - HISTORY_S],
-                             np.concatenate([[old.time_valid], old.odometry])])
-        # Every field carried over; wheel_speeds is left at (0, 0) until a finite odometry
-        # sample sets it (without odometry the estimate coasts, standing).
-        new = EkfState(x=old.x.copy(), P=old.P.copy(), time_valid=now_valid,
-                       odometry=old.odometry.copy(), wheels=old.wheels,
-                       last_seq=dict(old.last_seq), counts={k: list(v) for k, v in old.counts.items()},
-                       last_nis=dict(old.last_nis), nis_sum=dict(old.nis_sum), history=history,
-                       odometry_invalid=old.odometry_invalid, last_used_at=dict(old.last_used_at))
+        history = new.history
+        new.history = np.vstack([history[history[:, 0] > now_valid - HISTORY_S],
+                                 (new.time_valid, *new.odometry)])
+        new.time_valid = now_valid
+        # wheel_speeds is left at (0, 0) until a finite odometry sample sets it (without
+        # odometry the estimate coasts, standing).
+        new.wheel_speeds = (0.0, 0.0)
         omega = np.asarray(self._wheels.Eval(context))
         if np.all(np.isfinite(omega)):
-            moved, _, _ = ekf_math.odometry_predict(
-                np.concatenate([new.odometry, new.x[3:]]), omega[0], omega[1], self.period,
+            new.odometry = ekf_math.odometry_pose(
+                new.odometry, new.x, omega[0], omega[1], self.period,
                 self.robot.wheel_radius, self.robot.wheel_base)
-            new.odometry = moved[:3]
             new.wheel_speeds = (float(omega[0]), float(omega[1]))
             new.x, new.P = ekf_math.predict(new.x, new.P, omega[0], omega[1], self.period,
                                             R=self.robot.wheel_radius, L=self.robot.wheel_base,
@@ -224,7 +221,6 @@ class Ekf(LeafSystem):
                 new.last_used_at[sensor] = new.x.copy()
             for row, ident, t_row in zip(m.values, m.ids, times):
                 self._correct(new, sensor, np.asarray(row, float), int(ident), float(t_row))
-        state.get_mutable_abstract_state(int(self._state)).set_value(new)
 
     def _moved_since(self, s: EkfState, sensor: str) -> bool:
         last = s.last_used_at.get(sensor)

@@ -38,8 +38,13 @@ def _is_float_array(x) -> bool:
         isinstance(x, np.ndarray) and x.dtype != object)
 
 
+_TWO_PI = 2 * math.pi
+
+
 def wrap_angle(angle):
     """Wraps to (−π, π]; generic over float arrays, AutoDiffXd and Expression."""
+    if isinstance(angle, float):     # the scalar hot path: Python's % is np.mod's rule
+        return math.pi - (math.pi - angle) % _TWO_PI
     if _is_float_array(angle):
         wrapped = np.asarray(np.pi - np.mod(np.pi - np.asarray(angle, dtype=float), 2 * np.pi))
         return wrapped if wrapped.ndim else float(wrapped)

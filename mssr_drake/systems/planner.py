@@ -28,6 +28,8 @@ import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from mssr_drake.copying import CheapCopy
+
 SQRT2 = math.sqrt(2.0)
 
 
@@ -169,7 +171,7 @@ def path_length(points_xy) -> float:
 
 
 @dc.dataclass
-class Plan:
+class Plan(CheapCopy):
     """A planned path: world (x, y) corners from the start, and the reference poses."""
 
     points: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 2)))
@@ -256,7 +258,7 @@ STATUS_NAMES = {WAITING: "waiting for the map", FOLLOWING: "following the path",
 
 
 @dc.dataclass
-class PlannerState:
+class PlannerState(CheapCopy):
     status: int = WAITING
     plan: Plan = dc.field(default_factory=Plan)
     index: int = 0                     # the current reference pose
@@ -385,8 +387,8 @@ class GlobalPlanner(LeafSystem):
             s.message = f"replanned: {why}{how}"
 
     def _update(self, context, state):
-        old = self._get(context)
-        s = dc.replace(old, reference=old.reference.copy())
+        # Drake hands the update a copy of the current state: it is changed in place.
+        s = state.get_mutable_abstract_state(int(self._state)).get_mutable_value()
         pose = np.asarray(self._pose.Eval(context))
         now = context.get_time()
         if s.status == WAITING and not np.all(np.isfinite(s.reference)):
@@ -436,7 +438,6 @@ class GlobalPlanner(LeafSystem):
                 if why is not None:
                     s.memory = _merge_points(s.memory, sensed, now, 0.5 * grid.resolution)
                     self._replan(s, grid, pose, now, why, sensed)
-        state.get_mutable_abstract_state(int(self._state)).set_value(s)
 
 
 def _merge_points(memory: np.ndarray, new: np.ndarray, now: float, spacing: float) -> np.ndarray:

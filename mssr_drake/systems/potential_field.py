@@ -28,6 +28,7 @@ import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from mssr_drake.copying import CheapCopy
 from mssr_drake.scenario import NavigationParams, RobotParams
 from mssr_drake.systems.lyapunov import wrap_angle
 from mssr_drake.systems.scanner import LaserScan, interpolate_pose_samples
@@ -89,7 +90,7 @@ def sonar_points_W(ranges, poses, positions_B, yaws_B) -> np.ndarray:
 
 
 @dc.dataclass
-class FieldState:
+class FieldState(CheapCopy):
     laser_points: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 2)))
     laser_frame: int = -1
     laser_time: float = math.nan
@@ -206,13 +207,11 @@ class PotentialField(LeafSystem):
     def _update(self, context, state):
         from mssr_drake.systems.projection import points_from_scan
 
-        old = self._get(context)
+        # Drake hands the update a copy of the current state: it is changed in place.
+        s = state.get_mutable_abstract_state(int(self._state)).get_mutable_value()
         now = context.get_time()
         pose = np.asarray(self._pose.Eval(context), float)
-        s = dc.replace(old, sonar_points=old.sonar_points.copy(),
-                       sonar_times=old.sonar_times.copy(),
-                       history=np.vstack([old.history[old.history[:, 0] > now - 0.5],
-                                          np.concatenate([[now], pose])]))
+        s.history = np.vstack([s.history[s.history[:, 0] > now - 0.5], (now, *pose)])
         scan = self._scan.Eval(context)
         if scan.frame >= 0 and scan.frame != s.laser_frame:
             poses = self._pose_at(s, scan.beam_times, pose)
@@ -255,4 +254,3 @@ class PotentialField(LeafSystem):
         elif now - start >= self.params.stall_time:
             s.local_minimum = cmd["active"] and d_then - to_ref < self.params.stall_progress
             s.window = (now, to_ref, reference[:2].copy())
-        state.get_mutable_abstract_state(int(self._state)).set_value(s)

@@ -27,6 +27,7 @@ import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import LeafSystem
 
+from mssr_drake.copying import CheapCopy
 from mssr_drake.results import write_bytes_atomic
 from mssr_drake.scenario import MapParams
 from mssr_drake.systems.scanner import LaserScan, beam_rays_W, interpolate_poses
@@ -45,7 +46,7 @@ MAX_GRID_CELLS = 50_000_000
 
 
 @dc.dataclass
-class OccupancyGrid:
+class OccupancyGrid(CheapCopy):
     """Hit and free counts on a regular grid; cell (i, j) is row i (y), column j (x).
 
     ``origin`` is the world (x, y) of the lower-left corner of cell (0, 0);
@@ -208,7 +209,7 @@ def integrate_frame(grid: OccupancyGrid, scan: LaserScan, poses, geometry: Robot
 
 
 @dc.dataclass
-class PointCloud:
+class PointCloud(CheapCopy):
     """The accumulated returns: world points, their frame, pitch, band flag, reflector level."""
 
     points_W: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 3)))
@@ -227,7 +228,7 @@ class PointCloud:
 
 
 @dc.dataclass
-class _ProjectorState:
+class _ProjectorState(CheapCopy):
     grid: OccupancyGrid
     cloud: PointCloud
     last_frame: int = -1

@@ -25,7 +25,8 @@ import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from mssr_drake.raycast import cast_fans
+from mssr_drake.copying import CheapCopy
+from mssr_drake.raycast import cast_fans, cast_rays
 from mssr_drake.scenario import LaserScannerParams, ScenarioError
 from mssr_drake.world import RobotGeometry, World
 
@@ -178,6 +179,10 @@ def beam_rays_W(base_poses, pitch, angles, geometry: RobotGeometry):
     return np.stack(origins, axis=-1), np.stack(directions, axis=-1)
 
 
+# Up to this many (beam, primitive) pairs, casting every pair beats the fans' broad phase.
+_DENSE_PAIRS = 8192
+
+
 def cast_frames(world: World, base_poses, pitch, angles, geometry: RobotGeometry, max_range):
     """True ranges and hit indices (F, A) of frames of beams, each beam at its own pose and pitch.
 
@@ -189,6 +194,12 @@ def cast_frames(world: World, base_poses, pitch, angles, geometry: RobotGeometry
     F, A = pitch.shape
     base_poses = np.broadcast_to(base_poses, (F, A, 3))
     origins, directions = beam_rays_components(base_poses, pitch, angles[None, :], geometry)
+    if F * A * len(world.primitives) <= _DENSE_PAIRS:
+        # Few (beam, primitive) pairs (one frame in a small world): every pair, densely.
+        ranges, hit = cast_rays(world.primitives, np.stack([c.ravel() for c in origins], 1),
+                                np.stack([c.ravel() for c in directions], 1),
+                                max_range=2 * max_range)
+        return ranges.reshape(F, A), hit.reshape(F, A), origins, directions
     mid = A // 2
     R_WB, _ = base_transforms(base_poses[:, mid])
     R_BL, _ = geometry.laser_pose_in_base(pitch[:, mid])
@@ -203,7 +214,7 @@ def cast_frames(world: World, base_poses, pitch, angles, geometry: RobotGeometry
 
 
 @dc.dataclass
-class LaserScan:
+class LaserScan(CheapCopy):
     """One frame of the LMS as the navigation sees it (sensor values only, no world pose).
 
     ``words`` are the B0 values the device sends; ``ranges`` [m] are NaN for

@@ -12,6 +12,7 @@ import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from mssr_drake.copying import CheapCopy
 from mssr_drake.scenario import PoseSensorParams
 
 
@@ -62,7 +63,7 @@ class BoundedNoisePoseSensor(LeafSystem):
 
 
 @dc.dataclass
-class Measurement:
+class Measurement(CheapCopy):
     """The latest reading of a sensor: ``values`` (k, m), one row per item seen.
 
     ``ids`` tell which landmark (camera: its colour signature) a row is, −1

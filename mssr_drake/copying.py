@@ -1,0 +1,40 @@
+"""Cheap deep copies for the Python objects held in Drake abstract state and ports.
+
+Drake copies an abstract value (``Value[object]``) with ``copy.deepcopy`` every
+time it clones it — twice per unrestricted update of a system's state — and the
+generic deepcopy walks every field through Python's memo machinery. The systems'
+states are dataclasses of numpy arrays, numbers, strings and small containers;
+:class:`CheapCopy` copies those directly (arrays by ``ndarray.copy``) and leaves
+anything else to ``copy.deepcopy``, so a copy is still a deep one.
+"""
+
+import copy
+
+import numpy as np
+
+_IMMUTABLE = (int, float, bool, str, bytes, complex, type(None))
+
+
+def copy_value(value):
+    """A deep copy of ``value`` (arrays, scalars and containers of them fast)."""
+    if isinstance(value, _IMMUTABLE):
+        return value
+    if isinstance(value, np.ndarray):
+        return value.copy()
+    if isinstance(value, tuple):
+        return tuple(copy_value(v) for v in value)
+    if isinstance(value, list):
+        return [copy_value(v) for v in value]
+    if isinstance(value, dict):
+        return {k: copy_value(v) for k, v in value.items()}
+    return copy.deepcopy(value)
+
+
+class CheapCopy:
+    """A mixin for the dataclasses in abstract state: ``copy.deepcopy`` field by field
+    with :func:`copy_value` (no memo: fields that share an object get copies each)."""
+
+    def __deepcopy__(self, memo):
+        new = object.__new__(type(self))
+        new.__dict__.update({k: copy_value(v) for k, v in self.__dict__.items()})
+        return new
