@@ -6,6 +6,11 @@ generic deepcopy walks every field through Python's memo machinery. The systems'
 states are dataclasses of numpy arrays, numbers, strings and small containers;
 :class:`CheapCopy` copies those directly (arrays by ``ndarray.copy``) and leaves
 anything else to ``copy.deepcopy``, so a copy is still a deep one.
+
+A read-only array that owns its data cannot change, so a copy shares it: a
+system whose state holds big arrays (the projector's map and point cloud)
+freezes them with :func:`freeze` when it makes them, and a copy of its state
+costs nothing for them. Changing a frozen array raises; ``.copy()`` it first.
 """
 
 import copy
@@ -20,6 +25,8 @@ def copy_value(value):
     if isinstance(value, _IMMUTABLE):
         return value
     if isinstance(value, np.ndarray):
+        if not value.flags.writeable and value.flags.owndata:
+            return value                 # frozen: it cannot change, so it is shared
         return value.copy()
     if isinstance(value, tuple):
         return tuple(copy_value(v) for v in value)
@@ -28,6 +35,12 @@ def copy_value(value):
     if isinstance(value, dict):
         return {k: copy_value(v) for k, v in value.items()}
     return copy.deepcopy(value)
+
+
+def freeze(*arrays: np.ndarray) -> None:
+    """Makes ``arrays`` read-only (see the module's note: copies then share them)."""
+    for a in arrays:
+        a.flags.writeable = False
 
 
 class CheapCopy:

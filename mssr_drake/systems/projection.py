@@ -27,7 +27,7 @@ import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import LeafSystem
 
-from mssr_drake.copying import CheapCopy
+from mssr_drake.copying import CheapCopy, freeze
 from mssr_drake.results import write_bytes_atomic
 from mssr_drake.scenario import MapParams
 from mssr_drake.systems.scanner import LaserScan, beam_rays_W, interpolate_poses
@@ -83,8 +83,14 @@ class OccupancyGrid(CheapCopy):
         return self.free.shape[0]
 
     def copy(self) -> "OccupancyGrid":
+        """A copy that can be changed (of a frozen grid too)."""
         return dc.replace(self, origin=self.origin.copy(), hits=self.hits.copy(),
                           free=self.free.copy())
+
+    def frozen(self) -> "OccupancyGrid":
+        """This grid, its arrays made read-only (copies of it share them)."""
+        freeze(self.origin, self.hits, self.free)
+        return self
 
     def occupied(self) -> np.ndarray:
         return self.hits >= self.hit_threshold
@@ -219,12 +225,15 @@ class PointCloud(CheapCopy):
     frames: int = 0
 
     def extended(self, points, frame, band, reflector) -> "PointCloud":
+        """A new cloud with these returns added; its arrays are frozen (read-only)."""
         keep = np.all(np.isfinite(points), axis=1)
-        return PointCloud(points_W=np.concatenate([self.points_W, points[keep]]),
-                          frame=np.concatenate([self.frame, np.full(keep.sum(), frame)]),
-                          in_band=np.concatenate([self.in_band, band[keep]]),
-                          reflector=np.concatenate([self.reflector, reflector[keep]]),
-                          frames=self.frames + 1)
+        cloud = PointCloud(points_W=np.concatenate([self.points_W, points[keep]]),
+                           frame=np.concatenate([self.frame, np.full(keep.sum(), frame)]),
+                           in_band=np.concatenate([self.in_band, band[keep]]),
+                           reflector=np.concatenate([self.reflector, reflector[keep]]),
+                           frames=self.frames + 1)
+        freeze(cloud.points_W, cloud.frame, cloud.in_band, cloud.reflector)
+        return cloud
 
 
 @dc.dataclass
@@ -264,8 +273,10 @@ class HeightBandProjector(LeafSystem):
         self.geometry, self.params, self.max_range = geometry, params, max_range
         self._scan = self.DeclareAbstractInputPort("scan", Value(LaserScan()))
         self._pose = self.DeclareVectorInputPort("pose", 3)
-        self._state = self.DeclareAbstractState(Value(_ProjectorState(grid=grid.copy(),
-                                                                      cloud=PointCloud())))
+        # The map and the cloud are frozen: Drake's copies of the state share them, and
+        # the outputs hand them out as they are (copy one to change it).
+        self._state = self.DeclareAbstractState(Value(_ProjectorState(
+            grid=grid.copy().frozen(), cloud=PointCloud())))
         self.DeclareAbstractOutputPort("occupancy_grid", lambda: Value(grid.copy()),
                                        self._calc_grid,
                                        prerequisites_of_calc={self.all_state_ticket()})
@@ -278,7 +289,7 @@ class HeightBandProjector(LeafSystem):
         return context.get_abstract_state(int(self._state)).get_value()
 
     def _calc_grid(self, context, output):
-        output.set_value(self._get(context).grid.copy())
+        output.set_value(self._get(context).grid)
 
     def _calc_cloud(self, context, output):
         output.set_value(self._get(context).cloud)
@@ -298,7 +309,7 @@ class HeightBandProjector(LeafSystem):
             grid = old.grid.copy()
             points, band = integrate_frame(grid, scan, poses, self.geometry, self.params,
                                            max_range=self.max_range)
-            new = dc.replace(new, grid=grid, last_frame=scan.frame,
+            new = dc.replace(new, grid=grid.frozen(), last_frame=scan.frame,
                              cloud=old.cloud.extended(points, scan.frame, band, scan.reflector))
         elif scan.frame > old.last_frame:
             new = dc.replace(new, last_frame=scan.frame)

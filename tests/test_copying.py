@@ -1,0 +1,62 @@
+"""The cheap deep copies of the states Drake clones at every update."""
+
+import copy
+
+import numpy as np
+import pytest
+
+from mssr_drake.copying import CheapCopy, copy_value, freeze
+from mssr_drake.systems.ekf import EkfState
+from mssr_drake.systems.projection import OccupancyGrid, PointCloud
+
+
+def test_a_copy_is_deep_for_everything_that_can_change():
+    s = EkfState(x=np.zeros(7), P=np.eye(7), last_used_at={"camera": np.ones(7)})
+    c = copy.deepcopy(s)
+    c.x[0] = 1.0
+    c.P[1, 1] = 5.0
+    c.counts["compass"][0] += 3
+    c.last_seq["camera"] = 9
+    c.last_used_at["camera"][2] = 7.0
+    assert s.x[0] == 0.0 and s.P[1, 1] == 1.0 and s.counts["compass"][0] == 0
+    assert s.last_seq["camera"] == -1 and s.last_used_at["camera"][2] == 1.0
+    assert type(c) is EkfState and dict(c.__dict__).keys() == dict(s.__dict__).keys()
+
+
+def test_frozen_arrays_are_shared_and_cannot_change():
+    grid = OccupancyGrid.empty((0, 0), 0.1, 2.0, 1.0).frozen()
+    c = copy.deepcopy(grid)
+    assert c.hits is grid.hits and c.free is grid.free
+    with pytest.raises(ValueError):
+        c.hits[0, 0] = 3
+    changeable = grid.copy()
+    changeable.hits[0, 0] = 3
+    assert grid.hits[0, 0] == 0
+    cloud = PointCloud().extended(np.ones((4, 3)), 0, np.ones(4, bool), np.zeros(4, np.uint8))
+    assert copy.deepcopy(cloud).points_W is cloud.points_W
+
+
+def test_a_read_only_view_is_copied_not_shared():
+    base = np.arange(6.0)
+    view = base[:3]
+    freeze(view)
+    out = copy_value(view)
+    assert out is not view
+    base[0] = 5.0
+    assert out[0] == 0.0
+
+
+def test_other_objects_fall_back_to_deepcopy():
+    class Thing:
+        def __init__(self):
+            self.items = [np.zeros(2)]
+
+    class Holder(CheapCopy):
+        def __init__(self):
+            self.thing, self.pair = Thing(), (np.zeros(1), "a")
+
+    h = Holder()
+    c = copy.deepcopy(h)
+    c.thing.items[0][0] = 1.0
+    c.pair[0][0] = 2.0
+    assert h.thing.items[0][0] == 0.0 and h.pair[0][0] == 0.0
