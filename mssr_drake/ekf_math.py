@@ -46,46 +46,62 @@ STATE_SIZE = 7
 ODOMETRY_ERRORS = slice(3, 6)
 
 
+def _odometry_terms(xs, omega_R, omega_L, dt, R, L):
+    """Eq. 2 and its partial derivatives in Python floats (``xs``: the state as a list).
+
+    Returns (pose⁺ (3 floats), the pose rows of A's columns θ, e_R, e_L, e_b as a 3×4
+    nested list, W's 3×2 rows)."""
+    augmented = len(xs) >= 6
+    e_R, e_L, e_b = (xs[3], xs[4], xs[5]) if augmented else (0.0, 0.0, 0.0)
+    R_R, R_L, L_b = R * (1 + e_R), R * (1 + e_L), L * (1 + e_b)
+    ds_R, ds_L = dt * R_R * omega_R, dt * R_L * omega_L
+    ds = (ds_R + ds_L) / 2
+    dth = (ds_R - ds_L) / L_b
+    a = xs[2] + dth / 2
+    c, s = math.cos(a), math.sin(a)
+    pose = (xs[0] + ds * c, xs[1] + ds * s, xs[2] + dth)
+    # ∂(x, y, θ)⁺/∂p for a parameter p with ∂Δs/∂p = g and ∂Δθ/∂p = h is
+    # (g c − Δs s h/2, g s + Δs c h/2, h).
+    gR, hR, gL, hL = dt * R_R / 2, dt * R_R / L_b, dt * R_L / 2, -dt * R_L / L_b
+    k = ds / 2
+    W3 = ((gR * c - k * s * hR, gL * c - k * s * hL),
+          (gR * s + k * c * hR, gL * s + k * c * hL),
+          (hR, hL))
+    # the errors' columns: g, h of e_R and e_L are ω·(those of ω) / (1 + e); e_b's h = −Δθ/(1 + e_b)
+    fR, fL, hb = omega_R / (1 + e_R), omega_L / (1 + e_L), -dth / (1 + e_b)
+    A3 = ((-ds * s, W3[0][0] * fR, W3[0][1] * fL, -k * s * hb),
+          (ds * c, W3[1][0] * fR, W3[1][1] * fL, k * c * hb),
+          (1.0, W3[2][0] * fR, W3[2][1] * fL, hb))
+    return pose, A3, W3
+
+
+def _transition(xs, A3) -> np.ndarray:
+    """A = ∂f/∂x (n × n) from the pose rows of :func:`_odometry_terms`."""
+    n = len(xs)
+    A = np.eye(n)
+    if n == 3:
+        A[:2, 2] = A3[0][0], A3[1][0]
+    else:
+        A[:3, 2:6] = A3
+    return A
+
+
 def odometry_predict(x, omega_R, omega_L, dt, R, L):
     """Eq. 2: the pose after Δt at wheel speeds (ω_R, ω_L), with A = ∂f/∂x and W = ∂f/∂ω.
 
     For an augmented ``x`` the wheels are R(1 + e_R), R(1 + e_L) and L(1 + e_b)
     with the state's errors, the errors are constant, and A has their columns.
+    (Scalar arithmetic in Python floats: this is the filter's hot path.)
     """
     x = np.asarray(x, float)
     n = len(x)
     if n not in (3, 6, STATE_SIZE):
         raise ValueError(f"odometry_predict: a state of 3, 6 or {STATE_SIZE} entries, not {n}")
-    augmented = n >= 6
-    e_R, e_L, e_b = (x[3], x[4], x[5]) if augmented else (0.0, 0.0, 0.0)
-    R_R, R_L, L_b = R * (1 + e_R), R * (1 + e_L), L * (1 + e_b)
-    ds_R, ds_L = dt * R_R * omega_R, dt * R_L * omega_L
-    ds = (ds_R + ds_L) / 2
-    dth = (ds_R - ds_L) / L_b
-    a = x[2] + dth / 2
-    c, s = math.cos(a), math.sin(a)
-    x_next = x.copy()
-    x_next[0], x_next[1], x_next[2] = x[0] + ds * c, x[1] + ds * s, x[2] + dth
-    # ∂(x, y, θ)⁺/∂p for a parameter p with ∂Δs/∂p = g and ∂Δθ/∂p = h is
-    # (g c − Δs s h/2, g s + Δs c h/2, h).
-    gR, hR, gL, hL = dt * R_R / 2, dt * R_R / L_b, dt * R_L / 2, -dt * R_L / L_b
-    k = ds / 2
-    W3 = np.array([[gR * c - k * s * hR, gL * c - k * s * hL],
-                   [gR * s + k * c * hR, gL * s + k * c * hL],
-                   [hR, hL]])
-    if not augmented:
-        A = np.array([[1.0, 0.0, -ds * s], [0.0, 1.0, ds * c], [0.0, 0.0, 1.0]])
-        return x_next, A, W3
-    A = np.eye(n)
-    A[0, 2], A[1, 2] = -ds * s, ds * c
-    # the errors' columns: g, h of e_R and e_L are ω·(those of ω) / (1 + e); e_b's h = −Δθ/(1 + e_b)
-    A[:3, 3] = W3[:, 0] * (omega_R / (1 + e_R))
-    A[:3, 4] = W3[:, 1] * (omega_L / (1 + e_L))
-    hb = -dth / (1 + e_b)
-    A[0, 5], A[1, 5], A[2, 5] = -k * s * hb, k * c * hb, hb
-    W = np.zeros((n, 2))
-    W[:3] = W3
-    return x_next, A, W
+    xs = x.tolist()
+    pose, A3, W3 = _odometry_terms(xs, float(omega_R), float(omega_L), dt, R, L)
+    x_next = np.array([*pose, *xs[3:]])
+    W = np.array([*W3, *([(0.0, 0.0)] * (n - 3))])
+    return x_next, _transition(xs, A3), W
 
 
 def odometry_pose(pose, x, omega_R, omega_L, dt, R, L):
@@ -103,17 +119,36 @@ def predict(x, P, omega_R, omega_L, dt, *, R, L, delta, q_floor=0.0, error_walk=
     """Eq. 5–7. ``q_floor`` [(rad/s)²] keeps Q positive when the wheels stand still;
     ``error_walk`` [1/√s] (a scalar, or one per odometry error) lets an augmented state's
     odometry errors drift as a random walk."""
-    x_next, A, W = odometry_predict(x, omega_R, omega_L, dt, R, L)
-    # W has rows only for the pose: W Q Wᵀ is the pose block's, Q = diag(q) (eq. 7)
-    q = np.array([delta * omega_R * omega_R + q_floor, delta * omega_L * omega_L + q_floor])
-    W3 = W[:3]
-    P_next = A @ P @ A.T
-    P_next[:3, :3] += (W3 * q) @ W3.T
-    if len(x_next) >= 6 and np.any(error_walk):
-        walk = np.broadcast_to(np.asarray(error_walk, float), (3,))
+    x = np.asarray(x, float)
+    n = len(x)
+    if n not in (3, 6, STATE_SIZE):
+        raise ValueError(f"predict: a state of 3, 6 or {STATE_SIZE} entries, not {n}")
+    xs = x.tolist()
+    omega_R, omega_L = float(omega_R), float(omega_L)
+    pose, A3, W3 = _odometry_terms(xs, omega_R, omega_L, dt, R, L)
+    A = _transition(xs, A3)
+    # Q = diag(q) (eq. 7); W has rows only for the pose, so W Q Wᵀ is the pose block's
+    qR, qL = delta * omega_R * omega_R + q_floor, delta * omega_L * omega_L + q_floor
+    # The process noise in one n × n matrix: W Q Wᵀ in the pose block, the errors' walk
+    # on their diagonal.
+    Q = [[0.0] * n for _ in range(n)]
+    for i in range(3):
+        Wi0, Wi1 = W3[i][0] * qR, W3[i][1] * qL
+        row = Q[i]
+        for j in range(3):
+            row[j] = Wi0 * W3[j][0] + Wi1 * W3[j][1]
+    if n >= 6:
+        if isinstance(error_walk, (int, float)):
+            walk = (error_walk,) * 3
+        elif isinstance(error_walk, (tuple, list)):
+            walk = error_walk
+        else:
+            walk = np.broadcast_to(np.asarray(error_walk, float), (3,)).tolist()
         for k in range(3):
-            P_next[3 + k, 3 + k] += walk[k] * walk[k] * dt
-    x_next[2] = wrap(float(x_next[2]))
+            Q[3 + k][3 + k] = walk[k] * walk[k] * dt
+    P_next = A @ P @ A.T
+    P_next += Q
+    x_next = np.array([pose[0], pose[1], wrap(pose[2]), *xs[3:]])
     P_next += P_next.T
     P_next *= 0.5
     return x_next, P_next

@@ -126,8 +126,8 @@ class Ekf(LeafSystem):
                       params.laser_range_bias_std**2])
         x0 = np.concatenate([np.asarray(x0, float)[:3], np.zeros(ekf_math.STATE_SIZE - 3)])
         # The random walk only for the errors estimated (a zero prior trusts the nominal).
-        self.error_walk = params.odometry_error_walk * (np.array(
-            [se, se, params.wheel_base_error_std]) > 0)
+        self.error_walk = tuple((params.odometry_error_walk * (np.array(
+            [se, se, params.wheel_base_error_std]) > 0)).tolist())
         initial = EkfState(x=x0, P=P0, odometry=x0[:3].copy(),
                            wheels=(robot.wheel_radius, robot.wheel_base))
         self._state = self.DeclareAbstractState(Value(initial))
@@ -183,13 +183,14 @@ class Ekf(LeafSystem):
         # wheel_speeds is left at (0, 0) until a finite odometry sample sets it (without
         # odometry the estimate coasts, standing).
         new.wheel_speeds = (0.0, 0.0)
-        omega = np.asarray(self._wheels.Eval(context))
-        if np.all(np.isfinite(omega)):
+        # Python floats: scalar arithmetic on numpy scalars is several times slower
+        omega_R, omega_L = self._wheels.Eval(context).tolist()
+        if math.isfinite(omega_R) and math.isfinite(omega_L):
             new.odometry = ekf_math.odometry_pose(
-                new.odometry, new.x, omega[0], omega[1], self.period,
+                new.odometry, new.x, omega_R, omega_L, self.period,
                 self.robot.wheel_radius, self.robot.wheel_base)
-            new.wheel_speeds = (float(omega[0]), float(omega[1]))
-            new.x, new.P = ekf_math.predict(new.x, new.P, omega[0], omega[1], self.period,
+            new.wheel_speeds = (omega_R, omega_L)
+            new.x, new.P = ekf_math.predict(new.x, new.P, omega_R, omega_L, self.period,
                                             R=self.robot.wheel_radius, L=self.robot.wheel_base,
                                             delta=self.params.delta, q_floor=self.params.q_floor,
                                             error_walk=self.error_walk)

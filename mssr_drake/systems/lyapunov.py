@@ -68,6 +68,8 @@ def _is_symbolic(x) -> bool:
 
 def sin_over_x(x):
     """sin(x)/x with the removable singularity at 0 removed (= 1 there)."""
+    if isinstance(x, float):         # the scalar hot path
+        return math.sin(x) / x if x != 0.0 else 1.0
     if _is_float_array(x):
         result = np.sinc(np.asarray(x, dtype=float) / np.pi)
         return result if result.ndim else float(result)
@@ -120,6 +122,10 @@ def lyapunov_command(rho, alpha, phi, *, k_v, k_alpha, h, law="corrected"):
     ``law="as_printed"`` keeps the paper's ``/ρ`` on the cross term (SPEC §7),
     for which V̇ is not sign-definite; it exists only for the analysis.
     """
+    if law == "corrected" and isinstance(alpha, float) and isinstance(phi, float):
+        cos_alpha = math.cos(alpha)  # the scalar hot path: the same arithmetic, in floats
+        cross = k_v * cos_alpha * sin_over_x(alpha) * (alpha + h * phi)
+        return k_v * rho * cos_alpha, k_alpha * alpha + cross
     cos_alpha = np.cos(alpha)
     v = k_v * rho * cos_alpha
     cross = k_v * cos_alpha * sin_over_x(alpha) * (alpha + h * phi)
@@ -280,9 +286,12 @@ def _pose_control_step_scalar(pose, goal, at_goal_before, controller, robot,
     alpha, phi = wrap_angle(bearing - theta), wrap_angle(bearing - gtheta)
     heading_error = wrap_angle(theta - gtheta)
     c = controller
-    with np.errstate(divide="ignore", invalid="ignore"):
-        v, omega = lyapunov_command(rho, alpha, phi, k_v=c.k_v, k_alpha=c.k_alpha, h=c.h,
-                                    law=c.law)
+    if c.law == "corrected":
+        v, omega = lyapunov_command(rho, alpha, phi, k_v=c.k_v, k_alpha=c.k_alpha, h=c.h)
+    else:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            v, omega = lyapunov_command(rho, alpha, phi, k_v=c.k_v, k_alpha=c.k_alpha, h=c.h,
+                                        law=c.law)
     v, omega = float(v), float(omega)
 
     def limits(v, omega):
@@ -398,8 +407,12 @@ def LyapunovPoseController_(T):
             if T is not float:
                 status = np.array([e.value() for e in status])
             at_goal_before = status[0]
-            step = self._step(self._pose.Eval(context), self._goal.Eval(context),
-                              at_goal_before, self.controller, self.robot, status[3])
+            pose, goal = self._pose.Eval(context), self._goal.Eval(context)
+            if T is float:
+                pose, goal, at_goal_before = pose.tolist(), goal.tolist(), float(at_goal_before)
+                status = status.tolist()
+            step = self._step(pose, goal, at_goal_before, self.controller, self.robot,
+                              status[3])
             if step["at_goal"] > 0.5:
                 now = context.get_time() if T is float else context.get_time().value()
                 time_reached = status[2] if at_goal_before > 0.5 else now

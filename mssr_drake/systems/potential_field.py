@@ -28,10 +28,11 @@ import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from mssr_drake.copying import CheapCopy
+from mssr_drake.copying import CheapCopy, freeze
 from mssr_drake.scenario import NavigationParams, RobotParams
 from mssr_drake.systems.lyapunov import wrap_angle
-from mssr_drake.systems.scanner import LaserScan, interpolate_pose_samples
+from mssr_drake.systems.scanner import (LaserScan, interpolate_pose_sample,
+                                        interpolate_pose_samples)
 
 
 def potential_field_command(pose, goal_xy, obstacles_W, params: NavigationParams,
@@ -104,6 +105,10 @@ class FieldState(CheapCopy):
     distance: float = math.inf
     local_minimum: bool = False
     window: tuple = (math.nan, math.inf, None)            # (start time, distance then, reference)
+    # The outputs, as of the last update (frozen arrays: copies of the state share them):
+    # every obstacle point not older than obstacle_memory, and the laser's alone.
+    obstacles_now: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 2)))
+    laser_now: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 2)))
 
     def obstacles(self, now: float, memory: float) -> np.ndarray:
         fresh = np.isfinite(self.sonar_times) & (now - self.sonar_times <= memory)
@@ -143,7 +148,8 @@ class PotentialField(LeafSystem):
     - ``twist``: (v, ω) of eq. 13–16; ``status``: (active, distance from the
       body to the nearest obstacle in view [m], local_minimum, time of the
       last laser frame, time of the last sonar echo).
-    - ``obstacles``: the obstacle points now, (n, 2) world (abstract);
+    - ``obstacles``: the obstacle points as of the last update (none older than
+      ``obstacle_memory`` then), (n, 2) world (abstract);
       ``laser_obstacles``: the laser's alone (a sonar echo is placed on its beam's
       axis, up to its half-angle off: good for keeping away, not for a map).
     """
@@ -173,13 +179,13 @@ class PotentialField(LeafSystem):
         self.DeclareVectorOutputPort("status", BasicVector(5), self._calc_status,
                                      prerequisites_of_calc=ticket)
         self.DeclareAbstractOutputPort(
-            "obstacles", lambda: Value(np.zeros((0, 2))), self._calc_obstacles,
-            prerequisites_of_calc={self.abstract_state_ticket(self._state),
-                                   self.time_ticket()})
+            "obstacles", lambda: Value(np.zeros((0, 2))),
+            lambda c, out: out.set_value(self._get(c).obstacles_now),
+            prerequisites_of_calc=ticket)
         self.DeclareAbstractOutputPort(
-            "laser_obstacles", lambda: Value(np.zeros((0, 2))), self._calc_laser_obstacles,
-            prerequisites_of_calc={self.abstract_state_ticket(self._state),
-                                   self.time_ticket()})
+            "laser_obstacles", lambda: Value(np.zeros((0, 2))),
+            lambda c, out: out.set_value(self._get(c).laser_now),
+            prerequisites_of_calc=ticket)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
 
     def _get(self, context) -> FieldState:
@@ -190,14 +196,6 @@ class PotentialField(LeafSystem):
         last_sonar = np.nanmax(s.sonar_times) if np.isfinite(s.sonar_times).any() else math.nan
         out.SetFromVector([float(s.active), s.distance, float(s.local_minimum), s.laser_time,
                            last_sonar])
-
-    def _calc_obstacles(self, context, out):
-        out.set_value(self._get(context).obstacles(context.get_time(), self.params.obstacle_memory))
-
-    def _calc_laser_obstacles(self, context, out):
-        s = self._get(context)
-        fresh = context.get_time() - s.laser_time <= self.params.obstacle_memory
-        out.set_value(s.laser_points if fresh else np.zeros((0, 2)))
 
     def _pose_at(self, s: FieldState, times, pose_now):
         if len(s.history) < 2:
@@ -211,7 +209,9 @@ class PotentialField(LeafSystem):
         s = state.get_mutable_abstract_state(int(self._state)).get_mutable_value()
         now = context.get_time()
         pose = np.asarray(self._pose.Eval(context), float)
-        s.history = np.vstack([s.history[s.history[:, 0] > now - 0.5], (now, *pose)])
+        h = s.history
+        s.history = np.concatenate((h[np.searchsorted(h[:, 0], now - 0.5, side="right"):],
+                                    ((now, *pose),)))
         scan = self._scan.Eval(context)
         if scan.frame >= 0 and scan.frame != s.laser_frame:
             poses = self._pose_at(s, scan.beam_times, pose)
@@ -224,14 +224,28 @@ class PotentialField(LeafSystem):
         if new.any():
             ranges = np.asarray(self._sonar_ranges.Eval(context), float)
             ranges = np.where(ranges <= self.params.sonar_obstacle_range, ranges, np.nan)
-            for k in np.nonzero(new)[0]:
-                p = self._pose_at(s, np.array([times[k]]), pose)[0]
-                pts = sonar_points_W(ranges[k:k + 1], p[None], self.sonar_positions[k:k + 1],
-                                     self.sonar_yaws[k:k + 1])
-                s.sonar_points[k] = pts[0] if len(pts) else (np.nan, np.nan)
-                s.sonar_times[k] = times[k]
+            history = s.history.tolist()
+            for k in np.flatnonzero(new).tolist():
+                t_k = times[k].item()
+                x, y, theta = (interpolate_pose_sample(t_k, history) if len(history) >= 2
+                               else pose.tolist())
+                r = ranges[k].item()
+                if math.isfinite(r) and math.isfinite(x + y + theta):
+                    c, si = math.cos(theta), math.sin(theta)
+                    px, py = self.sonar_positions[k, :2].tolist()
+                    yaw = theta + self.sonar_yaws[k].item()
+                    # sonar_points_W for one echo, in floats
+                    s.sonar_points[k] = (x + c * px - si * py + r * math.cos(yaw),
+                                         y + si * px + c * py + r * math.sin(yaw))
+                else:
+                    s.sonar_points[k] = (np.nan, np.nan)
+                s.sonar_times[k] = t_k
         reference = np.asarray(self._reference.Eval(context), float)
         obstacles = s.obstacles(now, self.params.obstacle_memory)
+        s.obstacles_now = obstacles
+        s.laser_now = (s.laser_points if now - s.laser_time <= self.params.obstacle_memory
+                       else np.zeros((0, 2)))
+        freeze(s.obstacles_now, s.laser_now)
         if self.params.field_path_margin >= 0 and self._plan.HasValue(context) and len(obstacles):
             from mssr_drake.systems.planner import distances_to_path
 

@@ -30,11 +30,11 @@ def free_distance_ahead(pose, obstacles_W, *, half_width: float, front: float) -
     if not len(obstacles_W):
         return math.inf
     c, s = math.cos(pose[2]), math.sin(pose[2])
-    rel = obstacles_W - np.asarray(pose[:2], float)
-    x = c * rel[:, 0] + s * rel[:, 1]
-    y = -s * rel[:, 0] + c * rel[:, 1]
-    ahead = (x > front) & (np.abs(y) <= half_width)
-    return float(np.min(x[ahead]) - front) if ahead.any() else math.inf
+    rel = obstacles_W - (pose[0], pose[1])
+    x = rel @ (c, s)
+    y = rel @ (-s, c)
+    x = x[(x > front) & (np.abs(y) <= half_width)]
+    return x.min().item() - front if len(x) else math.inf
 
 
 def limit_twist(v, omega, previous, dt, params: NavigationParams, robot: RobotParams):
@@ -112,7 +112,7 @@ class SafetyArbiter(LeafSystem):
         timeout = self.params.watchdog_timeout
         times = []
         if self._estimate_time.HasValue(context):
-            times.append(float(self._estimate_time.Eval(context)[0]))
+            times.append(self._estimate_time.Eval(context)[0].item())
         if self.watch_sensors:
             times += [status[3], status[4]]
         # A stream that has not started yet (the laser before its sweep) is not stale: it
@@ -120,14 +120,14 @@ class SafetyArbiter(LeafSystem):
         return any(math.isfinite(t) and now - t > timeout for t in times)
 
     def _update(self, context, discrete_state):
-        previous = context.get_discrete_state(self._state).value()[0:2]
-        status = np.asarray(self._field_status.Eval(context), float)
+        # Python floats throughout (numpy scalars are slow in scalar arithmetic).
+        previous = context.get_discrete_state(self._state).value()[0:2].tolist()
+        status = self._field_status.Eval(context).tolist()
         field_active = status[0] > 0.5
-        v, omega = self._field.Eval(context) if field_active else self._controller.Eval(context)
-        v, omega = float(v), float(omega)
+        v, omega = (self._field if field_active else self._controller).Eval(context).tolist()
         if not (math.isfinite(v) and math.isfinite(omega)):
             v, omega = 0.0, 0.0
-        pose = np.asarray(self._pose.Eval(context), float)
+        pose = self._pose.Eval(context).tolist()
         free = free_distance_ahead(pose, self._obstacles.Eval(context),
                                    half_width=self.half_width, front=self.front)
         stop_zone = free < self.params.stop_distance

@@ -18,6 +18,7 @@ The model is the device's, as DEVICES.md describes it:
   robot's SDF) at its own pitch and the robot's pose at its own time.
 """
 
+import bisect
 import dataclasses as dc
 import math
 
@@ -242,6 +243,23 @@ def interpolate_pose_samples(t, times, poses):
     out = np.stack([np.interp(t, times, poses[:, 0]), np.interp(t, times, poses[:, 1]),
                     np.interp(t, times, heading)], axis=-1)
     return out
+
+
+def interpolate_pose_sample(t: float, samples) -> tuple[float, float, float]:
+    """One pose at time ``t`` (a float) interpolated in ``samples``, rows (time, x, y, θ)
+    with increasing times, the heading the short way round; held before the first and after
+    the last. :func:`interpolate_pose_samples` for one time, in Python floats (the heading
+    may differ from it by a whole turn)."""
+    rows = samples.tolist() if isinstance(samples, np.ndarray) else samples
+    k = bisect.bisect_right([r[0] for r in rows], t)
+    if k == 0:
+        return tuple(rows[0][1:])
+    if k == len(rows):
+        return tuple(rows[-1][1:])
+    (t0, x0, y0, h0), (t1, x1, y1, h1) = rows[k - 1], rows[k]
+    u = (t - t0) / (t1 - t0)
+    dh = (h1 - h0 + math.pi) % (2 * math.pi) - math.pi
+    return x0 + u * (x1 - x0), y0 + u * (y1 - y0), h0 + u * dh
 
 
 def interpolate_poses(t, t0, pose0, t1, pose1):
