@@ -18,11 +18,12 @@ import copy
 import numpy as np
 
 _IMMUTABLE = (int, float, bool, str, bytes, complex, type(None))
+_IMMUTABLE_TYPES = frozenset(_IMMUTABLE)
 
 
 def copy_value(value):
     """A deep copy of ``value`` (arrays, scalars and containers of them fast)."""
-    if isinstance(value, _IMMUTABLE):
+    if type(value) in _IMMUTABLE_TYPES or isinstance(value, _IMMUTABLE):
         return value
     if isinstance(value, np.ndarray):
         if not value.flags.writeable and value.flags.owndata:

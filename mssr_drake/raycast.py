@@ -16,6 +16,7 @@ hit within ``max_range``) and the index of the primitive hit (−1 for none).
 """
 
 import dataclasses as dc
+import math
 
 import numpy as np
 
@@ -475,3 +476,33 @@ def surface_normals(prims: Primitives, hit, points_W) -> np.ndarray:
     n_W = np.matmul(R, n_G[:, :, None])[:, :, 0]
     normals[valid] = n_W / np.maximum(np.linalg.norm(n_W, axis=1, keepdims=True), 1e-12)
     return normals
+
+
+def surface_normal(prims: Primitives, index: int, point_W) -> tuple[float, float, float]:
+    """:func:`surface_normals` for one point on primitive ``index``, in Python floats (a
+    ranger asks for a few, one by one)."""
+    R = prims.R_WG[index].tolist()
+    p = prims.p_WG[index].tolist()
+    half = prims.half[index].tolist()
+    kind = int(prims.kind[index])
+    rel = [point_W[0] - p[0], point_W[1] - p[1], point_W[2] - p[2]]
+    q = [rel[0] * R[0][k] + rel[1] * R[1][k] + rel[2] * R[2][k] for k in range(3)]  # Rᵀ rel
+    if kind == BOX:               # the face whose slab the point is deepest at
+        ratio = [abs(q[k]) / max(half[k], 1e-12) for k in range(3)]
+        axis = ratio.index(max(ratio))
+        n = [0.0, 0.0, 0.0]
+        n[axis] = math.copysign(1.0, q[axis]) if q[axis] != 0 else 0.0
+    elif kind == CYLINDER:        # a cap, or the side radially
+        radial = math.hypot(q[0], q[1])
+        if abs(q[2]) / max(half[2], 1e-12) > radial / max(half[0], 1e-12):
+            n = [0.0, 0.0, math.copysign(1.0, q[2]) if q[2] != 0 else 0.0]
+        else:
+            n = [q[0], q[1], 0.0]
+    elif kind == SPHERE:
+        n = q
+    else:
+        n = [0.0, 0.0, 1.0]
+    w = [R[i][0] * n[0] + R[i][1] * n[1] + R[i][2] * n[2] for i in range(3)]
+    norm = max(math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]), 1e-12)
+    return w[0] / norm, w[1] / norm, w[2] / norm
+

@@ -298,21 +298,33 @@ class RobotGeometry:
         is the scanner's hot path).
         """
         pitch, angles = np.asarray(pitch, float), np.asarray(angles, float)
-        c, s = np.cos(pitch), np.sin(pitch)      # trigonometry before broadcasting:
-        sa, ca = np.sin(angles), np.cos(angles)  # a sweep's angles repeat every frame
-        c, s, sa, ca = np.broadcast_arrays(c, s, sa, ca)
-        # Ry(−pitch) = c·C + s·S + E
+        c, s = np.cos(pitch), np.sin(pitch)
+        K, k, D = self._laser_ray_terms(angles)   # D[m][i] = sin(a)·K_m[i, 0] − cos(a)·K_m[i, 1]
+        shape = np.broadcast_shapes(c.shape, D.shape[2:])
+        c, s = np.broadcast_to(c, shape), np.broadcast_to(s, shape)
+        directions = c * D[0] + s * D[1] + D[2]                               # (3, …)
+        p = self.p_BP.reshape((3,) + (1,) * len(shape))
+        origins = p + c * k[0].reshape(p.shape) + s * k[1].reshape(p.shape) \
+            + k[2].reshape(p.shape)
+        return tuple(origins), tuple(directions)
+
+    def _laser_ray_terms(self, angles):
+        """The constant parts of :meth:`laser_rays_in_base`: K_m = R_BP M R_PL and
+        k_m = R_BP M p_PL for Ry(−pitch) = c·C + s·S + E, and the angles' terms D (3, 3, …),
+        kept for the last angles asked for (a scanner asks for the same ones every frame)."""
+        key = (angles.shape, angles.tobytes())
+        cached = self.__dict__.get("_ray_terms")
+        if cached is not None and cached[0] == key:
+            return cached[1]
         C = np.diag([1.0, 0.0, 1.0])
         S = np.array([[0, 0, -1.0], [0, 0, 0], [1.0, 0, 0]])
         E = np.diag([0.0, 1.0, 0.0])
         K = [self.R_BP @ M @ self.R_PL for M in (C, S, E)]
         k = [self.R_BP @ M @ self.p_PL for M in (C, S, E)]
-        directions, origins = [], []
-        for i in range(3):
-            d = [sa * Km[i, 0] - ca * Km[i, 1] for Km in K]
-            directions.append(c * d[0] + s * d[1] + d[2])
-            origins.append(self.p_BP[i] + c * k[0][i] + s * k[1][i] + k[2][i])
-        return tuple(origins), tuple(directions)
+        sa, ca = np.sin(angles), np.cos(angles)
+        D = np.array([[sa * Km[i, 0] - ca * Km[i, 1] for i in range(3)] for Km in K])
+        self.__dict__["_ray_terms"] = (key, (K, k, D))
+        return K, k, D
 
     def laser_pose_in_base(self, pitch):
         """(R_BL (N,3,3), p_BL (N,3)) of the optical frame for pitch angles (N,), nose up > 0."""

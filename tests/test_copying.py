@@ -23,6 +23,16 @@ def test_a_copy_is_deep_for_everything_that_can_change():
     assert type(c) is EkfState and dict(c.__dict__).keys() == dict(s.__dict__).keys()
 
 
+def test_the_filter_state_copies_every_field_it_has():
+    # EkfState copies itself by hand: a new field must be added to its __deepcopy__ (the
+    # scalars, the tuples and wheels are shared; everything else is listed there).
+    import dataclasses as dc
+
+    assert {f.name for f in dc.fields(EkfState)} == {
+        "x", "P", "time_valid", "last_seq", "counts", "odometry_invalid", "last_used_at",
+        "last_nis", "nis_sum", "odometry", "history", "wheel_speeds", "wheels"}
+
+
 def test_frozen_arrays_are_shared_and_cannot_change():
     grid = OccupancyGrid.empty((0, 0), 0.1, 2.0, 1.0).frozen()
     c = copy.deepcopy(grid)

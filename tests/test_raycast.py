@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from mssr_drake.raycast import (BOX, CYLINDER, HALFSPACE, SPHERE, Primitives, cast_fans,
-                                cast_rays, fan_directions, intersect_pairs)
+                                cast_rays, fan_directions, intersect_pairs, surface_normal,
+                                surface_normals)
 from mssr_drake.world import WorldError, load_world
 
 
@@ -102,6 +103,21 @@ def test_dense_cast_equals_every_pair(seed, one_origin):
     np.testing.assert_array_equal(hit, hb)
     np.testing.assert_allclose(r, rb, rtol=1e-12)
     assert 0.2 < np.isfinite(r).mean() < 1.0
+
+
+def test_one_normal_equals_the_vectorised_ones():
+    rng = np.random.default_rng(11)
+    prims = _random_world(rng, n=20)
+    directions = rng.normal(size=(400, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    origin = np.array([0.3, -0.2, 1.0])
+    r, hit = cast_rays(prims, origin[None], directions, max_range=20.0)
+    ok = hit >= 0
+    points = origin + r[ok, None] * directions[ok]
+    expected = surface_normals(prims, hit[ok], points)
+    got = np.array([surface_normal(prims, int(b), p) for b, p in zip(hit[ok], points)])
+    np.testing.assert_allclose(got, expected, atol=1e-12)
+    assert len(set(prims.kind[hit[ok]].tolist())) >= 3     # several kinds were hit
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

@@ -14,7 +14,7 @@ from pydrake.common.value import Value
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from mssr_drake import ekf_math
-from mssr_drake.copying import CheapCopy
+from mssr_drake.copying import CheapCopy, copy_value, freeze
 from mssr_drake.scenario import EkfParams, RobotParams
 from mssr_drake.systems.sensors import Measurement
 
@@ -47,6 +47,20 @@ class EkfState(CheapCopy):
     # to a measurement taken after the time the estimate is of.
     wheel_speeds: tuple = (0.0, 0.0)
     wheels: tuple | None = None        # (wheel radius, wheel base) [m]
+
+    def __deepcopy__(self, memo):
+        # Drake copies the filter's state twice per update: field by field, by hand (the
+        # arrays are frozen or copied by copy_value; the counters' containers anew).
+        new = object.__new__(EkfState)
+        d = self.__dict__
+        new.__dict__.update(d)
+        for name in ("x", "P", "odometry", "history"):
+            new.__dict__[name] = copy_value(d[name])
+        new.last_seq, new.last_nis, new.nis_sum = (dict(self.last_seq), dict(self.last_nis),
+                                                   dict(self.nis_sum))
+        new.counts = {k: list(v) for k, v in self.counts.items()}
+        new.last_used_at = {k: copy_value(v) for k, v in self.last_used_at.items()}
+        return new
 
     def odometry_at(self, t: float) -> np.ndarray:
         """The dead-reckoned pose at time ``t``: interpolated in the history, or carried on
@@ -177,8 +191,9 @@ class Ekf(LeafSystem):
         new = state.get_mutable_abstract_state(int(self._state)).get_mutable_value()
         now_valid = context.get_time() - self.period / 2
         history = new.history
-        new.history = np.vstack([history[history[:, 0] > now_valid - HISTORY_S],
-                                 (new.time_valid, *new.odometry)])
+        new.history = np.concatenate((
+            history[np.searchsorted(history[:, 0], now_valid - HISTORY_S, side="right"):],
+            ((new.time_valid, *new.odometry.tolist()),)))
         new.time_valid = now_valid
         # wheel_speeds is left at (0, 0) until a finite odometry sample sets it (without
         # odometry the estimate coasts, standing).
@@ -222,6 +237,9 @@ class Ekf(LeafSystem):
                 new.last_used_at[sensor] = new.x.copy()
             for row, ident, t_row in zip(m.values, m.ids, times):
                 self._correct(new, sensor, np.asarray(row, float), int(ident), float(t_row))
+        # Each update makes these anew, never changes them: frozen, Drake's copies of the
+        # state share them.
+        freeze(new.x, new.P, new.odometry, new.history)
 
     def _moved_since(self, s: EkfState, sensor: str) -> bool:
         last = s.last_used_at.get(sensor)

@@ -89,39 +89,51 @@ def astar(blocked: np.ndarray, cost: np.ndarray, start, goal) -> list[tuple[int,
             raise PlanningError(f"the {name} cell ({i}, {j}) is outside the map")
     if blocked[si, sj] or blocked[gi, gj]:
         return None
-    blocked_l = blocked.tolist()
-    cost_l = cost.tolist()
-    g = {(si, sj): 0.0}
-    parent = {}
-    closed = set()
+    # Flat cell indices k = i·nx + j (heap ties then break as (i, j) would), a one-cell
+    # blocked border so that no move needs a bounds check, and lists, not dicts.
+    W = nx + 2
+    free = [False] * (W * (ny + 2))
+    cost_l = [0.0] * (W * (ny + 2))
+    for i, (row_b, row_c) in enumerate(zip(blocked.tolist(), cost.tolist())):
+        k0 = (i + 1) * W + 1
+        free[k0:k0 + nx] = [not b for b in row_b]
+        cost_l[k0:k0 + nx] = row_c
+    g = [math.inf] * len(free)
+    parent = [-1] * len(free)
+    closed = bytearray(len(free))
+    moves = [(di * W + dj, di * W, dj, step) for di, dj, step in _MOVES]
+    start_k, goal_k = (si + 1) * W + sj + 1, (gi + 1) * W + gj + 1
+    c2 = SQRT2 - 2
 
-    def h(i, j):
-        di, dj = abs(i - gi), abs(j - gj)
-        return (di + dj) + (SQRT2 - 2) * min(di, dj)
+    def h(k):
+        di, dj = abs(k // W - gi - 1), abs(k % W - gj - 1)
+        return (di + dj) + c2 * (di if di < dj else dj)
 
-    heap = [(h(si, sj), 0.0, si, sj)]
+    g[start_k] = 0.0
+    heap = [(h(start_k), 0.0, start_k)]
+    pop, push = heapq.heappop, heapq.heappush
     while heap:
-        _, gc, i, j = heapq.heappop(heap)
-        if (i, j) in closed:
+        _, gc, k = pop(heap)
+        if closed[k]:
             continue
-        if i == gi and j == gj:
-            path = [(i, j)]
-            while path[-1] in parent:
+        if k == goal_k:
+            path = [k]
+            while parent[path[-1]] >= 0:
                 path.append(parent[path[-1]])
-            return path[::-1]
-        closed.add((i, j))
-        ci = cost_l[i][j]
-        for di, dj, step in _MOVES:
-            a, b = i + di, j + dj
-            if not (0 <= a < ny and 0 <= b < nx) or blocked_l[a][b] or (a, b) in closed:
+            return [(q // W - 1, q % W - 1) for q in reversed(path)]
+        closed[k] = 1
+        ck = cost_l[k]
+        for dk, dk_i, dk_j, step in moves:
+            m = k + dk
+            if not free[m] or closed[m]:
                 continue
-            if di and dj and (blocked_l[i][b] or blocked_l[a][j]):
+            if dk_i and dk_j and not (free[k + dk_j] and free[k + dk_i]):
                 continue
-            ng = gc + step * 0.5 * (ci + cost_l[a][b])
-            if ng < g.get((a, b), math.inf):
-                g[(a, b)] = ng
-                parent[(a, b)] = (i, j)
-                heapq.heappush(heap, (ng + h(a, b), ng, a, b))
+            ng = gc + step * 0.5 * (ck + cost_l[m])
+            if ng < g[m]:
+                g[m] = ng
+                parent[m] = k
+                push(heap, (ng + h(m), ng, m))
     return None
 
 

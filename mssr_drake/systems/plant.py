@@ -142,19 +142,21 @@ def DifferentialDrivePlant_(T):
             return command
 
         def DoCalcTimeDerivatives(self, context, derivatives):
-            state = context.get_continuous_state_vector()
-            command = self._wheel_command(context)
             if T is float:   # the same as differential_drive_derivatives, in scalars (hot path)
-                theta = state.GetAtIndex(2)
+                omega_R, omega_L = self._command.Eval(context).tolist()
+                if not math.isfinite(omega_R + omega_L):
+                    self._wheel_command(context)          # raises, naming the command
+                theta = context.get_continuous_state_vector().GetAtIndex(2)
                 limit = self.robot.max_wheel_speed
-                omega_R = min(max(float(command[0]), -limit), limit)
-                omega_L = min(max(float(command[1]), -limit), limit)
+                omega_R = min(max(omega_R, -limit), limit)
+                omega_L = min(max(omega_L, -limit), limit)
                 w = self._actual
                 v = (w.right_radius * omega_R + w.left_radius * omega_L) / 2
                 omega = (w.right_radius * omega_R - w.left_radius * omega_L) / w.wheel_base
-                derivatives.get_mutable_vector().SetFromVector(
-                    [v * math.cos(theta), v * math.sin(theta), omega])
+                derivatives.SetFromVector([v * math.cos(theta), v * math.sin(theta), omega])
                 return
+            state = context.get_continuous_state_vector()
+            command = self._wheel_command(context)
             pose = state.CopyToVector()
             pose_dot, _ = differential_drive_derivatives(pose, command[0], command[1], self.robot,
                                                          self.wheels)

@@ -361,10 +361,9 @@ class TiltingLaserScanner(LeafSystem):
             0, frame + 1.0)
 
     def _sample_pose(self, context, discrete_state):
-        samples = context.get_discrete_state(self._samples).value().reshape(-1, 4)
-        pose = np.asarray(self._pose.Eval(context))
-        rows = np.vstack([samples[1:], np.concatenate([[context.get_time()], pose])])
-        discrete_state.get_mutable_vector(int(self._samples)).SetFromVector(rows.ravel())
+        samples = context.get_discrete_state(self._samples).value()     # rows of 4, flat
+        discrete_state.get_mutable_vector(int(self._samples)).SetFromVector(np.concatenate(
+            (samples[4:], (context.get_time(),), self._pose.Eval(context))))
 
     def get_base_pose_input_port(self):
         return self._pose

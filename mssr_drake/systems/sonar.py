@@ -12,7 +12,7 @@ import math
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from mssr_drake.raycast import HALFSPACE, Primitives, cast_rays, surface_normals
+from mssr_drake.raycast import HALFSPACE, Primitives, cast_rays, surface_normal
 from mssr_drake.scenario import SonarParams
 
 
@@ -45,20 +45,25 @@ def sonar_range(prims: Primitives, origin_W, directions_W, params: SonarParams, 
     NaN when no ray within max_range returns one. ``uniform`` (k,) in [0, 1) decides the
     oblique rays' echoes; ``noise`` [m] is added before rounding."""
     ranges, hit = cast_rays(prims, origin_W, directions_W, max_range=params.max_range)
-    found = np.isfinite(ranges) & (hit >= 0)
-    if not found.any():
+    found = np.flatnonzero(np.isfinite(ranges) & (hit >= 0))
+    if not len(found):
         return math.nan
-    points = origin_W + np.where(found, ranges, 0.0)[:, None] * directions_W
-    normals = surface_normals(prims, np.where(found, hit, -1), points)
-    cos_incidence = np.abs(np.sum(normals * directions_W, axis=1))
+    # The nearest ray that echoes: the rays by range, each one's incidence in turn (the
+    # first or second usually does).
     critical = math.cos(math.radians(params.critical_incidence_deg))
-    echo = found & ((cos_incidence >= critical)
-                    | (np.asarray(uniform, float) < params.oblique_echo_probability))
-    if not echo.any():
-        return math.nan
-    r = float(np.min(ranges[echo])) + float(noise)
-    r = max(params.min_range, round(r / params.resolution) * params.resolution)
-    return r if r <= params.max_range else math.nan
+    uniform = np.broadcast_to(np.asarray(uniform, float), ranges.shape)
+    origin = np.asarray(origin_W, float).reshape(-1, 3)
+    one_origin = len(origin) == 1
+    for k in found[np.argsort(ranges[found], kind="stable")].tolist():
+        r_k, d = ranges[k].item(), directions_W[k].tolist()
+        o = origin[0 if one_origin else k].tolist()
+        n = surface_normal(prims, int(hit[k]), [o[i] + r_k * d[i] for i in range(3)])
+        if abs(n[0] * d[0] + n[1] * d[1] + n[2] * d[2]) >= critical \
+                or uniform[k] < params.oblique_echo_probability:
+            r = max(params.min_range, round((r_k + float(noise)) / params.resolution)
+                    * params.resolution)
+            return r if r <= params.max_range else math.nan
+    return math.nan
 
 
 class SonarRing(LeafSystem):
