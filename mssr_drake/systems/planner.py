@@ -364,8 +364,8 @@ class GlobalPlanner(LeafSystem):
         return context.get_abstract_state(int(self._state)).get_value()
 
     def _calc_reference(self, context, out):
-        s = self._get(context)
-        out.SetFromVector(s.reference if np.all(np.isfinite(s.reference))
+        reference = self._get(context).reference
+        out.SetFromVector(reference if math.isfinite(reference.sum())
                           else self._pose.Eval(context))
 
     def _calc_status(self, context, out):

@@ -110,14 +110,16 @@ class SafetyArbiter(LeafSystem):
     def _stale(self, context, status) -> bool:
         now = context.get_time()
         timeout = self.params.watchdog_timeout
-        times = []
-        if self._estimate_time.HasValue(context):
-            times.append(self._estimate_time.Eval(context)[0].item())
-        if self.watch_sensors:
-            times += [status[3], status[4]]
         # A stream that has not started yet (the laser before its sweep) is not stale: it
         # is one that stopped that trips the watchdog.
-        return any(math.isfinite(t) and now - t > timeout for t in times)
+        if self.watch_sensors:
+            for t in (status[3], status[4]):
+                if math.isfinite(t) and now - t > timeout:
+                    return True
+        if self._estimate_time.HasValue(context):
+            t = self._estimate_time.Eval(context)[0].item()
+            return math.isfinite(t) and now - t > timeout
+        return False
 
     def _update(self, context, discrete_state):
         # Python floats throughout (numpy scalars are slow in scalar arithmetic).

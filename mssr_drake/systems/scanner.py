@@ -26,7 +26,7 @@ import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from mssr_drake.copying import CheapCopy
+from mssr_drake.copying import CheapCopy, freeze
 from mssr_drake.raycast import cast_fans, cast_rays
 from mssr_drake.scenario import LaserScannerParams, ScenarioError
 from mssr_drake.world import RobotGeometry, World
@@ -232,6 +232,12 @@ class LaserScan(CheapCopy):
     words: np.ndarray = dc.field(default_factory=lambda: np.zeros(0, np.uint16))
     ranges: np.ndarray = dc.field(default_factory=lambda: np.zeros(0))
     reflector: np.ndarray = dc.field(default_factory=lambda: np.zeros(0, np.uint8))
+
+    def __post_init__(self):
+        # A frame is never changed once made: its arrays are frozen, and Drake's copies of
+        # the scanner's state share them.
+        freeze(*(a for a in (self.angles, self.beam_times, self.pitch, self.words, self.ranges,
+                             self.reflector) if isinstance(a, np.ndarray)))
 
 
 def interpolate_pose_samples(t, times, poses):

@@ -12,7 +12,7 @@ import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from mssr_drake.copying import CheapCopy
+from mssr_drake.copying import CheapCopy, freeze
 from mssr_drake.scenario import PoseSensorParams
 
 
@@ -78,6 +78,11 @@ class Measurement(CheapCopy):
     # When each row was measured (default: ``time``): a laser landmark's beams
     # were measured up to a frame's duration before the frame was complete.
     times: np.ndarray | None = None
+
+    def __post_init__(self):
+        # A reading is never changed once made: its arrays are frozen, and Drake's copies
+        # of a sensor's state share them.
+        freeze(*(a for a in (self.values, self.ids, self.times) if isinstance(a, np.ndarray)))
 
     def row_times(self) -> np.ndarray:
         return np.full(len(self.values), self.time) if self.times is None else self.times
@@ -177,19 +182,24 @@ class WheelEncoders(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(self.period, self.period, self._update)
 
     def _update(self, context, discrete_state):
+        # encoder_ticks and the noise of eq. 7 per wheel, in Python floats (a hot path)
         p = self.params
-        state = context.get_discrete_state(self._state).value()
-        omega = np.asarray(self._speed.Eval(context))
+        state = context.get_discrete_state(self._state).value().tolist()
+        omega = self._speed.Eval(context).tolist()
         dt = self.period
-        increment = omega * dt
-        if self._noise.HasValue(context) and p.wheel_speed_noise_delta > 0:
-            increment = increment + np.sqrt(p.wheel_speed_noise_delta) * np.abs(omega) * dt \
-                * np.asarray(self._noise.Eval(context))
-        angles = state[0:2] + increment
-        ticks = encoder_ticks(angles, p.ticks_per_revolution)
-        speeds = (ticks - state[2:4]) * (2 * np.pi / p.ticks_per_revolution) / dt
-        discrete_state.get_mutable_vector(self._state).SetFromVector(
-            np.concatenate([angles, ticks, speeds]))
+        noise = (self._noise.Eval(context).tolist()
+                 if self._noise.HasValue(context) and p.wheel_speed_noise_delta > 0 else None)
+        scale = math.sqrt(p.wheel_speed_noise_delta) if noise is not None else 0.0
+        tpr = p.ticks_per_revolution
+        out = [0.0] * 6
+        for k in range(2):
+            increment = omega[k] * dt
+            if noise is not None:
+                increment = increment + scale * abs(omega[k]) * dt * noise[k]
+            out[k] = state[k] + increment
+            out[2 + k] = float(math.floor(out[k] * tpr / (2 * math.pi)))
+            out[4 + k] = (out[2 + k] - state[2 + k]) * (2 * math.pi / tpr) / dt
+        discrete_state.get_mutable_vector(self._state).SetFromVector(out)
 
 
 class _MeasurementSensor(LeafSystem):
