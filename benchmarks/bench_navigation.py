@@ -59,9 +59,9 @@ obstacle:
   - shape: {{name: 'rectangle', length: 10, width: 0.1}}
     state: [2.55, 3.5, 1.5708]
   - shape: {{name: 'rectangle', length: 0.1, width: 0.1}}
-    state: [-0.7, 3.5, 0]
+    state: [-0.9, 3.5, 0]
   - shape: {{name: 'rectangle', length: 0.1, width: 0.1}}
-    state: [0.7, 3.5, 0]
+    state: [0.9, 3.5, 0]
 """
 
 

@@ -50,5 +50,7 @@ class CheapCopy:
 
     def __deepcopy__(self, memo):
         new = object.__new__(type(self))
-        new.__dict__.update({k: copy_value(v) for k, v in self.__dict__.items()})
+        immutable = _IMMUTABLE_TYPES            # (numbers and strings inline: no call)
+        new.__dict__.update({k: v if type(v) in immutable else copy_value(v)
+                             for k, v in self.__dict__.items()})
         return new
