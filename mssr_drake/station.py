@@ -35,7 +35,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import RandomSource
 
 from mssr_drake.scenario import Scenario
-from mssr_drake.systems.plant import DifferentialDrivePlant, WheelGeometry
+from mssr_drake.systems.plant import CompiledDifferentialDrivePlant, WheelGeometry
 from mssr_drake.systems.scanner import TiltingLaserScanner
 from mssr_drake.systems.sonar import SonarRing
 from mssr_drake.systems.sensors import BlobCamera, BoundedNoisePoseSensor, Compass, WheelEncoders
@@ -63,7 +63,7 @@ def MakeStation(scenario: Scenario, *, hardware: bool = False, recorder=None,
 
         return MakeHardwareStation(scenario, recorder=recorder, replay=replay)
     builder = DiagramBuilder()
-    plant = builder.AddNamedSystem(BASE, DifferentialDrivePlant(
+    plant = builder.AddNamedSystem(BASE, CompiledDifferentialDrivePlant(
         robot=scenario.robot, wheels=actual_wheels(scenario)))
     builder.ExportInput(plant.get_wheel_speed_command_input_port(), "base.wheel_speed_command")
     builder.ExportOutput(plant.get_wheel_speed_output_port(), "base.wheel_speed_measured")
@@ -159,7 +159,7 @@ def _add_ekf_sensors(builder, scenario: Scenario, plant, world) -> None:
     builder.ExportOutput(camera.GetOutputPort("bearings"), "camera.bearings")
 
 
-def station_plant(station: Diagram) -> DifferentialDrivePlant:
-    """The simulated station's DifferentialDrivePlant."""
+def station_plant(station: Diagram) -> CompiledDifferentialDrivePlant:
+    """The simulated station's plant (DifferentialDrivePlant's equations, in C++)."""
     return station.GetSubsystemByName(BASE)
 

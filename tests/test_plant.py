@@ -83,3 +83,39 @@ def test_clip_is_per_wheel(w_R, w_L):
     c_R, c_L = clip_wheel_speeds(np.array(w_R), np.array(w_L), max_wheel_speed=10.0)
     assert abs(c_R) <= 10 and abs(c_L) <= 10
     assert c_R == (w_R if abs(w_R) <= 10 else np.sign(w_R) * 10)
+
+
+def test_the_compiled_plant_integrates_as_the_python_one():
+    """The station's C++ plant (CompiledDifferentialDrivePlant) against DifferentialDrivePlant:
+    the same trajectory under a saturating, turning command, the same wheel speeds."""
+    import warnings
+
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from mssr_drake.systems.plant import (CompiledDifferentialDrivePlant, DifferentialDrivePlant,
+                                          WheelGeometry)
+
+    robot = RobotParams()
+    wheels = WheelGeometry(robot.wheel_radius * 1.01, robot.wheel_radius * 0.99,
+                           robot.wheel_base * 1.02)
+    out = []
+    for make in (DifferentialDrivePlant, CompiledDifferentialDrivePlant):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")          # building it warns of nothing
+            plant = make(robot=robot, wheels=wheels)
+        builder = DiagramBuilder()
+        builder.AddSystem(plant)
+        command = builder.AddSystem(ConstantVectorSource([2.0 * robot.max_wheel_speed, 3.0]))
+        builder.Connect(command.get_output_port(), plant.get_wheel_speed_command_input_port())
+        diagram = builder.Build()
+        simulator = Simulator(diagram)
+        context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+        plant.set_pose(context, [0.5, -1.0, 0.3])
+        simulator.AdvanceTo(4.0)
+        out.append((plant.get_pose_output_port().Eval(context).copy(),
+                    plant.get_wheel_speed_output_port().Eval(context).copy()))
+    np.testing.assert_allclose(out[1][0], out[0][0], rtol=1e-9, atol=1e-9)
+    np.testing.assert_array_equal(out[1][1], out[0][1])
+    assert out[1][1][0] == robot.max_wheel_speed          # saturated

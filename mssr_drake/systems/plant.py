@@ -10,7 +10,9 @@ import math
 
 import numpy as np
 import pydrake.math as drake_math
-from pydrake.systems.framework import BasicVector_, LeafSystem_
+from pydrake.symbolic import MakeVectorVariable
+from pydrake.systems.framework import BasicVector_, Diagram, DiagramBuilder, LeafSystem_
+from pydrake.systems.primitives import Saturation, SymbolicVectorSystem
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from mssr_drake.scenario import RobotParams
@@ -185,3 +187,59 @@ def DifferentialDrivePlant_(T):
 
 
 DifferentialDrivePlant = DifferentialDrivePlant_[None]
+
+
+class CompiledDifferentialDrivePlant(Diagram):
+    """:class:`DifferentialDrivePlant` evaluated in C++: the same ports, the same equations.
+
+    .. pydrake_system::
+
+        name: CompiledDifferentialDrivePlant
+        input_ports:
+        - wheel_speed_command
+        output_ports:
+        - pose
+        - wheel_speed
+
+    Its dynamics are a ``SymbolicVectorSystem`` whose expressions come from
+    :func:`differential_drive_derivatives` applied to symbolic variables, its wheel-speed
+    output a ``Saturation`` at the motors' limits, so a simulation does not call into Python at each of the integrator's
+    derivative evaluations (three per step). The simulated station uses it; the
+    analyses (AutoDiff, Linearize) use :class:`DifferentialDrivePlant`. A command that
+    is not finite is not refused here: it makes the pose NaN, which the scanner refuses.
+    """
+
+    def __init__(self, robot: RobotParams = None, wheels: WheelGeometry = None):
+        Diagram.__init__(self)
+        self.robot = robot if robot is not None else RobotParams()
+        self.wheels = wheels
+        actual = wheels if wheels is not None else WheelGeometry.nominal(self.robot)
+        x, u = MakeVectorVariable(3, "x"), MakeVectorVariable(2, "u")
+        with np.errstate(invalid="ignore"):   # numpy's object loops check the FP flags
+            pose_dot, _ = differential_drive_derivatives(x, u[0], u[1], self.robot, actual)
+        builder = DiagramBuilder()
+        self._dynamics = builder.AddNamedSystem("dynamics", SymbolicVectorSystem(
+            state=x, input=u, dynamics=pose_dot, output=x))
+        # the motors' limits, as clip_wheel_speeds
+        limit = self.robot.max_wheel_speed
+        motors = builder.AddNamedSystem("motors", Saturation([-limit, -limit], [limit, limit]))
+        builder.ExportInput(self._dynamics.get_input_port(), "wheel_speed_command")
+        builder.ConnectInput("wheel_speed_command", motors.get_input_port())
+        builder.ExportOutput(self._dynamics.get_output_port(), "pose")
+        builder.ExportOutput(motors.get_output_port(), "wheel_speed")
+        builder.BuildInto(self)
+        self.set_name("CompiledDifferentialDrivePlant")
+
+    def get_wheel_speed_command_input_port(self):
+        return self.GetInputPort("wheel_speed_command")
+
+    def get_pose_output_port(self):
+        return self.GetOutputPort("pose")
+
+    def get_wheel_speed_output_port(self):
+        return self.GetOutputPort("wheel_speed")
+
+    def set_pose(self, context, pose):
+        """Sets the state (x, y, θ) in this system's ``context``."""
+        self.GetMutableSubsystemContext(self._dynamics, context).SetContinuousState(
+            np.asarray(pose, float))
