@@ -70,3 +70,35 @@ def test_other_objects_fall_back_to_deepcopy():
     c.thing.items[0][0] = 1.0
     c.pair[0][0] = 2.0
     assert h.thing.items[0][0] == 0.0 and h.pair[0][0] == 0.0
+
+
+def test_eval_optional_reads_a_port_or_says_it_has_no_value():
+    from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
+
+    from mssr_drake.systems.ports import eval_optional
+
+    class Reader(LeafSystem):
+        def __init__(self):
+            LeafSystem.__init__(self)
+            self.port = self.DeclareVectorInputPort("u", 1)
+
+    class Failing(LeafSystem):
+        def __init__(self):
+            LeafSystem.__init__(self)
+            self.DeclareVectorOutputPort("y", BasicVector(1), self._fail)
+
+        def _fail(self, context, out):
+            raise RuntimeError("the sensor broke")
+
+    reader = Reader()
+    context = reader.CreateDefaultContext()
+    assert eval_optional(reader.port, context) is None
+    reader.port.FixValue(context, [2.0])
+    assert eval_optional(reader.port, context)[0] == 2.0
+    builder = DiagramBuilder()
+    reader, failing = builder.AddSystem(Reader()), builder.AddSystem(Failing())
+    builder.Connect(failing.get_output_port(), reader.port)
+    diagram = builder.Build()
+    root = diagram.CreateDefaultContext()
+    with pytest.raises(RuntimeError, match="the sensor broke"):     # not taken for "no value"
+        eval_optional(reader.port, reader.GetMyContextFromRoot(root))

@@ -16,6 +16,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from mssr_drake import ekf_math
 from mssr_drake.copying import CheapCopy, copy_value, freeze
 from mssr_drake.scenario import EkfParams, RobotParams
+from mssr_drake.systems.ports import eval_optional
 from mssr_drake.systems.sensors import Measurement
 
 SENSORS = ("compass", "laser_landmarks", "camera")
@@ -218,9 +219,9 @@ class Ekf(LeafSystem):
                                             delta=0.0, q_floor=w * w,
                                             error_walk=self.error_walk)
         for sensor, port in self._inputs.items():
-            if not self.enabled[sensor] or not port.HasValue(context):
+            m = eval_optional(port, context) if self.enabled[sensor] else None
+            if m is None:
                 continue
-            m = port.Eval(context)
             if m.seq <= new.last_seq[sensor]:
                 continue
             if new.last_seq[sensor] >= 0:

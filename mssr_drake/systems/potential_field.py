@@ -31,6 +31,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from mssr_drake.copying import CheapCopy, freeze
 from mssr_drake.scenario import NavigationParams, RobotParams
 from mssr_drake.systems.lyapunov import wrap_angle
+from mssr_drake.systems.ports import eval_optional
 from mssr_drake.systems.scanner import (LaserScan, interpolate_pose_sample,
                                         interpolate_pose_samples)
 
@@ -246,10 +247,12 @@ class PotentialField(LeafSystem):
         s.laser_now = (s.laser_points if now - s.laser_time <= self.params.obstacle_memory
                        else np.zeros((0, 2)))
         freeze(s.obstacles_now, s.laser_now)
-        if self.params.field_path_margin >= 0 and self._plan.HasValue(context) and len(obstacles):
+        plan = (eval_optional(self._plan, context)
+                if self.params.field_path_margin >= 0 and len(obstacles) else None)
+        if plan is not None:
             from mssr_drake.systems.planner import distances_to_path
 
-            path = self._plan.Eval(context).remaining_path(pose)
+            path = plan.remaining_path(pose)
             if len(path) >= 2:
                 near = distances_to_path(path, obstacles) \
                     < self.body_radius + self.params.field_path_margin

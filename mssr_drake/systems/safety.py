@@ -20,6 +20,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from mssr_drake.scenario import NavigationParams, RobotParams
 from mssr_drake.systems.plant import twist_to_wheel_speeds, wheel_speeds_to_twist
+from mssr_drake.systems.ports import eval_optional
 
 
 def free_distance_ahead(pose, obstacles_W, *, half_width: float, front: float) -> float:
@@ -116,10 +117,11 @@ class SafetyArbiter(LeafSystem):
             for t in (status[3], status[4]):
                 if math.isfinite(t) and now - t > timeout:
                     return True
-        if self._estimate_time.HasValue(context):
-            t = self._estimate_time.Eval(context)[0].item()
-            return math.isfinite(t) and now - t > timeout
-        return False
+        estimate_time = eval_optional(self._estimate_time, context)
+        if estimate_time is None:
+            return False
+        t = estimate_time[0].item()
+        return math.isfinite(t) and now - t > timeout
 
     def _update(self, context, discrete_state):
         # Python floats throughout (numpy scalars are slow in scalar arithmetic).

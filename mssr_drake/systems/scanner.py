@@ -29,6 +29,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from mssr_drake.copying import CheapCopy, freeze
 from mssr_drake.raycast import cast_fans, cast_rays
 from mssr_drake.scenario import LaserScannerParams, ScenarioError
+from mssr_drake.systems.ports import eval_optional
 from mssr_drake.world import RobotGeometry, World
 
 MIRROR_HZ = 75.0                 # the LMS 2xx mirror's rotation rate
@@ -351,9 +352,9 @@ class TiltingLaserScanner(LeafSystem):
         pitch = sweep_pitch(self.params, beam_times, frame)
         ranges, hit, _, _ = cast_frames(self.world, poses[None], pitch[None], self.angles,
                                         self.geometry, self.params.max_range)
-        noise = None
-        if self._noise.HasValue(context):
-            noise = self.params.range_noise_std * np.asarray(self._noise.Eval(context))
+        noise = eval_optional(self._noise, context)
+        if noise is not None:
+            noise = self.params.range_noise_std * np.asarray(noise)
         reflective = np.where(hit[0] >= 0, self.world.reflective[np.maximum(hit[0], 0)], False)
         words, measured, level = encode_ranges(ranges[0], reflective, self.params, noise=noise,
                                                bias=self.bias)

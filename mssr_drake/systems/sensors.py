@@ -14,6 +14,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from mssr_drake.copying import CheapCopy, freeze
 from mssr_drake.scenario import PoseSensorParams
+from mssr_drake.systems.ports import eval_optional
 
 
 def bounded_pose_error(uniform_samples, params: PoseSensorParams):
@@ -187,8 +188,8 @@ class WheelEncoders(LeafSystem):
         state = context.get_discrete_state(self._state).value().tolist()
         omega = self._speed.Eval(context).tolist()
         dt = self.period
-        noise = (self._noise.Eval(context).tolist()
-                 if self._noise.HasValue(context) and p.wheel_speed_noise_delta > 0 else None)
+        noise = eval_optional(self._noise, context) if p.wheel_speed_noise_delta > 0 else None
+        noise = noise.tolist() if noise is not None else None
         scale = math.sqrt(p.wheel_speed_noise_delta) if noise is not None else 0.0
         tpr = p.ticks_per_revolution
         out = [0.0] * 6

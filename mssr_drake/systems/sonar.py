@@ -14,6 +14,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from mssr_drake.raycast import HALFSPACE, Primitives, cast_rays, surface_normal
 from mssr_drake.scenario import SonarParams
+from mssr_drake.systems.ports import eval_optional
 
 
 def cone_directions(params: SonarParams) -> np.ndarray:
@@ -136,10 +137,10 @@ class SonarRing(LeafSystem):
         k = int(state[2 * n]) % n
         pose = np.asarray(self._pose.Eval(context))
         origin, directions = self.sensor_rays_W(pose, k)
-        uniform = (np.asarray(self._uniform.Eval(context)) if self._uniform.HasValue(context)
-                   else np.ones(len(directions)))
-        noise = (self.params.noise_std * float(self._noise.Eval(context)[0])
-                 if self._noise.HasValue(context) else 0.0)
+        uniform = eval_optional(self._uniform, context)
+        uniform = np.ones(len(directions)) if uniform is None else np.asarray(uniform)
+        noise = eval_optional(self._noise, context)
+        noise = 0.0 if noise is None else self.params.noise_std * float(noise[0])
         state[k] = sonar_range(self.prims, origin, directions, self.params, uniform, noise)
         state[n + k] = context.get_time()
         state[2 * n] = (k + 1) % n
