@@ -56,9 +56,16 @@ class Primitives:
             "bij,bkj->bki", self.R_WG, _CUBE[None, :, :] * self.half[:, None, :])
         self.bounded = self.kind != HALFSPACE
         self.bounding_radius = np.linalg.norm(self.half, axis=1)
-        # (kind, indices of that kind), in the order of the kinds
-        self.kind_groups = [(int(k), np.flatnonzero(self.kind == k))
-                            for k in np.unique(self.kind)]
+        # Per kind, in the order of the kinds: (kind, indices of that kind, and for the
+        # dense cast their R_WG (g, 3, 3), R_WG's columns side by side (3, 3g), p_WG
+        # (g, 1, 3) and half extents (3, g, 1)).
+        self.kind_groups = []
+        for k in np.unique(self.kind):
+            index = np.flatnonzero(self.kind == k)
+            R = self.R_WG[index]
+            self.kind_groups.append((int(k), index, R, R.transpose(1, 0, 2).reshape(3, -1),
+                                     self.p_WG[index][:, None, :],
+                                     np.ascontiguousarray(self.half[index].T[:, :, None])))
 
     def __len__(self):
         return int(self.kind.size)
@@ -227,34 +234,33 @@ def cast_rays(prims: Primitives, origins, directions, *, max_range=np.inf, chunk
     if b == 0 or n == 0:
         return ranges, hit
     rays_per_chunk = max(1, chunk // b)
-    for start in range(0, n, rays_per_chunk):
-        stop = min(n, start + rays_per_chunk)
-        o_W = origins if one_origin else origins[start:stop]
-        d_W = directions[start:stop]
-        best = np.full(stop - start, np.inf)
-        which = np.full(stop - start, -1, dtype=np.int64)
-        for kind, index in prims.kind_groups:
-            R = prims.R_WG[index]                                        # (g, 3, 3)
-            # Into the geometry frames: o_G = R_WGᵀ (o − p), d_G = R_WGᵀ d, as (3, g, m).
-            rel = o_W[None, :, :] - prims.p_WG[index][:, None, :]        # (g, 1 or m, 3)
-            o = np.matmul(rel, R).transpose(2, 0, 1)        # (matmul: einsum is slow here)
-            d = (d_W @ R.transpose(1, 0, 2).reshape(3, -1)).reshape(
-                len(d_W), len(index), 3).transpose(2, 1, 0)
-            half = prims.half[index].T[:, :, None]                       # (3, g, 1)
-            if kind == BOX:
-                with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):      # 1/0 and 0·inf in the slabs
+        for start in range(0, n, rays_per_chunk):
+            stop = min(n, start + rays_per_chunk)
+            o_W = origins if one_origin else origins[start:stop]
+            d_W = directions[start:stop]
+            m = stop - start
+            best = which = None
+            for kind, index, R, R_cols, p, half in prims.kind_groups:
+                # Into the geometry frames: o_G = R_WGᵀ (o − p), d_G = R_WGᵀ d, as (3, g, m)
+                # (matmul: einsum is slow here).
+                o = np.matmul(o_W[None, :, :] - p, R).transpose(2, 0, 1)
+                d = (d_W @ R_cols).reshape(m, len(index), 3).transpose(2, 1, 0)
+                if kind == BOX:
                     t = _box_stacked(o, d, half)
-            else:
-                t = _intersect_one(kind, tuple(o), tuple(d), tuple(half))
-            if t.shape[1] != stop - start:
-                t = np.broadcast_to(t, (len(index), stop - start))
-            j = np.argmin(t, axis=0)
-            t_min = t[j, np.arange(stop - start)]
-            first = index[j]
-            better = (t_min < best) | ((t_min == best) & (first < which))
-            best[better], which[better] = t_min[better], first[better]
-        found = best <= max_range
-        ranges[start:stop][found], hit[start:stop][found] = best[found], which[found]
+                else:
+                    t = _intersect_one(kind, tuple(o), tuple(d), tuple(half))
+                if t.shape[1] != m:
+                    t = np.broadcast_to(t, (len(index), m))
+                first = index[np.argmin(t, axis=0)]
+                t_min = t.min(axis=0)
+                if best is None:
+                    best, which = t_min, first
+                    continue
+                better = (t_min < best) | ((t_min == best) & (first < which))
+                best[better], which[better] = t_min[better], first[better]
+            found = (best <= max_range) & (best < np.inf)
+            ranges[start:stop][found], hit[start:stop][found] = best[found], which[found]
     return ranges, hit
 
 
