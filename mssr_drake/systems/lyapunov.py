@@ -418,6 +418,14 @@ def LyapunovPoseController_(T):
                 time_reached = status[2] if at_goal_before > 0.5 else now
             else:
                 time_reached = np.nan
+            if T is float:
+                discrete_state.get_mutable_vector(self._wheel_state).SetFromVector(
+                    [step["omega_R"], step["omega_L"]])
+                discrete_state.get_mutable_vector(self._twist_state).SetFromVector(
+                    [step["v"], step["omega"]])
+                discrete_state.get_mutable_vector(self._status_state).SetFromVector(
+                    [step["at_goal"], step["invalid_input"], time_reached, step["aligning"]])
+                return
             discrete_state.get_mutable_vector(self._wheel_state).SetFromVector(
                 np.array([step["omega_R"], step["omega_L"]], dtype=self._dtype))
             discrete_state.get_mutable_vector(self._twist_state).SetFromVector(
