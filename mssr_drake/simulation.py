@@ -83,13 +83,8 @@ def make_simulator(scenario: Scenario, loop: ClosedLoop,
         from mssr_drake.systems.planner import FAILED, REACHED
 
         planner_port = loop.diagram.GetOutputPort("planner_status")
-        # The status changes only at the planner's updates (offset 0): look at those steps.
-        period = loop.navigation.GetSubsystemByName("planner").period
 
         def monitor(root_context):
-            k = root_context.get_time() / period
-            if abs(k - round(k)) > 1e-6:
-                return EventStatus.DidNothing()
             code = int(planner_port.Eval(root_context)[0])
             if code == FAILED:
                 return EventStatus.ReachedTermination(loop.diagram, "no path to the goal")
