@@ -46,20 +46,27 @@ STATE_SIZE = 7
 ODOMETRY_ERRORS = slice(3, 6)
 
 
+def _arc(pose, e_R, e_L, e_b, omega_R, omega_L, dt, R, L):
+    """Eq. 2 in Python floats: the pose (x, y, θ) after Δt on wheels R(1 + e_R), R(1 + e_L)
+    and base L(1 + e_b); returns (pose⁺, (Δs, Δθ, cos, sin of the mid heading, R_R, R_L, L_b))
+    for the Jacobians."""
+    R_R, R_L, L_b = R * (1 + e_R), R * (1 + e_L), L * (1 + e_b)
+    ds_R, ds_L = dt * R_R * omega_R, dt * R_L * omega_L
+    ds = (ds_R + ds_L) / 2
+    dth = (ds_R - ds_L) / L_b
+    a = pose[2] + dth / 2
+    c, s = math.cos(a), math.sin(a)
+    return (pose[0] + ds * c, pose[1] + ds * s, pose[2] + dth), (ds, dth, c, s, R_R, R_L, L_b)
+
+
 def _odometry_terms(xs, omega_R, omega_L, dt, R, L):
     """Eq. 2 and its partial derivatives in Python floats (``xs``: the state as a list).
 
     Returns (pose⁺ (3 floats), the pose rows of A's columns θ, e_R, e_L, e_b as a 3×4
     nested list, W's 3×2 rows)."""
-    augmented = len(xs) >= 6
-    e_R, e_L, e_b = (xs[3], xs[4], xs[5]) if augmented else (0.0, 0.0, 0.0)
-    R_R, R_L, L_b = R * (1 + e_R), R * (1 + e_L), L * (1 + e_b)
-    ds_R, ds_L = dt * R_R * omega_R, dt * R_L * omega_L
-    ds = (ds_R + ds_L) / 2
-    dth = (ds_R - ds_L) / L_b
-    a = xs[2] + dth / 2
-    c, s = math.cos(a), math.sin(a)
-    pose = (xs[0] + ds * c, xs[1] + ds * s, xs[2] + dth)
+    e_R, e_L, e_b = (xs[3], xs[4], xs[5]) if len(xs) >= 6 else (0.0, 0.0, 0.0)
+    pose, (ds, dth, c, s, R_R, R_L, L_b) = _arc(xs[:3], e_R, e_L, e_b, omega_R, omega_L,
+                                                dt, R, L)
     # ∂(x, y, θ)⁺/∂p for a parameter p with ∂Δs/∂p = g and ∂Δθ/∂p = h is
     # (g c − Δs s h/2, g s + Δs c h/2, h).
     gR, hR, gL, hL = dt * R_R / 2, dt * R_R / L_b, dt * R_L / 2, -dt * R_L / L_b
@@ -107,12 +114,10 @@ def odometry_predict(x, omega_R, omega_L, dt, R, L):
 def odometry_pose(pose, x, omega_R, omega_L, dt, R, L):
     """Eq. 2 for the pose alone: ``pose`` (x, y, θ) after Δt, with the wheels corrected by
     the odometry errors of the estimate ``x`` when it is augmented (no Jacobians)."""
-    e_R, e_L, e_b = (x[3], x[4], x[5]) if len(x) >= 6 else (0.0, 0.0, 0.0)
-    R_R, R_L, L_b = R * (1 + e_R), R * (1 + e_L), L * (1 + e_b)   # as odometry_predict
-    ds_R, ds_L = dt * R_R * omega_R, dt * R_L * omega_L
-    ds, dth = (ds_R + ds_L) / 2, (ds_R - ds_L) / L_b
-    a = pose[2] + dth / 2
-    return np.array([pose[0] + ds * math.cos(a), pose[1] + ds * math.sin(a), pose[2] + dth])
+    errors = x[3:6].tolist() if len(x) >= 6 else (0.0, 0.0, 0.0)
+    moved, _ = _arc(np.asarray(pose, float).tolist(), *errors, float(omega_R), float(omega_L),
+                    dt, R, L)
+    return np.array(moved)
 
 
 def predict(x, P, omega_R, omega_L, dt, *, R, L, delta, q_floor=0.0, error_walk=0.0):

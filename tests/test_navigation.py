@@ -9,7 +9,7 @@ from mssr_drake.raycast import BOX, HALFSPACE, Primitives, surface_normals
 from mssr_drake.scenario import NavigationParams, RobotParams, SonarParams, load_scenario
 from mssr_drake.systems.planner import (astar, dilate, inflate, path_waypoints, plan_on_grid,
                                         points_near_path, smooth_path)
-from mssr_drake.systems.potential_field import potential_field_command, sonar_points_W
+from mssr_drake.systems.potential_field import potential_field_command, sonar_point_W
 from mssr_drake.systems.projection import OccupancyGrid
 from mssr_drake.systems.safety import free_distance_ahead, limit_twist
 from mssr_drake.systems.sonar import cone_directions, obstacles_for_sonar, sonar_range
@@ -151,9 +151,12 @@ def test_repulsion_steers_60_degrees_away_from_the_obstacle_side():
 
 
 def test_sonar_points_along_the_axis():
-    pts = sonar_points_W([1.0, np.nan], np.array([[1.0, 2.0, math.pi / 2]] * 2),
-                         np.array([[0.2, 0.0, 0.2], [0.0, 0.1, 0.2]]), np.array([0.0, 0.5]))
-    np.testing.assert_allclose(pts, [[1.0, 2.0 + 0.2 + 1.0]], atol=1e-12)
+    pt = sonar_point_W(1.0, (1.0, 2.0, math.pi / 2), (0.2, 0.0), 0.0)
+    np.testing.assert_allclose(pt, [1.0, 2.0 + 0.2 + 1.0], atol=1e-12)
+    side = sonar_point_W(0.5, (0.0, 0.0, 0.0), (0.0, 0.1), math.pi / 2)   # a left ranger
+    np.testing.assert_allclose(side, [0.0, 0.6], atol=1e-12)
+    assert all(math.isnan(v) for v in sonar_point_W(math.nan, (1.0, 2.0, 0.0), (0.2, 0.0), 0.0))
+    assert all(math.isnan(v) for v in sonar_point_W(1.0, (math.nan, 2.0, 0.0), (0.2, 0.0), 0.0))
 
 
 # --- the sonar ring

@@ -141,3 +141,20 @@ def test_beam_poses_interpolated_in_the_pose_samples():
                 3.10 + (2 * np.pi - 6.23) + 0.05]
     np.testing.assert_allclose(np.remainder(out[:, 2] - np.array(expected) + np.pi, 2 * np.pi)
                                - np.pi, 0.0, atol=1e-12)
+
+
+def test_one_pose_interpolated_in_scalars_equals_the_vectorised_ones():
+    from mssr_drake.systems.scanner import interpolate_pose_sample, interpolate_pose_samples
+
+    rng = np.random.default_rng(5)
+    times = np.cumsum(rng.uniform(0.01, 0.05, 12))
+    poses = np.column_stack([rng.normal(size=12), rng.normal(size=12),
+                             np.cumsum(rng.uniform(-1.5, 1.5, 12)) + 3.0])  # across ±π
+    samples = np.column_stack([times, poses])
+    for t in np.concatenate([rng.uniform(times[0] - 0.1, times[-1] + 0.1, 200), times]):
+        expected = interpolate_pose_samples(np.array([t]), times, poses)[0]
+        got = np.array(interpolate_pose_sample(float(t), samples))
+        np.testing.assert_allclose(got[:2], expected[:2], atol=1e-12)
+        turn = got[2] - expected[2]            # the same heading, up to whole turns
+        assert abs(turn - 2 * math.pi * round(turn / (2 * math.pi))) < 1e-9
+

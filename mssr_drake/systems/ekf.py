@@ -14,7 +14,7 @@ from pydrake.common.value import Value
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from mssr_drake import ekf_math
-from mssr_drake.copying import CheapCopy, copy_value, freeze
+from mssr_drake.copying import copy_value, freeze
 from mssr_drake.scenario import EkfParams, RobotParams
 from mssr_drake.systems.ports import eval_optional
 from mssr_drake.systems.sensors import Measurement
@@ -25,7 +25,7 @@ SENSORS = ("compass", "laser_landmarks", "camera")
 
 
 @dc.dataclass
-class EkfState(CheapCopy):
+class EkfState:
     x: np.ndarray
     P: np.ndarray
     time_valid: float = 0.0

@@ -344,7 +344,6 @@ class GlobalPlanner(LeafSystem):
         self.max_stalls = max_stalls
         self.plan_time, self.robot_radius, self.margin = plan_time, robot_radius, margin
         self.tolerance, self.replan_period = waypoint_tolerance, replan_period
-        self.period = period
         self.unknown_is_free = unknown_is_free
         self._map = self.DeclareAbstractInputPort("navigation_map", Value(object()))
         self._pose = self.DeclareVectorInputPort("pose", 3)

@@ -77,18 +77,17 @@ def potential_field_command(pose, goal_xy, obstacles_W, params: NavigationParams
             "bearing": nearest_bearing}
 
 
-def sonar_points_W(ranges, poses, positions_B, yaws_B) -> np.ndarray:
-    """World (x, y) of each ranger's echo along its axis, for the base poses (k, 3) it was
-    measured at; rows with no echo (NaN) left out."""
-    ranges = np.asarray(ranges, float)
-    poses = np.asarray(poses, float).reshape(-1, 3)
-    ok = np.isfinite(ranges) & np.all(np.isfinite(poses), axis=1)
-    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-    px, py = positions_B[:, 0], positions_B[:, 1]
-    yaw = poses[:, 2] + yaws_B
-    x = poses[:, 0] + c * px - s * py + ranges * np.cos(yaw)
-    y = poses[:, 1] + s * px + c * py + ranges * np.sin(yaw)
-    return np.column_stack([x, y])[ok]
+def sonar_point_W(r: float, pose, position_B, yaw_B: float) -> tuple[float, float]:
+    """World (x, y) of a ranger's echo at range ``r`` along its axis, the ranger at
+    ``position_B`` (x, y) and ``yaw_B`` on the base at ``pose`` (x, y, θ) when it was measured;
+    (NaN, NaN) for no echo (``r`` NaN) or a pose not known. In Python floats."""
+    x, y, theta = pose
+    if not (math.isfinite(r) and math.isfinite(x + y + theta)):
+        return math.nan, math.nan
+    c, s = math.cos(theta), math.sin(theta)
+    px, py = position_B[0], position_B[1]
+    yaw = theta + yaw_B
+    return x + c * px - s * py + r * math.cos(yaw), y + s * px + c * py + r * math.sin(yaw)
 
 
 @dc.dataclass
@@ -230,16 +229,9 @@ class PotentialField(LeafSystem):
                 t_k = times[k].item()
                 x, y, theta = (interpolate_pose_sample(t_k, history) if len(history) >= 2
                                else pose.tolist())
-                r = ranges[k].item()
-                if math.isfinite(r) and math.isfinite(x + y + theta):
-                    c, si = math.cos(theta), math.sin(theta)
-                    px, py = self.sonar_positions[k, :2].tolist()
-                    yaw = theta + self.sonar_yaws[k].item()
-                    # sonar_points_W for one echo, in floats
-                    s.sonar_points[k] = (x + c * px - si * py + r * math.cos(yaw),
-                                         y + si * px + c * py + r * math.sin(yaw))
-                else:
-                    s.sonar_points[k] = (np.nan, np.nan)
+                s.sonar_points[k] = sonar_point_W(ranges[k].item(), (x, y, theta),
+                                                  self.sonar_positions[k, :2].tolist(),
+                                                  self.sonar_yaws[k].item())
                 s.sonar_times[k] = t_k
         reference = np.asarray(self._reference.Eval(context), float)
         obstacles = s.obstacles(now, self.params.obstacle_memory)
