@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from mssr_drake import ekf_math
+from mssr_drake.systems.navigation import ekf_math
 
 R_WHEEL, L_BASE, DT, DELTA = 0.08, 0.40, 0.02, 0.01
 R_COMPASS = np.array([[math.radians(0.6) ** 2]])

@@ -18,11 +18,12 @@ import time
 
 import numpy as np
 
-from mssr_drake.analysis.closed_loop import rk3_step
+from mssr_drake.analysis.batch import rk3_step
+from mssr_drake.diagram import build_closed_loop, make_simulator
+from mssr_drake.experiments.pose_control import simulate_pose_control
+from mssr_drake.kinematics import differential_drive_derivatives
 from mssr_drake.scenario import load_scenario
-from mssr_drake.simulation import build_closed_loop, make_simulator, simulate_pose_control
-from mssr_drake.systems.lyapunov import pose_control_step
-from mssr_drake.systems.plant import differential_drive_derivatives
+from mssr_drake.systems.navigation.lyapunov_math import pose_control_step
 
 
 def plain_loop(scenario, duration):

@@ -12,11 +12,10 @@ import argparse
 import time
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
+from mssr_drake.diagram import AddClosedLoop, ClosedLoop, make_simulator
 from mssr_drake.hw.emulators.robot import EmulatedRobot
-from mssr_drake.hw.run import add_hardware_loop
 from mssr_drake.hw.station import stop
 from mssr_drake.scenario import load_scenario
 
@@ -44,11 +43,12 @@ def main():
         ports = "hardware: {" + ", ".join(f"{k}: '{v}'" for k, v in robot.ports().items()) + "}"
         scenario = load_scenario(scenario_text=SCENARIO + [ports])
         builder = DiagramBuilder()
-        station, _ = add_hardware_loop(builder, scenario)
+        station, navigation, loggers = AddClosedLoop(builder, scenario, hardware=True)
         period = scenario.controller.update_period
         probe = builder.AddSystem(WallClockProbe(period))
-        simulator = Simulator(builder.Build())
-        simulator.set_target_realtime_rate(1.0)
+        loop = ClosedLoop(diagram=builder.Build(), station=station, navigation=navigation,
+                          loggers=loggers, hardware=True)
+        simulator = make_simulator(scenario, loop, realtime=True)
         try:
             simulator.AdvanceTo(args.seconds)
         finally:

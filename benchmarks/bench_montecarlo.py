@@ -13,14 +13,17 @@ import argparse
 import time
 
 from mssr_drake.analysis.montecarlo import local_executor, run_study
+from mssr_drake.experiments.studies import STUDIES
 from mssr_drake.scenario import load_scenario
+
+EKF = STUDIES["ekf"].sample
 
 
 def rate(workers, scenario, runs):
     with local_executor(workers) as executor:
-        run_study("ekf", scenario, runs=workers, seed=999, executor=executor, progress=False)
+        run_study(EKF, scenario, runs=workers, seed=999, executor=executor, progress=False)
         start = time.perf_counter()
-        records = run_study("ekf", scenario, runs=runs, seed=0, executor=executor, progress=False)
+        records = run_study(EKF, scenario, runs=runs, seed=0, executor=executor, progress=False)
         wall = time.perf_counter() - start
     assert all(r["error"] is None for r in records), [r["error"] for r in records]
     return runs / wall, wall, records

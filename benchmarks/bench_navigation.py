@@ -67,10 +67,9 @@ obstacle:
 
 def ours() -> tuple[float, float]:
     """(simulated seconds, wall seconds of AdvanceTo) of the fig13_arch closed loop."""
-    from mssr_drake.experiments.navigation import check_navigation_scenario
+    from mssr_drake.diagram import build_closed_loop, make_simulator
+    from mssr_drake.experiments.navigation import NAVIGATION_LOGS, check_navigation_scenario
     from mssr_drake.scenario import load_scenario
-    from mssr_drake.simulation import build_closed_loop, make_simulator
-    from mssr_drake.experiments.navigation import NAVIGATION_LOGS
 
     scenario = load_scenario(scenario_name="fig13_arch")
     check_navigation_scenario(scenario)

@@ -20,11 +20,12 @@ import time
 
 import numpy as np
 
+from mssr_drake.lms import beam_angles, beam_time_offsets, encode_ranges, frame_period, sweep_pitch
+from mssr_drake.messages import LaserScan, OccupancyGrid
 from mssr_drake.raycast import BOX, CYLINDER, HALFSPACE, SPHERE, cast_fans
 from mssr_drake.scenario import LaserScannerParams, MapParams
-from mssr_drake.systems.projection import OccupancyGrid, integrate_frame
-from mssr_drake.systems.scanner import (LaserScan, beam_angles, beam_time_offsets, cast_frames,
-                                        encode_ranges, frame_period, sweep_pitch)
+from mssr_drake.systems.navigation.projection_math import integrate_frame
+from mssr_drake.systems.station.scanner_math import cast_frames
 from mssr_drake.world import load_robot_geometry, load_world
 
 POSE = np.array([1.0, 1.0, 0.5])

@@ -20,9 +20,8 @@ import os
 import sys
 from pathlib import Path
 
-from mssr_drake.scenario import DEFAULT_SCENARIO_FILE, DEFAULT_SCENARIO_NAME, ScenarioError
-from mssr_drake.systems.projection import MapError
-from mssr_drake.world import WorldError
+from mssr_drake.errors import MssrError
+from mssr_drake.scenario import DEFAULT_SCENARIO_FILE, DEFAULT_SCENARIO_NAME
 
 
 def _add_scenario_options(parser, *, with_name=True):
@@ -39,7 +38,7 @@ def _add_out(parser):
     parser.add_argument("--out", type=Path, required=True, help="the result folder")
 
 
-class UsageError(ValueError):
+class UsageError(MssrError, ValueError):
     """A command-line mistake that is not a scenario's."""
 
 
@@ -255,8 +254,8 @@ def _connect_dask(Client, address, seconds: float = 20.0):
 def _write_study_scenario(out, scenario) -> None:
     """scenario.yaml: the study's scenario after every override, to rerun a sample with
     ``--scenario-file DIR/scenario.yaml --scenario-name study --rerun SEED``."""
-    from mssr_drake.analysis.montecarlo import scenario_to_text
     from mssr_drake.results import write_bytes_atomic
+    from mssr_drake.scenario import scenario_to_text
 
     body = "".join("  " + line + "\n" for line in scenario_to_text(scenario).splitlines())
     write_bytes_atomic(out / "scenario.yaml", ("study:\n" + body).encode())
@@ -265,22 +264,22 @@ def _write_study_scenario(out, scenario) -> None:
 def _cmd_montecarlo(args) -> int:
     import time as _time
 
-    from mssr_drake.analysis.montecarlo import local_executor, run_study, write_study
-    from mssr_drake.scenario import load_scenario
+    from mssr_drake.analysis.montecarlo import local_executor, run_sample, run_study, write_study
+    from mssr_drake.experiments.studies import STUDIES
+    from mssr_drake.scenario import load_scenario, scenario_to_text
 
+    study = STUDIES[args.study]
     scenario = load_scenario(filename=args.scenario_file,
                              scenario_name=args.scenario_name or f"montecarlo_{args.study}",
                              scenario_text=args.overrides)
     _prepare_out(args.out)
     start = _time.perf_counter()
     if args.rerun is not None:
-        from mssr_drake.analysis.montecarlo import run_sample, scenario_to_text
-
-        records = [run_sample(args.study, scenario_to_text(scenario), 0, args.rerun)]
+        records = [run_sample(study.sample, scenario_to_text(scenario), 0, args.rerun)]
         _write_study_scenario(args.out, scenario)
-        summary = write_study(args.out, args.study, records, runs=1, seed=args.seed,
+        summary = write_study(args.out, study.name, records, runs=1, seed=args.seed,
                               backend=f"this process, sample seed {args.rerun}", workers=1,
-                              wall_s=_time.perf_counter() - start)
+                              wall_s=_time.perf_counter() - start, report=study.report)
         _print_summary({k: v for k, v in summary.items() if k != "configs"}, args.out)
         return 0 if summary["succeeded"] == 1 else 1
     if args.dask:
@@ -296,16 +295,18 @@ def _cmd_montecarlo(args) -> int:
             client.close()
             raise UsageError(f"--dask {args.dask}: the scheduler has no workers (waited 30 s)") from None
         with client:
-            records = run_study(args.study, scenario, runs=args.runs, seed=args.seed,
-                                executor=client.get_executor(), progress=not args.quiet)
+            records = run_study(study.sample, scenario, runs=args.runs, seed=args.seed,
+                                executor=client.get_executor(), progress=not args.quiet,
+                                label=study.name)
         backend, workers = f"dask {args.dask}", None
     else:
         with local_executor(args.workers) as executor:
-            records = run_study(args.study, scenario, runs=args.runs, seed=args.seed,
-                                executor=executor, progress=not args.quiet)
+            records = run_study(study.sample, scenario, runs=args.runs, seed=args.seed,
+                                executor=executor, progress=not args.quiet, label=study.name)
         backend, workers = "local processes", args.workers
-    summary = write_study(args.out, args.study, records, runs=args.runs, seed=args.seed,
-                          backend=backend, workers=workers, wall_s=_time.perf_counter() - start)
+    summary = write_study(args.out, study.name, records, runs=args.runs, seed=args.seed,
+                          backend=backend, workers=workers, wall_s=_time.perf_counter() - start,
+                          report=study.report)
     _write_study_scenario(args.out, scenario)
     _print_summary({k: v for k, v in summary.items() if k != "configs"}, args.out)
     return 0 if summary["succeeded"] == args.runs else 1
@@ -432,10 +433,10 @@ def make_parser() -> argparse.ArgumentParser:
     emulate.set_defaults(run=_cmd_hw_emulate)
 
     montecarlo = commands.add_parser("montecarlo", help="a Monte Carlo study over many samples")
-    montecarlo.add_argument("study", choices=["ekf", "noise", "navigation"],
-                            help="ekf: fig. 11's configurations under random noise and odometry "
-                                 "errors; noise: the final error against the noise level; "
-                                 "navigation: random corridors, success and path length")
+    from mssr_drake.experiments.studies import STUDIES
+
+    montecarlo.add_argument("study", choices=list(STUDIES),
+                            help="; ".join(f"{s.name}: {s.description}" for s in STUDIES.values()))
     montecarlo.add_argument("--runs", type=_positive_int, default=20, help="how many samples")
     montecarlo.add_argument("--seed", type=int, default=0, help="the study's seed")
     montecarlo.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1,
@@ -486,7 +487,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(_join_negative_poses(list(sys.argv[1:] if argv is None else argv)))
     try:
         return args.run(args)
-    except (ScenarioError, UsageError, WorldError, MapError) as e:
+    except MssrError as e:           # every typed error of the package: one line
         print(f"mssr: error: {e}", file=sys.stderr)
         return 2
     except OSError as e:  # a result file that cannot be written, a disk that is full

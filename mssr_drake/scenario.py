@@ -8,6 +8,8 @@ every robot parameter the paper does not give is a documented assumption.
 
 Bad input is refused with :class:`ScenarioError`, whose one-line message names
 the offending key (``controller.k_v``), the scenario and the file.
+:func:`scenario_to_text` and :func:`scenario_from_text` carry a whole scenario as
+YAML (to a Monte Carlo worker, into a hardware recording, into a study's folder).
 """
 
 import dataclasses as dc
@@ -18,15 +20,17 @@ import typing
 from pathlib import Path
 
 import yaml
-from pydrake.common.yaml import yaml_load_typed
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
+
+from mssr_drake.errors import MssrError
 
 #: The scenario file that ships with the package.
 DEFAULT_SCENARIO_FILE = Path(__file__).resolve().parent.parent / "models" / "mssr.scenarios.yaml"
 DEFAULT_SCENARIO_NAME = "default"
 
 
-class ScenarioError(ValueError):
+class ScenarioError(MssrError, ValueError):
     """A scenario file, name or override that cannot be used, with the key named."""
 
 
@@ -333,6 +337,7 @@ class HardwareParams:
     lms_port: str = "/dev/ttyUSB0"
     lms_baud: int = 38400                 # raised to this after the start-up at 9600
     tilt_port: str = "/dev/ttyACM0"
+    tilt_baud: int = 115200               # (the Maestro's USB serial port ignores it)
     tilt_channel: int = 0
     tilt_centre_us: float = 1500.0        # the servo's pulse at 0° pitch
     tilt_us_per_degree: float = 10.0
@@ -344,6 +349,7 @@ class HardwareParams:
     compass_baud: int = 19200
     compass_theta_offset_deg: float = 90.0   # θ = this − the compass heading
     sonar_port: str = "/dev/ttyUSB3"
+    sonar_baud: int = 19200               # the USB-I2C adapter's
     sonar_addresses: list[int] = dc.field(default_factory=lambda: [0xE0, 0xE2, 0xE4, 0xE6, 0xE8])
     camera_port: str = "/dev/ttyUSB4"
     camera_baud: int = 19200
@@ -753,3 +759,18 @@ def validate_scanner(p: LaserScannerParams, *, where: str = "scanner") -> None:
         raise ScenarioError(f"{where}: scanner.sweep_frames must be >= 2")
     if not 0 <= p.reflector_level <= 7:
         raise ScenarioError(f"{where}: scanner.reflector_level must be within 0 … 7")
+
+
+# ---------------------------------------------------------------------------
+# (De)serialisation
+
+
+def scenario_to_text(scenario: Scenario) -> str:
+    """The whole scenario as YAML (every key, defaults included): what a Monte Carlo worker
+    is sent (pybind structs do not all pickle), and what a recording and a study keep."""
+    return yaml_dump_typed(scenario)
+
+
+def scenario_from_text(text: str) -> Scenario:
+    """The scenario :func:`scenario_to_text` wrote."""
+    return yaml_load_typed(schema=Scenario, data=text, defaults=Scenario())

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mssr_drake.errors import MssrError
 from mssr_drake.raycast import BOX, CYLINDER, HALFSPACE, SPHERE, Primitives
 
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
@@ -33,7 +34,7 @@ WORLDS_DIR = MODELS_DIR / "worlds"
 ROBOT_SDF = MODELS_DIR / "mssr_robot.sdf"
 
 
-class WorldError(ValueError):
+class WorldError(MssrError, ValueError):
     """A world file that cannot be used, with what and where."""
 
 
@@ -307,6 +308,21 @@ class RobotGeometry:
         origins = p + c * k[0].reshape(p.shape) + s * k[1].reshape(p.shape) \
             + k[2].reshape(p.shape)
         return tuple(origins), tuple(directions)
+
+    def laser_rays_W(self, base_poses, pitch, angles):
+        """World rays of beams at LMS ``angles`` and mount ``pitch`` on a base at
+        ``base_poses`` (..., 3) = (x, y, θ), all three broadcast together, as component
+        tuples ((ox, oy, oz), (dx, dy, dz)): beam a leaves the optical centre along
+        sin(a)·x_L − cos(a)·y_L (x_L ahead, y_L left)."""
+        poses = np.asarray(base_poses, float)
+        o_B, d_B = self.laser_rays_in_base(pitch, angles)
+        c, s = np.cos(poses[..., 2]), np.sin(poses[..., 2])
+        origins = (poses[..., 0] + c * o_B[0] - s * o_B[1],
+                   poses[..., 1] + s * o_B[0] + c * o_B[1],
+                   np.broadcast_to(o_B[2], np.broadcast(c, o_B[2]).shape))
+        directions = (c * d_B[0] - s * d_B[1], s * d_B[0] + c * d_B[1],
+                      np.broadcast_to(d_B[2], np.broadcast(c, d_B[2]).shape))
+        return origins, directions
 
     def _laser_ray_terms(self, angles):
         """The constant parts of :meth:`laser_rays_in_base`: K_m = R_BP M R_PL and

@@ -1,12 +1,12 @@
 import numpy as np
 import pytest
 
-from mssr_drake.analysis.closed_loop import poses_from_navigation_variables, simulate_batch
-from mssr_drake.navigation import MakeNavigation
+from mssr_drake.analysis.batch import poses_from_navigation_variables, simulate_batch
+from mssr_drake.diagram import MakeStation, build_closed_loop
+from mssr_drake.experiments.pose_control import simulate_pose_control
 from mssr_drake.scenario import load_scenario
-from mssr_drake.simulation import build_closed_loop, simulate_pose_control
-from mssr_drake.station import MakeStation
-from mssr_drake.systems.lyapunov import navigation_variables
+from mssr_drake.systems.navigation.builder import MakeNavigation
+from mssr_drake.systems.navigation.lyapunov_math import navigation_variables
 
 
 def _ports(system, kind):

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from mssr_drake.copying import CheapCopy, copy_value, freeze
-from mssr_drake.systems.ekf import EkfState
-from mssr_drake.systems.projection import OccupancyGrid, PointCloud
+from mssr_drake.messages import OccupancyGrid, PointCloud
+from mssr_drake.systems.navigation.ekf import EkfState
 
 
 def test_a_copy_is_deep_for_everything_that_can_change():
@@ -15,10 +15,10 @@ def test_a_copy_is_deep_for_everything_that_can_change():
     c = copy.deepcopy(s)
     c.x[0] = 1.0
     c.P[1, 1] = 5.0
-    c.counts["compass"][0] += 3
+    c.counts["compass"].accepted += 3
     c.last_seq["camera"] = 9
     c.last_used_at["camera"][2] = 7.0
-    assert s.x[0] == 0.0 and s.P[1, 1] == 1.0 and s.counts["compass"][0] == 0
+    assert s.x[0] == 0.0 and s.P[1, 1] == 1.0 and s.counts["compass"].accepted == 0
     assert s.last_seq["camera"] == -1 and s.last_used_at["camera"][2] == 1.0
     assert type(c) is EkfState and dict(c.__dict__).keys() == dict(s.__dict__).keys()
 

@@ -5,9 +5,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from mssr_drake.ekf_math import (RANGE_BIAS, STATE_SIZE, associate, bearing, chi2_gate,
-                                 gated_update, heading, odometry_predict, pose_back, predict,
-                                 range_bearing, wrap)
+from mssr_drake.systems.navigation.ekf_math import (RANGE_BIAS, STATE_SIZE, associate, bearing,
+                                                    chi2_gate, gated_update, heading,
+                                                    odometry_predict, pose_back, predict,
+                                                    range_bearing, wrap)
 
 finite = st.floats(-5, 5, allow_nan=False)
 

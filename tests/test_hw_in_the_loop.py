@@ -2,16 +2,12 @@
 the six emulators over pseudo-terminals driven by a simulated robot, in real time."""
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder, EventStatus
-from pydrake.systems.primitives import ConstantVectorSource
 
+from mssr_drake.diagram import build_closed_loop, make_simulator
 from mssr_drake.hw.emulators.robot import EmulatedRobot
-from mssr_drake.hw.run import add_hardware_loop
 from mssr_drake.hw.station import stop
+from mssr_drake.messages import REACHED, PlannerStatus, SafetyStatus
 from mssr_drake.scenario import load_scenario
-from mssr_drake.systems.planner import FAILED, REACHED
-
 
 SCENARIO = [
     "world: arch_corridor",        # a short run in it: 2 m up the corridor, before the gate
@@ -28,25 +24,14 @@ def test_navigation_reaches_the_goal_on_the_emulated_robot():
     with EmulatedRobot(load_scenario(scenario_text=SCENARIO)) as robot:
         ports = "hardware: {" + ", ".join(f"{k}: '{v}'" for k, v in robot.ports().items()) + "}"
         scenario = load_scenario(scenario_text=SCENARIO + [ports])
-        builder = DiagramBuilder()
-        station, navigation = add_hardware_loop(builder, scenario)
-        diagram = builder.Build()
-        simulator = Simulator(diagram)
-        simulator.set_target_realtime_rate(1.0)
-        status = navigation.GetOutputPort("planner_status")
-
-        def monitor(context):
-            code = int(status.Eval(navigation.GetMyContextFromRoot(context))[0])
-            if code in (REACHED, FAILED):
-                return EventStatus.ReachedTermination(diagram, "done")
-            return EventStatus.DidNothing()
-
-        simulator.set_monitor(monitor)
+        loop = build_closed_loop(scenario, hardware=True)    # the simulations' own builder
+        simulator = make_simulator(scenario, loop, realtime=True)   # ends at the goal
         try:
             simulator.AdvanceTo(25.0)
         finally:
-            stop(station)
-        code = int(status.Eval(navigation.GetMyContextFromRoot(simulator.get_context()))[0])
+            stop(loop.station)
+        status = loop.diagram.GetOutputPort("planner_status").Eval(simulator.get_context())
+        code = int(PlannerStatus(*status).code)
         pose = robot.pose.copy()
     assert code == REACHED, f"planner status {code} at t = {simulator.get_context().get_time()}"
     assert np.hypot(pose[0] - 0.0, pose[1] - 2.0) < 0.15        # the true pose, near the goal
@@ -89,20 +74,20 @@ def test_a_scanner_that_stops_stops_the_robot():
     with EmulatedRobot(load_scenario(scenario_text=far)) as robot:
         ports = "hardware: {" + ", ".join(f"{k}: '{v}'" for k, v in robot.ports().items()) + "}"
         scenario = load_scenario(scenario_text=far + [ports])
-        builder = DiagramBuilder()
-        station, navigation = add_hardware_loop(builder, scenario)
-        simulator = Simulator(builder.Build())
-        simulator.set_target_realtime_rate(1.0)
+        loop = build_closed_loop(scenario, hardware=True)
+        navigation = loop.navigation
+        simulator = make_simulator(scenario, loop, realtime=True)
         try:
             simulator.AdvanceTo(3.0)
             assert any(abs(r) > 0 for r in robot.base.rpm)          # driving
             robot.lms.streaming = False                             # the scanner goes quiet
             simulator.AdvanceTo(5.5)   # 0.5 s watchdog + 1 s ramp at 0.5 m/s² (+ margin)
             context = navigation.GetMyContextFromRoot(simulator.get_context())
-            assert navigation.GetOutputPort("safety_status").Eval(context)[2] == 1.0
+            safety = SafetyStatus(*navigation.GetOutputPort("safety_status").Eval(context))
+            assert safety.watchdog == 1.0
             assert robot.base.rpm == [0.0, 0.0]
         finally:
-            stop(station)
+            stop(loop.station)
 
 
 def test_killing_the_control_process_stops_the_base_and_leaves_a_readable_recording(tmp_path):
@@ -144,8 +129,6 @@ def test_killing_the_control_process_stops_the_base_and_leaves_a_readable_record
 def test_the_hardware_sweep_maps_what_the_simulated_one_does():
     """The tilt moves in step with the scans: a standing 3D sweep through the hardware
     station (on the emulated robot) gives the map the simulated station's sweep gives."""
-    from mssr_drake.simulation import build_closed_loop, make_simulator
-
     sweep = ["world: arch_corridor", "initial_pose: {x: 0.0, y: 0.0, theta_deg: 90.0}",
              "goal_pose: {x: 0.0, y: 0.0, theta_deg: 90.0}", "stop_at_goal: false",
              "scanner: {mode: sweep, field_of_view_deg: 180.0, range_noise_std: 0.0, "
@@ -160,21 +143,18 @@ def test_the_hardware_sweep_maps_what_the_simulated_one_does():
     with EmulatedRobot(simulated) as robot:
         ports = "hardware: {" + ", ".join(f"{k}: '{v}'" for k, v in robot.ports().items()) + "}"
         scenario = load_scenario(scenario_text=sweep + [ports])
-        builder = DiagramBuilder()
-        station, navigation = add_hardware_loop(builder, scenario)
-        goal = builder.AddSystem(ConstantVectorSource(scenario.goal_pose.to_vector()))
-        builder.Connect(goal.get_output_port(), navigation.GetInputPort("goal_pose"))
-        simulator = Simulator(builder.Build())
-        simulator.set_target_realtime_rate(1.0)
+        loop = build_closed_loop(scenario, hardware=True)      # the goal source included
+        navigation = loop.navigation
+        simulator = make_simulator(scenario, loop, realtime=True)
         try:
             simulator.AdvanceTo(10.5)
         finally:
-            stop(station)
+            stop(loop.station)
         nav_context = navigation.GetMyContextFromRoot(simulator.get_context())
         grid_hw = navigation.GetOutputPort("navigation_map").Eval(nav_context)
         cloud = navigation.GetOutputPort("point_cloud").Eval(nav_context)
     assert cloud.frames >= 70                                    # the sweep's frames came
-    from mssr_drake.systems.planner import dilate
+    from mssr_drake.systems.navigation.planner_math import dilate
 
     occ_sim, occ_hw = grid_sim.occupied(), grid_hw.occupied()
     assert occ_sim.sum() > 20 and occ_hw.sum() > 20

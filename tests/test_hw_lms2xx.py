@@ -4,8 +4,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mssr_drake.hw import lms2xx as lms
+from mssr_drake.lms import encode_ranges
 from mssr_drake.scenario import LaserScannerParams
-from mssr_drake.systems.scanner import encode_ranges
 
 
 def test_crc_vectors_of_devices_md():

@@ -70,8 +70,8 @@ def test_no_scanner_on_the_line_is_a_clear_error():
 def test_the_scanner_system_makes_laser_scans_like_the_simulated_one():
     from pydrake.systems.analysis import Simulator
 
+    from mssr_drake.lms import beam_angles
     from mssr_drake.scenario import LaserScannerParams
-    from mssr_drake.systems.scanner import beam_angles
 
     params = LaserScannerParams(field_of_view_deg=180.0, mode="sweep", sweep_start_time=0.0)
     with Lms2xxEmulator(scan_words=_words) as device:

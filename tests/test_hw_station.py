@@ -9,6 +9,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
+from mssr_drake.diagram import MakeStation
 from mssr_drake.hw import pixy
 from mssr_drake.hw.emulators.hmr3000 import Hmr3000Emulator
 from mssr_drake.hw.emulators.lms2xx import Lms2xxEmulator
@@ -17,9 +18,8 @@ from mssr_drake.hw.emulators.pixy import PixyEmulator
 from mssr_drake.hw.emulators.roboteq import RoboteqEmulator
 from mssr_drake.hw.emulators.srf08 import Srf08Emulator
 from mssr_drake.hw.station import stop
-from mssr_drake.navigation import MakeNavigation
 from mssr_drake.scenario import load_scenario
-from mssr_drake.station import MakeStation
+from mssr_drake.systems.navigation.builder import MakeNavigation
 
 
 @pytest.fixture

@@ -4,11 +4,12 @@ from hypothesis import given
 from hypothesis import strategies as st
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, InitializeAutoDiff
 
+from mssr_drake.numeric import sin_over_x, wrap_angle
 from mssr_drake.scenario import LyapunovControllerParams, RobotParams
-from mssr_drake.systems.lyapunov import (LyapunovPoseController, lyapunov_command,
-                                         navigation_variables, pose_control_step,
-                                         saturate_uniformly, sin_over_x, wheel_speed_command,
-                                         wrap_angle)
+from mssr_drake.systems.navigation.lyapunov import LyapunovPoseController
+from mssr_drake.systems.navigation.lyapunov_math import (lyapunov_command, navigation_variables,
+                                                         pose_control_step, saturate_uniformly,
+                                                         wheel_speed_command)
 
 CONTROLLER = LyapunovControllerParams()
 ROBOT = RobotParams()
@@ -173,21 +174,28 @@ def test_final_alignment_turns_in_place_inside_the_position_tolerance():
     assert pose_control_step([2.008, 2.0, 0.3], goal, 0.0, CONTROLLER, ROBOT, 1.0)["aligning"] == 0.0
 
 
-@given(st.lists(st.floats(-5, 5), min_size=3, max_size=3),
-       st.lists(st.floats(-5, 5), min_size=3, max_size=3),
+coordinate = st.one_of(st.floats(-5, 5), st.sampled_from([0.0, np.nan, np.inf, -np.inf]))
+
+
+@given(st.lists(coordinate, min_size=3, max_size=3), st.lists(coordinate, min_size=3, max_size=3),
        st.sampled_from([0.0, 1.0]), st.sampled_from([0.0, 1.0]), st.booleans(),
-       st.sampled_from([1e-3, 0.05, 0.5]))
-def test_the_scalar_step_is_the_vectorised_one(pose, goal, at_goal, aligning, align, tol):
-    """The LeafSystem's scalar hot path gives what pose_control_step gives, flag for flag."""
+       st.sampled_from([1e-3, 0.05, 0.5]), st.sampled_from(["corrected", "as_printed"]))
+def test_one_law_on_floats_arrays_and_autodiff(pose, goal, at_goal, aligning, align, tol, law):
+    """pose_control_step is written once: on Python floats (the LeafSystem's hot path), on
+    arrays (the batch analyses) and on AutoDiffXd (Linearize) it gives the same command,
+    flag for flag."""
     import dataclasses as dc
 
-    from mssr_drake.scenario import LyapunovControllerParams, RobotParams
-    from mssr_drake.systems.lyapunov import _pose_control_step_scalar, pose_control_step
+    from mssr_drake.numeric import ARRAY, AUTODIFF, FLOAT
 
     controller = dc.replace(LyapunovControllerParams(), final_alignment=align,
-                            position_tolerance=tol)
-    robot = RobotParams()
-    a = pose_control_step(np.array(pose), np.array(goal), at_goal, controller, robot, aligning)
-    b = _pose_control_step_scalar(pose, goal, at_goal, controller, robot, aligning)
+                            position_tolerance=tol, law=law)
+    a = pose_control_step(np.array(pose), np.array(goal), at_goal, controller, ROBOT, aligning,
+                          xp=ARRAY)
+    b = pose_control_step(pose, goal, at_goal, controller, ROBOT, aligning, xp=FLOAT)
+    c = pose_control_step([AutoDiffXd(v, np.ones(1)) for v in pose], goal, at_goal, controller,
+                          ROBOT, aligning, xp=AUTODIFF)
     for key in a:
         np.testing.assert_allclose(float(a[key]), b[key], rtol=1e-12, atol=1e-12, err_msg=key)
+        value = c[key].value() if isinstance(c[key], AutoDiffXd) else c[key]
+        np.testing.assert_allclose(value, b[key], rtol=1e-12, atol=1e-12, err_msg=key)

@@ -7,9 +7,12 @@ import pytest
 
 from mssr_drake.analysis import montecarlo
 from mssr_drake.analysis.montecarlo import (local_executor, mean_and_ci, nees_consistency,
-                                            run_study, sample_seeds, study)
+                                            run_study, sample_seeds)
 from mssr_drake.cli import main
+from mssr_drake.experiments.studies import STUDIES
 from mssr_drake.scenario import load_scenario
+
+EKF = STUDIES["ekf"].sample
 
 SHORT = ["simulation_duration: 3.0"]
 
@@ -30,7 +33,6 @@ def test_mean_and_confidence_interval():
     assert mean_and_ci([None, float("nan")])["n"] == 0
 
 
-@study("_test_flaky")
 def _flaky(scenario, seed):
     if seed % 2:
         raise RuntimeError(f"odd seed {seed}")
@@ -38,10 +40,10 @@ def _flaky(scenario, seed):
 
 
 def test_a_failing_sample_is_recorded_and_the_study_goes_on(monkeypatch):
-    # In-process (threads) so that this test's own study is known to the runner.
+    # In-process (threads), so that the scenario need not be read back.
     monkeypatch.setattr(montecarlo, "scenario_from_text", lambda text: None)
     with ThreadPoolExecutor(2) as executor:
-        records = run_study("_test_flaky", load_scenario(), runs=12, seed=3, executor=executor,
+        records = run_study(_flaky, load_scenario(), runs=12, seed=3, executor=executor,
                             progress=False)
     seeds = sample_seeds(3, 12)
     assert [r["seed"] for r in records] == seeds
@@ -65,13 +67,13 @@ def ekf_scenario():
 @pytest.fixture(scope="module")
 def local_two(ekf_scenario):
     with local_executor(2) as executor:
-        return run_study("ekf", ekf_scenario, runs=3, seed=11, executor=executor, progress=False)
+        return run_study(EKF, ekf_scenario, runs=3, seed=11, executor=executor, progress=False)
 
 
 def test_same_results_whatever_the_number_of_workers(ekf_scenario, local_two):
     assert all(r["error"] is None for r in local_two)
     with local_executor(1) as executor:
-        one = run_study("ekf", ekf_scenario, runs=3, seed=11, executor=executor, progress=False)
+        one = run_study(EKF, ekf_scenario, runs=3, seed=11, executor=executor, progress=False)
     assert _metrics(one) == _metrics(local_two)
     assert len({json.dumps(m, sort_keys=True) for _, m in _metrics(one)}) == 3  # samples differ
 
@@ -81,7 +83,7 @@ def test_same_results_on_a_dask_cluster(ekf_scenario, local_two):
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   host="127.0.0.1", dashboard_address=None) as cluster:
         with distributed.Client(cluster) as client:
-            on_dask = run_study("ekf", ekf_scenario, runs=3, seed=11,
+            on_dask = run_study(EKF, ekf_scenario, runs=3, seed=11,
                                 executor=client.get_executor(), progress=False)
     assert _metrics(on_dask) == _metrics(local_two)
 
@@ -103,7 +105,7 @@ def test_fused_filter_is_consistent():
     scenario = load_scenario(scenario_name="montecarlo_ekf",
                              scenario_text=["simulation_duration: 20.0"])
     with local_executor(2) as executor:
-        records = run_study("ekf", scenario, runs=6, seed=11, executor=executor, progress=False)
+        records = run_study(EKF, scenario, runs=6, seed=11, executor=executor, progress=False)
     r = nees_consistency(records, "odometry+compass+lrf+camera")
     assert r["samples"] == 6
     assert 2.4 < r["average_nees"] < 3.6, r["average_nees"]

@@ -5,14 +5,16 @@ import numpy as np
 import pytest
 
 from mssr_drake.cli import main
+from mssr_drake.messages import OccupancyGrid
 from mssr_drake.raycast import BOX, HALFSPACE, Primitives, surface_normals
 from mssr_drake.scenario import NavigationParams, RobotParams, SonarParams, load_scenario
-from mssr_drake.systems.planner import (astar, dilate, inflate, path_waypoints, plan_on_grid,
-                                        points_near_path, smooth_path)
-from mssr_drake.systems.potential_field import potential_field_command, sonar_point_W
-from mssr_drake.systems.projection import OccupancyGrid
-from mssr_drake.systems.safety import free_distance_ahead, limit_twist
-from mssr_drake.systems.sonar import cone_directions, obstacles_for_sonar, sonar_range
+from mssr_drake.systems.navigation.planner_math import (astar, dilate, inflate, path_waypoints,
+                                                        plan_on_grid, points_near_path,
+                                                        smooth_path)
+from mssr_drake.systems.navigation.potential_field_math import (potential_field_command,
+                                                                sonar_point_W)
+from mssr_drake.systems.navigation.safety_math import free_distance_ahead, limit_twist
+from mssr_drake.systems.station.sonar_math import cone_directions, obstacles_for_sonar, sonar_range
 
 
 def _box(center, half, yaw=0.0):

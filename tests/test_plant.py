@@ -5,9 +5,9 @@ from hypothesis import strategies as st
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.primitives import Linearize
 
+from mssr_drake.kinematics import clip_wheel_speeds, twist_to_wheel_speeds, wheel_speeds_to_twist
 from mssr_drake.scenario import RobotParams
-from mssr_drake.systems.plant import (DifferentialDrivePlant, clip_wheel_speeds,
-                                      twist_to_wheel_speeds, wheel_speeds_to_twist)
+from mssr_drake.systems.station.plant import DifferentialDrivePlant
 
 ROBOT = RobotParams()
 speeds = st.floats(-50, 50, allow_nan=False)
@@ -94,8 +94,9 @@ def test_the_compiled_plant_integrates_as_the_python_one():
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource
 
-    from mssr_drake.systems.plant import (CompiledDifferentialDrivePlant, DifferentialDrivePlant,
-                                          WheelGeometry)
+    from mssr_drake.kinematics import WheelGeometry
+    from mssr_drake.systems.station.plant import (CompiledDifferentialDrivePlant,
+                                                  DifferentialDrivePlant)
 
     robot = RobotParams()
     wheels = WheelGeometry(robot.wheel_radius * 1.01, robot.wheel_radius * 0.99,

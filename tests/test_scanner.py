@@ -6,11 +6,11 @@ from hypothesis import given
 from hypothesis import strategies as st
 from pydrake.systems.analysis import Simulator
 
+from mssr_drake.lms import (ABOVE_MAXIMUM, NO_ECHO, beam_angles, beam_time_offsets, decode_words,
+                            encode_ranges, frame_period, min_frame_period, sweep_pitch)
+from mssr_drake.messages import LaserScan
 from mssr_drake.scenario import LaserScannerParams, ScenarioError, load_scenario
-from mssr_drake.systems.scanner import (ABOVE_MAXIMUM, NO_ECHO, LaserScan, TiltingLaserScanner,
-                                        beam_angles, beam_time_offsets, decode_words,
-                                        encode_ranges, frame_period, min_frame_period,
-                                        sweep_pitch)
+from mssr_drake.systems.station.scanner import TiltingLaserScanner
 from mssr_drake.world import load_robot_geometry, load_world
 
 
@@ -131,11 +131,11 @@ def test_non_finite_pose_is_refused():
 
 def test_beam_poses_interpolated_in_the_pose_samples():
     """Headings interpolate the short way across ±π; times outside the samples hold the ends."""
-    from mssr_drake.systems.scanner import interpolate_pose_samples
+    from mssr_drake.numeric import interpolate_poses
 
     times = np.array([0.0, 0.005, 0.010])
     poses = np.array([[0.0, 0.0, 3.10], [0.01, 0.0, -3.13], [0.02, 0.0, -3.08]])
-    out = interpolate_pose_samples(np.array([-1.0, 0.0025, 0.0075, 1.0]), times, poses)
+    out = interpolate_poses(np.array([-1.0, 0.0025, 0.0075, 1.0]), times, poses)
     np.testing.assert_allclose(out[:, 0], [0.0, 0.005, 0.015, 0.02])
     expected = [3.10, 3.10 + (2 * np.pi - 6.23) / 2, 3.10 + (2 * np.pi - 6.23) + 0.025,
                 3.10 + (2 * np.pi - 6.23) + 0.05]
@@ -143,18 +143,22 @@ def test_beam_poses_interpolated_in_the_pose_samples():
                                - np.pi, 0.0, atol=1e-12)
 
 
-def test_one_pose_interpolated_in_scalars_equals_the_vectorised_ones():
-    from mssr_drake.systems.scanner import interpolate_pose_sample, interpolate_pose_samples
+def test_one_pose_interpolated_at_a_float_time_is_the_one_in_an_array_of_times():
+    """One implementation for both: a float time gives exactly what the same time gives in
+    an array; between two samples the heading moves the short way from the earlier."""
+    from mssr_drake.numeric import interpolate_poses
 
     rng = np.random.default_rng(5)
     times = np.cumsum(rng.uniform(0.01, 0.05, 12))
     poses = np.column_stack([rng.normal(size=12), rng.normal(size=12),
                              np.cumsum(rng.uniform(-1.5, 1.5, 12)) + 3.0])  # across ±π
-    samples = np.column_stack([times, poses])
-    for t in np.concatenate([rng.uniform(times[0] - 0.1, times[-1] + 0.1, 200), times]):
-        expected = interpolate_pose_samples(np.array([t]), times, poses)[0]
-        got = np.array(interpolate_pose_sample(float(t), samples))
-        np.testing.assert_allclose(got[:2], expected[:2], atol=1e-12)
-        turn = got[2] - expected[2]            # the same heading, up to whole turns
-        assert abs(turn - 2 * math.pi * round(turn / (2 * math.pi))) < 1e-9
+    ts = np.concatenate([rng.uniform(times[0] - 0.1, times[-1] + 0.1, 200), times])
+    batch = interpolate_poses(ts, times, poses)
+    for t, expected in zip(ts, batch):
+        got = interpolate_poses(float(t), times, poses)
+        np.testing.assert_array_equal(got, expected)
+        k = int(np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2))
+        turn = math.remainder(poses[k + 1, 2] - poses[k, 2], 2 * math.pi)
+        u = min(max((t - times[k]) / (times[k + 1] - times[k]), 0.0), 1.0)
+        assert got[2] == pytest.approx(poses[k, 2] + u * turn, abs=1e-12)
 

@@ -7,8 +7,9 @@ from pydrake.systems.analysis import Simulator
 
 from mssr_drake.cli import main
 from mssr_drake.scenario import CompassParams, EncoderParams
-from mssr_drake.systems.sensors import (Compass, WheelEncoders, cluster_reflector_returns,
-                                        encoder_ticks, magnetic_deflection)
+from mssr_drake.systems.navigation.landmarks_math import cluster_reflector_returns
+from mssr_drake.systems.station.sensors import Compass, WheelEncoders
+from mssr_drake.systems.station.sensors_math import encoder_ticks, magnetic_deflection
 
 
 def test_encoder_quantisation_and_speed():
@@ -100,7 +101,7 @@ def test_fig11_fusion_learns_the_systematic_errors(fig11):
 def test_a_correction_moves_the_past_estimate_too():
     """A measurement of the past is predicted from the current estimate moved back by the
     odometry since: a correction just made counts (none is applied twice)."""
-    from mssr_drake.systems.ekf import EkfState
+    from mssr_drake.systems.navigation.ekf import EkfState
 
     s = EkfState(x=np.array([1.0, 0.0, 0.0, 0, 0, 0, 0]), P=np.eye(7), time_valid=0.04,
                  odometry=np.array([1.0, 0.0, 0.0]),
@@ -116,9 +117,9 @@ def test_a_correction_moves_the_past_estimate_too():
 
 
 def test_ekf_rejects_non_finite_and_outlier_measurements():
+    from mssr_drake.messages import Measurement
     from mssr_drake.scenario import EkfParams, RobotParams
-    from mssr_drake.systems.ekf import Ekf
-    from mssr_drake.systems.sensors import Measurement
+    from mssr_drake.systems.navigation.ekf import CorrectionCounts, Ekf
 
     ekf = Ekf(params=EkfParams(enabled=True), robot=RobotParams(), period=0.02, x0=[0, 0, 0])
     context = ekf.CreateDefaultContext()
@@ -127,7 +128,8 @@ def test_ekf_rejects_non_finite_and_outlier_measurements():
         seq=0, time=0.0, values=np.array([[np.nan], [0.01], [2.0]]), ids=np.array([-1, -1, -1])))
     Simulator(ekf, context).AdvanceTo(0.05)
     state = ekf.GetOutputPort("state").Eval(context)
-    assert state.counts["compass"] == [1, 1, 1, 0]    # accepted, gated out, not finite, skipped
+    assert state.counts["compass"] == CorrectionCounts(accepted=1, rejected=1, invalid=1,
+                                                       skipped=0)     # gated out; not finite
     P = state.P
     assert np.array_equal(P, P.T) and np.linalg.eigvalsh(P).min() > 0
 
@@ -155,9 +157,9 @@ def test_reflector_clusters_of_a_tilted_scanner():
 
 
 def test_ekf_coasts_on_missing_odometry_and_counts_skipped_readings():
+    from mssr_drake.messages import Measurement
     from mssr_drake.scenario import EkfParams, RobotParams
-    from mssr_drake.systems.ekf import Ekf
-    from mssr_drake.systems.sensors import Measurement
+    from mssr_drake.systems.navigation.ekf import Ekf
 
     ekf = Ekf(params=EkfParams(enabled=True), robot=RobotParams(), period=0.02, x0=[0, 0, 0])
     context = ekf.CreateDefaultContext()
@@ -174,9 +176,9 @@ def test_ekf_coasts_on_missing_odometry_and_counts_skipped_readings():
 
 def test_landmarks_at_rest_are_used_once():
     """The same view again, without motion, is skipped and counted (its errors repeat)."""
+    from mssr_drake.messages import Measurement
     from mssr_drake.scenario import EkfParams, RobotParams
-    from mssr_drake.systems.ekf import Ekf
-    from mssr_drake.systems.sensors import Measurement
+    from mssr_drake.systems.navigation.ekf import Ekf
 
     ekf = Ekf(params=EkfParams(enabled=True), robot=RobotParams(), period=0.02, x0=[0, 0, 0],
               reflectors=[(3.0, 0.0)], laser_offset=(0.23, 0.0))
@@ -188,4 +190,4 @@ def test_landmarks_at_rest_are_used_once():
             seq=seq, time=context.get_time(), values=np.array([[2.77, 0.0]]), ids=np.array([-1])))
         simulator.AdvanceTo(context.get_time() + 0.02)
     counts = ekf.GetOutputPort("state").Eval(context).counts["laser_landmarks"]
-    assert counts[0] == 1 and counts[3] == 3
+    assert counts.accepted == 1 and counts.skipped == 3

@@ -8,7 +8,7 @@ from mssr_drake.analysis.stability import (convergence_study, linearization_at_g
                                            noise_robustness, printed_law_counterexample,
                                            saturation_check, symbolic_lyapunov_residual,
                                            symbolic_saturation_residual)
-from mssr_drake.systems.lyapunov import lyapunov_command, lyapunov_derivative
+from mssr_drake.systems.navigation.lyapunov_math import lyapunov_command, lyapunov_derivative
 
 
 def test_a_symbolic_proof_vdot_is_minus_kv_rho2_cos2_minus_kalpha_alpha2():

@@ -2,7 +2,8 @@
 
 import numpy as np
 
-from mssr_drake.systems.lyapunov import lyapunov_function, navigation_variables, wrap_angle
+from mssr_drake.numeric import wrap_angle
+from mssr_drake.systems.navigation.lyapunov_math import lyapunov_function, navigation_variables
 
 #: A pose-control run has reached its goal when it ends this close to it
 #: (the fig. 12 acceptance: 1 cm and 1°).

@@ -1,7 +1,8 @@
 """The Monte Carlo engine: one Drake simulation per sample, in worker processes.
 
-A study is a pure function ``sample(scenario, seed) -> {configuration: {metric: value}}``
-and a reduction. Every sample's seed is drawn from the study's seed by numpy's
+A study is a pure, module-level function ``sample(scenario, seed) -> {configuration:
+{metric: value}}`` (the studies are :mod:`mssr_drake.experiments.studies`) and the
+reductions here (mean and confidence interval, the NEES consistency test). Every sample's seed is drawn from the study's seed by numpy's
 ``SeedSequence``, so a study's results are a function of (scenario, runs,
 seed) only — whatever the number of workers or the backend — and any sample
 can be rerun alone from the seed in its row of ``samples.csv``.
@@ -26,17 +27,8 @@ from statistics import NormalDist
 
 import numpy as np
 
-from mssr_drake.results import save_figure, write_bytes_atomic, write_csv, write_json
-
-STUDIES = {}
-
-
-def study(name):
-    """Registers a study: a module-level function ``(scenario, seed) -> dict``."""
-    def register(fn):
-        STUDIES[name] = fn
-        return fn
-    return register
+from mssr_drake.results import save_figure, write_bytes_atomic, write_json
+from mssr_drake.scenario import scenario_from_text, scenario_to_text
 
 
 def sample_seeds(seed: int, runs: int) -> list[int]:
@@ -44,28 +36,12 @@ def sample_seeds(seed: int, runs: int) -> list[int]:
     return [int(s.generate_state(1, np.uint32)[0]) for s in np.random.SeedSequence(seed).spawn(runs)]
 
 
-def scenario_to_text(scenario) -> str:
-    """The scenario as YAML, for the trip to a worker (pybind structs do not all pickle)."""
-    from pydrake.common.yaml import yaml_dump_typed
-
-    return yaml_dump_typed(scenario)
-
-
-def scenario_from_text(text: str):
-    from pydrake.common.yaml import yaml_load_typed
-
-    from mssr_drake.scenario import Scenario
-
-    return yaml_load_typed(schema=Scenario, data=text, defaults=Scenario())
-
-
-def run_sample(study_name: str, scenario_text: str, index: int, seed: int) -> dict:
-    """One sample in a worker: its metrics per configuration, or its error."""
-    import mssr_drake.analysis.studies  # noqa: F401  (registers the studies in the worker)
-
+def run_sample(sample, scenario_text: str, index: int, seed: int) -> dict:
+    """One sample in a worker: ``sample(scenario, seed)``'s metrics per configuration, or its
+    error. (``sample`` travels to the worker by name: a module-level function.)"""
     start = time.perf_counter()
     try:
-        metrics = STUDIES[study_name](scenario_from_text(scenario_text), seed)
+        metrics = sample(scenario_from_text(scenario_text), seed)
         return {"index": index, "seed": seed, "metrics": metrics, "error": None,
                 "wall_s": time.perf_counter() - start}
     except Exception as e:  # recorded, and the study goes on
@@ -102,17 +78,16 @@ def local_executor(workers: int) -> Executor:
     return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
 
 
-def run_study(study_name: str, scenario, *, runs: int, seed: int, executor: Executor,
-              progress: bool = True) -> list[dict]:
-    """Runs ``runs`` samples on ``executor``; returns their records in index order."""
-    import mssr_drake.analysis.studies  # noqa: F401  (registers the studies)
-
-    if study_name not in STUDIES:
-        raise ValueError(f"unknown study {study_name!r} (known: {', '.join(sorted(STUDIES))})")
+def run_study(sample, scenario, *, runs: int, seed: int, executor: Executor,
+              progress: bool = True, label: str | None = None) -> list[dict]:
+    """Runs ``runs`` samples of ``sample`` (a module-level function ``(scenario, seed) ->
+    dict``) on ``executor``; returns their records in index order. ``label`` names the
+    study on the progress bar."""
     seeds = sample_seeds(seed, runs)
     text = scenario_to_text(scenario)
-    bar = ProgressBar(runs, label=f"montecarlo {study_name}") if progress else None
-    futures = {executor.submit(run_sample, study_name, text, i, s): (i, s)
+    label = label or getattr(sample, "__name__", "study")
+    bar = ProgressBar(runs, label=f"montecarlo {label}") if progress else None
+    futures = {executor.submit(run_sample, sample, text, i, s): (i, s)
                for i, s in enumerate(seeds)}
     records = []
     for future in as_completed(futures):
@@ -233,10 +208,9 @@ def nees_consistency(records: list[dict], config: str, *, dim: int = 3) -> dict 
 
 
 def write_study(out: Path, study_name: str, records: list[dict], *, runs: int, seed: int,
-                backend: str, workers, wall_s: float) -> dict:
-    """samples.csv, summary.json and the plots of a finished study."""
-    from mssr_drake.plotting import plt
-
+                backend: str, workers, wall_s: float, report=None) -> dict:
+    """samples.csv, summary.json and distributions.png of a finished study; ``report(out,
+    records, summary)``, if given, adds the study's own figures (their paths) and keys."""
     out.mkdir(parents=True, exist_ok=True)
     write_samples_csv(out / "samples.csv", records)
     failures = [{"index": r["index"], "seed": r["seed"], "error": r["error"]}
@@ -248,45 +222,8 @@ def write_study(out: Path, study_name: str, records: list[dict], *, runs: int, s
                "configs": summarize(records)}
     figures = [plot_distributions(records, out / "distributions.png",
                                   title=f"mssr montecarlo {study_name}: {runs} samples")]
-    if study_name == "ekf":
-        consistency = nees_consistency(records, "odometry+compass+lrf+camera")
-        if consistency:
-            series = consistency.pop("anees_series")
-            summary["consistency"] = consistency
-            lo, hi = consistency["band95"]
-            write_csv(out / "nees.csv", {"step": np.arange(len(series)), "average_nees": series,
-                                         "band95_low": np.full(len(series), lo),
-                                         "band95_high": np.full(len(series), hi)})
-            fig, ax = plt.subplots(figsize=(9, 4))
-            ax.plot(np.arange(len(series)), series, label="average NEES")
-            for bound in consistency["band95"]:
-                ax.axhline(bound, color="k", ls="--", lw=1)
-            ax.set_xlabel("logged estimate (one per log period)")
-            ax.set_ylabel("NEES (3 dof)")
-            ax.set_title(f"Fused EKF consistency over {consistency['samples']} samples "
-                         f"(95% band dashed)")
-            ax.legend()
-            figures.append(save_figure(fig, out / "nees.png"))
-    if study_name == "noise":
-        fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-        for feed, style in (("raw", "o-"), ("ekf", "s-")):
-            names = sorted((c for c in summary["configs"] if c.startswith(feed + "@")),
-                           key=lambda c: float(c.split("@")[1]))
-            levels = [float(c.split("@")[1]) for c in names]
-            for ax, metric in zip(axes, ("final_position_error_m", "final_heading_error_deg")):
-                stats = [summary["configs"][c][metric] for c in names]
-                means = np.array([st["mean"] for st in stats], float)
-                half = np.array([(st["ci95"][1] - st["mean"]) if st["ci95"][1] is not None
-                                 else 0.0 for st in stats], float)
-                ax.errorbar(levels, means, yerr=half, fmt=style, capsize=3,
-                            label=("fed the raw pose" if feed == "raw"
-                                   else "fed the EKF estimate") + " (mean, 95% CI)")
-                ax.set_xlabel("noise level ε")
-                ax.set_ylabel(metric)
-                ax.grid(True, alpha=0.3)
-        axes[0].legend()
-        fig.suptitle("The controller's final error against the measurement noise (fig. 10)")
-        figures.append(save_figure(fig, out / "noise_vs_error.png"))
+    if report is not None:
+        figures += report(out, records, summary)
     summary["figures"] = [p.name for p in figures]
     write_json(out / "summary.json", summary)
     return summary

@@ -23,13 +23,13 @@ from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.primitives import Linearize
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from mssr_drake.analysis.closed_loop import poses_from_navigation_variables, simulate_batch
-from mssr_drake.analysis.metrics import (REACHED_HEADING_DEG, REACHED_POSITION_M,
-                                         largest_increase, lyapunov_tolerance)
+from mssr_drake.analysis.batch import poses_from_navigation_variables, simulate_batch
+from mssr_drake.analysis.metrics import (REACHED_HEADING_DEG, REACHED_POSITION_M, largest_increase,
+                                         lyapunov_tolerance)
 from mssr_drake.scenario import LyapunovControllerParams, Scenario
-from mssr_drake.systems.lyapunov import (lyapunov_command, lyapunov_derivative,
-                                         navigation_dynamics, saturate_uniformly,
-                                         wheel_speed_command)
+from mssr_drake.systems.navigation.lyapunov_math import (lyapunov_command, lyapunov_derivative,
+                                                         navigation_dynamics, saturate_uniformly,
+                                                         wheel_speed_command)
 
 # ---------------------------------------------------------------------------
 # a–c: V̇ along eq. 19, symbolically and sampled
@@ -301,8 +301,9 @@ def sampled_data_linearization(scenario: Scenario, *, rho: float = 1e-6) -> dict
     """
     from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, InitializeAutoDiff
 
-    from mssr_drake.systems.lyapunov import LyapunovPoseController, navigation_variables
-    from mssr_drake.systems.plant import DifferentialDrivePlant
+    from mssr_drake.systems.navigation.lyapunov import LyapunovPoseController
+    from mssr_drake.systems.navigation.lyapunov_math import navigation_variables
+    from mssr_drake.systems.station.plant import DifferentialDrivePlant
 
     params = copy.deepcopy(scenario.controller)
     params.law = "corrected"
@@ -330,7 +331,7 @@ def sampled_data_linearization(scenario: Scenario, *, rho: float = 1e-6) -> dict
         p_context.SetContinuousState(x)
         return plant.EvalTimeDerivatives(p_context).CopyToVector()
 
-    from mssr_drake.analysis.closed_loop import rk3_step
+    from mssr_drake.analysis.batch import rk3_step
 
     for _ in range(substeps):
         pose = rk3_step(f, pose, h)

@@ -7,7 +7,7 @@ import numpy as np
 from mssr_drake.plotting import plt
 from mssr_drake.results import save_figure
 from mssr_drake.scenario import LyapunovControllerParams
-from mssr_drake.systems.lyapunov import lyapunov_command, lyapunov_derivative
+from mssr_drake.systems.navigation.lyapunov_math import lyapunov_command, lyapunov_derivative
 
 
 def plot_lyapunov_trajectories(corrected: dict, printed: dict, path: Path) -> Path:

@@ -8,16 +8,17 @@ the encoders, see :class:`~mssr_drake.systems.ekf.Ekf`).
 """
 
 import copy
+import dataclasses as dc
 from pathlib import Path
 
 import numpy as np
 
+from mssr_drake.diagram import build_closed_loop, make_simulator
+from mssr_drake.numeric import rmse, wrap_angle
 from mssr_drake.plotting import plt
 from mssr_drake.raycast import BOX, CYLINDER, SPHERE
 from mssr_drake.results import save_figure, write_csv, write_json
 from mssr_drake.scenario import EkfParams, Scenario, load_scenario
-from mssr_drake.simulation import build_closed_loop, make_simulator
-from mssr_drake.systems.lyapunov import wrap_angle
 from mssr_drake.world import World, load_world, resolve_world_path
 
 #: The configurations of fig. 11, from odometry alone to the full fusion.
@@ -89,7 +90,7 @@ SYSTEMATIC_ERRORS = ("right_wheel_radius_error", "left_wheel_radius_error", "whe
 def systematic_errors(scenario: Scenario, state) -> dict:
     """The run's systematic errors: the simulated ones, the EKF's final estimate of each and
     its standard deviation."""
-    from mssr_drake.station import scanner_systematic_bias
+    from mssr_drake.systems.station.builder import scanner_systematic_bias
 
     e = scenario.sensors.encoders
     true = (e.right_wheel_radius_error, e.left_wheel_radius_error, e.wheel_base_error,
@@ -135,6 +136,17 @@ def errors_against_truth(t, truth, estimate, period):
     return tv, position, heading
 
 
+def estimate_errors(t, truth, estimate, period) -> dict:
+    """The figures of merit of one filter's logged estimates against the truth at their
+    times (:func:`errors_against_truth`): the position and heading RMSE, the final and the
+    largest position error."""
+    _, position, heading = errors_against_truth(t, truth, estimate, period)
+    return {"rmse_position_m": rmse(position),
+            "rmse_heading_deg": float(np.degrees(rmse(heading))),
+            "final_position_error_m": float(position[-1]),
+            "max_position_error_m": float(position.max())}
+
+
 def draw_world_top(ax, world: World, *, zones=True):
     """The world's primitives seen from above (the floor left out)."""
     from matplotlib.patches import Circle, Polygon
@@ -167,20 +179,13 @@ def run_fig11(out: str | Path, *, scenario_file=None, overrides=()) -> dict:
     configs, columns = {}, {"t": run["t"], "x": run["truth"][:, 0], "y": run["truth"][:, 1],
                             "theta": run["truth"][:, 2]}
     for name, est in run["estimates"].items():
-        _, position, heading = errors_against_truth(run["t"], run["truth"], est, period)
         state = run["states"][name]
         configs[name] = {
-            "rmse_position_m": float(np.sqrt(np.mean(position**2))),
-            "rmse_heading_deg": float(np.degrees(np.sqrt(np.mean(heading**2)))),
-            "final_position_error_m": float(position[-1]),
-            "max_position_error_m": float(position.max()),
-            "corrections": {sensor: {"accepted": c[0], "rejected": c[1], "invalid": c[2],
-                                     "skipped": c[3]}
-                            for sensor, c in state.counts.items()},
+            **estimate_errors(run["t"], run["truth"], est, period),
+            "corrections": {sensor: dc.asdict(c) for sensor, c in state.counts.items()},
             "odometry_invalid": state.odometry_invalid,
-            "mean_nis": {sensor: (state.nis_sum[sensor] / state.counts[sensor][0]
-                                  if state.counts[sensor][0] else None)
-                         for sensor in state.counts},
+            "mean_nis": {sensor: (state.nis_sum[sensor] / c.accepted if c.accepted else None)
+                         for sensor, c in state.counts.items()},
         }
         key = name.replace("+", "_")
         columns.update({f"{key}_x": est[:, 0], f"{key}_y": est[:, 1], f"{key}_theta": est[:, 2]})

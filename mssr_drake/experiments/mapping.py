@@ -12,12 +12,13 @@ from pathlib import Path
 
 import numpy as np
 
-from mssr_drake.plotting import draw_pose, plt
+from mssr_drake.diagram import build_closed_loop, make_simulator
+from mssr_drake.lms import frame_period
+from mssr_drake.maps import save_map
+from mssr_drake.messages import OccupancyGrid, PointCloud
+from mssr_drake.plotting import draw_pose, plt, save_map_png
 from mssr_drake.results import save_figure, write_bytes_atomic, write_json
 from mssr_drake.scenario import Scenario, ScenarioError, load_scenario
-from mssr_drake.simulation import build_closed_loop, make_simulator
-from mssr_drake.systems.projection import (OccupancyGrid, PointCloud, save_map, save_map_png)
-from mssr_drake.systems.scanner import frame_period
 from mssr_drake.viz import sweep_replay_html
 from mssr_drake.world import World, load_world, resolve_world_path, robot_collisions
 

@@ -22,13 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
-from mssr_drake.navigation import initial_grid
-from mssr_drake.plotting import draw_pose, plt
+from mssr_drake.diagram import build_closed_loop, make_simulator
+from mssr_drake.messages import FAILED, REACHED, STATUS_NAMES
+from mssr_drake.plotting import draw_map, draw_pose, plt
 from mssr_drake.results import save_figure, write_csv, write_json
 from mssr_drake.scenario import Scenario, ScenarioError, load_scenario
-from mssr_drake.simulation import build_closed_loop, make_simulator
-from mssr_drake.systems.planner import FAILED, REACHED, STATUS_NAMES, PlanningError
-from mssr_drake.systems.projection import draw_map
+from mssr_drake.systems.navigation.builder import initial_grid
+from mssr_drake.systems.navigation.planner_math import PlanningError
 from mssr_drake.world import ClearanceChecker, load_world, resolve_world_path, robot_collisions
 
 #: fig. 13's runs and their scenario names in models/mssr.scenarios.yaml.

@@ -1,26 +1,83 @@
-"""One pose-control run as a result folder, and the fig. 12 experiment (§6).
+"""Pose control (§5–6): one run of the closed loop, as signals and as a result folder, and
+the fig. 12 experiment.
 
+``simulate_pose_control(scenario)`` runs the closed loop until the goal or the
+duration and returns its logged signals (a :class:`RunLog`); the metrics of a run
+are pure functions of those (:mod:`mssr_drake.analysis.metrics`).
 ``run_pose_control(scenario, out)`` writes ``log.csv`` and ``summary.json``;
 ``run_fig12(out)`` runs the paper's three goals and draws fig. 12.
 """
 
+import dataclasses as dc
 import math
 from pathlib import Path
 
 import numpy as np
 
-from mssr_drake.analysis.metrics import (REACHED_HEADING_DEG, REACHED_POSITION_M,
-                                         final_pose_error, largest_increase, lyapunov_along,
-                                         lyapunov_tolerance, path_length)
+from mssr_drake.analysis.metrics import (REACHED_HEADING_DEG, REACHED_POSITION_M, final_pose_error,
+                                         largest_increase, lyapunov_along, lyapunov_tolerance)
+from mssr_drake.diagram import LOGGED_SIGNALS, build_closed_loop, make_simulator
+from mssr_drake.messages import ControllerStatus
+from mssr_drake.numeric import path_length
 from mssr_drake.plotting import draw_pose, plt
 from mssr_drake.results import save_figure, write_csv, write_json
 from mssr_drake.scenario import Scenario, ScenarioError, load_scenario
-from mssr_drake.simulation import RunLog, simulate_pose_control
-from mssr_drake.systems.lyapunov import navigation_variables
+from mssr_drake.systems.navigation.lyapunov_math import navigation_variables
 
 #: §6, fig. 12: from (0, 0, 0) to (2, 2, 30°), (2, 2, 60°) and (2, 2, 90°);
 #: the scenarios of that name in models/mssr.scenarios.yaml.
 FIG12_SCENARIOS = ("fig12_30", "fig12_60", "fig12_90")
+
+
+@dc.dataclass
+class RunLog:
+    """The logged signals of one run, sampled every ``scenario.log_period``.
+
+    The last row is the state at the end of the simulation (which a stop at
+    the goal may put between two log periods).
+    """
+
+    t: np.ndarray
+    columns: dict  # name -> (N,) array, the names of LOGGED_SIGNALS
+    end_time: float = 0.0
+    # The time of the controller update that first found the goal reached
+    # (and it stayed reached until the end), or None.
+    time_to_goal: float | None = None
+
+    def __getitem__(self, name):
+        return self.columns[name]
+
+    def pose(self) -> np.ndarray:
+        return np.stack([self.columns["x"], self.columns["y"], self.columns["theta"]], axis=-1)
+
+
+def simulate_pose_control(scenario: Scenario, *, goal=None, initial_pose=None) -> RunLog:
+    """Runs the closed loop until the goal is reached or the duration ends."""
+    loop = build_closed_loop(scenario, goal=goal)
+    simulator = make_simulator(scenario, loop, initial_pose)
+    simulator.AdvanceTo(scenario.simulation_duration)
+    context = simulator.get_context()
+    end_time = context.get_time()
+    first_log = loop.loggers["ground_truth.pose"].FindLog(context)
+    if first_log.num_samples() == 0 or first_log.sample_times()[-1] < end_time:
+        # Log the final state too: a stop at the goal falls between log samples.
+        for logger in loop.loggers.values():
+            logger.ForcedPublish(logger.GetMyContextFromRoot(context))
+    columns = {}
+    t = None
+    for name, names in LOGGED_SIGNALS.items():
+        if name not in loop.loggers:
+            continue
+        log = loop.loggers[name].FindLog(context)
+        t = log.sample_times() if t is None else t
+        data = log.data()
+        for row, column in zip(data, names):
+            columns[column] = row.copy()
+    status = ControllerStatus(*loop.diagram.GetOutputPort("controller_status").Eval(context))
+    time_to_goal = (float(status.time_goal_reached)
+                    if status.at_goal > 0.5 and np.isfinite(status.time_goal_reached) else None)
+    return RunLog(t=t.copy(), columns=columns, end_time=end_time, time_to_goal=time_to_goal)
+
 
 def summarize_run(scenario: Scenario, log: RunLog, *, name: str) -> dict:
     """The figures of merit of one pose-control run."""

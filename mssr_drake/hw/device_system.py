@@ -6,7 +6,7 @@ import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from mssr_drake.systems.sensors import Measurement
+from mssr_drake.messages import Measurement
 
 
 class MeasurementDevice(LeafSystem):

@@ -11,11 +11,13 @@ import math
 
 import numpy as np
 
+from mssr_drake.errors import MssrError
 from mssr_drake.hw.device_system import MeasurementDevice
 from mssr_drake.hw.lines import LineStream
+from mssr_drake.hw.probe import DeviceProbe, ProbeSession
 
 
-class NmeaError(ValueError):
+class NmeaError(MssrError, ValueError):
     """A line that is not a valid NMEA sentence of the HMR3000."""
 
 
@@ -161,3 +163,16 @@ class Hmr3000Compass(MeasurementDevice):
             return None
         theta = math.remainder(math.radians(self.offset - good[-1].heading_deg), 2 * math.pi)
         return np.array([[theta]]), np.array([-1])
+
+
+# --- mssr hw probe
+
+def _probe(link, now) -> ProbeSession:
+    driver = Hmr3000Driver(link)
+    return ProbeSession(
+        poll=lambda: [{"t": now(), "heading_deg": r.heading_deg, "pitch_deg": r.pitch_deg,
+                       "roll_deg": r.roll_deg, "alarm": float(r.alarm)} for r in driver.poll()],
+        summary=lambda: {"bad_sentences": driver.stream.errors})
+
+
+PROBE = DeviceProbe("compass", baud=lambda hw: hw.compass_baud, open=_probe)

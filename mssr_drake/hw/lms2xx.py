@@ -17,9 +17,11 @@ import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from mssr_drake.systems.scanner import (ABOVE_MAXIMUM, FLAG_SHIFT, RANGE_MASK, LaserScan,
-                                        beam_angles, beam_time_offsets, decode_words,
-                                        sweep_pitch)
+from mssr_drake.errors import MssrError
+from mssr_drake.hw.probe import DeviceProbe, ProbeSession
+from mssr_drake.lms import (ABOVE_MAXIMUM, FLAG_SHIFT, RANGE_MASK, beam_angles, beam_time_offsets,
+                            decode_words, sweep_pitch)
+from mssr_drake.messages import LaserScan
 
 STX, ACK, NAK = 0x02, 0x06, 0x15
 HOST_ADDRESS = 0x00
@@ -37,7 +39,7 @@ VARIANTS = {(180, 100): 181, (180, 50): 361, (100, 100): 101, (100, 50): 201, (1
 UNIT_CM, UNIT_MM = 0, 1
 
 
-class LmsProtocolError(ValueError):
+class LmsProtocolError(MssrError, ValueError):
     """Bytes that are not a valid LMS 2xx telegram, or values a telegram cannot carry."""
 
 
@@ -495,3 +497,29 @@ class Lms2xxScanner(LeafSystem):
                          words=values.words.copy(), ranges=ranges,
                          reflector=level.astype(np.uint8))
         state.get_mutable_abstract_state(int(self._scan)).set_value(scan)
+
+
+# --- mssr hw probe
+
+def _probe(link, now) -> ProbeSession:
+    driver = Lms2xxDriver(link)
+    driver.start()
+    scans = []
+
+    def poll():
+        rows = [{"t": now(), **{f"range_{j}": r for j, r in enumerate(s.ranges_m())}}
+                for s in driver.poll()]
+        scans.extend(rows[:1])
+        return rows
+
+    return ProbeSession(
+        poll=poll, close=driver.stop,
+        summary=lambda: {"type": driver.type_string,
+                         "values_per_scan": len(scans[0]) - 1 if scans else 0,
+                         "stream": vars(driver.stream.counters)})
+
+
+#: The rate the LMS 2xx starts at after power-on; the start-up raises it (DEVICES.md).
+STARTUP_BAUD = 9600
+
+PROBE = DeviceProbe("lms", baud=lambda hw: STARTUP_BAUD, open=_probe)

@@ -7,16 +7,19 @@ pitch maps linearly onto the servo's pulse (:class:`ServoCalibration`).
 
 import dataclasses as dc
 import math
+import time
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from mssr_drake.errors import MssrError
 from mssr_drake.hw.device_system import declare_sample_age
+from mssr_drake.hw.probe import DeviceProbe, ProbeSession
 
 SET_TARGET, GET_POSITION = 0x84, 0x90
 
 
-class MaestroError(ValueError):
+class MaestroError(MssrError, ValueError):
     """A command or reply that the compact protocol cannot carry."""
 
 
@@ -178,3 +181,20 @@ class MaestroTilt(LeafSystem):
         if pitch is not None:
             discrete_state.get_mutable_vector(self._state).SetFromVector(
                 [pitch, context.get_time()])
+
+
+# --- mssr hw probe
+
+def _probe(link, now) -> ProbeSession:
+    driver = MaestroDriver(link)
+
+    def poll():
+        link.write(get_position(driver.channel))
+        time.sleep(0.02)
+        pitch = driver.poll()
+        return [] if pitch is None else [{"t": now(), "pitch_deg": math.degrees(pitch)}]
+
+    return ProbeSession(poll=poll)
+
+
+PROBE = DeviceProbe("tilt", baud=lambda hw: hw.tilt_baud, open=_probe)

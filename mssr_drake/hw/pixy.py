@@ -12,14 +12,16 @@ import struct
 
 import numpy as np
 
+from mssr_drake.errors import MssrError
 from mssr_drake.hw.device_system import MeasurementDevice
+from mssr_drake.hw.probe import DeviceProbe, ProbeSession
 
 SYNC = 0xAA55
 WIDTH_PX, HEIGHT_PX = 320, 200
 HORIZONTAL_FOV_DEG = 75.0
 
 
-class PixyError(ValueError):
+class PixyError(MssrError, ValueError):
     """Values that a Pixy block cannot carry."""
 
 
@@ -143,3 +145,15 @@ class PixyCamera(MeasurementDevice):
         values = np.array([[bearing_from_x(b.x, width_px=self.width_px, fov_deg=self.fov_deg)]
                            for b in blocks]).reshape(-1, 1)
         return values, np.array([b.signature - 1 for b in blocks], dtype=np.int64)
+
+
+# --- mssr hw probe
+
+def _probe(link, now) -> ProbeSession:
+    driver = PixyDriver(link)
+    return ProbeSession(
+        poll=lambda: [{"t": now(), **dc.asdict(b)} for frame in driver.poll() for b in frame],
+        summary=lambda: {"bad_checksums": driver.stream.bad_checksum})
+
+
+PROBE = DeviceProbe("camera", baud=lambda hw: hw.camera_baud, open=_probe)

@@ -17,6 +17,8 @@ recorded read and write times too, for the drivers that stamp samples with them.
 import struct
 from pathlib import Path
 
+from mssr_drake.errors import MssrError
+
 MAGIC = b"MSSRREC1\n"
 _HEAD = struct.Struct("<dBBI")
 READ, WRITE, SCENARIO = 0, 1, 2
@@ -24,7 +26,7 @@ SCENARIO_DEVICE = 255
 DEVICE_NAMES = ("lms", "tilt", "base", "compass", "sonar", "camera")
 
 
-class RecordError(ValueError):
+class RecordError(MssrError, ValueError):
     """A file that is not a recording."""
 
 

@@ -7,15 +7,18 @@ motors when commands stop coming. Channel 1 is the right wheel, 2 the left.
 """
 
 import math
+import time
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from mssr_drake.errors import MssrError
 from mssr_drake.hw.device_system import declare_sample_age
 from mssr_drake.hw.lines import LineStream
+from mssr_drake.hw.probe import DeviceProbe, ProbeSession
 
 
-class RoboteqError(ValueError):
+class RoboteqError(MssrError, ValueError):
     """A line that is not a Roboteq reply, or a command it cannot carry."""
 
 
@@ -201,3 +204,21 @@ class RoboteqBase(LeafSystem):
 
     def stop(self) -> None:
         self.driver.stop()
+
+
+# --- mssr hw probe
+
+def _probe(link, now) -> ProbeSession:
+    driver = RoboteqDriver(link)
+
+    def poll():
+        driver.command(0.0, 0.0)           # a probe never moves the robot
+        time.sleep(0.02)
+        fresh = driver.poll(now())
+        return [{"t": fresh[0], "counts_right": fresh[1], "counts_left": fresh[2]}] \
+            if fresh else []
+
+    return ProbeSession(poll=poll, summary=lambda: {"refused": driver.refused})
+
+
+PROBE = DeviceProbe("base", baud=lambda hw: hw.base_baud, open=_probe)

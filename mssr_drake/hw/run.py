@@ -1,27 +1,22 @@
 """``mssr hw run`` and ``mssr hw replay``: the navigation diagram on the real robot, and
-a recorded run played back through the same diagram."""
+a recorded run played back through the same diagram.
 
+Both build the closed loop with :func:`mssr_drake.diagram.build_closed_loop` (the
+simulations' own builder) on the hardware station, and end it by the same rule
+(:func:`mssr_drake.diagram.termination_monitor`).
+"""
+
+import signal
+import threading
 from pathlib import Path
 
-from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder, EventStatus
-from pydrake.systems.primitives import LogVectorOutput
-
-from mssr_drake.navigation import ConnectToStation, MakeNavigation
+from mssr_drake.diagram import build_closed_loop, make_simulator
+from mssr_drake.messages import FAILED, REACHED, STATUS_NAMES, PlannerStatus
 from mssr_drake.results import write_csv, write_json
-from mssr_drake.scenario import Scenario
-from mssr_drake.station import MakeStation
-from mssr_drake.systems.planner import FAILED, REACHED, STATUS_NAMES
+from mssr_drake.scenario import Scenario, scenario_from_text, scenario_to_text
 
-
-def add_hardware_loop(builder, scenario: Scenario, *, recorder=None, replay=None):
-    """The hardware station and the navigation diagram of ``scenario``, wired by port
-    name into ``builder``; returns (station, navigation)."""
-    station = builder.AddNamedSystem("station", MakeStation(
-        scenario, hardware=True, recorder=recorder, replay=replay))
-    navigation = builder.AddNamedSystem("navigation", MakeNavigation(scenario))
-    ConnectToStation(builder, station, navigation)
-    return station, navigation
+#: What a hardware run logs beside the closed loop's own signals.
+HARDWARE_LOGS = ("pose_estimate",)
 
 
 def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
@@ -31,41 +26,16 @@ def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
     zero command. Writes log.csv and summary.json into ``out``."""
     from mssr_drake.hw.record import SCENARIO, SCENARIO_DEVICE, Recorder
     from mssr_drake.hw.station import stop
-    from mssr_drake.analysis.montecarlo import scenario_to_text
 
     out = Path(out)
     recorder = None
     if record is not None:
         recorder = Recorder(record)
         recorder.record(SCENARIO_DEVICE, SCENARIO, scenario_to_text(scenario).encode())
-    builder = DiagramBuilder()
-    station, navigation = add_hardware_loop(builder, scenario, recorder=recorder, replay=replay)
-    period = scenario.log_period
-    if navigation.HasOutputPort("pose_estimate"):
-        estimate_port = navigation.GetOutputPort("pose_estimate")
-    else:
-        estimate_port = station.GetOutputPort("base.pose_measured")
-    loggers = {"estimate": LogVectorOutput(estimate_port, builder, period),
-               "twist": LogVectorOutput(navigation.GetOutputPort("twist_command"), builder,
-                                        period)}
-    diagram = builder.Build()
-    simulator = Simulator(diagram)
-    if realtime:
-        simulator.set_target_realtime_rate(1.0)
-    status_port = navigation.GetOutputPort("planner_status") \
-        if navigation.HasOutputPort("planner_status") else None
-
-    def monitor(context):
-        if status_port is not None:
-            code = int(status_port.Eval(navigation.GetMyContextFromRoot(context))[0])
-            if code in (REACHED, FAILED):
-                return EventStatus.ReachedTermination(diagram, STATUS_NAMES[code])
-        return EventStatus.DidNothing()
-
-    simulator.set_monitor(monitor)
+    loop = build_closed_loop(scenario, hardware=True, recorder=recorder, replay=replay,
+                             extra_logs=HARDWARE_LOGS)
+    simulator = make_simulator(scenario, loop, realtime=realtime and replay is None)
     ended = "the run's duration"
-    import signal
-    import threading
 
     def terminate(signum, frame):
         raise KeyboardInterrupt
@@ -81,15 +51,18 @@ def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
         if replay is None:
-            stop(station)              # an exception, Ctrl-C or the end: the base stops
+            stop(loop.station)         # an exception, Ctrl-C or the end: the base stops
         if recorder is not None:
             recorder.close()
     context = simulator.get_context()
-    logs = {k: v.FindLog(context) for k, v in loggers.items()}
+    estimate = "pose_estimate" if "pose_estimate" in loop.loggers else "base.pose_measured"
+    logs = {"estimate": loop.loggers[estimate].FindLog(context),
+            "twist": loop.loggers["twist_command"].FindLog(context)}
     t = logs["estimate"].sample_times()
     est, twist = logs["estimate"].data().T, logs["twist"].data().T
-    code = int(status_port.Eval(navigation.GetMyContextFromRoot(context))[0]) \
-        if status_port is not None else -1
+    code = -1
+    if loop.diagram.HasOutputPort("planner_status"):
+        code = int(PlannerStatus(*loop.diagram.GetOutputPort("planner_status").Eval(context)).code)
     summary = {"command": "hw replay" if replay is not None else "hw run",
                "reached_goal": code == REACHED,
                "planner": STATUS_NAMES.get(code, "none"),
@@ -108,7 +81,6 @@ def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
 
 def replay_recording(path, out) -> dict:
     """Plays ``path`` back through the diagram of the scenario it was recorded with."""
-    from mssr_drake.analysis.montecarlo import scenario_from_text
     from mssr_drake.hw.record import read_recording, recorded_scenario
 
     records = read_recording(path)
@@ -116,4 +88,4 @@ def replay_recording(path, out) -> dict:
     return run_hardware(scenario, out, replay=records, realtime=False)
 
 
-__all__ = ["add_hardware_loop", "run_hardware", "replay_recording"]
+__all__ = ["run_hardware", "replay_recording"]

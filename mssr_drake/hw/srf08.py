@@ -7,15 +7,20 @@ register 0 and holds the first echo in registers 2 (high) and 3 (low) about
 65 ms later; 0 is no echo. Addresses are the 8-bit ones (0xE0, 0xE2, … 0xFE).
 """
 
+import time
+
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
+
+from mssr_drake.errors import MssrError
+from mssr_drake.hw.probe import DeviceProbe, ProbeSession
 
 I2C_AD1 = 0x55
 RANGE_CM = 0x51
 DEFAULT_ADDRESSES = (0xE0, 0xE2, 0xE4, 0xE6, 0xE8)
 
 
-class Srf08Error(ValueError):
+class Srf08Error(MssrError, ValueError):
     """A transfer or reply the adapter cannot carry."""
 
 
@@ -165,3 +170,20 @@ class Srf08Ring(LeafSystem):
         for k, r in self.driver.poll():
             state[k], state[n + k] = r, context.get_time()
         discrete_state.get_mutable_vector(self._state).SetFromVector(state)
+
+
+# --- mssr hw probe
+
+def _probe(link, now) -> ProbeSession:
+    driver = Srf08RingDriver(link)
+
+    def poll():
+        driver.step()
+        time.sleep(0.07)                 # a ranging takes up to 65 ms
+        return [{"t": now(), "ranger": k, "range_m": r} for k, r in driver.poll()]
+
+    return ProbeSession(poll=poll,
+                        summary=lambda: {"addresses": [f"0x{a:02X}" for a in driver.addresses]})
+
+
+PROBE = DeviceProbe("sonar", baud=lambda hw: hw.sonar_baud, open=_probe)

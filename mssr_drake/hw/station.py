@@ -1,12 +1,13 @@
 """The hardware station: the six serial device systems behind the simulated station's ports.
 
-``MakeHardwareStation(scenario)`` (what ``MakeStation(scenario, hardware=True)``
-calls) opens each device's port from ``scenario.hardware``, runs the LMS start-up,
+``MakeHardwareStation(scenario)`` (what :func:`mssr_drake.diagram.MakeStation` with
+``hardware=True`` calls) opens each device's port from ``scenario.hardware``, runs the LMS start-up,
 and exports the ports the navigation diagram reads and drives:
 
 - ``base.wheel_speed_command`` (in) → the Roboteq; ``base.wheel_speed_measured`` and
   ``encoders.wheel_speed`` (out): the wheel speeds from its encoder counts;
-- ``base.pose_measured`` (out): the base's odometry (eq. 2 on those speeds);
+- ``base.pose_measured`` (out): the base's odometry (eq. 2 on those speeds:
+  :class:`~mssr_drake.systems.station.odometry.WheelOdometry`);
 - ``scanner.scan``, ``scanner.pitch`` (out): the LMS scans, the tilt's pitch
   command (the mount moves in step with the sweep);
 - ``compass.heading``, ``camera.bearings``, ``sonar.ranges``, ``sonar.times`` (out);
@@ -17,51 +18,17 @@ the base a zero command at once (every way out of a run calls it); the Roboteq's
 own serial watchdog stops the motors if commands stop coming.
 """
 
-import math
+from pydrake.systems.framework import DiagramBuilder
 
-import numpy as np
-from pydrake.systems.framework import DiagramBuilder, LeafSystem
-
-from mssr_drake import ekf_math
 from mssr_drake.hw.hmr3000 import Hmr3000Compass, Hmr3000Driver
 from mssr_drake.hw.link import SerialLink
-from mssr_drake.hw.lms2xx import Lms2xxDriver, Lms2xxScanner
+from mssr_drake.hw.lms2xx import STARTUP_BAUD, Lms2xxDriver, Lms2xxScanner
 from mssr_drake.hw.maestro import MaestroDriver, MaestroTilt, ServoCalibration
 from mssr_drake.hw.pixy import PixyCamera, PixyDriver
 from mssr_drake.hw.roboteq import RoboteqBase, RoboteqDriver
 from mssr_drake.hw.srf08 import Srf08Ring, Srf08RingDriver
 from mssr_drake.scenario import Scenario
-
-
-class WheelOdometry(LeafSystem):
-    """The base's pose from its wheel speeds (eq. 2), integrated every ``period``.
-
-    .. pydrake_system::
-
-        name: WheelOdometry
-        input_ports:
-        - wheel_speed
-        output_ports:
-        - pose
-    """
-
-    def __init__(self, *, robot, period: float, initial_pose):
-        LeafSystem.__init__(self)
-        self.robot, self.period = robot, period
-        self._speeds = self.DeclareVectorInputPort("wheel_speed", 2)
-        self._pose = self.DeclareDiscreteState(np.asarray(initial_pose, float))
-        self.DeclareStateOutputPort("pose", self._pose)
-        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-
-    def _update(self, context, discrete_state):
-        omega = np.asarray(self._speeds.Eval(context), float)
-        if not np.all(np.isfinite(omega)):
-            return
-        pose = context.get_discrete_state(self._pose).value()
-        moved, _, _ = ekf_math.odometry_predict(pose, omega[0], omega[1], self.period,
-                                                self.robot.wheel_radius, self.robot.wheel_base)
-        moved[2] = math.remainder(moved[2], 2 * math.pi)
-        discrete_state.get_mutable_vector(self._pose).SetFromVector(moved)
+from mssr_drake.systems.station.odometry import WheelOdometry
 
 
 def MakeHardwareStation(scenario: Scenario, *, recorder=None, replay=None):
@@ -71,8 +38,8 @@ def MakeHardwareStation(scenario: Scenario, *, recorder=None, replay=None):
     from here on (the LMS start-up before it). ``replay``: the records of a recording to
     play back instead of the devices (nothing is opened; the LMS is taken as streaming).
     """
-    from mssr_drake.hw.record import DEVICE_NAMES, RecordingLink, ReplayLink
     from mssr_drake.hw.lms2xx import TelegramStream
+    from mssr_drake.hw.record import DEVICE_NAMES, RecordingLink, ReplayLink
 
     hw = scenario.hardware
     period = hw.poll_period
@@ -91,7 +58,7 @@ def MakeHardwareStation(scenario: Scenario, *, recorder=None, replay=None):
         lms_driver = Lms2xxDriver(link("lms", hw.lms_port, hw.lms_baud), variant=variant,
                                   baud=hw.lms_baud)
     else:
-        lms_link = SerialLink(hw.lms_port, baudrate=9600)
+        lms_link = SerialLink(hw.lms_port, baudrate=STARTUP_BAUD)
         lms_driver = Lms2xxDriver(lms_link, variant=variant, baud=hw.lms_baud)
         lms_driver.start()
         lms_driver.stream = TelegramStream(replies=True)   # the run starts on a clean stream
@@ -100,7 +67,7 @@ def MakeHardwareStation(scenario: Scenario, *, recorder=None, replay=None):
     scanner = builder.AddNamedSystem("scanner", Lms2xxScanner(
         driver=lms_driver, params=scenario.scanner, period=period))
     tilt = builder.AddNamedSystem("tilt", MaestroTilt(driver=MaestroDriver(
-        link("tilt", hw.tilt_port, 115200), channel=hw.tilt_channel,
+        link("tilt", hw.tilt_port, hw.tilt_baud), channel=hw.tilt_channel,
         calibration=ServoCalibration(centre_us=hw.tilt_centre_us,
                                      us_per_degree=hw.tilt_us_per_degree)), period=period))
     builder.Connect(scanner.GetOutputPort("pitch"), tilt.GetInputPort("pitch_command"))
@@ -119,7 +86,7 @@ def MakeHardwareStation(scenario: Scenario, *, recorder=None, replay=None):
         driver=Hmr3000Driver(link("compass", hw.compass_port, hw.compass_baud)),
         period=period, theta_offset_deg=hw.compass_theta_offset_deg))
     sonar = builder.AddNamedSystem("sonar", Srf08Ring(
-        driver=Srf08RingDriver(link("sonar", hw.sonar_port, 19200),
+        driver=Srf08RingDriver(link("sonar", hw.sonar_port, hw.sonar_baud),
                                addresses=hw.sonar_addresses),
         ranging_period=scenario.sensors.sonar.ranging_period))
     camera = builder.AddNamedSystem("camera", PixyCamera(
@@ -148,4 +115,4 @@ def stop(station) -> None:
     station.GetSubsystemByName("base").stop()
 
 
-__all__ = ["MakeHardwareStation", "WheelOdometry", "stop"]
+__all__ = ["MakeHardwareStation", "stop"]

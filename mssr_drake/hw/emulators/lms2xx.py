@@ -14,7 +14,7 @@ import numpy as np
 
 from mssr_drake.hw import lms2xx as lms
 from mssr_drake.hw.emulators.pty import PtyDevice
-from mssr_drake.systems.scanner import MIRROR_HZ, telegram_bytes
+from mssr_drake.lms import MIRROR_HZ, telegram_bytes
 
 
 class Lms2xxEmulator(PtyDevice):

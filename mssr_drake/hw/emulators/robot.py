@@ -21,12 +21,13 @@ from mssr_drake.hw.emulators.pixy import PixyEmulator
 from mssr_drake.hw.emulators.roboteq import RoboteqEmulator
 from mssr_drake.hw.emulators.srf08 import Srf08Emulator
 from mssr_drake.hw.maestro import ServoCalibration
+from mssr_drake.kinematics import WheelGeometry, differential_drive_derivatives
+from mssr_drake.lms import beam_angles, encode_ranges
 from mssr_drake.scenario import Scenario
-from mssr_drake.station import actual_wheels
-from mssr_drake.systems.plant import WheelGeometry, differential_drive_derivatives
-from mssr_drake.systems.scanner import beam_angles, cast_frames, encode_ranges
-from mssr_drake.systems.sensors import landmarks_in_view
-from mssr_drake.systems.sonar import cone_directions, obstacles_for_sonar, sonar_range
+from mssr_drake.systems.station.builder import actual_wheels
+from mssr_drake.systems.station.scanner_math import cast_frames
+from mssr_drake.systems.station.sensors_math import landmarks_in_view
+from mssr_drake.systems.station.sonar_math import cone_directions, obstacles_for_sonar, sonar_range
 from mssr_drake.world import load_robot_geometry, load_world, resolve_world_path
 
 

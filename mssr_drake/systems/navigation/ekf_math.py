@@ -1,4 +1,4 @@
-"""The EKF of §3 as plain numpy functions: odometry predict, corrections, gating.
+"""The EKF's math (§3) as plain numpy functions: odometry predict, corrections, gating.
 
 State x = (x, y, θ) of the robot's base, optionally augmented (``len(x) ==
 STATE_SIZE``) with the errors that persist over a run and that a white-noise Q
@@ -26,7 +26,8 @@ from statistics import NormalDist
 
 import numpy as np
 
-from mssr_drake.systems.lyapunov import wrap_angle as wrap  # (−π, π]
+from mssr_drake.kinematics import odometry_arc
+from mssr_drake.numeric import wrap_angle as wrap  # (−π, π]
 
 
 def chi2_gate(probability: float, dof: int) -> float:
@@ -47,16 +48,12 @@ ODOMETRY_ERRORS = slice(3, 6)
 
 
 def _arc(pose, e_R, e_L, e_b, omega_R, omega_L, dt, R, L):
-    """Eq. 2 in Python floats: the pose (x, y, θ) after Δt on wheels R(1 + e_R), R(1 + e_L)
-    and base L(1 + e_b); returns (pose⁺, (Δs, Δθ, cos, sin of the mid heading, R_R, R_L, L_b))
-    for the Jacobians."""
+    """Eq. 2 (:func:`~mssr_drake.kinematics.odometry_arc`) on wheels R(1 + e_R), R(1 + e_L)
+    and base L(1 + e_b); returns (pose⁺, (Δs, Δθ, cos, sin of the mid heading, R_R, R_L,
+    L_b)) for the Jacobians."""
     R_R, R_L, L_b = R * (1 + e_R), R * (1 + e_L), L * (1 + e_b)
-    ds_R, ds_L = dt * R_R * omega_R, dt * R_L * omega_L
-    ds = (ds_R + ds_L) / 2
-    dth = (ds_R - ds_L) / L_b
-    a = pose[2] + dth / 2
-    c, s = math.cos(a), math.sin(a)
-    return (pose[0] + ds * c, pose[1] + ds * s, pose[2] + dth), (ds, dth, c, s, R_R, R_L, L_b)
+    moved, terms = odometry_arc(pose, omega_R, omega_L, dt, R_R, R_L, L_b)
+    return moved, (*terms, R_R, R_L, L_b)
 
 
 def _odometry_terms(xs, omega_R, omega_L, dt, R, L):

@@ -11,8 +11,8 @@ import math
 
 import numpy as np
 
-from mssr_drake.systems.planner import plan_on_grid
-from mssr_drake.systems.projection import OccupancyGrid
+from mssr_drake.messages import OccupancyGrid
+from mssr_drake.systems.navigation.planner_math import plan_on_grid
 from mssr_drake.world import World
 
 #: The corridor: x ∈ [−W/2, W/2], y ∈ [−1.5, L − 1.5]; start (0, 0, 90°), goal (0, L − 3, 90°).

@@ -1,6 +1,6 @@
 """The EKF of §3 as a LeafSystem: odometry predicts, compass / laser landmarks / camera correct.
 
-The math is :mod:`mssr_drake.ekf_math`; this system holds the estimate and
+The math is :mod:`mssr_drake.systems.navigation.ekf_math`; this system holds the estimate and
 its covariance in state, predicts at the encoders' rate with the measured
 wheel speeds, and applies each correction once, when a sensor's sequence
 number says it is new.
@@ -13,25 +13,42 @@ import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from mssr_drake import ekf_math
 from mssr_drake.copying import copy_value, freeze
+from mssr_drake.messages import Measurement
+from mssr_drake.numeric import interpolate_poses
 from mssr_drake.scenario import EkfParams, RobotParams
+from mssr_drake.systems.navigation import ekf_math
 from mssr_drake.systems.ports import eval_optional
-from mssr_drake.systems.sensors import Measurement
 
 SENSORS = ("compass", "laser_landmarks", "camera")
-# The counters: per sensor accepted, rejected by the gate, refused as not finite, and
-# readings that came and went between two updates (the sensor faster than the filter).
+
+
+@dc.dataclass
+class CorrectionCounts:
+    """What became of one sensor's readings: ``accepted`` (corrections made),
+    ``rejected`` (outside the χ² gate, or no landmark to associate), ``invalid`` (not
+    finite, malformed, or naming no landmark), ``skipped`` (readings that came and went
+    between two updates — the sensor faster than the filter — or the same view again)."""
+
+    accepted: int = 0
+    rejected: int = 0
+    invalid: int = 0
+    skipped: int = 0
+
+    def copy(self) -> "CorrectionCounts":
+        return CorrectionCounts(self.accepted, self.rejected, self.invalid, self.skipped)
 
 
 @dc.dataclass
 class EkfState:
+    """The filter's state: the (augmented) estimate x and its covariance P, the time it is
+    of, each sensor's counters, and the odometry it dead-reckons beside it."""
+
     x: np.ndarray
     P: np.ndarray
     time_valid: float = 0.0
     last_seq: dict = dc.field(default_factory=lambda: {s: -1 for s in SENSORS})
-    # per sensor: accepted, rejected by the gate, refused as not finite
-    counts: dict = dc.field(default_factory=lambda: {s: [0, 0, 0, 0] for s in SENSORS})
+    counts: dict = dc.field(default_factory=lambda: {s: CorrectionCounts() for s in SENSORS})
     # odometry samples refused as not finite (the pose then coasts, its covariance grows)
     odometry_invalid: int = 0
     # where each sensor's readings were last used (see min_motion_between_corrections)
@@ -59,7 +76,7 @@ class EkfState:
             new.__dict__[name] = copy_value(d[name])
         new.last_seq, new.last_nis, new.nis_sum = (dict(self.last_seq), dict(self.last_nis),
                                                    dict(self.nis_sum))
-        new.counts = {k: list(v) for k, v in self.counts.items()}
+        new.counts = {k: v.copy() for k, v in self.counts.items()}
         new.last_used_at = {k: copy_value(v) for k, v in self.last_used_at.items()}
         return new
 
@@ -71,15 +88,8 @@ class EkfState:
                                           t - self.time_valid, *self.wheels)
         if not len(self.history) or t == self.time_valid:
             return self.odometry
-        times = np.append(self.history[:, 0], self.time_valid)
-        poses = np.vstack([self.history[:, 1:], self.odometry])
-        if t <= times[0]:
-            return poses[0]
-        k = int(np.searchsorted(times, t)) - 1
-        u = (t - times[k]) / (times[k + 1] - times[k])
-        delta = poses[k + 1] - poses[k]
-        delta[2] = ekf_math.wrap(delta[2])
-        return poses[k] + u * delta
+        return interpolate_poses(t, np.append(self.history[:, 0], self.time_valid),
+                                 np.vstack([self.history[:, 1:], self.odometry]))
 
     def state_at(self, t: float):
         """The estimate of the state at time ``t``, and its Jacobian ∂x_t/∂x."""
@@ -92,7 +102,7 @@ HISTORY_S = 0.5
 class Ekf(LeafSystem):
     """Extended Kalman filter over the pose (x, y, θ) (eq. 2–12), augmented with the
     run's systematic errors: the wheels' radius and wheel-base errors and the laser's
-    range bias (the layout of :mod:`mssr_drake.ekf_math`).
+    range bias (the layout of :mod:`~mssr_drake.systems.navigation.ekf_math`).
 
     .. pydrake_system::
 
@@ -225,14 +235,14 @@ class Ekf(LeafSystem):
             if m.seq <= new.last_seq[sensor]:
                 continue
             if new.last_seq[sensor] >= 0:
-                new.counts[sensor][3] += m.seq - new.last_seq[sensor] - 1
+                new.counts[sensor].skipped += m.seq - new.last_seq[sensor] - 1
             new.last_seq[sensor] = m.seq
             times = m.row_times()
             if not len(m.values) == len(m.ids) == len(times):
-                new.counts[sensor][2] += len(m.values)   # a malformed reading: refused whole
+                new.counts[sensor].invalid += len(m.values)   # a malformed reading: refused whole
                 continue
             if sensor != "compass" and len(m.values) and not self._moved_since(new, sensor):
-                new.counts[sensor][3] += len(m.values)   # the same view again: not used
+                new.counts[sensor].skipped += len(m.values)   # the same view again: not used
                 continue
             if sensor != "compass" and len(m.values):
                 new.last_used_at[sensor] = new.x.copy()
@@ -257,7 +267,7 @@ class Ekf(LeafSystem):
         H = ∂h/∂x_then · ∂x_then/∂x."""
         counts = s.counts[sensor]
         if not np.all(np.isfinite(z)):
-            counts[2] += 1
+            counts.invalid += 1
             return
         Rm, gate = self.R[sensor], self.gates[sensor]
         if math.isfinite(t_measured):
@@ -272,12 +282,12 @@ class Ekf(LeafSystem):
                 x_then, J @ s.P @ J.T, z, self.reflectors,
                 lambda x, m: ekf_math.range_bearing(x, m, self.laser_offset), Rm, [1], gate)
             if j < 0:
-                counts[1] += 1
+                counts.rejected += 1
                 return
             angular = [1]
         else:
             if not 0 <= ident < len(self.camera_landmarks):
-                counts[2] += 1     # no such landmark: an invalid reading
+                counts.invalid += 1     # no such landmark: an invalid reading
                 return
             z_pred, H = ekf_math.bearing(x_then, self.camera_landmarks[ident], self.camera_offset)
             angular = [0]
@@ -285,7 +295,7 @@ class Ekf(LeafSystem):
                                                     gate)
         s.last_nis[sensor] = value
         if ok:
-            counts[0] += 1
+            counts.accepted += 1
             s.nis_sum[sensor] += value
         else:
-            counts[1] += 1
+            counts.rejected += 1

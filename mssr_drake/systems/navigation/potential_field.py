@@ -1,24 +1,9 @@
-"""Obstacle avoidance by potential field (§4, fig. 7–8; SPEC §4 and §7).
+"""Obstacle avoidance by potential field (§4, fig. 7–8) as a LeafSystem.
 
-The obstacles are what the sensors see now: the laser's latest frame (the far
-ones) and each ultrasonic ranger's latest echo (the near ones, at the front
-and the sides), placed in the world by the pose estimate at their times. Only
-those within ±60° of the heading count (the rangers look forward and aside).
-
-    (13) V_att = −k_att [(X − X_g) cos θ_g + (Y − Y_g) sin θ_g] = k_att · distance to the goal
-    (14) ω = −k_att (θ − θ_g),  θ_g = atan2(Y_g − Y, X_g − X)
-    (15) V_rep^i = ½ k_rep (1/d_i − 1/d_0) / d_i²  if d_i < d_0, else 0
-    (16) ω = −k_att (θ − θ_obs),  θ_obs = θ_g turned 60° away from the obstacle's side
-
-(SPEC §7: θ_obs uses the goal direction; every command is saturated to the
-robot's limits.) d_i is measured from the body (its footprint circle); only
-obstacles nearer than the goal count (one beyond it is not in the way, and at
-the goal, where atan2 of a zero offset is arbitrary, nothing does). The
-linear speed is V_att − Σ V_rep, saturated to [0, v_max] and scaled by the
-cosine of the heading error (no driving on while turned away). A local
-minimum — the field active and the goal no closer by ``stall_progress`` over
-``stall_time`` — is flagged for the planner, which replans around what the
-sensors saw.
+It keeps what the laser and the sonar ring see now, placed in the world by the pose
+estimate at their times, and runs eq. 13–16 on it
+(:mod:`mssr_drake.systems.navigation.potential_field_math`); it also watches for a
+local minimum, which it flags for the planner.
 """
 
 import dataclasses as dc
@@ -29,65 +14,14 @@ from pydrake.common.value import Value
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from mssr_drake.copying import CheapCopy, freeze
+from mssr_drake.messages import FieldStatus, LaserScan
+from mssr_drake.numeric import interpolate_poses
 from mssr_drake.scenario import NavigationParams, RobotParams
-from mssr_drake.systems.lyapunov import wrap_angle
+from mssr_drake.systems.navigation.planner_math import distances_to_path
+from mssr_drake.systems.navigation.potential_field_math import (potential_field_command,
+                                                                sonar_point_W)
+from mssr_drake.systems.navigation.projection_math import points_from_scan
 from mssr_drake.systems.ports import eval_optional
-from mssr_drake.systems.scanner import (LaserScan, interpolate_pose_sample,
-                                        interpolate_pose_samples)
-
-
-def potential_field_command(pose, goal_xy, obstacles_W, params: NavigationParams,
-                            robot: RobotParams, body_radius: float) -> dict:
-    """Eq. 13–16 for one pose. Returns v, omega, active (an obstacle within d_0 in view),
-    distance (the nearest in view, from the body; inf if none), bearing (its direction
-    in the robot's frame)."""
-    pose = np.asarray(pose, float)
-    goal_xy = np.asarray(goal_xy, float)
-    to_goal = goal_xy - pose[:2]
-    theta_goal = math.atan2(to_goal[1], to_goal[0])
-    v_att = params.k_att * math.hypot(*to_goal)                                  # eq. 13
-    obstacles_W = np.asarray(obstacles_W, float).reshape(-1, 2)
-    rel = obstacles_W - pose[:2]
-    centre_distance = np.hypot(rel[:, 0], rel[:, 1])
-    d = centre_distance - body_radius
-    bearing = wrap_angle(np.arctan2(rel[:, 1], rel[:, 0]) - pose[2])
-    # In view: within ±60° of the heading, and nearer than the goal (an obstacle beyond the
-    # goal is not in the way; and at the goal there is nothing to avoid).
-    view = (np.abs(bearing) < math.radians(params.field_of_view_deg)) \
-        & (centre_distance < math.hypot(*to_goal))
-    distance, nearest_bearing = math.inf, 0.0
-    if view.any():
-        k = int(np.argmin(np.where(view, d, np.inf)))
-        distance, nearest_bearing = float(d[k]), float(bearing[k])
-    active = distance < params.d_0
-    if active:
-        near = view & (d < params.d_0)
-        dd = np.maximum(d[near], 1e-3)
-        v_rep = float(np.sum(0.5 * params.k_rep * (1 / dd - 1 / params.d_0) / dd**2))  # eq. 15
-        steer = math.radians(params.steer_deg)
-        theta_target = theta_goal + (steer if nearest_bearing < 0 else -steer)    # SPEC §7
-    else:
-        v_rep = 0.0
-        theta_target = theta_goal
-    error = float(wrap_angle(pose[2] - theta_target))
-    omega = -params.k_att * error                                                # eq. 14 / 16
-    v = min(max(v_att - v_rep, 0.0), robot.max_linear_speed) * max(0.0, math.cos(error))
-    omega = min(max(omega, -robot.max_angular_speed), robot.max_angular_speed)
-    return {"v": v, "omega": omega, "active": active, "distance": distance,
-            "bearing": nearest_bearing}
-
-
-def sonar_point_W(r: float, pose, position_B, yaw_B: float) -> tuple[float, float]:
-    """World (x, y) of a ranger's echo at range ``r`` along its axis, the ranger at
-    ``position_B`` (x, y) and ``yaw_B`` on the base at ``pose`` (x, y, θ) when it was measured;
-    (NaN, NaN) for no echo (``r`` NaN) or a pose not known. In Python floats."""
-    x, y, theta = pose
-    if not (math.isfinite(r) and math.isfinite(x + y + theta)):
-        return math.nan, math.nan
-    c, s = math.cos(theta), math.sin(theta)
-    px, py = position_B[0], position_B[1]
-    yaw = theta + yaw_B
-    return x + c * px - s * py + r * math.cos(yaw), y + s * px + c * py + r * math.sin(yaw)
 
 
 @dc.dataclass
@@ -140,14 +74,15 @@ class PotentialField(LeafSystem):
       (the planner's current reference pose).
     - ``scan``: the LMS frames (the sweep's and the fixed-pitch ones after it);
       returns between ``z_min`` and ``z_max`` above the floor are obstacles.
-    - ``plan``: the planner's ``PlannerState``; with it (and ``field_path_margin`` ≥ 0)
+    - ``plan``: the planner's :class:`~mssr_drake.messages.PlannerState`; with it (and ``field_path_margin`` ≥ 0)
       only the obstacles near the path still to drive count.
     - ``sonar_ranges`` / ``sonar_times``: the ring's last echoes and their times
       (an echo beyond ``sonar_obstacle_range`` is not an obstacle: the near ones
       are the sonar's, the far ones the laser's).
-    - ``twist``: (v, ω) of eq. 13–16; ``status``: (active, distance from the
-      body to the nearest obstacle in view [m], local_minimum, time of the
-      last laser frame, time of the last sonar echo).
+    - ``twist``: (v, ω) of eq. 13–16; ``status``: a
+      :class:`~mssr_drake.messages.FieldStatus` vector (active, distance from the
+      body to the nearest obstacle in view [m], local_minimum, time of the last
+      laser frame, time of the last sonar echo).
     - ``obstacles``: the obstacle points as of the last update (none older than
       ``obstacle_memory`` then), (n, 2) world (abstract);
       ``laser_obstacles``: the laser's alone (a sonar echo is placed on its beam's
@@ -176,7 +111,8 @@ class PotentialField(LeafSystem):
         ticket = {self.abstract_state_ticket(self._state)}
         self.DeclareVectorOutputPort("twist", BasicVector(2), lambda c, o: o.SetFromVector(
             self._get(c).command), prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort("status", BasicVector(5), self._calc_status,
+        self.DeclareVectorOutputPort("status", BasicVector(len(FieldStatus._fields)),
+                                     self._calc_status,
                                      prerequisites_of_calc=ticket)
         self.DeclareAbstractOutputPort(
             "obstacles", lambda: Value(np.zeros((0, 2))),
@@ -194,17 +130,16 @@ class PotentialField(LeafSystem):
     def _calc_status(self, context, out):
         s = self._get(context)
         last_sonar = np.nanmax(s.sonar_times) if np.isfinite(s.sonar_times).any() else math.nan
-        out.SetFromVector([float(s.active), s.distance, float(s.local_minimum), s.laser_time,
-                           last_sonar])
+        out.SetFromVector(FieldStatus(active=float(s.active), distance=s.distance,
+                                      local_minimum=float(s.local_minimum),
+                                      laser_time=s.laser_time, sonar_time=last_sonar))
 
     def _pose_at(self, s: FieldState, times, pose_now):
         if len(s.history) < 2:
             return np.broadcast_to(pose_now, np.shape(times) + (3,))
-        return interpolate_pose_samples(times, s.history[:, 0], s.history[:, 1:])
+        return interpolate_poses(times, s.history[:, 0], s.history[:, 1:])
 
     def _update(self, context, state):
-        from mssr_drake.systems.projection import points_from_scan
-
         # Drake hands the update a copy of the current state: it is changed in place.
         s = state.get_mutable_abstract_state(int(self._state)).get_mutable_value()
         now = context.get_time()
@@ -224,15 +159,13 @@ class PotentialField(LeafSystem):
         if new.any():
             ranges = np.asarray(self._sonar_ranges.Eval(context), float)
             ranges = np.where(ranges <= self.params.sonar_obstacle_range, ranges, np.nan)
-            history = s.history.tolist()
-            for k in np.flatnonzero(new).tolist():
-                t_k = times[k].item()
-                x, y, theta = (interpolate_pose_sample(t_k, history) if len(history) >= 2
-                               else pose.tolist())
-                s.sonar_points[k] = sonar_point_W(ranges[k].item(), (x, y, theta),
+            fresh = np.flatnonzero(new)
+            poses = self._pose_at(s, times[fresh], pose).tolist()
+            for k, pose_k in zip(fresh.tolist(), poses):
+                s.sonar_points[k] = sonar_point_W(ranges[k].item(), pose_k,
                                                   self.sonar_positions[k, :2].tolist(),
                                                   self.sonar_yaws[k].item())
-                s.sonar_times[k] = t_k
+                s.sonar_times[k] = times[k].item()
         reference = np.asarray(self._reference.Eval(context), float)
         obstacles = s.obstacles(now, self.params.obstacle_memory)
         s.obstacles_now = obstacles
@@ -242,8 +175,6 @@ class PotentialField(LeafSystem):
         plan = (eval_optional(self._plan, context)
                 if self.params.field_path_margin >= 0 and len(obstacles) else None)
         if plan is not None:
-            from mssr_drake.systems.planner import distances_to_path
-
             path = plan.remaining_path(pose)
             if len(path) >= 2:
                 near = distances_to_path(path, obstacles) \

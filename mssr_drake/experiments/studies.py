@@ -1,18 +1,29 @@
-"""The Monte Carlo studies: each a pure function (scenario, seed) -> metrics per configuration.
+"""The Monte Carlo studies: each a pure function (scenario, seed) -> metrics per configuration,
+run by the engine of :mod:`mssr_drake.analysis.montecarlo`.
 
 - ``ekf``: the fig. 11 configurations under random sensor noise (the diagram's
   seed) and random systematic odometry errors (UMBmark-like radius and
   wheel-base errors): RMSE per configuration, and the fused filter's NEES.
 - ``noise``: the controller's final pose error against the measurement noise
   level, fed by the raw measured pose (eq. 21–22) and by the EKF (fig. 10).
+- ``navigation``: navigation runs through random corridors
+  (:mod:`~mssr_drake.experiments.random_worlds`): success, clearance, path length
+  against the shortest.
+
+:data:`STUDIES` names them, each with its report (the figures and summary keys of
+its own that ``mssr montecarlo`` writes beside the engine's).
 """
 
 import copy
+import dataclasses as dc
 import math
+import typing
+from pathlib import Path
 
 import numpy as np
 
-from mssr_drake.analysis.montecarlo import study
+from mssr_drake.analysis.montecarlo import nees_consistency
+from mssr_drake.results import save_figure, write_csv
 
 #: Random systematic odometry errors of the ``ekf`` study (uniform bounds).
 RADIUS_ERROR_BOUND = 0.005      # ±0.5 % on each wheel radius
@@ -31,10 +42,9 @@ def _seeded(scenario, seed):
     return s, rng
 
 
-@study("ekf")
 def ekf_study(scenario, seed):
     """One fig. 11 run with random noise and random systematic odometry errors."""
-    from mssr_drake.experiments.localization import (DRIVING, errors_against_truth,
+    from mssr_drake.experiments.localization import (DRIVING, estimate_errors,
                                                      odometry_errors_nees, run_localization,
                                                      systematic_errors)
 
@@ -50,10 +60,9 @@ def ekf_study(scenario, seed):
     period = 1.0 / s.sensors.encoders.rate_hz
     metrics = {}
     for name, est in run["estimates"].items():
-        _, position, heading = errors_against_truth(run["t"], run["truth"], est, period)
-        metrics[name] = {"rmse_position_m": float(np.sqrt(np.mean(position**2))),
-                         "rmse_heading_deg": float(np.degrees(np.sqrt(np.mean(heading**2)))),
-                         "final_position_error_m": float(position[-1])}
+        errors = estimate_errors(run["t"], run["truth"], est, period)
+        metrics[name] = {k: errors[k] for k in ("rmse_position_m", "rmse_heading_deg",
+                                                "final_position_error_m")}
     nees = run["nees"]
     fused = metrics["odometry+compass+lrf+camera"]
     fused["mean_nees"] = float(np.mean(nees))
@@ -67,11 +76,10 @@ def ekf_study(scenario, seed):
     return metrics
 
 
-@study("noise")
 def noise_study(scenario, seed):
     """The final pose error at each noise level, raw-fed and EKF-fed."""
     from mssr_drake.analysis.metrics import final_pose_error
-    from mssr_drake.simulation import simulate_pose_control
+    from mssr_drake.experiments.pose_control import simulate_pose_control
 
     s, _ = _seeded(scenario, seed)
     s.stop_at_goal = False
@@ -106,17 +114,16 @@ def noise_study(scenario, seed):
     return metrics
 
 
-@study("navigation")
 def navigation_study(scenario, seed):
     """One navigation run through a random corridor (random_worlds), with sensor noise."""
     import tempfile
     from pathlib import Path
 
-    from mssr_drake.analysis.random_worlds import GOAL, LENGTH, START, WIDTH, random_corridor
-    from mssr_drake.analysis.random_worlds import true_shortest_path
     from mssr_drake.experiments.navigation import run_navigation
-    from mssr_drake.navigation import initial_grid
+    from mssr_drake.experiments.random_worlds import (GOAL, LENGTH, START, WIDTH, random_corridor,
+                                                      true_shortest_path)
     from mssr_drake.scenario import Pose2d
+    from mssr_drake.systems.navigation.builder import initial_grid
     from mssr_drake.world import load_robot_geometry, load_world
 
     s, rng = _seeded(scenario, seed)
@@ -149,3 +156,79 @@ def navigation_study(scenario, seed):
         "shortest_path_m": shortest if exists else math.nan,
         "path_ratio": m["path_length_m"] / shortest if exists and reached else math.nan,
         "replans": m["replans"]}}
+
+
+# ---------------------------------------------------------------------------
+# The studies' own reports
+
+
+def ekf_report(out: Path, records: list[dict], summary: dict) -> list[Path]:
+    """The fused filter's NEES consistency over the samples: ``consistency`` in the summary,
+    nees.csv and nees.png."""
+    from mssr_drake.plotting import plt
+
+    figures = []
+    consistency = nees_consistency(records, "odometry+compass+lrf+camera")
+    if consistency:
+        series = consistency.pop("anees_series")
+        summary["consistency"] = consistency
+        lo, hi = consistency["band95"]
+        write_csv(out / "nees.csv", {"step": np.arange(len(series)), "average_nees": series,
+                                     "band95_low": np.full(len(series), lo),
+                                     "band95_high": np.full(len(series), hi)})
+        fig, ax = plt.subplots(figsize=(9, 4))
+        ax.plot(np.arange(len(series)), series, label="average NEES")
+        for bound in consistency["band95"]:
+            ax.axhline(bound, color="k", ls="--", lw=1)
+        ax.set_xlabel("logged estimate (one per log period)")
+        ax.set_ylabel("NEES (3 dof)")
+        ax.set_title(f"Fused EKF consistency over {consistency['samples']} samples "
+                     f"(95% band dashed)")
+        ax.legend()
+        figures.append(save_figure(fig, out / "nees.png"))
+    return figures
+
+
+def noise_report(out: Path, records: list[dict], summary: dict) -> list[Path]:
+    """noise_vs_error.png: the final error against the noise level, raw-fed and EKF-fed."""
+    from mssr_drake.plotting import plt
+
+    figures = []
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for feed, style in (("raw", "o-"), ("ekf", "s-")):
+        names = sorted((c for c in summary["configs"] if c.startswith(feed + "@")),
+                       key=lambda c: float(c.split("@")[1]))
+        levels = [float(c.split("@")[1]) for c in names]
+        for ax, metric in zip(axes, ("final_position_error_m", "final_heading_error_deg")):
+            stats = [summary["configs"][c][metric] for c in names]
+            means = np.array([st["mean"] for st in stats], float)
+            half = np.array([(st["ci95"][1] - st["mean"]) if st["ci95"][1] is not None
+                             else 0.0 for st in stats], float)
+            ax.errorbar(levels, means, yerr=half, fmt=style, capsize=3,
+                        label=("fed the raw pose" if feed == "raw"
+                               else "fed the EKF estimate") + " (mean, 95% CI)")
+            ax.set_xlabel("noise level ε")
+            ax.set_ylabel(metric)
+            ax.grid(True, alpha=0.3)
+    axes[0].legend()
+    fig.suptitle("The controller's final error against the measurement noise (fig. 10)")
+    figures.append(save_figure(fig, out / "noise_vs_error.png"))
+    return figures
+
+
+@dc.dataclass(frozen=True)
+class Study:
+    """A Monte Carlo study: its sample function, its report, and what it studies."""
+
+    name: str
+    sample: typing.Callable          # (scenario, seed) -> {configuration: {metric: value}}
+    description: str
+    report: typing.Callable | None = None   # (out, records, summary) -> [figure paths]
+
+
+STUDIES = {s.name: s for s in (
+    Study("ekf", ekf_study, "fig. 11's configurations under random noise and odometry errors",
+          ekf_report),
+    Study("noise", noise_study, "the final error against the noise level", noise_report),
+    Study("navigation", navigation_study, "random corridors, success and path length"),
+)}

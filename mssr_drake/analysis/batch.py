@@ -13,10 +13,11 @@ import dataclasses as dc
 import numpy as np
 
 from mssr_drake.analysis.metrics import lyapunov_along
+from mssr_drake.kinematics import differential_drive_derivatives
+from mssr_drake.numeric import wrap_angle
 from mssr_drake.scenario import Scenario
-from mssr_drake.systems.lyapunov import pose_control_step, wrap_angle
-from mssr_drake.systems.plant import differential_drive_derivatives
-from mssr_drake.systems.sensors import bounded_pose_error
+from mssr_drake.systems.navigation.lyapunov_math import pose_control_step
+from mssr_drake.systems.station.sensors_math import bounded_pose_error
 
 
 def rk3_step(f, x, h):

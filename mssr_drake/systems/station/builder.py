@@ -1,21 +1,23 @@
-"""The station: the half of the diagram that is the robot (DESIGN.md §1).
+"""The simulated station: the half of the diagram that is the robot, in simulation (DESIGN.md §1).
 
-``MakeStation(scenario)`` builds the simulated robot; with ``hardware=True`` it
-will build the serial device systems instead, exporting the same port names,
-so that the navigation diagram runs on either unchanged. This is the pattern of
-Drake's ``examples/hardware_sim`` and of ``manipulation/station.py``.
+``MakeSimulatedStation(scenario)`` builds the simulated robot: the plant, the
+sensors and the scanner reading one SDF world. Its twin is
+:func:`mssr_drake.hw.station.MakeHardwareStation`, the robot's serial devices
+behind the same port names; :func:`mssr_drake.diagram.MakeStation` picks one, so
+that the navigation diagram runs on either unchanged — the pattern of Drake's
+``examples/hardware_sim`` and of ``manipulation/station.py``.
 
 Exported ports (both variants):
 
 - ``base.wheel_speed_command`` (in): (ω_R, ω_L) [rad/s].
 - ``base.wheel_speed_measured`` (out): the wheel speeds the base turns at.
-- ``base.pose_measured`` (out): the pose measurement the navigation uses
-  until the EKF lands: in simulation the true pose with the bounded noise of
-  eq. 21–22 (``scenario.pose_sensor``), on the robot the base's odometry.
+- ``base.pose_measured`` (out): the pose measurement a navigation without the EKF
+  is fed: in simulation the true pose with the bounded noise of eq. 21–22
+  (``scenario.pose_sensor``), on the robot the base's odometry.
 
 With a world (``scenario.world``), the sensors too:
 
-- ``scanner.scan`` (out): the LMS-211's latest frame (a ``LaserScan``).
+- ``scanner.scan`` (out): the LMS-211's latest frame (a :class:`~mssr_drake.messages.LaserScan`).
 - ``scanner.pitch`` (out): the tilt mount's pitch [rad].
 - ``encoders.wheel_speed`` (out): the wheel speeds the encoders measured.
 - ``compass.heading`` (out): the compass's latest reading (a ``Measurement``).
@@ -34,11 +36,13 @@ from pydrake.common import RandomDistribution
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import RandomSource
 
+from mssr_drake.kinematics import WheelGeometry
 from mssr_drake.scenario import Scenario
-from mssr_drake.systems.plant import CompiledDifferentialDrivePlant, WheelGeometry
-from mssr_drake.systems.scanner import TiltingLaserScanner
-from mssr_drake.systems.sonar import SonarRing
-from mssr_drake.systems.sensors import BlobCamera, BoundedNoisePoseSensor, Compass, WheelEncoders
+from mssr_drake.systems.station.plant import CompiledDifferentialDrivePlant
+from mssr_drake.systems.station.scanner import TiltingLaserScanner
+from mssr_drake.systems.station.sensors import (BlobCamera, BoundedNoisePoseSensor, Compass,
+                                                WheelEncoders)
+from mssr_drake.systems.station.sonar import SonarRing
 from mssr_drake.world import load_robot_geometry, load_world, resolve_world_path
 
 BASE = "base"
@@ -53,15 +57,9 @@ def scanner_systematic_bias(scenario: Scenario) -> float:
     return float(rng.uniform(-bound, bound)) if bound > 0 else 0.0
 
 
-def MakeStation(scenario: Scenario, *, hardware: bool = False, recorder=None,
-                replay=None) -> Diagram:
-    """Builds the station Diagram for ``scenario``; see the module docstring for its ports.
-    With ``hardware``, ``recorder`` and ``replay`` go to
-    :func:`mssr_drake.hw.station.MakeHardwareStation`."""
-    if hardware:
-        from mssr_drake.hw.station import MakeHardwareStation
-
-        return MakeHardwareStation(scenario, recorder=recorder, replay=replay)
+def MakeSimulatedStation(scenario: Scenario) -> Diagram:
+    """Builds the simulated station Diagram for ``scenario``; see the module docstring for
+    its ports."""
     builder = DiagramBuilder()
     plant = builder.AddNamedSystem(BASE, CompiledDifferentialDrivePlant(
         robot=scenario.robot, wheels=actual_wheels(scenario)))

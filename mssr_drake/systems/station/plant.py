@@ -1,93 +1,23 @@
-"""The differential-drive base: wheel speeds in, planar pose out (eq. 18).
+"""The simulated differential-drive base: wheel speeds in, planar pose out (eq. 18).
 
-The math is in plain functions, generic over the scalar type (float arrays,
-AutoDiffXd, symbolic Expression), so that the same code runs in the
-simulation, the vectorised analyses and Drake's AutoDiff/symbolic tools.
+The equations are :mod:`mssr_drake.kinematics`, generic over the scalar type, so
+that the same code runs in the simulation, the vectorised analyses and Drake's
+AutoDiff/symbolic tools: :class:`DifferentialDrivePlant` evaluates them in Python
+(for ``Linearize`` and AutoDiff Jacobians), :class:`CompiledDifferentialDrivePlant`
+has Drake evaluate them in C++ (the simulated station's plant).
 """
 
-import dataclasses as dc
 import math
 
 import numpy as np
-import pydrake.math as drake_math
 from pydrake.symbolic import MakeVectorVariable
 from pydrake.systems.framework import BasicVector_, Diagram, DiagramBuilder, LeafSystem_
 from pydrake.systems.primitives import Saturation, SymbolicVectorSystem
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from mssr_drake.errors import SignalError
+from mssr_drake.kinematics import WheelGeometry, clip_wheel_speeds, differential_drive_derivatives
 from mssr_drake.scenario import RobotParams
-
-
-def wheel_speeds_to_twist(omega_R, omega_L, *, wheel_radius, wheel_base):
-    """(ω_R, ω_L) [rad/s] -> (v [m/s], ω [rad/s]).
-
-    Eq. 2 per unit time: v = R (ω_R + ω_L)/2, ω = R (ω_R − ω_L)/L.
-    """
-    v = wheel_radius * (omega_R + omega_L) / 2
-    omega = wheel_radius * (omega_R - omega_L) / wheel_base
-    return v, omega
-
-
-def twist_to_wheel_speeds(v, omega, *, wheel_radius, wheel_base):
-    """(v, ω) -> (ω_R, ω_L), the inverse of :func:`wheel_speeds_to_twist`."""
-    omega_R = (v + omega * wheel_base / 2) / wheel_radius
-    omega_L = (v - omega * wheel_base / 2) / wheel_radius
-    return omega_R, omega_L
-
-
-def clip_wheel_speeds(omega_R, omega_L, *, max_wheel_speed):
-    """Each motor saturates on its own at ±max_wheel_speed (what a motor does)."""
-    if isinstance(omega_R, np.ndarray) and omega_R.dtype != object:
-        return (np.clip(omega_R, -max_wheel_speed, max_wheel_speed),
-                np.clip(omega_L, -max_wheel_speed, max_wheel_speed))
-    return (_clip_scalar(omega_R, max_wheel_speed), _clip_scalar(omega_L, max_wheel_speed))
-
-
-def _clip_scalar(x, limit):
-    if isinstance(x, float):
-        return min(max(x, -limit), limit)
-    return drake_math.max(drake_math.min(x, limit), -limit)
-
-
-def unicycle_derivatives(theta, v, omega):
-    """Eq. 18: Ẋ = v cos θ, Ẏ = v sin θ, θ̇ = ω."""
-    return v * np.cos(theta), v * np.sin(theta), omega
-
-
-@dc.dataclass(frozen=True)
-class WheelGeometry:
-    """The wheels the robot really has: right and left radii and the wheel base [m].
-
-    They differ from the nominal RobotParams by the systematic odometry errors
-    (UMBmark); the plant drives with these, the odometry assumes the nominal.
-    """
-
-    right_radius: float
-    left_radius: float
-    wheel_base: float
-
-    @staticmethod
-    def nominal(robot: RobotParams) -> "WheelGeometry":
-        return WheelGeometry(robot.wheel_radius, robot.wheel_radius, robot.wheel_base)
-
-
-def differential_drive_derivatives(pose, omega_R, omega_L, robot: RobotParams,
-                                   wheels: "WheelGeometry | None" = None):
-    """d/dt (x, y, θ) for wheel speed commands, after the motors' limits.
-
-    ``pose`` is (..., 3); the wheel speeds broadcast against ``pose[..., 0]``.
-    ``wheels`` are the actual wheels (default: the nominal ones).
-    Returns (pose_dot, (ω_R, ω_L) actually turned at).
-    """
-    omega_R, omega_L = clip_wheel_speeds(omega_R, omega_L, max_wheel_speed=robot.max_wheel_speed)
-    if wheels is None:
-        v, omega = wheel_speeds_to_twist(
-            omega_R, omega_L, wheel_radius=robot.wheel_radius, wheel_base=robot.wheel_base)
-    else:  # v = (R_R ω_R + R_L ω_L)/2, ω = (R_R ω_R − R_L ω_L)/L
-        v = (wheels.right_radius * omega_R + wheels.left_radius * omega_L) / 2
-        omega = (wheels.right_radius * omega_R - wheels.left_radius * omega_L) / wheels.wheel_base
-    xdot, ydot, thetadot = unicycle_derivatives(pose[..., 2], v, omega)
-    return np.stack([xdot, ydot, np.broadcast_to(thetadot, np.shape(xdot))], axis=-1), (omega_R, omega_L)
 
 
 @TemplateSystem.define("DifferentialDrivePlant_")
@@ -123,7 +53,6 @@ def DifferentialDrivePlant_(T):
             LeafSystem_[T].__init__(self, converter)
             self.robot = robot if robot is not None else RobotParams()
             self.wheels = wheels
-            self._actual = wheels if wheels is not None else WheelGeometry.nominal(self.robot)
             pose_state = self.DeclareContinuousState(3)
             self._command = self.DeclareVectorInputPort("wheel_speed_command", 2)
             self._pose = self.DeclareStateOutputPort("pose", pose_state)
@@ -136,30 +65,15 @@ def DifferentialDrivePlant_(T):
 
         def _wheel_command(self, context):
             command = self._command.Eval(context)
-            # One sum is non-finite iff an entry is (NaN, ±inf, inf − inf), and
-            # is cheaper than np.isfinite().all() on this hot path.
+            # One sum is non-finite iff an entry is (NaN, ±inf, inf − inf).
             if T is float and not math.isfinite(command[0] + command[1]):
-                raise ValueError(
+                raise SignalError(
                     f"DifferentialDrivePlant: wheel_speed_command is not finite: {command}")
             return command
 
         def DoCalcTimeDerivatives(self, context, derivatives):
-            if T is float:   # the same as differential_drive_derivatives, in scalars (hot path)
-                omega_R, omega_L = self._command.Eval(context).tolist()
-                if not math.isfinite(omega_R + omega_L):
-                    self._wheel_command(context)          # raises, naming the command
-                theta = context.get_continuous_state_vector().GetAtIndex(2)
-                limit = self.robot.max_wheel_speed
-                omega_R = min(max(omega_R, -limit), limit)
-                omega_L = min(max(omega_L, -limit), limit)
-                w = self._actual
-                v = (w.right_radius * omega_R + w.left_radius * omega_L) / 2
-                omega = (w.right_radius * omega_R - w.left_radius * omega_L) / w.wheel_base
-                derivatives.SetFromVector([v * math.cos(theta), v * math.sin(theta), omega])
-                return
-            state = context.get_continuous_state_vector()
             command = self._wheel_command(context)
-            pose = state.CopyToVector()
+            pose = context.get_continuous_state_vector().CopyToVector()
             pose_dot, _ = differential_drive_derivatives(pose, command[0], command[1], self.robot,
                                                          self.wheels)
             derivatives.get_mutable_vector().SetFromVector(pose_dot)

@@ -1,0 +1,180 @@
+"""The closed loop: a station and the navigation diagram, wired by name (DESIGN.md §1).
+
+- :func:`MakeStation` builds the station of a scenario: the simulated robot
+  (:func:`~mssr_drake.systems.station.builder.MakeSimulatedStation`) or, with
+  ``hardware=True``, the robot's serial devices
+  (:func:`~mssr_drake.hw.station.MakeHardwareStation`), behind the same port names.
+- :func:`ConnectToStation` wires the navigation diagram
+  (:func:`~mssr_drake.systems.navigation.builder.MakeNavigation`) to either by port name.
+- :func:`AddClosedLoop` is the one builder of the whole loop — the simulations,
+  ``mssr hw run``, the hardware-in-the-loop tests and the benchmarks all use it — with
+  a goal source where the navigation takes one, and loggers; :func:`build_closed_loop`
+  builds it alone into a Diagram, and :func:`make_simulator` makes that diagram's
+  Simulator, seeded from the scenario, with the one monitor that ends a run.
+"""
+
+import dataclasses as dc
+
+import numpy as np
+from pydrake.common import RandomGenerator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
+
+from mssr_drake.messages import FAILED, REACHED, STATUS_NAMES, ControllerStatus, PlannerStatus
+from mssr_drake.scenario import Scenario
+from mssr_drake.systems.navigation.builder import MakeNavigation
+from mssr_drake.systems.station.builder import MakeSimulatedStation, station_plant
+
+#: The signals a closed loop logs (where its diagram has them), and their CSV column names.
+LOGGED_SIGNALS = {
+    "ground_truth.pose": ("x", "y", "theta"),
+    "twist_command": ("v", "omega"),
+    "base.wheel_speed_measured": ("omega_R", "omega_L"),
+    "base.pose_measured": ("x_measured", "y_measured", "theta_measured"),
+    "controller_status": ControllerStatus._fields,
+}
+
+
+def MakeStation(scenario: Scenario, *, hardware: bool = False, recorder=None,
+                replay=None) -> Diagram:
+    """The station Diagram of ``scenario``: the simulated robot, or with ``hardware`` its
+    serial devices (``recorder`` and ``replay`` go to
+    :func:`~mssr_drake.hw.station.MakeHardwareStation`). Their exported ports have the same
+    names, except that only the simulation has ``ground_truth.pose`` and only the hardware
+    a ``<device>.age`` per device."""
+    if hardware:
+        from mssr_drake.hw.station import MakeHardwareStation
+
+        return MakeHardwareStation(scenario, recorder=recorder, replay=replay)
+    return MakeSimulatedStation(scenario)
+
+
+def ConnectToStation(builder: DiagramBuilder, station: Diagram, navigation: Diagram) -> list[str]:
+    """Connects every navigation port to the station port of the same name.
+
+    Returns the connected names. A navigation input that no station output
+    feeds is left for the caller (e.g. ``goal_pose``).
+    """
+    connected = []
+    for i in range(navigation.num_input_ports()):
+        name = navigation.get_input_port(i).get_name()
+        if station.HasOutputPort(name):
+            builder.Connect(station.GetOutputPort(name), navigation.get_input_port(i))
+            connected.append(name)
+    for i in range(navigation.num_output_ports()):
+        name = navigation.get_output_port(i).get_name()
+        if station.HasInputPort(name):
+            builder.Connect(navigation.get_output_port(i), station.GetInputPort(name))
+            connected.append(name)
+    return connected
+
+
+@dc.dataclass
+class ClosedLoop:
+    """The built diagram and handles to its parts."""
+
+    diagram: Diagram
+    station: Diagram
+    navigation: Diagram
+    loggers: dict
+    hardware: bool = False
+
+
+def AddClosedLoop(builder: DiagramBuilder, scenario: Scenario, *, hardware: bool = False,
+                  recorder=None, replay=None, goal: np.ndarray | None = None, extra_ekfs=None,
+                  extra_logs=()) -> tuple[Diagram, Diagram, dict]:
+    """Adds to ``builder`` the station (simulated, or with ``hardware`` the serial devices),
+    the navigation diagram wired to it by name, a constant goal (where the navigation takes
+    one: ``goal``, default the scenario's) and loggers; exports ``controller_status`` and,
+    navigating, ``planner_status``. Returns (station, navigation, loggers by port name).
+
+    The loggers (every ``scenario.log_period``) are those of :data:`LOGGED_SIGNALS` that the
+    loop has, and ``extra_logs``: more navigation or station output ports by name.
+    """
+    station = builder.AddNamedSystem("station", MakeStation(
+        scenario, hardware=hardware, recorder=recorder, replay=replay))
+    navigation = builder.AddNamedSystem("navigation", MakeNavigation(scenario,
+                                                                     extra_ekfs=extra_ekfs))
+    ConnectToStation(builder, station, navigation)
+    if navigation.HasInputPort("goal_pose"):
+        goal = np.asarray(scenario.goal_pose.to_vector() if goal is None else goal, dtype=float)
+        goal_source = builder.AddNamedSystem("goal", ConstantVectorSource(goal))
+        builder.Connect(goal_source.get_output_port(), navigation.GetInputPort("goal_pose"))
+    builder.ExportOutput(navigation.GetOutputPort("controller_status"), "controller_status")
+    if navigation.HasOutputPort("planner_status"):
+        builder.ExportOutput(navigation.GetOutputPort("planner_status"), "planner_status")
+    loggers = {}
+    for name in list(LOGGED_SIGNALS) + list(extra_logs):
+        system = station if station.HasOutputPort(name) else navigation
+        if not system.HasOutputPort(name) or name in loggers:
+            continue  # e.g. base.pose_measured when the EKF feeds the controller
+        loggers[name] = LogVectorOutput(system.GetOutputPort(name), builder, scenario.log_period)
+    return station, navigation, loggers
+
+
+def build_closed_loop(scenario: Scenario, *, hardware: bool = False, recorder=None, replay=None,
+                      goal: np.ndarray | None = None, extra_ekfs=None,
+                      extra_logs=()) -> ClosedLoop:
+    """The whole loop of :func:`AddClosedLoop` as one Diagram, with handles to its parts."""
+    builder = DiagramBuilder()
+    station, navigation, loggers = AddClosedLoop(
+        builder, scenario, hardware=hardware, recorder=recorder, replay=replay, goal=goal,
+        extra_ekfs=extra_ekfs, extra_logs=extra_logs)
+    diagram = builder.Build()
+    diagram.set_name("mssr_closed_loop")
+    return ClosedLoop(diagram=diagram, station=station, navigation=navigation, loggers=loggers,
+                      hardware=hardware)
+
+
+def termination_monitor(diagram: Diagram, scenario: Scenario):
+    """The one rule that ends a run early, as a Simulator monitor: navigating, when the
+    planner finds no path, or reaches the goal (with ``stop_at_goal``); otherwise, with
+    ``stop_at_goal``, when the controller reports the goal reached. None if nothing ends
+    it early."""
+    if diagram.HasOutputPort("planner_status"):
+        planner_port = diagram.GetOutputPort("planner_status")
+
+        def monitor(root_context):
+            code = int(PlannerStatus(*planner_port.Eval(root_context)).code)
+            if code == FAILED or (code == REACHED and scenario.stop_at_goal):
+                return EventStatus.ReachedTermination(diagram, STATUS_NAMES[code])
+            return EventStatus.DidNothing()
+
+        return monitor
+    if scenario.stop_at_goal:
+        status_port = diagram.GetOutputPort("controller_status")
+
+        def monitor(root_context):
+            if ControllerStatus(*status_port.Eval(root_context)).at_goal > 0.5:
+                return EventStatus.ReachedTermination(diagram, "goal reached")
+            return EventStatus.DidNothing()
+
+        return monitor
+    return None
+
+
+def make_simulator(scenario: Scenario, loop: ClosedLoop, initial_pose: np.ndarray | None = None,
+                   *, realtime: bool = False) -> Simulator:
+    """A Simulator for ``loop`` with the scenario's simulator configuration, its random
+    context seeded from ``scenario.random_seed``, the simulated robot put at
+    ``initial_pose`` (default the scenario's), and :func:`termination_monitor`. With
+    ``realtime`` it keeps pace with the wall clock (a real robot's)."""
+    simulator = Simulator(loop.diagram)
+    ApplySimulatorConfig(scenario.simulator_config, simulator)
+    if realtime:
+        simulator.set_target_realtime_rate(1.0)
+    context = simulator.get_mutable_context()
+    # SetRandomContext resets state to its declared defaults (DESIGN.md §5),
+    # so the initial pose is set after it.
+    loop.diagram.SetRandomContext(context, RandomGenerator(scenario.random_seed))
+    if not loop.hardware:
+        plant = station_plant(loop.station)
+        pose0 = np.asarray(scenario.initial_pose.to_vector() if initial_pose is None
+                           else initial_pose)
+        plant.set_pose(plant.GetMyMutableContextFromRoot(context), pose0)
+    monitor = termination_monitor(loop.diagram, scenario)
+    if monitor is not None:
+        simulator.set_monitor(monitor)
+    simulator.Initialize()
+    return simulator

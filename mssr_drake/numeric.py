@@ -1,0 +1,276 @@
+"""Angles and small numeric helpers, each written once for every scalar type.
+
+The laws of the stages (eq. 2, 17–20 and 18) run on four kinds of number: Python
+floats inside the running diagram (its hot paths, where a numpy call on one scalar
+costs ten to thirty times a ``math`` one), numpy arrays in the vectorised analyses,
+``AutoDiffXd`` when Drake's ``Linearize`` and AutoDiff Jacobians differentiate the very
+systems that run, and symbolic ``Expression``s in the stability proofs. Each law is
+written once, against a small namespace of elementary functions — ``xp``, as the
+Python array API standard calls it — and :func:`namespace` picks the namespace its
+arguments need:
+
+- :data:`FLOAT`: Python floats, ``math`` (branches evaluate both sides, then choose);
+- :data:`ARRAY`: numpy float arrays (``np.where``, broadcasting);
+- :data:`AUTODIFF`: ``AutoDiffXd`` scalars (``pydrake.math``; decisions on the values);
+- :data:`SYMBOLIC`: ``Expression`` / ``Variable`` scalars (``pydrake.symbolic``).
+
+A caller on a hot path passes the namespace it knows (``xp=FLOAT``); the others let
+the arguments decide. One property test per law pins FLOAT to ARRAY.
+"""
+
+import dataclasses as dc
+import math
+import operator
+import typing
+
+import numpy as np
+
+PI = math.pi
+TWO_PI = 2 * math.pi
+
+
+def _float_where(condition, if_true, if_false):
+    return if_true if condition else if_false
+
+
+def _float_divide(a, b):
+    """IEEE division of floats (±inf, or NaN for 0/0) where Python would raise."""
+    if b != 0:
+        return a / b
+    if a != a or a == 0:
+        return math.nan
+    return math.copysign(math.inf, a) * math.copysign(1.0, b)
+
+
+def _scalar_divide(a, b):
+    """a / b for AutoDiffXd or Expression scalars (and the floats among them): IEEE for
+    floats, as :func:`_float_divide`."""
+    try:
+        return a / b
+    except ZeroDivisionError:
+        return _float_divide(a, b)
+
+
+def _array_divide(a, b):
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.divide(a, b)
+
+
+def _array_unstack(v):
+    return tuple(np.moveaxis(np.asarray(v, float), -1, 0))
+
+
+def _autodiff_isfinite(x) -> bool:
+    return math.isfinite(x.value() if hasattr(x, "value") else x)
+
+
+def _scalar_maximum(a, b):
+    """max(a, b) that, as numpy's, is NaN if either is (and keeps an AutoDiffXd's
+    derivatives)."""
+    return a if a >= b or a != a else b
+
+
+def _scalar_minimum(a, b):
+    return a if a <= b or a != a else b
+
+
+@dc.dataclass(frozen=True)
+class Ops:
+    """The elementary functions a law is written against (see the module docstring)."""
+
+    name: str
+    cos: typing.Callable
+    sin: typing.Callable
+    sqrt: typing.Callable
+    atan2: typing.Callable
+    floor: typing.Callable
+    mod: typing.Callable              # mod(a, b): a − b·floor(a/b), the sign of b (Python's %)
+    isfinite: typing.Callable
+    where: typing.Callable            # where(condition, if_true, if_false)
+    maximum: typing.Callable
+    minimum: typing.Callable
+    logical_not: typing.Callable
+    divide: typing.Callable           # IEEE: ±inf or NaN, never an exception
+    unstack: typing.Callable          # (..., n) -> n components
+    stack: typing.Callable            # n components -> (..., n)
+    as_float: typing.Callable         # a flag -> 1.0 or 0.0
+
+    def clip(self, x, lo, hi):
+        return self.minimum(self.maximum(x, lo), hi)
+
+    def __repr__(self):
+        return f"<numeric.{self.name}>"
+
+
+FLOAT = Ops(
+    name="FLOAT", cos=math.cos, sin=math.sin, sqrt=math.sqrt, atan2=math.atan2,
+    floor=math.floor, mod=operator.mod, isfinite=math.isfinite, where=_float_where,
+    maximum=_scalar_maximum, minimum=_scalar_minimum,
+    logical_not=lambda c: not c, divide=_float_divide, unstack=tuple,
+    stack=lambda parts: np.array(parts, float), as_float=float)
+
+ARRAY = Ops(
+    name="ARRAY", cos=np.cos, sin=np.sin, sqrt=np.sqrt, atan2=np.arctan2, floor=np.floor,
+    mod=np.mod, isfinite=np.isfinite, where=np.where, maximum=np.maximum, minimum=np.minimum,
+    logical_not=np.logical_not, divide=_array_divide, unstack=_array_unstack,
+    stack=lambda parts: np.stack(np.broadcast_arrays(*parts), axis=-1),
+    as_float=lambda c: np.asarray(c, float))
+
+
+def _make_drake_ops(name: str, module, *, isfinite, where):
+    return Ops(
+        name=name, cos=module.cos, sin=module.sin, sqrt=module.sqrt, atan2=module.atan2,
+        floor=module.floor if name == "SYMBOLIC" else math.floor,
+        mod=lambda a, b: a - b * (module.floor(a / b) if name == "SYMBOLIC" else math.floor(a / b)),
+        isfinite=isfinite,
+        where=where, maximum=_drake_max if name == "SYMBOLIC" else _scalar_maximum,
+        minimum=_drake_min if name == "SYMBOLIC" else _scalar_minimum,
+        logical_not=lambda c: not c, divide=_scalar_divide, unstack=tuple,
+        stack=lambda parts: np.array(parts, dtype=object), as_float=float)
+
+
+def _drake_max(a, b):
+    import pydrake.math
+
+    return pydrake.math.max(a, b)
+
+
+def _drake_min(a, b):
+    import pydrake.math
+
+    return pydrake.math.min(a, b)
+
+
+def _symbolic_where(condition, if_true, if_false):
+    import pydrake.symbolic
+
+    if isinstance(condition, bool):
+        return if_true if condition else if_false
+    return pydrake.symbolic.if_then_else(condition, if_true, if_false)
+
+
+def _symbolic_isfinite(x):
+    raise TypeError("a symbolic expression has no value to be finite or not")
+
+
+def _load_drake_ops():
+    import pydrake.math
+    import pydrake.symbolic
+
+    autodiff = _make_drake_ops("AUTODIFF", pydrake.math, isfinite=_autodiff_isfinite,
+                               where=_float_where)
+    symbolic = _make_drake_ops("SYMBOLIC", pydrake.symbolic, isfinite=_symbolic_isfinite,
+                               where=_symbolic_where)
+    return autodiff, symbolic
+
+
+AUTODIFF, SYMBOLIC = _load_drake_ops()
+
+
+def _kind(value) -> int:
+    """0 float, 1 float array, 2 AutoDiffXd, 3 symbolic (the widest wins)."""
+    t = type(value)
+    if t is float or t is int or t is bool or isinstance(value, (float, int, np.number)):
+        return 0
+    if t is np.ndarray:
+        if value.dtype != object:
+            return 1
+        if value.size == 0:
+            return 1
+        return _kind(value.flat[0])
+    if isinstance(value, (list, tuple)):
+        return max((_kind(v) for v in value), default=0)
+    name = t.__name__
+    if name == "AutoDiffXd":
+        return 2
+    if name in ("Expression", "Variable", "Formula"):
+        return 3
+    raise TypeError(f"numeric: no namespace for a {t.__name__}")
+
+
+_BY_KIND = (FLOAT, ARRAY, AUTODIFF, SYMBOLIC)
+
+
+def namespace(*values) -> Ops:
+    """The namespace the values need: SYMBOLIC if any is symbolic, else AUTODIFF if any is
+    an AutoDiffXd, else ARRAY if any is a float array, else FLOAT. A list, a tuple or an
+    object array counts by its entries (a pose as three AutoDiffXd is AUTODIFF)."""
+    return _BY_KIND[max((_kind(v) for v in values), default=0)]
+
+
+# ---------------------------------------------------------------------------
+# Angles
+
+
+def wrap_angle(angle, xp: Ops | None = None):
+    """The angle wrapped to (−π, π]: π − ((π − angle) mod 2π). An AutoDiffXd keeps its
+    derivatives (the whole turns taken off are constants)."""
+    xp = xp or namespace(angle)
+    return PI - xp.mod(PI - angle, TWO_PI)
+
+
+#: Below this |x| sin(x)/x is its Taylor series 1 − x²/6 + x⁴/120 (the next term,
+#: x⁶/5040, is below a double's resolution there), so that a derivative through 0 is right.
+SIN_OVER_X_SERIES_BELOW = 1e-4
+
+
+def sin_over_x(x, xp: Ops | None = None):
+    """sin(x)/x with its removable singularity at 0 removed (= 1 there).
+
+    A symbol has no value to be near 0, so symbolically it is sin(x)/x itself (what
+    the stability proofs expand).
+    """
+    xp = xp or namespace(x)
+    if xp is SYMBOLIC:
+        return xp.sin(x) / x
+    series = abs(x) < SIN_OVER_X_SERIES_BELOW
+    x2 = x * x
+    return xp.where(series, 1 - x2 / 6 + x2 * x2 / 120,
+                    xp.divide(xp.sin(x), xp.where(series, 1.0, x)))
+
+
+def uniform_scale(*ratios, xp: Ops | None = None):
+    """The one factor s = 1 / max(1, r₁, r₂, …) that brings every |x|/limit ratio to ≤ 1."""
+    xp = xp or namespace(*ratios)
+    largest = 1.0
+    for ratio in ratios:
+        largest = xp.maximum(largest, ratio)
+    return 1.0 / largest
+
+
+# ---------------------------------------------------------------------------
+# Poses and paths
+
+
+def interpolate_poses(t, times, poses):
+    """Planar poses (x, y, θ) at times ``t`` (a float or an array) interpolated in samples
+    (``times`` increasing, ``poses`` (n, 3)): linearly between the two samples around each
+    time, the heading the short way round from the earlier one; held before the first
+    sample and after the last. Returns (3,) for a float ``t``, (..., 3) for an array."""
+    times = np.asarray(times, float)
+    poses = np.asarray(poses, float).reshape(-1, 3)
+    t = np.asarray(t, float)
+    if len(poses) == 1:
+        return np.broadcast_to(poses[0], t.shape + (3,)).copy()
+    k = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2)
+    span = times[k + 1] - times[k]
+    u = np.clip(np.divide(t - times[k], span, out=np.ones_like(span), where=span > 0), 0.0, 1.0)
+    delta = poses[k + 1] - poses[k]
+    delta[..., 2] = wrap_angle(delta[..., 2], ARRAY)
+    return poses[k] + u[..., None] * delta
+
+
+def path_length(points) -> float:
+    """The length of the polyline through the (x, y) of ``points`` (n, ≥ 2); 0 for fewer
+    than two points."""
+    points = np.asarray(points, float)
+    if points.ndim != 2 or len(points) < 2:
+        return 0.0
+    steps = np.diff(points[:, :2], axis=0)
+    return float(np.sum(np.hypot(steps[:, 0], steps[:, 1])))
+
+
+def rmse(errors) -> float:
+    """The root mean square of ``errors``."""
+    errors = np.asarray(errors, float)
+    return float(np.sqrt(np.mean(errors * errors)))

@@ -1,0 +1,282 @@
+"""The navigation diagram: the half that thinks (DESIGN.md §1).
+
+``MakeNavigation(scenario)`` builds it, one stage at a time: each ``_Add*`` helper
+below adds one stage (or one group of them) and returns the ports it provides, as
+manipulation's ``_ApplyDriverConfig*`` functions do. Its input ports carry the
+names of the station's output ports they read, and its ``base.wheel_speed_command``
+output the name of the station's input it drives, so that
+:func:`mssr_drake.diagram.ConnectToStation` wires the two halves by name and by
+nothing else.
+
+Which stages, and so which ports, a scenario gets:
+
+============================  ===========================================================
+always                        the Lyapunov controller. In: ``goal_pose`` (unless waypoints
+                              or the planner feed it). Out: ``base.wheel_speed_command``
+                              (ω_R, ω_L), ``twist_command`` (v, ω), ``controller_status``
+                              (a :class:`~mssr_drake.messages.ControllerStatus`).
+``ekf.enabled`` (a world)     the laser landmark detector and the EKF, whose estimate
+                              feeds every stage. In: ``encoders.wheel_speed``,
+                              ``compass.heading``, ``camera.bearings``, ``scanner.scan``.
+                              Out: ``pose_estimate``, ``ekf.state`` (the ``EkfState``),
+                              ``ekf.covariance``. Each extra filter of ``extra_ekfs``
+                              (fig. 11's configurations, on the same measurements) adds
+                              ``ekf.<name>.pose_estimate``, ``ekf.<name>.state`` and
+                              ``ekf.<name>.covariance``.
+otherwise                     In: ``base.pose_measured``, the pose every stage is fed.
+a world                       the HeightBandProjector. In: ``scanner.scan``. Out:
+                              ``navigation_map`` (the ``OccupancyGrid``), ``point_cloud``.
+``waypoints``                 a WaypointSequencer feeds the controller the waypoints and
+                              then the goal (no ``goal_pose`` input). Out:
+                              ``waypoint_index``.
+``navigation.enabled``        the GlobalPlanner (on ``navigation_map`` from the start's 3D
+(a world)                     scan to ``scenario.goal_pose``: no ``goal_pose`` input), the
+                              PotentialField (laser, and sonar in: ``sonar.ranges``,
+                              ``sonar.times``) and the SafetyArbiter, which then drives
+                              ``base.wheel_speed_command`` and ``twist_command``. Out:
+                              ``planner_status``, ``plan`` (the ``PlannerState``),
+                              ``field_status``, ``safety_status``, ``obstacles``.
+============================  ===========================================================
+
+A scenario that asks for what cannot be built (an EKF or navigation without a
+world, waypoints with the planner) is refused with a :class:`ScenarioError`.
+"""
+
+import dataclasses as dc
+
+import numpy as np
+from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
+
+from mssr_drake.lms import frame_period
+from mssr_drake.messages import OccupancyGrid
+from mssr_drake.scenario import EkfParams, Scenario, ScenarioError
+from mssr_drake.systems.navigation.ekf import Ekf
+from mssr_drake.systems.navigation.landmarks import LaserLandmarkDetector
+from mssr_drake.systems.navigation.lyapunov import LyapunovPoseController
+from mssr_drake.systems.navigation.planner import GlobalPlanner
+from mssr_drake.systems.navigation.potential_field import PotentialField
+from mssr_drake.systems.navigation.projection import HeightBandProjector
+from mssr_drake.systems.navigation.safety import SafetyArbiter
+from mssr_drake.systems.navigation.waypoints import WaypointSequencer
+from mssr_drake.world import (RobotGeometry, World, load_robot_geometry, load_world,
+                              resolve_world_path)
+
+CONTROLLER = "lyapunov_controller"
+PROJECTOR = "height_band_projector"
+
+
+def initial_grid(scenario: Scenario) -> OccupancyGrid:
+    """The empty grid of ``scenario.map``: at its origin, or centred on the start."""
+    m = scenario.map
+    x0 = m.origin_x if m.origin_x is not None else scenario.initial_pose.x - m.width / 2
+    y0 = m.origin_y if m.origin_y is not None else scenario.initial_pose.y - m.height / 2
+    return OccupancyGrid.empty((x0, y0), m.resolution, m.width, m.height, m.hit_threshold,
+                               band=(m.height_band_min, m.height_band_max),
+                               layer_height=m.layer_height, max_unseen_gap=m.max_unseen_gap)
+
+
+def plan_time(scenario: Scenario) -> float:
+    """When the planner plans: once the start's 3D sweep is in the map (a sweeping scanner,
+    once or continuously, and ``navigation.plan_after_sweep``), else after the first few
+    fixed frames."""
+    p = scenario.scanner
+    period = frame_period(p)
+    if p.mode in ("sweep", "continuous") and scenario.navigation.plan_after_sweep:
+        return p.sweep_start_time + (p.sweep_frames - 1) * period + 1.5 * period
+    return 3.5 * period
+
+
+@dc.dataclass
+class _Inputs:
+    """The navigation diagram's inputs, by the station port name they read: the first stage
+    that reads one exports it, the others are connected to the same exported input."""
+
+    builder: DiagramBuilder
+    exported: dict = dc.field(default_factory=dict)
+
+    def connect(self, name: str, port) -> None:
+        if name in self.exported:
+            self.builder.ConnectInput(self.exported[name], port)
+        else:
+            self.exported[name] = self.builder.ExportInput(port, name)
+
+
+@dc.dataclass
+class _Pose:
+    """Where the stages read the pose they work with: the EKF's estimate, or the station's
+    ``base.pose_measured``."""
+
+    builder: DiagramBuilder
+    inputs: _Inputs
+    estimate: OutputPort | None = None
+
+    def connect(self, port) -> None:
+        if self.estimate is not None:
+            self.builder.Connect(self.estimate, port)
+        else:
+            self.inputs.connect("base.pose_measured", port)
+
+
+def _check(scenario: Scenario, extra_ekfs) -> None:
+    if (scenario.ekf.enabled or extra_ekfs) and scenario.world is None:
+        raise ScenarioError("MakeNavigation: the EKF needs a world (its landmarks)")
+    if scenario.navigation.enabled and scenario.world is None:
+        raise ScenarioError("MakeNavigation: navigation needs a world (its map and sensors)")
+    if scenario.navigation.enabled and scenario.waypoints:
+        raise ScenarioError("MakeNavigation: navigation plans its own waypoints; "
+                            "leave scenario.waypoints empty")
+
+
+def _AddController(builder: DiagramBuilder, scenario: Scenario) -> LyapunovPoseController:
+    """The Lyapunov pose controller; exports ``controller_status``."""
+    controller = builder.AddNamedSystem(
+        CONTROLLER, LyapunovPoseController(controller=scenario.controller, robot=scenario.robot))
+    builder.ExportOutput(controller.get_status_output_port(), "controller_status")
+    return controller
+
+
+def _AddLocalization(builder: DiagramBuilder, scenario: Scenario, inputs: _Inputs, world: World,
+                     geometry: RobotGeometry, extra_ekfs: dict) -> dict[str, Ekf]:
+    """The laser landmark detector and one EKF per configuration (the scenario's, named "",
+    if enabled, then ``extra_ekfs``), all on the same measurements; exports each filter's
+    estimate, covariance and state. Returns the filters by name."""
+    variants = dict(extra_ekfs)
+    if scenario.ekf.enabled:
+        variants = {"": scenario.ekf, **variants}
+    detector = builder.AddNamedSystem("laser_landmarks", LaserLandmarkDetector(
+        params=scenario.sensors.laser_landmarks, period=frame_period(scenario.scanner),
+        geometry=geometry, reference=geometry.laser_offset_xy()))
+    inputs.connect("scanner.scan", detector.GetInputPort("scan"))
+    ekfs = {}
+    for name, params in variants.items():
+        ekf = builder.AddNamedSystem(f"ekf{'_' + name if name else ''}", Ekf(
+            params=params, robot=scenario.robot,
+            period=1.0 / scenario.sensors.encoders.rate_hz,
+            x0=np.add(scenario.initial_pose.to_vector(), params.initial_estimate_offset),
+            reflectors=world.reflector_positions(),
+            camera_landmarks=[m["p_W"] for m in world.landmarks],
+            laser_offset=geometry.laser_offset_xy(), camera_offset=geometry.camera_offset[:2]))
+        for port, station_port in (("wheel_speed_measured", "encoders.wheel_speed"),
+                                   ("heading", "compass.heading"),
+                                   ("bearings", "camera.bearings")):
+            inputs.connect(station_port, ekf.GetInputPort(port))
+        builder.Connect(detector.GetOutputPort("landmarks"), ekf.GetInputPort("landmarks"))
+        prefix = "ekf." + (name + "." if name else "")
+        builder.ExportOutput(ekf.GetOutputPort("state"), prefix + "state")
+        builder.ExportOutput(ekf.GetOutputPort("covariance"), prefix + "covariance")
+        builder.ExportOutput(ekf.GetOutputPort("pose_estimate"),
+                             prefix + "pose_estimate" if name else "pose_estimate")
+        ekfs[name] = ekf
+    return ekfs
+
+
+def _AddMapping(builder: DiagramBuilder, scenario: Scenario, inputs: _Inputs, pose: _Pose,
+                geometry: RobotGeometry) -> HeightBandProjector:
+    """The HeightBandProjector on the scanner's frames; exports ``navigation_map`` and
+    ``point_cloud``."""
+    offset = scenario.scanner.sweep_start_time if scenario.scanner.mode != "fixed" else 0.0
+    projector = builder.AddNamedSystem(PROJECTOR, HeightBandProjector(
+        geometry=geometry, params=scenario.map, grid=initial_grid(scenario),
+        period=frame_period(scenario.scanner), offset=offset,
+        max_range=scenario.scanner.max_range))
+    inputs.connect("scanner.scan", projector.GetInputPort("scan"))
+    pose.connect(projector.GetInputPort("pose"))
+    builder.ExportOutput(projector.GetOutputPort("occupancy_grid"), "navigation_map")
+    builder.ExportOutput(projector.GetOutputPort("point_cloud"), "point_cloud")
+    return projector
+
+
+def _AddWaypoints(builder: DiagramBuilder, scenario: Scenario, pose: _Pose, goal_port) -> None:
+    """A WaypointSequencer that drives ``goal_port`` through the waypoints and then the goal;
+    exports ``waypoint_index``."""
+    route = [w.to_vector() for w in scenario.waypoints] + [scenario.goal_pose.to_vector()]
+    sequencer = builder.AddNamedSystem("waypoints", WaypointSequencer(
+        waypoints=route, tolerance=scenario.waypoint_tolerance,
+        period=scenario.controller.update_period))
+    pose.connect(sequencer.GetInputPort("pose"))
+    builder.Connect(sequencer.GetOutputPort("goal_pose"), goal_port)
+    builder.ExportOutput(sequencer.GetOutputPort("waypoint_index"), "waypoint_index")
+
+
+def _AddMapNavigation(builder: DiagramBuilder, scenario: Scenario, inputs: _Inputs, pose: _Pose,
+                      geometry: RobotGeometry, controller: LyapunovPoseController,
+                      projector: HeightBandProjector, ekf: Ekf | None):
+    """The GlobalPlanner, the PotentialField and the SafetyArbiter between the controller and
+    the wheels; exports their status and the plan. Returns the arbiter's
+    (wheel_speed_command, twist_command) ports."""
+    nav = scenario.navigation
+    period = scenario.controller.update_period
+    planner = builder.AddNamedSystem("planner", GlobalPlanner(
+        goal_pose=scenario.goal_pose.to_vector(), period=5 * period,
+        plan_time=plan_time(scenario),
+        robot_radius=geometry.footprint_radius + nav.inflation_margin, margin=nav.planner_margin,
+        waypoint_tolerance=nav.waypoint_tolerance, replan_period=nav.replan_period,
+        unknown_is_free=nav.unknown_is_free, block_distance=geometry.footprint_radius,
+        face_goal=nav.face_goal_before_scan, recent_memory=nav.recent_memory))
+    field = builder.AddNamedSystem("potential_field", PotentialField(
+        params=nav, robot=scenario.robot, geometry=geometry, period=nav.field_period))
+    safety = builder.AddNamedSystem("safety", SafetyArbiter(
+        params=nav, robot=scenario.robot, geometry=geometry, period=period))
+    for system in (planner, field, safety):
+        pose.connect(system.GetInputPort("pose"))
+    builder.Connect(projector.GetOutputPort("occupancy_grid"),
+                    planner.GetInputPort("navigation_map"))
+    builder.Connect(field.GetOutputPort("laser_obstacles"), planner.GetInputPort("obstacles"))
+    builder.Connect(field.GetOutputPort("status"), planner.GetInputPort("field_status"))
+    builder.Connect(controller.get_status_output_port(), planner.GetInputPort("controller_status"))
+    builder.Connect(planner.GetOutputPort("reference_pose"), controller.get_goal_pose_input_port())
+    builder.Connect(planner.GetOutputPort("reference_pose"), field.GetInputPort("reference_pose"))
+    builder.Connect(planner.GetOutputPort("plan"), field.GetInputPort("plan"))
+    inputs.connect("scanner.scan", field.GetInputPort("scan"))
+    inputs.connect("sonar.ranges", field.GetInputPort("sonar_ranges"))
+    inputs.connect("sonar.times", field.GetInputPort("sonar_times"))
+    builder.Connect(controller.get_twist_command_output_port(),
+                    safety.GetInputPort("controller_twist"))
+    builder.Connect(field.GetOutputPort("twist"), safety.GetInputPort("field_twist"))
+    builder.Connect(field.GetOutputPort("status"), safety.GetInputPort("field_status"))
+    builder.Connect(field.GetOutputPort("obstacles"), safety.GetInputPort("obstacles"))
+    if ekf is not None:
+        builder.Connect(ekf.GetOutputPort("estimate_time"), safety.GetInputPort("estimate_time"))
+    builder.ExportOutput(safety.GetOutputPort("safety_status"), "safety_status")
+    builder.ExportOutput(field.GetOutputPort("status"), "field_status")
+    builder.ExportOutput(field.GetOutputPort("obstacles"), "obstacles")
+    builder.ExportOutput(planner.GetOutputPort("planner_status"), "planner_status")
+    builder.ExportOutput(planner.GetOutputPort("plan"), "plan")
+    return safety.GetOutputPort("wheel_speed_command"), safety.GetOutputPort("twist_command")
+
+
+def MakeNavigation(scenario: Scenario, *,
+                   extra_ekfs: dict[str, EkfParams] | None = None) -> Diagram:
+    """Builds the navigation Diagram for ``scenario``; see the module docstring for which
+    stages and ports it has."""
+    extra_ekfs = dict(extra_ekfs or {})
+    _check(scenario, extra_ekfs)
+    builder = DiagramBuilder()
+    inputs = _Inputs(builder)
+    pose = _Pose(builder, inputs)
+    geometry = load_robot_geometry()
+    world = load_world(resolve_world_path(scenario.world)) if scenario.world is not None else None
+
+    controller = _AddController(builder, scenario)
+    ekfs = {}
+    if scenario.ekf.enabled or extra_ekfs:
+        ekfs = _AddLocalization(builder, scenario, inputs, world, geometry, extra_ekfs)
+    if scenario.ekf.enabled:
+        pose.estimate = ekfs[""].GetOutputPort("pose_estimate")
+    pose.connect(controller.get_pose_input_port())
+    projector = _AddMapping(builder, scenario, inputs, pose, geometry) if world else None
+
+    command = (controller.get_wheel_speed_command_output_port(),
+               controller.get_twist_command_output_port())
+    if scenario.navigation.enabled:
+        command = _AddMapNavigation(builder, scenario, inputs, pose, geometry, controller,
+                                    projector, ekfs.get(""))
+    elif scenario.waypoints:
+        _AddWaypoints(builder, scenario, pose, controller.get_goal_pose_input_port())
+    else:
+        builder.ExportInput(controller.get_goal_pose_input_port(), "goal_pose")
+    builder.ExportOutput(command[0], "base.wheel_speed_command")
+    builder.ExportOutput(command[1], "twist_command")
+    diagram = builder.Build()
+    diagram.set_name("navigation")
+    return diagram

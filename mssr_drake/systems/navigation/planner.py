@@ -1,0 +1,189 @@
+"""The global planner (§5, SPEC §8) as a LeafSystem: it plans on the navigation map and feeds
+the Lyapunov controller its reference poses O₁, O₂, …
+
+It waits for the map of the start's 3D scan, plans, feeds the controller one
+reference pose after another, and replans when an obstacle the sensors see blocks
+the rest of the path or when the potential field reports no progress; with no path
+it stops the robot and says so. The math (inflation, A*, smoothing, the reference
+poses) is :mod:`mssr_drake.systems.navigation.planner_math`; the state it publishes
+is a :class:`~mssr_drake.messages.PlannerState`.
+"""
+
+import math
+
+import numpy as np
+from pydrake.common.value import Value
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from mssr_drake.messages import (FAILED, FOLLOWING, REACHED, WAITING, ControllerStatus,
+                                 FieldStatus, Plan, PlannerState, PlannerStatus)
+from mssr_drake.systems.navigation.planner_math import (merge_points, path_free_on_grid,
+                                                        plan_on_grid, points_near_path)
+
+
+class GlobalPlanner(LeafSystem):
+    """Plans on the navigation map and feeds the Lyapunov controller its reference poses.
+
+    .. pydrake_system::
+
+        name: GlobalPlanner
+        input_ports:
+        - navigation_map
+        - pose
+        - obstacles
+        - field_status
+        - controller_status
+        output_ports:
+        - reference_pose
+        - plan
+        - planner_status
+
+    - ``navigation_map``: the projector's :class:`~mssr_drake.messages.OccupancyGrid`
+      (abstract).
+    - ``pose``: the pose estimate (x, y, θ).
+    - ``obstacles``: the sensed obstacle points (n, 2) in the world (abstract).
+    - ``field_status``: the potential field's :class:`~mssr_drake.messages.FieldStatus`
+      (its ``local_minimum``: no progress).
+    - ``controller_status``: the controller's :class:`~mssr_drake.messages.ControllerStatus`
+      (its ``at_goal``).
+    - ``reference_pose``: the current O_k for the controller; before a plan,
+      and after a failure, the pose the robot stood at (it stays put).
+    - ``plan``: the :class:`~mssr_drake.messages.PlannerState` (path, waypoints, status,
+      replans).
+    - ``planner_status``: a :class:`~mssr_drake.messages.PlannerStatus` vector (status
+      code, replans, reference index, path length).
+
+    Until ``plan_time`` (when the start's 3D scan is in the map) the reference
+    is the start position turned to face the goal (``face_goal``: the scan
+    covers the half-space ahead, so it looks where the robot will go). It then
+    plans, moves to the next reference pose within ``waypoint_tolerance``, and
+    replans (at most every ``replan_period``) when a sensed obstacle comes
+    within ``block_distance`` of the rest of the path, when the map changed
+    under it, or on a local minimum; the obstacles sensed are remembered for the
+    plans after. More than ``max_stalls`` local minima before the next reference
+    pose is reached is a failure (no progress), as is no path.
+    """
+
+    def __init__(self, *, goal_pose, period: float, plan_time: float, robot_radius: float,
+                 margin: float, waypoint_tolerance: float, replan_period: float,
+                 unknown_is_free: bool = True, block_distance: float | None = None,
+                 face_goal: bool = True, recent_memory: float = 10.0, max_stalls: int = 5):
+        LeafSystem.__init__(self)
+        self.goal = np.asarray(goal_pose, float)
+        self.block_distance = robot_radius if block_distance is None else block_distance
+        self.face_goal = face_goal
+        self.recent_memory = recent_memory
+        self.max_stalls = max_stalls
+        self.plan_time, self.robot_radius, self.margin = plan_time, robot_radius, margin
+        self.tolerance, self.replan_period = waypoint_tolerance, replan_period
+        self.unknown_is_free = unknown_is_free
+        self._map = self.DeclareAbstractInputPort("navigation_map", Value(object()))
+        self._pose = self.DeclareVectorInputPort("pose", 3)
+        self._obstacles = self.DeclareAbstractInputPort("obstacles", Value(np.zeros((0, 2))))
+        self._field_status = self.DeclareVectorInputPort("field_status",
+                                                         len(FieldStatus._fields))
+        self._controller_status = self.DeclareVectorInputPort("controller_status",
+                                                              len(ControllerStatus._fields))
+        self._state = self.DeclareAbstractState(Value(PlannerState()))
+        ticket = {self.abstract_state_ticket(self._state)}
+        self.DeclareVectorOutputPort("reference_pose", BasicVector(3), self._calc_reference,
+                                     prerequisites_of_calc={self.abstract_state_ticket(
+                                         self._state), self._pose.ticket()})
+        self.DeclareStateOutputPort("plan", self._state)
+        self.DeclareVectorOutputPort("planner_status", BasicVector(len(PlannerStatus._fields)),
+                                     self._calc_status,
+                                     prerequisites_of_calc=ticket)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
+
+    def _get(self, context) -> PlannerState:
+        return context.get_abstract_state(int(self._state)).get_value()
+
+    def _calc_reference(self, context, out):
+        reference = self._get(context).reference
+        out.SetFromVector(reference if math.isfinite(reference.sum())
+                          else self._pose.Eval(context))
+
+    def _calc_status(self, context, out):
+        s = self._get(context)
+        out.SetFromVector(PlannerStatus(code=s.status, replans=s.replans,
+                                        reference_index=s.index, path_length=s.plan.length))
+
+    def _plan(self, grid, obstacles, pose) -> Plan | None:
+        return plan_on_grid(grid, obstacles, pose[:2], self.goal, robot_radius=self.robot_radius,
+                            margin=self.margin, unknown_is_free=self.unknown_is_free,
+                            clear_start_radius=self.robot_radius + self.margin)
+
+    def _replan(self, s: PlannerState, grid, pose, now, why: str, sensed) -> None:
+        """A new plan round everything sensed; failing that, round what was sensed in the
+        last ``recent_memory`` seconds (older points may be misplaced, or gone); failing
+        that, round what the sensors see now. No path even then is a failure."""
+        s.replans += 1
+        s.last_replan = now
+        recent = s.memory[s.memory[:, 2] >= now - self.recent_memory, :2]
+        for points, how in ((s.memory[:, :2], ""), (recent, ", round the recent obstacles only"),
+                            (sensed, ", round the obstacles in view only")):
+            plan = self._plan(grid, points, pose)
+            if plan is not None:
+                break
+        if plan is None:
+            s.status = FAILED
+            s.message = f"no path to the goal ({why})"
+            s.reference = pose.copy()
+        else:
+            s.plan, s.index = plan, 0
+            s.reference = plan.waypoints[0].copy()
+            s.message = f"replanned: {why}{how}"
+
+    def _update(self, context, state):
+        # Drake hands the update a copy of the current state: it is changed in place.
+        s = state.get_mutable_abstract_state(int(self._state)).get_mutable_value()
+        pose = np.asarray(self._pose.Eval(context))
+        now = context.get_time()
+        if s.status == WAITING and not np.all(np.isfinite(s.reference)):
+            s.reference = pose.copy()
+            if self.face_goal and math.hypot(*(self.goal[:2] - pose[:2])) > 1e-6:
+                s.reference[2] = math.atan2(self.goal[1] - pose[1], self.goal[0] - pose[0])
+        if s.status == WAITING and now >= self.plan_time - 1e-9:
+            grid = self._map.Eval(context)
+            s.map_occupied = int(grid.occupied().sum())
+            plan = self._plan(grid, s.memory[:, :2], pose)
+            if plan is None:
+                s.status, s.message = FAILED, "no path from the start to the goal on the map"
+                s.reference = pose.copy()
+            else:
+                s.status, s.plan, s.index = FOLLOWING, plan, 0
+                s.first_plan_length, s.first_plan_points = plan.length, plan.points.copy()
+                s.reference = plan.waypoints[0].copy()
+        elif s.status == FOLLOWING:
+            last = len(s.plan.waypoints) - 1
+            if s.index < last and math.hypot(*(pose[:2] - s.plan.waypoints[s.index, :2])) \
+                    < self.tolerance:
+                s.index += 1
+                s.reference = s.plan.waypoints[s.index].copy()
+                s.stalls = 0
+            if s.index == last and \
+                    ControllerStatus(*self._controller_status.Eval(context)).at_goal > 0.5:
+                s.status = REACHED
+            if s.status == FOLLOWING and now - s.last_replan >= self.replan_period:
+                sensed = np.asarray(self._obstacles.Eval(context), float).reshape(-1, 2)
+                rest = np.vstack([pose[:2], s.plan.points[s.index + 1:]])
+                grid = self._map.Eval(context)
+                occupied = int(grid.occupied().sum())
+                why = None
+                if points_near_path(rest, sensed, self.block_distance):
+                    why = "an obstacle sensed on the path"
+                elif FieldStatus(*self._field_status.Eval(context)).local_minimum > 0.5:
+                    why = "no progress (a local minimum of the potential field)"
+                    s.stalls += 1
+                    if s.stalls > self.max_stalls:
+                        s.status, s.reference = FAILED, pose.copy()
+                        s.message = (f"no progress to the goal after {self.max_stalls} replans "
+                                     "(a local minimum of the potential field)")
+                        why = None
+                elif occupied != s.map_occupied:
+                    s.map_occupied = occupied
+                    if not path_free_on_grid(grid, rest, robot_radius=self.robot_radius):
+                        why = "the map changed under the path"
+                if why is not None:
+                    s.memory = merge_points(s.memory, sensed, now, 0.5 * grid.resolution)
+                    self._replan(s, grid, pose, now, why, sensed)

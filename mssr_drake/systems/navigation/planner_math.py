@@ -1,0 +1,258 @@
+"""The global planner's math: the 2D navigation map turned into the reference poses O₁, O₂, …
+(§5, SPEC §8), plain functions on numpy grids (row i is y, column j is x, as in
+:class:`~mssr_drake.messages.OccupancyGrid`):
+
+- :func:`inflate`: the cells within the robot's radius of an obstacle are
+  blocked (the robot becomes a point), and those within a further margin cost
+  more, so that paths keep their distance where they can;
+- :func:`astar`: an 8-connected A* with the octile heuristic over those costs;
+- :func:`smooth_path`: the grid path shortened to the corners that a straight
+  segment free of blocked cells can join (any-angle post-processing);
+- :func:`path_waypoints`: the corners as reference poses, each headed along
+  the segment that reaches it, the last one the goal pose itself.
+"""
+
+import heapq
+import math
+
+import numpy as np
+
+from mssr_drake.errors import MssrError
+from mssr_drake.messages import Plan
+from mssr_drake.numeric import path_length
+
+SQRT2 = math.sqrt(2.0)
+
+
+class PlanningError(MssrError, ValueError):
+    """A start or goal the planner cannot use (outside the map, inside an obstacle)."""
+
+
+def disk_offsets(radius_cells: float) -> np.ndarray:
+    """(k, 2) integer (di, dj) offsets within ``radius_cells`` of the origin."""
+    r = int(math.floor(radius_cells))
+    di, dj = np.mgrid[-r:r + 1, -r:r + 1]
+    keep = di * di + dj * dj <= radius_cells * radius_cells + 1e-9
+    return np.stack([di[keep], dj[keep]], axis=-1)
+
+
+def dilate(mask: np.ndarray, radius_cells: float) -> np.ndarray:
+    """``mask`` grown by a disk of ``radius_cells`` (cells whose centre is within it)."""
+    out = mask.copy()
+    ny, nx = mask.shape
+    for di, dj in disk_offsets(radius_cells):
+        if di == 0 and dj == 0:
+            continue
+        src = mask[max(0, -di):ny - max(0, di), max(0, -dj):nx - max(0, dj)]
+        out[max(0, di):ny - max(0, -di), max(0, dj):nx - max(0, -dj)] |= src
+    return out
+
+
+def inflate(obstacles: np.ndarray, resolution: float, robot_radius: float, margin: float,
+            *, margin_cost: float = 4.0):
+    """(blocked, cost): cells within ``robot_radius`` of an obstacle cell are blocked; those
+    within ``robot_radius + margin`` cost ``1 + margin_cost``, the rest 1 per unit length.
+
+    A cell is blocked when its centre is closer than the radius to an obstacle
+    cell's centre, with half a cell added so that an obstacle anywhere in its
+    cell is covered.
+    """
+    radius_cells = robot_radius / resolution + 0.5
+    blocked = dilate(obstacles, radius_cells)
+    near = dilate(obstacles, radius_cells + margin / resolution) & ~blocked
+    cost = np.ones(obstacles.shape)
+    cost[near] += margin_cost
+    return blocked, cost
+
+
+_MOVES = [(-1, -1, SQRT2), (-1, 0, 1.0), (-1, 1, SQRT2), (0, -1, 1.0), (0, 1, 1.0),
+          (1, -1, SQRT2), (1, 0, 1.0), (1, 1, SQRT2)]
+
+
+def astar(blocked: np.ndarray, cost: np.ndarray, start, goal) -> list[tuple[int, int]] | None:
+    """The cheapest 8-connected path of cells from ``start`` to ``goal`` (row, column), the
+    step cost being its length times the mean of the two cells' costs; None if there is
+    none. Diagonal steps may not cut a blocked corner."""
+    ny, nx = blocked.shape
+    (si, sj), (gi, gj) = (int(start[0]), int(start[1])), (int(goal[0]), int(goal[1]))
+    for name, (i, j) in (("start", (si, sj)), ("goal", (gi, gj))):
+        if not (0 <= i < ny and 0 <= j < nx):
+            raise PlanningError(f"the {name} cell ({i}, {j}) is outside the map")
+    if blocked[si, sj] or blocked[gi, gj]:
+        return None
+    # Flat cell indices k = i·nx + j (heap ties then break as (i, j) would), a one-cell
+    # blocked border so that no move needs a bounds check, and lists, not dicts.
+    W = nx + 2
+    free = [False] * (W * (ny + 2))
+    cost_l = [0.0] * (W * (ny + 2))
+    for i, (row_b, row_c) in enumerate(zip(blocked.tolist(), cost.tolist())):
+        k0 = (i + 1) * W + 1
+        free[k0:k0 + nx] = [not b for b in row_b]
+        cost_l[k0:k0 + nx] = row_c
+    g = [math.inf] * len(free)
+    parent = [-1] * len(free)
+    closed = bytearray(len(free))
+    moves = [(di * W + dj, di * W, dj, step) for di, dj, step in _MOVES]
+    start_k, goal_k = (si + 1) * W + sj + 1, (gi + 1) * W + gj + 1
+    c2 = SQRT2 - 2
+
+    def h(k):
+        di, dj = abs(k // W - gi - 1), abs(k % W - gj - 1)
+        return (di + dj) + c2 * (di if di < dj else dj)
+
+    g[start_k] = 0.0
+    heap = [(h(start_k), 0.0, start_k)]
+    pop, push = heapq.heappop, heapq.heappush
+    while heap:
+        _, gc, k = pop(heap)
+        if closed[k]:
+            continue
+        if k == goal_k:
+            path = [k]
+            while parent[path[-1]] >= 0:
+                path.append(parent[path[-1]])
+            return [(q // W - 1, q % W - 1) for q in reversed(path)]
+        closed[k] = 1
+        ck = cost_l[k]
+        for dk, dk_i, dk_j, step in moves:
+            m = k + dk
+            if not free[m] or closed[m]:
+                continue
+            if dk_i and dk_j and not (free[k + dk_j] and free[k + dk_i]):
+                continue
+            ng = gc + step * 0.5 * (ck + cost_l[m])
+            if ng < g[m]:
+                g[m] = ng
+                parent[m] = k
+                push(heap, (ng + h(m), ng, m))
+    return None
+
+
+def segment_free(blocked: np.ndarray, a, b) -> bool:
+    """Whether the straight segment between cells ``a`` and ``b`` (row, column) crosses no
+    blocked cell (sampled at a quarter cell)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    n = max(2, int(math.ceil(4 * np.max(np.abs(b - a)))) + 1)
+    u = np.linspace(0.0, 1.0, n)[:, None]
+    cells = np.rint(a + u * (b - a)).astype(np.int64)
+    return not blocked[cells[:, 0], cells[:, 1]].any()
+
+
+def smooth_path(blocked: np.ndarray, path) -> list:
+    """The grid path's corners: from each kept cell, the farthest later cell that a free
+    straight segment reaches."""
+    if len(path) <= 2:
+        return list(path)
+    out = [path[0]]
+    k = 0
+    while k < len(path) - 1:
+        far = k + 1
+        for m in range(len(path) - 1, k + 1, -1):
+            if segment_free(blocked, path[k], path[m]):
+                far = m
+                break
+        out.append(path[far])
+        k = far
+    return out
+
+
+def path_waypoints(points_xy: np.ndarray, goal_pose) -> np.ndarray:
+    """(k, 3) reference poses: the corners after the start, each headed along the segment
+    that reaches it; the last is ``goal_pose`` itself."""
+    points_xy = np.asarray(points_xy, float)
+    out = []
+    for k in range(1, len(points_xy) - 1):
+        d = points_xy[k] - points_xy[k - 1]
+        out.append([points_xy[k, 0], points_xy[k, 1], math.atan2(d[1], d[0])])
+    out.append(list(np.asarray(goal_pose, float)))
+    return np.asarray(out, float).reshape(-1, 3)
+
+
+def plan_on_grid(grid, obstacles_W, start_xy, goal_pose, *, robot_radius: float, margin: float,
+                 unknown_is_free: bool = True, clear_start_radius: float = 0.0) -> Plan | None:
+    """Plans from ``start_xy`` to ``goal_pose`` on an :class:`OccupancyGrid` with the sensed
+    obstacle points ``obstacles_W`` (n, 2) marked too. None when no path exists.
+
+    ``clear_start_radius`` frees the blocked cells around a blocked start (the robot may
+    stand inside an inflated margin, it cannot stand inside an obstacle).
+    """
+    occupied = grid.occupied().copy()
+    if not unknown_is_free:
+        occupied |= grid.trinary() < 0
+    if len(obstacles_W):
+        row, col, inside = grid.cell_of(np.asarray(obstacles_W, float).reshape(-1, 2))
+        occupied[row[inside], col[inside]] = True
+    blocked, cost = inflate(occupied, grid.resolution, robot_radius, margin)
+    srow, scol, sin = grid.cell_of(np.asarray(start_xy, float)[None])
+    grow, gcol, gin = grid.cell_of(np.asarray(goal_pose, float)[None, :2])
+    if not sin[0]:
+        raise PlanningError(f"the start ({start_xy[0]:.2f}, {start_xy[1]:.2f}) is outside the map")
+    if not gin[0]:
+        raise PlanningError(f"the goal ({goal_pose[0]:.2f}, {goal_pose[1]:.2f}) is outside the map")
+    start, goal = (int(srow[0]), int(scol[0])), (int(grow[0]), int(gcol[0]))
+    if clear_start_radius > 0 and blocked[start] and not occupied[start]:
+        near = np.zeros_like(blocked)
+        near[start] = True
+        near = dilate(near, clear_start_radius / grid.resolution)
+        blocked = blocked & ~(near & ~dilate(occupied, 0.5))
+    cells = astar(blocked, cost, start, goal)
+    if cells is None:
+        return None
+    corners = smooth_path(blocked, cells)
+    xs, ys = grid.cell_centres()
+    points = np.array([[xs[j], ys[i]] for i, j in corners], float)
+    points[0] = start_xy
+    points[-1] = np.asarray(goal_pose, float)[:2]
+    return Plan(points=points, waypoints=path_waypoints(points, goal_pose),
+                length=path_length(points))
+
+
+def distances_to_path(points_xy, obstacles_W) -> np.ndarray:
+    """Each obstacle point's distance to the polyline ``points_xy`` (inf without a segment)."""
+    obstacles_W = np.asarray(obstacles_W, float).reshape(-1, 2)
+    pts = np.asarray(points_xy, float).reshape(-1, 2)
+    if len(pts) < 2:
+        return np.full(len(obstacles_W), np.inf)
+    a, b = pts[:-1], pts[1:]
+    d = b - a
+    L2 = np.maximum(np.sum(d * d, axis=1), 1e-12)
+    rel = obstacles_W[:, None, :] - a[None]
+    u = np.clip(np.sum(rel * d[None], axis=2) / L2[None], 0.0, 1.0)
+    closest = a[None] + u[..., None] * d[None]
+    dist = np.hypot(*(obstacles_W[:, None, :] - closest).transpose(2, 0, 1))
+    return dist.min(axis=1) if len(obstacles_W) else np.zeros(0)
+
+
+def points_near_path(points_xy, obstacles_W, distance: float) -> bool:
+    """Whether an obstacle point lies within ``distance`` of the polyline ``points_xy``."""
+    return bool(np.any(distances_to_path(points_xy, obstacles_W) < distance))
+
+
+def path_free_on_grid(grid, points_xy, *, robot_radius: float) -> bool:
+    """Whether the polyline ``points_xy`` crosses no cell that the grid's obstacles,
+    inflated by ``robot_radius``, block."""
+    blocked = dilate(grid.occupied(), robot_radius / grid.resolution + 0.5)
+    row, col, inside = grid.cell_of(np.asarray(points_xy, float).reshape(-1, 2))
+    cells = np.stack([row, col], axis=-1)
+    for a, b, ia, ib in zip(cells[:-1], cells[1:], inside[:-1], inside[1:]):
+        if ia and ib and not segment_free(blocked, a, b):
+            return False
+    return True
+
+
+def merge_points(memory: np.ndarray, new: np.ndarray, now: float, spacing: float) -> np.ndarray:
+    """``memory`` (rows x, y, time last seen) with ``new`` points (x, y) seen at ``now``: those
+    within ``spacing`` of a remembered one refresh its time, the others are added."""
+    if not len(new):
+        return memory
+    if not len(memory):
+        return np.column_stack([new, np.full(len(new), now)])
+    d = np.hypot(*(new[:, None, :] - memory[None, :, :2]).transpose(2, 0, 1))
+    nearest = np.argmin(d, axis=1)
+    near = d[np.arange(len(new)), nearest] <= spacing
+    memory = memory.copy()
+    memory[nearest[near], 2] = now
+    fresh = new[~near]
+    if not len(fresh):
+        return memory
+    return np.vstack([memory, np.column_stack([fresh, np.full(len(fresh), now)])])

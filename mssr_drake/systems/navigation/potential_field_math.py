@@ -1,0 +1,83 @@
+"""Obstacle avoidance by potential field: the math (§4, fig. 7–8; SPEC §4 and §7).
+
+The obstacles are what the sensors see now: the laser's latest frame (the far
+ones) and each ultrasonic ranger's latest echo (the near ones, at the front
+and the sides), placed in the world by the pose estimate at their times. Only
+those within ±60° of the heading count (the rangers look forward and aside).
+
+    (13) V_att = −k_att [(X − X_g) cos θ_g + (Y − Y_g) sin θ_g] = k_att · distance to the goal
+    (14) ω = −k_att (θ − θ_g),  θ_g = atan2(Y_g − Y, X_g − X)
+    (15) V_rep^i = ½ k_rep (1/d_i − 1/d_0) / d_i²  if d_i < d_0, else 0
+    (16) ω = −k_att (θ − θ_obs),  θ_obs = θ_g turned 60° away from the obstacle's side
+
+(SPEC §7: θ_obs uses the goal direction; every command is saturated to the
+robot's limits.) d_i is measured from the body (its footprint circle); only
+obstacles nearer than the goal count (one beyond it is not in the way, and at
+the goal, where atan2 of a zero offset is arbitrary, nothing does). The
+linear speed is V_att − Σ V_rep, saturated to [0, v_max] and scaled by the
+cosine of the heading error (no driving on while turned away). A local
+minimum — the field active and the goal no closer by ``stall_progress`` over
+``stall_time`` — is flagged for the planner, which replans around what the
+sensors saw.
+"""
+
+import math
+
+import numpy as np
+
+from mssr_drake.numeric import ARRAY, FLOAT, wrap_angle
+from mssr_drake.scenario import NavigationParams, RobotParams
+
+
+def potential_field_command(pose, goal_xy, obstacles_W, params: NavigationParams,
+                            robot: RobotParams, body_radius: float) -> dict:
+    """Eq. 13–16 for one pose. Returns v, omega, active (an obstacle within d_0 in view),
+    distance (the nearest in view, from the body; inf if none), bearing (its direction
+    in the robot's frame)."""
+    pose = np.asarray(pose, float)
+    goal_xy = np.asarray(goal_xy, float)
+    to_goal = goal_xy - pose[:2]
+    theta_goal = math.atan2(to_goal[1], to_goal[0])
+    v_att = params.k_att * math.hypot(*to_goal)                                  # eq. 13
+    obstacles_W = np.asarray(obstacles_W, float).reshape(-1, 2)
+    rel = obstacles_W - pose[:2]
+    centre_distance = np.hypot(rel[:, 0], rel[:, 1])
+    d = centre_distance - body_radius
+    bearing = wrap_angle(np.arctan2(rel[:, 1], rel[:, 0]) - pose[2], ARRAY)
+    # In view: within ±60° of the heading, and nearer than the goal (an obstacle beyond the
+    # goal is not in the way; and at the goal there is nothing to avoid).
+    view = (np.abs(bearing) < math.radians(params.field_of_view_deg)) \
+        & (centre_distance < math.hypot(*to_goal))
+    distance, nearest_bearing = math.inf, 0.0
+    if view.any():
+        k = int(np.argmin(np.where(view, d, np.inf)))
+        distance, nearest_bearing = float(d[k]), float(bearing[k])
+    active = distance < params.d_0
+    if active:
+        near = view & (d < params.d_0)
+        dd = np.maximum(d[near], 1e-3)
+        v_rep = float(np.sum(0.5 * params.k_rep * (1 / dd - 1 / params.d_0) / dd**2))  # eq. 15
+        steer = math.radians(params.steer_deg)
+        theta_target = theta_goal + (steer if nearest_bearing < 0 else -steer)    # SPEC §7
+    else:
+        v_rep = 0.0
+        theta_target = theta_goal
+    error = wrap_angle(float(pose[2]) - theta_target, FLOAT)
+    omega = -params.k_att * error                                                # eq. 14 / 16
+    v = min(max(v_att - v_rep, 0.0), robot.max_linear_speed) * max(0.0, math.cos(error))
+    omega = min(max(omega, -robot.max_angular_speed), robot.max_angular_speed)
+    return {"v": v, "omega": omega, "active": active, "distance": distance,
+            "bearing": nearest_bearing}
+
+
+def sonar_point_W(r: float, pose, position_B, yaw_B: float) -> tuple[float, float]:
+    """World (x, y) of a ranger's echo at range ``r`` along its axis, the ranger at
+    ``position_B`` (x, y) and ``yaw_B`` on the base at ``pose`` (x, y, θ) when it was measured;
+    (NaN, NaN) for no echo (``r`` NaN) or a pose not known. In Python floats."""
+    x, y, theta = pose
+    if not (math.isfinite(r) and math.isfinite(x + y + theta)):
+        return math.nan, math.nan
+    c, s = math.cos(theta), math.sin(theta)
+    px, py = position_B[0], position_B[1]
+    yaw = theta + yaw_B
+    return x + c * px - s * py + r * math.cos(yaw), y + s * px + c * py + r * math.sin(yaw)

@@ -1,0 +1,102 @@
+"""The 3D → 2D navigation map of §2.2 (fig. 4–5) as a LeafSystem: the HeightBandProjector.
+
+It takes in each new frame of the scanner and adds it to the map and the cloud;
+the math (frames → cloud → height band → grid) is
+:mod:`mssr_drake.systems.navigation.projection_math`, the grid and the cloud are
+:mod:`mssr_drake.messages`.
+"""
+
+import dataclasses as dc
+
+import numpy as np
+from pydrake.common.value import Value
+from pydrake.systems.framework import LeafSystem
+
+from mssr_drake.copying import CheapCopy
+from mssr_drake.errors import SignalError
+from mssr_drake.messages import LaserScan, OccupancyGrid, PointCloud
+from mssr_drake.numeric import interpolate_poses
+from mssr_drake.scenario import MapParams
+from mssr_drake.systems.navigation.projection_math import integrate_frame
+from mssr_drake.world import RobotGeometry
+
+
+@dc.dataclass
+class _ProjectorState(CheapCopy):
+    grid: OccupancyGrid
+    cloud: PointCloud
+    last_frame: int = -1
+    history: list = dc.field(default_factory=list)  # [(t, pose (3,))], the last two updates
+
+
+class HeightBandProjector(LeafSystem):
+    """Builds the 2D navigation map from the scanner's frames (§2.2).
+
+    .. pydrake_system::
+
+        name: HeightBandProjector
+        input_ports:
+        - scan
+        - pose
+        output_ports:
+        - occupancy_grid
+        - point_cloud
+
+    - ``scan``: the scanner's :class:`LaserScan` (abstract).
+    - ``pose``: the robot's (x, y, θ) — the estimate on the robot, the truth
+      or a measurement in simulation — at this system's update times; each
+      beam's pose is interpolated at its own time.
+    - ``occupancy_grid``: the :class:`OccupancyGrid` so far (abstract).
+    - ``point_cloud``: the :class:`PointCloud` so far (abstract).
+
+    It updates at ``period`` (the scanner's), taking in each new frame.
+    """
+
+    def __init__(self, *, geometry: RobotGeometry, params: MapParams, grid: OccupancyGrid,
+                 period: float, max_range: float, offset: float = 0.0):
+        LeafSystem.__init__(self)
+        self.geometry, self.params, self.max_range = geometry, params, max_range
+        self._scan = self.DeclareAbstractInputPort("scan", Value(LaserScan()))
+        self._pose = self.DeclareVectorInputPort("pose", 3)
+        # The map and the cloud are frozen: Drake's copies of the state share them, and
+        # the outputs hand them out as they are (copy one to change it).
+        self._state = self.DeclareAbstractState(Value(_ProjectorState(
+            grid=grid.copy().frozen(), cloud=PointCloud())))
+        self.DeclareAbstractOutputPort("occupancy_grid", lambda: Value(grid.copy()),
+                                       self._calc_grid,
+                                       prerequisites_of_calc={self.all_state_ticket()})
+        self.DeclareAbstractOutputPort("point_cloud", lambda: Value(PointCloud()),
+                                       self._calc_cloud,
+                                       prerequisites_of_calc={self.all_state_ticket()})
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, offset, self._update)
+
+    def _get(self, context) -> _ProjectorState:
+        return context.get_abstract_state(int(self._state)).get_value()
+
+    def _calc_grid(self, context, output):
+        output.set_value(self._get(context).grid)
+
+    def _calc_cloud(self, context, output):
+        output.set_value(self._get(context).cloud)
+
+    def _update(self, context, state):
+        old = self._get(context)
+        t = context.get_time()
+        pose = np.array(self._pose.Eval(context))
+        history = (old.history + [(t, pose)])[-3:]
+        scan = self._scan.Eval(context)
+        new = dc.replace(old, history=history)
+        wanted = self.params.frames == "all" or scan.sweep_frame
+        if scan.frame > old.last_frame and scan.frame >= 0 and wanted:
+            if not np.all(np.isfinite(pose)):
+                raise SignalError(f"HeightBandProjector: pose is not finite at t = {t}: {pose}")
+            poses = interpolate_poses(scan.beam_times, [h[0] for h in history],
+                                      [h[1] for h in history])
+            grid = old.grid.copy()
+            points, band = integrate_frame(grid, scan, poses, self.geometry, self.params,
+                                           max_range=self.max_range)
+            new = dc.replace(new, grid=grid.frozen(), last_frame=scan.frame,
+                             cloud=old.cloud.extended(points, scan.frame, band, scan.reflector))
+        elif scan.frame > old.last_frame:
+            new = dc.replace(new, last_frame=scan.frame)
+        state.get_mutable_abstract_state(int(self._state)).set_value(new)
