@@ -12,12 +12,21 @@ a single lidar and a straight-to-goal behaviour; ours a 3D world with six sensor
 and the whole navigation stack, so the ratio says what the whole stack costs.
 
     python benchmarks/bench_navigation.py [--repeat 3]
+    python benchmarks/bench_navigation.py --against OTHER_CHECKOUT [--rounds 8]
+
+``--against`` is an A/B in one run: ours from this checkout and from another one (an
+older commit's worktree, say) in alternating fresh processes, one core each, and the
+median of the per-round ratios (this / other): a ratio of 1 is no slower.
 """
 
 import argparse
 import os
+import statistics
+import subprocess
+import sys
 import tempfile
 import time
+from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")      # one core
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -67,7 +76,12 @@ obstacle:
 
 def ours() -> tuple[float, float]:
     """(simulated seconds, wall seconds of AdvanceTo) of the fig13_arch closed loop."""
-    from mssr_drake.diagram import build_closed_loop, make_simulator
+    import mssr_drake
+
+    if (Path(mssr_drake.__file__).parent / "diagram.py").exists():
+        from mssr_drake.diagram import build_closed_loop, make_simulator
+    else:                        # a checkout from before the renovation (for --against)
+        from mssr_drake.simulation import build_closed_loop, make_simulator
     from mssr_drake.experiments.navigation import NAVIGATION_LOGS, check_navigation_scenario
     from mssr_drake.scenario import load_scenario
 
@@ -100,10 +114,47 @@ def irsim(sim_time: float, step: float = 0.02) -> tuple[float, float] | None:
     return steps * step, wall
 
 
+def _child(tree: Path) -> tuple[float, float]:
+    """``ours()`` in a fresh process with ``tree``'s package first on the path."""
+    env = dict(os.environ, PYTHONPATH=str(tree), OMP_NUM_THREADS="1",
+               OPENBLAS_NUM_THREADS="1")
+    out = subprocess.run([sys.executable, __file__, "--child"], env=env, check=True,
+                         capture_output=True, text=True, cwd=tempfile.gettempdir()).stdout
+    sim_s, wall_s = map(float, out.split()[-2:])
+    return sim_s, wall_s
+
+
+def against(other: Path, rounds: int) -> None:
+    here = Path(__file__).resolve().parent.parent
+    rows = []
+    for k in range(rounds):          # alternate which goes first: drift hits both alike
+        order = [("this", here), ("other", other)]
+        runs = dict((name, _child(tree)) for name, tree in (order if k % 2 == 0 else order[::-1]))
+        rows.append(runs)
+        (s_a, w_a), (s_b, w_b) = runs["this"], runs["other"]
+        print(f"round {k + 1}: this {s_a / w_a:6.1f} sim-s/wall-s ({s_a:.2f} s in {w_a:.2f} s), "
+              f"other {s_b / w_b:6.1f} ({s_b:.2f} s in {w_b:.2f} s): "
+              f"ratio {(s_a / w_a) / (s_b / w_b):.3f}", flush=True)
+    ratios = [(r["this"][0] / r["this"][1]) / (r["other"][0] / r["other"][1]) for r in rows]
+    print(f"fig13_arch closed loop, {rounds} interleaved rounds: this {here}, other {other}")
+    print(f"ratio this/other: median {statistics.median(ratios):.3f}, range "
+          f"{min(ratios):.3f}–{max(ratios):.3f} (1 = as fast; > 1 faster)")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--against", type=Path, default=None, metavar="CHECKOUT",
+                        help="A/B against another checkout of the project")
+    parser.add_argument("--rounds", type=int, default=8, help="A/B rounds (with --against)")
+    parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.child:
+        print(*ours())
+        return
+    if args.against is not None:
+        against(args.against.resolve(), args.rounds)
+        return
     rows = []
     for _ in range(args.repeat):
         sim_s, wall_s = ours()

@@ -132,11 +132,13 @@ def termination_monitor(diagram: Diagram, scenario: Scenario):
     planner finds no path, or reaches the goal (with ``stop_at_goal``); otherwise, with
     ``stop_at_goal``, when the controller reports the goal reached. None if nothing ends
     it early."""
+    # (the monitor runs after every step: one entry read by its field's index)
     if diagram.HasOutputPort("planner_status"):
         planner_port = diagram.GetOutputPort("planner_status")
+        code_index = PlannerStatus._fields.index("code")
 
         def monitor(root_context):
-            code = int(PlannerStatus(*planner_port.Eval(root_context)).code)
+            code = int(planner_port.Eval(root_context)[code_index])
             if code == FAILED or (code == REACHED and scenario.stop_at_goal):
                 return EventStatus.ReachedTermination(diagram, STATUS_NAMES[code])
             return EventStatus.DidNothing()
@@ -144,9 +146,10 @@ def termination_monitor(diagram: Diagram, scenario: Scenario):
         return monitor
     if scenario.stop_at_goal:
         status_port = diagram.GetOutputPort("controller_status")
+        at_goal_index = ControllerStatus._fields.index("at_goal")
 
         def monitor(root_context):
-            if ControllerStatus(*status_port.Eval(root_context)).at_goal > 0.5:
+            if status_port.Eval(root_context)[at_goal_index] > 0.5:
                 return EventStatus.ReachedTermination(diagram, "goal reached")
             return EventStatus.DidNothing()
 

@@ -121,12 +121,29 @@ def _make_drake_ops(name: str, module, *, isfinite, where):
     return Ops(
         name=name, cos=module.cos, sin=module.sin, sqrt=module.sqrt, atan2=module.atan2,
         floor=module.floor if name == "SYMBOLIC" else math.floor,
-        mod=lambda a, b: a - b * (module.floor(a / b) if name == "SYMBOLIC" else math.floor(a / b)),
+        mod=_symbolic_mod if name == "SYMBOLIC" else _autodiff_mod,
         isfinite=isfinite,
         where=where, maximum=_drake_max if name == "SYMBOLIC" else _scalar_maximum,
         minimum=_drake_min if name == "SYMBOLIC" else _scalar_minimum,
         logical_not=lambda c: not c, divide=_scalar_divide, unstack=tuple,
         stack=lambda parts: np.array(parts, dtype=object), as_float=float)
+
+
+def _autodiff_mod(a, b):
+    """a mod b for an AutoDiffXd (or a float among them): a − b·floor(a/b), NaN where a is
+    not finite (as Python's % gives)."""
+    if isinstance(a, (float, int)):
+        return a % b
+    value = a.value()
+    if not math.isfinite(value):
+        return a * math.nan
+    return a - b * math.floor(value / b)
+
+
+def _symbolic_mod(a, b):
+    import pydrake.symbolic
+
+    return a - b * pydrake.symbolic.floor(a / b)
 
 
 def _drake_max(a, b):
@@ -244,20 +261,16 @@ def uniform_scale(*ratios, xp: Ops | None = None):
 
 def interpolate_poses(t, times, poses):
     """Planar poses (x, y, θ) at times ``t`` (a float or an array) interpolated in samples
-    (``times`` increasing, ``poses`` (n, 3)): linearly between the two samples around each
-    time, the heading the short way round from the earlier one; held before the first
-    sample and after the last. Returns (3,) for a float ``t``, (..., 3) for an array."""
+    (``times`` increasing, ``poses`` (n, 3)): linearly, the heading the short way round
+    from one sample to the next; held before the first sample and after the last. The
+    headings come back continuous from the first sample's (not wrapped). Returns (3,) for
+    a float ``t``, (..., 3) for an array."""
     times = np.asarray(times, float)
     poses = np.asarray(poses, float).reshape(-1, 3)
-    t = np.asarray(t, float)
-    if len(poses) == 1:
-        return np.broadcast_to(poses[0], t.shape + (3,)).copy()
-    k = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2)
-    span = times[k + 1] - times[k]
-    u = np.clip(np.divide(t - times[k], span, out=np.ones_like(span), where=span > 0), 0.0, 1.0)
-    delta = poses[k + 1] - poses[k]
-    delta[..., 2] = wrap_angle(delta[..., 2], ARRAY)
-    return poses[k] + u[..., None] * delta
+    turns = wrap_angle(np.diff(poses[:, 2]), ARRAY)
+    heading = np.concatenate((poses[:1, 2], poses[0, 2] + np.cumsum(turns)))
+    return np.stack([np.interp(t, times, poses[:, 0]), np.interp(t, times, poses[:, 1]),
+                     np.interp(t, times, heading)], axis=-1)
 
 
 def path_length(points) -> float:

@@ -15,7 +15,7 @@ def test_a_copy_is_deep_for_everything_that_can_change():
     c = copy.deepcopy(s)
     c.x[0] = 1.0
     c.P[1, 1] = 5.0
-    c.counts["compass"].accepted += 3
+    c.counts["compass"] = c.counts["compass"].added(accepted=3)
     c.last_seq["camera"] = 9
     c.last_used_at["camera"][2] = 7.0
     assert s.x[0] == 0.0 and s.P[1, 1] == 1.0 and s.counts["compass"].accepted == 0

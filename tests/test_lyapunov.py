@@ -4,6 +4,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, InitializeAutoDiff
 
+from mssr_drake.messages import ControllerStatus
 from mssr_drake.numeric import sin_over_x, wrap_angle
 from mssr_drake.scenario import LyapunovControllerParams, RobotParams
 from mssr_drake.systems.navigation.lyapunov import LyapunovPoseController
@@ -128,8 +129,9 @@ def test_system_holds_the_command_of_the_law():
     step = pose_control_step([0.1, -0.2, 0.3], [2.0, 2.0, 1.0], 0.0, CONTROLLER, ROBOT)
     np.testing.assert_allclose(wheels, [step["omega_R"], step["omega_L"]])
     np.testing.assert_allclose(twist, [step["v"], step["omega"]])
-    np.testing.assert_allclose(status[:2], [0, 0])
-    assert np.isnan(status[2])
+    status = ControllerStatus(*status)
+    assert status.at_goal == 0 and status.invalid_input == 0
+    assert np.isnan(status.time_goal_reached)
 
 
 def test_system_with_nan_pose_outputs_zero_and_flag():
@@ -139,7 +141,8 @@ def test_system_with_nan_pose_outputs_zero_and_flag():
     system.get_goal_pose_input_port().FixValue(context, [2.0, 2.0, 1.0])
     wheels, twist, status = _controller_update(system, context)
     np.testing.assert_array_equal(np.concatenate([wheels, twist]), 0.0)
-    np.testing.assert_array_equal(status[:2], [0, 1])
+    status = ControllerStatus(*status)
+    assert status.at_goal == 0 and status.invalid_input == 1
 
 
 def test_autodiff_jacobian_of_the_controller_matches_finite_differences():

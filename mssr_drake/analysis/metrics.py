@@ -43,9 +43,3 @@ def largest_increase(values) -> float:
     if values.shape[-1] < 2:
         return 0.0
     return float(max(0.0, np.max(np.diff(values, axis=-1))))
-
-
-def path_length(pose) -> float:
-    """The length of the path through the positions of ``pose`` (N, ≥2)."""
-    steps = np.diff(np.asarray(pose)[:, :2], axis=0)
-    return float(np.sum(np.hypot(steps[:, 0], steps[:, 1])))

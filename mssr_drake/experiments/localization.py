@@ -4,11 +4,10 @@ One run through the lab along waypoints (scenario ``fig11``); the full
 fusion feeds the controller, and the other configurations run beside it on
 the very same measurements. Each estimate is compared with the ground truth
 at the time it is of (``EkfState.time_valid``: half an encoder period after
-the encoders, see :class:`~mssr_drake.systems.ekf.Ekf`).
+the encoders, see :class:`~mssr_drake.systems.navigation.ekf.Ekf`).
 """
 
 import copy
-import dataclasses as dc
 from pathlib import Path
 
 import numpy as np
@@ -113,12 +112,18 @@ def odometry_errors_nees(scenario: Scenario, state) -> float:
     return float(e[keep] @ np.linalg.solve(P[np.ix_(keep, keep)], e[keep]))
 
 
-def nees_series(t, truth, estimate, P, period):
-    """eᵀ P⁻¹ e of each logged estimate, e against the truth at the estimate's time."""
+def truth_at_estimate_times(t, truth, period):
+    """The logged estimates that are of a time (:func:`ekf_valid_times`: ``keep``), those
+    times, and the true pose then (interpolated in the log; the plant's θ is continuous)."""
     valid = ekf_valid_times(t, period)
     keep = np.isfinite(valid)
     tv = valid[keep]
-    true_at = np.column_stack([np.interp(tv, t, truth[:, k]) for k in range(3)])
+    return keep, tv, np.column_stack([np.interp(tv, t, truth[:, k]) for k in range(3)])
+
+
+def nees_series(t, truth, estimate, P, period):
+    """eᵀ P⁻¹ e of each logged estimate, e against the truth at the estimate's time."""
+    keep, _, true_at = truth_at_estimate_times(t, truth, period)
     e = estimate[keep] - true_at
     e[:, 2] = wrap_angle(e[:, 2])
     return np.einsum("ni,ni->n", e, np.linalg.solve(P[keep], e[..., None])[..., 0])
@@ -126,10 +131,7 @@ def nees_series(t, truth, estimate, P, period):
 
 def errors_against_truth(t, truth, estimate, period):
     """Position and heading errors of logged estimates against the truth at their times."""
-    valid = ekf_valid_times(t, period)
-    keep = np.isfinite(valid)
-    tv = valid[keep]
-    true_at = np.column_stack([np.interp(tv, t, truth[:, k]) for k in range(3)])
+    keep, tv, true_at = truth_at_estimate_times(t, truth, period)
     est = estimate[keep]
     position = np.hypot(est[:, 0] - true_at[:, 0], est[:, 1] - true_at[:, 1])
     heading = np.abs(wrap_angle(est[:, 2] - true_at[:, 2]))
@@ -182,7 +184,7 @@ def run_fig11(out: str | Path, *, scenario_file=None, overrides=()) -> dict:
         state = run["states"][name]
         configs[name] = {
             **estimate_errors(run["t"], run["truth"], est, period),
-            "corrections": {sensor: dc.asdict(c) for sensor, c in state.counts.items()},
+            "corrections": {sensor: c._asdict() for sensor, c in state.counts.items()},
             "odometry_invalid": state.odometry_invalid,
             "mean_nis": {sensor: (state.nis_sum[sensor] / c.accepted if c.accepted else None)
                          for sensor, c in state.counts.items()},

@@ -23,7 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from mssr_drake.diagram import build_closed_loop, make_simulator
-from mssr_drake.messages import FAILED, REACHED, STATUS_NAMES
+from mssr_drake.messages import (FAILED, REACHED, STATUS_NAMES, FieldStatus, PlannerStatus,
+                                 SafetyStatus)
+from mssr_drake.numeric import path_length
 from mssr_drake.plotting import draw_map, draw_pose, plt
 from mssr_drake.results import save_figure, write_csv, write_json
 from mssr_drake.scenario import Scenario, ScenarioError, load_scenario
@@ -110,12 +112,12 @@ def run_navigation(scenario: Scenario) -> dict:
     plan = loop.navigation.GetOutputPort("plan").Eval(nav_context)
     grid = loop.navigation.GetOutputPort("navigation_map").Eval(nav_context)
     clearance, nearest = checker.along(truth)
-    status = series["planner_status"]
-    code = int(status[-1, 0])
+    codes = PlannerStatus(*series["planner_status"].T).code
+    code = int(codes[-1])
     goal = np.array(s.goal_pose.to_vector())
     final_error = float(np.hypot(*(truth[-1, :2] - goal[:2])))
     reached_time = None
-    hit = np.nonzero(status[:, 0] == REACHED)[0]
+    hit = np.nonzero(codes == REACHED)[0]
     if len(hit):
         reached_time = float(t[hit[0]])
     k_min = int(np.argmin(clearance))
@@ -125,7 +127,7 @@ def run_navigation(scenario: Scenario) -> dict:
         "min_clearance_m": float(clearance[k_min]),
         "min_clearance_geometry": nearest[k_min],
         "time_s": reached_time if reached_time is not None else float(context.get_time()),
-        "path_length_m": float(np.sum(np.hypot(*np.diff(truth[:, :2], axis=0).T))),
+        "path_length_m": path_length(truth),
         "planned_length_m": (float(plan.first_plan_length)
                              if math.isfinite(plan.first_plan_length) else None),
         "replans": int(plan.replans),
@@ -133,7 +135,8 @@ def run_navigation(scenario: Scenario) -> dict:
         "final_position_error_m": final_error,
         "planner": STATUS_NAMES[code],
         "message": plan.message,
-        "field_active_fraction": float(np.mean(series["field_status"][:, 0] > 0.5)),
+        "field_active_fraction": float(np.mean(FieldStatus(*series["field_status"].T).active
+                                               > 0.5)),
     }
     if code == FAILED:
         metrics["failure"] = plan.message or "no path to the goal"
@@ -149,14 +152,15 @@ def write_navigation_run(run: dict, out: Path, *, name: str, replay: bool = True
     t, truth, series = run["t"], run["truth"], run["series"]
     est = series.get("pose_estimate", truth)
     twist = series["twist_command"]
+    field = FieldStatus(*series["field_status"].T)
+    safety = SafetyStatus(*series["safety_status"].T)
     write_csv(out / "log.csv", {
         "t": t, "x": truth[:, 0], "y": truth[:, 1], "theta": truth[:, 2],
         "x_estimate": est[:, 0], "y_estimate": est[:, 1], "theta_estimate": est[:, 2],
         "v": twist[:, 0], "omega": twist[:, 1], "clearance": run["clearance"],
-        "planner_status": series["planner_status"][:, 0],
-        "field_active": series["field_status"][:, 0],
-        "obstacle_distance": np.minimum(series["field_status"][:, 1], 1e6),
-        "stop_zone": series["safety_status"][:, 1], "watchdog": series["safety_status"][:, 2]})
+        "planner_status": PlannerStatus(*series["planner_status"].T).code,
+        "field_active": field.active, "obstacle_distance": np.minimum(field.distance, 1e6),
+        "stop_zone": safety.stop_zone, "watchdog": safety.watchdog})
     plot_runs([(name, run)], out / "trajectory.png", title=f"mssr navigate: {name}")
     files = ["log.csv", "trajectory.png"]
     if replay:

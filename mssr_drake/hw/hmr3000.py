@@ -15,6 +15,7 @@ from mssr_drake.errors import MssrError
 from mssr_drake.hw.device_system import MeasurementDevice
 from mssr_drake.hw.lines import LineStream
 from mssr_drake.hw.probe import DeviceProbe, ProbeSession
+from mssr_drake.numeric import FLOAT, wrap_angle
 
 
 class NmeaError(MssrError, ValueError):
@@ -92,10 +93,11 @@ def decode_reading(fields: list[str]) -> CompassReading:
                     "sentence")
 
 
-def compass_heading_to_theta(heading_deg: float) -> float:
-    """The robot's θ [rad] (counter-clockwise from the world's x = east) of a compass
-    heading (clockwise from north)."""
-    return math.remainder(math.radians(90.0 - heading_deg), 2 * math.pi)
+def compass_heading_to_theta(heading_deg: float, offset_deg: float = 90.0) -> float:
+    """The robot's θ [rad] (counter-clockwise from the world's x) of a compass heading
+    (clockwise from north): θ = offset − heading, wrapped; the default offset puts the
+    world's x east."""
+    return wrap_angle(math.radians(offset_deg - heading_deg), FLOAT)
 
 
 class CompassStream:
@@ -161,7 +163,7 @@ class Hmr3000Compass(MeasurementDevice):
         self.alarms += len(readings) - len(good)
         if not good:
             return None
-        theta = math.remainder(math.radians(self.offset - good[-1].heading_deg), 2 * math.pi)
+        theta = compass_heading_to_theta(good[-1].heading_deg, self.offset)
         return np.array([[theta]]), np.array([-1])
 
 

@@ -147,7 +147,7 @@ class Srf08Ring(LeafSystem):
 
     Every ``ranging_period`` (65 ms: the SRF08's) the next ranger is fired and the
     previous one read: ``ranges`` [m] (NaN: no echo) and ``times`` (when each was
-    read) in the order of ``addresses``, as :class:`~mssr_drake.systems.sonar.SonarRing`.
+    read) in the order of ``addresses``, as :class:`~mssr_drake.systems.station.sonar.SonarRing`.
     """
 
     def __init__(self, *, driver: Srf08RingDriver, ranging_period: float = 0.065):

@@ -1,4 +1,4 @@
-"""Reading an optional input port in one call."""
+"""What every LeafSystem of the diagram shares: reading an optional input port in one call."""
 
 _NOT_CONNECTED = "is not connected"
 

@@ -8,6 +8,7 @@ number says it is new.
 
 import dataclasses as dc
 import math
+from typing import NamedTuple
 
 import numpy as np
 from pydrake.common.value import Value
@@ -15,7 +16,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from mssr_drake.copying import copy_value, freeze
 from mssr_drake.messages import Measurement
-from mssr_drake.numeric import interpolate_poses
+from mssr_drake.numeric import FLOAT, interpolate_poses
 from mssr_drake.scenario import EkfParams, RobotParams
 from mssr_drake.systems.navigation import ekf_math
 from mssr_drake.systems.ports import eval_optional
@@ -23,20 +24,21 @@ from mssr_drake.systems.ports import eval_optional
 SENSORS = ("compass", "laser_landmarks", "camera")
 
 
-@dc.dataclass
-class CorrectionCounts:
+class CorrectionCounts(NamedTuple):
     """What became of one sensor's readings: ``accepted`` (corrections made),
     ``rejected`` (outside the χ² gate, or no landmark to associate), ``invalid`` (not
     finite, malformed, or naming no landmark), ``skipped`` (readings that came and went
-    between two updates — the sensor faster than the filter — or the same view again)."""
+    between two updates — the sensor faster than the filter — or the same view again).
+    Immutable (so the state's copies share it): :meth:`added` makes the next one."""
 
     accepted: int = 0
     rejected: int = 0
     invalid: int = 0
     skipped: int = 0
 
-    def copy(self) -> "CorrectionCounts":
-        return CorrectionCounts(self.accepted, self.rejected, self.invalid, self.skipped)
+    def added(self, *, accepted=0, rejected=0, invalid=0, skipped=0) -> "CorrectionCounts":
+        return CorrectionCounts(self.accepted + accepted, self.rejected + rejected,
+                                self.invalid + invalid, self.skipped + skipped)
 
 
 @dc.dataclass
@@ -76,7 +78,7 @@ class EkfState:
             new.__dict__[name] = copy_value(d[name])
         new.last_seq, new.last_nis, new.nis_sum = (dict(self.last_seq), dict(self.last_nis),
                                                    dict(self.nis_sum))
-        new.counts = {k: v.copy() for k, v in self.counts.items()}
+        new.counts = dict(self.counts)            # (its counters are immutable)
         new.last_used_at = {k: copy_value(v) for k, v in self.last_used_at.items()}
         return new
 
@@ -235,14 +237,17 @@ class Ekf(LeafSystem):
             if m.seq <= new.last_seq[sensor]:
                 continue
             if new.last_seq[sensor] >= 0:
-                new.counts[sensor].skipped += m.seq - new.last_seq[sensor] - 1
+                new.counts[sensor] = new.counts[sensor].added(
+                    skipped=m.seq - new.last_seq[sensor] - 1)
             new.last_seq[sensor] = m.seq
             times = m.row_times()
             if not len(m.values) == len(m.ids) == len(times):
-                new.counts[sensor].invalid += len(m.values)   # a malformed reading: refused whole
+                # a malformed reading: refused whole
+                new.counts[sensor] = new.counts[sensor].added(invalid=len(m.values))
                 continue
             if sensor != "compass" and len(m.values) and not self._moved_since(new, sensor):
-                new.counts[sensor].skipped += len(m.values)   # the same view again: not used
+                # the same view again: not used
+                new.counts[sensor] = new.counts[sensor].added(skipped=len(m.values))
                 continue
             if sensor != "compass" and len(m.values):
                 new.last_used_at[sensor] = new.x.copy()
@@ -258,16 +263,16 @@ class Ekf(LeafSystem):
             return True
         p = self.params
         return (math.hypot(s.x[0] - last[0], s.x[1] - last[1]) >= p.min_motion_between_corrections
-                or abs(ekf_math.wrap(s.x[2] - last[2]))
+                or abs(ekf_math.wrap(s.x[2] - last[2], FLOAT))
                 >= math.radians(p.min_turn_between_corrections_deg))
 
     def _correct(self, s: EkfState, sensor: str, z, ident: int, t_measured: float):
         """One correction. The prediction h(x) is made from the estimate at the time the
         measurement was taken (the current one moved back by the odometry since), and
         H = ∂h/∂x_then · ∂x_then/∂x."""
-        counts = s.counts[sensor]
+        counts = s.counts
         if not np.all(np.isfinite(z)):
-            counts.invalid += 1
+            counts[sensor] = counts[sensor].added(invalid=1)
             return
         Rm, gate = self.R[sensor], self.gates[sensor]
         if math.isfinite(t_measured):
@@ -282,12 +287,12 @@ class Ekf(LeafSystem):
                 x_then, J @ s.P @ J.T, z, self.reflectors,
                 lambda x, m: ekf_math.range_bearing(x, m, self.laser_offset), Rm, [1], gate)
             if j < 0:
-                counts.rejected += 1
+                counts[sensor] = counts[sensor].added(rejected=1)
                 return
             angular = [1]
         else:
             if not 0 <= ident < len(self.camera_landmarks):
-                counts.invalid += 1     # no such landmark: an invalid reading
+                counts[sensor] = counts[sensor].added(invalid=1)   # no such landmark
                 return
             z_pred, H = ekf_math.bearing(x_then, self.camera_landmarks[ident], self.camera_offset)
             angular = [0]
@@ -295,7 +300,7 @@ class Ekf(LeafSystem):
                                                     gate)
         s.last_nis[sensor] = value
         if ok:
-            counts.accepted += 1
+            counts[sensor] = counts[sensor].added(accepted=1)
             s.nis_sum[sensor] += value
         else:
-            counts.rejected += 1
+            counts[sensor] = counts[sensor].added(rejected=1)

@@ -27,6 +27,7 @@ from statistics import NormalDist
 import numpy as np
 
 from mssr_drake.kinematics import odometry_arc
+from mssr_drake.numeric import ARRAY, FLOAT
 from mssr_drake.numeric import wrap_angle as wrap  # (−π, π]
 
 
@@ -150,7 +151,7 @@ def predict(x, P, omega_R, omega_L, dt, *, R, L, delta, q_floor=0.0, error_walk=
             Q[3 + k][3 + k] = walk[k] * walk[k] * dt
     P_next = A @ P @ A.T
     P_next += Q
-    x_next = np.array([pose[0], pose[1], wrap(pose[2]), *xs[3:]])
+    x_next = np.array([pose[0], pose[1], wrap(pose[2], FLOAT), *xs[3:]])
     P_next += P_next.T
     P_next *= 0.5
     return x_next, P_next
@@ -172,7 +173,7 @@ def pose_back(x, odometry_now, odometry_then):
     x_then = x.copy()
     x_then[0] = x[0] - (c * bx - s * by)
     x_then[1] = x[1] - (s * bx + c * by)
-    x_then[2] = wrap(x[2] - wrap(odometry_now[2] - odometry_then[2]))
+    x_then[2] = wrap(x[2] - wrap(odometry_now[2] - odometry_then[2], FLOAT), FLOAT)
     J = np.eye(len(x))
     J[0, 2] = s * bx + c * by
     J[1, 2] = -(c * bx - s * by)
@@ -194,7 +195,7 @@ def range_bearing(x, landmark, offset=(0.0, 0.0)):
     dx, dy = landmark[0] - p[0], landmark[1] - p[1]
     q = dx * dx + dy * dy
     r = math.sqrt(q)
-    psi = float(wrap(math.atan2(dy, dx) - x[2]))
+    psi = float(wrap(math.atan2(dy, dx) - x[2], FLOAT))
     H = np.zeros((2, len(x)))
     # d/dθ of (dx, dy) is −dp.
     H[0, :3] = (-dx / r, -dy / r, -(dx * dp[0] + dy * dp[1]) / r)
@@ -221,7 +222,7 @@ def heading(x):
 def innovation(z, z_pred, angular):
     """z − h(x̂), with the angular components wrapped."""
     nu = np.asarray(z, float) - z_pred
-    nu[angular] = wrap(nu[angular])
+    nu[angular] = wrap(nu[angular], ARRAY)
     return nu
 
 
@@ -236,7 +237,7 @@ def joseph_update(x, P, nu, H, Rm, S=None):
         S = H @ P @ H.T + Rm
     K = np.linalg.solve(S, H @ P).T            # P Hᵀ S⁻¹ (S and P symmetric)
     x_new = x + K @ nu
-    x_new[2] = wrap(x_new[2])
+    x_new[2] = wrap(x_new[2], FLOAT)
     I_KH = np.eye(P.shape[0]) - K @ H
     P_new = I_KH @ P @ I_KH.T + K @ Rm @ K.T
     return x_new, 0.5 * (P_new + P_new.T)

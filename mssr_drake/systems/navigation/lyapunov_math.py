@@ -157,10 +157,10 @@ def _pose_control_step(pose, goal, at_goal_before, controller, robot, aligning_b
     c = controller
     x, y, theta = xp.unstack(pose)
     gx, gy, gtheta = xp.unstack(goal)
+    # A pose or goal that is not finite makes the law's command NaN (the angles wrap to
+    # NaN, never ±inf), which is refused below.
     finite = (xp.isfinite(x) & xp.isfinite(y) & xp.isfinite(theta) & xp.isfinite(gx)
               & xp.isfinite(gy) & xp.isfinite(gtheta))
-    # (where not, the law runs on zeros, and its command is refused below)
-    x, y, theta, gx, gy, gtheta = (xp.where(finite, q, 0.0) for q in (x, y, theta, gx, gy, gtheta))
     rho, alpha, phi = _navigation_variables(x, y, theta, gx, gy, gtheta, xp)
     heading_error = wrap_angle(theta - gtheta, xp)
     v, omega = lyapunov_command(rho, alpha, phi, k_v=c.k_v, k_alpha=c.k_alpha, h=c.h, law=c.law,

@@ -112,7 +112,7 @@ class WheelEncoders(LeafSystem):
             if noise is not None:
                 increment = increment + scale * abs(omega[k]) * dt * noise[k]
             out[k] = state[k] + increment
-            out[2 + k] = float(encoder_ticks(out[k], tpr))
+            out[2 + k] = float(encoder_ticks(out[k], tpr, FLOAT))
             out[4 + k] = (out[2 + k] - state[2 + k]) * (TWO_PI / tpr) / dt
         discrete_state.get_mutable_vector(self._state).SetFromVector(out)
 

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from mssr_drake.numeric import FLOAT, TWO_PI, namespace, wrap_angle
+from mssr_drake.numeric import FLOAT, TWO_PI, Ops, namespace, wrap_angle
 from mssr_drake.raycast import cast_rays
 from mssr_drake.scenario import PoseSensorParams
 
@@ -21,9 +21,9 @@ def bounded_pose_error(uniform_samples, params: PoseSensorParams):
     return (2.0 * np.asarray(uniform_samples) - 1.0) * bounds
 
 
-def encoder_ticks(angle, ticks_per_revolution):
+def encoder_ticks(angle, ticks_per_revolution, xp: Ops | None = None):
     """Whole encoder counts of a wheel angle [rad] (quantisation)."""
-    return namespace(angle).floor(angle * ticks_per_revolution / TWO_PI)
+    return (xp or namespace(angle)).floor(angle * ticks_per_revolution / TWO_PI)
 
 
 def magnetic_deflection(xy, zones) -> float:
