@@ -11,6 +11,8 @@ A read-only array that owns its data cannot change, so a copy shares it: a
 system whose state holds big arrays (the projector's map and point cloud)
 freezes them with :func:`freeze` when it makes them, and a copy of its state
 costs nothing for them. Changing a frozen array raises; ``.copy()`` it first.
+A message that is never changed once made — a frozen dataclass whose arrays are
+frozen (:class:`Shared`) — is not copied at all: its copies are itself.
 """
 
 import copy
@@ -54,3 +56,14 @@ class CheapCopy:
         new.__dict__.update({k: v if type(v) in immutable else copy_value(v)
                              for k, v in self.__dict__.items()})
         return new
+
+
+class Shared:
+    """A mixin for an immutable value (a frozen dataclass whose arrays are frozen): nothing
+    of it can change, so a copy — shallow or deep — is the object itself."""
+
+    def __copy__(self):
+        return self
+
+    def __deepcopy__(self, memo):
+        return self

@@ -5,8 +5,8 @@ Both halves use these: the simulated and the hardware scanner both send a
 :class:`LaserScan`, the sensors a :class:`Measurement`; the navigation stages pass
 each other an :class:`OccupancyGrid`, a :class:`PointCloud` and a
 :class:`PlannerState`. A message is never changed once made — its arrays are frozen
-(read-only), and Drake's copies of a system's state share them
-(:mod:`mssr_drake.copying`).
+(read-only), and Drake's copies of a system's state share them; a scan and a
+reading are frozen dataclasses whose copies are themselves (:mod:`mssr_drake.copying`).
 
 The status outputs are plain vectors (so they log and plot as any signal); their
 fields are named by the ``NamedTuple`` of each — ``ControllerStatus(*vector)`` reads
@@ -20,14 +20,14 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mssr_drake.copying import CheapCopy, freeze
+from mssr_drake.copying import CheapCopy, Shared, freeze
 
 # ---------------------------------------------------------------------------
 # Sensor messages
 
 
-@dc.dataclass
-class LaserScan(CheapCopy):
+@dc.dataclass(frozen=True)
+class LaserScan(Shared):
     """One frame of the LMS as the navigation sees it (sensor values only, no world pose).
 
     ``words`` are the B0 values the device sends; ``ranges`` [m] are NaN for
@@ -46,14 +46,14 @@ class LaserScan(CheapCopy):
     reflector: np.ndarray = dc.field(default_factory=lambda: np.zeros(0, np.uint8))
 
     def __post_init__(self):
-        # A frame is never changed once made: its arrays are frozen, and Drake's copies of
-        # the scanner's state share them.
+        # A frame is never changed once made (a frozen dataclass, its arrays frozen): Drake's
+        # copies of the scanner's state are the frame itself.
         freeze(*(a for a in (self.angles, self.beam_times, self.pitch, self.words, self.ranges,
                              self.reflector) if isinstance(a, np.ndarray)))
 
 
-@dc.dataclass
-class Measurement(CheapCopy):
+@dc.dataclass(frozen=True)
+class Measurement(Shared):
     """The latest reading of a sensor: ``values`` (k, m), one row per item seen.
 
     ``ids`` tell which landmark (camera: its colour signature) a row is, −1
@@ -70,8 +70,8 @@ class Measurement(CheapCopy):
     times: np.ndarray | None = None
 
     def __post_init__(self):
-        # A reading is never changed once made: its arrays are frozen, and Drake's copies
-        # of a sensor's state share them.
+        # A reading is never changed once made (a frozen dataclass, its arrays frozen):
+        # Drake's copies of a sensor's state are the reading itself.
         freeze(*(a for a in (self.values, self.ids, self.times) if isinstance(a, np.ndarray)))
 
     def row_times(self) -> np.ndarray:
@@ -208,13 +208,16 @@ class PointCloud(CheapCopy):
 # The plan
 
 
-@dc.dataclass
-class Plan(CheapCopy):
+@dc.dataclass(frozen=True)
+class Plan(Shared):
     """A planned path: world (x, y) corners from the start, and the reference poses."""
 
     points: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 2)))
     waypoints: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 3)))
     length: float = 0.0
+
+    def __post_init__(self):
+        freeze(self.points, self.waypoints)     # (never changed once made: shared)
 
 
 # Planner status codes (the first entry of ``planner_status``).

@@ -92,17 +92,16 @@ def LyapunovPoseController_(T):
                 time_reached = before.time_goal_reached if before.at_goal > 0.5 else now
             else:
                 time_reached = np.nan
-            values = ([step["omega_R"], step["omega_L"]], [step["v"], step["omega"]],
-                      ControllerStatus(at_goal=step["at_goal"], invalid_input=step["invalid_input"],
-                                       time_goal_reached=time_reached, aligning=step["aligning"]))
-            for index, value in zip((self._wheel_state, self._twist_state, self._status_state),
-                                    values):
-                vector = discrete_state.get_mutable_vector(index)
-                if T is float:
-                    vector.SetFromVector(value)
-                else:
-                    vector.SetFromVector(np.array([v if isinstance(v, AutoDiffXd)
-                                                   else AutoDiffXd(v) for v in value]))
+            values = ((self._wheel_state, [step["omega_R"], step["omega_L"]]),
+                      (self._twist_state, [step["v"], step["omega"]]),
+                      (self._status_state, ControllerStatus(
+                          at_goal=step["at_goal"], invalid_input=step["invalid_input"],
+                          time_goal_reached=time_reached, aligning=step["aligning"])))
+            for index, value in values:
+                if T is not float:
+                    value = np.array([v if isinstance(v, AutoDiffXd) else AutoDiffXd(v)
+                                      for v in value])
+                discrete_state.get_mutable_vector(index).SetFromVector(value)
 
         def get_pose_input_port(self):
             return self._pose

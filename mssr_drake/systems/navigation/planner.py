@@ -15,6 +15,7 @@ import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from mssr_drake.copying import freeze
 from mssr_drake.messages import (FAILED, FOLLOWING, REACHED, WAITING, ControllerStatus,
                                  FieldStatus, Plan, PlannerState, PlannerStatus)
 from mssr_drake.systems.navigation.planner_math import (merge_points, path_free_on_grid,
@@ -187,3 +188,6 @@ class GlobalPlanner(LeafSystem):
                 if why is not None:
                     s.memory = merge_points(s.memory, sensed, now, 0.5 * grid.resolution)
                     self._replan(s, grid, pose, now, why, sensed)
+        # Each update makes its arrays anew, never changes them: frozen, Drake's copies of
+        # the state share them.
+        freeze(s.reference, s.first_plan_points, s.memory)

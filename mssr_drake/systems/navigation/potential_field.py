@@ -38,7 +38,8 @@ class FieldState(CheapCopy):
     active: bool = False
     distance: float = math.inf
     local_minimum: bool = False
-    window: tuple = (math.nan, math.inf, None)            # (start time, distance then, reference)
+    # (start time, distance to the reference then, the reference (x, y))
+    window: tuple = (math.nan, math.inf, None)
     # The outputs, as of the last update (frozen arrays: copies of the state share them):
     # every obstacle point not older than obstacle_memory, and the laser's alone.
     obstacles_now: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 2)))
@@ -161,6 +162,7 @@ class PotentialField(LeafSystem):
             ranges = np.where(ranges <= self.params.sonar_obstacle_range, ranges, np.nan)
             fresh = np.flatnonzero(new)
             poses = self._pose_at(s, times[fresh], pose).tolist()
+            s.sonar_points, s.sonar_times = s.sonar_points.copy(), s.sonar_times.copy()
             for k, pose_k in zip(fresh.tolist(), poses):
                 s.sonar_points[k] = sonar_point_W(ranges[k].item(), pose_k,
                                                   self.sonar_positions[k, :2].tolist(),
@@ -171,7 +173,10 @@ class PotentialField(LeafSystem):
         s.obstacles_now = obstacles
         s.laser_now = (s.laser_points if now - s.laser_time <= self.params.obstacle_memory
                        else np.zeros((0, 2)))
-        freeze(s.obstacles_now, s.laser_now)
+        # Each update makes its arrays anew, never changes them: frozen, Drake's copies of
+        # the state share them.
+        freeze(s.obstacles_now, s.laser_now, s.laser_points, s.history, s.sonar_points,
+               s.sonar_times)
         plan = (eval_optional(self._plan, context)
                 if self.params.field_path_margin >= 0 and len(obstacles) else None)
         if plan is not None:
@@ -190,7 +195,7 @@ class PotentialField(LeafSystem):
         same_ref = ref_then is not None and abs(ref_then[0] - reference[0]) < 1e-9 \
             and abs(ref_then[1] - reference[1]) < 1e-9
         if not same_ref or not math.isfinite(start):
-            s.window, s.local_minimum = (now, to_ref, reference[:2].copy()), False
+            s.window, s.local_minimum = (now, to_ref, tuple(reference[:2].tolist())), False
         elif now - start >= self.params.stall_time:
             s.local_minimum = cmd["active"] and d_then - to_ref < self.params.stall_progress
-            s.window = (now, to_ref, reference[:2].copy())
+            s.window = (now, to_ref, tuple(reference[:2].tolist()))

@@ -12,7 +12,7 @@ import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import LeafSystem
 
-from mssr_drake.copying import CheapCopy
+from mssr_drake.copying import CheapCopy, freeze
 from mssr_drake.errors import SignalError
 from mssr_drake.messages import LaserScan, OccupancyGrid, PointCloud
 from mssr_drake.numeric import interpolate_poses
@@ -83,6 +83,7 @@ class HeightBandProjector(LeafSystem):
         old = self._get(context)
         t = context.get_time()
         pose = np.array(self._pose.Eval(context))
+        freeze(pose)                      # (kept in the history: Drake's copies share it)
         history = (old.history + [(t, pose)])[-3:]
         scan = self._scan.Eval(context)
         new = dc.replace(old, history=history)
