@@ -12,11 +12,12 @@ a single lidar and a straight-to-goal behaviour; ours a 3D world with six sensor
 and the whole navigation stack, so the ratio says what the whole stack costs.
 
     python benchmarks/bench_navigation.py [--repeat 3]
-    python benchmarks/bench_navigation.py --against OTHER_CHECKOUT [--rounds 8]
+    python benchmarks/bench_navigation.py --against OTHER_CHECKOUT [--rounds 8] [--repeat 3]
 
 ``--against`` is an A/B in one run: ours from this checkout and from another one (an
-older commit's worktree, say) in alternating fresh processes, one core each, and the
-median of the per-round ratios (this / other): a ratio of 1 is no slower.
+older commit's worktree, say) in alternating fresh processes, one core each, the best
+of ``--repeat`` runs in each; it prints the median of the per-round ratios (this /
+other) and the ratio of the two best runs: 1 is no slower.
 """
 
 import argparse
@@ -114,31 +115,38 @@ def irsim(sim_time: float, step: float = 0.02) -> tuple[float, float] | None:
     return steps * step, wall
 
 
-def _child(tree: Path) -> tuple[float, float]:
-    """``ours()`` in a fresh process with ``tree``'s package first on the path."""
+def _child(tree: Path, repeat: int) -> tuple[float, float]:
+    """The best of ``repeat`` runs of ``ours()`` in one fresh process with ``tree``'s package
+    first on the path: (simulated seconds, wall seconds)."""
     env = dict(os.environ, PYTHONPATH=str(tree), OMP_NUM_THREADS="1",
                OPENBLAS_NUM_THREADS="1")
-    out = subprocess.run([sys.executable, __file__, "--child"], env=env, check=True,
-                         capture_output=True, text=True, cwd=tempfile.gettempdir()).stdout
+    out = subprocess.run([sys.executable, __file__, "--child", "--repeat", str(repeat)],
+                         env=env, check=True, capture_output=True, text=True,
+                         cwd=tempfile.gettempdir()).stdout
     sim_s, wall_s = map(float, out.split()[-2:])
     return sim_s, wall_s
 
 
-def against(other: Path, rounds: int) -> None:
+def against(other: Path, rounds: int, repeat: int) -> None:
     here = Path(__file__).resolve().parent.parent
     rows = []
     for k in range(rounds):          # alternate which goes first: drift hits both alike
         order = [("this", here), ("other", other)]
-        runs = dict((name, _child(tree)) for name, tree in (order if k % 2 == 0 else order[::-1]))
+        runs = {name: _child(tree, repeat)
+                for name, tree in (order if k % 2 == 0 else order[::-1])}
         rows.append(runs)
         (s_a, w_a), (s_b, w_b) = runs["this"], runs["other"]
-        print(f"round {k + 1}: this {s_a / w_a:6.1f} sim-s/wall-s ({s_a:.2f} s in {w_a:.2f} s), "
-              f"other {s_b / w_b:6.1f} ({s_b:.2f} s in {w_b:.2f} s): "
+        print(f"round {k + 1}: this {s_a / w_a:6.1f} sim-s/wall-s ({s_a:.2f} s in {w_a:.3f} s), "
+              f"other {s_b / w_b:6.1f} ({s_b:.2f} s in {w_b:.3f} s): "
               f"ratio {(s_a / w_a) / (s_b / w_b):.3f}", flush=True)
     ratios = [(r["this"][0] / r["this"][1]) / (r["other"][0] / r["other"][1]) for r in rows]
-    print(f"fig13_arch closed loop, {rounds} interleaved rounds: this {here}, other {other}")
-    print(f"ratio this/other: median {statistics.median(ratios):.3f}, range "
-          f"{min(ratios):.3f}–{max(ratios):.3f} (1 = as fast; > 1 faster)")
+    best = {name: min(r[name][1] for r in rows) for name in ("this", "other")}
+    print(f"fig13_arch closed loop, {rounds} interleaved rounds of best-of-{repeat} runs: "
+          f"this {here}, other {other}")
+    print(f"ratio this/other (1 = as fast; > 1 faster): median {statistics.median(ratios):.3f}, "
+          f"range {min(ratios):.3f}–{max(ratios):.3f}; of the best runs "
+          f"{best['other'] / best['this']:.3f} ({best['this']:.3f} s against "
+          f"{best['other']:.3f} s)")
 
 
 def main():
@@ -150,10 +158,10 @@ def main():
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
-        print(*ours())
+        print(*min((ours() for _ in range(args.repeat)), key=lambda r: r[1]))
         return
     if args.against is not None:
-        against(args.against.resolve(), args.rounds)
+        against(args.against.resolve(), args.rounds, args.repeat)
         return
     rows = []
     for _ in range(args.repeat):

@@ -25,12 +25,18 @@ _IMMUTABLE_TYPES = frozenset(_IMMUTABLE)
 
 def copy_value(value):
     """A deep copy of ``value`` (arrays, scalars and containers of them fast)."""
-    if type(value) in _IMMUTABLE_TYPES or isinstance(value, _IMMUTABLE):
+    kind = type(value)
+    if kind in _IMMUTABLE_TYPES:
         return value
-    if isinstance(value, np.ndarray):
-        if not value.flags.writeable and value.flags.owndata:
+    if kind is np.ndarray:
+        flags = value.flags
+        if not flags.writeable and flags.owndata:
             return value                 # frozen: it cannot change, so it is shared
         return value.copy()
+    if isinstance(value, _IMMUTABLE):    # (numpy scalars, and other subclasses of those)
+        return value
+    if isinstance(value, np.ndarray):
+        return value if not value.flags.writeable and value.flags.owndata else value.copy()
     if isinstance(value, tuple):
         return tuple(copy_value(v) for v in value)
     if isinstance(value, list):

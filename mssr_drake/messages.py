@@ -182,9 +182,10 @@ class OccupancyGrid(CheapCopy):
         self.free.reshape(-1)[flat] = True
 
 
-@dc.dataclass
-class PointCloud(CheapCopy):
-    """The accumulated returns: world points, their frame, pitch, band flag, reflector level."""
+@dc.dataclass(frozen=True)
+class PointCloud(Shared):
+    """The accumulated returns: world points, their frame, pitch, band flag, reflector level.
+    Never changed once made (:meth:`extended` makes the next one)."""
 
     points_W: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 3)))
     frame: np.ndarray = dc.field(default_factory=lambda: np.zeros(0, np.int64))
@@ -192,16 +193,17 @@ class PointCloud(CheapCopy):
     reflector: np.ndarray = dc.field(default_factory=lambda: np.zeros(0, np.uint8))
     frames: int = 0
 
+    def __post_init__(self):
+        freeze(self.points_W, self.frame, self.in_band, self.reflector)
+
     def extended(self, points, frame, band, reflector) -> "PointCloud":
         """A new cloud with these returns added; its arrays are frozen (read-only)."""
         keep = np.all(np.isfinite(points), axis=1)
-        cloud = PointCloud(points_W=np.concatenate([self.points_W, points[keep]]),
-                           frame=np.concatenate([self.frame, np.full(keep.sum(), frame)]),
-                           in_band=np.concatenate([self.in_band, band[keep]]),
-                           reflector=np.concatenate([self.reflector, reflector[keep]]),
-                           frames=self.frames + 1)
-        freeze(cloud.points_W, cloud.frame, cloud.in_band, cloud.reflector)
-        return cloud
+        return PointCloud(points_W=np.concatenate([self.points_W, points[keep]]),
+                          frame=np.concatenate([self.frame, np.full(keep.sum(), frame)]),
+                          in_band=np.concatenate([self.in_band, band[keep]]),
+                          reflector=np.concatenate([self.reflector, reflector[keep]]),
+                          frames=self.frames + 1)
 
 
 # ---------------------------------------------------------------------------

@@ -269,8 +269,9 @@ def interpolate_poses(t, times, poses):
     poses = np.asarray(poses, float).reshape(-1, 3)
     turns = wrap_angle(np.diff(poses[:, 2]), ARRAY)
     heading = np.concatenate((poses[:1, 2], poses[0, 2] + np.cumsum(turns)))
-    return np.stack([np.interp(t, times, poses[:, 0]), np.interp(t, times, poses[:, 1]),
-                     np.interp(t, times, heading)], axis=-1)
+    columns = (np.interp(t, times, poses[:, 0]), np.interp(t, times, poses[:, 1]),
+               np.interp(t, times, heading))
+    return np.array(columns) if np.ndim(t) == 0 else np.stack(columns, axis=-1)
 
 
 def path_length(points) -> float:

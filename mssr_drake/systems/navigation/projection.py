@@ -26,7 +26,9 @@ class _ProjectorState(CheapCopy):
     grid: OccupancyGrid
     cloud: PointCloud
     last_frame: int = -1
-    history: list = dc.field(default_factory=list)  # [(t, pose (3,))], the last two updates
+    # rows (t, x, y, θ) of the pose at the last three updates (frozen: Drake's copies of
+    # the state share it)
+    history: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 4)))
 
 
 class HeightBandProjector(LeafSystem):
@@ -83,16 +85,15 @@ class HeightBandProjector(LeafSystem):
         old = self._get(context)
         t = context.get_time()
         pose = np.array(self._pose.Eval(context))
-        freeze(pose)                      # (kept in the history: Drake's copies share it)
-        history = (old.history + [(t, pose)])[-3:]
+        history = np.concatenate((old.history[-2:], ((t, *pose.tolist()),)))
+        freeze(history)
         scan = self._scan.Eval(context)
         new = dc.replace(old, history=history)
         wanted = self.params.frames == "all" or scan.sweep_frame
         if scan.frame > old.last_frame and scan.frame >= 0 and wanted:
             if not np.all(np.isfinite(pose)):
                 raise SignalError(f"HeightBandProjector: pose is not finite at t = {t}: {pose}")
-            poses = interpolate_poses(scan.beam_times, [h[0] for h in history],
-                                      [h[1] for h in history])
+            poses = interpolate_poses(scan.beam_times, history[:, 0], history[:, 1:])
             grid = old.grid.copy()
             points, band = integrate_frame(grid, scan, poses, self.geometry, self.params,
                                            max_range=self.max_range)
