@@ -219,3 +219,75 @@ def test_a_recording_holds_one_run(tmp_path):
     Recorder(tmp_path / "a.rec").close()
     with pytest.raises(RecordError, match="one run"):
         Recorder(tmp_path / "a.rec")
+
+
+def test_a_link_failure_is_recorded_and_replayed_at_the_same_call(tmp_path):
+    """The base re-arms its controller's watchdog after a link failure: the replay must
+    see the failure at the same call, or its writes (and their times) fall out of step."""
+    from mssr_drake.hw.record import Recorder, RecordingLink, ReplayLink, read_recording
+
+    class FlakyLink:                 # a SerialLink's interface: its third write fails
+        failures, read_time, write_time, writes = 0, 0.0, 0.0, 0
+
+        def write(self, data, **options):
+            self.writes += 1
+            self.write_time = float(self.writes)
+            if self.writes == 3:
+                self.failures += 1
+                return False
+            return True
+
+        def read_available(self, wait=0.0):
+            self.read_time += 0.5
+            return b"C=1:2\r"
+
+    live = roboteq.RoboteqDriver(RecordingLink(FlakyLink(), Recorder(tmp_path / "r.rec"), 2))
+    live.configure(200)
+    for k in range(4):
+        live.command(1.0, 1.0)
+        live.poll(float(k))
+    live.link.recorder.close()
+    records = read_recording(tmp_path / "r.rec")
+    replayed = roboteq.RoboteqDriver(ReplayLink(records, 2))
+    replayed.configure(200)
+    times = []
+    for k in range(4):
+        replayed.command(1.0, 1.0)
+        times.append(replayed.poll(float(k)))
+    # live: configure, then commands 1, 2 (fails), re-arm, 3, 4 -> six writes
+    assert live.link.link.writes == 6 and replayed.link.write_index == 6
+    assert replayed.link.failures == 1
+    assert [t[3] for t in times] == [2.0, 3.0, 5.0, 6.0]   # each query's own write time
+
+
+def test_late_answers_keep_their_own_query_times():
+    """On a loaded machine two ?C answers can come in one read: each is the counts at its
+    own query, not at the latest (a speed over the wrong interval was a 30x spike)."""
+    class Link:
+        write_time, read_time, pending = 0.0, 0.0, b""
+
+        def write(self, data, **options):
+            self.write_time += 0.02
+            if b"?C" in data:
+                counts = int(round(1000 * self.write_time))   # counts when asked
+                self.pending += f"C={counts}:{counts}\r".encode()
+            return True
+
+        def read_available(self, wait=0.0):
+            data, self.pending = self.pending, b""
+            return data
+
+    driver = roboteq.RoboteqDriver(Link())
+    driver.command(1.0, 1.0)
+    driver.command(1.0, 1.0)           # asked again before the first answer was read
+    fresh = driver.poll(0.0)           # both answers in one read
+    assert fresh[1:] == (40, 40, pytest.approx(0.04))     # the second answer, its own time
+    driver.command(1.0, 1.0)
+    driver.command(1.0, 1.0)           # two more asked; their answers come one at a time
+    link = driver.link
+    data = link.pending
+    link.pending = data[:data.index(b"\r") + 1]
+    late = driver.poll(1.0)
+    assert late[1:] == (60, 60, pytest.approx(0.06))      # answers the query at 0.06 s
+    link.pending = data[data.index(b"\r") + 1:]
+    assert driver.poll(2.0)[1:] == (80, 80, pytest.approx(0.08))

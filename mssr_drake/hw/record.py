@@ -11,7 +11,10 @@ Replay is by call order: the i-th ``read_available()`` of a device's link in the
 replay returns what the i-th one returned live. The device systems poll at fixed
 periods of the diagram's clock, so the i-th call falls at the same simulated time,
 and the same bytes give the same estimates, exactly; the replay link gives back the
-recorded read and write times too, for the drivers that stamp samples with them.
+recorded read and write times too, for the drivers that stamp samples with them, and
+the link's failures (a ``FAILURES`` record, the link's failure count, follows the read
+or write it failed in): a driver that acts on a failure — the base re-arms its
+controller's watchdog after one — acts on it at the same call in the replay.
 """
 
 import struct
@@ -21,7 +24,8 @@ from mssr_drake.errors import MssrError
 
 MAGIC = b"MSSRREC1\n"
 _HEAD = struct.Struct("<dBBI")
-READ, WRITE, SCENARIO = 0, 1, 2
+READ, WRITE, SCENARIO, FAILURES = 0, 1, 2, 3
+_COUNT = struct.Struct("<I")
 SCENARIO_DEVICE = 255
 DEVICE_NAMES = ("lms", "tilt", "base", "compass", "sonar", "camera")
 
@@ -77,22 +81,31 @@ def read_recording(path: str | Path) -> list[tuple[float, int, int, bytes]]:
 
 
 class RecordingLink:
-    """A link that passes everything through and records it."""
+    """A link that passes everything through and records it (its failures too)."""
 
     def __init__(self, link, recorder: Recorder, device: int):
         self.link, self.recorder, self.device = link, recorder, device
+        self._failures = getattr(link, "failures", 0)
 
     def __getattr__(self, name):
         return getattr(self.link, name)
 
+    def _record_failures(self, t: float) -> None:
+        failures = getattr(self.link, "failures", 0)
+        if failures != self._failures:
+            self._failures = failures
+            self.recorder.record(self.device, FAILURES, _COUNT.pack(failures), t)
+
     def read_available(self, wait: float = 0.0) -> bytes:
         data = self.link.read_available(wait)
         self.recorder.record(self.device, READ, data, self.link.read_time)
+        self._record_failures(self.link.read_time)
         return data
 
     def write(self, data: bytes, **options) -> bool:
         written = self.link.write(data, **options)
         self.recorder.record(self.device, WRITE, data, self.link.write_time)
+        self._record_failures(self.link.write_time)
         return written
 
 
@@ -101,8 +114,20 @@ class ReplayLink:
     writes go nowhere (the i-th one takes the i-th recorded write's time)."""
 
     def __init__(self, records, device: int, url: str = "replay"):
-        self.reads = [(r[0], r[3]) for r in records if r[1] == device and r[2] == READ]
-        self.write_times = [r[0] for r in records if r[1] == device and r[2] == WRITE]
+        # each read (time, bytes, failures after it) and write (time, failures after it)
+        self.reads, self.writes = [], []
+        failures, last = 0, None
+        for t, d, kind, data in records:
+            if d != device:
+                continue
+            if kind == READ:
+                self.reads.append([t, data, failures])
+                last = self.reads[-1]
+            elif kind == WRITE:
+                self.writes.append([t, failures])
+                last = self.writes[-1]
+            elif kind == FAILURES and last is not None:
+                failures = last[-1] = _COUNT.unpack(data)[0]
         self.index = self.write_index = 0
         self.read_time = self.write_time = float("nan")
         self.url = url
@@ -125,14 +150,14 @@ class ReplayLink:
         pass
 
     def write(self, data: bytes, **options) -> bool:
-        if self.write_index < len(self.write_times):
-            self.write_time = self.write_times[self.write_index]
+        if self.write_index < len(self.writes):
+            self.write_time, self.failures = self.writes[self.write_index]
             self.write_index += 1
         return True
 
     def read_available(self, wait: float = 0.0) -> bytes:
         if self.index >= len(self.reads):
             return b""
-        self.read_time, data = self.reads[self.index]
+        self.read_time, data, self.failures = self.reads[self.index]
         self.index += 1
         return data

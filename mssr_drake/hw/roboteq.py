@@ -6,6 +6,7 @@ queries such as ``?C`` (encoder counts) and ``?S`` (speeds, RPM) are answered
 motors when commands stop coming. Channel 1 is the right wheel, 2 the left.
 """
 
+import collections
 import math
 import time
 
@@ -103,6 +104,9 @@ class RoboteqDriver:
         self.replies = ReplyStream()
         self.counts = None                 # (time, right, left) of the latest ?C answer
         self.query_time = float("nan")     # the link clock's time of the latest ?C
+        # The link clock's times of the ?C queries not answered yet, oldest first: each
+        # answer is the counts at its own query (a late answer is not the latest query's).
+        self.pending = collections.deque(maxlen=4)
         self.refused = 0
         self.watchdog_ms = None
         self._armed_at_failures = 0
@@ -120,19 +124,22 @@ class RoboteqDriver:
                for w in (omega_R, omega_L)]
         self.link.write(speed_command(rpm[0], rpm[1]) + query("C"))
         self.query_time = self.link.write_time   # the controller counts when asked
+        self.pending.append(self.query_time)
 
     def stop(self) -> None:
         self.link.write(speed_command(0, 0), force=True)
 
     def poll(self, now: float):
         """Reads what came; returns (now, right, left, sampled) if new counts arrived:
-        ``sampled`` is the link clock's time of the query they answer (the latest one)."""
+        ``sampled`` is the link clock's time of the query they answer — the oldest one not
+        answered yet (answers come in the order asked, some late on a loaded machine)."""
         fresh = None
         for reply in self.replies.feed(self.link.read_available()):
             if reply is False:
                 self.refused += 1
             elif isinstance(reply, tuple) and reply[0] == "C" and len(reply[1]) == 2:
-                fresh = (now, reply[1][0], reply[1][1], self.query_time)
+                sampled = self.pending.popleft() if self.pending else self.query_time
+                fresh = (now, reply[1][0], reply[1][1], sampled)
         if fresh is not None:
             self.counts = fresh
         return fresh
