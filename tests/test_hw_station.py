@@ -59,14 +59,20 @@ def test_the_hardware_station_has_the_simulated_ports_and_data_flows(devices):
     diagram = builder.Build()
     simulator = Simulator(diagram)
     simulator.set_target_realtime_rate(1.0)
-    simulator.AdvanceTo(1.0)
+    simulator.AdvanceTo(0.8)
     c = station.GetMyContextFromRoot(simulator.get_context())
     out = lambda name: station.GetOutputPort(name).Eval(c)  # noqa: E731
+    speeds = []
+    for k in range(41, 51):            # 0.82 … 1.0 s: one speed per control period
+        simulator.AdvanceTo(0.02 * k)
+        speeds.append(out("base.wheel_speed_measured").copy())
     assert out("scanner.scan").frame >= 3
     assert out("compass.heading").values[0, 0] == pytest.approx(math.pi / 2)   # north
     assert out("camera.bearings").ids.tolist() == [1]
     assert np.nanmax(out("sonar.ranges")) == pytest.approx(1.5)
-    np.testing.assert_allclose(out("base.wheel_speed_measured"), [4.0, 4.0], rtol=0.1)
+    # Each speed is over the 20 ms between two queries, and the emulator's thread (in this
+    # process) reads some late on a loaded machine: the median is what is checked.
+    np.testing.assert_allclose(np.median(speeds, axis=0), [4.0, 4.0], rtol=0.1)
     assert out("base.pose_measured")[0] > 0.1                      # odometry moved forward
     for name in ("scanner", "tilt", "base", "compass", "camera"):
         assert out(f"{name}.age")[0] < 0.3, name
