@@ -9,7 +9,8 @@ written once, against a small namespace of elementary functions — ``xp``, as t
 Python array API standard calls it — and :func:`namespace` picks the namespace its
 arguments need:
 
-- :data:`FLOAT`: Python floats, ``math`` (branches evaluate both sides, then choose);
+- :data:`FLOAT`: Python floats, ``math`` (branches evaluate both sides, then choose; NaN
+  where ``math`` would raise, as numpy gives);
 - :data:`ARRAY`: numpy float arrays (``np.where``, broadcasting);
 - :data:`AUTODIFF`: ``AutoDiffXd`` scalars (``pydrake.math``; decisions on the values);
 - :data:`SYMBOLIC`: ``Expression`` / ``Variable`` scalars (``pydrake.symbolic``).
@@ -24,6 +25,8 @@ import operator
 import typing
 
 import numpy as np
+import pydrake.math
+import pydrake.symbolic
 
 PI = math.pi
 TWO_PI = 2 * math.pi
@@ -31,6 +34,28 @@ TWO_PI = 2 * math.pi
 
 def _float_where(condition, if_true, if_false):
     return if_true if condition else if_false
+
+
+def _not(condition):
+    return not condition
+
+
+# math's functions raise where IEEE arithmetic (and numpy) gives NaN: FLOAT gives NaN too.
+
+def _float_cos(x):
+    return math.cos(x) if -math.inf < x < math.inf else math.nan
+
+
+def _float_sin(x):
+    return math.sin(x) if -math.inf < x < math.inf else math.nan
+
+
+def _float_sqrt(x):
+    return math.sqrt(x) if x >= 0 else math.nan
+
+
+def _float_floor(x):
+    return math.floor(x) if -math.inf < x < math.inf else x
 
 
 def _float_divide(a, b):
@@ -90,7 +115,7 @@ class Ops:
     maximum: typing.Callable
     minimum: typing.Callable
     logical_not: typing.Callable
-    divide: typing.Callable           # IEEE: ±inf or NaN, never an exception
+    divide: typing.Callable           # IEEE: ±inf or NaN, never an exception (as all here)
     unstack: typing.Callable          # (..., n) -> n components
     stack: typing.Callable            # n components -> (..., n)
     as_float: typing.Callable         # a flag -> 1.0 or 0.0
@@ -103,10 +128,10 @@ class Ops:
 
 
 FLOAT = Ops(
-    name="FLOAT", cos=math.cos, sin=math.sin, sqrt=math.sqrt, atan2=math.atan2,
-    floor=math.floor, mod=operator.mod, isfinite=math.isfinite, where=_float_where,
+    name="FLOAT", cos=_float_cos, sin=_float_sin, sqrt=_float_sqrt, atan2=math.atan2,
+    floor=_float_floor, mod=operator.mod, isfinite=math.isfinite, where=_float_where,
     maximum=_scalar_maximum, minimum=_scalar_minimum,
-    logical_not=lambda c: not c, divide=_float_divide, unstack=tuple,
+    logical_not=_not, divide=_float_divide, unstack=tuple,
     stack=lambda parts: np.array(parts, float), as_float=float)
 
 ARRAY = Ops(
@@ -115,18 +140,6 @@ ARRAY = Ops(
     logical_not=np.logical_not, divide=_array_divide, unstack=_array_unstack,
     stack=lambda parts: np.stack(np.broadcast_arrays(*parts), axis=-1),
     as_float=lambda c: np.asarray(c, float))
-
-
-def _make_drake_ops(name: str, module, *, isfinite, where):
-    return Ops(
-        name=name, cos=module.cos, sin=module.sin, sqrt=module.sqrt, atan2=module.atan2,
-        floor=module.floor if name == "SYMBOLIC" else math.floor,
-        mod=_symbolic_mod if name == "SYMBOLIC" else _autodiff_mod,
-        isfinite=isfinite,
-        where=where, maximum=_drake_max if name == "SYMBOLIC" else _scalar_maximum,
-        minimum=_drake_min if name == "SYMBOLIC" else _scalar_minimum,
-        logical_not=lambda c: not c, divide=_scalar_divide, unstack=tuple,
-        stack=lambda parts: np.array(parts, dtype=object), as_float=float)
 
 
 def _autodiff_mod(a, b):
@@ -140,27 +153,7 @@ def _autodiff_mod(a, b):
     return a - b * math.floor(value / b)
 
 
-def _symbolic_mod(a, b):
-    import pydrake.symbolic
-
-    return a - b * pydrake.symbolic.floor(a / b)
-
-
-def _drake_max(a, b):
-    import pydrake.math
-
-    return pydrake.math.max(a, b)
-
-
-def _drake_min(a, b):
-    import pydrake.math
-
-    return pydrake.math.min(a, b)
-
-
 def _symbolic_where(condition, if_true, if_false):
-    import pydrake.symbolic
-
     if isinstance(condition, bool):
         return if_true if condition else if_false
     return pydrake.symbolic.if_then_else(condition, if_true, if_false)
@@ -170,18 +163,25 @@ def _symbolic_isfinite(x):
     raise TypeError("a symbolic expression has no value to be finite or not")
 
 
-def _load_drake_ops():
-    import pydrake.math
-    import pydrake.symbolic
-
-    autodiff = _make_drake_ops("AUTODIFF", pydrake.math, isfinite=_autodiff_isfinite,
-                               where=_float_where)
-    symbolic = _make_drake_ops("SYMBOLIC", pydrake.symbolic, isfinite=_symbolic_isfinite,
-                               where=_symbolic_where)
-    return autodiff, symbolic
+def _object_stack(parts):
+    return np.array(parts, dtype=object)
 
 
-AUTODIFF, SYMBOLIC = _load_drake_ops()
+AUTODIFF = Ops(
+    name="AUTODIFF", cos=pydrake.math.cos, sin=pydrake.math.sin, sqrt=pydrake.math.sqrt,
+    atan2=pydrake.math.atan2, floor=math.floor, mod=_autodiff_mod,
+    isfinite=_autodiff_isfinite, where=_float_where, maximum=_scalar_maximum,
+    minimum=_scalar_minimum, logical_not=_not, divide=_scalar_divide, unstack=tuple,
+    stack=_object_stack, as_float=float)
+
+SYMBOLIC = Ops(
+    name="SYMBOLIC", cos=pydrake.symbolic.cos, sin=pydrake.symbolic.sin,
+    sqrt=pydrake.symbolic.sqrt, atan2=pydrake.symbolic.atan2, floor=pydrake.symbolic.floor,
+    mod=lambda a, b: a - b * pydrake.symbolic.floor(a / b), isfinite=_symbolic_isfinite,
+    where=_symbolic_where, maximum=pydrake.math.max, minimum=pydrake.math.min,
+    logical_not=_not, divide=_scalar_divide, unstack=tuple, stack=_object_stack,
+    as_float=float)
+
 
 
 def _kind(value) -> int:
