@@ -1,14 +1,20 @@
 # The two commands of the README. Each creates the virtual environment it needs.
+#
+# Which Python: PYTHON, by default the python3 on PATH (any CPython from 3.11 up).
+# Another one gets a virtual environment of its own (.venv-<name>):
+#     make test PYTHON=python3.12
+#     make demo PYTHON=$$(pyenv root)/versions/3.13.0/bin/python3
 PYTHON ?= python3
-VENV   ?= .venv
+VENV   ?= $(if $(filter python3,$(PYTHON)),.venv,.venv-$(notdir $(PYTHON)))
 BIN    := $(VENV)/bin
 OUT    ?= results
 
 BENCH_VENV ?= .venv-bench
 
-.PHONY: demo test stability fig5 fig11 fig12 fig13 bench clean
+.PHONY: demo test stability fig5 fig11 fig12 fig13 bench wheel check-wheel clean
 
 $(BIN)/mssr: pyproject.toml
+	@echo "make: a virtual environment $(VENV) for $(PYTHON) ($$($(PYTHON) --version 2>&1))"
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[test]'
@@ -20,7 +26,18 @@ demo: $(BIN)/mssr
 	$(BIN)/mssr navigate --out $(OUT)/demo
 
 test: $(BIN)/mssr
+	@$(BIN)/python -c 'import sys; print("make test: Python", sys.version.split()[0], "in $(VENV)")'
 	$(BIN)/python -m pytest -q
+
+# The package as a user installs it: a wheel (dist/), installed non-editable into a
+# fresh environment of every CPython >= 3.11 found here (or those of CHECK_PYTHONS),
+# running mssr experiment fig12 and mssr navigate from an empty folder (CI runs it).
+wheel: $(BIN)/mssr
+	rm -rf dist
+	$(BIN)/pip wheel --quiet --no-deps --wheel-dir dist .
+
+check-wheel: wheel
+	$(BIN)/python tools/check_wheel.py dist/mssr_drake-*.whl $(foreach p,$(CHECK_PYTHONS),--python $(p))
 
 stability: $(BIN)/mssr
 	$(BIN)/mssr stability --out $(OUT)/stability
@@ -55,4 +72,4 @@ bench: $(BENCH_VENV)/bin/python
 	$(BENCH_VENV)/bin/python benchmarks/bench_hw_jitter.py
 
 clean:
-	rm -rf $(VENV) $(BENCH_VENV) $(OUT) .pytest_cache
+	rm -rf .venv .venv-* $(BENCH_VENV) $(OUT) dist build .pytest_cache

@@ -26,7 +26,7 @@ it, never in a cycle; the station and the navigation never import each other, an
 hardware never imports the navigation (``tests/test_layers.py`` holds the package to
 this table)::
 
-    0  foundation     errors, numeric, copying, results
+    0  foundation     errors, numeric, copying, results, resources, progress
     1  models         scenario, messages, kinematics, lms, raycast, world, maps, plotting, viz
     2  systems        systems, systems.*
     3  hardware       hw, hw.*
@@ -36,7 +36,7 @@ this table)::
     7  command line   cli
 
 - foundation: the error base class, angles and numeric helpers, cheap copies, atomic
-  result files;
+  result files, the package's data files (the models), progress bars;
 - models: the Scenario (YAML in and out), the messages, the kinematics (eq. 2, 18),
   the LMS's data sheet, the worlds and their ray caster, map files, figures;
 - systems: the two halves' LeafSystems and their builders
@@ -49,6 +49,73 @@ this table)::
 - applications: the paper's experiments and the Monte Carlo studies, ``mssr hw run``,
   ``probe`` and ``emulate``;
 - command line: ``mssr`` (and this package, whose API sits on top of everything).
+
+The API, for scripts (each name is imported from its module on first use)::
+
+    import mssr_drake as mssr
+    scenario = mssr.load_scenario(scenario_name="navigate",
+                                  scenario_text=["controller: {k_v: 0.4}"])
+    loop = mssr.build_closed_loop(scenario)           # station + navigation, connected
+    simulator = mssr.make_simulator(scenario, loop)
+    simulator.AdvanceTo(scenario.simulation_duration)
+
+``examples/`` has three whole scripts: the navigation diagram built by hand, the same
+diagram on the hardware station against the device emulators, and a closed-loop
+analysis (Drake's ``Linearize``, a small Monte Carlo study).
 """
 
-__version__ = "0.1.0"
+from importlib import import_module as _import_module
+from importlib.metadata import PackageNotFoundError as _PackageNotFoundError
+from importlib.metadata import version as _version
+
+try:
+    __version__ = _version("mssr-drake")
+except _PackageNotFoundError:   # imported from a source tree that was never installed
+    __version__ = "0+unknown"
+
+#: The library API: what a script needs, each name from the module that defines it,
+#: imported on first use (``import mssr_drake`` stays cheap; pydrake loads when a
+#: name that needs it is first touched).
+_API = {
+    # scenarios: one dataclass tree, YAML in and out
+    "Scenario": "scenario", "load_scenario": "scenario", "scenario_to_text": "scenario",
+    "scenario_from_text": "scenario", "ScenarioError": "scenario",
+    "MssrError": "errors",
+    # the two halves and the diagram that joins them
+    "MakeStation": "diagram", "MakeSimulatedStation": "systems.station.builder",
+    "MakeHardwareStation": "hw.station", "MakeNavigation": "systems.navigation.builder",
+    "ConnectToStation": "diagram", "AddClosedLoop": "diagram", "ClosedLoop": "diagram",
+    "build_closed_loop": "diagram", "make_simulator": "diagram", "advance": "diagram",
+    # worlds
+    "load_world": "world", "resolve_world_path": "world",
+    # the paper's experiments and the commands' runners
+    "run_fig5": "experiments.mapping", "run_map": "experiments.mapping",
+    "run_fig11": "experiments.localization", "run_localization": "experiments.localization",
+    "run_fig12": "experiments.pose_control",
+    "simulate_pose_control": "experiments.pose_control",
+    "run_fig13": "experiments.navigation", "run_navigate": "experiments.navigation",
+    "run_navigation": "experiments.navigation",
+    "run_stability_analysis": "analysis.stability",
+    # Monte Carlo studies: the engine and the shipped studies
+    "run_study": "analysis.montecarlo", "write_study": "analysis.montecarlo",
+    "local_executor": "analysis.montecarlo", "STUDIES": "experiments.studies",
+    # the real robot
+    "run_hardware": "hw.run", "replay_recording": "hw.run",
+    # progress bars on stderr, as the commands show them
+    "show_progress": "progress",
+}
+
+__all__ = ["__version__", *_API]
+
+
+def __getattr__(name: str):
+    module = _API.get(name)
+    if module is None:
+        raise AttributeError(f"module 'mssr_drake' has no attribute {name!r}")
+    value = getattr(_import_module(f"mssr_drake.{module}"), name)
+    globals()[name] = value          # looked up once
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_API))

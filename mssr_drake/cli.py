@@ -1,17 +1,20 @@
 """The ``mssr`` command.
 
-    mssr experiment fig12 --out DIR      the paper's fig. 12 (Lyapunov pose control)
-    mssr experiment fig5 --out DIR       fig. 4-5: the 3D sweep, the height band, the 2D map
-    mssr experiment fig11 --out DIR      fig. 11: the EKF configurations on one run
+    mssr experiment fig5|fig11|fig12|fig13 --out DIR   one of the paper's experiments
+    mssr navigate [--world W --start x,y,θ --goal x,y,θ] --out DIR   scan, map, plan, drive
     mssr map --world W --pose x,y,θ --out DIR   one stationary 3D sweep into a navigation map
-    mssr montecarlo ekf|noise --runs N --seed S --workers K [--dask ADDR] --out DIR
     mssr simulate --out DIR              one pose-control run of a scenario
     mssr stability --out DIR             the controller's stability analysis
+    mssr montecarlo STUDY --runs N [--workers K | --dask ADDR] --out DIR
+    mssr hw probe|run|replay|emulate ...   the real robot's serial devices
 
 Scenario options, as Drake's hardware_sim takes them: ``--scenario-file F``
-(default models/mssr.scenarios.yaml), ``--scenario-name NAME`` (default
-``default``) and ``--set 'YAML'`` (repeatable, applied in order). A user
-mistake ends with a one-line message and exit status 2, never a traceback.
+(default: the scenarios that ship with the package), ``--scenario-name NAME`` and
+``--set 'YAML'`` (repeatable, applied in order). Every command writes its result
+folder (``--out``), shows its progress on stderr (``--quiet``: none) and ends with a
+short summary on stdout (``--json``: the whole summary.json instead). A user mistake
+ends with a one-line message and exit status 2, never a traceback; a run that does
+not reach its goal exits 1.
 """
 
 import argparse
@@ -24,18 +27,26 @@ from mssr_drake.errors import MssrError
 from mssr_drake.scenario import DEFAULT_SCENARIO_FILE, DEFAULT_SCENARIO_NAME
 
 
-def _add_scenario_options(parser, *, with_name=True):
+def _add_scenario_options(parser, *, with_name=True, default_name=DEFAULT_SCENARIO_NAME):
     parser.add_argument("--scenario-file", type=Path, default=None,
-                        help=f"YAML file of named scenarios (default: {DEFAULT_SCENARIO_FILE})")
+                        help="YAML file of named scenarios (default: the package's own, "
+                             f"{DEFAULT_SCENARIO_FILE.name})")
     if with_name:
         parser.add_argument("--scenario-name", default=None,
-                            help=f"the scenario to run (default: {DEFAULT_SCENARIO_NAME})")
+                            help=f"the scenario to run (default: {default_name})")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="YAML",
                         help="YAML that overrides scenario keys, e.g. --set 'controller: {k_v: 0.4}'")
 
 
 def _add_out(parser):
     parser.add_argument("--out", type=Path, required=True, help="the result folder")
+    _add_output_options(parser)
+
+
+def _add_output_options(parser):
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    parser.add_argument("--json", action="store_true",
+                        help="print the whole summary.json instead of the short summary")
 
 
 class UsageError(MssrError, ValueError):
@@ -65,9 +76,43 @@ def _positive_int(text: str) -> int:
     return value
 
 
-def _print_summary(summary: dict, out: Path) -> None:
-    print(json.dumps(summary, indent=2))
-    print(f"results in {out}", file=sys.stderr)
+def _report(args, summary: dict, lines: list[str]) -> None:
+    """The end of a command: its short summary (``lines``) and where its files are, or
+    with ``--json`` the whole summary."""
+    if getattr(args, "json", False):
+        print(json.dumps(summary, indent=2))
+        return
+    for line in lines:
+        print(line)
+    files = sorted(p.name for p in args.out.iterdir()) if args.out.is_dir() else []
+    shown = ", ".join(files[:8]) + (f" and {len(files) - 8} more" if len(files) > 8 else "")
+    print(f"results in {args.out}{': ' + shown if shown else ''}")
+
+
+def _num(value, fmt: str, unit: str = "") -> str:
+    """A number of a summary for a person (``-`` where there is none)."""
+    if value is None or (isinstance(value, float) and value != value):
+        return "-"
+    return f"{value:{fmt}}{unit}"
+
+
+def _pose_text(pose) -> str:
+    x, y, theta = (pose["x"], pose["y"], pose["theta_deg"]) if isinstance(pose, dict) else pose
+    return f"({x:g}, {y:g}, {theta:g}°)"
+
+
+def _navigation_line(run: dict) -> str:
+    verdict = "reached the goal" if run["reached_goal"] else "did NOT reach the goal"
+    line = (f"{verdict} in {_num(run.get('time_s'), '.1f', ' s')}: path "
+            f"{_num(run.get('path_length_m'), '.2f', ' m')} (first plan "
+            f"{_num(run.get('planned_length_m'), '.2f', ' m')}), {run.get('replans', 0)} "
+            f"replans, {run.get('collisions', 0)} collisions, min clearance "
+            f"{_num(run.get('min_clearance_m'), '.3f', ' m')}")
+    if run.get("min_clearance_geometry"):
+        line += f" ({run['min_clearance_geometry']})"
+    if not run["reached_goal"] and run.get("message"):
+        line += f"; the planner: {run['message']}"
+    return line
 
 
 def _cmd_fig12(args) -> int:
@@ -75,7 +120,16 @@ def _cmd_fig12(args) -> int:
 
     _prepare_out(args.out)
     summary = run_fig12(args.out, scenario_file=args.scenario_file, overrides=args.overrides)
-    _print_summary(summary, args.out)
+    reached = sum(r["reached_goal"] for r in summary["runs"])
+    lines = [f"fig. 12 (Lyapunov pose control): {reached} of {len(summary['runs'])} runs "
+             "reached the goal"]
+    lines += [f"  {r['name']}: to {_pose_text(r['goal'])} in "
+              f"{_num(r['time_to_goal_s'], '.1f', ' s')}, final error "
+              f"{_num(1000 * r['final_position_error_m'], '.2f', ' mm')} / "
+              f"{_num(r['final_heading_error_deg'], '.2f', '°')}, V "
+              f"{'non-increasing' if r['lyapunov_nonincreasing'] else 'INCREASED'}"
+              for r in summary["runs"]]
+    _report(args, summary, lines)
     return 0 if summary["all_reached_goal"] else 1
 
 
@@ -84,8 +138,14 @@ def _cmd_fig5(args) -> int:
 
     _prepare_out(args.out)
     summary = run_fig5(args.out, scenario_file=args.scenario_file, overrides=args.overrides)
-    _print_summary({k: v for k, v in summary.items() if not k.startswith("map_")}, args.out)
     ok = summary["crossbar_cells_occupied_3d"] > 0 and summary["crossbar_cells_occupied_2d"] == 0
+    _report(args, {k: v for k, v in summary.items() if not k.startswith("map_")}, [
+        "fig. 4-5 (the 3D sweep and its height band): the arch's crossbar, above a 2D scan's "
+        f"plane, is {'seen' if ok else 'NOT told apart'}",
+        f"  crossbar cells occupied: {summary['crossbar_cells_occupied_3d']} of "
+        f"{summary['crossbar_cells']} on the 3D scan's map, "
+        f"{summary['crossbar_cells_occupied_2d']} on the 2D scan's; the posts: "
+        f"{summary['post_cells_occupied_2d']} cells on the 2D map"])
     return 0 if ok else 1
 
 
@@ -94,7 +154,15 @@ def _cmd_fig11(args) -> int:
 
     _prepare_out(args.out)
     summary = run_fig11(args.out, scenario_file=args.scenario_file, overrides=args.overrides)
-    _print_summary(summary, args.out)
+    lines = [f"fig. 11 (the EKF's sensor configurations on one run in {summary['world']}): the "
+             f"robot {'reached' if summary['reached_goal'] else 'did NOT reach'} its last "
+             f"waypoint; fusion improves the position RMSE "
+             f"{_num(summary['fusion_improvement_factor'], '.1f', 'x')}"]
+    lines += [f"  {name}: RMSE {_num(100 * c['rmse_position_m'], '.2f', ' cm')} / "
+              f"{_num(c['rmse_heading_deg'], '.2f', '°')}, final error "
+              f"{_num(100 * c['final_position_error_m'], '.2f', ' cm')}"
+              for name, c in summary["configs"].items()]
+    _report(args, summary, lines)
     return 0 if summary["reached_goal"] else 1
 
 
@@ -103,10 +171,14 @@ def _cmd_fig13(args) -> int:
 
     _prepare_out(args.out)
     summary = run_fig13(args.out, scenario_file=args.scenario_file, overrides=args.overrides)
-    _print_summary(summary, args.out)
     runs = {r["name"]: r for r in summary["runs"]}
     ok = all(runs[n]["reached_goal"] and runs[n]["collisions"] == 0
              for n in ("arch", "arch+obstacle"))
+    _report(args, summary, [
+        "fig. 13-14 (navigation on the 3D scan's map): "
+        + ("both arch runs reached the goal without a collision" if ok else
+           "an arch run FAILED")] + [f"  {name}: {_navigation_line(r)}"
+                                     for name, r in runs.items()])
     return 0 if ok else 1
 
 
@@ -118,7 +190,9 @@ def _cmd_navigate(args) -> int:
                            scenario_file=args.scenario_file,
                            scenario_name=args.scenario_name or DEFAULT_NAVIGATION_SCENARIO,
                            overrides=args.overrides)
-    _print_summary(summary, args.out)
+    _report(args, summary, [f"navigate in {summary['world']} from "
+                            f"{_pose_text(summary['start'])} to {_pose_text(summary['goal'])}: "
+                            + _navigation_line(summary)])
     if not summary["reached_goal"]:
         print(f"mssr: the goal was not reached: {summary.get('failure', '')}", file=sys.stderr)
         return 1
@@ -140,7 +214,8 @@ def _cmd_hw_probe(args) -> int:
     except ProbeError as e:
         print(f"mssr: {e}", file=sys.stderr)
         return 1
-    _print_summary(summary, args.out)
+    _report(args, summary, [f"{args.device} on {args.port}: {summary['readings']} of "
+                            f"{summary['requested']} readings"])
     return 0
 
 
@@ -158,7 +233,7 @@ def _cmd_hw_run(args) -> int:
     except RecordError as e:
         raise UsageError(str(e)) from None
     summary.pop("estimates")
-    _print_summary(summary, args.out)
+    _report(args, summary, [_hardware_line(summary)])
     return 0 if summary["reached_goal"] else 1
 
 
@@ -172,8 +247,15 @@ def _cmd_hw_replay(args) -> int:
     except (RecordError, OSError) as e:
         raise UsageError(str(e)) from None
     summary.pop("estimates")
-    _print_summary(summary, args.out)
+    _report(args, summary, [_hardware_line(summary)])
     return 0
+
+
+def _hardware_line(summary: dict) -> str:
+    end = summary["final_estimate"]
+    return (f"{summary['command']}: {'reached the goal' if summary['reached_goal'] else 'ended'}"
+            f" ({summary['ended']}) after {summary['time_s']:.1f} s; last estimate "
+            + (f"({end[0]:.3f} m, {end[1]:.3f} m, {end[2]:.3f} rad)" if end else "none"))
 
 
 def _cmd_hw_emulate(args) -> int:
@@ -221,7 +303,14 @@ def _cmd_map(args) -> int:
     summary = run_map(args.out, world=args.world, pose_deg=args.pose,
                       scenario_file=args.scenario_file, scenario_name=args.scenario_name,
                       overrides=args.overrides)
-    _print_summary(summary, args.out)
+    _report(args, summary, [
+        f"map of {Path(summary['world']).name} from {_pose_text(summary['pose'])}: "
+        f"{summary['points']} points from {summary['frames']} frames, "
+        f"{summary['points_in_band']} in the band {summary['height_band_m'][0]:g}-"
+        f"{summary['height_band_m'][1]:g} m",
+        f"  {summary['grid_shape'][0]} x {summary['grid_shape'][1]} cells of "
+        f"{summary['resolution_m']:g} m: {summary['occupied_cells']} occupied, "
+        f"{summary['free_cells']} free, {summary['unknown_cells']} unknown"])
     return 0
 
 
@@ -280,7 +369,7 @@ def _cmd_montecarlo(args) -> int:
         summary = write_study(args.out, study.name, records, runs=1, seed=args.seed,
                               backend=f"this process, sample seed {args.rerun}", workers=1,
                               wall_s=_time.perf_counter() - start, report=study.report)
-        _print_summary({k: v for k, v in summary.items() if k != "configs"}, args.out)
+        _report(args, summary, _study_lines(summary))
         return 0 if summary["succeeded"] == 1 else 1
     if args.dask:
         try:
@@ -308,8 +397,27 @@ def _cmd_montecarlo(args) -> int:
                           backend=backend, workers=workers, wall_s=_time.perf_counter() - start,
                           report=study.report)
     _write_study_scenario(args.out, scenario)
-    _print_summary({k: v for k, v in summary.items() if k != "configs"}, args.out)
+    _report(args, summary, _study_lines(summary))
     return 0 if summary["succeeded"] == args.runs else 1
+
+
+def _study_lines(summary: dict, metrics_per_config: int = 4) -> list[str]:
+    """A study for a person: how many samples ran, the first few metrics of each
+    configuration as mean [95% interval], and the study's own verdicts (true/false)."""
+    lines = [f"montecarlo {summary['study']}: {summary['succeeded']} of {summary['runs']} "
+             f"samples ran ({len(summary['failures'])} failed) in "
+             f"{summary['wall_time_s']:.1f} s on {summary['backend']}"]
+    for config, metrics in summary["configs"].items():
+        shown = [f"{name} {_num(m['mean'], '.4g')} [{_num(m['ci95'][0], '.3g')}, "
+                 f"{_num(m['ci95'][1], '.3g')}]"
+                 for name, m in list(metrics.items())[:metrics_per_config]]
+        lines.append(f"  {config}: " + ", ".join(shown))
+    for key, value in summary.items():
+        if isinstance(value, dict) and key != "configs":
+            flags = [f"{k} {v}" for k, v in value.items() if isinstance(v, bool)]
+            if flags:
+                lines.append(f"  {key}: " + ", ".join(flags))
+    return lines
 
 
 def _cmd_simulate(args) -> int:
@@ -326,7 +434,13 @@ def _cmd_simulate(args) -> int:
                              combined="pose_control.png")
     summary["figures"] = [p.name for p in figures]
     write_json(args.out / "summary.json", summary)
-    _print_summary(summary, args.out)
+    _report(args, summary, [
+        f"pose control ({name}) from {_pose_text(summary['start'])} to "
+        f"{_pose_text(summary['goal'])}: {'reached' if summary['reached_goal'] else 'did NOT reach'}"
+        f" the goal in {_num(summary['time_to_goal_s'], '.1f', ' s')}, final error "
+        f"{_num(1000 * summary['final_position_error_m'], '.2f', ' mm')} / "
+        f"{_num(summary['final_heading_error_deg'], '.2f', '°')}, V "
+        f"{'non-increasing' if summary['lyapunov_nonincreasing'] else 'INCREASED'}"])
     return 0 if summary["reached_goal"] else 1
 
 
@@ -339,13 +453,35 @@ def _cmd_stability(args) -> int:
     _prepare_out(args.out)
     summary = run_stability_analysis(scenario, args.out, initial_conditions=args.initial_conditions,
                                      seed=args.seed)
-    _print_summary(summary, args.out)
+    _report(args, summary, _stability_lines(summary))
     return 0 if summary["verdict"]["stable"] else 1
 
 
+def _stability_lines(s: dict) -> list[str]:
+    d, lin, sd = s["d_convergence"], s["e_linearization"], s["e_sampled_data_linearization"]
+    yes = {True: "yes", False: "NO"}
+    return [
+        f"stability of the pose controller (k_v {s['gains']['k_v']:g}, k_alpha "
+        f"{s['gains']['k_alpha']:g}, h {s['gains']['h']:g}): "
+        + ("STABLE" if s["verdict"]["stable"] else "NOT shown stable"),
+        f"  a  Vdot = -k_v rho^2 cos^2(alpha) - k_alpha alpha^2 (symbolic): "
+        f"{yes[s['a_symbolic_proof']['holds']]}",
+        f"  b  the law as printed (eq. 20 without its /rho): Vdot > 0 on "
+        f"{100 * s['b_printed_law']['fraction_of_grid_with_vdot_positive']:.1f}% of the grid",
+        f"  c  Vdot <= 0 under the speed limits' saturation: "
+        f"{yes[s['c_saturation']['vdot_nonpositive']]}",
+        f"  d  {100 * d['fraction_converged']:.1f}% of {d['initial_conditions']} initial "
+        f"conditions converge, V non-increasing: {yes[d['lyapunov_nonincreasing']]}",
+        f"  e  locally exponentially stable: {yes[lin['locally_exponentially_stable']]}; "
+        f"sampled-data Schur stable: {yes[sd['schur_stable']]}"]
+
+
 def make_parser() -> argparse.ArgumentParser:
+    from mssr_drake import __version__
+
     parser = argparse.ArgumentParser(prog="mssr", description=__doc__.splitlines()[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"mssr {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     experiment = commands.add_parser("experiment", help="reproduce one of the paper's experiments")
@@ -394,7 +530,9 @@ def make_parser() -> argparse.ArgumentParser:
     navigate.add_argument("--goal", type=_pose, default=None, metavar="x,y,theta_deg",
                           help="the goal pose (default: the scenario's)")
     _add_out(navigate)
-    _add_scenario_options(navigate)
+    from mssr_drake.experiments.navigation import DEFAULT_NAVIGATION_SCENARIO
+
+    _add_scenario_options(navigate, default_name=DEFAULT_NAVIGATION_SCENARIO)
     navigate.set_defaults(run=_cmd_navigate)
 
     hw = commands.add_parser("hw", help="the real robot's serial devices")
@@ -443,11 +581,10 @@ def make_parser() -> argparse.ArgumentParser:
                             help="local worker processes (default: every core)")
     montecarlo.add_argument("--dask", metavar="ADDRESS", default=None,
                             help="run on a Dask cluster instead, e.g. tcp://127.0.0.1:8786")
-    montecarlo.add_argument("--quiet", action="store_true", help="no progress bar")
     montecarlo.add_argument("--rerun", type=int, metavar="SAMPLE_SEED", default=None,
                             help="rerun the one sample whose seed samples.csv gives")
     _add_out(montecarlo)
-    _add_scenario_options(montecarlo)
+    _add_scenario_options(montecarlo, default_name="montecarlo_STUDY (e.g. montecarlo_ekf)")
     montecarlo.set_defaults(run=_cmd_montecarlo)
 
     simulate = commands.add_parser("simulate", help="one pose-control run of a scenario")
@@ -486,7 +623,10 @@ def main(argv=None) -> int:
     parser = make_parser()
     args = parser.parse_args(_join_negative_poses(list(sys.argv[1:] if argv is None else argv)))
     try:
-        return args.run(args)
+        from mssr_drake.progress import show_progress
+
+        with show_progress(not getattr(args, "quiet", False)):
+            return args.run(args)
     except MssrError as e:           # every typed error of the package: one line
         print(f"mssr: error: {e}", file=sys.stderr)
         return 2

@@ -22,6 +22,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from mssr_drake.messages import FAILED, REACHED, STATUS_NAMES, ControllerStatus, PlannerStatus
+from mssr_drake.progress import ProgressBar, progress_shown
 from mssr_drake.scenario import Scenario
 from mssr_drake.systems.navigation.builder import MakeNavigation
 from mssr_drake.systems.station.builder import MakeSimulatedStation, station_plant
@@ -181,3 +182,38 @@ def make_simulator(scenario: Scenario, loop: ClosedLoop, initial_pose: np.ndarra
         simulator.set_monitor(monitor)
     simulator.Initialize()
     return simulator
+
+
+def advance(simulator: Simulator, duration: float, *, label: str, note=None) -> None:
+    """``simulator.AdvanceTo(duration)``, with a progress bar of the simulated time
+    against ``duration`` on stderr when progress is shown
+    (:func:`mssr_drake.progress.show_progress`). The bar rides on the simulator's
+    monitor after the one already set, so the steps, and the results, are those of a
+    plain ``AdvanceTo``. ``note``, a function of the root context, adds a few words to
+    the bar (a hardware run's device ages)."""
+    if not progress_shown():
+        simulator.AdvanceTo(duration)
+        return
+    context = simulator.get_context()
+    bar = ProgressBar(duration, label=label, unit="s simulated", integer=False,
+                      note_fn=None if note is None else lambda: note(context))
+    inner = simulator.get_monitor()
+
+    def monitor(root_context):
+        bar.update(root_context.get_time())
+        return inner(root_context) if inner is not None else EventStatus.DidNothing()
+
+    simulator.set_monitor(monitor)
+    ending = "interrupted"
+    try:
+        status = simulator.AdvanceTo(duration)
+        ending = (f"ended early: {status.message()}" if status.reason()
+                  == status.ReturnReason.kReachedTerminationCondition else "")
+    finally:
+        if inner is not None:
+            simulator.set_monitor(inner)
+        else:
+            simulator.clear_monitor()
+        bar.update(simulator.get_context().get_time())
+        bar.close(ending)
+

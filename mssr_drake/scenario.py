@@ -24,9 +24,10 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
 from mssr_drake.errors import MssrError
+from mssr_drake.resources import SCENARIOS_FILE
 
 #: The scenario file that ships with the package.
-DEFAULT_SCENARIO_FILE = Path(__file__).resolve().parent.parent / "models" / "mssr.scenarios.yaml"
+DEFAULT_SCENARIO_FILE = SCENARIOS_FILE
 DEFAULT_SCENARIO_NAME = "default"
 
 

@@ -28,10 +28,7 @@ import numpy as np
 
 from mssr_drake.errors import MssrError
 from mssr_drake.raycast import BOX, CYLINDER, HALFSPACE, SPHERE, Primitives
-
-MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
-WORLDS_DIR = MODELS_DIR / "worlds"
-ROBOT_SDF = MODELS_DIR / "mssr_robot.sdf"
+from mssr_drake.resources import ROBOT_SDF, WORLDS_DIR
 
 
 class WorldError(MssrError, ValueError):

@@ -25,7 +25,7 @@ PACKAGE = Path(mssr_drake.__file__).resolve().parent
 #: patterns (relative to ``mssr_drake``) it matches; it may import from its own layer and
 #: from those below it, never from one above.
 LAYERS = [
-    ("foundation", ["errors", "numeric", "copying", "results"]),
+    ("foundation", ["errors", "numeric", "copying", "results", "resources", "progress"]),
     ("models", ["scenario", "messages", "kinematics", "lms", "raycast", "world", "maps",
                 "plotting", "viz"]),
     ("systems", ["systems", "systems.*"]),

@@ -18,7 +18,6 @@ import csv
 import io
 import math
 import multiprocessing
-import sys
 import time
 import traceback
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
@@ -27,6 +26,7 @@ from statistics import NormalDist
 
 import numpy as np
 
+from mssr_drake.progress import ProgressBar, progress_shown
 from mssr_drake.results import save_figure, write_bytes_atomic, write_json
 from mssr_drake.scenario import scenario_from_text, scenario_to_text
 
@@ -50,43 +50,23 @@ def run_sample(sample, scenario_text: str, index: int, seed: int) -> dict:
                 "traceback": traceback.format_exc(limit=5), "wall_s": time.perf_counter() - start}
 
 
-class ProgressBar:
-    """A one-line progress bar on stderr (no dependency)."""
-
-    def __init__(self, total: int, *, label: str, stream=sys.stderr, width: int = 30):
-        self.total, self.label, self.stream, self.width = total, label, stream, width
-        self.done = self.failed = 0
-        self.start = time.perf_counter()
-
-    def update(self, failed: bool) -> None:
-        self.done += 1
-        self.failed += int(failed)
-        elapsed = time.perf_counter() - self.start
-        rate = self.done / elapsed if elapsed > 0 else 0.0
-        eta = (self.total - self.done) / rate if rate > 0 else float("nan")
-        filled = int(self.width * self.done / max(self.total, 1))
-        bar = "=" * filled + (">" if filled < self.width else "") + " " * (self.width - filled - 1)
-        self.stream.write(f"\r{self.label} [{bar[:self.width]}] {self.done}/{self.total}"
-                          f"  {self.failed} failed  {rate:.2f}/s  ETA {eta:5.0f} s ")
-        if self.done == self.total:
-            self.stream.write("\n")
-        self.stream.flush()
-
-
 def local_executor(workers: int) -> Executor:
     """A process pool of ``workers`` processes (spawned: a clean interpreter each)."""
     return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
 
 
 def run_study(sample, scenario, *, runs: int, seed: int, executor: Executor,
-              progress: bool = True, label: str | None = None) -> list[dict]:
+              progress: bool | None = None, label: str | None = None) -> list[dict]:
     """Runs ``runs`` samples of ``sample`` (a module-level function ``(scenario, seed) ->
     dict``) on ``executor``; returns their records in index order. ``label`` names the
-    study on the progress bar."""
+    study on the progress bar, drawn when ``progress`` is True (None: as
+    :func:`mssr_drake.progress.show_progress` says)."""
     seeds = sample_seeds(seed, runs)
     text = scenario_to_text(scenario)
     label = label or getattr(sample, "__name__", "study")
-    bar = ProgressBar(runs, label=f"montecarlo {label}") if progress else None
+    if progress is None:
+        progress = progress_shown()
+    bar = ProgressBar(runs, label=f"montecarlo {label}", unit="samples") if progress else None
     futures = {executor.submit(run_sample, sample, text, i, s): (i, s)
                for i, s in enumerate(seeds)}
     records = []
@@ -99,7 +79,10 @@ def run_study(sample, scenario, *, runs: int, seed: int, executor: Executor,
                       "error": f"the worker running it failed: {type(e).__name__}: {e}"}
         records.append(record)
         if bar:
-            bar.update(record["error"] is not None)
+            failed = sum(r["error"] is not None for r in records)
+            bar.update(len(records), note=f"{failed} failed" if failed else "")
+    if bar:
+        bar.close()
     return sorted(records, key=lambda r: r["index"])
 
 

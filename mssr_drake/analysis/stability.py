@@ -26,6 +26,7 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from mssr_drake.analysis.batch import poses_from_navigation_variables, simulate_batch
 from mssr_drake.analysis.metrics import (REACHED_HEADING_DEG, REACHED_POSITION_M, largest_increase,
                                          lyapunov_tolerance)
+from mssr_drake.progress import ProgressBar, progress_shown
 from mssr_drake.scenario import LyapunovControllerParams, Scenario
 from mssr_drake.systems.navigation.lyapunov_math import (lyapunov_command, lyapunov_derivative,
                                                          navigation_dynamics, saturate_uniformly,
@@ -418,6 +419,13 @@ def run_stability_analysis(scenario: Scenario, out: str | Path, *,
     from mssr_drake.results import write_json
 
     out = Path(out)
+    bar = ProgressBar(len(_STAGES), label="stability", unit="parts") if progress_shown() else None
+
+    def stage(name: str) -> None:
+        if bar is not None:
+            bar.update(_STAGES.index(name), note=name + " ...")
+
+    stage("a symbolic proof")
     proof = symbolic_lyapunov_residual("corrected")
     gains = scenario.controller
     vdot_text = "-k_v*rho^2*cos(alpha)^2 - k_alpha*alpha^2"
@@ -432,15 +440,21 @@ def run_stability_analysis(scenario: Scenario, out: str | Path, *,
             "residual": str(proof),
             "holds": proof.EqualTo(Expression(0.0)),
         },
-        "b_printed_law": printed_law_counterexample(gains),
-        "c_saturation": saturation_check(scenario),
     }
+    stage("b printed law")
+    summary["b_printed_law"] = printed_law_counterexample(gains)
+    stage("c saturation")
+    summary["c_saturation"] = saturation_check(scenario)
+    stage("d convergence")
     corrected = convergence_study(_with_law(scenario, "corrected"), count=initial_conditions)
+    stage("d convergence, printed law")
     printed = convergence_study(_with_law(scenario, "as_printed"), count=initial_conditions)
     summary["d_convergence"] = corrected["summary"]
     summary["d_convergence_printed_law"] = printed["summary"]
+    stage("e linearization")
     summary["e_linearization"] = linearization_at_goal(_with_law(scenario, "corrected").controller)
     summary["e_sampled_data_linearization"] = sampled_data_linearization(scenario)
+    stage("f noise robustness")
     noise = noise_robustness(_with_law(scenario, "corrected"), seed=seed)
     summary["f_noise_robustness"] = noise
     summary["verdict"] = {
@@ -452,6 +466,7 @@ def run_stability_analysis(scenario: Scenario, out: str | Path, *,
                        and summary["e_sampled_data_linearization"]["schur_stable"]),
         "printed_law_vdot_positive_somewhere": summary["b_printed_law"]["vdot_at_example"] > 0,
     }
+    stage("figures")
     figures = [
         stability_plots.plot_lyapunov_trajectories(corrected, printed, out / "lyapunov_trajectories.png"),
         stability_plots.plot_convergence_map(corrected, out / "convergence_map.png"),
@@ -460,4 +475,12 @@ def run_stability_analysis(scenario: Scenario, out: str | Path, *,
     ]
     summary["figures"] = [p.name for p in figures]
     write_json(out / "summary.json", summary)
+    if bar is not None:
+        bar.update(len(_STAGES), note="")
+        bar.close()
     return summary
+
+
+#: The parts of :func:`run_stability_analysis`, in order, as its progress bar names them.
+_STAGES = ["a symbolic proof", "b printed law", "c saturation", "d convergence",
+           "d convergence, printed law", "e linearization", "f noise robustness", "figures"]

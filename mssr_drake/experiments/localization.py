@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mssr_drake.diagram import build_closed_loop, make_simulator
+from mssr_drake.diagram import advance, build_closed_loop, make_simulator
 from mssr_drake.numeric import rmse, wrap_angle
 from mssr_drake.plotting import plt
 from mssr_drake.raycast import BOX, CYLINDER, SPHERE
@@ -46,7 +46,8 @@ def ekf_valid_times(t, period):
     return np.where(n >= 0, n * period, np.nan)
 
 
-def run_localization(scenario: Scenario, *, log_covariance: bool = False):
+def run_localization(scenario: Scenario, *, log_covariance: bool = False,
+                     label: str = "localization"):
     """Runs ``scenario`` with every configuration; returns the logs as a dict: ``t``, ``truth``
     (N, 3), ``estimates`` {name: (N, 3)}, ``states``, and with ``log_covariance`` the
     driving filter's ``nees`` at every logged estimate (against the truth at its time)."""
@@ -58,7 +59,7 @@ def run_localization(scenario: Scenario, *, log_covariance: bool = False):
         logs.append("ekf.covariance")
     loop = build_closed_loop(scenario, extra_ekfs=extra, extra_logs=logs)
     simulator = make_simulator(scenario, loop)
-    simulator.AdvanceTo(scenario.simulation_duration)
+    advance(simulator, scenario.simulation_duration, label=label)
     context = simulator.get_context()
     truth_log = loop.loggers["ground_truth.pose"].FindLog(context)
     t = truth_log.sample_times().copy()
@@ -175,7 +176,7 @@ def run_fig11(out: str | Path, *, scenario_file=None, overrides=()) -> dict:
     out = Path(out)
     scenario = load_scenario(filename=scenario_file, scenario_name="fig11",
                              scenario_text=list(overrides))
-    run = run_localization(scenario)
+    run = run_localization(scenario, label="fig11")
     period = 1.0 / scenario.sensors.encoders.rate_hz
     world = load_world(resolve_world_path(scenario.world))
     configs, columns = {}, {"t": run["t"], "x": run["truth"][:, 0], "y": run["truth"][:, 1],

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mssr_drake.diagram import build_closed_loop, make_simulator
+from mssr_drake.diagram import advance, build_closed_loop, make_simulator
 from mssr_drake.lms import frame_period
 from mssr_drake.maps import save_map
 from mssr_drake.messages import OccupancyGrid, PointCloud
@@ -68,12 +68,13 @@ def check_pose(world: World, pose_deg, world_path) -> None:
             f"'{name}'{link}: its {part.split('::')[-1]} overlaps it by {100 * depth:.0f} cm")
 
 
-def run_sweep(scenario: Scenario):
-    """Simulates ``scenario`` (a mapping scenario); returns (grid, cloud, wall seconds)."""
+def run_sweep(scenario: Scenario, *, label: str = "3D sweep"):
+    """Simulates ``scenario`` (a mapping scenario); returns (grid, cloud, wall seconds)
+    (``label`` names it on the progress bar)."""
     start = time.perf_counter()
     loop = build_closed_loop(scenario)
     simulator = make_simulator(scenario, loop)
-    simulator.AdvanceTo(scenario.simulation_duration)
+    advance(simulator, scenario.simulation_duration, label=label)
     context = simulator.get_context()
     nav_context = loop.navigation.GetMyContextFromRoot(context)
     grid = loop.navigation.GetOutputPort("navigation_map").Eval(nav_context)
@@ -132,7 +133,7 @@ def run_map(out: str | Path, *, world: str, pose_deg, scenario_file=None, scenar
         raise ScenarioError("map.width and map.height need map.origin_x and map.origin_y "
                             "(without them the map covers the world's bounds)")
     scenario = mapping_scenario(base, world_path, pose_deg)
-    grid, cloud, wall = run_sweep(scenario)
+    grid, cloud, wall = run_sweep(scenario, label="map: 3D sweep")
     save_map(grid, out / "map")
     pose = scenario.initial_pose.to_vector()
     save_map_png(grid, out / "map.png", title=f"{world_path.stem}: navigation map "
@@ -250,7 +251,7 @@ def run_fig5(out: str | Path, *, scenario_file=None, overrides=()) -> dict:
     world = load_world(world_path)
     base = load_scenario(filename=scenario_file, scenario_text=list(overrides))
     scenario_3d = mapping_scenario(base, world_path, FIG5_POSE)
-    grid_3d, cloud_3d, wall_3d = run_sweep(scenario_3d)
+    grid_3d, cloud_3d, wall_3d = run_sweep(scenario_3d, label="fig5 3D sweep")
 
     scenario_2d = copy.deepcopy(scenario_3d)
     scenario_2d.scanner.mode = "fixed"
@@ -261,7 +262,7 @@ def run_fig5(out: str | Path, *, scenario_file=None, overrides=()) -> dict:
     scenario_2d.map.layer_height = SCAN_2D_BAND[1] - SCAN_2D_BAND[0]   # the scan's one plane
     scenario_2d.map.max_unseen_gap = scenario_2d.map.layer_height
     scenario_2d.simulation_duration = 1.5 * frame_period(scenario_2d.scanner)
-    grid_2d, cloud_2d, wall_2d = run_sweep(scenario_2d)
+    grid_2d, cloud_2d, wall_2d = run_sweep(scenario_2d, label="fig5 2D scan")
 
     band = (scenario_3d.map.height_band_min, scenario_3d.map.height_band_max)
     figures = [

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mssr_drake.diagram import build_closed_loop, make_simulator
+from mssr_drake.diagram import advance, build_closed_loop, make_simulator
 from mssr_drake.messages import (FAILED, REACHED, STATUS_NAMES, FieldStatus, PlannerStatus,
                                  SafetyStatus)
 from mssr_drake.numeric import path_length
@@ -90,15 +90,16 @@ def collision_events(clearance: np.ndarray) -> int:
     return int(np.count_nonzero(touching[1:] & ~touching[:-1]) + (1 if touching[:1].any() else 0))
 
 
-def run_navigation(scenario: Scenario) -> dict:
-    """Simulates one navigation run; returns its logs, final plan, map and metrics."""
+def run_navigation(scenario: Scenario, *, label: str = "navigate") -> dict:
+    """Simulates one navigation run; returns its logs, final plan, map and metrics
+    (``label`` names it on the progress bar)."""
     checker = check_navigation_scenario(scenario)
     s = copy.deepcopy(scenario)
     s.navigation.enabled = True
     loop = build_closed_loop(s, extra_logs=NAVIGATION_LOGS)
     simulator = make_simulator(s, loop)
     try:
-        simulator.AdvanceTo(s.simulation_duration)
+        advance(simulator, s.simulation_duration, label=label)
     except PlanningError as e:
         raise ScenarioError(str(e)) from None
     context = simulator.get_context()
@@ -257,7 +258,7 @@ def run_fig13(out, *, scenario_file=None, overrides=()) -> dict:
     for name, scenario_name in FIG13_RUNS.items():
         scenario = load_scenario(filename=scenario_file, scenario_name=scenario_name,
                                  scenario_text=list(overrides))
-        run = run_navigation(scenario)
+        run = run_navigation(scenario, label=f"fig13 {name}")
         folder = name.replace("+", "_")
         row = write_navigation_run(run, out / folder, name=name, replay=name == "arch+obstacle")
         row["files"] = [f"{folder}/{f}" for f in row["files"]]

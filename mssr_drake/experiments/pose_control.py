@@ -16,7 +16,7 @@ import numpy as np
 
 from mssr_drake.analysis.metrics import (REACHED_HEADING_DEG, REACHED_POSITION_M, final_pose_error,
                                          largest_increase, lyapunov_along, lyapunov_tolerance)
-from mssr_drake.diagram import LOGGED_SIGNALS, build_closed_loop, make_simulator
+from mssr_drake.diagram import LOGGED_SIGNALS, advance, build_closed_loop, make_simulator
 from mssr_drake.messages import ControllerStatus
 from mssr_drake.numeric import path_length
 from mssr_drake.plotting import draw_pose, plt
@@ -51,11 +51,13 @@ class RunLog:
         return np.stack([self.columns["x"], self.columns["y"], self.columns["theta"]], axis=-1)
 
 
-def simulate_pose_control(scenario: Scenario, *, goal=None, initial_pose=None) -> RunLog:
-    """Runs the closed loop until the goal is reached or the duration ends."""
+def simulate_pose_control(scenario: Scenario, *, goal=None, initial_pose=None,
+                          label: str = "pose control") -> RunLog:
+    """Runs the closed loop until the goal is reached or the duration ends (``label``
+    names it on the progress bar)."""
     loop = build_closed_loop(scenario, goal=goal)
     simulator = make_simulator(scenario, loop, initial_pose)
-    simulator.AdvanceTo(scenario.simulation_duration)
+    advance(simulator, scenario.simulation_duration, label=label)
     context = simulator.get_context()
     end_time = context.get_time()
     first_log = loop.loggers["ground_truth.pose"].FindLog(context)
@@ -125,7 +127,7 @@ def run_pose_control(scenario: Scenario, out: Path, *, name: str) -> tuple[dict,
 
     The returned log carries the derived columns of log.csv (ρ, α, φ, V) too.
     """
-    log = simulate_pose_control(scenario)
+    log = simulate_pose_control(scenario, label=name)
     summary = summarize_run(scenario, log, name=name)
     add_navigation_columns(scenario, log)
     write_csv(out / "log.csv", {"t": log.t, **log.columns})

@@ -6,11 +6,12 @@ simulations' own builder) on the hardware station, and end it by the same rule
 (:func:`mssr_drake.diagram.termination_monitor`).
 """
 
+import math
 import signal
 import threading
 from pathlib import Path
 
-from mssr_drake.diagram import build_closed_loop, make_simulator
+from mssr_drake.diagram import advance, build_closed_loop, make_simulator
 from mssr_drake.messages import FAILED, REACHED, STATUS_NAMES, PlannerStatus
 from mssr_drake.results import write_csv, write_json
 from mssr_drake.scenario import Scenario, scenario_from_text, scenario_to_text
@@ -44,7 +45,9 @@ def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, terminate)   # SIGTERM stops as Ctrl-C does
     try:
-        simulator.AdvanceTo(scenario.simulation_duration)
+        advance(simulator, scenario.simulation_duration,
+                label="hw replay" if replay is not None else "hw run",
+                note=_device_ages(loop.station))
     except KeyboardInterrupt:
         ended = "interrupted"
     finally:
@@ -77,6 +80,23 @@ def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
     write_json(out / "summary.json", summary)
     summary["estimates"] = est          # (not in the file: for the caller)
     return summary
+
+
+def _device_ages(station):
+    """A note for the progress bar: how old each device's latest data is."""
+    ports = [(port.get_name()[:-len(".age")], port) for port in
+             (station.get_output_port(i) for i in range(station.num_output_ports()))
+             if port.get_name().endswith(".age")]
+
+    def note(root_context) -> str:
+        context = station.GetMyContextFromRoot(root_context)
+        ages = []
+        for name, port in ports:
+            age = float(port.Eval(context)[0])
+            ages.append(f"{name} {age:.2f}" if math.isfinite(age) else f"{name} -")
+        return "ages [s]: " + ", ".join(ages)
+
+    return note
 
 
 def replay_recording(path, out) -> dict:
