@@ -56,6 +56,7 @@ class ProgressBar:
         self._next_draw = 0.0          # monotonic time of the next redraw (a terminal)
         self._next_tenth = 1           # the next tenth of the way to log (not a terminal)
         self._closed = False
+        self._last = None              # (done, note) of the line drawn last
 
     def update(self, done: float, note: str | None = None) -> None:
         self.done = float(done)
@@ -78,6 +79,8 @@ class ProgressBar:
         self._closed = True
         if note is not None:
             self.note, self.note_fn = note, None
+        if not self.tty and self._last == (self.done, self.note) and self.done >= self.total:
+            return                     # the whole way's line is already in the log
         self._draw("\r" if self.tty else "", "\n", final=True)
 
     def _draw(self, before: str, after: str, final: bool = False) -> None:
@@ -94,6 +97,7 @@ class ProgressBar:
                 + (f"{elapsed:.1f} s" if elapsed < 10 else f"{elapsed:.0f} s")
                 + (f", about {left:.0f} s left" if math.isfinite(left) and fraction < 1 else "")
                 + (f"  {self.note}" if self.note else ""))
+        self._last = (self.done, self.note)
         self.stream.write(before + line + ("\033[K" if self.tty else "") + after)
         self.stream.flush()
 
