@@ -29,6 +29,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from peers import import_peer
+
 os.environ.setdefault("OMP_NUM_THREADS", "1")      # one core
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
@@ -97,9 +99,8 @@ def ours() -> tuple[float, float]:
 
 
 def irsim(sim_time: float, step: float = 0.02) -> tuple[float, float] | None:
-    try:
-        import irsim as ir
-    except ImportError:
+    ir, _ = import_peer("irsim", "ir-sim")
+    if ir is None:
         return None
     with tempfile.TemporaryDirectory() as folder:
         path = os.path.join(folder, "arch_corridor_2d.yaml")
@@ -181,7 +182,7 @@ def main():
     print(f"best: {best:.1f} simulated seconds per wall second (goal >= 20: "
           f"{'met' if best >= 20 else 'NOT met'})")
     if rows[0][2] is None:
-        print("IR-SIM not installed (pip install -r benchmarks/requirements.txt)")
+        print(f"IR-SIM left out: {import_peer('irsim', 'ir-sim')[1]}")
 
 
 if __name__ == "__main__":

@@ -26,7 +26,8 @@ from mssr_drake.raycast import BOX, CYLINDER, HALFSPACE, SPHERE, cast_fans
 from mssr_drake.scenario import LaserScannerParams, MapParams
 from mssr_drake.systems.navigation.projection_math import integrate_frame
 from mssr_drake.systems.station.scanner_math import cast_frames
-from mssr_drake.world import load_robot_geometry, load_world
+from mssr_drake.world import load_robot_geometry, load_world, resolve_world_path
+from peers import import_peer
 
 POSE = np.array([1.0, 1.0, 0.5])
 
@@ -51,8 +52,7 @@ def best(fn, repeats):
 
 
 def open3d_scene(world):
-    import open3d as o3d
-
+    o3d, _ = import_peer("open3d", "open3d-cpu")
     scene = o3d.t.geometry.RaycastingScene()
     prims = world.primitives
     for b in range(len(prims)):
@@ -78,16 +78,14 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
-    world = load_world("models/worlds/lab.sdf")
+    world = load_world(resolve_world_path("lab"))
     geometry = load_robot_geometry()
     print(f"world: {world.path.name}, {len(world)} primitives; robot at {POSE.tolist()}; "
           f"best (median) of {args.repeats}")
-    try:
-        import open3d as o3d  # noqa: F401
-        has_open3d = True
-    except ImportError:
-        has_open3d = False
-        print("open3d is not installed: pip install -r benchmarks/requirements.txt")
+    o3d, why_not = import_peer("open3d", "open3d-cpu")
+    has_open3d = o3d is not None
+    if not has_open3d:
+        print(f"Open3D left out: {why_not}")
 
     header = (f"{'sweep':>14s} {'rays':>7s} | {'ours per-beam':>14s} {'ours fans':>10s} "
               f"{'Open3D':>10s} {'ours/O3D':>9s} | {'agree<1cm':>9s} | {'projection':>11s} "
@@ -116,8 +114,6 @@ def main():
         row = f"{fov:5.0f}°/{res:<4g}×{F:3d} {n:7d} | {n / t_ours / 1e6:6.2f} ({n / m_ours / 1e6:5.2f}) " \
               f"{n / t_fan / 1e6:10.2f} "
         if has_open3d:
-            import open3d as o3d
-
             build_start = time.perf_counter()
             scene = open3d_scene(world)
             build = time.perf_counter() - build_start

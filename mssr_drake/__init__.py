@@ -30,7 +30,7 @@ this table)::
     1  models         scenario, messages, kinematics, lms, raycast, world, maps, plotting, viz
     2  systems        systems, systems.*
     3  hardware       hw, hw.*
-    4  diagram        diagram
+    4  diagram        diagram, live_view
     5  analysis       analysis, analysis.*
     6  applications   experiments, experiments.*, hw.run, hw.commands
     7  command line   cli
@@ -43,7 +43,8 @@ this table)::
   (``systems.station.builder``, ``systems.navigation.builder``);
 - hardware: each device's codec, driver and LeafSystem, the hardware station, the
   emulators;
-- diagram: the station of a scenario (simulated or hardware) joined to its navigation;
+- diagram: the station of a scenario (simulated or hardware) joined to its navigation,
+  and the live view in Meshcat that watches both;
 - analysis: the stability analysis, the batch closed loop, the Monte Carlo engine,
   metrics;
 - applications: the paper's experiments and the Monte Carlo studies, ``mssr hw run``,
@@ -101,8 +102,8 @@ _API = {
     "local_executor": "analysis.montecarlo", "STUDIES": "experiments.studies",
     # the real robot
     "run_hardware": "hw.run", "replay_recording": "hw.run",
-    # progress bars on stderr, as the commands show them
-    "show_progress": "progress",
+    # progress bars on stderr, and the live view in Meshcat, as the commands show them
+    "show_progress": "progress", "live_meshcat": "live_view",
 }
 
 __all__ = ["__version__", *_API]

@@ -18,6 +18,7 @@ not reach its goal exits 1.
 """
 
 import argparse
+import contextlib
 import json
 import os
 import sys
@@ -41,6 +42,14 @@ def _add_scenario_options(parser, *, with_name=True, default_name=DEFAULT_SCENAR
 def _add_out(parser):
     parser.add_argument("--out", type=Path, required=True, help="the result folder")
     _add_output_options(parser)
+
+
+def _add_meshcat(parser):
+    parser.add_argument("--meshcat", action="store_true",
+                        help="watch the run live in Meshcat (a browser, on 127.0.0.1 only; its "
+                             "URL is printed); the simulation then keeps pace with real time")
+    parser.add_argument("--meshcat-port", type=_positive_int, default=None, metavar="PORT",
+                        help="Meshcat's port (default: the first free one from 7000)")
 
 
 def _add_output_options(parser):
@@ -466,7 +475,7 @@ def _stability_lines(s: dict) -> list[str]:
         + ("STABLE" if s["verdict"]["stable"] else "NOT shown stable"),
         f"  a  Vdot = -k_v rho^2 cos^2(alpha) - k_alpha alpha^2 (symbolic): "
         f"{yes[s['a_symbolic_proof']['holds']]}",
-        f"  b  the law as printed (eq. 20 without its /rho): Vdot > 0 on "
+        f"  b  the law as printed (eq. 20 with its /rho): Vdot > 0 on "
         f"{100 * s['b_printed_law']['fraction_of_grid_with_vdot_positive']:.1f}% of the grid",
         f"  c  Vdot <= 0 under the speed limits' saturation: "
         f"{yes[s['c_saturation']['vdot_nonpositive']]}",
@@ -502,6 +511,7 @@ def make_parser() -> argparse.ArgumentParser:
         "fig13", help="fig. 13-14: navigation through the arch corridor on the 3D scan's map "
                       "(arch, arch+obstacle, arch_2d_only)")
     _add_out(fig13)
+    _add_meshcat(fig13)
     _add_scenario_options(fig13, with_name=False)
     fig13.set_defaults(run=_cmd_fig13)
 
@@ -517,6 +527,7 @@ def make_parser() -> argparse.ArgumentParser:
     mapping.add_argument("--pose", type=_pose, required=True, metavar="x,y,theta_deg",
                          help="where the robot stands: x [m], y [m], heading [deg]")
     _add_out(mapping)
+    _add_meshcat(mapping)
     _add_scenario_options(mapping)
     mapping.set_defaults(run=_cmd_map)
 
@@ -530,6 +541,7 @@ def make_parser() -> argparse.ArgumentParser:
     navigate.add_argument("--goal", type=_pose, default=None, metavar="x,y,theta_deg",
                           help="the goal pose (default: the scenario's)")
     _add_out(navigate)
+    _add_meshcat(navigate)
     from mssr_drake.experiments.navigation import DEFAULT_NAVIGATION_SCENARIO
 
     _add_scenario_options(navigate, default_name=DEFAULT_NAVIGATION_SCENARIO)
@@ -553,6 +565,7 @@ def make_parser() -> argparse.ArgumentParser:
     run.add_argument("--record", default=None, metavar="FILE",
                      help="keep every port's bytes in FILE (append-only; mssr hw replay)")
     _add_out(run)
+    _add_meshcat(run)
     _add_scenario_options(run)
     run.set_defaults(run=_cmd_hw_run)
     replay = hw_commands.add_parser("replay", help="a recorded run through the same diagram")
@@ -619,13 +632,33 @@ def _join_negative_poses(argv: list[str]) -> list[str]:
     return out
 
 
+@contextlib.contextmanager
+def _live_view(args):
+    """With ``--meshcat``, a Meshcat on 127.0.0.1 for the run (its URL on stderr)."""
+    if not getattr(args, "meshcat", False):
+        yield None
+        return
+    from mssr_drake.live_view import live_meshcat
+
+    try:
+        context = live_meshcat(args.meshcat_port)
+        meshcat = context.__enter__()
+    except RuntimeError as e:       # the port is taken, or no socket can be had
+        raise UsageError(f"--meshcat: cannot start Meshcat: {' '.join(str(e).split())[:200]}")
+    try:
+        print(f"mssr: watch the run live at {meshcat.web_url()}", file=sys.stderr, flush=True)
+        yield meshcat
+    finally:
+        context.__exit__(None, None, None)
+
+
 def main(argv=None) -> int:
     parser = make_parser()
     args = parser.parse_args(_join_negative_poses(list(sys.argv[1:] if argv is None else argv)))
     try:
         from mssr_drake.progress import show_progress
 
-        with show_progress(not getattr(args, "quiet", False)):
+        with show_progress(not getattr(args, "quiet", False)), _live_view(args):
             return args.run(args)
     except MssrError as e:           # every typed error of the package: one line
         print(f"mssr: error: {e}", file=sys.stderr)

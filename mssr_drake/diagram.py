@@ -21,6 +21,7 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
+from mssr_drake.live_view import AddLiveView, live_meshcat_instance
 from mssr_drake.messages import FAILED, REACHED, STATUS_NAMES, ControllerStatus, PlannerStatus
 from mssr_drake.progress import ProgressBar, progress_shown
 from mssr_drake.scenario import Scenario
@@ -105,6 +106,14 @@ def AddClosedLoop(builder: DiagramBuilder, scenario: Scenario, *, hardware: bool
     builder.ExportOutput(navigation.GetOutputPort("controller_status"), "controller_status")
     if navigation.HasOutputPort("planner_status"):
         builder.ExportOutput(navigation.GetOutputPort("planner_status"), "planner_status")
+    meshcat = live_meshcat_instance()
+    if meshcat is not None:         # inside mssr_drake.live_view.live_meshcat(): watch it run
+        world = None
+        if scenario.world is not None:
+            from mssr_drake.world import load_world, resolve_world_path
+
+            world = load_world(resolve_world_path(scenario.world))
+        AddLiveView(builder, meshcat, station=station, navigation=navigation, world=world)
     loggers = {}
     for name in list(LOGGED_SIGNALS) + list(extra_logs):
         system = station if station.HasOutputPort(name) else navigation
@@ -163,10 +172,11 @@ def make_simulator(scenario: Scenario, loop: ClosedLoop, initial_pose: np.ndarra
     """A Simulator for ``loop`` with the scenario's simulator configuration, its random
     context seeded from ``scenario.random_seed``, the simulated robot put at
     ``initial_pose`` (default the scenario's), and :func:`termination_monitor`. With
-    ``realtime`` it keeps pace with the wall clock (a real robot's)."""
+    ``realtime``, or inside :func:`mssr_drake.live_view.live_meshcat`, it keeps pace with
+    the wall clock (a real robot's, or a person's watching)."""
     simulator = Simulator(loop.diagram)
     ApplySimulatorConfig(scenario.simulator_config, simulator)
-    if realtime:
+    if realtime or live_meshcat_instance() is not None:   # a live view is paced to be watched
         simulator.set_target_realtime_rate(1.0)
     context = simulator.get_mutable_context()
     # SetRandomContext resets state to its declared defaults (DESIGN.md §5),

@@ -30,7 +30,7 @@ LAYERS = [
                 "plotting", "viz"]),
     ("systems", ["systems", "systems.*"]),
     ("hardware", ["hw", "hw.*"]),          # (hw.run and hw.commands: below, applications)
-    ("diagram", ["diagram"]),
+    ("diagram", ["diagram", "live_view"]),
     ("analysis", ["analysis", "analysis.*"]),
     ("applications", ["experiments", "experiments.*", "hw.run", "hw.commands"]),
     ("command line", ["cli", ""]),          # "": the package itself (its API)
