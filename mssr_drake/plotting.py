@@ -13,7 +13,7 @@ import numpy as np  # noqa: E402
 from mssr_drake.messages import OccupancyGrid  # noqa: E402
 from mssr_drake.results import save_figure  # noqa: E402
 
-__all__ = ["plt", "draw_pose", "draw_map", "save_map_png"]
+__all__ = ["plt", "draw_pose", "draw_map", "draw_unmapped_obstacles", "save_map_png", "MAP_STATES"]
 
 
 def draw_pose(ax, x, y, theta, *, length=0.25, color="k", label=None):
@@ -24,8 +24,13 @@ def draw_pose(ax, x, y, theta, *, length=0.25, color="k", label=None):
     ax.plot([x], [y], "o", color=color, ms=4, label=label)
 
 
-def draw_map(ax, grid: OccupancyGrid) -> None:
-    """The map on ``ax``: occupied black, free white, unknown grey, in world metres."""
+#: The map's three cell states as figures draw them (the grey scale of map_server's PGM).
+MAP_STATES = (("occupied", 0.0), ("free", 1.0), ("unknown", 0.8))
+
+
+def draw_map(ax, grid: OccupancyGrid, *, legend_entries: bool = True) -> None:
+    """The map on ``ax``: occupied black, free white, unknown grey, in world metres; with
+    ``legend_entries``, one entry per state for the axes' legend."""
     tri = grid.trinary()
     image = np.full(tri.shape, 0.8)
     image[tri == 0] = 1.0
@@ -35,6 +40,41 @@ def draw_map(ax, grid: OccupancyGrid) -> None:
               grid.origin[1], grid.origin[1] + ny * grid.resolution]
     ax.imshow(image, origin="lower", extent=extent, cmap="gray", vmin=0, vmax=1,
               interpolation="nearest")
+    if legend_entries:
+        for name, level in MAP_STATES:
+            ax.fill([], [], fc=str(level), ec="0.4", lw=0.5, label=f"map: {name}")
+
+
+def draw_unmapped_obstacles(ax, world, band) -> int:
+    """The world's obstacles that a map of the height band ``band`` = (low, high) cannot
+    hold, hatched and labelled: those wholly below it (a crate the laser sees, the map
+    does not) and those wholly above it. Returns how many were drawn."""
+    from matplotlib.patches import Circle, Polygon
+
+    from mssr_drake.raycast import BOX, CYLINDER, SPHERE
+
+    prims, drawn, labelled = world.primitives, 0, set()
+    for b in range(len(prims)):
+        if prims.kind[b] not in (BOX, CYLINDER, SPHERE):
+            continue
+        bottom, top = prims.p_WG[b, 2] - prims.half[b, 2], prims.p_WG[b, 2] + prims.half[b, 2]
+        if top < 0.02:                  # the floor
+            continue
+        if top < band[0]:
+            where, color = f"below the band (under {band[0]:g} m): not in the map", "tab:red"
+        elif bottom > band[1]:
+            where, color = f"above the band (over {band[1]:g} m): not in the map", "tab:purple"
+        else:
+            continue
+        label = where if where not in labelled else None
+        labelled.add(where)
+        style = dict(fc="none", ec=color, hatch="////", lw=1.0, label=label)
+        if prims.kind[b] == BOX:
+            ax.add_patch(Polygon(prims.corners_W[b][[0, 2, 6, 4], :2], closed=True, **style))
+        else:
+            ax.add_patch(Circle(prims.p_WG[b, :2], prims.half[b, 0], **style))
+        drawn += 1
+    return drawn
 
 
 def save_map_png(grid: OccupancyGrid, path: str | Path, *, title: str = "", extra=None) -> Path:
@@ -47,4 +87,5 @@ def save_map_png(grid: OccupancyGrid, path: str | Path, *, title: str = "", extr
     ax.set_xlabel("X [m]")
     ax.set_ylabel("Y [m]")
     ax.set_title(title)
+    ax.legend(fontsize=8, loc="upper right")
     return save_figure(fig, path)

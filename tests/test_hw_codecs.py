@@ -131,7 +131,9 @@ def test_srf08_round_trip(address, range_m):
     cmds = srf08.AdapterCommandStream().feed(srf08.start_ranging(address)
                                              + srf08.read_range(address))
     assert cmds == [("write", address, 0, bytes([srf08.RANGE_CM])), ("read", address, 2, 2)]
-    assert srf08.decode_range(srf08.encode_range(range_m)) == pytest.approx(range_m, abs=0.005)
+    # whole centimetres: at most half of one off (87.5 cm reads 88, by round-half-even)
+    decoded = srf08.decode_range(srf08.encode_range(range_m))
+    assert decoded == pytest.approx(range_m, abs=0.005 + 1e-12)
     assert math.isnan(srf08.decode_range(srf08.encode_range(float("nan"))))
 
 

@@ -131,30 +131,80 @@ def write_samples_csv(path: Path, records: list[dict]) -> Path:
     return write_bytes_atomic(path, buffer.getvalue().encode())
 
 
+#: Metric-name endings and the units they stand for (the axis labels of the figures).
+_UNITS = (("_mps", "m/s"), ("_radps", "rad/s"), ("_deg", "deg"), ("_m", "m"), ("_s", "s"))
+
+
+def metric_label(metric: str) -> str:
+    """``final_position_error_m`` -> ``final position error [m]``."""
+    for suffix, unit in _UNITS:
+        if metric.endswith(suffix):
+            return f"{metric[:-len(suffix)].replace('_', ' ')} [{unit}]"
+    return f"{metric.replace('_', ' ')} [-]"
+
+
+def _is_setting(summary: dict, metric: str) -> bool:
+    """Whether ``metric`` is one fixed value per configuration (a noise level, say): the
+    same in every sample of a configuration (two samples or more), not across them. It
+    has no distribution to show."""
+    stats = [c[metric] for c in summary.values() if metric in c]
+    return (all(st["n"] >= 2 and st["std"] <= 1e-12 * max(abs(st["mean"]), 1.0)
+                for st in stats)
+            and len({st["mean"] for st in stats}) > 1)
+
+
 def plot_distributions(records: list[dict], path: Path, *, title: str) -> Path:
-    """One histogram per metric, one colour per configuration."""
+    """A grid of one panel per metric: a flag's rate per configuration as bars (with its
+    95% interval), a number's distribution as a box per configuration with the samples
+    over it."""
     from mssr_drake.plotting import plt
 
     summary = summarize(records)
-    metrics = sorted({m for c in summary.values() for m in c})
+    metrics = sorted(m for m in {m for c in summary.values() for m in c}
+                     if not _is_setting(summary, m))
     if not metrics:
         fig, ax = plt.subplots()
         ax.text(0.5, 0.5, "no sample succeeded", ha="center")
         return save_figure(fig, path)
-    fig, axes = plt.subplots(1, len(metrics), figsize=(4.5 * len(metrics), 3.8), squeeze=False)
-    colors = {config: f"C{k}" for k, config in enumerate(summary)}
-    for ax, metric in zip(axes[0], metrics):
-        for config in summary:
-            values = [float(r["metrics"][config][metric]) for r in records
-                      if r["error"] is None and metric in r["metrics"].get(config, {})]
-            values = [v for v in values if math.isfinite(v)]   # flags as 0/1; NaN: none
-            if values:
-                ax.hist(values, bins=min(20, max(3, len(values) // 2)), alpha=0.5, label=config,
+    columns = min(3, len(metrics))
+    rows = math.ceil(len(metrics) / columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(5.2 * columns, 3.6 * rows), squeeze=False)
+    colors = {config: f"C{k % 10}" for k, config in enumerate(summary)}
+    for ax, metric in zip(axes.flat, metrics):
+        values = {config: [v for v in (r["metrics"][config][metric] for r in records
+                                       if r["error"] is None
+                                       and metric in r["metrics"].get(config, {}))
+                           if isinstance(v, (bool, int, float)) and math.isfinite(float(v))]
+                  for config in summary}
+        flag = all(isinstance(v, bool) for vs in values.values() for v in vs)
+        if flag:               # a rate: bars with their interval, not a histogram of 0s and 1s
+            names = [c for c in summary if values[c]]
+            stats = [summary[c][metric] for c in names]
+            means = [st["mean"] for st in stats]
+            errors = [[st["mean"] - max(st["ci95"][0], 0.0) for st in stats],
+                      [min(st["ci95"][1], 1.0) - st["mean"] for st in stats]]
+            ax.bar(range(len(names)), means, yerr=errors, capsize=4,
+                   color=[colors[c] for c in names])
+            ax.set_xticks(range(len(names)), names, rotation=20, ha="right", fontsize=7)
+            ax.set_ylim(0, 1.05)
+            ax.set_ylabel("rate over the samples [-]")
+            ax.set_title(f"{metric.replace('_', ' ')} (mean, 95% CI)", fontsize=9)
+        else:                  # a number: a box per configuration, the samples over it
+            names = [c for c in summary if values[c]]
+            data = [np.asarray(values[c], float) for c in names]
+            ax.boxplot(data, positions=range(len(names)), widths=0.5, showfliers=False)
+            jitter = np.random.default_rng(0)        # (only where the dots are drawn)
+            for k, (config, vs) in enumerate(zip(names, data)):
+                ax.plot(k + jitter.uniform(-0.15, 0.15, len(vs)), vs, ".", ms=4, alpha=0.6,
                         color=colors[config])
-        ax.set_title(metric, fontsize=9)
+            ax.set_xticks(range(len(names)), names, rotation=20, ha="right", fontsize=7)
+            ax.set_ylabel(metric_label(metric))
+            ax.set_title(f"{metric.replace('_', ' ')} ({len(data[0])} samples)", fontsize=9)
         ax.grid(True, alpha=0.3)
-    axes[0][0].legend(fontsize=7)
+    for ax in list(axes.flat)[len(metrics):]:
+        ax.set_visible(False)
     fig.suptitle(title)
+    fig.tight_layout()
     return save_figure(fig, path)
 
 

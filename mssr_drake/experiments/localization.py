@@ -79,6 +79,7 @@ def run_localization(scenario: Scenario, *, log_covariance: bool = False,
         period = 1.0 / scenario.sensors.encoders.rate_hz
         P = loop.loggers["ekf.covariance"].FindLog(context).data().T.reshape(-1, 3, 3)
         result["nees"] = nees_series(t, truth, estimates[DRIVING], P, period)
+        result["nees_times"] = truth_at_estimate_times(t, truth, period)[1]   # (their times)
     return result
 
 
@@ -154,21 +155,34 @@ def draw_world_top(ax, world: World, *, zones=True):
     """The world's primitives seen from above (the floor left out)."""
     from matplotlib.patches import Circle, Polygon
 
-    prims = world.primitives
+    prims, labelled = world.primitives, set()
+
+    def once(label):                   # each kind of thing in the legend once
+        if label in labelled:
+            return None
+        labelled.add(label)
+        return label
+
     for b in range(len(prims)):
         if prims.kind[b] not in (BOX, CYLINDER, SPHERE) or prims.p_WG[b, 2] + prims.half[b, 2] < 0.02:
             continue
-        color = "gold" if world.reflective[b] else "0.55"
+        reflective = world.reflective[b]
+        color = "gold" if reflective else "0.55"
+        label = once("reflector (laser landmark)" if reflective else "wall, obstacle")
         if prims.kind[b] == BOX:
             corners = prims.corners_W[b][[0, 2, 6, 4], :2]
-            ax.add_patch(Polygon(corners, closed=True, fc=color, ec="0.3", lw=0.5, alpha=0.8))
+            ax.add_patch(Polygon(corners, closed=True, fc=color, ec="0.3", lw=0.5, alpha=0.8,
+                                 label=label))
         else:
-            ax.add_patch(Circle(prims.p_WG[b, :2], prims.half[b, 0], fc=color, ec="0.3", lw=0.5))
+            ax.add_patch(Circle(prims.p_WG[b, :2], prims.half[b, 0], fc=color, ec="0.3", lw=0.5,
+                                label=label))
     for m in world.landmarks:
-        ax.plot(*m["p_W"][:2], "s", color=m["rgba"][:3], ms=7, mec="k")
+        ax.plot(*m["p_W"][:2], "s", color=m["rgba"][:3], ms=7, mec="k",
+                label=once("camera landmark (its colour)"), ls="none")
     if zones:
         for z in world.magnetic_zones:
-            ax.add_patch(Circle(z["p_W"][:2], z["radius"], fc="none", ec="purple", ls="--"))
+            ax.add_patch(Circle(z["p_W"][:2], z["radius"], fc="none", ec="purple", ls="--",
+                                label=once("magnetic disturbance (compass deflected)")))
 
 
 def run_fig11(out: str | Path, *, scenario_file=None, overrides=()) -> dict:

@@ -282,7 +282,6 @@ def run_fig5(out: str | Path, *, scenario_file=None, overrides=()) -> dict:
         cx, cy = grid_3d.cell_centres()
         ax.plot(cx[xs], cy[ys], "s", ms=2, mfc="none", mec="tab:blue", alpha=0.4,
                 label="under the crossbar")
-        ax.legend(fontsize=8, loc="upper right")
 
     figures.append(save_map_png(grid_3d, out / "map_3d.png", extra=mark,
                                 title="Navigation map from the 3D sweep (0.8 < z < 1.2 m)"))

@@ -26,7 +26,7 @@ from mssr_drake.diagram import advance, build_closed_loop, make_simulator
 from mssr_drake.messages import (FAILED, REACHED, STATUS_NAMES, FieldStatus, PlannerStatus,
                                  SafetyStatus)
 from mssr_drake.numeric import path_length
-from mssr_drake.plotting import draw_map, draw_pose, plt
+from mssr_drake.plotting import draw_map, draw_pose, draw_unmapped_obstacles, plt
 from mssr_drake.results import save_figure, write_csv, write_json
 from mssr_drake.scenario import Scenario, ScenarioError, load_scenario
 from mssr_drake.systems.navigation.builder import initial_grid
@@ -196,19 +196,21 @@ def plot_runs(runs, path: Path, *, title: str) -> Path:
         if collided.any():
             ax.plot(truth[collided, 0], truth[collided, 1], "rx", ms=5, label="collision")
         s = run["scenario"]
+        world = load_world(resolve_world_path(s.world))
+        draw_unmapped_obstacles(ax, world, (s.map.height_band_min, s.map.height_band_max))
         draw_pose(ax, *s.initial_pose.to_vector(), color="k", label="start")
         draw_pose(ax, *s.goal_pose.to_vector(), color="m", label="goal")
         m = run["metrics"]
         ax.set_title(f"{name}: {'reached' if m['reached_goal'] else 'NOT reached'}, "
                      f"{m['collisions']} collision(s)\nclearance ≥ {100 * m['min_clearance_m']:.0f}"
                      f" cm, {m['time_s']:.1f} s, {m['path_length_m']:.1f} m", fontsize=9)
-        lo, hi = load_world(resolve_world_path(s.world)).xy_bounds(0.3)
+        lo, hi = world.xy_bounds(0.3)
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
         ax.set_aspect("equal")
         ax.set_xlabel("X [m]")
         ax.set_ylabel("Y [m]")
-        ax.legend(loc="lower right", fontsize=7)
+        ax.legend(loc="lower right", fontsize=6.5, framealpha=0.85)
     fig.suptitle(title)
     return save_figure(fig, path)
 

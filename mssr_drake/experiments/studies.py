@@ -67,6 +67,7 @@ def ekf_study(scenario, seed):
     fused = metrics["odometry+compass+lrf+camera"]
     fused["mean_nees"] = float(np.mean(nees))
     fused["nees_series"] = nees.tolist()          # for the consistency test across samples
+    fused["nees_times_s"] = run["nees_times"].tolist()     # (the estimates' times, to plot)
     # The sample's systematic errors, drawn and estimated (lists, so no statistics), and
     # the estimated odometry errors' normalised squared error (χ² with 3 dof if consistent).
     report = systematic_errors(s, run["states"][DRIVING])
@@ -173,15 +174,20 @@ def ekf_report(out: Path, records: list[dict], summary: dict) -> list[Path]:
         series = consistency.pop("anees_series")
         summary["consistency"] = consistency
         lo, hi = consistency["band95"]
-        write_csv(out / "nees.csv", {"step": np.arange(len(series)), "average_nees": series,
+        times = next(r["metrics"]["odometry+compass+lrf+camera"]["nees_times_s"]
+                     for r in records if r["error"] is None)
+        t = np.asarray(times[:len(series)], float)
+        write_csv(out / "nees.csv", {"step": np.arange(len(series)), "t": t,
+                                     "average_nees": series,
                                      "band95_low": np.full(len(series), lo),
                                      "band95_high": np.full(len(series), hi)})
         fig, ax = plt.subplots(figsize=(9, 4))
-        ax.plot(np.arange(len(series)), series, label="average NEES")
-        for bound in consistency["band95"]:
-            ax.axhline(bound, color="k", ls="--", lw=1)
-        ax.set_xlabel("logged estimate (one per log period)")
-        ax.set_ylabel("NEES (3 dof)")
+        ax.plot(t, series, label="average NEES over the samples")
+        for k, bound in enumerate(consistency["band95"]):
+            ax.axhline(bound, color="k", ls="--", lw=1,
+                       label="two-sided 95% χ² band" if k == 0 else None)
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("average NEES (pose, 3 dof) [-]")
         ax.set_title(f"Fused EKF consistency over {consistency['samples']} samples "
                      f"(95% band dashed)")
         ax.legend()
@@ -207,8 +213,9 @@ def noise_report(out: Path, records: list[dict], summary: dict) -> list[Path]:
             ax.errorbar(levels, means, yerr=half, fmt=style, capsize=3,
                         label=("fed the raw pose" if feed == "raw"
                                else "fed the EKF estimate") + " (mean, 95% CI)")
-            ax.set_xlabel("noise level ε")
-            ax.set_ylabel(metric)
+            ax.set_xlabel("noise level ε (standard deviation) [m, rad]")
+            ax.set_ylabel({"final_position_error_m": "final position error [m]",
+                           "final_heading_error_deg": "final heading error [deg]"}[metric])
             ax.grid(True, alpha=0.3)
     axes[0].legend()
     fig.suptitle("The controller's final error against the measurement noise (fig. 10)")
