@@ -1,6 +1,6 @@
 """mssr-drake: the MSSR navigation stack as a Drake systems diagram.
 
-The diagram has two halves (DESIGN.md §1). The **station** is the robot: simulated
+The diagram has two halves (docs/architecture.md). The **station** is the robot: simulated
 (:mod:`mssr_drake.systems.station`: the plant, the sensors, the tilting laser, the
 sonar, all reading one SDF world) or real (:mod:`mssr_drake.hw`: the six serial
 devices), behind the same port names. The **navigation**

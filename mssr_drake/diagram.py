@@ -1,4 +1,4 @@
-"""The closed loop: a station and the navigation diagram, wired by name (DESIGN.md §1).
+"""The closed loop: a station and the navigation diagram, wired by name (docs/architecture.md).
 
 - :func:`MakeStation` builds the station of a scenario: the simulated robot
   (:func:`~mssr_drake.systems.station.builder.MakeSimulatedStation`) or, with
@@ -179,7 +179,7 @@ def make_simulator(scenario: Scenario, loop: ClosedLoop, initial_pose: np.ndarra
     if realtime or live_meshcat_instance() is not None:   # a live view is paced to be watched
         simulator.set_target_realtime_rate(1.0)
     context = simulator.get_mutable_context()
-    # SetRandomContext resets state to its declared defaults (DESIGN.md §5),
+    # SetRandomContext resets state to its declared defaults (docs/architecture.md, conventions),
     # so the initial pose is set after it.
     loop.diagram.SetRandomContext(context, RandomGenerator(scenario.random_seed))
     if not loop.hardware:

@@ -1,4 +1,5 @@
-"""The SICK LMS 2xx on its tilting mount, as its data sheet defines it (DEVICES.md, §2.1).
+"""The SICK LMS 2xx on its tilting mount, as its data sheet defines it (docs/devices.md;
+the paper's §2.1).
 
 What the simulated scanner, the hardware driver and its emulator, and the navigation
 stages that read the frames all agree on:

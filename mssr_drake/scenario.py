@@ -72,7 +72,7 @@ class RobotParams:
     # The motors' speed limit, per wheel [rad/s]; the plant clips each wheel to it.
     # Assumed: 10 rad/s (0.8 m/s at R = 0.08 m).
     max_wheel_speed: float = dc.field(default=10.0, metadata=_positive("rad/s"))
-    # The speed limits the navigation commands respect (SPEC §7, eq. 13 erratum:
+    # The speed limits the navigation commands respect (docs/paper.md, errata; eq. 13 erratum:
     # every velocity command is saturated). Assumed: 0.5 m/s and 1.5 rad/s.
     max_linear_speed: float = dc.field(default=0.5, metadata=_positive("m/s"))
     max_angular_speed: float = dc.field(default=1.5, metadata=_positive("rad/s"))
@@ -101,7 +101,7 @@ class LyapunovControllerParams:
     # The goal tolerance where the controller stops (both must hold).
     position_tolerance: float = dc.field(default=0.005, metadata=_positive("m"))
     heading_tolerance_deg: float = dc.field(default=0.5, metadata=_positive("deg"))
-    # "corrected": eq. 20 without the printed /ρ (SPEC §7). "as_printed": with it,
+    # "corrected": eq. 20 without the printed /ρ (docs/paper.md, errata). "as_printed": with it,
     # only so that the stability analysis can show what goes wrong.
     law: str = "corrected"
     # Inside the position tolerance but not the heading's, turn in place onto the
@@ -217,9 +217,9 @@ class SensorParams:
 
 @dc.dataclass
 class NavigationParams:
-    """Map-based navigation (§4, SPEC §8): the global planner, the potential field, the
-    arbiter and the safety limits. Off: the controller drives to the goal (or through
-    ``waypoints``) directly."""
+    """Map-based navigation (§4; docs/paper.md, interpretations): the global planner, the
+    potential field, the arbiter and the safety limits. Off: the controller drives to the
+    goal (or through ``waypoints``) directly."""
 
     enabled: bool = False
     # --- the global planner
@@ -236,7 +236,7 @@ class NavigationParams:
     # those sensed in the last recent_memory [s] (older ones may be misplaced by the
     # estimate's drift), then on the map alone; only then is there no path.
     recent_memory: float = dc.field(default=10.0, metadata=_positive("s"))
-    # --- the potential field (eq. 13–16, SPEC §4)
+    # --- the potential field (eq. 13–16, docs/paper.md §4)
     d_0: float = dc.field(default=0.7, metadata=_positive("m"))       # §4: d_0 = 0.7 m
     k_att: float = dc.field(default=10.0, metadata=_positive())       # §4: k_att = 10
     k_rep: float = dc.field(default=10.0, metadata=_positive())       # §4: k_rep = 10
@@ -332,7 +332,7 @@ class EkfParams:
 
 @dc.dataclass
 class HardwareParams:
-    """The real robot's serial devices (DEVICES.md): each one's pyserial URL (a tty,
+    """The real robot's serial devices (docs/devices.md): each one's pyserial URL (a tty,
     ``socket://host:port`` or ``rfc2217://…``) and settings, for ``MakeStation(hardware=True)``."""
 
     lms_port: str = "/dev/ttyUSB0"
@@ -363,7 +363,7 @@ LASER_MODES = ("sweep", "fixed", "continuous")
 
 @dc.dataclass
 class LaserScannerParams:
-    """The SICK LMS-211 on its tilting mount (§2.1–2.2; DEVICES.md).
+    """The SICK LMS-211 on its tilting mount (§2.1–2.2; docs/devices.md).
 
     Paper values: 8 m range, a 100° or 180° field at 0.25°, 0.5° or 1°
     (0.25° only with 100°), the pitch range −5° … +30°, and one 3D scan as
@@ -444,7 +444,7 @@ def _default_simulator_config() -> SimulatorConfig:
 class Scenario:
     """Everything one run needs, loaded from ``models/*.scenarios.yaml``."""
 
-    # The seed of the diagram's random context (DESIGN.md §3).
+    # The seed of the diagram's random context (docs/architecture.md, conventions).
     random_seed: int = 0
     # How long to simulate at most [s]; a pose-control run stops at its goal.
     simulation_duration: float = dc.field(default=60.0, metadata=_positive("s"))

@@ -27,7 +27,7 @@ def test_a_numeric_check_of_the_same_identity():
 
 def test_b_printed_law_makes_v_rise(scenario):
     result = printed_law_counterexample(scenario.controller)
-    # SPEC §7: ρ = 0.1, α = 0.3, φ = −2, h = k_v = k_α = 1.
+    # docs/paper.md, errata: ρ = 0.1, α = 0.3, φ = −2, h = k_v = k_α = 1.
     assert result["vdot_at_example"] == pytest.approx(4.2204, abs=1e-3)
     assert result["vdot_at_worst_state"] > 0
     assert result["fraction_of_grid_with_vdot_positive"] > 0.05

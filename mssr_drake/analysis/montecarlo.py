@@ -11,7 +11,7 @@ The runner takes any ``concurrent.futures.Executor``: a local process pool
 (the default; no server needed), or a Dask distributed client's executor
 (``--dask tcp://host:port``). A sample that raises is recorded with its error
 and seed, and the study goes on. Drake's own ``MonteCarloSimulation`` has no
-parallelism in Python, and threads are slower than one process (DESIGN.md §5).
+parallelism in Python, and threads are slower than one process (docs/architecture.md, conventions).
 """
 
 import csv

@@ -94,7 +94,7 @@ def _state_grid(n_rho=60, n_angle=91, rho_range=(0.01, 10.0)):
 def printed_law_counterexample(gains: LyapunovControllerParams) -> dict:
     """A state where the printed law (with /ρ) makes V rise.
 
-    First SPEC §7's example (ρ = 0.1, α = 0.3, φ = −2 with h = k_v = k_α = 1),
+    First the errata's example (docs/paper.md: ρ = 0.1, α = 0.3, φ = −2, h = k_v = k_α = 1),
     then the worst state of a dense grid for the scenario's gains.
     """
     example = dict(rho=0.1, alpha=0.3, phi=-2.0, k_v=1.0, k_alpha=1.0, h=1.0)

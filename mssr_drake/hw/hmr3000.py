@@ -1,4 +1,4 @@
-"""The Honeywell HMR3000 compass's NMEA 0183 output (DEVICES.md): the codec, no I/O.
+"""The Honeywell HMR3000 compass's NMEA 0183 output (docs/devices.md): the codec, no I/O.
 
 Sentences such as ``$HCHDT,128.0,T*22`` (true heading) and
 ``$PTNTHPR,354.9,N,5.2,N,0.2,N*3A`` (heading, pitch, roll, each with its status:

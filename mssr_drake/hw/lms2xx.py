@@ -1,4 +1,4 @@
-"""The SICK LMS 2xx serial protocol (DEVICES.md): the codec, bytes ⇄ values, no I/O.
+"""The SICK LMS 2xx serial protocol (docs/devices.md): the codec, bytes ⇄ values, no I/O.
 
 A telegram is ``STX(0x02) ADR LEN_L LEN_H CMD DATA… [STATUS] CRC_L CRC_H``; LEN
 counts CMD + DATA (+ STATUS in the scanner's replies). There is no end byte and
@@ -304,7 +304,7 @@ REPLY_MODE, REPLY_VARIANT, REPLY_STATUS, REPLY_TYPE = 0xA0, 0xBB, 0xB1, 0xBA
 
 
 class Lms2xxDriver:
-    """The LMS 2xx start-up of DEVICES.md, then the streamed scans.
+    """The LMS 2xx start-up of docs/devices.md, then the streamed scans.
 
     ``start()``: find the baud rate (9600, then 38400, 19200), stop any stream, read the
     type, set the variant, raise the baud rate, start streaming. ``poll()``: the scans
@@ -321,7 +321,7 @@ class Lms2xxDriver:
         if baud not in BAUD_MODES:
             raise LmsProtocolError(f"LMS: no baud rate {baud}")
         self.link, self.variant, self.baud = link, variant, baud
-        # ACK within 60 ms; a mode change can take 3 s (DEVICES.md)
+        # ACK within 60 ms; a mode change can take 3 s (docs/devices.md)
         self.reply_timeout, self.mode_timeout = reply_timeout, mode_timeout
         self.stream = TelegramStream(replies=True)
         self.type_string = ""
@@ -519,7 +519,7 @@ def _probe(link, now) -> ProbeSession:
                          "stream": vars(driver.stream.counters)})
 
 
-#: The rate the LMS 2xx starts at after power-on; the start-up raises it (DEVICES.md).
+#: The rate the LMS 2xx starts at after power-on; the start-up raises it (docs/devices.md).
 STARTUP_BAUD = 9600
 
 PROBE = DeviceProbe("lms", baud=lambda hw: STARTUP_BAUD, open=_probe)

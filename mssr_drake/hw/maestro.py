@@ -1,4 +1,4 @@
-"""The Pololu Maestro servo controller's compact protocol (DEVICES.md): the codec, no I/O.
+"""The Pololu Maestro servo controller's compact protocol (docs/devices.md): the codec, no I/O.
 
 Set Target ``0x84, channel, target & 0x7F, target >> 7`` (target in quarter-µs),
 Get Position ``0x90, channel`` answered by two bytes, low first. The tilt mount's

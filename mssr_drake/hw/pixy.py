@@ -1,4 +1,4 @@
-"""The Pixy (CMUcam5) camera's UART block output (DEVICES.md): the codec, no I/O.
+"""The Pixy (CMUcam5) camera's UART block output (docs/devices.md): the codec, no I/O.
 
 16-bit little-endian words. A frame starts with two sync words 0xAA55 in a row
 (the second is its first block's); each block is ``sync, checksum, signature,

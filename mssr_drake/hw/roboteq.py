@@ -1,4 +1,4 @@
-"""The Roboteq motor controller's ASCII command set (DEVICES.md): the codec, no I/O.
+"""The Roboteq motor controller's ASCII command set (docs/devices.md): the codec, no I/O.
 
 Lines end in ``\\r``. Commands ``!…`` are answered ``+`` (done) or ``-`` (refused);
 queries such as ``?C`` (encoder counts) and ``?S`` (speeds, RPM) are answered

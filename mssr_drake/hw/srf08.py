@@ -1,4 +1,4 @@
-"""Devantech SRF08 rangers behind a Devantech USB-I2C adapter (DEVICES.md): the codec, no I/O.
+"""Devantech SRF08 rangers behind a Devantech USB-I2C adapter (docs/devices.md): the codec, no I/O.
 
 The adapter frames an I²C transfer as ``0x55, address (+R/W bit), register,
 count, data…``: a write is answered by one byte (non-zero: done), a read by the

@@ -1,4 +1,4 @@
-"""The LMS 2xx's side of its protocol on a pseudo-terminal (DEVICES.md).
+"""The LMS 2xx's side of its protocol on a pseudo-terminal (docs/devices.md).
 
 Power-on: 9600 baud, values on request, the 180°/1° variant. It answers only when
 the host's tty is at its own rate (a wrong rate is garbage to a real scanner),

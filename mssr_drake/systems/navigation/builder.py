@@ -1,4 +1,4 @@
-"""The navigation diagram: the half that thinks (DESIGN.md §1).
+"""The navigation diagram: the half that thinks (docs/architecture.md).
 
 ``MakeNavigation(scenario)`` builds it, one stage at a time: each ``_Add*`` helper
 below adds one stage (or one group of them) and returns the ports it provides, as

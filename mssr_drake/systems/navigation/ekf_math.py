@@ -7,7 +7,7 @@ the wheel base (Borenstein's UMBmark errors), and the laser's systematic range
 error b (the LMS's ±15 mm). They are random constants the filter estimates
 along with the pose; odometry then integrates R(1 + e_R), R(1 + e_L) and
 L(1 + e_b), and a laser range predicts r + b. Odometry (the wheel speeds) is the
-predict step's input (SPEC §3 interpretation, eq. 11/12 erratum):
+predict step's input (docs/paper.md: §3, and the eq. 11/12 erratum):
 
     (2)  Δs = R (ω_R + ω_L) Δt / 2,  Δθ = R (ω_R − ω_L) Δt / L
          x⁺ = x + Δs cos(θ + Δθ/2),  y⁺ = y + Δs sin(θ + Δθ/2),  θ⁺ = θ + Δθ

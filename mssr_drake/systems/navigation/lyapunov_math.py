@@ -1,6 +1,6 @@
 """The Lyapunov-function pose controller's law (§5, eq. 17–20, after Aicardi et al. 1995).
 
-The law, as the project uses it (SPEC §7: the printed ``/ρ`` is dropped)::
+The law, as the project uses it (docs/paper.md, errata: the printed ``/ρ`` is dropped)::
 
     V = ρ²/2 + (α² + h φ²)/2
     v = k_v ρ cos α
@@ -64,7 +64,7 @@ def lyapunov_command(rho, alpha, phi, *, k_v, k_alpha, h, law="corrected",
                      xp: Ops | None = None):
     """Eq. 20: the unsaturated (v, ω).
 
-    ``law="as_printed"`` keeps the paper's ``/ρ`` on the cross term (SPEC §7),
+    ``law="as_printed"`` keeps the paper's ``/ρ`` on the cross term (docs/paper.md, errata),
     for which V̇ is not sign-definite; it exists only for the analysis.
     """
     xp = xp or namespace(rho, alpha, phi, k_v)

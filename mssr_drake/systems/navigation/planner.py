@@ -1,5 +1,5 @@
-"""The global planner (§5, SPEC §8) as a LeafSystem: it plans on the navigation map and feeds
-the Lyapunov controller its reference poses O₁, O₂, …
+"""The global planner (§5; docs/paper.md, interpretations) as a LeafSystem: it plans on the
+navigation map and feeds the Lyapunov controller its reference poses O₁, O₂, …
 
 It waits for the map of the start's 3D scan, plans, feeds the controller one
 reference pose after another, and replans when an obstacle the sensors see blocks

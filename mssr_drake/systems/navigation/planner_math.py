@@ -1,6 +1,6 @@
 """The global planner's math: the 2D navigation map turned into the reference poses O₁, O₂, …
-(§5, SPEC §8), plain functions on numpy grids (row i is y, column j is x, as in
-:class:`~mssr_drake.messages.OccupancyGrid`):
+(§5; docs/paper.md, interpretations), plain functions on numpy grids (row i is y, column j
+is x, as in :class:`~mssr_drake.messages.OccupancyGrid`):
 
 - :func:`inflate`: the cells within the robot's radius of an obstacle are
   blocked (the robot becomes a point), and those within a further margin cost

@@ -1,4 +1,5 @@
-"""Obstacle avoidance by potential field: the math (§4, fig. 7–8; SPEC §4 and §7).
+"""Obstacle avoidance by potential field: the math (§4, fig. 7–8; docs/paper.md: §4 and
+the errata).
 
 The obstacles are what the sensors see now: the laser's latest frame (the far
 ones) and each ultrasonic ranger's latest echo (the near ones, at the front
@@ -10,7 +11,7 @@ those within ±60° of the heading count (the rangers look forward and aside).
     (15) V_rep^i = ½ k_rep (1/d_i − 1/d_0) / d_i²  if d_i < d_0, else 0
     (16) ω = −k_att (θ − θ_obs),  θ_obs = θ_g turned 60° away from the obstacle's side
 
-(SPEC §7: θ_obs uses the goal direction; every command is saturated to the
+(docs/paper.md, errata: θ_obs uses the goal direction; every command is saturated to the
 robot's limits.) d_i is measured from the body (its footprint circle); only
 obstacles nearer than the goal count (one beyond it is not in the way, and at
 the goal, where atan2 of a zero offset is arbitrary, nothing does). The
@@ -58,7 +59,8 @@ def potential_field_command(pose, goal_xy, obstacles_W, params: NavigationParams
         dd = np.maximum(d[near], 1e-3)
         v_rep = float(np.sum(0.5 * params.k_rep * (1 / dd - 1 / params.d_0) / dd**2))  # eq. 15
         steer = math.radians(params.steer_deg)
-        theta_target = theta_goal + (steer if nearest_bearing < 0 else -steer)    # SPEC §7
+        # (docs/paper.md, errata: θ_obs from the goal direction)
+        theta_target = theta_goal + (steer if nearest_bearing < 0 else -steer)
     else:
         v_rep = 0.0
         theta_target = theta_goal

@@ -1,4 +1,5 @@
-"""The arbiter and the safety limits between the planners and the wheels (SPEC §8).
+"""The arbiter and the safety limits between the planners and the wheels (docs/paper.md,
+interpretations).
 
 - the arbiter: the Lyapunov controller tracks the planner's reference poses;
   inside d_0 of an obstacle in view the potential field takes over (§4);

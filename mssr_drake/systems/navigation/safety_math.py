@@ -1,5 +1,5 @@
-"""The safety limits' math (SPEC §8): the free distance ahead, and the speed and acceleration
-limits (no Drake system)."""
+"""The safety limits' math (docs/paper.md, interpretations): the free distance ahead, and
+the speed and acceleration limits (no Drake system)."""
 
 import math
 

@@ -1,4 +1,5 @@
-"""The simulated station: the half of the diagram that is the robot, in simulation (DESIGN.md §1).
+"""The simulated station: the half of the diagram that is the robot, in simulation
+(docs/architecture.md).
 
 ``MakeSimulatedStation(scenario)`` builds the simulated robot: the plant, the
 sensors and the scanner reading one SDF world. Its twin is

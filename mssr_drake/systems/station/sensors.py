@@ -1,7 +1,8 @@
 """The simulated sensors: the bounded-noise pose of eq. 21–22, and the EKF's sensors.
 
 Wheel encoders, a compass and a colour-blob camera; each a LeafSystem with its own
-rate and its own seeded noise, the randomness owned by the framework (DESIGN.md §3).
+rate and its own seeded noise, the randomness owned by the framework
+(docs/architecture.md, conventions).
 Their math is :mod:`mssr_drake.systems.station.sensors_math`. (The laser landmarks
 are not a sensor of their own: the navigation finds them in the scanner's frames.)
 """
