@@ -56,7 +56,8 @@ fig13: $(BIN)/mssr
 
 # The benchmarks, in a venv of their own: the peers they measure against
 # (benchmarks/requirements.txt) are not the package's dependencies.
-# Open3D's wheel needs the system's libusb-1.0 (Debian: libusb-1.0-0).
+# Open3D's wheel links libusb-1.0: the libusb-package wheel brings it, so a machine
+# without the system's (Debian: libusb-1.0-0) runs them too (benchmarks/peers.py).
 $(BENCH_VENV)/bin/python: pyproject.toml benchmarks/requirements.txt
 	$(PYTHON) -m venv $(BENCH_VENV)
 	$(BENCH_VENV)/bin/pip install --quiet -e . -r benchmarks/requirements.txt

@@ -194,18 +194,20 @@ def make_simulator(scenario: Scenario, loop: ClosedLoop, initial_pose: np.ndarra
     return simulator
 
 
-def advance(simulator: Simulator, duration: float, *, label: str, note=None) -> None:
+def advance(simulator: Simulator, duration: float, *, label: str, note=None,
+            unit: str = "s simulated") -> None:
     """``simulator.AdvanceTo(duration)``, with a progress bar of the simulated time
     against ``duration`` on stderr when progress is shown
     (:func:`mssr_drake.progress.show_progress`). The bar rides on the simulator's
     monitor after the one already set, so the steps, and the results, are those of a
     plain ``AdvanceTo``. ``note``, a function of the root context, adds a few words to
-    the bar (a hardware run's device ages)."""
+    the bar (a hardware run's device ages); ``unit`` names the time (a hardware run's is
+    real time)."""
     if not progress_shown():
         simulator.AdvanceTo(duration)
         return
     context = simulator.get_context()
-    bar = ProgressBar(duration, label=label, unit="s simulated", integer=False,
+    bar = ProgressBar(duration, label=label, unit=unit, integer=False,
                       note_fn=None if note is None else lambda: note(context))
     inner = simulator.get_monitor()
 

@@ -47,6 +47,7 @@ def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
     try:
         advance(simulator, scenario.simulation_duration,
                 label="hw replay" if replay is not None else "hw run",
+                unit="s replayed" if replay is not None else "s of real time",
                 note=_device_ages(loop.station))
     except KeyboardInterrupt:
         ended = "interrupted"
