@@ -1,11 +1,12 @@
 # The two commands of the README. Each creates the virtual environment it needs.
 #
 # Which Python: PYTHON, by default the python3 on PATH (any CPython from 3.11 up).
-# Another one gets a virtual environment of its own (.venv-<name>):
+# Another one gets a virtual environment of its own (.venv-<its version>):
 #     make test PYTHON=python3.12
 #     make demo PYTHON=$$(pyenv root)/versions/3.13.0/bin/python3
 PYTHON ?= python3
-VENV   ?= $(if $(filter python3,$(PYTHON)),.venv,.venv-$(notdir $(PYTHON)))
+PYVER  := $(shell $(PYTHON) -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null)
+VENV   ?= $(if $(filter python3,$(PYTHON)),.venv,.venv-$(or $(PYVER),$(notdir $(PYTHON))))
 BIN    := $(VENV)/bin
 OUT    ?= results
 
@@ -14,6 +15,8 @@ BENCH_VENV ?= .venv-bench
 .PHONY: demo test stability fig5 fig11 fig12 fig13 bench wheel check-wheel clean
 
 $(BIN)/mssr: pyproject.toml
+	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' 2>/dev/null || \
+		{ echo "make: PYTHON=$(PYTHON) is not a Python 3.11 or newer that runs here"; exit 1; }
 	@echo "make: a virtual environment $(VENV) for $(PYTHON) ($$($(PYTHON) --version 2>&1))"
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip

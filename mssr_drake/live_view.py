@@ -94,6 +94,11 @@ class LiveView(LeafSystem):
         self.meshcat.Delete("/mssr")
         if self.world is not None:
             draw_world(self.meshcat, self.world, prefix="/mssr/world")
+            # Looking down on the whole world from above its near side.
+            lo, hi = self.world.xy_bounds(0.0)
+            centre, span = (lo + hi) / 2, float(np.max(hi - lo))
+            self.meshcat.SetCameraPose([centre[0], lo[1] - 0.1 * span, 0.55 * span],
+                                       [centre[0], centre[1], 0.0])
         self._path, self._estimates, self._last = [], [], {}
         self._draw(context)
 
