@@ -47,9 +47,18 @@ def _add_out(parser):
 def _add_meshcat(parser):
     parser.add_argument("--meshcat", action="store_true",
                         help="watch the run live in Meshcat (a browser, on 127.0.0.1 only; its "
-                             "URL is printed); the simulation then keeps pace with real time")
-    parser.add_argument("--meshcat-port", type=_positive_int, default=None, metavar="PORT",
-                        help="Meshcat's port (default: the first free one from 7000)")
+                             "URL is printed; the view closes when the command ends); the "
+                             "simulation then keeps pace with real time")
+    parser.add_argument("--meshcat-port", type=_port, default=None, metavar="PORT",
+                        help="Meshcat's port, 1024-65535 (implies --meshcat; default: the first "
+                             "free one from 7000)")
+
+
+def _port(text: str) -> int:
+    value = _positive_int(text)
+    if not 1024 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"a port from 1024 to 65535, not {value}")
+    return value
 
 
 def _add_output_options(parser):
@@ -110,6 +119,15 @@ def _pose_text(pose) -> str:
     return f"({x:g}, {y:g}, {theta:g}°)"
 
 
+def _pose_control_line(run: dict) -> str:
+    """One pose-control run (a fig. 12 run, mssr simulate) for a person."""
+    return (f"{'reached' if run['reached_goal'] else 'did NOT reach'} the goal in "
+            f"{_num(run['time_to_goal_s'], '.1f', ' s')}, final error "
+            f"{_num(1000 * run['final_position_error_m'], '.2f', ' mm')} / "
+            f"{_num(run['final_heading_error_deg'], '.2f', '°')}, V "
+            f"{'non-increasing' if run['lyapunov_nonincreasing'] else 'INCREASED'}")
+
+
 def _navigation_line(run: dict) -> str:
     verdict = "reached the goal" if run["reached_goal"] else "did NOT reach the goal"
     line = (f"{verdict} in {_num(run.get('time_s'), '.1f', ' s')}: path "
@@ -132,11 +150,7 @@ def _cmd_fig12(args) -> int:
     reached = sum(r["reached_goal"] for r in summary["runs"])
     lines = [f"fig. 12 (Lyapunov pose control): {reached} of {len(summary['runs'])} runs "
              "reached the goal"]
-    lines += [f"  {r['name']}: to {_pose_text(r['goal'])} in "
-              f"{_num(r['time_to_goal_s'], '.1f', ' s')}, final error "
-              f"{_num(1000 * r['final_position_error_m'], '.2f', ' mm')} / "
-              f"{_num(r['final_heading_error_deg'], '.2f', '°')}, V "
-              f"{'non-increasing' if r['lyapunov_nonincreasing'] else 'INCREASED'}"
+    lines += [f"  {r['name']}: to {_pose_text(r['goal'])}: {_pose_control_line(r)}"
               for r in summary["runs"]]
     _report(args, summary, lines)
     return 0 if summary["all_reached_goal"] else 1
@@ -171,6 +185,7 @@ def _cmd_fig11(args) -> int:
               f"{_num(c['rmse_heading_deg'], '.2f', '°')}, final error "
               f"{_num(100 * c['final_position_error_m'], '.2f', ' cm')}"
               for name, c in summary["configs"].items()]
+    lines += [f"  warning: {w}" for w in summary.get("warnings", [])]
     _report(args, summary, lines)
     return 0 if summary["reached_goal"] else 1
 
@@ -377,7 +392,8 @@ def _cmd_montecarlo(args) -> int:
         _write_study_scenario(args.out, scenario)
         summary = write_study(args.out, study.name, records, runs=1, seed=args.seed,
                               backend=f"this process, sample seed {args.rerun}", workers=1,
-                              wall_s=_time.perf_counter() - start, report=study.report)
+                              wall_s=_time.perf_counter() - start, report=study.report,
+                              settings=study.settings)
         _report(args, summary, _study_lines(summary))
         return 0 if summary["succeeded"] == 1 else 1
     if args.dask:
@@ -404,7 +420,7 @@ def _cmd_montecarlo(args) -> int:
         backend, workers = "local processes", args.workers
     summary = write_study(args.out, study.name, records, runs=args.runs, seed=args.seed,
                           backend=backend, workers=workers, wall_s=_time.perf_counter() - start,
-                          report=study.report)
+                          report=study.report, settings=study.settings)
     _write_study_scenario(args.out, scenario)
     _report(args, summary, _study_lines(summary))
     return 0 if summary["succeeded"] == args.runs else 1
@@ -416,6 +432,11 @@ def _study_lines(summary: dict, metrics_per_config: int = 4) -> list[str]:
     lines = [f"montecarlo {summary['study']}: {summary['succeeded']} of {summary['runs']} "
              f"samples ran ({len(summary['failures'])} failed) in "
              f"{summary['wall_time_s']:.1f} s on {summary['backend']}"]
+    if summary["failures"]:
+        first = summary["failures"][0]
+        lines.append(f"  the first failure: sample {first['index']} (seed {first['seed']}): "
+                     f"{' '.join(str(first['error']).split())[:160]} (rerun it alone with "
+                     f"--rerun {first['seed']})")
     for config, metrics in summary["configs"].items():
         shown = [f"{name} {_num(m['mean'], '.4g')} [{_num(m['ci95'][0], '.3g')}, "
                  f"{_num(m['ci95'][1], '.3g')}]"
@@ -443,13 +464,8 @@ def _cmd_simulate(args) -> int:
                              combined="pose_control.png")
     summary["figures"] = [p.name for p in figures]
     write_json(args.out / "summary.json", summary)
-    _report(args, summary, [
-        f"pose control ({name}) from {_pose_text(summary['start'])} to "
-        f"{_pose_text(summary['goal'])}: {'reached' if summary['reached_goal'] else 'did NOT reach'}"
-        f" the goal in {_num(summary['time_to_goal_s'], '.1f', ' s')}, final error "
-        f"{_num(1000 * summary['final_position_error_m'], '.2f', ' mm')} / "
-        f"{_num(summary['final_heading_error_deg'], '.2f', '°')}, V "
-        f"{'non-increasing' if summary['lyapunov_nonincreasing'] else 'INCREASED'}"])
+    _report(args, summary, [f"pose control ({name}) from {_pose_text(summary['start'])} to "
+                            f"{_pose_text(summary['goal'])}: {_pose_control_line(summary)}"])
     return 0 if summary["reached_goal"] else 1
 
 
@@ -634,22 +650,23 @@ def _join_negative_poses(argv: list[str]) -> list[str]:
 
 @contextlib.contextmanager
 def _live_view(args):
-    """With ``--meshcat``, a Meshcat on 127.0.0.1 for the run (its URL on stderr)."""
-    if not getattr(args, "meshcat", False):
+    """With ``--meshcat`` (or ``--meshcat-port``), a Meshcat on 127.0.0.1 for the run, its
+    URL on stderr."""
+    port = getattr(args, "meshcat_port", None)
+    if not (getattr(args, "meshcat", False) or port is not None):
         yield None
         return
     from mssr_drake.live_view import live_meshcat
 
-    try:
-        context = live_meshcat(args.meshcat_port)
-        meshcat = context.__enter__()
-    except RuntimeError as e:       # the port is taken, or no socket can be had
-        raise UsageError(f"--meshcat: cannot start Meshcat: {' '.join(str(e).split())[:200]}")
-    try:
+    with contextlib.ExitStack() as stack:
+        try:
+            meshcat = stack.enter_context(live_meshcat(port))
+        except RuntimeError as e:    # the port is taken, or no socket can be had
+            where = f"port {port}" if port is not None else "ports 7000-7099"
+            raise UsageError(f"--meshcat: cannot start Meshcat on 127.0.0.1 {where}: "
+                             f"{' '.join(str(e).split())[:160]}") from None
         print(f"mssr: watch the run live at {meshcat.web_url()}", file=sys.stderr, flush=True)
         yield meshcat
-    finally:
-        context.__exit__(None, None, None)
 
 
 def main(argv=None) -> int:

@@ -145,26 +145,28 @@ class LiveView(LeafSystem):
         vertices = np.vstack([xy.T, np.full(len(xy), z)])
         self.meshcat.SetLine(path, vertices, 3.0, Rgba(*rgba))
 
-    def _points(self, cloud):
+    def _set_cloud(self, path, xyz, size, rgba=(1, 1, 1, 1), colors=None):
+        """Points (3, N) at ``path``, one colour (``rgba``) or one each (``colors``, (3, N)
+        in [0, 1])."""
         from pydrake.geometry import Rgba
         from pydrake.perception import BaseField, Fields
         from pydrake.perception import PointCloud as DrakeCloud
 
+        fields = BaseField.kXYZs | (BaseField.kRGBs if colors is not None else 0)
+        cloud = DrakeCloud(xyz.shape[1], Fields(fields))
+        cloud.mutable_xyzs()[:] = xyz
+        if colors is not None:
+            cloud.mutable_rgbs()[:] = (255 * colors).astype(np.uint8)
+        self.meshcat.SetObject(path, cloud, size, Rgba(*rgba))
+
+    def _points(self, cloud):
         points = cloud.points_W[-self.max_points:]
-        in_band = cloud.in_band[-self.max_points:]
-        drake_cloud = DrakeCloud(len(points), Fields(BaseField.kXYZs | BaseField.kRGBs))
-        drake_cloud.mutable_xyzs()[:] = points.T
-        z = np.clip(points[:, 2] / 2.0, 0.0, 1.0)
+        z = np.clip(points[:, 2] / 2.0, 0.0, 1.0)            # by height, 0 to 2 m
         colors = np.vstack([0.2 + 0.6 * z, 0.3 + 0.4 * z, 0.9 - 0.6 * z])
-        colors[:, in_band] = np.array([[0.9], [0.1], [0.1]])
-        drake_cloud.mutable_rgbs()[:] = (255 * colors).astype(np.uint8)
-        self.meshcat.SetObject("/mssr/points", drake_cloud, 0.03, Rgba(1, 1, 1, 1))
+        colors[:, cloud.in_band[-self.max_points:]] = [[0.9], [0.1], [0.1]]   # in the band: red
+        self._set_cloud("/mssr/points", points.T, 0.03, colors=colors)
 
     def _grid(self, grid: OccupancyGrid):
-        from pydrake.geometry import Rgba
-        from pydrake.perception import BaseField, Fields
-        from pydrake.perception import PointCloud as DrakeCloud
-
         tri = grid.trinary()
         for name, value, rgba in (("occupied", 1, (0.05, 0.05, 0.05, 1.0)),
                                   ("free", 0, (0.6, 0.9, 0.6, 1.0))):
@@ -173,12 +175,10 @@ class LiveView(LeafSystem):
             if len(rows) == 0:
                 self.meshcat.Delete(path)
                 continue
-            cells = DrakeCloud(len(rows), Fields(BaseField.kXYZs))
-            cells.mutable_xyzs()[:] = np.vstack([
-                grid.origin[0] + (cols + 0.5) * grid.resolution,
-                grid.origin[1] + (rows + 0.5) * grid.resolution,
-                np.full(len(rows), 0.005 if value == 1 else 0.0)])
-            self.meshcat.SetObject(path, cells, grid.resolution, Rgba(*rgba))
+            xyz = np.vstack([grid.origin[0] + (cols + 0.5) * grid.resolution,
+                             grid.origin[1] + (rows + 0.5) * grid.resolution,
+                             np.full(len(rows), 0.005 if value == 1 else 0.0)])
+            self._set_cloud(path, xyz, grid.resolution, rgba)
 
 
 def AddLiveView(builder, meshcat, *, station, navigation, world=None) -> LiveView:
@@ -186,18 +186,17 @@ def AddLiveView(builder, meshcat, *, station, navigation, world=None) -> LiveVie
     (simulation) or the estimate (hardware) as the robot's, the estimate, the point cloud,
     the map and the plan."""
     view = builder.AddNamedSystem("live_view", LiveView(meshcat, world=world))
-    for source in (station, navigation):
-        for name in ("ground_truth.pose",):
-            if source.HasOutputPort(name):
-                builder.Connect(source.GetOutputPort(name), view.get_pose_input_port())
-    if not station.HasOutputPort("ground_truth.pose"):
-        pose = "pose_estimate" if navigation.HasOutputPort("pose_estimate") else None
-        if pose is not None:
-            builder.Connect(navigation.GetOutputPort(pose), view.get_pose_input_port())
-        else:
-            builder.Connect(station.GetOutputPort("base.pose_measured"),
-                            view.get_pose_input_port())
-    for port in ("pose_estimate", "point_cloud", "navigation_map", "plan"):
+    estimate = (navigation.GetOutputPort("pose_estimate")
+                if navigation.HasOutputPort("pose_estimate") else None)
+    if station.HasOutputPort("ground_truth.pose"):            # simulated: the truth, and
+        builder.Connect(station.GetOutputPort("ground_truth.pose"), view.get_pose_input_port())
+        if estimate is not None:                              # the estimate beside it
+            builder.Connect(estimate, view.GetInputPort("pose_estimate"))
+    else:                                                     # the robot: what it knows
+        builder.Connect(estimate if estimate is not None
+                        else station.GetOutputPort("base.pose_measured"),
+                        view.get_pose_input_port())
+    for port in ("point_cloud", "navigation_map", "plan"):
         if navigation.HasOutputPort(port):
             builder.Connect(navigation.GetOutputPort(port), view.GetInputPort(port))
     return view

@@ -13,7 +13,8 @@ import numpy as np  # noqa: E402
 from mssr_drake.messages import OccupancyGrid  # noqa: E402
 from mssr_drake.results import save_figure  # noqa: E402
 
-__all__ = ["plt", "draw_pose", "draw_map", "draw_unmapped_obstacles", "save_map_png", "MAP_STATES"]
+__all__ = ["plt", "draw_pose", "draw_map", "draw_unmapped_obstacles", "save_map_png", "MAP_STATES",
+           "LegendOnce", "primitive_footprint", "primitive_z_range"]
 
 
 def draw_pose(ax, x, y, theta, *, length=0.25, color="k", label=None):
@@ -45,19 +46,88 @@ def draw_map(ax, grid: OccupancyGrid, *, legend_entries: bool = True) -> None:
             ax.fill([], [], fc=str(level), ec="0.4", lw=0.5, label=f"map: {name}")
 
 
+class LegendOnce:
+    """Labels each kind of thing once: ``label("reflector")`` is the label the first time,
+    None after (matplotlib then leaves the artist out of the legend)."""
+
+    def __init__(self):
+        self.seen = set()
+
+    def __call__(self, label: str):
+        if label in self.seen:
+            return None
+        self.seen.add(label)
+        return label
+
+
+def _outline_W(prims, b) -> np.ndarray:
+    """Points (N, 3) that bound primitive ``b`` in the world: a box's corners, a cylinder's
+    two end circles (sampled), a sphere's bounding box."""
+    from mssr_drake.raycast import CYLINDER
+
+    if prims.kind[b] == CYLINDER:
+        r, half_length = prims.half[b, 0], prims.half[b, 2]
+        a = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+        ring = np.column_stack([r * np.cos(a), r * np.sin(a), np.zeros_like(a)])
+        local = np.vstack([ring + [0, 0, half_length], ring - [0, 0, half_length]])
+        return prims.p_WG[b] + local @ prims.R_WG[b].T
+    return prims.corners_W[b]       # (a sphere's: its local bounding box, r in every axis)
+
+
+def primitive_z_range(prims, b) -> tuple[float, float]:
+    """The primitive's lowest and highest point in the world [m], whatever its rotation."""
+    from mssr_drake.raycast import SPHERE
+
+    if prims.kind[b] == SPHERE:
+        return prims.p_WG[b, 2] - prims.half[b, 0], prims.p_WG[b, 2] + prims.half[b, 0]
+    z = _outline_W(prims, b)[:, 2]
+    return float(z.min()), float(z.max())
+
+
+def _convex_hull(points: np.ndarray) -> np.ndarray:
+    """The convex hull of 2D points, counter-clockwise (Andrew's monotone chain)."""
+    pts = sorted(set(map(tuple, np.round(points, 9))))
+    if len(pts) <= 2:
+        return np.asarray(pts)
+
+    def turn(o, a, b):                 # > 0: o -> a -> b turns left
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    def half(sequence):
+        chain = []
+        for p in sequence:
+            while len(chain) >= 2 and turn(chain[-2], chain[-1], p) <= 0:
+                chain.pop()
+            chain.append(p)
+        return chain[:-1]
+
+    return np.asarray(half(pts) + half(reversed(pts)))
+
+
+def primitive_footprint(prims, b, **style):
+    """The primitive seen from above as a matplotlib patch (``style``: its colours, label):
+    a circle for a sphere or an upright cylinder, else the hull of its outline."""
+    from matplotlib.patches import Circle, Polygon
+
+    from mssr_drake.raycast import CYLINDER, SPHERE
+
+    upright = prims.kind[b] == CYLINDER and abs(prims.R_WG[b][2, 2]) > 0.999
+    if prims.kind[b] == SPHERE or upright:
+        return Circle(prims.p_WG[b, :2], prims.half[b, 0], **style)
+    return Polygon(_convex_hull(_outline_W(prims, b)[:, :2]), closed=True, **style)
+
+
 def draw_unmapped_obstacles(ax, world, band) -> int:
     """The world's obstacles that a map of the height band ``band`` = (low, high) cannot
     hold, hatched and labelled: those wholly below it (a crate the laser sees, the map
     does not) and those wholly above it. Returns how many were drawn."""
-    from matplotlib.patches import Circle, Polygon
-
     from mssr_drake.raycast import BOX, CYLINDER, SPHERE
 
-    prims, drawn, labelled = world.primitives, 0, set()
+    prims, drawn, label = world.primitives, 0, LegendOnce()
     for b in range(len(prims)):
         if prims.kind[b] not in (BOX, CYLINDER, SPHERE):
             continue
-        bottom, top = prims.p_WG[b, 2] - prims.half[b, 2], prims.p_WG[b, 2] + prims.half[b, 2]
+        bottom, top = primitive_z_range(prims, b)
         if top < 0.02:                  # the floor
             continue
         if top < band[0]:
@@ -66,13 +136,8 @@ def draw_unmapped_obstacles(ax, world, band) -> int:
             where, color = f"above the band (over {band[1]:g} m): not in the map", "tab:purple"
         else:
             continue
-        label = where if where not in labelled else None
-        labelled.add(where)
-        style = dict(fc="none", ec=color, hatch="////", lw=1.0, label=label)
-        if prims.kind[b] == BOX:
-            ax.add_patch(Polygon(prims.corners_W[b][[0, 2, 6, 4], :2], closed=True, **style))
-        else:
-            ax.add_patch(Circle(prims.p_WG[b, :2], prims.half[b, 0], **style))
+        ax.add_patch(primitive_footprint(prims, b, fc="none", ec=color, hatch="////", lw=1.0,
+                                         label=label(where)))
         drawn += 1
     return drawn
 

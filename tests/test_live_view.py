@@ -43,3 +43,49 @@ def test_the_live_view_draws_the_robot_the_points_the_map_and_the_plan():
     plain = build_closed_loop(scenario)
     assert "live_view" not in [s.get_name() for s in plain.diagram.GetSystems()]
     assert make_simulator(scenario, plain).get_target_realtime_rate() == 0.0
+
+
+def test_the_command_prints_the_address_and_refuses_a_bad_port(tmp_path, capsys):
+    import socket
+
+    import pytest
+
+    from mssr_drake.cli import main
+
+    with socket.socket() as taken:                    # a port something else listens on
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        code = main(["map", "--world", "lab", "--pose", "1,1,0", "--out", str(tmp_path / "a"),
+                     "--meshcat-port", str(port), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and err == [err[0]] and err[0].startswith(
+        f"mssr: error: --meshcat: cannot start Meshcat on 127.0.0.1 port {port}")
+    with pytest.raises(SystemExit) as e:
+        main(["map", "--world", "lab", "--pose", "1,1,0", "--out", str(tmp_path / "b"),
+              "--meshcat-port", "80"])
+    assert e.value.code == 2 and "a port from 1024 to 65535, not 80" in capsys.readouterr().err
+
+
+def test_the_live_view_on_the_hardware_station():
+    """On the robot the view draws the estimate (there is no truth), once."""
+    from mssr_drake.hw.emulators.robot import EmulatedRobot
+    from mssr_drake.hw.station import stop
+
+    text = ["world: arch_corridor", "initial_pose: {x: 0.0, y: 0.0, theta_deg: 90.0}",
+            "goal_pose: {x: 0.0, y: 2.0, theta_deg: 90.0}", "ekf: {enabled: true}",
+            "scanner: {mode: fixed, fixed_pitch_deg: 0.0, field_of_view_deg: 180.0}",
+            "navigation: {enabled: true}"]
+    with EmulatedRobot(load_scenario(scenario_text=text)) as robot, live_meshcat() as meshcat:
+        ports = "hardware: {" + ", ".join(f"{k}: '{v}'" for k, v in robot.ports().items()) + "}"
+        scenario = load_scenario(scenario_text=text + [ports])
+        loop = build_closed_loop(scenario, hardware=True)
+        view = loop.diagram.GetSubsystemByName("live_view")
+        context = view.GetMyContextFromRoot(loop.diagram.CreateDefaultContext())
+        assert not view.GetInputPort("pose_estimate").HasValue(context)   # drawn once
+        simulator = make_simulator(scenario, loop, realtime=True)
+        try:
+            simulator.AdvanceTo(1.0)
+        finally:
+            stop(loop.station)
+        assert meshcat.HasPath("/mssr/robot") and meshcat.HasPath("/mssr/world")

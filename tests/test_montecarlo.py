@@ -125,6 +125,12 @@ def test_montecarlo_command(tmp_path, capsys):
     assert len(rows) == 2 * 4 and {r["seed"] for r in rows} == {str(s) for s in sample_seeds(5, 2)}
     for png in summary["figures"]:
         assert (tmp_path / png).read_bytes().startswith(b"\x89PNG")
+    nees = list(csv.DictReader((tmp_path / "nees.csv").open()))
+    t = np.array([float(r["t"]) for r in nees])
+    assert len(nees) == summary["consistency"]["time_steps"] and np.all(np.diff(t) > 0)
+    out = capsys.readouterr().out.splitlines()      # the short summary, not the JSON
+    assert out[0].startswith("montecarlo ekf: 2 of 2 samples ran (0 failed)")
+    assert out[-1].startswith(f"results in {tmp_path}")
 
 
 def test_dask_address_that_does_not_answer(tmp_path, capsys):

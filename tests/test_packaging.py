@@ -107,3 +107,29 @@ def test_help_names_each_command_s_own_default_scenario(capsys):
             cli.main([*argv, "--help"])
         text = " ".join(capsys.readouterr().out.split())
         assert f"the scenario to run (default: {default}" in text
+
+
+def test_an_interrupted_run_restores_the_monitor_and_ends_the_bar_s_line(capsys):
+    from pydrake.systems.framework import EventStatus
+
+    from mssr_drake.diagram import advance, build_closed_loop, make_simulator
+    from mssr_drake.scenario import load_scenario
+
+    scenario = load_scenario(scenario_name="fig12_90")
+    loop = build_closed_loop(scenario)
+    simulator = make_simulator(scenario, loop)
+    calls = []
+
+    def note(context):
+        calls.append(context.get_time())
+        if len(calls) > 1:                 # (asked at each tenth of the way, into a file)
+            raise KeyboardInterrupt        # as Ctrl-C would, inside the run
+        return "ok"
+
+    with show_progress(), pytest.raises(KeyboardInterrupt):
+        advance(simulator, 60.0, label="run", note=note)
+    err = capsys.readouterr().err
+    assert err.endswith("interrupted\n")             # the bar's line ended, with why
+    monitor = simulator.get_monitor()                # the termination rule, as before
+    assert monitor is not None
+    assert isinstance(monitor(simulator.get_context()), EventStatus)

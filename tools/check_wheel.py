@@ -69,6 +69,8 @@ def _run(step: str, argv: list[str], cwd: Path, log: Path, timeout: float) -> No
                                 timeout=timeout, env=_clean_env()).returncode
         except subprocess.TimeoutExpired:
             raise CheckFailed(f"{step}: no end after {timeout:g} s") from None
+        except OSError as e:          # no such interpreter, not executable
+            raise CheckFailed(f"{step}: cannot run {argv[0]}: {e.strerror}") from None
     if rc != 0:
         tail = log.read_text(errors="replace").strip().splitlines()[-1:] or [""]
         raise CheckFailed(f"{step}: exit status {rc}: {tail[0][:200]}")
@@ -106,6 +108,9 @@ def check(python: str, wheel: Path, work: Path) -> None:
     where = subprocess.run(
         [str(bin_dir / "python"), "-c", "import mssr_drake; print(mssr_drake.__file__)"],
         cwd=folder, capture_output=True, text=True, env=_clean_env())
+    if where.returncode != 0:
+        last = (where.stderr.strip().splitlines() or [""])[-1]
+        raise CheckFailed(f"import mssr_drake: exit status {where.returncode}: {last[:200]}")
     site = Path(where.stdout.strip()).resolve()
     if venv.resolve() not in site.parents:
         raise CheckFailed(f"import: mssr_drake came from {site}, not the fresh environment")
@@ -142,13 +147,14 @@ def main(argv=None) -> int:
         return 2
     failed = []
     for python in pythons:
-        version, _, _ = _describe(python) or ((0, 0, 0), "", "")
-        label = "Python " + ".".join(map(str, version))
-        print(f"{label} ({python}):", flush=True)
+        described = _describe(python)
+        label = ("Python " + ".".join(map(str, described[0]))) if described else python
+        print(f"{label} ({python}):" if described else f"{python} (does not run here):",
+              flush=True)
         base = args.keep or Path(tempfile.gettempdir())
         base.mkdir(parents=True, exist_ok=True)
-        work = Path(tempfile.mkdtemp(prefix=f"mssr-wheel-{'.'.join(map(str, version[:2]))}-",
-                                     dir=base))
+        short = ".".join(map(str, described[0][:2])) if described else "unknown"
+        work = Path(tempfile.mkdtemp(prefix=f"mssr-wheel-{short}-", dir=base))
         try:
             check(python, wheel, work)
         except CheckFailed as e:

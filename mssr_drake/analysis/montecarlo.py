@@ -69,20 +69,22 @@ def run_study(sample, scenario, *, runs: int, seed: int, executor: Executor,
     bar = ProgressBar(runs, label=f"montecarlo {label}", unit="samples") if progress else None
     futures = {executor.submit(run_sample, sample, text, i, s): (i, s)
                for i, s in enumerate(seeds)}
-    records = []
-    for future in as_completed(futures):
-        try:
-            record = future.result()
-        except Exception as e:  # the worker itself died (a crash, out of memory, a lost node)
-            index, sample_seed = futures[future]
-            record = {"index": index, "seed": sample_seed, "metrics": None, "wall_s": None,
-                      "error": f"the worker running it failed: {type(e).__name__}: {e}"}
-        records.append(record)
+    records, failed = [], 0
+    try:
+        for future in as_completed(futures):
+            try:
+                record = future.result()
+            except Exception as e:  # the worker itself died (a crash, out of memory, a lost node)
+                index, sample_seed = futures[future]
+                record = {"index": index, "seed": sample_seed, "metrics": None, "wall_s": None,
+                          "error": f"the worker running it failed: {type(e).__name__}: {e}"}
+            records.append(record)
+            failed += record["error"] is not None
+            if bar:
+                bar.update(len(records), note=f"{failed} failed" if failed else "")
+    finally:                      # (an interrupted study ends its bar's line too)
         if bar:
-            failed = sum(r["error"] is not None for r in records)
-            bar.update(len(records), note=f"{failed} failed" if failed else "")
-    if bar:
-        bar.close()
+            bar.close()
     return sorted(records, key=lambda r: r["index"])
 
 
@@ -143,65 +145,72 @@ def metric_label(metric: str) -> str:
     return f"{metric.replace('_', ' ')} [-]"
 
 
-def _is_setting(summary: dict, metric: str) -> bool:
-    """Whether ``metric`` is one fixed value per configuration (a noise level, say): the
-    same in every sample of a configuration (two samples or more), not across them. It
-    has no distribution to show."""
-    stats = [c[metric] for c in summary.values() if metric in c]
-    return (all(st["n"] >= 2 and st["std"] <= 1e-12 * max(abs(st["mean"]), 1.0)
-                for st in stats)
-            and len({st["mean"] for st in stats}) > 1)
+def distribution_panels(records: list[dict], settings=()) -> list[tuple[str, str, dict]]:
+    """What :func:`plot_distributions` draws: per metric (sorted), ``"rate"`` for a flag
+    (true/false in every sample) or ``"box"`` for a number, and the finite values of each
+    configuration that has any. ``settings`` (metrics that set a configuration, like a
+    noise level) and metrics with no finite value anywhere are left out."""
+    ok = [r for r in records if r["error"] is None]
+    configs = list(dict.fromkeys(c for r in ok for c in r["metrics"]))
+    metrics = sorted({m for r in ok for c in r["metrics"].values() for m in c} - set(settings))
+    panels = []
+    for metric in metrics:
+        values = {}
+        for config in configs:
+            vs = [v for v in (r["metrics"].get(config, {}).get(metric) for r in ok)
+                  if isinstance(v, (bool, int, float)) and math.isfinite(float(v))]
+            if vs:
+                values[config] = vs
+        if values:
+            flag = all(isinstance(v, bool) for vs in values.values() for v in vs)
+            panels.append((metric, "rate" if flag else "box", values))
+    return panels
 
 
-def plot_distributions(records: list[dict], path: Path, *, title: str) -> Path:
-    """A grid of one panel per metric: a flag's rate per configuration as bars (with its
-    95% interval), a number's distribution as a box per configuration with the samples
-    over it."""
+def plot_distributions(records: list[dict], path: Path, *, title: str,
+                       settings=()) -> Path:
+    """A grid of one panel per metric (:func:`distribution_panels`): a flag's rate per
+    configuration as bars with its 95% interval, a number's distribution as a box per
+    configuration with the samples over it."""
     from mssr_drake.plotting import plt
 
-    summary = summarize(records)
-    metrics = sorted(m for m in {m for c in summary.values() for m in c}
-                     if not _is_setting(summary, m))
-    if not metrics:
+    panels = distribution_panels(records, settings)
+    if not panels:
         fig, ax = plt.subplots()
-        ax.text(0.5, 0.5, "no sample succeeded", ha="center")
+        ax.text(0.5, 0.5, "no sample succeeded" if all(r["error"] for r in records)
+                else "no metric to draw", ha="center")
         return save_figure(fig, path)
-    columns = min(3, len(metrics))
-    rows = math.ceil(len(metrics) / columns)
+    columns = min(3, len(panels))
+    rows = math.ceil(len(panels) / columns)
     fig, axes = plt.subplots(rows, columns, figsize=(5.2 * columns, 3.6 * rows), squeeze=False)
-    colors = {config: f"C{k % 10}" for k, config in enumerate(summary)}
-    for ax, metric in zip(axes.flat, metrics):
-        values = {config: [v for v in (r["metrics"][config][metric] for r in records
-                                       if r["error"] is None
-                                       and metric in r["metrics"].get(config, {}))
-                           if isinstance(v, (bool, int, float)) and math.isfinite(float(v))]
-                  for config in summary}
-        flag = all(isinstance(v, bool) for vs in values.values() for v in vs)
-        if flag:               # a rate: bars with their interval, not a histogram of 0s and 1s
-            names = [c for c in summary if values[c]]
-            stats = [summary[c][metric] for c in names]
+    every = list(dict.fromkeys(c for _, _, values in panels for c in values))
+    colors = {config: f"C{k % 10}" for k, config in enumerate(every)}
+    for ax, (metric, kind, values) in zip(axes.flat, panels):
+        names = list(values)
+        ax.set_xticks(range(len(names)), names, rotation=20, ha="right", fontsize=7)
+        if kind == "rate":     # bars with their interval, not a histogram of 0s and 1s
+            stats = [mean_and_ci([float(v) for v in values[c]]) for c in names]
             means = [st["mean"] for st in stats]
             errors = [[st["mean"] - max(st["ci95"][0], 0.0) for st in stats],
                       [min(st["ci95"][1], 1.0) - st["mean"] for st in stats]]
             ax.bar(range(len(names)), means, yerr=errors, capsize=4,
                    color=[colors[c] for c in names])
-            ax.set_xticks(range(len(names)), names, rotation=20, ha="right", fontsize=7)
             ax.set_ylim(0, 1.05)
             ax.set_ylabel("rate over the samples [-]")
             ax.set_title(f"{metric.replace('_', ' ')} (mean, 95% CI)", fontsize=9)
-        else:                  # a number: a box per configuration, the samples over it
-            names = [c for c in summary if values[c]]
+        else:                  # a box per configuration, the samples over it
             data = [np.asarray(values[c], float) for c in names]
             ax.boxplot(data, positions=range(len(names)), widths=0.5, showfliers=False)
             jitter = np.random.default_rng(0)        # (only where the dots are drawn)
             for k, (config, vs) in enumerate(zip(names, data)):
                 ax.plot(k + jitter.uniform(-0.15, 0.15, len(vs)), vs, ".", ms=4, alpha=0.6,
                         color=colors[config])
-            ax.set_xticks(range(len(names)), names, rotation=20, ha="right", fontsize=7)
             ax.set_ylabel(metric_label(metric))
-            ax.set_title(f"{metric.replace('_', ' ')} ({len(data[0])} samples)", fontsize=9)
+            fewest, most = min(map(len, data)), max(map(len, data))
+            count = f"{fewest}" if fewest == most else f"{fewest}-{most}"
+            ax.set_title(f"{metric.replace('_', ' ')} ({count} samples)", fontsize=9)
         ax.grid(True, alpha=0.3)
-    for ax in list(axes.flat)[len(metrics):]:
+    for ax in list(axes.flat)[len(panels):]:
         ax.set_visible(False)
     fig.suptitle(title)
     fig.tight_layout()
@@ -241,9 +250,10 @@ def nees_consistency(records: list[dict], config: str, *, dim: int = 3) -> dict 
 
 
 def write_study(out: Path, study_name: str, records: list[dict], *, runs: int, seed: int,
-                backend: str, workers, wall_s: float, report=None) -> dict:
+                backend: str, workers, wall_s: float, report=None, settings=()) -> dict:
     """samples.csv, summary.json and distributions.png of a finished study; ``report(out,
-    records, summary)``, if given, adds the study's own figures (their paths) and keys."""
+    records, summary)``, if given, adds the study's own figures (their paths) and keys;
+    ``settings`` are metrics that set a configuration (left out of the figure)."""
     out.mkdir(parents=True, exist_ok=True)
     write_samples_csv(out / "samples.csv", records)
     failures = [{"index": r["index"], "seed": r["seed"], "error": r["error"]}
@@ -254,7 +264,8 @@ def write_study(out: Path, study_name: str, records: list[dict], *, runs: int, s
                "succeeded": runs - len(failures), "failures": failures,
                "configs": summarize(records)}
     figures = [plot_distributions(records, out / "distributions.png",
-                                  title=f"mssr montecarlo {study_name}: {runs} samples")]
+                                  title=f"mssr montecarlo {study_name}: {runs} samples",
+                                  settings=settings)]
     if report is not None:
         figures += report(out, records, summary)
     summary["figures"] = [p.name for p in figures]

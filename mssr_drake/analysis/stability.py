@@ -414,16 +414,28 @@ def noise_robustness(scenario: Scenario, *, bounds=None, runs: int = 48, duratio
 
 def run_stability_analysis(scenario: Scenario, out: str | Path, *,
                            initial_conditions: int = 1200, seed: int = 0) -> dict:
-    """Runs a–f and writes ``summary.json`` and the PNG plots into ``out``."""
-    from mssr_drake.analysis import stability_plots
-    from mssr_drake.results import write_json
-
-    out = Path(out)
+    """Runs a–f and writes ``summary.json`` and the PNG plots into ``out`` (a progress bar
+    of the parts on stderr, when progress is shown)."""
     bar = ProgressBar(len(_STAGES), label="stability", unit="parts") if progress_shown() else None
 
-    def stage(name: str) -> None:
+    def stage(name: str | None) -> None:
+        """The part that runs now (None: all done)."""
         if bar is not None:
-            bar.update(_STAGES.index(name), note=name + " ...")
+            done = len(_STAGES) if name is None else _STAGES.index(name)
+            bar.update(done, note="" if name is None else name + " ...")
+
+    try:
+        summary = _stability_analysis(scenario, Path(out), initial_conditions, seed, stage)
+    finally:                         # (an error or Ctrl-C ends the bar's line too)
+        if bar is not None:
+            bar.close()
+    return summary
+
+
+def _stability_analysis(scenario: Scenario, out: Path, initial_conditions: int, seed: int,
+                        stage) -> dict:
+    from mssr_drake.analysis import stability_plots
+    from mssr_drake.results import write_json
 
     stage("a symbolic proof")
     proof = symbolic_lyapunov_residual("corrected")
@@ -475,9 +487,7 @@ def run_stability_analysis(scenario: Scenario, out: str | Path, *,
     ]
     summary["figures"] = [p.name for p in figures]
     write_json(out / "summary.json", summary)
-    if bar is not None:
-        bar.update(len(_STAGES), note="")
-        bar.close()
+    stage(None)
     return summary
 
 

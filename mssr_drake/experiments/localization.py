@@ -153,29 +153,18 @@ def estimate_errors(t, truth, estimate, period) -> dict:
 
 def draw_world_top(ax, world: World, *, zones=True):
     """The world's primitives seen from above (the floor left out)."""
-    from matplotlib.patches import Circle, Polygon
+    from matplotlib.patches import Circle
 
-    prims, labelled = world.primitives, set()
+    from mssr_drake.plotting import LegendOnce, primitive_footprint, primitive_z_range
 
-    def once(label):                   # each kind of thing in the legend once
-        if label in labelled:
-            return None
-        labelled.add(label)
-        return label
-
+    prims, once = world.primitives, LegendOnce()
     for b in range(len(prims)):
-        if prims.kind[b] not in (BOX, CYLINDER, SPHERE) or prims.p_WG[b, 2] + prims.half[b, 2] < 0.02:
+        if prims.kind[b] not in (BOX, CYLINDER, SPHERE) or primitive_z_range(prims, b)[1] < 0.02:
             continue
         reflective = world.reflective[b]
-        color = "gold" if reflective else "0.55"
-        label = once("reflector (laser landmark)" if reflective else "wall, obstacle")
-        if prims.kind[b] == BOX:
-            corners = prims.corners_W[b][[0, 2, 6, 4], :2]
-            ax.add_patch(Polygon(corners, closed=True, fc=color, ec="0.3", lw=0.5, alpha=0.8,
-                                 label=label))
-        else:
-            ax.add_patch(Circle(prims.p_WG[b, :2], prims.half[b, 0], fc=color, ec="0.3", lw=0.5,
-                                label=label))
+        ax.add_patch(primitive_footprint(
+            prims, b, fc="gold" if reflective else "0.55", ec="0.3", lw=0.5, alpha=0.8,
+            label=once("reflector (laser landmark)" if reflective else "wall, obstacle")))
     for m in world.landmarks:
         ax.plot(*m["p_W"][:2], "s", color=m["rgba"][:3], ms=7, mec="k",
                 label=once("camera landmark (its colour)"), ls="none")

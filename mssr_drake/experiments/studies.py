@@ -163,19 +163,23 @@ def navigation_study(scenario, seed):
 # The studies' own reports
 
 
+#: The fused configuration, whose consistency the ekf study's report tests.
+FUSED = "odometry+compass+lrf+camera"
+
+
 def ekf_report(out: Path, records: list[dict], summary: dict) -> list[Path]:
     """The fused filter's NEES consistency over the samples: ``consistency`` in the summary,
     nees.csv and nees.png."""
     from mssr_drake.plotting import plt
 
     figures = []
-    consistency = nees_consistency(records, "odometry+compass+lrf+camera")
+    consistency = nees_consistency(records, FUSED)
     if consistency:
         series = consistency.pop("anees_series")
         summary["consistency"] = consistency
         lo, hi = consistency["band95"]
-        times = next(r["metrics"]["odometry+compass+lrf+camera"]["nees_times_s"]
-                     for r in records if r["error"] is None)
+        times = next(r["metrics"][FUSED]["nees_times_s"] for r in records
+                     if r["error"] is None and "nees_times_s" in r["metrics"].get(FUSED, {}))
         t = np.asarray(times[:len(series)], float)
         write_csv(out / "nees.csv", {"step": np.arange(len(series)), "t": t,
                                      "average_nees": series,
@@ -231,11 +235,14 @@ class Study:
     sample: typing.Callable          # (scenario, seed) -> {configuration: {metric: value}}
     description: str
     report: typing.Callable | None = None   # (out, records, summary) -> [figure paths]
+    #: metrics that are a configuration's setting, not an outcome (no distribution to draw)
+    settings: tuple = ()
 
 
 STUDIES = {s.name: s for s in (
     Study("ekf", ekf_study, "fig. 11's configurations under random noise and odometry errors",
           ekf_report),
-    Study("noise", noise_study, "the final error against the noise level", noise_report),
+    Study("noise", noise_study, "the final error against the noise level", noise_report,
+          settings=("noise_level",)),
     Study("navigation", navigation_study, "random corridors, success and path length"),
 )}
