@@ -16,11 +16,22 @@ class ProbeError(MssrError, RuntimeError):
     """A device that did not answer as it should."""
 
 
-def _read_until(poll, count: int, timeout: float):
+def _read_until(poll, count: int, timeout: float, *, label: str = "probe"):
+    """Up to ``count`` readings from ``poll()`` within ``timeout`` [s], with a progress bar
+    of the readings when progress is shown."""
+    from mssr_drake.progress import ProgressBar, progress_shown
+
     rows, deadline = [], time.monotonic() + timeout
-    while len(rows) < count and time.monotonic() < deadline:
-        rows += poll()
-        time.sleep(0.005)
+    bar = ProgressBar(count, label=label, unit="readings") if progress_shown() else None
+    try:
+        while len(rows) < count and time.monotonic() < deadline:
+            rows += poll()
+            if bar is not None:
+                bar.update(min(len(rows), count))
+            time.sleep(0.005)
+    finally:
+        if bar is not None:
+            bar.close("" if len(rows) >= count else f"timed out after {timeout:g} s")
     return rows[:count]
 
 
@@ -43,7 +54,7 @@ def probe(device: str, port: str, *, count: int = 10, out: Path | None = None,
             session = spec.open(link, lambda: time.monotonic() - t0)
         except MssrError as e:
             raise ProbeError(f"{device}: {e}") from None
-        rows = _read_until(session.poll, count, timeout)
+        rows = _read_until(session.poll, count, timeout, label=f"probe {device}")
         session.close()
         extra = session.summary()
     finally:
