@@ -19,6 +19,7 @@ not reach its goal exits 1.
 
 import argparse
 import contextlib
+import math
 import json
 import os
 import sys
@@ -71,8 +72,17 @@ class UsageError(MssrError, ValueError):
     """A command-line mistake that is not a scenario's."""
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with its refusals in one line (the usage is one ``--help`` away)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def _prepare_out(out: Path) -> Path:
     """Creates the result folder up front, so a bad --out fails before the run, not after."""
+    if str(out) in ("", "."):
+        raise UsageError("--out: give the result folder a name (not the current folder)")
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out}: exists and is not a folder")
     try:
@@ -82,6 +92,46 @@ def _prepare_out(out: Path) -> Path:
     if not os.access(out, os.W_OK | os.X_OK):
         raise UsageError(f"--out {out}: the folder is not writable")
     return out
+
+
+def _nonnegative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be 0 or more, not {value}")
+    return value
+
+
+def _seconds(text: str) -> float:
+    """A duration [s]: a finite number, 0 or more."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
+    if not (value >= 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be a finite number of seconds >= 0, not {text}")
+    return value
+
+
+def _baud(text: str) -> int:
+    from mssr_drake.scenario import BAUD_RATES
+
+    value = _positive_int(text)
+    if value not in BAUD_RATES:
+        raise argparse.ArgumentTypeError(
+            f"{value} is not a serial rate (one of {', '.join(map(str, BAUD_RATES))})")
+    return value
+
+
+def _bounded_int(high: int):
+    def parse(text: str) -> int:
+        value = _positive_int(text)
+        if value > high:
+            raise argparse.ArgumentTypeError(f"must be at most {high}, not {value}")
+        return value
+    return parse
 
 
 def _positive_int(text: str) -> int:
@@ -235,7 +285,7 @@ def _cmd_hw_probe(args) -> int:
     try:
         summary = probe(args.device, args.port, count=args.count, out=args.out,
                         timeout=args.timeout, baud=args.baud)
-    except ProbeError as e:
+    except ProbeError as e:          # the device did not answer as it should: exit 1
         print(f"mssr: {e}", file=sys.stderr)
         return 1
     _report(args, summary, [f"{args.device} on {args.port}: {summary['readings']} of "
@@ -317,6 +367,8 @@ def _pose(text: str):
         raise argparse.ArgumentTypeError(f"expected x,y,theta_deg, got {text!r}") from None
     if len(values) != 3:
         raise argparse.ArgumentTypeError(f"expected three numbers x,y,theta_deg, got {text!r}")
+    if not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"expected three finite numbers, got {text!r}")
     return values
 
 
@@ -504,8 +556,8 @@ def _stability_lines(s: dict) -> list[str]:
 def make_parser() -> argparse.ArgumentParser:
     from mssr_drake import __version__
 
-    parser = argparse.ArgumentParser(prog="mssr", description=__doc__.splitlines()[0],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = _Parser(prog="mssr", description=__doc__.splitlines()[0],
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"mssr {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -571,8 +623,8 @@ def make_parser() -> argparse.ArgumentParser:
     probe.add_argument("--port", required=True,
                        help="a pyserial URL: /dev/ttyUSB0, socket://host:port, rfc2217://...")
     probe.add_argument("--count", type=_positive_int, default=10, help="how many readings")
-    probe.add_argument("--timeout", type=float, default=10.0, help="at most this long [s]")
-    probe.add_argument("--baud", type=_positive_int, default=None,
+    probe.add_argument("--timeout", type=_seconds, default=10.0, help="at most this long [s]")
+    probe.add_argument("--baud", type=_baud, default=None,
                        help="the port's rate (default: the device's usual one)")
     _add_out(probe)
     probe.set_defaults(run=_cmd_hw_probe)
@@ -594,7 +646,7 @@ def make_parser() -> argparse.ArgumentParser:
                          help="one device (fixed readings), or robot: all six driven by a "
                               "simulated robot in the scenario's world (prints the hardware "
                               "keys for --set)")
-    emulate.add_argument("--seconds", type=float, default=0.0,
+    emulate.add_argument("--seconds", type=_seconds, default=0.0,
                          help="stop after this long (default: until Ctrl-C)")
     _add_scenario_options(emulate)
     emulate.set_defaults(run=_cmd_hw_emulate)
@@ -605,12 +657,12 @@ def make_parser() -> argparse.ArgumentParser:
     montecarlo.add_argument("study", choices=list(STUDIES),
                             help="; ".join(f"{s.name}: {s.description}" for s in STUDIES.values()))
     montecarlo.add_argument("--runs", type=_positive_int, default=20, help="how many samples")
-    montecarlo.add_argument("--seed", type=int, default=0, help="the study's seed")
+    montecarlo.add_argument("--seed", type=_nonnegative_int, default=0, help="the study's seed")
     montecarlo.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1,
                             help="local worker processes (default: every core)")
     montecarlo.add_argument("--dask", metavar="ADDRESS", default=None,
                             help="run on a Dask cluster instead, e.g. tcp://127.0.0.1:8786")
-    montecarlo.add_argument("--rerun", type=int, metavar="SAMPLE_SEED", default=None,
+    montecarlo.add_argument("--rerun", type=_nonnegative_int, metavar="SAMPLE_SEED", default=None,
                             help="rerun the one sample whose seed samples.csv gives")
     _add_out(montecarlo)
     _add_scenario_options(montecarlo, default_name="montecarlo_STUDY (e.g. montecarlo_ekf)")
@@ -624,9 +676,11 @@ def make_parser() -> argparse.ArgumentParser:
     stability = commands.add_parser("stability", help="the pose controller's stability analysis")
     _add_out(stability)
     _add_scenario_options(stability)
-    stability.add_argument("--initial-conditions", type=_positive_int, default=1200,
-                           help="how many initial conditions the convergence study covers")
-    stability.add_argument("--seed", type=int, default=0, help="the seed of the sampled studies")
+    stability.add_argument("--initial-conditions", type=_bounded_int(100_000), default=1200,
+                           help="how many initial conditions the convergence study covers "
+                                "(at most 100000)")
+    stability.add_argument("--seed", type=_nonnegative_int, default=0,
+                           help="the seed of the sampled studies")
     stability.set_defaults(run=_cmd_stability)
     return parser
 

@@ -655,9 +655,117 @@ def load_scenario(
     return scenario
 
 
+#: Bounds that the YAML schema alone cannot say, key by key: (key, low, high, why), both
+#: ends included. A period below 0.1 ms or a run beyond 10⁶ s would not end; counts of 0
+#: build nothing; the hardware's values are the devices' own ranges (docs/devices.md).
+_BOUNDS = [
+    ("simulation_duration", 0.0, 1e6, "s"),
+    ("log_period", 1e-4, 1e4, "s"),
+    ("controller.update_period", 1e-4, 10.0, "s"),
+    ("pose_sensor.sample_period", 1e-4, 10.0, "s"),
+    ("sensors.encoders.rate_hz", 1e-3, 1e4, "Hz"),
+    ("sensors.encoders.ticks_per_revolution", 1, 10_000_000, "ticks"),
+    ("sensors.compass.rate_hz", 1e-3, 1e4, "Hz"),
+    ("sensors.camera.rate_hz", 1e-3, 1e4, "Hz"),
+    ("sensors.camera.width_px", 1, 100_000, "px"),
+    ("sensors.camera.horizontal_fov_deg", 0.0, 360.0, "deg"),
+    ("sensors.camera.vertical_fov_deg", 0.0, 180.0, "deg"),
+    ("sensors.camera.detection_probability", 0.0, 1.0, "a probability"),
+    ("sensors.sonar.ranging_period", 1e-4, 10.0, "s"),
+    ("sensors.sonar.rays_azimuth", 1, 1000, "rays"),
+    ("sensors.sonar.rays_elevation", 1, 1000, "rays"),
+    ("sensors.sonar.cone_half_angle_deg", 0.0, 90.0, "deg"),
+    ("sensors.sonar.cone_half_angle_vertical_deg", 0.0, 90.0, "deg"),
+    ("sensors.sonar.critical_incidence_deg", 0.0, 90.0, "deg"),
+    ("sensors.sonar.oblique_echo_probability", 0.0, 1.0, "a probability"),
+    ("navigation.replan_period", 1e-4, 1e4, "s"),
+    ("navigation.field_period", 1e-4, 10.0, "s"),
+    ("scanner.sweep_frames", 2, 100_000, "frames"),
+    ("map.resolution", 1e-3, 100.0, "m"),
+    ("map.layer_height", 1e-3, 10.0, "m"),
+    ("map.hit_threshold", 1, 1_000_000, "returns"),
+    ("hardware.tilt_channel", 0, 23, "a Maestro channel"),
+    ("hardware.tilt_centre_us", 500.0, 2500.0, "µs, a servo pulse"),
+    ("hardware.base_counts_per_revolution", 1, 10_000_000, "counts"),
+    ("hardware.base_watchdog_ms", 0, 65_000, "ms, 0 = off"),
+    ("hardware.poll_period", 1e-4, 1.0, "s"),
+]
+
+#: The serial rates a port may be opened at (the standard ones pyserial offers).
+BAUD_RATES = (1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000,
+              921600, 1000000)
+
+#: The I²C write addresses an SRF08 can be set to (docs/devices.md).
+SRF08_ADDRESSES = tuple(range(0xE0, 0xFF, 2))
+
+
+def _value_at(scenario, key: str):
+    value = scenario
+    for part in key.split("."):
+        value = getattr(value, part)
+    return value
+
+
+def _check_bounds(scenario: Scenario, where: str) -> None:
+    for key, low, high, unit in _BOUNDS:
+        value = _value_at(scenario, key)
+        if not low <= value <= high:
+            raise ScenarioError(f"{where}: {key} must be within {low:g} … {high:g} ({unit}), "
+                                f"not {value!r}")
+
+
+def _check_hardware(hw: HardwareParams, where: str) -> None:
+    """The hardware block at load time: a bad value is refused before a port is opened."""
+    for device in ("lms", "tilt", "base", "compass", "sonar", "camera"):
+        port, baud = getattr(hw, f"{device}_port"), getattr(hw, f"{device}_baud")
+        if not port.strip():
+            raise ScenarioError(f"{where}: hardware.{device}_port is empty (a tty, socket://"
+                                "host:port or rfc2217://...)")
+        if baud not in BAUD_RATES:
+            raise ScenarioError(f"{where}: hardware.{device}_baud must be a serial rate ("
+                                f"{', '.join(map(str, BAUD_RATES))}), not {baud}")
+    if hw.lms_baud not in LMS_BAUD_RATES:
+        raise ScenarioError(f"{where}: hardware.lms_baud must be one the LMS 2xx offers "
+                            f"({', '.join(map(str, LMS_BAUD_RATES))}), not {hw.lms_baud}")
+    if hw.tilt_us_per_degree == 0:
+        raise ScenarioError(f"{where}: hardware.tilt_us_per_degree must not be 0 (µs per degree;"
+                            " negative for a servo mounted the other way)")
+    addresses = hw.sonar_addresses
+    if not addresses:
+        raise ScenarioError(f"{where}: hardware.sonar_addresses is empty (the SRF08s' "
+                            "addresses, e.g. [0xE0, 0xE2])")
+    bad = [a for a in addresses if a not in SRF08_ADDRESSES]
+    if bad:
+        raise ScenarioError(f"{where}: hardware.sonar_addresses: {bad[0]:#x} is not an SRF08 "
+                            "address (0xE0, 0xE2, … 0xFE)")
+    if len(set(addresses)) != len(addresses):
+        raise ScenarioError(f"{where}: hardware.sonar_addresses names an address twice")
+
+
+def check_map_size(params: MapParams, *, where: str = "map") -> None:
+    """Refuses a grid of more than 10⁸ cells (with its band's layers), in floating point, so
+    that a world 100 km wide or a resolution of 5e-324 m is a message, not an overflow."""
+    layers = max(1.0, math.ceil((params.height_band_max - params.height_band_min)
+                                / params.layer_height - 1e-9))
+    cells = (math.ceil(params.width / params.resolution)
+             * math.ceil(params.height / params.resolution) * layers)
+    if not cells <= 100_000_000:
+        raise ScenarioError(
+            f"{where}: a map of {params.width:g} m × {params.height:g} m at "
+            f"{params.resolution:g} m (and {layers:g} band layers) makes {cells:.3g} cells; "
+            "at most 1e8 (a coarser "
+            "map.resolution, or a smaller map: map.origin_x, origin_y, width, height)")
+
+
 def validate_scenario(scenario: Scenario, *, where: str = "scenario") -> None:
-    """Checks the values that the YAML schema alone cannot (signs, enums, finiteness)."""
+    """Checks the values that the YAML schema alone cannot (signs, bounds, enums,
+    finiteness): the whole tree, the hardware block included, at load time."""
     _validate_dataclass(scenario, prefix="", where=where)
+    _check_bounds(scenario, where)
+    _check_hardware(scenario.hardware, where)
+    sonar = scenario.sensors.sonar
+    if not sonar.min_range < sonar.max_range:
+        raise ScenarioError(f"{where}: sensors.sonar.min_range must be below its max_range")
     law = scenario.controller.law
     if law not in LYAPUNOV_LAWS:
         raise ScenarioError(
@@ -686,12 +794,7 @@ def validate_scenario(scenario: Scenario, *, where: str = "scenario") -> None:
         raise ScenarioError(f"{where}: map.height_band_min must be below map.height_band_max")
     if band.frames not in ("sweep", "all"):
         raise ScenarioError(f"{where}: map.frames must be 'sweep' or 'all', not {band.frames!r}")
-    layers = max(1, math.ceil((band.height_band_max - band.height_band_min) / band.layer_height - 1e-9))
-    cells = math.ceil(band.width / band.resolution) * math.ceil(band.height / band.resolution) * layers
-    if cells > 100_000_000:
-        raise ScenarioError(
-            f"{where}: map.width × map.height at map.resolution (and {layers} band layers) "
-            f"make {cells:.3g} cells; at most 1e8 (a coarser resolution or a smaller map)")
+    check_map_size(band, where=where)
     if (band.origin_x is None) != (band.origin_y is None):
         raise ScenarioError(f"{where}: map.origin_x and map.origin_y go together")
     if band.hit_threshold < 1:
@@ -720,6 +823,8 @@ def _validate_dataclass(obj, *, prefix: str, where: str) -> None:
             for i, item in enumerate(value):
                 if dc.is_dataclass(item):
                     _validate_dataclass(item, prefix=f"{key}[{i}].", where=where)
+                elif isinstance(item, float) and not math.isfinite(item):
+                    raise ScenarioError(f"{where}: {key}[{i}] must be finite, not {item}")
             continue
         if isinstance(value, float) and not math.isfinite(value):
             raise ScenarioError(f"{where}: {key} must be finite, not {value}")
@@ -772,6 +877,18 @@ def scenario_to_text(scenario: Scenario) -> str:
     return yaml_dump_typed(scenario)
 
 
-def scenario_from_text(text: str) -> Scenario:
-    """The scenario :func:`scenario_to_text` wrote."""
-    return yaml_load_typed(schema=Scenario, data=text, defaults=Scenario())
+def scenario_from_text(text: str, *, where: str = "scenario text") -> Scenario:
+    """The scenario :func:`scenario_to_text` wrote, checked as a loaded one is (``where``
+    names it in a :class:`ScenarioError`: a recording's scenario, a study's)."""
+    node = _parse_yaml(text, what=where)
+    if node is not None:
+        try:
+            check_yaml_against_schema(node, Scenario)
+        except ScenarioError as e:
+            raise ScenarioError(f"{where}: {e}") from None
+    try:
+        scenario = yaml_load_typed(schema=Scenario, data=text, defaults=Scenario())
+    except Exception as e:
+        raise ScenarioError(f"{where}: {_yaml_error_to_key(str(e))}") from None
+    validate_scenario(scenario, where=where)
+    return scenario

@@ -54,6 +54,35 @@ class quiet_drake:
         return False
 
 
+class drake_warnings(quiet_drake):
+    """Collects, instead of printing, what Drake warns of in a block (``.messages``): a
+    world file that the parser had to guess about is refused, not silently changed (an
+    SDF box of negative size would become a 1 m cube)."""
+
+    def __enter__(self):
+        import logging
+
+        super().__enter__()
+        self.messages = []
+        outer = self
+
+        class _Collect(logging.Handler):
+            def emit(self, record):
+                outer.messages.append(" ".join(record.getMessage().split()))
+
+        self._handler = _Collect(logging.WARNING)
+        self._propagate = self._logger.propagate
+        self._logger.propagate = False
+        self._logger.addHandler(self._handler)
+        self._logger.setLevel(logging.WARNING)
+        return self
+
+    def __exit__(self, *exc):
+        self._logger.removeHandler(self._handler)
+        self._logger.propagate = self._propagate
+        return super().__exit__(*exc)
+
+
 def _article(word: str) -> str:
     return ("an " if word[:1].lower() in "aeiou" else "a ") + word
 
@@ -139,12 +168,15 @@ def load_world(path: str | Path) -> World:
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
     try:
-        with quiet_drake():
+        with drake_warnings() as warned:
             Parser(plant).AddModels(str(path))
             plant.Finalize()
     except Exception as e:  # Drake's parser raises RuntimeError with the file and line
         first = " ".join(str(e).split()).replace("//", "/")
         raise WorldError(f"{path}: cannot parse: {first}") from None
+    if warned.messages:
+        raise WorldError(f"{path}: the SDF parser warns: {warned.messages[0][:200]} (fix the "
+                         "file: nothing in a world is guessed)")
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
     query = scene_graph.get_query_output_port().Eval(scene_graph.GetMyContextFromRoot(context))

@@ -250,8 +250,7 @@ def test_fig13_runs(fig13):
 def test_navigate_refuses_a_start_inside_an_obstacle(tmp_path, capsys):
     code = main(["navigate", "--start", "0.9,3.5,0", "--out", str(tmp_path)])
     assert code == 2 and "inside 'arch_gate::" in capsys.readouterr().err
-    summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["reached_goal"] is False and "inside" in summary["error"]
+    assert not any(tmp_path.iterdir())             # a refused start leaves no result files
 
 
 def test_navigate_refuses_a_start_without_room_to_turn(tmp_path, capsys):

@@ -28,7 +28,7 @@ from mssr_drake.messages import (FAILED, REACHED, STATUS_NAMES, FieldStatus, Pla
 from mssr_drake.numeric import path_length
 from mssr_drake.plotting import draw_map, draw_pose, draw_unmapped_obstacles, plt
 from mssr_drake.results import save_figure, write_csv, write_json
-from mssr_drake.scenario import Scenario, ScenarioError, load_scenario
+from mssr_drake.scenario import Scenario, ScenarioError, check_map_size, load_scenario
 from mssr_drake.systems.navigation.builder import initial_grid
 from mssr_drake.systems.navigation.planner_math import PlanningError
 from mssr_drake.world import ClearanceChecker, load_world, resolve_world_path, robot_collisions
@@ -233,14 +233,9 @@ def run_navigate(out, *, world=None, start=None, goal=None, scenario_file=None,
         lo, hi = load_world(resolve_world_path(scenario.world)).xy_bounds(1.0)
         scenario.map.origin_x, scenario.map.origin_y = float(lo[0]), float(lo[1])
         scenario.map.width, scenario.map.height = float(hi[0] - lo[0]), float(hi[1] - lo[1])
-    try:
-        run = run_navigation(scenario)
-    except ScenarioError as e:
-        summary = {"command": "navigate", "world": str(scenario.world), "reached_goal": False,
-                   "error": str(e)}
-        out.mkdir(parents=True, exist_ok=True)
-        write_json(out / "summary.json", summary)
-        raise
+        check_map_size(scenario.map, where=f"the map of {Path(scenario.world).name} (its "
+                                           "bounds + 1 m)")
+    run = run_navigation(scenario)      # (a bad start or goal: a ScenarioError, no files)
     row = write_navigation_run(run, out, name="navigate")
     summary = {"command": "navigate", "world": str(scenario.world),
                "start": _pose_dict(scenario.initial_pose), "goal": _pose_dict(scenario.goal_pose),

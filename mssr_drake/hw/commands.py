@@ -13,7 +13,11 @@ DEVICES = ("lms", "tilt", "base", "compass", "sonar", "camera")
 
 
 class ProbeError(MssrError, RuntimeError):
-    """A device that did not answer as it should."""
+    """A device that did not answer as it should (``mssr hw probe`` exits 1)."""
+
+
+class PortError(MssrError, OSError):
+    """A port that cannot be opened: a mistake in the command (exit 2), not the device's."""
 
 
 def _read_until(poll, count: int, timeout: float, *, label: str = "probe"):
@@ -47,7 +51,7 @@ def probe(device: str, port: str, *, count: int = 10, out: Path | None = None,
         raise ProbeError(f"no device {device!r} (one of {', '.join(DEVICES)})")
     link = SerialLink(port, baudrate=baud or spec.baud(HardwareParams()))
     if not link.open():
-        raise ProbeError(f"{device}: cannot open {port}")
+        raise PortError(f"{device}: cannot open {port} (is it the device's port, and free?)")
     t0 = time.monotonic()
     try:
         try:

@@ -67,9 +67,14 @@ def recorded_scenario(records) -> str:
 
 def read_recording(path: str | Path) -> list[tuple[float, int, int, bytes]]:
     """Every whole record of a recording (a torn last one is left out)."""
-    data = Path(path).read_bytes()
-    if not data.startswith(MAGIC):
-        raise RecordError(f"{path}: not an mssr recording")
+    path = Path(path)
+    if not path.is_file():            # a folder, a device (/dev/zero reads without end)
+        raise RecordError(f"{path}: not a recording file" if path.exists()
+                          else f"{path}: no such file")
+    with open(path, "rb") as f:
+        if f.read(len(MAGIC)) != MAGIC:
+            raise RecordError(f"{path}: not an mssr recording")
+    data = path.read_bytes()
     out, i = [], len(MAGIC)
     while i + _HEAD.size <= len(data):
         t, device, kind, n = _HEAD.unpack_from(data, i)

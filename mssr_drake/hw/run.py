@@ -105,7 +105,8 @@ def replay_recording(path, out) -> dict:
     from mssr_drake.hw.record import read_recording, recorded_scenario
 
     records = read_recording(path)
-    scenario = scenario_from_text(recorded_scenario(records))
+    scenario = scenario_from_text(recorded_scenario(records),
+                                  where=f"{path}: the recorded scenario")
     return run_hardware(scenario, out, replay=records, realtime=False)
 
 

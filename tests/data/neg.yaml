@@ -1,0 +1,2 @@
+default:
+  controller: {k_v: -1}

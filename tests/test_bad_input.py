@@ -1,0 +1,164 @@
+"""A corpus of user mistakes, each through the real ``mssr`` command: every one ends with
+exit status 2 (or the documented 1), one line on stderr, no traceback, and no result
+files. (``main()`` runs in this process: an exception it lets out is a traceback.)"""
+
+import contextlib
+import io
+from pathlib import Path
+
+import pytest
+
+from mssr_drake.cli import main
+
+DATA = Path(__file__).resolve().parent / "data"
+
+SIM = ["simulate", "--out", "{out}"]
+MAP = ["map", "--world", "lab", "--pose", "1,1,0", "--out", "{out}"]
+NAV = ["navigate", "--out", "{out}"]
+MC = ["montecarlo", "noise", "--runs", "1", "--workers", "1", "--out", "{out}"]
+HW_RUN = ["hw", "run", "--out", "{out}"]
+
+
+def _set(base, *overrides):
+    return [*base, *[a for o in overrides for a in ("--set", o)]]
+
+
+#: (argv, expected exit status); "{out}" is a fresh folder's path, "{data}" tests/data.
+CORPUS = [
+    # --- scenario values: each refused at load, naming the key
+    (_set(SIM, "controller: {k_v: -1}"), 2),
+    (_set(SIM, "controller: {k_v: .nan}"), 2),
+    (_set(SIM, "controller: {kv: 1}"), 2),
+    (_set(SIM, "controller: {k_v: fast}"), 2),
+    (_set(SIM, "controller: {law: other}"), 2),
+    (_set(SIM, "controller: {update_period: 1e-300}"), 2),
+    (_set(SIM, "controller: {k_v: "), 2),
+    (_set(SIM, "[1, 2]"), 2),
+    (_set(SIM, "controller: {k_v: 1, k_v: 2}"), 2),
+    (_set(SIM, "random_seed: -1"), 2),
+    (_set(SIM, "simulation_duration: -1"), 2),
+    (_set(SIM, "simulation_duration: .inf"), 2),
+    (_set(SIM, "simulation_duration: 1e300"), 2),
+    (_set(SIM, "log_period: 0"), 2),
+    (_set(SIM, "initial_pose: {x: .nan}"), 2),
+    (_set(SIM, "pose_sensor: {noise_bound_position: -1}"), 2),
+    (_set(SIM, "simulator_config: {integration_scheme: bogus}"), 2),
+    (_set(SIM, "simulator_config: {max_step_size: 0}"), 2),
+    (_set(SIM, "robot: {wheel_radius: 0}"), 2),
+    (_set(SIM, "scanner: {field_of_view_deg: 180, angular_resolution_deg: 0.25}"), 2),
+    (_set(SIM, "scanner: {mode: spin}"), 2),
+    (_set(SIM, "scanner: {baud_rate: 1200}"), 2),
+    (_set(SIM, "scanner: {sweep_frames: 1000000000}"), 2),
+    (_set(SIM, "map: {resolution: 5e-324}"), 2),
+    (_set(SIM, "map: {layer_height: 5e-324}"), 2),
+    (_set(SIM, "map: {width: 1e6}"), 2),
+    (_set(SIM, "map: {hit_threshold: 0}"), 2),
+    (_set(SIM, "ekf: {initial_estimate_offset: [.nan, 0, 0]}"), 2),
+    (_set(SIM, "ekf: {initial_estimate_offset: [0, 0]}"), 2),
+    (_set(SIM, "ekf: {gate_probability: 1.5}"), 2),
+    (_set(SIM, "sensors: {sonar: {rays_azimuth: 0}}"), 2),
+    (_set(SIM, "sensors: {sonar: {rays_elevation: -3}}"), 2),
+    (_set(SIM, "sensors: {camera: {width_px: 0}}"), 2),
+    (_set(SIM, "sensors: {encoders: {ticks_per_revolution: 1e20}}"), 2),
+    (_set(SIM, "sensors: {encoders: {ticks_per_revolution: 100000000000}}"), 2),
+    (_set(SIM, "sensors: {camera: {detection_probability: -0.1}}"), 2),
+    (_set(SIM, "sensors: {sonar: {oblique_echo_probability: 1.5}}"), 2),
+    (_set(SIM, "sensors: {sonar: {min_range: 7}}"), 2),
+    (_set(SIM, "navigation: {unknown_is_free: 3}"), 2),
+    # --- the hardware block: refused at load, before any port is opened
+    (_set(SIM, "hardware: {tilt_channel: 99}"), 2),
+    (_set(SIM, "hardware: {base_counts_per_revolution: 0}"), 2),
+    (_set(SIM, "hardware: {lms_baud: 12345}"), 2),
+    (_set(SIM, "hardware: {base_baud: 12345}"), 2),
+    (_set(SIM, "hardware: {base_watchdog_ms: -5}"), 2),
+    (_set(SIM, "hardware: {sonar_addresses: []}"), 2),
+    (_set(SIM, "hardware: {sonar_addresses: [1]}"), 2),
+    (_set(SIM, "hardware: {sonar_addresses: [0xE0, 0xE0]}"), 2),
+    (_set(SIM, "hardware: {compass_baud: 0}"), 2),
+    (_set(SIM, "hardware: {lms_port: ''}"), 2),
+    (_set(SIM, "hardware: {tilt_us_per_degree: 0}"), 2),
+    # --- scenario files
+    (SIM + ["--scenario-file", "{data}/missing.yaml"], 2),
+    (SIM + ["--scenario-file", "{data}/bad.yaml"], 2),
+    (SIM + ["--scenario-file", "{data}/neg.yaml"], 2),
+    (SIM + ["--scenario-name", "nope"], 2),
+    (SIM + ["--scenario-file", "{data}/negbox.sdf"], 2),
+    # --- options
+    (MC + ["--seed", "-1"], 2),
+    (["montecarlo", "noise", "--runs", "0", "--out", "{out}"], 2),
+    (["montecarlo", "noise", "--workers", "0", "--out", "{out}"], 2),
+    (["montecarlo", "nosuchstudy", "--out", "{out}"], 2),
+    (MC + ["--rerun", "-5"], 2),
+    (MC + ["--dask", "notanaddress"], 2),
+    (["experiment", "fig99", "--out", "{out}"], 2),
+    (["simulate"], 2),
+    (["simulate", "--out", ""], 2),
+    (["simulate", "--out", "{data}/bad.yaml"], 2),
+    (["simulate", "--out", "/proc/mssr-cannot-be-here"], 2),
+    (["stability", "--initial-conditions", "0", "--out", "{out}"], 2),
+    (["stability", "--initial-conditions", "100000000", "--out", "{out}"], 2),
+    (["nosuchcommand"], 2),
+    # --- poses and worlds
+    (["map", "--world", "lab", "--pose", "1,2", "--out", "{out}"], 2),
+    (["map", "--world", "lab", "--pose", "a,b,c", "--out", "{out}"], 2),
+    (["map", "--world", "lab", "--pose", "1e400,0,0", "--out", "{out}"], 2),
+    (["map", "--world", "lab", "--pose", "nan,0,0", "--out", "{out}"], 2),
+    (["map", "--world", "nowhere", "--pose", "1,1,0", "--out", "{out}"], 2),
+    (["map", "--world", "{data}/bad.yaml", "--pose", "0,0,0", "--out", "{out}"], 2),
+    (["map", "--world", "{data}/negbox.sdf", "--pose", "0,0,0", "--out", "{out}"], 2),
+    (["map", "--world", "{data}/far.sdf", "--pose", "2,0,0", "--out", "{out}"], 2),
+    (["map", "--world", "{data}/huge.sdf", "--pose", "3,3,0", "--out", "{out}"], 2),
+    (["map", "--world", "lab", "--pose", "100,100,0", "--out", "{out}"], 2),
+    (_set(MAP, "map: {resolution: 5e-324}"), 2),
+    (_set(MAP, "map: {layer_height: 1e-300}"), 2),
+    (["navigate", "--world", "{data}/huge.sdf", "--start", "3,3,0", "--goal", "4,4,0",
+      "--out", "{out}"], 2),
+    (NAV + ["--goal", "1,2,nan"], 2),
+    (NAV + ["--goal", "100,100,0"], 2),
+    (_set(NAV, "ekf: {initial_estimate_offset: [.nan, 0, 0]}"), 2),
+    (["experiment", "fig12", "--out", "{out}", "--set", "controller: {h: 0}"], 2),
+    (["experiment", "fig13", "--out", "{out}", "--meshcat-port", "80"], 2),
+    # --- the hardware commands
+    (["hw", "probe", "compass", "--port", "/dev/null", "--baud", "3000000000", "--out",
+      "{out}"], 2),
+    (["hw", "probe", "compass", "--port", "/dev/mssr-no-such-port", "--out", "{out}"], 2),
+    (["hw", "probe", "compass", "--port", "/dev/null", "--count", "0", "--out", "{out}"], 2),
+    (["hw", "probe", "compass", "--port", "/dev/null", "--timeout", "-1", "--out", "{out}"], 2),
+    (["hw", "probe", "compass", "--port", "/dev/null", "--timeout", "nan", "--out", "{out}"], 2),
+    (["hw", "probe", "sextant", "--port", "/dev/null", "--out", "{out}"], 2),
+    (_set(HW_RUN, "hardware: {lms_port: /dev/mssr-no-such-port, "
+                  "base_port: /dev/mssr-no-such-port}"), 2),
+    (["hw", "replay", "{data}/junk.rec", "--out", "{out}"], 2),
+    (["hw", "replay", "{data}/badscenario.rec", "--out", "{out}"], 2),
+    (["hw", "replay", "{data}/notyaml.rec", "--out", "{out}"], 2),
+    (["hw", "replay", "{data}/missing.rec", "--out", "{out}"], 2),
+    (["hw", "replay", "/dev/zero", "--out", "{out}"], 2),
+    (["hw", "replay", "{data}", "--out", "{out}"], 2),
+    (["hw", "emulate", "compass", "--seconds", "-1"], 2),
+    (["hw", "emulate", "compass", "--seconds", "nan"], 2),
+]
+
+
+def materialize(argv, work: Path) -> list[str]:
+    return [a.replace("{out}", str(work / "out")).replace("{data}", str(DATA)) for a in argv]
+
+
+def test_the_corpus_is_large():
+    assert len(CORPUS) >= 60
+
+
+@pytest.mark.parametrize("argv,expected", CORPUS, ids=[" ".join(a)[:70] for a, _ in CORPUS])
+def test_a_mistake_gets_one_line(argv, expected, tmp_path):
+    args = materialize(argv, tmp_path)
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            code = main(args)
+        except SystemExit as e:            # argparse's refusals
+            code = e.code
+    lines = err.getvalue().strip().splitlines()
+    assert code == expected, f"exit {code}: {err.getvalue()}"
+    assert len(lines) == 1 and lines[0].startswith("mssr"), err.getvalue()
+    assert "Traceback" not in err.getvalue()
+    out = tmp_path / "out"
+    assert not out.exists() or not any(out.iterdir()), sorted(p.name for p in out.iterdir())
