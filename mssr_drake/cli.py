@@ -20,6 +20,9 @@ not reach its goal exits 1.
 import argparse
 import contextlib
 import math
+import shutil
+import signal
+import time
 import json
 import os
 import sys
@@ -42,6 +45,8 @@ def _add_scenario_options(parser, *, with_name=True, default_name=DEFAULT_SCENAR
 
 def _add_out(parser):
     parser.add_argument("--out", type=Path, required=True, help="the result folder")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace the results of an earlier run in --out")
     _add_output_options(parser)
 
 
@@ -79,19 +84,74 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def _prepare_out(out: Path) -> Path:
-    """Creates the result folder up front, so a bad --out fails before the run, not after."""
+#: The mark of a result folder whose run has not ended (a killed run leaves it; the run's
+#: last step removes it): the command line and when it began.
+INCOMPLETE = ".mssr-incomplete"
+
+#: The result folder of the command running now, and whether it made the folder (see
+#: :func:`main`).
+_current_out: list[tuple[Path, bool]] = []
+
+
+def _is_result_folder(out: Path) -> bool:
+    return (out / "summary.json").exists() or (out / INCOMPLETE).exists()
+
+
+def _prepare_out(out: Path, overwrite: bool = False) -> Path:
+    """Creates the result folder up front, so a bad --out fails before the run, not after.
+
+    A folder holds one run: one that holds another run's results (or an unfinished run's)
+    is refused unless ``overwrite``, which removes them first; one that holds anything
+    else is refused either way. The folder is marked incomplete until the run ends."""
     if str(out) in ("", "."):
         raise UsageError("--out: give the result folder a name (not the current folder)")
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out}: exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()):
+        names = sorted(p.name for p in out.iterdir())
+        shown = ", ".join(names[:4]) + (", ..." if len(names) > 4 else "")
+        if not _is_result_folder(out):
+            raise UsageError(f"--out {out}: holds files that are not an mssr result ({shown});"
+                             " give an empty or new folder")
+        if not overwrite:
+            what = ("an unfinished run" if (out / INCOMPLETE).exists()
+                    else "another run's results")
+            raise UsageError(f"--out {out}: holds {what} ({shown}); give another folder, or "
+                             "--overwrite to replace them")
+        for entry in out.iterdir():
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry)
+            else:
+                entry.unlink()
+    created = not out.exists()
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise UsageError(f"--out {out}: cannot create the folder: {e.strerror}") from None
     if not os.access(out, os.W_OK | os.X_OK):
         raise UsageError(f"--out {out}: the folder is not writable")
+    (out / INCOMPLETE).write_text(f"{' '.join(sys.argv)}\n{time.strftime('%Y-%m-%dT%H:%M:%S%z')}\n")
+    _current_out.append((out, created))
     return out
+
+
+def _end_out(*, completed: bool) -> list[Path]:
+    """The run's last step: a completed run's folder loses its mark; a refused one's (it
+    holds nothing but the mark) goes if the run made it, so a mistake leaves no files.
+    Returns the folders left marked unfinished."""
+    unfinished = []
+    for out, created in _current_out:
+        marker = out / INCOMPLETE
+        others = [p for p in out.iterdir() if p.name != INCOMPLETE] if out.is_dir() else []
+        if completed or not others:
+            marker.unlink(missing_ok=True)
+        if not completed and not others and created and out.is_dir():
+            with contextlib.suppress(OSError):
+                out.rmdir()
+        if not completed and others:
+            unfinished.append(out)
+    _current_out.clear()
+    return unfinished
 
 
 def _nonnegative_int(text: str) -> int:
@@ -152,7 +212,8 @@ def _report(args, summary: dict, lines: list[str]) -> None:
         return
     for line in lines:
         print(line)
-    files = sorted(p.name for p in args.out.iterdir()) if args.out.is_dir() else []
+    files = sorted(p.name for p in args.out.iterdir()
+                   if not p.name.startswith(".")) if args.out.is_dir() else []
     shown = ", ".join(files[:8]) + (f" and {len(files) - 8} more" if len(files) > 8 else "")
     print(f"results in {args.out}{': ' + shown if shown else ''}")
 
@@ -195,7 +256,7 @@ def _navigation_line(run: dict) -> str:
 def _cmd_fig12(args) -> int:
     from mssr_drake.experiments.pose_control import run_fig12
 
-    _prepare_out(args.out)
+    _prepare_out(args.out, args.overwrite)
     summary = run_fig12(args.out, scenario_file=args.scenario_file, overrides=args.overrides)
     reached = sum(r["reached_goal"] for r in summary["runs"])
     lines = [f"fig. 12 (Lyapunov pose control): {reached} of {len(summary['runs'])} runs "
@@ -209,7 +270,7 @@ def _cmd_fig12(args) -> int:
 def _cmd_fig5(args) -> int:
     from mssr_drake.experiments.mapping import run_fig5
 
-    _prepare_out(args.out)
+    _prepare_out(args.out, args.overwrite)
     summary = run_fig5(args.out, scenario_file=args.scenario_file, overrides=args.overrides)
     ok = summary["crossbar_cells_occupied_3d"] > 0 and summary["crossbar_cells_occupied_2d"] == 0
     _report(args, {k: v for k, v in summary.items() if not k.startswith("map_")}, [
@@ -225,7 +286,7 @@ def _cmd_fig5(args) -> int:
 def _cmd_fig11(args) -> int:
     from mssr_drake.experiments.localization import run_fig11
 
-    _prepare_out(args.out)
+    _prepare_out(args.out, args.overwrite)
     summary = run_fig11(args.out, scenario_file=args.scenario_file, overrides=args.overrides)
     lines = [f"fig. 11 (the EKF's sensor configurations on one run in {summary['world']}): the "
              f"robot {'reached' if summary['reached_goal'] else 'did NOT reach'} its last "
@@ -243,7 +304,7 @@ def _cmd_fig11(args) -> int:
 def _cmd_fig13(args) -> int:
     from mssr_drake.experiments.navigation import run_fig13
 
-    _prepare_out(args.out)
+    _prepare_out(args.out, args.overwrite)
     summary = run_fig13(args.out, scenario_file=args.scenario_file, overrides=args.overrides)
     runs = {r["name"]: r for r in summary["runs"]}
     ok = all(runs[n]["reached_goal"] and runs[n]["collisions"] == 0
@@ -259,7 +320,7 @@ def _cmd_fig13(args) -> int:
 def _cmd_navigate(args) -> int:
     from mssr_drake.experiments.navigation import DEFAULT_NAVIGATION_SCENARIO, run_navigate
 
-    _prepare_out(args.out)
+    _prepare_out(args.out, args.overwrite)
     summary = run_navigate(args.out, world=args.world, start=args.start, goal=args.goal,
                            scenario_file=args.scenario_file,
                            scenario_name=args.scenario_name or DEFAULT_NAVIGATION_SCENARIO,
@@ -281,7 +342,7 @@ def _cmd_navigate(args) -> int:
 def _cmd_hw_probe(args) -> int:
     from mssr_drake.hw.commands import ProbeError, probe
 
-    _prepare_out(args.out)
+    _prepare_out(args.out, args.overwrite)
     try:
         summary = probe(args.device, args.port, count=args.count, out=args.out,
                         timeout=args.timeout, baud=args.baud)
@@ -301,7 +362,7 @@ def _cmd_hw_run(args) -> int:
                              scenario_text=args.overrides)
     from mssr_drake.hw.record import RecordError
 
-    _prepare_out(args.out)
+    _prepare_out(args.out, args.overwrite)
     try:
         summary = run_hardware(scenario, args.out, record=args.record)
     except RecordError as e:
@@ -315,7 +376,7 @@ def _cmd_hw_replay(args) -> int:
     from mssr_drake.hw.record import RecordError
     from mssr_drake.hw.run import replay_recording
 
-    _prepare_out(args.out)
+    _prepare_out(args.out, args.overwrite)
     try:
         summary = replay_recording(args.recording, args.out)
     except (RecordError, OSError) as e:
@@ -375,7 +436,7 @@ def _pose(text: str):
 def _cmd_map(args) -> int:
     from mssr_drake.experiments.mapping import run_map
 
-    _prepare_out(args.out)
+    _prepare_out(args.out, args.overwrite)
     summary = run_map(args.out, world=args.world, pose_deg=args.pose,
                       scenario_file=args.scenario_file, scenario_name=args.scenario_name,
                       overrides=args.overrides)
@@ -437,7 +498,7 @@ def _cmd_montecarlo(args) -> int:
     scenario = load_scenario(filename=args.scenario_file,
                              scenario_name=args.scenario_name or f"montecarlo_{args.study}",
                              scenario_text=args.overrides)
-    _prepare_out(args.out)
+    _prepare_out(args.out, args.overwrite)
     start = _time.perf_counter()
     if args.rerun is not None:
         records = [run_sample(study.sample, scenario_to_text(scenario), 0, args.rerun)]
@@ -509,7 +570,7 @@ def _cmd_simulate(args) -> int:
 
     scenario = load_scenario(filename=args.scenario_file, scenario_name=args.scenario_name,
                              scenario_text=args.overrides)
-    _prepare_out(args.out)
+    _prepare_out(args.out, args.overwrite)
     name = args.scenario_name or DEFAULT_SCENARIO_NAME
     summary, log = run_pose_control(scenario, args.out, name=name)
     figures = plot_pose_runs([(summary, log)], args.out, title=f"Pose control: {name}",
@@ -527,7 +588,7 @@ def _cmd_stability(args) -> int:
 
     scenario = load_scenario(filename=args.scenario_file, scenario_name=args.scenario_name,
                              scenario_text=args.overrides)
-    _prepare_out(args.out)
+    _prepare_out(args.out, args.overwrite)
     summary = run_stability_analysis(scenario, args.out, initial_conditions=args.initial_conditions,
                                      seed=args.seed)
     _report(args, summary, _stability_lines(summary))
@@ -723,23 +784,48 @@ def _live_view(args):
         yield meshcat
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, which ends a command as Ctrl-C does (cleanly), with exit status 143."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
 def main(argv=None) -> int:
+    import threading
+
     parser = make_parser()
     args = parser.parse_args(_join_negative_poses(list(sys.argv[1:] if argv is None else argv)))
+    _current_out.clear()
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    completed = False
     try:
         from mssr_drake.progress import show_progress
 
         with show_progress(not getattr(args, "quiet", False)), _live_view(args):
-            return args.run(args)
+            code = args.run(args)
+        completed = True
+        return code
     except MssrError as e:           # every typed error of the package: one line
         print(f"mssr: error: {e}", file=sys.stderr)
         return 2
     except OSError as e:  # a result file that cannot be written, a disk that is full
         print(f"mssr: error: {e.filename or ''}: {e.strerror or e}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("mssr: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as e:
+        terminated = isinstance(e, Terminated)
+        kept = _end_out(completed=False)
+        print(f"mssr: {'terminated' if terminated else 'interrupted'}"
+              + (f"; what was written is in {kept[0]}, marked unfinished ({INCOMPLETE})"
+                 if kept else ""), file=sys.stderr)
+        return 143 if terminated else 130
+    finally:
+        _end_out(completed=completed)
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

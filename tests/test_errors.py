@@ -17,6 +17,8 @@ def test_every_error_class_of_the_package_derives_from_mssr_error():
     for info in pkgutil.walk_packages(mssr_drake.__path__, "mssr_drake."):
         module = importlib.import_module(info.name)
         for _, cls in inspect.getmembers(module, inspect.isclass):
+            if issubclass(cls, KeyboardInterrupt):   # a stop (SIGTERM as Ctrl-C), no error
+                continue
             if issubclass(cls, BaseException) and cls.__module__ == info.name:
                 errors.append(cls)
     assert len(errors) >= 12        # scenario, world, map, planning, usage, the devices', ...
