@@ -43,8 +43,8 @@ def _add_scenario_options(parser, *, with_name=True, default_name=DEFAULT_SCENAR
                         help="YAML that overrides scenario keys, e.g. --set 'controller: {k_v: 0.4}'")
 
 
-def _add_out(parser):
-    parser.add_argument("--out", type=Path, required=True, help="the result folder")
+def _add_out(parser, *, required: bool = True):
+    parser.add_argument("--out", type=Path, required=required, help="the result folder")
     parser.add_argument("--overwrite", action="store_true",
                         help="replace the results of an earlier run in --out")
     _add_output_options(parser)
@@ -93,6 +93,11 @@ INCOMPLETE = ".mssr-incomplete"
 _current_out: list[tuple[Path, bool]] = []
 
 
+def _mark_unfinished(out: Path) -> None:
+    (out / INCOMPLETE).write_text(f"{' '.join(sys.argv)}\n"
+                                  f"{time.strftime('%Y-%m-%dT%H:%M:%S%z')}\n")
+
+
 def _is_result_folder(out: Path) -> bool:
     return (out / "summary.json").exists() or (out / INCOMPLETE).exists()
 
@@ -130,7 +135,7 @@ def _prepare_out(out: Path, overwrite: bool = False) -> Path:
         raise UsageError(f"--out {out}: cannot create the folder: {e.strerror}") from None
     if not os.access(out, os.W_OK | os.X_OK):
         raise UsageError(f"--out {out}: the folder is not writable")
-    (out / INCOMPLETE).write_text(f"{' '.join(sys.argv)}\n{time.strftime('%Y-%m-%dT%H:%M:%S%z')}\n")
+    _mark_unfinished(out)
     _current_out.append((out, created))
     return out
 
@@ -487,56 +492,114 @@ def _write_study_scenario(out, scenario) -> None:
     write_bytes_atomic(out / "scenario.yaml", ("study:\n" + body).encode())
 
 
+def _resume_out(out: Path) -> Path:
+    """The folder of an unfinished study, marked running again (its samples stay)."""
+    if not out.is_dir():
+        raise UsageError(f"--resume {out}: no such folder")
+    summary = out / "summary.json"
+    if summary.is_file() and not (out / INCOMPLETE).exists():
+        import json as _json
+
+        try:
+            done = not _json.loads(summary.read_text()).get("interrupted", False)
+        except ValueError:
+            done = False
+        if done:
+            raise UsageError(f"--resume {out}: the study there is complete (nothing to resume)")
+    _mark_unfinished(out)
+    _current_out.append((out, False))
+    return out
+
+
 def _cmd_montecarlo(args) -> int:
     import time as _time
 
-    from mssr_drake.analysis.montecarlo import local_executor, run_sample, run_study, write_study
+    from mssr_drake.analysis.montecarlo import (RecordLog, StudyInterrupted, local_executor,
+                                                run_sample, run_study, write_study)
     from mssr_drake.experiments.studies import STUDIES
     from mssr_drake.scenario import load_scenario, scenario_to_text
 
     study = STUDIES[args.study]
-    scenario = load_scenario(filename=args.scenario_file,
-                             scenario_name=args.scenario_name or f"montecarlo_{args.study}",
-                             scenario_text=args.overrides)
-    _prepare_out(args.out, args.overwrite)
+    done = []
+    if args.resume is not None:
+        if args.out is not None and args.out != args.resume:
+            raise UsageError("--resume DIR resumes the study in DIR: leave --out out")
+        if args.overrides or args.scenario_file or args.scenario_name or args.rerun is not None:
+            raise UsageError("--resume runs the study's own scenario (DIR/scenario.yaml) and "
+                             "samples: no --set, --scenario-file, --scenario-name or --rerun")
+        header, done = RecordLog.read(args.resume)
+        if header["study"] != study.name:
+            raise UsageError(f"--resume {args.resume}: holds a {header['study']} study, "
+                             f"not {study.name}")
+        scenario = load_scenario(filename=args.resume / "scenario.yaml", scenario_name="study")
+        runs, seed = header["runs"], header["seed"]
+        args.out = _resume_out(args.resume)
+    else:
+        if args.out is None:
+            raise UsageError("mssr montecarlo: --out DIR is needed (or --resume DIR)")
+        scenario = load_scenario(filename=args.scenario_file,
+                                 scenario_name=args.scenario_name or f"montecarlo_{args.study}",
+                                 scenario_text=args.overrides)
+        runs, seed = args.runs, args.seed
+        _prepare_out(args.out, args.overwrite)
     start = _time.perf_counter()
     if args.rerun is not None:
         records = [run_sample(study.sample, scenario_to_text(scenario), 0, args.rerun)]
         _write_study_scenario(args.out, scenario)
-        summary = write_study(args.out, study.name, records, runs=1, seed=args.seed,
+        summary = write_study(args.out, study.name, records, runs=1, seed=seed,
                               backend=f"this process, sample seed {args.rerun}", workers=1,
                               wall_s=_time.perf_counter() - start, report=study.report,
                               settings=study.settings)
         _report(args, summary, _study_lines(summary))
         return 0 if summary["succeeded"] == 1 else 1
-    if args.dask:
-        try:
-            from distributed import Client
-        except ImportError:
-            raise UsageError("--dask needs the distributed package: "
-                             "pip install 'mssr-drake[dask]'") from None
-        client = _connect_dask(Client, args.dask)
-        try:
-            client.wait_for_workers(1, timeout=30)
-        except Exception:
-            client.close()
-            raise UsageError(f"--dask {args.dask}: the scheduler has no workers (waited 30 s)") from None
-        with client:
-            records = run_study(study.sample, scenario, runs=args.runs, seed=args.seed,
-                                executor=client.get_executor(), progress=not args.quiet,
-                                label=study.name)
-        backend, workers = f"dask {args.dask}", None
-    else:
-        with local_executor(args.workers) as executor:
-            records = run_study(study.sample, scenario, runs=args.runs, seed=args.seed,
-                                executor=executor, progress=not args.quiet, label=study.name)
-        backend, workers = "local processes", args.workers
-    summary = write_study(args.out, study.name, records, runs=args.runs, seed=args.seed,
+    client = _dask_client(args.dask) if args.dask else None     # (a bad address: no files)
+    _write_study_scenario(args.out, scenario)        # first: what a resume needs
+    log = RecordLog(args.out, study=study.name, runs=runs, seed=seed)
+    stopped = None
+    try:
+        if client is not None:
+            backend, workers = f"dask {args.dask}", None
+            with client:
+                records = run_study(study.sample, scenario, runs=runs, seed=seed,
+                                    executor=client.get_executor(pure=False),
+                                    progress=not args.quiet,
+                                    label=study.name, done=done, on_record=log.append)
+        else:
+            backend, workers = "local processes", args.workers
+            with local_executor(args.workers) as executor:
+                records = run_study(study.sample, scenario, runs=runs, seed=seed,
+                                    executor=executor, progress=not args.quiet,
+                                    label=study.name, done=done, on_record=log.append)
+    except StudyInterrupted as e:       # Ctrl-C, SIGTERM: keep what is done
+        records, stopped = e.records, e.cause
+    finally:
+        log.close()
+    summary = write_study(args.out, study.name, records, runs=runs, seed=seed,
                           backend=backend, workers=workers, wall_s=_time.perf_counter() - start,
-                          report=study.report, settings=study.settings)
-    _write_study_scenario(args.out, scenario)
+                          report=study.report, settings=study.settings,
+                          interrupted=stopped is not None)
+    if stopped is not None:
+        print(f"mssr: {len(records)} of {runs} samples done; resume with "
+              f"mssr montecarlo {study.name} --resume {args.out}", file=sys.stderr)
+        raise stopped                   # exit 130 or 143; the folder stays marked unfinished
     _report(args, summary, _study_lines(summary))
-    return 0 if summary["succeeded"] == args.runs else 1
+    return 0 if summary["succeeded"] == runs else 1
+
+
+def _dask_client(address: str):
+    """A Dask client of ``address`` with a worker, or a one-line UsageError."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise UsageError("--dask needs the distributed package: "
+                         "pip install 'mssr-drake[dask]'") from None
+    client = _connect_dask(Client, address)
+    try:
+        client.wait_for_workers(1, timeout=30)
+    except Exception:
+        client.close()
+        raise UsageError(f"--dask {address}: the scheduler has no workers (waited 30 s)") from None
+    return client
 
 
 def _study_lines(summary: dict, metrics_per_config: int = 4) -> list[str]:
@@ -725,7 +788,11 @@ def make_parser() -> argparse.ArgumentParser:
                             help="run on a Dask cluster instead, e.g. tcp://127.0.0.1:8786")
     montecarlo.add_argument("--rerun", type=_nonnegative_int, metavar="SAMPLE_SEED", default=None,
                             help="rerun the one sample whose seed samples.csv gives")
-    _add_out(montecarlo)
+    montecarlo.add_argument("--resume", type=Path, metavar="DIR", default=None,
+                            help="run only the samples missing from an interrupted study's "
+                                 "folder DIR (with its own scenario, runs and seed); the files "
+                                 "are then those of an uninterrupted run")
+    _add_out(montecarlo, required=False)
     _add_scenario_options(montecarlo, default_name="montecarlo_STUDY (e.g. montecarlo_ekf)")
     montecarlo.set_defaults(run=_cmd_montecarlo)
 

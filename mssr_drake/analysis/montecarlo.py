@@ -16,6 +16,7 @@ parallelism in Python, and threads are slower than one process (docs/architectur
 
 import csv
 import io
+import json
 import math
 import multiprocessing
 import time
@@ -26,6 +27,7 @@ from statistics import NormalDist
 
 import numpy as np
 
+from mssr_drake.errors import MssrError
 from mssr_drake.progress import ProgressBar, progress_shown
 from mssr_drake.results import save_figure, write_bytes_atomic, write_json
 from mssr_drake.scenario import scenario_from_text, scenario_to_text
@@ -50,27 +52,78 @@ def run_sample(sample, scenario_text: str, index: int, seed: int) -> dict:
                 "traceback": traceback.format_exc(limit=5), "wall_s": time.perf_counter() - start}
 
 
+def _worker_ignores_sigint():
+    """Ctrl-C reaches the whole process group: the study's parent handles it (it stops the
+    workers itself), so a worker does not die mid-sample on its own."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def local_executor(workers: int) -> Executor:
     """A process pool of ``workers`` processes (spawned: a clean interpreter each)."""
-    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+    return ProcessPoolExecutor(max_workers=workers,
+                               mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_worker_ignores_sigint)
+
+
+class StudyInterrupted(KeyboardInterrupt):
+    """A study stopped by Ctrl-C or SIGTERM: ``records`` are the samples that finished (in
+    index order), ``cause`` the interrupt itself (a KeyboardInterrupt, or the command's
+    SIGTERM subclass of it)."""
+
+    def __init__(self, records: list[dict], cause: BaseException):
+        super().__init__(f"interrupted after {len(records)} samples")
+        self.records, self.cause = records, cause
+
+
+def stop_executor(executor: Executor, *, timeout: float = 2.0) -> None:
+    """Stops ``executor`` now: the queued samples cancelled, a process pool's workers
+    terminated (and reaped within ``timeout``), a Dask executor's futures cancelled."""
+    processes = list((getattr(executor, "_processes", None) or {}).values())
+    try:
+        executor.shutdown(wait=False, cancel_futures=True)
+    except TypeError:                          # Dask's ClientExecutor: wait=False cancels
+        executor.shutdown(wait=False)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    deadline = time.monotonic() + timeout
+    for process in processes:
+        process.join(max(0.0, deadline - time.monotonic()))
+        if process.is_alive():
+            process.kill()
 
 
 def run_study(sample, scenario, *, runs: int, seed: int, executor: Executor,
-              progress: bool | None = None, label: str | None = None) -> list[dict]:
+              progress: bool | None = None, label: str | None = None, done=(),
+              on_record=None) -> list[dict]:
     """Runs ``runs`` samples of ``sample`` (a module-level function ``(scenario, seed) ->
     dict``) on ``executor``; returns their records in index order. ``label`` names the
     study on the progress bar, drawn when ``progress`` is True (None: as
-    :func:`mssr_drake.progress.show_progress` says)."""
+    :func:`mssr_drake.progress.show_progress` says).
+
+    ``done`` are records of this study that finished before (a resumed study): their
+    samples are not run again. ``on_record(record)`` is called as each sample finishes (to
+    keep it on disk). Ctrl-C or SIGTERM (a KeyboardInterrupt) stops the study within
+    moments: the queued samples are cancelled, the workers stopped, and
+    :class:`StudyInterrupted` carries the records that finished."""
     seeds = sample_seeds(seed, runs)
     text = scenario_to_text(scenario)
     label = label or getattr(sample, "__name__", "study")
     if progress is None:
         progress = progress_shown()
+    records = sorted(done, key=lambda r: r["index"])
+    finished = {r["index"] for r in records}
     bar = ProgressBar(runs, label=f"montecarlo {label}", unit="samples") if progress else None
-    futures = {executor.submit(run_sample, sample, text, i, s): (i, s)
-               for i, s in enumerate(seeds)}
-    records, failed = [], 0
+    failed = sum(r["error"] is not None for r in records)
+    futures = {}
     try:
+        for i, s in enumerate(seeds):
+            if i not in finished:
+                futures[executor.submit(run_sample, sample, text, i, s)] = (i, s)
+        if bar:
+            bar.update(len(records))
         for future in as_completed(futures):
             try:
                 record = future.result()
@@ -80,12 +133,74 @@ def run_study(sample, scenario, *, runs: int, seed: int, executor: Executor,
                           "error": f"the worker running it failed: {type(e).__name__}: {e}"}
             records.append(record)
             failed += record["error"] is not None
+            if on_record is not None:
+                on_record(record)
             if bar:
                 bar.update(len(records), note=f"{failed} failed" if failed else "")
+    except KeyboardInterrupt as cause:
+        for future in futures:
+            future.cancel()
+        stop_executor(executor)
+        if bar:
+            bar.close(f"interrupted after {len(records)} samples")
+        raise StudyInterrupted(sorted(records, key=lambda r: r["index"]), cause) from None
     finally:                      # (an interrupted study ends its bar's line too)
         if bar:
             bar.close()
     return sorted(records, key=lambda r: r["index"])
+
+
+class RecordLog:
+    """``samples.jsonl``: the study's parameters, then each finished sample's record as one
+    JSON line, appended (and flushed) as it finishes, so that a study stopped in any way
+    can be resumed from its folder. Floats round-trip exactly (NaN included)."""
+
+    NAME = "samples.jsonl"
+
+    def __init__(self, folder: Path, *, study: str, runs: int, seed: int):
+        self.path = Path(folder) / self.NAME
+        self.header = {"study": study, "runs": runs, "seed": seed}
+        fresh = not self.path.exists()
+        self._file = open(self.path, "a", encoding="utf-8")
+        if fresh:
+            self._write(self.header)
+
+    def _write(self, value) -> None:
+        self._file.write(json.dumps(value) + "\n")
+        self._file.flush()
+
+    def append(self, record: dict) -> None:
+        self._write(record)
+
+    def close(self) -> None:
+        self._file.close()
+
+    @staticmethod
+    def read(folder: Path) -> tuple[dict, list[dict]]:
+        """(the header, the records) of a study folder; a torn last line is left out.
+        Raises StudyFolderError when the folder holds no such log."""
+        path = Path(folder) / RecordLog.NAME
+        if not path.is_file():
+            raise StudyFolderError(f"{folder}: no {RecordLog.NAME} (not a study's folder)")
+        lines = path.read_text(encoding="utf-8").splitlines()
+        try:
+            header = json.loads(lines[0])
+            if set(header) != {"study", "runs", "seed"}:
+                raise ValueError("not a study header")
+        except (IndexError, ValueError):
+            raise StudyFolderError(f"{path}: not a study's record log") from None
+        records = {}
+        for line in lines[1:]:
+            try:
+                record = json.loads(line)
+            except ValueError:          # a line cut short by a kill: that sample runs again
+                continue
+            records[record["index"]] = record
+        return header, [records[i] for i in sorted(records)]
+
+
+class StudyFolderError(MssrError, ValueError):
+    """A folder that cannot be resumed: no record log, or another study's."""
 
 
 def mean_and_ci(values, confidence: float = 0.95) -> dict:
@@ -250,18 +365,22 @@ def nees_consistency(records: list[dict], config: str, *, dim: int = 3) -> dict 
 
 
 def write_study(out: Path, study_name: str, records: list[dict], *, runs: int, seed: int,
-                backend: str, workers, wall_s: float, report=None, settings=()) -> dict:
+                backend: str, workers, wall_s: float, report=None, settings=(),
+                interrupted: bool = False) -> dict:
     """samples.csv, summary.json and distributions.png of a finished study; ``report(out,
     records, summary)``, if given, adds the study's own figures (their paths) and keys;
-    ``settings`` are metrics that set a configuration (left out of the figure)."""
+    ``settings`` are metrics that set a configuration (left out of the figure). An
+    ``interrupted`` study's files hold the samples that finished (``"interrupted": true``;
+    ``succeeded`` counts those that ran without an error)."""
     out.mkdir(parents=True, exist_ok=True)
     write_samples_csv(out / "samples.csv", records)
     failures = [{"index": r["index"], "seed": r["seed"], "error": r["error"]}
                 for r in records if r["error"] is not None]
     summary = {"study": study_name, "runs": runs, "seed": seed, "backend": backend,
                "workers": workers, "wall_time_s": wall_s,
-               "samples_per_second": runs / wall_s if wall_s > 0 else None,
-               "succeeded": runs - len(failures), "failures": failures,
+               "samples_per_second": len(records) / wall_s if wall_s > 0 else None,
+               "interrupted": interrupted, "samples_done": len(records),
+               "succeeded": len(records) - len(failures), "failures": failures,
                "configs": summarize(records)}
     figures = [plot_distributions(records, out / "distributions.png",
                                   title=f"mssr montecarlo {study_name}: {runs} samples",
