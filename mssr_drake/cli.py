@@ -456,7 +456,73 @@ def _cmd_map(args) -> int:
     return 0
 
 
-def _connect_dask(Client, address, seconds: float = 20.0):
+def _dask_security(address: str, *, security_file: Path | None, insecure: bool):
+    """The trust policy for ``--dask``, decided before anything connects.
+
+    A Dask scheduler is trusted code: what it sends back is unpickled, so it can run
+    anything on this machine. Plain ``tcp://`` (or ``ws://``) is accepted for a loopback
+    address; a remote scheduler needs ``tls://`` (or ``wss://``) with the certificates of a
+    security file (YAML: ``tls_ca_file``, ``tls_client_cert``, ``tls_client_key``, paths
+    relative to the file), or an explicit ``--dask-insecure``. Returns a
+    ``distributed.Security`` or None."""
+    import ipaddress
+    from urllib.parse import urlsplit
+
+    scheme, _, rest = address.rpartition("://") if "://" in address else ("tcp", "", address)
+    try:
+        host = urlsplit(f"//{rest}").hostname or ""
+    except ValueError:
+        raise UsageError(f"--dask {address}: not an address (e.g. tcp://127.0.0.1:8786)") from None
+    if scheme not in ("tcp", "tls", "ws", "wss", "inproc"):
+        raise UsageError(f"--dask {address}: unknown protocol {scheme!r} (tcp, tls, ws, wss)")
+    try:
+        loopback = host == "localhost" or ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        loopback = False
+    encrypted = scheme in ("tls", "wss")
+    if security_file is None:
+        if encrypted:
+            raise UsageError(f"--dask {address}: tls needs --dask-security FILE (the CA and "
+                             "this client's certificate and key)")
+        if not (loopback or scheme == "inproc" or insecure):
+            raise UsageError(
+                f"--dask {address}: a scheduler can run any code on this machine, and plain "
+                f"{scheme}:// to {host or 'it'} is neither encrypted nor authenticated; use "
+                "tls:// with --dask-security FILE, or --dask-insecure if you trust the network")
+        return None
+    if not encrypted:
+        raise UsageError(f"--dask {address}: --dask-security is for tls:// or wss:// addresses")
+    return _read_security(security_file)
+
+
+def _read_security(path: Path):
+    import yaml
+
+    try:
+        from distributed import Security
+    except ImportError:
+        raise UsageError("--dask needs the distributed package: "
+                         "pip install 'mssr-drake[dask]'") from None
+    try:
+        spec = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as e:
+        raise UsageError(f"--dask-security {path}: cannot read: {e}") from None
+    except yaml.YAMLError as e:
+        raise UsageError(f"--dask-security {path}: not YAML: {' '.join(str(e).split())[:120]}") \
+            from None
+    keys = ("tls_ca_file", "tls_client_cert", "tls_client_key")
+    if not isinstance(spec, dict) or set(spec) != set(keys):
+        raise UsageError(f"--dask-security {path}: needs exactly the keys {', '.join(keys)}")
+    files = {}
+    for key in keys:
+        file = (path.parent / str(spec[key])).resolve()
+        if not file.is_file():
+            raise UsageError(f"--dask-security {path}: {key}: no file {file}")
+        files[key] = str(file)
+    return Security(**files, require_encryption=True)
+
+
+def _connect_dask(Client, address, seconds: float = 20.0, security=None):
     """A Dask client, or a one-line UsageError: refused, not a Dask scheduler (a peer that
     answers but never speaks Dask would hang the handshake: it runs in a daemon thread
     given ``seconds``), a bad address."""
@@ -466,7 +532,7 @@ def _connect_dask(Client, address, seconds: float = 20.0):
 
     def connect():
         try:
-            result["client"] = Client(address, timeout=10)
+            result["client"] = Client(address, timeout=10, security=security)
         except Exception as e:  # refused, not Dask, a bad address, a time-out
             result["error"] = e
 
@@ -552,7 +618,9 @@ def _cmd_montecarlo(args) -> int:
                               settings=study.settings)
         _report(args, summary, _study_lines(summary))
         return 0 if summary["succeeded"] == 1 else 1
-    client = _dask_client(args.dask) if args.dask else None     # (a bad address: no files)
+    client = (_dask_client(args.dask, security_file=args.dask_security,
+                           insecure=args.dask_insecure)
+              if args.dask else None)                           # (a bad address: no files)
     _write_study_scenario(args.out, scenario)        # first: what a resume needs
     log = RecordLog(args.out, study=study.name, runs=runs, seed=seed)
     stopped = None
@@ -586,14 +654,16 @@ def _cmd_montecarlo(args) -> int:
     return 0 if summary["succeeded"] == runs else 1
 
 
-def _dask_client(address: str):
-    """A Dask client of ``address`` with a worker, or a one-line UsageError."""
+def _dask_client(address: str, *, security_file=None, insecure=False):
+    """A Dask client of ``address`` with a worker, or a one-line UsageError; the address is
+    held to the trust policy (:func:`_dask_security`) before anything connects."""
+    security = _dask_security(address, security_file=security_file, insecure=insecure)
     try:
         from distributed import Client
     except ImportError:
         raise UsageError("--dask needs the distributed package: "
                          "pip install 'mssr-drake[dask]'") from None
-    client = _connect_dask(Client, address)
+    client = _connect_dask(Client, address, security=security)
     try:
         client.wait_for_workers(1, timeout=30)
     except Exception:
@@ -785,7 +855,16 @@ def make_parser() -> argparse.ArgumentParser:
     montecarlo.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1,
                             help="local worker processes (default: every core)")
     montecarlo.add_argument("--dask", metavar="ADDRESS", default=None,
-                            help="run on a Dask cluster instead, e.g. tcp://127.0.0.1:8786")
+                            help="run on a Dask cluster instead, e.g. tcp://127.0.0.1:8786. The "
+                                 "scheduler is trusted code: it can run anything on this machine"
+                                 ". tcp:// only to this machine (loopback); a remote one needs "
+                                 "tls:// and --dask-security, or --dask-insecure")
+    montecarlo.add_argument("--dask-security", type=Path, metavar="FILE", default=None,
+                            help="YAML with tls_ca_file, tls_client_cert, tls_client_key (paths "
+                                 "relative to FILE) for a tls:// scheduler")
+    montecarlo.add_argument("--dask-insecure", action="store_true",
+                            help="accept a plain tcp:// scheduler that is not on this machine "
+                                 "(anyone on the network path could run code here)")
     montecarlo.add_argument("--rerun", type=_nonnegative_int, metavar="SAMPLE_SEED", default=None,
                             help="rerun the one sample whose seed samples.csv gives")
     montecarlo.add_argument("--resume", type=Path, metavar="DIR", default=None,

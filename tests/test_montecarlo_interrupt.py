@@ -13,8 +13,7 @@ import time
 
 import pytest
 
-from mssr_drake.analysis.montecarlo import (RecordLog, StudyInterrupted, local_executor,
-                                            run_study)
+from mssr_drake.analysis.montecarlo import RecordLog, StudyInterrupted, run_study
 from mssr_drake.cli import INCOMPLETE, main
 from mssr_drake.experiments.studies import STUDIES
 from mssr_drake.scenario import load_scenario
@@ -117,15 +116,9 @@ def _interrupt_and_resume(make_executor):
     return records
 
 
-def test_the_engine_stops_and_resumes_on_a_process_pool(uninterrupted):
-    records = _interrupt_and_resume(lambda: local_executor(2))
-    _, whole = RecordLog.read(uninterrupted)
-    assert [(r["seed"], r["metrics"]) for r in records] == \
-        [(r["seed"], r["metrics"]) for r in whole]
-
-
 def test_the_engine_stops_and_resumes_on_a_dask_cluster(uninterrupted):
     distributed = pytest.importorskip("distributed")
+    # (The process pool's interrupt and resume: the command's test above.)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   host="127.0.0.1", dashboard_address=None) as cluster:
         with distributed.Client(cluster) as client:
@@ -134,3 +127,44 @@ def test_the_engine_stops_and_resumes_on_a_dask_cluster(uninterrupted):
     _, whole = RecordLog.read(uninterrupted)
     assert [(r["seed"], r["metrics"]) for r in records] == \
         [(r["seed"], r["metrics"]) for r in whole]
+
+
+# --- no code from the network unless the user chose it
+
+
+def test_a_remote_plain_tcp_scheduler_is_refused_before_anything_connects(tmp_path, capsys):
+    start = time.monotonic()
+    # (10.255.255.1 answers nothing: a connection attempt would wait out its time-out)
+    code = main(STUDY + ["--dask", "tcp://10.255.255.1:8786", "--out", str(tmp_path / "a")])
+    assert code == 2 and time.monotonic() - start < 2.0
+    err = capsys.readouterr().err
+    assert "can run any code on this machine" in err and "--dask-insecure" in err
+    assert main(STUDY + ["--dask", "tls://127.0.0.1:8786", "--out", str(tmp_path / "b")]) == 2
+    assert "needs --dask-security" in capsys.readouterr().err
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+def test_a_tls_scheduler_with_the_certificates_of_a_security_file(tmp_path, capsys):
+    distributed = pytest.importorskip("distributed")
+    key, cert = tmp_path / "key.pem", tmp_path / "cert.pem"
+    subprocess.run(["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "1",
+                    "-subj", "/CN=localhost", "-addext", "subjectAltName=IP:127.0.0.1",
+                    "-keyout", str(key), "-out", str(cert)], check=True, capture_output=True)
+    files = {"tls_ca_file": str(cert), "tls_scheduler_cert": str(cert),
+             "tls_scheduler_key": str(key), "tls_worker_cert": str(cert),
+             "tls_worker_key": str(key), "tls_client_cert": str(cert), "tls_client_key": str(key)}
+    security = distributed.Security(**files, require_encryption=True)
+    (tmp_path / "security.yaml").write_text(
+        "tls_ca_file: cert.pem\ntls_client_cert: cert.pem\ntls_client_key: key.pem\n")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  protocol="tls://", host="127.0.0.1", security=security,
+                                  dashboard_address=None) as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("tls://")
+        study = ["montecarlo", "noise", "--runs", "1", "--quiet", "--set", SHORT,
+                 "--dask", address]
+        assert main(study + ["--out", str(tmp_path / "refused")]) == 2     # no certificates
+        assert main(study + ["--dask-security", str(tmp_path / "security.yaml"),
+                             "--out", str(tmp_path / "ran")]) == 0
+    summary = json.loads((tmp_path / "ran" / "summary.json").read_text())
+    assert summary["succeeded"] == 1 and summary["backend"] == f"dask {address}"
