@@ -13,6 +13,7 @@ check; one line per Python and step on stdout.
 """
 
 import argparse
+import concurrent.futures
 import glob
 import json
 import os
@@ -59,7 +60,7 @@ def find_pythons() -> list[str]:
     return [real for _, (_, real) in sorted(found.items())]
 
 
-def _run(step: str, argv: list[str], cwd: Path, log: Path, timeout: float) -> None:
+def _run(step: str, argv: list[str], cwd: Path, log: Path, timeout: float, say) -> None:
     start = time.monotonic()
     with open(log, "ab") as f:
         f.write(f"\n$ {' '.join(argv)}\n".encode())
@@ -74,7 +75,7 @@ def _run(step: str, argv: list[str], cwd: Path, log: Path, timeout: float) -> No
     if rc != 0:
         tail = log.read_text(errors="replace").strip().splitlines()[-1:] or [""]
         raise CheckFailed(f"{step}: exit status {rc}: {tail[0][:200]}")
-    print(f"    {step}: ok ({time.monotonic() - start:.1f} s)", flush=True)
+    say(f"    {step}: ok ({time.monotonic() - start:.1f} s)")
 
 
 def _clean_env() -> dict:
@@ -98,13 +99,13 @@ def wheel_version(wheel: Path) -> str:
     raise CheckFailed(f"{wheel}: no version in its METADATA")
 
 
-def check(python: str, wheel: Path, work: Path) -> None:
+def check(python: str, wheel: Path, work: Path, say) -> None:
     venv, folder, log = work / "venv", work / "run", work / "log.txt"
     folder.mkdir(parents=True)
-    _run("venv", [python, "-m", "venv", str(venv)], work, log, 300)
+    _run("venv", [python, "-m", "venv", str(venv)], work, log, 300, say)
     bin_dir = venv / "bin"
     _run("pip install (non-editable)", [str(bin_dir / "python"), "-m", "pip", "install",
-                                        "--quiet", str(wheel)], work, log, 900)
+                                        "--quiet", str(wheel)], work, log, 900, say)
     where = subprocess.run(
         [str(bin_dir / "python"), "-c", "import mssr_drake; print(mssr_drake.__file__)"],
         cwd=folder, capture_output=True, text=True, env=_clean_env())
@@ -119,11 +120,11 @@ def check(python: str, wheel: Path, work: Path) -> None:
     if version[-1:] != [wheel_version(wheel)]:
         raise CheckFailed(f"mssr --version: printed {' '.join(version)!r}, "
                           f"the wheel is {wheel_version(wheel)}")
-    print(f"    mssr --version: {' '.join(version)}", flush=True)
+    say(f"    mssr --version: {' '.join(version)}")
     for name, argv in (("fig12", ["experiment", "fig12"]), ("navigate", ["navigate"])):
         out = folder / name
         _run(f"mssr {' '.join(argv)}", [str(bin_dir / "mssr"), *argv, "--out", name,
-                                        "--quiet"], folder, log, 600)
+                                        "--quiet"], folder, log, 600, say)
         if not (out / "summary.json").is_file():
             raise CheckFailed(f"mssr {' '.join(argv)}: no {name}/summary.json")
         json.loads((out / "summary.json").read_text())
@@ -134,6 +135,8 @@ def main(argv=None) -> int:
     parser.add_argument("wheel", type=Path)
     parser.add_argument("--python", action="append", default=[],
                         help="an interpreter to check (default: every CPython >= 3.11 found)")
+    parser.add_argument("--jobs", type=int, default=3,
+                        help="how many Pythons are checked at once (default 3)")
     parser.add_argument("--keep", type=Path, default=None,
                         help="keep each Python's environment and results under this folder")
     args = parser.parse_args(argv)
@@ -145,24 +148,32 @@ def main(argv=None) -> int:
     if not pythons:
         print("check_wheel: no CPython >= 3.11 found", file=sys.stderr)
         return 2
-    failed = []
-    for python in pythons:
+    def one(python: str) -> tuple[str, list[str], bool]:
+        lines = []
         described = _describe(python)
         label = ("Python " + ".".join(map(str, described[0]))) if described else python
-        print(f"{label} ({python}):" if described else f"{python} (does not run here):",
-              flush=True)
+        lines.append(f"{label} ({python}):" if described else f"{python} (does not run here):")
         base = args.keep or Path(tempfile.gettempdir())
         base.mkdir(parents=True, exist_ok=True)
         short = ".".join(map(str, described[0][:2])) if described else "unknown"
         work = Path(tempfile.mkdtemp(prefix=f"mssr-wheel-{short}-", dir=base))
         try:
-            check(python, wheel, work)
+            check(python, wheel, work, lines.append)
         except CheckFailed as e:
-            print(f"    FAILED: {e} (log: {work / 'log.txt'})", flush=True)
-            failed.append(label)
-            continue
+            lines.append(f"    FAILED: {e} (log: {work / 'log.txt'})")
+            return label, lines, False
         if args.keep is None:
             shutil.rmtree(work, ignore_errors=True)
+        return label, lines, True
+
+    # The Pythons side by side (their installs wait on the disk as much as on the CPUs).
+    with concurrent.futures.ThreadPoolExecutor(max(1, args.jobs)) as pool:
+        results = list(pool.map(one, pythons))
+    failed = []
+    for label, lines, ok in results:
+        print("\n".join(lines), flush=True)
+        if not ok:
+            failed.append(label)
     print(f"installed-wheel check: {len(pythons) - len(failed)} of {len(pythons)} Pythons passed"
           + (f"; failed: {', '.join(failed)}" if failed else ""))
     return 1 if failed else 0
