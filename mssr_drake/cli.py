@@ -934,8 +934,14 @@ class Terminated(KeyboardInterrupt):
     """SIGTERM, which ends a command as Ctrl-C does (cleanly), with exit status 143."""
 
 
-def _on_sigterm(signum, frame):
-    raise Terminated()
+def _on_signal(signum, frame):
+    """Ctrl-C and SIGTERM: recorded (so that a raise a callback swallows is raised again at
+    the run's next step) and raised."""
+    from mssr_drake.progress import request_stop
+
+    stop = Terminated if signum == signal.SIGTERM else KeyboardInterrupt
+    request_stop(stop)
+    raise stop()
 
 
 def main(argv=None) -> int:
@@ -944,12 +950,23 @@ def main(argv=None) -> int:
     parser = make_parser()
     args = parser.parse_args(_join_negative_poses(list(sys.argv[1:] if argv is None else argv)))
     _current_out.clear()
-    previous = None
+    from mssr_drake.progress import show_progress, watch_stops
+
+    previous = {}
     if threading.current_thread() is threading.main_thread():
-        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            if signal.getsignal(signum) is not signal.SIG_IGN:   # (a background job's SIGINT)
+                previous[signum] = signal.signal(signum, _on_signal)
+        watch_stops(True)
+    unraisable = sys.unraisablehook
+
+    def quiet_interrupts(hook):            # a swallowed Ctrl-C: recorded, raised again soon
+        if not isinstance(hook.exc_value, KeyboardInterrupt):
+            unraisable(hook)
+
+    sys.unraisablehook = quiet_interrupts
     completed = False
     try:
-        from mssr_drake.progress import show_progress
 
         with show_progress(not getattr(args, "quiet", False)), _live_view(args):
             code = args.run(args)
@@ -970,8 +987,10 @@ def main(argv=None) -> int:
         return 143 if terminated else 130
     finally:
         _end_out(completed=completed)
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        watch_stops(False)
+        sys.unraisablehook = unraisable
 
 
 if __name__ == "__main__":

@@ -23,7 +23,8 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from mssr_drake.live_view import AddLiveView, live_meshcat_instance
 from mssr_drake.messages import FAILED, REACHED, STATUS_NAMES, ControllerStatus, PlannerStatus
-from mssr_drake.progress import ProgressBar, progress_shown
+from mssr_drake.progress import (ProgressBar, progress_shown, raise_if_stop_requested,
+                                 stop_watched)
 from mssr_drake.scenario import Scenario
 from mssr_drake.systems.navigation.builder import MakeNavigation
 from mssr_drake.systems.station.builder import MakeSimulatedStation, station_plant
@@ -194,6 +195,16 @@ def make_simulator(scenario: Scenario, loop: ClosedLoop, initial_pose: np.ndarra
     return simulator
 
 
+class _NullStream:
+    """Where a bar that is not shown writes (a run watched for stops only)."""
+
+    def write(self, text):
+        pass
+
+    def flush(self):
+        pass
+
+
 def advance(simulator: Simulator, duration: float, *, label: str, note=None,
             unit: str = "s simulated") -> None:
     """``simulator.AdvanceTo(duration)``, with a progress bar of the simulated time
@@ -203,15 +214,18 @@ def advance(simulator: Simulator, duration: float, *, label: str, note=None,
     plain ``AdvanceTo``. ``note``, a function of the root context, adds a few words to
     the bar (a hardware run's device ages); ``unit`` names the time (a hardware run's is
     real time)."""
-    if not progress_shown():
+    shown = progress_shown()
+    if not (shown or stop_watched()):
         simulator.AdvanceTo(duration)
         return
     context = simulator.get_context()
     bar = ProgressBar(duration, label=label, unit=unit, integer=False,
-                      note_fn=None if note is None else lambda: note(context))
+                      stream=None if shown else _NullStream(),
+                      note_fn=None if note is None or not shown else lambda: note(context))
     inner = simulator.get_monitor()
 
     def monitor(root_context):
+        raise_if_stop_requested()          # a Ctrl-C that a callback swallowed
         bar.update(root_context.get_time())
         return inner(root_context) if inner is not None else EventStatus.DidNothing()
 

@@ -20,6 +20,37 @@ import time
 
 _SHOWN = contextvars.ContextVar("mssr_progress_shown", default=False)
 
+#: A stop asked for by a signal (Ctrl-C, SIGTERM): the exception type to raise, or None.
+#: The signal handler raises at once; where that raise is swallowed (a KeyboardInterrupt
+#: landing in a weakref callback is only printed), the long loops raise it again at their
+#: next step (:func:`raise_if_stop_requested`), so a stop is never lost.
+_STOP: list = [None]
+
+
+def request_stop(exception_type) -> None:
+    """Records a stop (``exception_type``: KeyboardInterrupt or a subclass; None: none)."""
+    _STOP[0] = exception_type
+
+
+def stop_watched() -> bool:
+    """Whether a signal handler records stops here (the ``mssr`` command's does)."""
+    return _STOP[0] is not None or _WATCHING[0]
+
+
+_WATCHING: list = [False]
+
+
+def watch_stops(on: bool) -> None:
+    """Has the long loops check for a recorded stop at each step (on), or not."""
+    _WATCHING[0] = bool(on)
+    if not on:
+        _STOP[0] = None
+
+
+def raise_if_stop_requested() -> None:
+    if _STOP[0] is not None:
+        raise _STOP[0]()
+
 
 def progress_shown() -> bool:
     """Whether progress bars are drawn here (see :func:`show_progress`)."""

@@ -99,6 +99,8 @@ class World:
     landmarks: list = dc.field(default_factory=list)  # coloured camera landmarks (dicts)
     # Magnetic disturbance zones (dicts: p_W, radius, deflection_deg) for the compass.
     magnetic_zones: list = dc.field(default_factory=list)
+    # How long its parse took [s] (the SDF through Drake's parser and SceneGraph).
+    load_seconds: float = 0.0
 
     def reflector_positions(self) -> np.ndarray:
         """(K, 2) x-y centres of the reflective primitives (the laser landmarks' map)."""
@@ -155,8 +157,71 @@ def _shape_to_primitive(shape):
     return None
 
 
+#: The worlds parsed in this process, by file identity (path, size, modification time): a
+#: run reads its world once, however many of its parts ask for it (the map's bounds, the
+#: station, the navigation, the checks). A changed file is parsed again.
+_WORLDS: dict = {}
+_WORLDS_KEPT = 8
+
+
 def load_world(path: str | Path) -> World:
-    """Loads an SDF world; raises :class:`WorldError` for anything unusable."""
+    """Loads an SDF world (once per file version in a process; ``World.load_seconds`` says
+    how long its parse took); raises :class:`WorldError` for anything unusable. The World
+    is shared: treat it as read-only."""
+    import time
+
+    path = Path(path)
+    if not path.is_file():
+        raise WorldError(f"world file not found: {path}")
+    key = _file_key(path)
+    world = _WORLDS.get(key)
+    if world is None:
+        start = time.perf_counter()
+        world = _parse_world(path)
+        world.load_seconds = time.perf_counter() - start
+        if len(_WORLDS) >= _WORLDS_KEPT:
+            _WORLDS.pop(next(iter(_WORLDS)))
+        _WORLDS[key] = world
+    return world
+
+
+def _file_key(path) -> tuple:
+    path = Path(path)
+    stat = path.stat()
+    return (str(path.resolve()), stat.st_size, stat.st_mtime_ns)
+
+
+_COLLISION_MODELS: dict = {}
+
+
+def collision_model(world_path, robot_path=ROBOT_SDF):
+    """The world and the robot in one MultibodyPlant + SceneGraph diagram, for SceneGraph's
+    distance and penetration queries: (diagram, plant, scene_graph, the robot's model
+    instance). Built once per pair of file versions in a process (a 3000-box world takes
+    seconds to parse); each user makes its own context."""
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+    from pydrake.systems.framework import DiagramBuilder
+
+    key = (_file_key(world_path), _file_key(robot_path))
+    model = _COLLISION_MODELS.get(key)
+    if model is None:
+        with quiet_drake():
+            builder = DiagramBuilder()
+            plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+            parser = Parser(plant)
+            parser.AddModels(str(world_path))
+            (robot,) = parser.AddModels(str(robot_path))
+            plant.Finalize()
+            diagram = builder.Build()
+        model = (diagram, plant, scene_graph, robot)
+        if len(_COLLISION_MODELS) >= _WORLDS_KEPT:
+            _COLLISION_MODELS.pop(next(iter(_COLLISION_MODELS)))
+        _COLLISION_MODELS[key] = model
+    return model
+
+
+def _parse_world(path: Path) -> World:
     from pydrake.geometry import Rgba, Role
     from pydrake.multibody.parsing import Parser
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
@@ -248,17 +313,8 @@ def robot_collisions(world_path: str | Path, pose, robot_path: str | Path = ROBO
     Returns [(world geometry name, robot geometry name, depth [m])].
     """
     from pydrake.math import RigidTransform, RotationMatrix
-    from pydrake.multibody.parsing import Parser
-    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
-    from pydrake.systems.framework import DiagramBuilder
 
-    builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
-    parser = Parser(plant)
-    parser.AddModels(str(world_path))
-    (robot,) = parser.AddModels(str(robot_path))
-    plant.Finalize()
-    diagram = builder.Build()
+    diagram, plant, scene_graph, robot = collision_model(world_path, robot_path)
     context = diagram.CreateDefaultContext()
     plant.SetFreeBodyPose(plant.GetMyMutableContextFromRoot(context),
                           plant.GetBodyByName("base_link", robot),
@@ -480,19 +536,9 @@ class ClearanceChecker:
 
     def __init__(self, world_path: str | Path, robot_path: str | Path = ROBOT_SDF, *,
                  max_distance: float = 2.0, ground_height: float = 0.01):
-        from pydrake.multibody.parsing import Parser
-        from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
-        from pydrake.systems.framework import DiagramBuilder
-
         self.max_distance = max_distance
-        with quiet_drake():
-            builder = DiagramBuilder()
-            self.plant, self.scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
-            parser = Parser(self.plant)
-            parser.AddModels(str(world_path))
-            (robot,) = parser.AddModels(str(robot_path))
-            self.plant.Finalize()
-            self.diagram = builder.Build()
+        self.diagram, self.plant, self.scene_graph, robot = collision_model(world_path,
+                                                                            robot_path)
         self.context = self.diagram.CreateDefaultContext()
         self.plant_context = self.plant.GetMyMutableContextFromRoot(self.context)
         self.sg_context = self.scene_graph.GetMyContextFromRoot(self.context)

@@ -28,7 +28,7 @@ from statistics import NormalDist
 import numpy as np
 
 from mssr_drake.errors import MssrError
-from mssr_drake.progress import ProgressBar, progress_shown
+from mssr_drake.progress import ProgressBar, progress_shown, raise_if_stop_requested
 from mssr_drake.results import save_figure, write_bytes_atomic, write_json
 from mssr_drake.scenario import scenario_from_text, scenario_to_text
 
@@ -135,6 +135,7 @@ def run_study(sample, scenario, *, runs: int, seed: int, executor: Executor,
             failed += record["error"] is not None
             if on_record is not None:
                 on_record(record)
+            raise_if_stop_requested()     # a Ctrl-C that a callback swallowed
             if bar:
                 bar.update(len(records), note=f"{failed} failed" if failed else "")
     except KeyboardInterrupt as cause:

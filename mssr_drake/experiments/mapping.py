@@ -116,6 +116,8 @@ def map_summary(scenario: Scenario, grid: OccupancyGrid, cloud: PointCloud, wall
                     "sweep_frames": scenario.scanner.sweep_frames,
                     "sweep_duration_s": scenario.scanner.sweep_duration},
         "wall_time_s": wall,
+        # the world's one parse in this run [s] (every part of the run shares it)
+        "world_load_s": load_world(resolve_world_path(scenario.world)).load_seconds,
     }
 
 

@@ -239,7 +239,8 @@ def run_navigate(out, *, world=None, start=None, goal=None, scenario_file=None,
     row = write_navigation_run(run, out, name="navigate")
     summary = {"command": "navigate", "world": str(scenario.world),
                "start": _pose_dict(scenario.initial_pose), "goal": _pose_dict(scenario.goal_pose),
-               **{k: v for k, v in row.items() if k != "name"}}
+               **{k: v for k, v in row.items() if k != "name"},
+               "world_load_s": load_world(resolve_world_path(scenario.world)).load_seconds}
     write_json(out / "summary.json", summary)
     return summary
 
