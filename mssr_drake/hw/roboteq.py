@@ -165,12 +165,24 @@ class RoboteqBase(LeafSystem):
     sends zero, and so does any command while the encoders have not answered for
     ``stale_timeout`` (their speeds then read zero: the odometry does not drift on).
     ``stop()`` sends zero at once (every way out calls it).
+
+    Counts are checked before they reach the output: outside the controller's 32 bits, or
+    a change that would mean a wheel faster than ``max_wheel_speed`` [rad/s] (the base's
+    limit with a margin) over the time between the queries, and the answer is dropped
+    and counted in ``implausible`` (one corrupted digit, ``C=91020:1030``, read as
+    3451 rad/s): the speeds hold, and the next good answer is measured from the last
+    good one. After ``rebase_after`` such answers in a row the counts are taken as the
+    new reference (the controller was reset), with no speed from the jump.
     """
 
     def __init__(self, *, driver: RoboteqDriver, period: float = 0.02, watchdog_ms: int = 200,
-                 stale_timeout: float = 0.5):
+                 stale_timeout: float = 0.5, max_wheel_speed: float = math.inf,
+                 rebase_after: int = 5):
         LeafSystem.__init__(self)
         self.driver, self.period, self.stale_timeout = driver, period, stale_timeout
+        self.max_wheel_speed, self.rebase_after = max_wheel_speed, rebase_after
+        self.implausible = 0               # answers dropped, in all
+        self._in_a_row = 0
         driver.configure(watchdog_ms)
         self._command = self.DeclareVectorInputPort("wheel_speed_command", 2)
         # speeds (2), time of the newest counts, their counts (2), their link time
@@ -203,11 +215,27 @@ class RoboteqBase(LeafSystem):
         t, right, left, sampled = fresh
         if not np.isfinite(sampled):
             sampled = t                      # a link without a clock: the diagram's time
+        if not all(-2**31 <= c < 2**31 for c in (right, left)):
+            self._drop()                     # beyond the controller's 32-bit counters
+            return
         if np.isfinite(state[5]) and sampled > state[5]:
             scale = 2 * math.pi / self.driver.cpr / (sampled - state[5])
-            state[0], state[1] = (right - state[3]) * scale, (left - state[4]) * scale
+            speeds = (right - state[3]) * scale, (left - state[4]) * scale
+            if max(abs(speeds[0]), abs(speeds[1])) > self.max_wheel_speed:
+                if self._drop():
+                    return
+                speeds = (0.0, 0.0)          # a new reference: no speed from the jump
+            state[0], state[1] = speeds
+        self._in_a_row = 0
         state[2:6] = (t, right, left, sampled)
         discrete_state.get_mutable_vector(self._state).SetFromVector(state)
+
+    def _drop(self) -> bool:
+        """Counts one implausible answer; True while it is to be dropped (False: it has
+        come ``rebase_after`` times in a row, and becomes the new reference)."""
+        self.implausible += 1
+        self._in_a_row += 1
+        return self._in_a_row < self.rebase_after
 
     def stop(self) -> None:
         self.driver.stop()

@@ -76,7 +76,9 @@ def MakeHardwareStation(scenario: Scenario, *, recorder=None, replay=None):
     base = builder.AddNamedSystem("base", RoboteqBase(driver=RoboteqDriver(
         link("base", hw.base_port, hw.base_baud),
         counts_per_revolution=hw.base_counts_per_revolution),
-        period=scenario.controller.update_period, watchdog_ms=hw.base_watchdog_ms))
+        period=scenario.controller.update_period, watchdog_ms=hw.base_watchdog_ms,
+        # (1.5x the motors' limit: a faster count change is a corrupted answer)
+        max_wheel_speed=1.5 * scenario.robot.max_wheel_speed))
     odometry = builder.AddNamedSystem("odometry", WheelOdometry(
         robot=scenario.robot, period=scenario.controller.update_period,
         initial_pose=scenario.initial_pose.to_vector()))
