@@ -396,8 +396,6 @@ def _hardware_line(summary: dict) -> str:
 
 
 def _cmd_hw_emulate(args) -> int:
-    import time as _time
-
     from mssr_drake.hw.commands import make_emulator
 
     if args.device == "robot":       # all six, driven by a simulated robot in the world
@@ -411,15 +409,15 @@ def _cmd_hw_emulate(args) -> int:
         with EmulatedRobot(scenario) as robot:
             print("hardware: {" + ", ".join(f"{k}: '{v}'" for k, v in robot.ports().items())
                   + "}", flush=True)
-            deadline = _time.monotonic() + args.seconds if args.seconds else None
-            while deadline is None or _time.monotonic() < deadline:
-                _time.sleep(0.1)
+            deadline = time.monotonic() + args.seconds if args.seconds else None
+            while deadline is None or time.monotonic() < deadline:
+                time.sleep(0.1)
         return 0
     with make_emulator(args.device) as device:
         print(device.path, flush=True)
-        deadline = _time.monotonic() + args.seconds if args.seconds else None
-        while deadline is None or _time.monotonic() < deadline:
-            _time.sleep(0.1)
+        deadline = time.monotonic() + args.seconds if args.seconds else None
+        while deadline is None or time.monotonic() < deadline:
+            time.sleep(0.1)
     return 0
 
 
@@ -575,8 +573,6 @@ def _resume_out(out: Path) -> Path:
 
 
 def _cmd_montecarlo(args) -> int:
-    import time as _time
-
     from mssr_drake.analysis.montecarlo import (RecordLog, StudyInterrupted, local_executor,
                                                 run_sample, run_study, write_study)
     from mssr_drake.experiments.studies import STUDIES
@@ -605,13 +601,13 @@ def _cmd_montecarlo(args) -> int:
                                  scenario_text=args.overrides)
         runs, seed = args.runs, args.seed
         _prepare_out(args.out, args.overwrite)
-    start = _time.perf_counter()
+    start = time.perf_counter()
     if args.rerun is not None:
         records = [run_sample(study.sample, scenario_to_text(scenario), 0, args.rerun)]
         _write_study_scenario(args.out, scenario)
         summary = write_study(args.out, study.name, records, runs=1, seed=seed,
                               backend=f"this process, sample seed {args.rerun}", workers=1,
-                              wall_s=_time.perf_counter() - start, report=study.report,
+                              wall_s=time.perf_counter() - start, report=study.report,
                               settings=study.settings)
         _report(args, summary, _study_lines(summary))
         return 0 if summary["succeeded"] == 1 else 1
@@ -640,7 +636,7 @@ def _cmd_montecarlo(args) -> int:
     finally:
         log.close()
     summary = write_study(args.out, study.name, records, runs=runs, seed=seed,
-                          backend=backend, workers=workers, wall_s=_time.perf_counter() - start,
+                          backend=backend, workers=workers, wall_s=time.perf_counter() - start,
                           report=study.report, settings=study.settings,
                           interrupted=stopped is not None)
     if stopped is not None:

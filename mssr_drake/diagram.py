@@ -195,16 +195,6 @@ def make_simulator(scenario: Scenario, loop: ClosedLoop, initial_pose: np.ndarra
     return simulator
 
 
-class _NullStream:
-    """Where a bar that is not shown writes (a run watched for stops only)."""
-
-    def write(self, text):
-        pass
-
-    def flush(self):
-        pass
-
-
 def advance(simulator: Simulator, duration: float, *, label: str, note=None,
             unit: str = "s simulated") -> None:
     """``simulator.AdvanceTo(duration)``, with a progress bar of the simulated time
@@ -219,14 +209,16 @@ def advance(simulator: Simulator, duration: float, *, label: str, note=None,
         simulator.AdvanceTo(duration)
         return
     context = simulator.get_context()
-    bar = ProgressBar(duration, label=label, unit=unit, integer=False,
-                      stream=None if shown else _NullStream(),
-                      note_fn=None if note is None or not shown else lambda: note(context))
+    bar = None                             # (a run watched for stops only draws nothing)
+    if shown:
+        bar = ProgressBar(duration, label=label, unit=unit, integer=False,
+                          note_fn=None if note is None else lambda: note(context))
     inner = simulator.get_monitor()
 
     def monitor(root_context):
         raise_if_stop_requested()          # a Ctrl-C that a callback swallowed
-        bar.update(root_context.get_time())
+        if bar is not None:
+            bar.update(root_context.get_time())
         return inner(root_context) if inner is not None else EventStatus.DidNothing()
 
     simulator.set_monitor(monitor)
@@ -240,6 +232,7 @@ def advance(simulator: Simulator, duration: float, *, label: str, note=None,
             simulator.set_monitor(inner)
         else:
             simulator.clear_monitor()
-        bar.update(simulator.get_context().get_time())
-        bar.close(ending)
+        if bar is not None:
+            bar.update(simulator.get_context().get_time())
+            bar.close(ending)
 

@@ -32,12 +32,13 @@ def request_stop(exception_type) -> None:
     _STOP[0] = exception_type
 
 
-def stop_watched() -> bool:
-    """Whether a signal handler records stops here (the ``mssr`` command's does)."""
-    return _STOP[0] is not None or _WATCHING[0]
-
-
+#: Whether a signal handler records stops here (the ``mssr`` command's does).
 _WATCHING: list = [False]
+
+
+def stop_watched() -> bool:
+    """Whether the long loops are to check for a recorded stop."""
+    return _WATCHING[0] or _STOP[0] is not None
 
 
 def watch_stops(on: bool) -> None:

@@ -179,10 +179,15 @@ def load_world(path: str | Path) -> World:
         start = time.perf_counter()
         world = _parse_world(path)
         world.load_seconds = time.perf_counter() - start
-        if len(_WORLDS) >= _WORLDS_KEPT:
-            _WORLDS.pop(next(iter(_WORLDS)))
-        _WORLDS[key] = world
+        _keep(_WORLDS, key, world)
     return world
+
+
+def _keep(cache: dict, key, value) -> None:
+    """Adds to one of the parse caches, the oldest entry out beyond ``_WORLDS_KEPT``."""
+    if len(cache) >= _WORLDS_KEPT:
+        cache.pop(next(iter(cache)))
+    cache[key] = value
 
 
 def _file_key(path) -> tuple:
@@ -215,9 +220,7 @@ def collision_model(world_path, robot_path=ROBOT_SDF):
             plant.Finalize()
             diagram = builder.Build()
         model = (diagram, plant, scene_graph, robot)
-        if len(_COLLISION_MODELS) >= _WORLDS_KEPT:
-            _COLLISION_MODELS.pop(next(iter(_COLLISION_MODELS)))
-        _COLLISION_MODELS[key] = model
+        _keep(_COLLISION_MODELS, key, model)
     return model
 
 
@@ -227,9 +230,6 @@ def _parse_world(path: Path) -> World:
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
     from pydrake.systems.framework import DiagramBuilder
 
-    path = Path(path)
-    if not path.is_file():
-        raise WorldError(f"world file not found: {path}")
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
     try:
