@@ -135,3 +135,75 @@ def decode_words(words):
     distance = words & RANGE_MASK
     error = distance >= ABOVE_MAXIMUM
     return np.where(error, np.nan, distance / 1000.0), np.where(error, 0, words >> FLAG_SHIFT)
+
+
+#: What a corruption the LMS 2xx CRC-16 cannot see does to a range word. The CRC misses two
+#: flipped bits p of one byte and p + k of the byte k later (k = 1 … 7: 9, 18, … 63 bits apart
+#: on the line), and only those among two-bit errors (benchmarks/bench_lms_crc.py counts them):
+#: in the range words that is one changed bit in each of two words up to four beams apart,
+#: or the bits p and p + 9 of one word (its low byte's p, its high byte's p + 1).
+BLIND_CHANGES = np.array([1 << a for a in range(FLAG_SHIFT)]
+                         + [(1 << p) | (1 << (p + 9)) for p in range(FLAG_SHIFT - 9)], np.int64)
+
+
+def blind_corruptions(words, *, isolation: float, previous=None) -> np.ndarray:
+    """The beams of one frame (a bool mask) that a corruption the CRC cannot see explains.
+
+    Each beam's range is predicted from its neighbours: either one, their mean, and the
+    line through the two on either side (a surface seen at a slant). A beam is suspect when
+    it fits none of them within ``isolation`` [m] (or stands between error codes), and one
+    of :data:`BLIND_CHANGES` would make it fit one (or make it an error code beside one).
+    A real surface seldom makes such a beam: ranges are continuous along a surface, and a
+    lone beam (a thin post, a mixed pixel at an edge) is suspect only when its step to a
+    neighbour happens to be one bit's worth; such a beam is lost for that frame, which costs
+    less than a phantom obstacle 0.5–4 m away. A lone beam whose reflector bits differ from
+    both neighbours' is a post seen alone, never suspect (the EKF's gate judges its range).
+    With the ``previous`` frame's words, a beam that fits one of that frame's three beams
+    about it is not alone either: a real lone beam (a thin post) is there in the frame before
+    too; a corruption is not.
+    """
+    words = np.asarray(words, np.uint16)
+    d = (words & RANGE_MASK).astype(np.int64)
+    n = d.size
+    if n < 3:
+        return np.zeros(n, bool)
+    tol = isolation * 1000.0                         # [mm], as the words
+    valid = d < ABOVE_MAXIMUM
+    pad = np.r_[0, 0, 0, d, 0, 0, 0]
+    ok = np.r_[False, False, False, valid, False, False, False]
+    there = np.r_[False, False, False, np.ones(n, bool), False, False, False]
+    k = np.arange(n) + 3
+    left, right = pad[k - 1], pad[k + 1]
+    step = np.abs(left - right)
+    # (prediction, usable, tolerance [mm]): a slant's curvature widens the lines' tolerance
+    rows = [(left, ok[k - 1], np.full(n, tol)), (right, ok[k + 1], np.full(n, tol)),
+            ((left + right) / 2.0, ok[k - 1] & ok[k + 1] & (step <= 8 * tol), tol + step / 8)]
+    for near, far, farther in ((k - 1, k - 2, k - 3), (k + 1, k + 2, k + 3)):
+        # (the curve of the three beams on that side, where there are three; bounded: a line
+        # through an edge, or through a corrupted beam, is not to fit anything)
+        bend = np.where(ok[farther], np.abs(pad[near] - 2 * pad[far] + pad[farther]), 0)
+        rows.append((2.0 * pad[near] - pad[far], ok[near] & ok[far],
+                     tol + np.minimum(np.abs(pad[near] - pad[far]) / 4 + bend, 40 * tol)))
+    if previous is not None and len(previous) == n:
+        before = (np.asarray(previous, np.uint16) & RANGE_MASK).astype(np.int64)
+        before_pad, before_ok = np.r_[0, before, 0], np.r_[False, before < ABOVE_MAXIMUM, False]
+        for shift in (-1, 0, 1):
+            rows.append((before_pad[k - 2 + shift], before_ok[k - 2 + shift], np.full(n, tol)))
+    predictions, usable, tolerance = (np.stack(c, 1) for c in zip(*rows))
+    code_beside = (there[k - 1] & ~ok[k - 1]) | (there[k + 1] & ~ok[k + 1])
+
+    def fits(value):                                 # (n, m) values -> (n, m)
+        return (usable[:, None, :] & (np.abs(value[:, :, None] - predictions[:, None, :])
+                                      <= tolerance[:, None, :])).any(axis=2)
+
+    flags = words >> FLAG_SHIFT
+    fpad = np.r_[flags[:1], flags, flags[-1:]]
+    post = (flags != 0) & (flags != fpad[:-2]) & (flags != fpad[2:])
+    alone = valid & ~post & ~fits(d[:, None])[:, 0] & (usable.any(axis=1) | code_beside)
+    # Any change may have made a code a range; changes below twice the tolerance are not
+    # told from the surface's own shape.
+    candidates = d[:, None] ^ BLIND_CHANGES[None, :]
+    big = BLIND_CHANGES >= 2 * tol
+    explained = (candidates >= ABOVE_MAXIMUM) & code_beside[:, None]
+    explained[:, big] |= (candidates[:, big] < ABOVE_MAXIMUM) & fits(candidates[:, big])
+    return alone & explained.any(axis=1)

@@ -2,6 +2,7 @@
 the six emulators over pseudo-terminals driven by a simulated robot, in real time."""
 
 import numpy as np
+import pytest
 
 from mssr_drake.diagram import build_closed_loop, make_simulator
 from mssr_drake.hw.emulators.robot import EmulatedRobot
@@ -37,18 +38,31 @@ def test_navigation_reaches_the_goal_on_the_emulated_robot():
     assert np.hypot(pose[0] - 0.0, pose[1] - 2.0) < 0.15        # the true pose, near the goal
 
 
-def test_a_recorded_run_replays_to_the_same_estimates(tmp_path):
-    """``--record`` keeps every port's bytes; the replay, through the same diagram, gives
-    the very estimates of the live run."""
-    from mssr_drake.hw.record import read_recording
-    from mssr_drake.hw.run import replay_recording, run_hardware
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    """A 4 s run on the emulated robot, recorded: (its summary, the recording's path)."""
+    from mssr_drake.hw.run import run_hardware
 
+    tmp_path = tmp_path_factory.mktemp("recorded")
     short = SCENARIO + ["simulation_duration: 4.0"]
     with EmulatedRobot(load_scenario(scenario_text=short)) as robot:
         ports = "hardware: {" + ", ".join(f"{k}: '{v}'" for k, v in robot.ports().items()) + "}"
         live = run_hardware(load_scenario(scenario_text=short + [ports]), tmp_path / "live",
                             record=tmp_path / "run.rec")
+    return live, tmp_path / "run.rec"
+
+
+def test_a_recorded_run_replays_to_the_same_estimates(recorded, tmp_path):
+    """``--record`` keeps every port's bytes; the replay, through the same diagram, gives
+    the very estimates of the live run."""
+    from mssr_drake.hw.record import read_recording
+    from mssr_drake.hw.run import replay_recording
+
+    live, recording = recorded
     assert live["time_s"] > 3.9
+    assert set(live["devices"]) == {"scanner", "tilt", "base", "compass", "sonar", "camera"}
+    assert live["devices"]["base"]["implausible"] == 0
+    (tmp_path / "run.rec").write_bytes(recording.read_bytes())
     records = read_recording(tmp_path / "run.rec")
     assert {r[1] for r in records} >= {0, 1, 2, 3, 4, 5}
     replayed = replay_recording(tmp_path / "run.rec", tmp_path / "replay")
@@ -66,6 +80,85 @@ def test_a_recorded_run_replays_to_the_same_estimates(tmp_path):
     data = (tmp_path / "run.rec").read_bytes()
     (tmp_path / "torn.rec").write_bytes(data[:-3])
     assert len(read_recording(tmp_path / "torn.rec")) == len(records) - 1
+
+
+def _rewrite(records, path, change):
+    """The recording ``records`` with ``change(device, kind, data)`` applied to each record's
+    bytes (the first record it changes, only), written to ``path``."""
+    from mssr_drake.hw.record import Recorder
+
+    recorder, changed = Recorder(path), False
+    for t, device, kind, data in records:
+        if not changed:
+            new = change(device, kind, data)
+            changed = new is not None
+            data = new if changed else data
+        recorder.record(device, kind, data, t)
+    recorder.close()
+    assert changed
+
+
+def _corrupt_count(device, kind, data):
+    """One digit more in the first encoder count of a ?C answer (C=1020:1030 -> C=91020:1030)."""
+    from mssr_drake.hw.record import DEVICE_NAMES, READ
+
+    at = data.find(b"C=")
+    if device >= len(DEVICE_NAMES) or DEVICE_NAMES[device] != "base" or kind != READ \
+            or at < 0 or not data[at + 2:at + 6].isdigit():       # a count of 4 digits or more
+        return None
+    return data[:at + 2] + b"9" + data[at + 2:]
+
+
+def _corrupt_scan(device, kind, data, *, after=[20]):
+    """Two bits the CRC cannot see (bit 1 of a range word's low byte, bit 2 of its high
+    byte: 1026 mm) in the 20th whole B0 telegram, in the middle of a surface."""
+    from mssr_drake.hw import lms2xx as lms
+    from mssr_drake.hw.record import DEVICE_NAMES, READ
+
+    if device >= len(DEVICE_NAMES) or DEVICE_NAMES[device] != "lms" or kind != READ:
+        return None
+    at = data.find(b"\x02\x80")
+    if at < 0 or len(data) < at + 7:
+        return None
+    end = at + 4 + (data[at + 2] | data[at + 3] << 8) + 2
+    if end > len(data) or data[at + 4] != lms.REPLY_MEASURED:
+        return None
+    after[0] -= 1
+    if after[0] > 0:
+        return None
+    frame = bytearray(data[at:end])
+    words = lms.decode_measured_values(lms.decode_telegram(bytes(frame), reply=True)).words
+    d = words.astype(int) & 0x1FFF
+    smooth = [j for j in range(3, len(d) - 3) if d[j] < 6000
+              and np.ptp(d[j - 2:j + 3]) < 60]
+    beam = smooth[len(smooth) // 2]
+    frame[7 + 2 * beam] ^= 1 << 1
+    frame[8 + 2 * beam] ^= 1 << 2
+    lms.decode_telegram(bytes(frame), reply=True)          # the CRC still passes
+    return data[:at] + bytes(frame) + data[end:]
+
+
+@pytest.mark.parametrize("corrupt, device", [(_corrupt_count, "base"),
+                                             (_corrupt_scan, "scanner")])
+def test_one_corrupted_count_or_scan_moves_the_estimate_less_than_a_centimetre(
+        recorded, tmp_path, corrupt, device):
+    """The recorded run, replayed with one corrupted answer in it — a Roboteq count with one
+    digit more (3451 rad/s, read as it is), or an LMS frame with two flipped bits its CRC
+    misses (a range 1.03 m off) — gives estimates within 1 cm of the run's own, all along;
+    the device counts what it refused."""
+    from mssr_drake.hw.record import read_recording
+    from mssr_drake.hw.run import replay_recording
+
+    live, recording = recorded
+    records = read_recording(recording)
+    _rewrite(records, tmp_path / "bad.rec", corrupt)
+    replayed = replay_recording(tmp_path / "bad.rec", tmp_path / "replay")
+    est, clean = replayed["estimates"], live["estimates"]
+    assert est.shape == clean.shape
+    assert np.max(np.hypot(*(est[:, :2] - clean[:, :2]).T)) < 0.01
+    assert np.max(np.abs(est[:, 2] - clean[:, 2])) < 0.01
+    counters = replayed["devices"][device]
+    assert counters.get("implausible", 0) + counters.get("beams_dropped", 0) >= 1
 
 
 def test_a_scanner_that_stops_stops_the_robot():

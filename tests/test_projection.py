@@ -36,11 +36,14 @@ def test_clear_along_marks_the_crossed_cells():
     assert grid.free.sum() == grid.free[0, 5].sum()
 
 
-def _scan(ranges, pitch_deg, angles_deg=(90.0,)):
+def _scan(ranges, pitch_deg, angles_deg=(90.0,), words=None):
     n = len(ranges)
+    ranges = np.asarray(ranges, float)
+    if words is None:                  # the device's words: mm, or the no-echo code
+        words = np.where(np.isfinite(ranges), np.round(np.nan_to_num(ranges) * 1000), 0x1FFF)
     return LaserScan(frame=0, time=1.0, sweep_frame=True, angles=np.radians(angles_deg),
                      beam_times=np.ones(n), pitch=np.radians(np.full(n, pitch_deg)),
-                     words=np.zeros(n, np.uint16), ranges=np.asarray(ranges, float),
+                     words=np.asarray(words, np.uint16), ranges=ranges,
                      reflector=np.zeros(n, np.uint8))
 
 
@@ -175,3 +178,14 @@ def test_fig5_crossbar(tmp_path):
     assert summary["post_cells_occupied_2d"] >= 1   # the 2D scan sees only the posts
     for png in summary["figures"]:
         assert (tmp_path / png).read_bytes().startswith(b"\x89PNG")
+
+
+def test_a_beam_without_a_range_for_another_reason_clears_nothing():
+    """Dazzle, or a beam the host's check dropped (its range NaN, its word a range as it
+    came): no proof of free space, unlike no echo or an echo beyond the maximum."""
+    geometry = load_robot_geometry()
+    for word, clears in ((0x1FFF, True), (0x1FF7, True), (0x1FFE, False), (3210, False)):
+        grid = OccupancyGrid.empty((-1, -1), 0.05, 10.0, 2.0)
+        integrate_frame(grid, _scan([np.nan], 5.0, words=[word]), np.zeros((1, 3)), geometry,
+                        MapParams(), max_range=8.0)
+        assert (grid.free.sum() > 0) == clears, hex(word)

@@ -62,6 +62,11 @@ class CompassReading:
     roll_deg: float = math.nan
     alarm: bool = False                  # a status other than N (e.g. magnetic disturbance)
 
+    def plausible(self) -> bool:
+        """A heading in [0, 360) and, where given, a pitch within ±90° and a roll ±180°."""
+        return (0.0 <= self.heading_deg < 360.0
+                and not abs(self.pitch_deg) > 90.0 and not abs(self.roll_deg) > 180.0)
+
 
 def heading_sentence(heading_deg: float) -> bytes:
     return encode_sentence(["HCHDT", f"{heading_deg % 360.0:.1f}", "T"])
@@ -148,19 +153,27 @@ class Hmr3000Compass(MeasurementDevice):
     ``heading`` is a ``Measurement`` of θ [rad] (the world's angle, counter-clockwise
     from x: ``theta_offset_deg`` − the compass heading; 90 when x is east), ``age`` how
     old it is [s] (inf before the first). Readings with an alarm status (not N: e.g. a
-    magnetic disturbance) are counted in ``alarms`` and not used.
+    magnetic disturbance) are counted in ``alarms`` and not used, and so are the readings
+    no compass can give (a heading outside [0, 360), a pitch beyond ±90°, a roll beyond
+    ±180°), in ``implausible``.
     """
 
     def __init__(self, *, driver: Hmr3000Driver, period: float = 0.02,
                  theta_offset_deg: float = 90.0):
         MeasurementDevice.__init__(self, name="heading", period=period)
         self.driver, self.offset = driver, theta_offset_deg
-        self.alarms = 0
+        self.alarms = self.implausible = 0
+
+    def counters(self) -> dict:
+        return {"alarms": self.alarms, "implausible": self.implausible,
+                "bad_sentences": self.driver.stream.errors}
 
     def read(self, context):
         readings = self.driver.poll()
-        good = [r for r in readings if not r.alarm]
-        self.alarms += len(readings) - len(good)
+        plausible = [r for r in readings if r.plausible()]
+        good = [r for r in plausible if not r.alarm]
+        self.implausible += len(readings) - len(plausible)
+        self.alarms += len(plausible) - len(good)
         if not good:
             return None
         theta = compass_heading_to_theta(good[-1].heading_deg, self.offset)

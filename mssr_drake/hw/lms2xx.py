@@ -20,7 +20,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from mssr_drake.errors import MssrError
 from mssr_drake.hw.probe import DeviceProbe, ProbeSession
 from mssr_drake.lms import (ABOVE_MAXIMUM, FLAG_SHIFT, RANGE_MASK, beam_angles, beam_time_offsets,
-                            decode_words, sweep_pitch)
+                            blind_corruptions, decode_words, sweep_pitch)
 from mssr_drake.messages import LaserScan
 
 STX, ACK, NAK = 0x02, 0x06, 0x15
@@ -241,6 +241,7 @@ class MeasuredValues:
     words: np.ndarray           # (n,) uint16
     unit: int                   # UNIT_CM or UNIT_MM
     status: int | None = None
+    info: int | None = None     # the info word as it came (bits 10–13: a partial scan)
 
     def ranges_m(self) -> np.ndarray:
         """Ranges [m]; NaN for the error codes (0x1FF7 up: no echo, dazzle, too far)."""
@@ -279,7 +280,7 @@ def decode_measured_values(telegram: Telegram) -> MeasuredValues:
     if len(data) != 2 + 2 * count:
         raise LmsProtocolError(f"LMS B0: {len(data) - 2} bytes for {count} values")
     words = np.frombuffer(data[2:], dtype="<u2").astype(np.uint16)
-    return MeasuredValues(words=words, unit=unit, status=telegram.status)
+    return MeasuredValues(words=words, unit=unit, status=telegram.status, info=info)
 
 
 def measured_values_reply(words, *, status: int = 0x10, address: int = 0x80,
@@ -289,8 +290,59 @@ def measured_values_reply(words, *, status: int = 0x10, address: int = 0x80,
                            address=address, status=status)
 
 
+class ScanCheck:
+    """The host's check of each B0 frame before its ranges are used (docs/devices.md §1.6).
+
+    A frame is refused whole (``refused``, by reason) when its info word, length or status
+    disagree with the scanner's setting: a count that is not the variant's, a unit that is
+    not ``unit`` (mm), a partial-scan bit (the driver never asks for one), or a status whose
+    error bits (0–2) say error or fatal or whose bit 6 says implausible values. In a frame
+    that passes, the beams that a corruption the CRC cannot see explains
+    (:func:`~mssr_drake.lms.blind_corruptions`, against the previous frame too) are dropped:
+    their ranges NaN, their reflector bits 0, counted in ``beams_dropped`` — their words are
+    kept as they came, so the map does not take them for "no echo" (it clears only for
+    that code and "above the maximum").
+    """
+
+    def __init__(self, params, *, unit: int = UNIT_MM):
+        self.count = int(round(params.field_of_view_deg / params.angular_resolution_deg)) + 1
+        self.unit = unit
+        # a lone beam's step must exceed the range noise several times over (5σ, ≥ 2.5 cm)
+        self.isolation = max(0.025, 5 * params.range_noise_std)
+        self.previous = None
+        self.refused = {}
+        self.beams_dropped = 0
+
+    def _refuse(self, reason: str):
+        self.refused[reason] = self.refused.get(reason, 0) + 1
+        return None, None, reason
+
+    def check(self, values: MeasuredValues):
+        """(ranges [m], reflector levels, None) of a frame that passes, with its dropped
+        beams NaN; (None, None, reason) for a frame refused whole."""
+        if len(values.words) != self.count:
+            return self._refuse("count")
+        if values.unit != self.unit:
+            return self._refuse("unit")
+        if values.info is not None and values.info & 0x3C00:
+            return self._refuse("partial scan")
+        if values.status is not None and ((values.status & 0x07) >= 3 or values.status & 0x40):
+            return self._refuse("status")
+        ranges, flags = values.ranges_m(), values.flags()
+        drop = blind_corruptions(values.words, isolation=self.isolation, previous=self.previous)
+        self.previous = values.words
+        if drop.any():
+            ranges, flags = ranges.copy(), flags.copy()
+            ranges[drop], flags[drop] = np.nan, 0
+            self.beams_dropped += int(drop.sum())
+        return ranges, flags, None
+
+    def counters(self) -> dict:
+        return {"frames_refused": dict(self.refused), "beams_dropped": self.beams_dropped}
+
+
 __all__ = ["ABOVE_MAXIMUM", "FLAG_SHIFT", "RANGE_MASK", "Lms2xxDriver", "Lms2xxScanner",
-           "LmsProtocolError", "MeasuredValues",
+           "LmsProtocolError", "MeasuredValues", "ScanCheck",
            "Telegram", "TelegramStream", "crc16", "decode_measured_values", "decode_telegram",
            "encode_measured_values", "encode_telegram", "measured_values_reply",
            "request_scan", "request_status", "request_type", "set_baud", "set_mode",
@@ -425,12 +477,14 @@ class Lms2xxScanner(LeafSystem):
     arrived), and their pitch — the tilt's measured pitch if ``pitch_measured`` is
     connected, else the sweep profile's. ``pitch`` is the sweep profile now: what the
     tilt servo is told, so the mount moves in step with the scans. ``age``: how old
-    the latest scan is [s].
+    the latest scan is [s]. Every frame passes :class:`ScanCheck` first (``check``: what
+    it refused and dropped).
     """
 
     def __init__(self, *, driver: Lms2xxDriver, params, period: float = 0.01):
         LeafSystem.__init__(self)
         self.driver, self.params = driver, params
+        self.check = ScanCheck(params)
         self._last_restart = -math.inf
         self.angles = beam_angles(params)
         self.offsets = beam_time_offsets(params)
@@ -443,6 +497,10 @@ class Lms2xxScanner(LeafSystem):
                                          self.abstract_state_ticket(self._scan),
                                          self.time_ticket()})
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
+
+    def counters(self) -> dict:
+        return {**self.check.counters(), "stream": vars(self.driver.stream.counters).copy(),
+                "restarts_seen": self.driver.power_on_seen}
 
     def _frame(self, context) -> int:
         return context.get_abstract_state(int(self._scan)).get_value().frame
@@ -479,10 +537,11 @@ class Lms2xxScanner(LeafSystem):
         scans = self.driver.poll()
         if not scans:
             return
-        values = scans[-1]
-        if len(values.words) != len(self.angles):
-            self.driver.stream.counters.bad_length += 1   # not the configured variant
-            return
+        for values in scans:                 # (each checked: the check keeps the last)
+            checked = self.check.check(values)
+        ranges, level, refused = checked
+        if refused is not None:
+            return                           # counted in self.check (see ScanCheck)
         frame = self._frame(context) + len(scans)
         beam_times = t + self.offsets
         measured = float(self._pitch_in.Eval(context)[0]) \
@@ -491,7 +550,6 @@ class Lms2xxScanner(LeafSystem):
             pitch = np.full(len(self.angles), measured)
         else:
             pitch = self._profile_pitch(beam_times, t)
-        ranges, level = values.ranges_m(), values.flags()
         scan = LaserScan(frame=frame, time=t, sweep_frame=self._in_sweep(t),
                          angles=self.angles, beam_times=beam_times, pitch=pitch,
                          words=values.words.copy(), ranges=ranges,

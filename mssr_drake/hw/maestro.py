@@ -171,6 +171,9 @@ class MaestroTilt(LeafSystem):
         self.DeclarePeriodicPublishEvent(period, 0.0, self._publish)
         self.DeclarePeriodicDiscreteUpdateEvent(period, period / 2, self._update)
 
+    def counters(self) -> dict:
+        return {"implausible": self.driver.bad_positions, "clamped": self.driver.clamped}
+
     def _publish(self, context):
         pitch = float(self._command.Eval(context)[0])
         if math.isfinite(pitch):

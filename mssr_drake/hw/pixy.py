@@ -19,6 +19,8 @@ from mssr_drake.hw.probe import DeviceProbe, ProbeSession
 SYNC = 0xAA55
 WIDTH_PX, HEIGHT_PX = 320, 200
 HORIZONTAL_FOV_DEG = 75.0
+#: The colour signatures a Pixy is taught (1–7).
+SIGNATURES = range(1, 8)
 
 
 class PixyError(MssrError, ValueError):
@@ -35,6 +37,12 @@ class Block:
 
     def fields(self):
         return (self.signature, self.x, self.y, self.width, self.height)
+
+    def plausible(self) -> bool:
+        """Inside the 320 × 200 image, of a size it can have, with a taught signature."""
+        return (self.signature in SIGNATURES and 0 <= self.x < WIDTH_PX
+                and 0 <= self.y < HEIGHT_PX and 1 <= self.width <= WIDTH_PX
+                and 1 <= self.height <= HEIGHT_PX)
 
 
 def encode_frame(blocks) -> bytes:
@@ -129,19 +137,27 @@ class PixyCamera(MeasurementDevice):
     Every ``period`` it latches the newest frame: ``bearings`` is a ``Measurement`` of
     each blob's bearing φ [rad] from its x (rows), with the landmark id its colour
     signature stands for (signature k is landmark k − 1, as the simulated camera's ids);
-    ``age`` is how old it is [s].
+    ``age`` is how old it is [s]. A block outside the image, of a size the image cannot
+    hold, or with a signature the camera cannot have (not 1–7) is left out and counted in
+    ``implausible``.
     """
 
     def __init__(self, *, driver: PixyDriver, period: float = 0.02,
                  width_px: int = WIDTH_PX, fov_deg: float = HORIZONTAL_FOV_DEG):
         MeasurementDevice.__init__(self, name="bearings", period=period)
         self.driver, self.width_px, self.fov_deg = driver, width_px, fov_deg
+        self.implausible = 0
+
+    def counters(self) -> dict:
+        return {"implausible": self.implausible,
+                "bad_checksums": self.driver.stream.bad_checksum}
 
     def read(self, context):
         frames = self.driver.poll()
         if not frames:
             return None
-        blocks = frames[-1]
+        blocks = [b for b in frames[-1] if b.plausible()]
+        self.implausible += len(frames[-1]) - len(blocks)
         values = np.array([[bearing_from_x(b.x, width_px=self.width_px, fov_deg=self.fov_deg)]
                            for b in blocks]).reshape(-1, 1)
         return values, np.array([b.signature - 1 for b in blocks], dtype=np.int64)

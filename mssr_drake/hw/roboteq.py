@@ -230,6 +230,10 @@ class RoboteqBase(LeafSystem):
         state[2:6] = (t, right, left, sampled)
         discrete_state.get_mutable_vector(self._state).SetFromVector(state)
 
+    def counters(self) -> dict:
+        return {"implausible": self.implausible, "refused": self.driver.refused,
+                "bad_lines": self.driver.replies.errors}
+
     def _drop(self) -> bool:
         """Counts one implausible answer; True while it is to be dropped (False: it has
         come ``rebase_after`` times in a row, and becomes the new reference)."""

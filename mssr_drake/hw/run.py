@@ -26,7 +26,7 @@ def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
     until the goal, no path, or ``simulation_duration``; every way out sends the base a
     zero command. Writes log.csv and summary.json into ``out``."""
     from mssr_drake.hw.record import SCENARIO, SCENARIO_DEVICE, Recorder
-    from mssr_drake.hw.station import stop
+    from mssr_drake.hw.station import device_counters, stop
 
     out = Path(out)
     recorder = None
@@ -73,7 +73,8 @@ def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
                "ended": STATUS_NAMES[code] if code in (REACHED, FAILED) else ended,
                "time_s": float(context.get_time()),
                "final_estimate": [float(v) for v in est[-1]] if len(est) else None,
-               "recording": str(record) if record is not None else None}
+               "recording": str(record) if record is not None else None,
+               "devices": device_counters(loop.station)}
     out.mkdir(parents=True, exist_ok=True)
     if len(t):
         write_csv(out / "log.csv", {"t": t, "x": est[:, 0], "y": est[:, 1], "theta": est[:, 2],

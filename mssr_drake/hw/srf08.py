@@ -18,6 +18,9 @@ from mssr_drake.hw.probe import DeviceProbe, ProbeSession
 I2C_AD1 = 0x55
 RANGE_CM = 0x51
 DEFAULT_ADDRESSES = (0xE0, 0xE2, 0xE4, 0xE6, 0xE8)
+#: The farthest range an SRF08 reports [m]: 1101 cm with its range register at 255 (the
+#: power-on value); anything beyond (0xFFFF, a busy ranger's 0xFF bytes) is not a range.
+MAX_RANGE_M = 11.01
 
 
 class Srf08Error(MssrError, ValueError):
@@ -148,11 +151,14 @@ class Srf08Ring(LeafSystem):
     Every ``ranging_period`` (65 ms: the SRF08's) the next ranger is fired and the
     previous one read: ``ranges`` [m] (NaN: no echo) and ``times`` (when each was
     read) in the order of ``addresses``, as :class:`~mssr_drake.systems.station.sonar.SonarRing`.
+    A range beyond :data:`MAX_RANGE_M` is no reading: that ranger keeps its last one, and
+    it is counted in ``implausible``.
     """
 
     def __init__(self, *, driver: Srf08RingDriver, ranging_period: float = 0.065):
         LeafSystem.__init__(self)
         self.driver = driver
+        self.implausible = 0
         n = len(driver.addresses)
         self._state = self.DeclareDiscreteState(np.full(2 * n, np.nan))
         ticket = {self.discrete_state_ticket(self._state)}
@@ -164,10 +170,16 @@ class Srf08Ring(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(ranging_period, ranging_period / 2,
                                                 self._update)
 
+    def counters(self) -> dict:
+        return {"implausible": self.implausible}
+
     def _update(self, context, discrete_state):
         n = len(self.driver.addresses)
         state = context.get_discrete_state(self._state).value().copy()
         for k, r in self.driver.poll():
+            if r > MAX_RANGE_M:
+                self.implausible += 1
+                continue
             state[k], state[n + k] = r, context.get_time()
         discrete_state.get_mutable_vector(self._state).SetFromVector(state)
 

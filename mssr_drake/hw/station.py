@@ -112,9 +112,19 @@ def MakeHardwareStation(scenario: Scenario, *, recorder=None, replay=None):
     return diagram
 
 
+#: The device systems of the hardware station, by name.
+DEVICES = ("scanner", "tilt", "base", "compass", "sonar", "camera")
+
+
+def device_counters(station) -> dict:
+    """Each device's counters: what its checks refused, dropped or counted (``implausible``:
+    decoded values that no such device gives, never passed on)."""
+    return {name: station.GetSubsystemByName(name).counters() for name in DEVICES}
+
+
 def stop(station) -> None:
     """Sends the base a zero command now (an exception, Ctrl-C, a stale sensor)."""
     station.GetSubsystemByName("base").stop()
 
 
-__all__ = ["MakeHardwareStation", "stop"]
+__all__ = ["DEVICES", "MakeHardwareStation", "device_counters", "stop"]

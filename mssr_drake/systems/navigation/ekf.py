@@ -51,7 +51,8 @@ class EkfState:
     time_valid: float = 0.0
     last_seq: dict = dc.field(default_factory=lambda: {s: -1 for s in SENSORS})
     counts: dict = dc.field(default_factory=lambda: {s: CorrectionCounts() for s in SENSORS})
-    # odometry samples refused as not finite (the pose then coasts, its covariance grows)
+    # odometry samples refused as not finite, or as faster than the wheels can turn (the
+    # pose then coasts, its covariance grows)
     odometry_invalid: int = 0
     # where each sensor's readings were last used (see min_motion_between_corrections)
     last_used_at: dict = dc.field(default_factory=dict)
@@ -99,6 +100,9 @@ class EkfState:
 
 #: How long the EKF remembers its past estimates [s].
 HISTORY_S = 0.5
+#: The fastest wheel speed the EKF believes, as a multiple of the robot's limit (a margin
+#: for the encoders' noise and the motors' overshoot).
+PLAUSIBLE_WHEEL_SPEED = 1.5
 
 
 class Ekf(LeafSystem):
@@ -130,7 +134,11 @@ class Ekf(LeafSystem):
 
     The update runs half an encoder period after the encoders, so that it
     integrates the wheel speeds just measured; ``time_valid`` in the state is
-    the time the estimate is of.
+    the time the estimate is of. A wheel speed that is not finite, or beyond
+    :data:`PLAUSIBLE_WHEEL_SPEED` times the robot's ``max_wheel_speed`` (an increment no
+    wheel makes in one period: a corrupted count), is refused and counted in
+    ``odometry_invalid``; the pose then coasts with its covariance grown as if the wheels
+    had turned at full speed.
     """
 
     def __init__(self, *, params: EkfParams, robot: RobotParams, period: float, x0,
@@ -213,7 +221,8 @@ class Ekf(LeafSystem):
         new.wheel_speeds = (0.0, 0.0)
         # Python floats: scalar arithmetic on numpy scalars is several times slower
         omega_R, omega_L = self._wheels.Eval(context).tolist()
-        if math.isfinite(omega_R) and math.isfinite(omega_L):
+        fastest = PLAUSIBLE_WHEEL_SPEED * self.robot.max_wheel_speed
+        if abs(omega_R) <= fastest and abs(omega_L) <= fastest:     # (False for NaN too)
             new.odometry = ekf_math.odometry_pose(
                 new.odometry, new.x, omega_R, omega_L, self.period,
                 self.robot.wheel_radius, self.robot.wheel_base)
@@ -223,7 +232,8 @@ class Ekf(LeafSystem):
                                             delta=self.params.delta, q_floor=self.params.q_floor,
                                             error_walk=self.error_walk)
         else:
-            # No odometry: the pose stays, but it may have moved at up to full speed.
+            # No odometry (or none to believe): the pose stays, but it may have moved at up
+            # to full speed.
             new.odometry_invalid += 1
             w = self.robot.max_wheel_speed
             new.x, new.P = ekf_math.predict(new.x, new.P, 0.0, 0.0, self.period,

@@ -22,6 +22,7 @@ ROS ``map_server`` format through :mod:`mssr_drake.maps`.
 
 import numpy as np
 
+from mssr_drake.lms import ABOVE_MAXIMUM, NO_ECHO, RANGE_MASK
 from mssr_drake.messages import LaserScan, OccupancyGrid
 from mssr_drake.scenario import MapParams
 from mssr_drake.world import RobotGeometry
@@ -89,9 +90,14 @@ def integrate_frame(grid: OccupancyGrid, scan: LaserScan, poses, geometry: Robot
     grid.add_counts(grid.hits, points[band, :2])
     valid = np.isfinite(scan.ranges)
     # Stop clearing a cell short of the return, so that the hit's cell is not
-    # cleared by its own beam; no echo clears the whole beam (if so set).
+    # cleared by its own beam; no echo (or an echo beyond the maximum) clears the whole
+    # beam (if so set) — a beam without a range for another reason (dazzle, or dropped by
+    # the host's check) clears nothing.
+    no_echo = ~valid
+    if len(scan.words) == len(scan.ranges):
+        no_echo &= np.isin(scan.words & RANGE_MASK, (NO_ECHO, ABOVE_MAXIMUM))
     end = np.where(valid, scan.ranges - grid.resolution,
-                   max_range if params.clear_on_no_echo else 0.0)
+                   np.where(no_echo, max_range if params.clear_on_no_echo else 0.0, 0.0))
     t_in, t_out = band_segments(origins, directions, end, params)
     clear_along(grid, origins, directions, t_in, t_out)
     return points, band

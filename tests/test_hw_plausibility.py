@@ -1,0 +1,227 @@
+"""Corrupted device data never reaches the estimate: every decoded value is checked before
+a device system passes it on, and what is refused is counted (issue 12, part 5).
+
+The LMS CRC-16's blind spot is checked against the CRC itself, not against our claim of it:
+every pair of flipped bits it misses is found by brute force over a whole B0 telegram."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mssr_drake.hw import lms2xx as lms
+from mssr_drake.lms import BLIND_CHANGES, blind_corruptions
+from mssr_drake.scenario import LaserScannerParams
+
+PARAMS = LaserScannerParams(field_of_view_deg=180.0)
+
+
+@pytest.fixture(scope="module")
+def real_frames():
+    from mssr_drake.systems.station.scanner_math import sample_frames
+    from mssr_drake.world import load_robot_geometry, load_world, resolve_world_path
+
+    geometry = load_robot_geometry()
+    rng = np.random.default_rng(0)
+    return {w: sample_frames(load_world(resolve_world_path(w)), PARAMS, geometry, 54, rng)
+            for w in ("lab", "arch_corridor", "table_room")}
+
+
+def _telegram(words):
+    return bytearray(lms.measured_values_reply(words))
+
+
+def _blind_pairs(size):
+    """Every pair of bit positions (byte·8 + bit) in a ``size``-byte frame whose flips the
+    CRC does not see: the CRC is linear, so a pair is blind when both bits' syndromes agree."""
+    syndromes = {}
+    for i in range(size * 8):
+        e = bytearray(size)
+        e[i // 8] ^= 1 << (i % 8)
+        syndromes.setdefault(lms.crc16(bytes(e)), []).append(i)
+    return [(a, b) for group in syndromes.values() for k, a in enumerate(group)
+            for b in group[k + 1:]]
+
+
+def test_the_crc_misses_exactly_the_pairs_blind_changes_describes():
+    """Brute force over a 181-value telegram (all 2960 × 2959 / 2 pairs by their syndromes):
+    the blind pairs are bit p of a byte and p + k of the byte k later, k = 1 … 7."""
+    pairs = _blind_pairs(len(_telegram(np.zeros(181, np.uint16))) - 2)
+    assert pairs and all((b - a) % 9 == 0 and 9 <= b - a <= 63 for a, b in pairs)
+    assert all((a % 8) + (b - a) // 9 == b % 8 for a, b in pairs)
+    # what they do to one range word (the data words begin at byte 7): one bit, or p and p + 9
+    changes = set()
+    for a, b in pairs:
+        wa, wb = (a // 8 - 7) // 2, (b // 8 - 7) // 2
+        if a // 8 < 7 or b // 8 >= 7 + 2 * 181:
+            continue
+        bit = lambda i: (i // 8 - 7) % 2 * 8 + i % 8          # noqa: E731  (bit in its word)
+        if wa == wb:
+            changes.add((1 << bit(a)) | (1 << bit(b)))
+        else:
+            changes.update({1 << bit(a), 1 << bit(b)})
+    distance = {c & 0x1FFF for c in changes} - {0}
+    assert distance <= set(BLIND_CHANGES.tolist())
+
+
+def test_real_scans_pass_the_check(real_frames):
+    """Frames the simulated LMS makes driving about three worlds: none refused, few beams
+    dropped (lone beams — the lab's table legs, floor hits near the 8 m limit — whose step
+    happens to be one bit's worth; benchmarks/bench_lms_crc.py measures 0.4% over 3000)."""
+    for world, frames in real_frames.items():
+        check = lms.ScanCheck(PARAMS)
+        for words in frames:
+            ranges, _, refused = check.check(lms.MeasuredValues(words=words, unit=lms.UNIT_MM))
+            assert refused is None
+        assert check.beams_dropped <= 0.03 * frames.size, world
+    # a smooth wall: not one beam
+    wall = np.round(2000 / np.cos(np.radians(np.arange(181) - 90) * 0.6)).astype(np.uint16)
+    assert not blind_corruptions(wall, isolation=0.025).any()
+
+
+@settings(max_examples=200, deadline=None)
+@given(beam=st.integers(3, 177), low_bit=st.integers(0, 3), distance=st.floats(0.5, 6.0),
+       slope=st.floats(-0.2, 0.2))
+def test_a_frame_the_crc_passes_with_a_blind_flip_fails_the_check(beam, low_bit, distance,
+                                                                  slope):
+    """Two bits 9 apart in one range word (bit p of its low byte, p + 1 of its high byte):
+    the CRC passes the telegram, the range is off by 2^(p+9) ± 2^p mm, and the check drops
+    exactly that beam."""
+    angles = np.radians(np.arange(181) - 90.0)
+    wall = np.round(1000 * distance / np.cos(angles * 0.5) * (1 + slope * angles)) \
+        .clip(200, 7000).astype(np.uint16)
+    frame = _telegram(wall)
+    first = 7 + 2 * beam                     # the beam's low byte in the telegram
+    frame[first] ^= 1 << low_bit
+    frame[first + 1] ^= 1 << (low_bit + 1)
+    telegram = lms.decode_telegram(bytes(frame), reply=True)       # the CRC passes
+    values = lms.decode_measured_values(telegram)
+    assert abs(int(values.words[beam]) - int(wall[beam])) >= 511
+    check = lms.ScanCheck(PARAMS)
+    ranges, _, refused = check.check(values)
+    assert refused is None
+    assert np.isnan(ranges[beam]) and check.beams_dropped == 1
+    np.testing.assert_array_equal(np.delete(ranges, beam), np.delete(wall, beam) / 1000.0)
+
+
+def test_a_code_made_a_range_is_dropped():
+    """No echo (0x1FFF) with one bit flipped reads 8.159 m among no-echo beams: dropped."""
+    words = np.full(181, 0x1FFF, np.uint16)
+    words[:60] = 3000
+    words[100] ^= 32
+    assert blind_corruptions(words, isolation=0.025).tolist() == [j == 100 for j in range(181)]
+
+
+@pytest.mark.parametrize("change, reason", [
+    (dict(words=np.full(180, 3000, np.uint16)), "count"),
+    (dict(unit=lms.UNIT_CM), "unit"),
+    (dict(info=181 | 1 << 13), "partial scan"),
+    (dict(status=0x13), "status"),
+    (dict(status=0x50), "status"),
+])
+def test_a_frame_whose_info_word_or_status_disagree_is_refused(change, reason):
+    fields = dict(words=np.full(181, 3000, np.uint16), unit=lms.UNIT_MM, status=0x10,
+                  info=181 | lms.UNIT_MM << 14)
+    fields.update(change)
+    check = lms.ScanCheck(PARAMS)
+    assert check.check(lms.MeasuredValues(**fields))[2] == reason
+    assert check.refused == {reason: 1}
+    assert check.check(lms.MeasuredValues(words=np.full(181, 3000, np.uint16),
+                                          unit=lms.UNIT_MM, status=0x10))[2] is None
+
+
+def test_sonar_ranges_beyond_the_srf08s_are_not_readings():
+    from mssr_drake.hw.srf08 import Srf08Ring
+
+    class Driver:
+        addresses = [0xE0, 0xE2]
+        answers = [[(0, 1.5), (1, 2.0)], [(0, 655.35)], [(1, float("nan"))]]
+
+        def step(self):
+            pass
+
+        def poll(self):
+            return self.answers.pop(0) if self.answers else []
+
+    ring = Srf08Ring(driver=Driver(), ranging_period=0.065)
+    context = ring.CreateDefaultContext()
+    from pydrake.systems.analysis import Simulator
+    simulator = Simulator(ring, context)
+    simulator.AdvanceTo(0.065 * 3 + 0.01)
+    ranges = ring.GetOutputPort("ranges").Eval(context)
+    assert ranges[0] == 1.5 and np.isnan(ranges[1])      # 655.35 m dropped; NaN: no echo
+    assert ring.counters() == {"implausible": 1}
+
+
+def test_pixy_blocks_outside_the_image_or_signatures_are_left_out():
+    from mssr_drake.hw.pixy import Block, PixyCamera
+
+    class Driver:
+        frames = [[[Block(1, 160, 100, 10, 10), Block(0, 160, 100, 10, 10),
+                    Block(9, 160, 100, 10, 10), Block(2, 400, 100, 10, 10),
+                    Block(3, 100, 250, 10, 10), Block(4, 100, 100, 0, 10),
+                    Block(5, 100, 100, 10, 300)]]]
+
+        class stream:
+            bad_checksum = 0
+
+        def poll(self):
+            return self.frames.pop(0) if self.frames else []
+
+    camera = PixyCamera(driver=Driver(), period=0.02)
+    context = camera.CreateDefaultContext()
+    from pydrake.systems.analysis import Simulator
+    Simulator(camera, context).AdvanceTo(0.05)
+    m = camera.GetOutputPort("bearings").Eval(context)
+    assert m.ids.tolist() == [0] and camera.implausible == 6
+
+
+@pytest.mark.parametrize("sentence, used", [
+    (b"$HCHDT,128.0,T", True), (b"$HCHDT,360.0,T", False), (b"$HCHDT,-0.5,T", False),
+    (b"$HCHDT,1280.0,T", False), (b"$PTNTHPR,10.0,N,95.0,N,0.0,N", False),
+    (b"$PTNTHPR,10.0,N,5.0,N,-181.0,N", False), (b"$PTNTHPR,10.0,N,5.0,N,-1.0,N", True),
+])
+def test_compass_readings_no_compass_gives_are_not_used(sentence, used):
+    from mssr_drake.hw.hmr3000 import CompassStream, checksum
+
+    line = sentence + b"*" + f"{checksum(sentence[1:]):02X}".encode() + b"\r\n"
+    reading = CompassStream().feed(line)[0]
+    assert reading.plausible() == used
+
+
+def test_the_ekf_refuses_a_wheel_speed_no_wheel_has():
+    """A 3451 rad/s wheel speed for one period (a corrupted count that got through): the
+    estimate moves less than 1 cm from the one without it; the sample is counted."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import TrajectorySource
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from mssr_drake.scenario import EkfParams, RobotParams
+    from mssr_drake.systems.navigation.ekf import Ekf
+
+    def run(spike):
+        period = 0.02
+        times = np.arange(0, 1.0 + period, period)
+        speeds = np.full((2, times.size), 5.0)
+        if spike:
+            speeds[0, 25] = 3451.0
+        builder = DiagramBuilder()
+        source = builder.AddSystem(TrajectorySource(PiecewisePolynomial.ZeroOrderHold(
+            times, speeds)))
+        ekf = builder.AddSystem(Ekf(params=EkfParams(), robot=RobotParams(), period=period,
+                                    x0=[0.0, 0.0, 0.0]))
+        builder.Connect(source.get_output_port(), ekf.GetInputPort("wheel_speed_measured"))
+        diagram = builder.Build()
+        simulator = Simulator(diagram)
+        simulator.AdvanceTo(0.99)
+        context = ekf.GetMyContextFromRoot(simulator.get_context())
+        return ekf.GetOutputPort("pose_estimate").Eval(context), \
+            ekf.GetOutputPort("state").Eval(context).odometry_invalid
+
+    clean, _ = run(False)
+    hit, refused = run(True)
+    assert refused == 1
+    assert math.hypot(*(hit[:2] - clean[:2])) < 0.01 and abs(hit[2] - clean[2]) < 0.01
