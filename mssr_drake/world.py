@@ -209,6 +209,8 @@ def collision_model(world_path, robot_path=ROBOT_SDF):
     from pydrake.systems.framework import DiagramBuilder
 
     key = (_file_key(world_path), _file_key(robot_path))
+    if key not in _COLLISION_MODELS and Path(robot_path) == Path(ROBOT_SDF):
+        load_world(world_path)             # the world's own parse makes it (one parse)
     model = _COLLISION_MODELS.get(key)
     if model is None:
         with quiet_drake():
@@ -225,6 +227,9 @@ def collision_model(world_path, robot_path=ROBOT_SDF):
 
 
 def _parse_world(path: Path) -> World:
+    """The world's SDF, parsed once: the robot's SDF is parsed beside it into the same plant,
+    and that plant is kept as the pair's :func:`collision_model` (a large world's parse is
+    most of a run's set-up: it is not repeated for the collision checks)."""
     from pydrake.geometry import Rgba, Role
     from pydrake.multibody.parsing import Parser
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
@@ -232,23 +237,35 @@ def _parse_world(path: Path) -> World:
 
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+    parser = Parser(plant)
     try:
         with drake_warnings() as warned:
-            Parser(plant).AddModels(str(path))
-            plant.Finalize()
+            parser.AddModels(str(path))
     except Exception as e:  # Drake's parser raises RuntimeError with the file and line
         first = " ".join(str(e).split()).replace("//", "/")
         raise WorldError(f"{path}: cannot parse: {first}") from None
     if warned.messages:
         raise WorldError(f"{path}: the SDF parser warns: {warned.messages[0][:200]} (fix the "
                          "file: nothing in a world is guessed)")
+    try:
+        with quiet_drake():
+            (robot,) = parser.AddModels(str(ROBOT_SDF))
+    except Exception as e:  # e.g. a world model with the robot's name
+        first = " ".join(str(e).split()).replace("//", "/")
+        raise WorldError(f"{path}: the robot cannot be placed in it: {first}") from None
+    plant.Finalize()
     diagram = builder.Build()
+    _keep(_COLLISION_MODELS, (_file_key(path), _file_key(ROBOT_SDF)),
+          (diagram, plant, scene_graph, robot))
     context = diagram.CreateDefaultContext()
     query = scene_graph.get_query_output_port().Eval(scene_graph.GetMyContextFromRoot(context))
     inspector = query.inspector()
 
+    def in_world(gid) -> bool:
+        return plant.GetBodyFromFrameId(inspector.GetFrameId(gid)).model_instance() != robot
+
     kinds, rotations, positions, halves, names, links, reflective = [], [], [], [], [], [], []
-    for gid in inspector.GetAllGeometryIds(Role.kProximity):
+    for gid in filter(in_world, inspector.GetAllGeometryIds(Role.kProximity)):
         name = inspector.GetName(gid)
         body = plant.GetBodyFromFrameId(inspector.GetFrameId(gid))
         link = f"{plant.GetModelInstanceName(body.model_instance())}::{body.name()}"
@@ -275,7 +292,7 @@ def _parse_world(path: Path) -> World:
     landmarks, zones = [], []
     from pydrake.geometry import Cylinder
 
-    for gid in inspector.GetAllGeometryIds(Role.kIllustration):
+    for gid in filter(in_world, inspector.GetAllGeometryIds(Role.kIllustration)):
         name = inspector.GetName(gid)
         short = name.split("::")[-1].lower()
         if short.startswith("magnetic_disturbance"):
