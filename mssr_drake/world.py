@@ -238,22 +238,21 @@ def _parse_world(path: Path) -> World:
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
     parser = Parser(plant)
+    failure = "cannot parse"
     try:
         with drake_warnings() as warned:
             parser.AddModels(str(path))
+            failure = "the robot cannot be placed in it"    # e.g. a model of its name
+            with quiet_drake():                              # (the robot's file is ours)
+                (robot,) = parser.AddModels(str(ROBOT_SDF))
+            failure = "cannot parse"
+            plant.Finalize()
     except Exception as e:  # Drake's parser raises RuntimeError with the file and line
         first = " ".join(str(e).split()).replace("//", "/")
-        raise WorldError(f"{path}: cannot parse: {first}") from None
+        raise WorldError(f"{path}: {failure}: {first}") from None
     if warned.messages:
         raise WorldError(f"{path}: the SDF parser warns: {warned.messages[0][:200]} (fix the "
                          "file: nothing in a world is guessed)")
-    try:
-        with quiet_drake():
-            (robot,) = parser.AddModels(str(ROBOT_SDF))
-    except Exception as e:  # e.g. a world model with the robot's name
-        first = " ".join(str(e).split()).replace("//", "/")
-        raise WorldError(f"{path}: the robot cannot be placed in it: {first}") from None
-    plant.Finalize()
     diagram = builder.Build()
     _keep(_COLLISION_MODELS, (_file_key(path), _file_key(ROBOT_SDF)),
           (diagram, plant, scene_graph, robot))

@@ -109,9 +109,25 @@ def _corrupt_count(device, kind, data):
     return data[:at + 2] + b"9" + data[at + 2:]
 
 
-def _corrupt_scan(device, kind, data, *, after=[20]):
-    """Two bits the CRC cannot see (bit 1 of a range word's low byte, bit 2 of its high
-    byte: 1026 mm) in the 20th whole B0 telegram, in the middle of a surface."""
+def _corrupt_scan():
+    """A change for :func:`_rewrite`: two bits the CRC cannot see (bit 1 of a range word's
+    low byte, bit 2 of its high byte: 1026 mm) in the 20th whole B0 telegram read, in the
+    middle of a surface."""
+    seen = 0
+
+    def change(device, kind, data):
+        nonlocal seen
+        frame = _whole_scan(device, kind, data)
+        if frame is None:
+            return None
+        seen += 1
+        return _blind_flip(data, *frame) if seen == 20 else None
+
+    return change
+
+
+def _whole_scan(device, kind, data):
+    """(start, end) of a whole B0 telegram in an LMS read record, or None."""
     from mssr_drake.hw import lms2xx as lms
     from mssr_drake.hw.record import DEVICE_NAMES, READ
 
@@ -123,9 +139,12 @@ def _corrupt_scan(device, kind, data, *, after=[20]):
     end = at + 4 + (data[at + 2] | data[at + 3] << 8) + 2
     if end > len(data) or data[at + 4] != lms.REPLY_MEASURED:
         return None
-    after[0] -= 1
-    if after[0] > 0:
-        return None
+    return at, end
+
+
+def _blind_flip(data, at, end):
+    from mssr_drake.hw import lms2xx as lms
+
     frame = bytearray(data[at:end])
     words = lms.decode_measured_values(lms.decode_telegram(bytes(frame), reply=True)).words
     d = words.astype(int) & 0x1FFF
@@ -138,7 +157,7 @@ def _corrupt_scan(device, kind, data, *, after=[20]):
     return data[:at] + bytes(frame) + data[end:]
 
 
-@pytest.mark.parametrize("corrupt, device", [(_corrupt_count, "base"),
+@pytest.mark.parametrize("corrupt, device", [(lambda: _corrupt_count, "base"),
                                              (_corrupt_scan, "scanner")])
 def test_one_corrupted_count_or_scan_moves_the_estimate_less_than_a_centimetre(
         recorded, tmp_path, corrupt, device):
@@ -151,7 +170,7 @@ def test_one_corrupted_count_or_scan_moves_the_estimate_less_than_a_centimetre(
 
     live, recording = recorded
     records = read_recording(recording)
-    _rewrite(records, tmp_path / "bad.rec", corrupt)
+    _rewrite(records, tmp_path / "bad.rec", corrupt())
     replayed = replay_recording(tmp_path / "bad.rec", tmp_path / "replay")
     est, clean = replayed["estimates"], live["estimates"]
     assert est.shape == clean.shape

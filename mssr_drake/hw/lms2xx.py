@@ -305,7 +305,7 @@ class ScanCheck:
     """
 
     def __init__(self, params, *, unit: int = UNIT_MM):
-        self.count = int(round(params.field_of_view_deg / params.angular_resolution_deg)) + 1
+        self.count = len(beam_angles(params))
         self.unit = unit
         # a lone beam's step must exceed the range noise several times over (5σ, ≥ 2.5 cm)
         self.isolation = max(0.025, 5 * params.range_noise_std)

@@ -97,7 +97,7 @@ def integrate_frame(grid: OccupancyGrid, scan: LaserScan, poses, geometry: Robot
     if len(scan.words) == len(scan.ranges):
         no_echo &= np.isin(scan.words & RANGE_MASK, (NO_ECHO, ABOVE_MAXIMUM))
     end = np.where(valid, scan.ranges - grid.resolution,
-                   np.where(no_echo, max_range if params.clear_on_no_echo else 0.0, 0.0))
+                   np.where(no_echo & params.clear_on_no_echo, max_range, 0.0))
     t_in, t_out = band_segments(origins, directions, end, params)
     clear_along(grid, origins, directions, t_in, t_out)
     return points, band
