@@ -27,7 +27,8 @@ hardware never imports the navigation (``tests/test_layers.py`` holds the packag
 this table)::
 
     0  foundation     errors, numeric, copying, results, resources, progress
-    1  models         scenario, messages, kinematics, lms, raycast, world, maps, plotting, viz
+    1  models         scenario, messages, kinematics, lms, raycast, world, maps, map_world,
+                      plotting, viz
     2  systems        systems, systems.*
     3  hardware       hw, hw.*
     4  diagram        diagram, live_view
@@ -88,7 +89,8 @@ _API = {
     "ConnectToStation": "diagram", "AddClosedLoop": "diagram", "ClosedLoop": "diagram",
     "build_closed_loop": "diagram", "make_simulator": "diagram", "advance": "diagram",
     # worlds
-    "load_world": "world", "resolve_world_path": "world",
+    "load_world": "world", "resolve_world_path": "world", "world_from_map": "map_world",
+    "read_ros_map": "maps",
     # the paper's experiments and the commands' runners
     "run_fig5": "experiments.mapping", "run_map": "experiments.mapping",
     "run_fig11": "experiments.localization", "run_localization": "experiments.localization",

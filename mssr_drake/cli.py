@@ -451,6 +451,33 @@ def _cmd_map(args) -> int:
     return 0
 
 
+def _metres(text: str) -> float:
+    """A length [m] above 0 (and at most 100)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected metres, got {text!r}") from None
+    if not (0 < value <= 100 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be above 0 and at most 100 m, not {text}")
+    return value
+
+
+def _cmd_world_from_map(args) -> int:
+    from mssr_drake.map_world import world_from_map
+
+    _prepare_out(args.out, args.overwrite)
+    s = world_from_map(args.map, args.out, wall_height=args.wall_height, unknown=args.unknown)
+    cells = s["cells"]
+    _report(args, s, [
+        f"world from {Path(s['map']).name}: {s['boxes']} boxes {s['wall_height_m']:g} m tall "
+        f"over {cells['walls']} cells ({cells['rows']} x {cells['cols']} of "
+        f"{s['resolution_m']:g} m; unknown cells {s['unknown_cells_are']})",
+        f"  x {s['bounds']['x'][0]:.2f} … {s['bounds']['x'][1]:.2f} m, "
+        f"y {s['bounds']['y'][0]:.2f} … {s['bounds']['y'][1]:.2f} m; "
+        f"use it as --world {Path(s['world'])}"])
+    return 0
+
+
 def _dask_security(address: str, *, security_file: Path | None, insecure: bool):
     """The trust policy for ``--dask``, decided before anything connects.
 
@@ -785,6 +812,22 @@ def make_parser() -> argparse.ArgumentParser:
     _add_meshcat(mapping)
     _add_scenario_options(mapping)
     mapping.set_defaults(run=_cmd_map)
+
+    world = commands.add_parser("world", help="worlds to simulate in")
+    world_commands = world.add_subparsers(dest="world_command", required=True,
+                                          metavar="COMMAND")
+    from_map = world_commands.add_parser(
+        "from-map", help="a ROS map_server map (its YAML and image) made into an SDF world: "
+                         "its occupied cells as boxes on a floor")
+    from_map.add_argument("map", type=Path, metavar="MAP.yaml",
+                          help="the map's YAML (trinary, scale or raw; its image beside it "
+                               "or where it says)")
+    from_map.add_argument("--wall-height", type=_metres, default=2.0, metavar="H",
+                          help="the boxes' height [m] (default: 2.0)")
+    from_map.add_argument("--unknown", choices=("free", "occupied"), default="free",
+                          help="what unknown cells are (default: free)")
+    _add_out(from_map)
+    from_map.set_defaults(run=_cmd_world_from_map)
 
     navigate = commands.add_parser(
         "navigate", help="scan, map, plan and drive to a goal with the EKF in the loop")

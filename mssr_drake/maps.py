@@ -1,10 +1,27 @@
-"""Navigation maps on disk: ROS ``map_server``'s format (a PGM image and its YAML).
+"""Navigation maps on disk: ROS ``map_server``'s format (an image and its YAML).
 
 :func:`save_map` writes an :class:`~mssr_drake.messages.OccupancyGrid` in the trinary
-mode (occupied 0, free 254, unknown 205); :func:`load_map` reads one back. A file
-that cannot be read ends in a :class:`MapError` naming it and what is wrong.
+mode (occupied 0, free 254, unknown 205); :func:`read_ros_map` reads any map_server map
+as map_server does (ROS 1's map_server and Nav2's ``map_io`` agree), and :func:`load_map`
+makes one a grid again. A file that cannot be read ends in a :class:`MapError` naming it
+and what is wrong.
+
+The reading: the image's shade is the mean of its colour channels (and of its alpha in
+the trinary mode), ``occ = 1 − shade`` (``shade`` with ``negate``), and
+
+- trinary (the default): ``occ > occupied_thresh`` occupied, ``occ < free_thresh`` free,
+  anything else unknown;
+- scale: a pixel that is not opaque is unknown; otherwise as trinary, the values between
+  the thresholds being costs, not obstacles (free here);
+- raw: the pixel's value itself is the occupancy in percent, 0 … 100; above is unknown.
+  Above ``occupied_thresh`` × 100 is occupied here, the rest free (costs).
+
+The image's top row is the map's far edge; ``origin`` is the pose (x, y, yaw) of the
+lower-left pixel's outer corner, the map turned by yaw about it.
 """
 
+import dataclasses as dc
+import math
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +32,11 @@ from mssr_drake.results import write_bytes_atomic
 
 # ROS map_server's trinary values in the PGM.
 PGM_OCCUPIED, PGM_FREE, PGM_UNKNOWN = 0, 254, 205
+# A map's cells as read (map_server's 100, 0 and -1).
+OCCUPIED, FREE, UNKNOWN = 1, 0, -1
+MODES = ("trinary", "scale", "raw")
+#: The largest map read (cells): a 1 km square at 5 cm.
+MAX_CELLS = 4 * 10**8
 
 
 class MapError(MssrError, ValueError):
@@ -28,71 +50,191 @@ def save_map(grid: OccupancyGrid, stem: str | Path) -> tuple[Path, Path]:
     image = np.full(tri.shape, PGM_UNKNOWN, np.uint8)
     image[tri == 0] = PGM_FREE
     image[tri == 1] = PGM_OCCUPIED
-    image = image[::-1]  # PGM rows run top-down; the grid's row 0 is at the bottom
+    # PGM rows run top-down; the grid's row 0 is at the bottom
+    return save_image_map(image[::-1], stem, grid.resolution, (*grid.origin[:2], 0.0))
+
+
+def save_image_map(image, stem: str | Path, resolution: float, origin,
+                   comment: str = "mssr-drake navigation map") -> tuple[Path, Path]:
+    """Writes an 8-bit grey ``image`` (rows top-down, as a map_server image) as
+    ``stem.pgm`` and its trinary ``stem.yaml`` (``origin``: x, y, yaw)."""
+    stem = Path(stem)
+    image = np.asarray(image, np.uint8)
     ny, nx = image.shape
-    pgm = f"P5\n# mssr-drake navigation map\n{nx} {ny}\n255\n".encode() + image.tobytes()
+    pgm = f"P5\n# {comment}\n{nx} {ny}\n255\n".encode() + image.tobytes()
     pgm_path = write_bytes_atomic(stem.with_suffix(".pgm"), pgm)
-    yaml_text = (f"image: {pgm_path.name}\nmode: trinary\nresolution: {grid.resolution:.6g}\n"
-                 f"origin: [{grid.origin[0]:.6g}, {grid.origin[1]:.6g}, 0.0]\n"
+    yaml_text = (f"image: {pgm_path.name}\nmode: trinary\nresolution: {resolution:.6g}\n"
+                 f"origin: [{', '.join(repr(float(f'{v:.6g}')) for v in origin)}]\n"
                  "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n")
     yaml_path = write_bytes_atomic(stem.with_suffix(".yaml"), yaml_text.encode())
     return pgm_path, yaml_path
 
 
 def load_map(yaml_path: str | Path) -> OccupancyGrid:
-    """Reads a map_server YAML + PGM back (trinary: occupied cells get hit_threshold hits)."""
-    import yaml
-
-    yaml_path = Path(yaml_path)
-    try:
-        meta = yaml.safe_load(yaml_path.read_text())
-        image_path = yaml_path.parent / meta["image"]
-        resolution = float(meta["resolution"])
-        origin = np.asarray(meta["origin"][:2], float)
-        negate = int(meta.get("negate", 0))
-        occupied_thresh = float(meta.get("occupied_thresh", 0.65))
-        free_thresh = float(meta.get("free_thresh", 0.196))
-    except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError) as e:
-        raise MapError(f"{yaml_path}: not a map_server YAML: {e}") from None
-    image = _read_pgm(image_path)[::-1].astype(float)
-    p = image / 255.0 if negate else (255.0 - image) / 255.0
-    grid = OccupancyGrid.empty(origin, resolution, image.shape[1] * resolution,
-                               image.shape[0] * resolution)
-    grid.hits[p > occupied_thresh] = grid.hit_threshold
-    grid.free[:, p < free_thresh] = True
+    """Reads a map_server map (:func:`read_ros_map`) as a navigation grid: occupied cells get
+    ``hit_threshold`` hits, free cells are free in every layer, unknown cells neither. The
+    grid's axes are the world's: a map turned by a yaw is refused."""
+    ros_map = read_ros_map(yaml_path)
+    if ros_map.origin[2] != 0.0:
+        raise MapError(f"{ros_map.path}: its origin is turned by {ros_map.origin[2]:g} rad; a "
+                       "navigation grid's rows run along the world's x (mssr world from-map "
+                       "takes turned maps)")
+    rows, cols = ros_map.cells.shape
+    grid = OccupancyGrid.empty(ros_map.origin[:2], ros_map.resolution,
+                               cols * ros_map.resolution, rows * ros_map.resolution)
+    grid.hits[ros_map.cells == OCCUPIED] = grid.hit_threshold
+    grid.free[:, ros_map.cells == FREE] = True
     return grid
 
 
-def _read_pgm(path: Path) -> np.ndarray:
+
+
+@dc.dataclass(frozen=True)
+class RosMap:
+    """A map_server map as read: ``cells`` (rows, cols) of OCCUPIED / FREE / UNKNOWN, row 0
+    at the bottom (the image's last row), and its YAML's values."""
+
+    path: Path
+    image: Path
+    cells: np.ndarray
+    resolution: float
+    origin: tuple[float, float, float]       # x [m], y [m], yaw [rad]
+    mode: str = "trinary"
+    negate: bool = False
+    occupied_thresh: float = 0.65
+    free_thresh: float = 0.196
+
+    @property
+    def size_m(self) -> tuple[float, float]:
+        rows, cols = self.cells.shape
+        return cols * self.resolution, rows * self.resolution
+
+    def to_world(self, points):
+        """Map-frame points (..., 2) [m] (from the lower-left corner, along its rows and
+        columns) -> world x, y [m]."""
+        x0, y0, yaw = self.origin
+        c, s = math.cos(yaw), math.sin(yaw)
+        p = np.asarray(points, float)
+        return np.stack([x0 + c * p[..., 0] - s * p[..., 1],
+                         y0 + s * p[..., 0] + c * p[..., 1]], axis=-1)
+
+    def world_corners(self) -> np.ndarray:
+        """The map's four corners in the world (4, 2)."""
+        w, h = self.size_m
+        return self.to_world(np.array([[0, 0], [w, 0], [w, h], [0, h]], float))
+
+
+def _number(meta: dict, key: str, where: str, default=None) -> float:
+    if key not in meta:
+        if default is None:
+            raise MapError(f"{where}: not a map_server YAML: no '{key}' (it has image, "
+                           "resolution, origin, occupied_thresh, free_thresh, negate)")
+        return default
+    value = meta[key]
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not math.isfinite(value):
+        raise MapError(f"{where}: {key} must be a finite number, not {value!r}")
+    return float(value)
+
+
+def read_ros_map(yaml_path: str | Path) -> RosMap:
+    """Reads a map_server map; raises :class:`MapError` naming the file and what is
+    wrong (a missing image, a YAML without the keys, an image that does not decode)."""
+    import yaml
+
+    yaml_path = Path(yaml_path)
+    where = str(yaml_path)
     try:
-        data = Path(path).read_bytes()
+        meta = yaml.safe_load(yaml_path.read_text())
     except OSError as e:
-        raise MapError(f"{path}: cannot read: {e.strerror}") from None
+        raise MapError(f"{where}: cannot read: {e.strerror}") from None
+    except (UnicodeDecodeError, yaml.YAMLError) as e:
+        first = " ".join(str(e).split())[:100]
+        raise MapError(f"{where}: not a map_server YAML: {first}") from None
+    if not isinstance(meta, dict):
+        raise MapError(f"{where}: not a map_server YAML (a mapping of image, resolution, "
+                           "origin, …)")
+    image = meta.get("image")
+    if not isinstance(image, str) or not image:
+        raise MapError(f"{where}: not a map_server YAML: no 'image' (the map's image file)")
+    resolution = _number(meta, "resolution", where)
+    if not resolution > 0:
+        raise MapError(f"{where}: resolution must be > 0 m per cell, not {resolution:g}")
+    if "origin" not in meta:
+        raise MapError(f"{where}: not a map_server YAML: no 'origin' (the lower-left "
+                       "corner's x, y, yaw)")
+    origin = meta.get("origin")
+    if not isinstance(origin, list) or len(origin) != 3:
+        raise MapError(f"{where}: origin must be [x, y, yaw], not {origin!r}")
+    origin = tuple(_number({"origin": v}, "origin", where) for v in origin)
+    occupied = _number(meta, "occupied_thresh", where, 0.65)
+    free = _number(meta, "free_thresh", where, 0.196)
+    if not 0.0 <= free < occupied <= 1.0:
+        raise MapError(f"{where}: the thresholds must be 0 <= free_thresh < occupied_thresh "
+                           f"<= 1, not {free:g} and {occupied:g}")
+    negate = meta.get("negate", 0)
+    if negate not in (0, 1, True, False):
+        raise MapError(f"{where}: negate must be 0 or 1, not {negate!r}")
+    mode = meta.get("mode", "trinary")
+    if mode not in MODES:
+        raise MapError(f"{where}: mode must be one of {', '.join(MODES)}, not {mode!r}")
+    image_path = Path(image) if Path(image).is_absolute() else yaml_path.parent / image
+    shade, alpha = _read_image(image_path)
+    cells = classify(shade, alpha, mode=mode, negate=bool(negate), occupied_thresh=occupied,
+                     free_thresh=free)
+    return RosMap(path=yaml_path, image=image_path, cells=cells[::-1].copy(),
+                  resolution=resolution, origin=origin, mode=mode, negate=bool(negate),
+                  occupied_thresh=occupied, free_thresh=free)
+
+
+def _read_image(path: Path):
+    """(shade, alpha) of an image (rows top-down), each (rows, cols) in [0, 1]; alpha is
+    None for an image without one. PGM, PNG, BMP, … as Pillow reads them (map_server
+    reads through SDL_image / ImageMagick); 16-bit greys scaled from 65535."""
+    from PIL import Image, UnidentifiedImageError
+
     try:
-        return _parse_pgm(data)
-    except (ValueError, IndexError) as e:
-        raise MapError(f"{path}: not a readable PGM: {e}") from None
+        with Image.open(path) as img:
+            if img.width * img.height > MAX_CELLS:
+                raise MapError(f"{path}: {img.width} x {img.height} pixels is more than "
+                                   f"{MAX_CELLS:.0e} cells")
+            img.load()
+            if img.mode.startswith("I"):          # 16-bit (or 32-bit) grey
+                shade = np.clip(np.asarray(img, float) / 65535.0, 0.0, 1.0)
+                return shade, None
+            if img.mode == "F":
+                raise MapError(f"{path}: a floating-point image is not a map")
+            has_alpha = img.mode in ("LA", "RGBA", "PA", "La", "RGBa") \
+                or "transparency" in img.info
+            pixels = np.asarray(img.convert("RGBA" if has_alpha else "RGB"), float) / 255.0
+    except FileNotFoundError:
+        raise MapError(f"{path}: cannot read the map's image: no such file") from None
+    except OSError as e:                               # (UnidentifiedImageError among them)
+        kind = "not an image Pillow reads" if isinstance(e, UnidentifiedImageError) \
+            else "cannot read"
+        raise MapError(f"{path}: {kind}: {' '.join(str(e).split())[:120]}") from None
+    if pixels.shape[0] == 0 or pixels.shape[1] == 0:
+        raise MapError(f"{path}: an image of no pixels")
+    return pixels[..., :3].mean(axis=-1), (pixels[..., 3] if has_alpha else None)
 
 
-def _parse_pgm(data: bytes) -> np.ndarray:
-    tokens, pos = [], 0
-    while len(tokens) < 4:
-        if pos >= len(data):
-            raise ValueError("truncated header")
-        while pos < len(data) and data[pos:pos + 1].isspace():
-            pos += 1
-        if data[pos:pos + 1] == b"#":
-            pos = data.index(b"\n", pos) + 1
-            continue
-        end = pos
-        while end < len(data) and not data[end:end + 1].isspace():
-            end += 1
-        tokens.append(data[pos:end])
-        pos = end
-    if tokens[0] != b"P5" or int(tokens[3]) != 255:
-        raise ValueError("not an 8-bit binary PGM (P5)")
-    nx, ny = int(tokens[1]), int(tokens[2])
-    pixels = np.frombuffer(data[pos + 1:pos + 1 + nx * ny], np.uint8)
-    if pixels.size != nx * ny:
-        raise ValueError(f"truncated ({pixels.size} of {nx * ny} pixels)")
-    return pixels.reshape(ny, nx)
+def classify(shade, alpha=None, *, mode="trinary", negate=False, occupied_thresh=0.65,
+             free_thresh=0.196) -> np.ndarray:
+    """map_server's reading of pixels (see the module docstring): OCCUPIED / FREE / UNKNOWN."""
+    shade = np.asarray(shade, float)
+    if mode == "raw":
+        percent = np.round(shade * 255.0)
+        known = percent <= 100
+        return np.where(known, np.where(percent > 100 * occupied_thresh, OCCUPIED, FREE),
+                        UNKNOWN).astype(np.int8)
+    if mode == "trinary" and alpha is not None:       # alpha averaged in, as map_server does
+        shade = (3.0 * shade + alpha) / 4.0
+    occ = shade if negate else 1.0 - shade
+    cells = np.full(shade.shape, UNKNOWN if mode == "trinary" else FREE, np.int8)
+    cells[occ > occupied_thresh] = OCCUPIED
+    cells[occ < free_thresh] = FREE
+    if mode == "scale" and alpha is not None:
+        cells[alpha < 1.0] = UNKNOWN
+    return cells
+
+

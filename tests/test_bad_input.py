@@ -134,6 +134,14 @@ CORPUS = [
     (["hw", "replay", "{data}/missing.rec", "--out", "{out}"], 2),
     (["hw", "replay", "/dev/zero", "--out", "{out}"], 2),
     (["hw", "replay", "{data}", "--out", "{out}"], 2),
+    # --- mssr world from-map: maps that cannot be a world
+    *[(["world", "from-map", f"{{data}}/map_{name}.yaml", "--out", "{out}"], 2)
+      for name in ("noimage", "nokeys", "badimage", "empty", "thresholds", "mode", "resolution",
+                   "origin", "notyaml", "missing")],
+    (["world", "from-map", "{data}/map_empty.yaml", "--out", "{out}", "--unknown", "walls"], 2),
+    (["world", "from-map", "{data}/map_empty.yaml", "--out", "{out}", "--wall-height", "0"], 2),
+    (["world", "from-map", "{data}/map_empty.yaml", "--out", "{out}", "--wall-height", "nan"], 2),
+    (["world", "from-map", "{data}", "--out", "{out}"], 2),
     (["hw", "emulate", "compass", "--seconds", "-1"], 2),
     (["hw", "emulate", "compass", "--seconds", "nan"], 2),
 ]

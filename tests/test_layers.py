@@ -27,7 +27,7 @@ PACKAGE = Path(mssr_drake.__file__).resolve().parent
 LAYERS = [
     ("foundation", ["errors", "numeric", "copying", "results", "resources", "progress"]),
     ("models", ["scenario", "messages", "kinematics", "lms", "raycast", "world", "maps",
-                "plotting", "viz"]),
+                "map_world", "plotting", "viz"]),
     ("systems", ["systems", "systems.*"]),
     ("hardware", ["hw", "hw.*"]),          # (hw.run and hw.commands: below, applications)
     ("diagram", ["diagram", "live_view"]),
@@ -179,7 +179,8 @@ def test_the_package_docstring_draws_the_same_layers():
     package docstring (``k  name  patterns``) names the patterns of LAYERS."""
     doc = mssr_drake.__doc__
     for index, (layer, patterns) in enumerate(LAYERS):
-        match = re.search(rf"^\s*{index}\s+{re.escape(layer)}\s+(.*)$", doc, re.M)
+        # the layer's line, and the lines that carry on its list (a trailing comma)
+        match = re.search(rf"^\s*{index}\s+{re.escape(layer)}\s+((?:.*,\n)*.*)$", doc, re.M)
         assert match, f"the package docstring has no line for layer {index} ({layer})"
         listed = {p.strip() for p in re.split(r",\s*", match.group(1).split("(")[0]) if p.strip()}
         expected = {p for p in patterns if p} | {m for m, l in LAYER_OVERRIDES.items()

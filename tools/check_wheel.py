@@ -6,9 +6,9 @@ For each CPython from 3.11 up that the machine has (the ``python3.N`` on PATH th
 and pyenv's versions), or each ``--python`` given: a fresh virtual environment, the
 wheel installed into it non-editable with its pinned dependencies, and then, from an
 empty temporary folder far from the checkout, ``mssr --version``, ``mssr experiment
-fig12 --out D`` and ``mssr navigate --out D``, each of which must exit 0 and leave its
-``summary.json``. The package must import from the environment's site-packages, never
-from the checkout. Exit status 1 when any Python fails, 2 when there is no Python to
+fig12 --out D``, ``mssr navigate --out D`` and ``mssr world from-map`` of a map it writes,
+each of which must exit 0 and leave its ``summary.json``. The package must import from
+the environment's site-packages, never from the checkout. Exit status 1 when any Python fails, 2 when there is no Python to
 check; one line per Python and step on stdout.
 """
 
@@ -121,7 +121,14 @@ def check(python: str, wheel: Path, work: Path, say) -> None:
         raise CheckFailed(f"mssr --version: printed {' '.join(version)!r}, "
                           f"the wheel is {wheel_version(wheel)}")
     say(f"    mssr --version: {' '.join(version)}")
-    for name, argv in (("fig12", ["experiment", "fig12"]), ("navigate", ["navigate"])):
+    # a map_server map for `mssr world from-map`, made by the installed package
+    _run("a floor plan's map", [str(bin_dir / "python"), "-c",
+                                "from mssr_drake.map_world import sample_floor_plan as plan; "
+                                "from mssr_drake.maps import save_image_map as save; "
+                                "save(plan(8.0, 6.0, 0.1), 'plan', 0.1, (0.0, 0.0, 0.0))"],
+         folder, log, 300, say)
+    for name, argv in (("fig12", ["experiment", "fig12"]), ("navigate", ["navigate"]),
+                       ("world", ["world", "from-map", "plan.yaml"])):
         out = folder / name
         _run(f"mssr {' '.join(argv)}", [str(bin_dir / "mssr"), *argv, "--out", name,
                                         "--quiet"], folder, log, 600, say)

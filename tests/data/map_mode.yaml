@@ -1,0 +1,4 @@
+image: map_empty.pgm
+resolution: 0.05
+origin: [0, 0, 0]
+mode: ternary

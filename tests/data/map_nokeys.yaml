@@ -1,0 +1,2 @@
+image: map_junk.pgm
+resolution: 0.05
