@@ -12,7 +12,9 @@ spheres read from the SceneGraph) and the same rays:
     pip install -r benchmarks/requirements.txt     # open3d-cpu, for this script only
     python benchmarks/bench_raycast.py [--repeats 5]
 
-Goals (issue 3): at least 2 M rays/s, and a full sweep plus projection in under 0.5 s.
+Goals (issue 3): at least 2 M rays/s, and a full sweep plus projection in under 0.5 s; (issue
+14) in a building of thousands of boxes made by ``mssr world from-map``, at least 1.0x Open3D
+on one thread.
 """
 
 import argparse
@@ -152,6 +154,78 @@ def main():
             print(f"{'':23s}  (Open3D scene build {build * 1000:.0f} ms, not counted; Open3D "
                   "uses every core, ours one)")
     print("goals: >= 2 M rays/s; a full sweep plus projection < 0.5 s")
+    if has_open3d:
+        building(args, geometry)
+
+
+#: Where the robot sweeps in the building (x, y, θ): in a room, in the corridor.
+BUILDING_POSES = {"room": (-8.0, 3.0, 0.4), "corridor": (0.0, -20.0, 1.5708)}
+
+
+def building(args, geometry):
+    """Issue 14: a 30 m × 50 m floor plan (rooms, doors, a corridor, desks, columns and a
+    SLAM map's speckle: thousands of boxes) made a world by ``mssr world from-map``, one
+    sweep (180°/1° × 81) from each pose; ours (the grid walk, one thread) against Open3D
+    on one thread (``nthreads=1``) on the same rays, interleaved rounds, the ratio the
+    median of the rounds' (and Open3D on every core beside it)."""
+    import tempfile
+    from pathlib import Path
+
+    from mssr_drake.map_world import sample_floor_plan, world_from_map
+    from mssr_drake.maps import save_image_map
+    from mssr_drake.raycast import cast_rays
+
+    o3d, _ = import_peer("open3d", "open3d-cpu")
+    with tempfile.TemporaryDirectory() as tmp:
+        save_image_map(sample_floor_plan(30.0, 50.0, 0.05, speckle=2500), Path(tmp) / "plan",
+                       0.05, (-15.5, -25.5, 0.0))
+        made = world_from_map(Path(tmp) / "plan.yaml", Path(tmp) / "world")
+        start = time.perf_counter()
+        world = load_world(Path(tmp) / "world" / "world.sdf")
+        load = time.perf_counter() - start
+    start = time.perf_counter()
+    world.primitives.grid()
+    index = time.perf_counter() - start
+    scene = open3d_scene(world)
+    print(f"\nbuilding: {made['boxes']} boxes from a 30 m x 50 m map at 5 cm (from-map "
+          f"{made['seconds']:.1f} s, load {load:.1f} s, grid {index * 1000:.0f} ms); "
+          f"{args.repeats * 2 + 1} interleaved rounds")
+    print(f"{'pose':>9s} {'rays':>6s} | {'ours':>7s} {'O3D 1 thread':>12s} {'ours/O3D':>8s} | "
+          f"{'O3D all cores':>13s} | {'agree<1cm':>9s} | {'scanner path':>12s}")
+    params = LaserScannerParams(field_of_view_deg=180.0, angular_resolution_deg=1.0,
+                                sweep_frames=81, sweep_duration=20.0, baud_rate=500000)
+    angles, _, pitch = sweep(params)
+    F, A = pitch.shape
+    for name, pose in BUILDING_POSES.items():
+        poses = np.broadcast_to(np.array(pose), (F, A, 3))
+        t_path, _, (ranges, _, origins, directions) = best(
+            lambda: cast_frames(world, poses, pitch, angles, geometry, 8.0), args.repeats)
+        O = np.stack([c.ravel() for c in origins], 1)
+        D = np.stack([c.ravel() for c in directions], 1)
+        rays = o3d.core.Tensor(np.concatenate([O, D], axis=1).astype(np.float32))
+        ratios, ours_t, o3d_t = [], [], []
+        for _ in range(args.repeats * 2 + 1):
+            a = time.perf_counter()
+            cast_rays(world.primitives, O, D, max_range=16.0)
+            b = time.perf_counter()
+            result = scene.cast_rays(rays, nthreads=1)
+            c = time.perf_counter()
+            ours_t.append(b - a)
+            o3d_t.append(c - b)
+            ratios.append((c - b) / (b - a))
+        t_all, _, _ = best(lambda: scene.cast_rays(rays), args.repeats)
+        t_hit = result["t_hit"].numpy().astype(float)
+        ours = np.where(ranges.ravel() <= 16.0, ranges.ravel(), np.inf)
+        t_hit = np.where(t_hit <= 16.0, t_hit, np.inf)
+        both = np.isfinite(ours) & np.isfinite(t_hit)
+        agree = np.mean((np.isfinite(ours) == np.isfinite(t_hit))
+                        & (~both | (np.abs(ours - t_hit) < 0.01)))
+        n = O.shape[0]
+        print(f"{name:>9s} {n:6d} | {n / min(ours_t) / 1e6:7.2f} {n / min(o3d_t) / 1e6:12.2f} "
+              f"{np.median(ratios):7.2f}x | {n / t_all / 1e6:13.2f} | {100 * agree:8.2f}% | "
+              f"{n / t_path / 1e6:9.2f} M/s")
+    print("           (M rays/s, best of the rounds; ours/O3D: the median of the rounds' "
+          "ratios; goal >= 1.0x on one thread)")
 
 
 if __name__ == "__main__":

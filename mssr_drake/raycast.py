@@ -3,7 +3,9 @@
 The primitives come from the SceneGraph (:mod:`mssr_drake.world` reads the
 inspector's shapes and poses); nothing here knows about SDF. Two entry points:
 
-- :func:`cast_rays`: any rays, every ray against every primitive (chunked).
+- :func:`cast_rays`: any rays, every ray against every primitive (chunked); in a world
+  of :data:`GRID_MIN` primitives or more (a building), every ray walks a uniform grid
+  over them instead (:mod:`mssr_drake.raycast_grid`), testing only what it passes.
 - :func:`cast_fans`: rays in planar fans from one origin each — a laser
   scanner's frames. A broad phase culls, per (frame, primitive), the beams
   that cannot reach the primitive: a convex primitive meets the fan's plane
@@ -25,6 +27,9 @@ KIND_NAMES = {BOX: "Box", CYLINDER: "Cylinder", SPHERE: "Sphere", HALFSPACE: "Ha
 
 # Hits closer than this to the ray's origin are ignored (a ray leaving a surface).
 _T_MIN = 1e-9
+#: From this many primitives on, rays walk a grid over them (below, casting every pair
+#: densely is as fast, and needs no compiled code).
+GRID_MIN = 256
 
 # The unit cube's corners, scaled by a primitive's half extents.
 _CUBE = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
@@ -67,8 +72,19 @@ class Primitives:
                                      self.p_WG[index][:, None, :],
                                      np.ascontiguousarray(self.half[index].T[:, :, None])))
 
+        self._grid = None
+
     def __len__(self):
         return int(self.kind.size)
+
+    def grid(self):
+        """The :class:`~mssr_drake.raycast_grid.PrimitiveGrid` over these primitives, built
+        on first use (a world's primitives do not change)."""
+        if self._grid is None:
+            from mssr_drake.raycast_grid import PrimitiveGrid
+
+            self._grid = PrimitiveGrid(self)
+        return self._grid
 
 
 
@@ -233,6 +249,8 @@ def cast_rays(prims: Primitives, origins, directions, *, max_range=np.inf, chunk
     hit = np.full(n, -1, dtype=np.int64)
     if b == 0 or n == 0:
         return ranges, hit
+    if b >= GRID_MIN:
+        return prims.grid().cast(prims, origins, directions, max_range)
     rays_per_chunk = max(1, chunk // b)
     with np.errstate(divide="ignore", invalid="ignore"):      # 1/0 and 0·inf in the slabs
         for start in range(0, n, rays_per_chunk):

@@ -26,8 +26,8 @@ PACKAGE = Path(mssr_drake.__file__).resolve().parent
 #: from those below it, never from one above.
 LAYERS = [
     ("foundation", ["errors", "numeric", "copying", "results", "resources", "progress"]),
-    ("models", ["scenario", "messages", "kinematics", "lms", "raycast", "world", "maps",
-                "map_world", "plotting", "viz"]),
+    ("models", ["scenario", "messages", "kinematics", "lms", "raycast", "raycast_grid", "world",
+                "maps", "map_world", "plotting", "viz"]),
     ("systems", ["systems", "systems.*"]),
     ("hardware", ["hw", "hw.*"]),          # (hw.run and hw.commands: below, applications)
     ("diagram", ["diagram", "live_view"]),

@@ -105,6 +105,40 @@ def test_dense_cast_equals_every_pair(seed, one_origin):
     assert 0.2 < np.isfinite(r).mean() < 1.0
 
 
+@pytest.mark.parametrize("seed, n, cell", [(6, 300, None), (7, 400, 0.3), (8, 60, 2.0),
+                                           (9, 300, 0.05)])
+def test_the_grid_walk_equals_every_pair(seed, n, cell):
+    """Building scale (:mod:`mssr_drake.raycast_grid`): each ray walks a grid over the
+    primitives — turned and tilted boxes, cylinders, spheres, a half-space, a floor under
+    the whole world — and finds what every pair finds, at any cell size; rays from inside
+    and outside the grid, up, down, level and along its axes."""
+    from mssr_drake.raycast_grid import PrimitiveGrid
+
+    rng = np.random.default_rng(seed)
+    world = _random_world(rng, n=n)
+    floor = Primitives([BOX], [np.eye(3)], [[0, 0, -0.1]], [[8, 8, 0.05]])   # under z = 0
+    prims = Primitives(np.r_[world.kind, floor.kind], np.r_[world.R_WG, floor.R_WG],
+                       np.r_[world.p_WG, floor.p_WG], np.r_[world.half, floor.half])
+    directions = rng.normal(size=(2000, 3))
+    directions[:100, 2] = 0                                     # level
+    directions[100:150, 1:] = 0                                 # along x
+    directions[150:200, :2] = 0                                 # straight up or down
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    origins = rng.uniform(-9, 9, (2000, 3))
+    origins[:, 2] = rng.uniform(0.05, 2.5, 2000)
+    grid = PrimitiveGrid(prims, cell)
+    r, hit = grid.cast(prims, origins, directions, 12.0)
+    rb, hb = _pairwise(prims, origins, directions, 12.0)
+    np.testing.assert_array_equal(hit, hb)
+    np.testing.assert_allclose(r, rb, rtol=1e-9)
+    assert 0.3 < np.isfinite(r).mean() < 1.0
+    # and cast_rays takes this path by itself from GRID_MIN primitives on
+    from mssr_drake.raycast import GRID_MIN
+    if len(prims) >= GRID_MIN:
+        r2, h2 = cast_rays(prims, origins, directions, max_range=12.0)
+        np.testing.assert_array_equal(h2, hb)
+
+
 def test_one_normal_equals_the_vectorised_ones():
     rng = np.random.default_rng(11)
     prims = _random_world(rng, n=20)

@@ -7,7 +7,7 @@ the error codes, the reflector bits) is the data sheet's, :mod:`mssr_drake.lms`.
 
 import numpy as np
 
-from mssr_drake.raycast import cast_fans, cast_rays
+from mssr_drake.raycast import GRID_MIN, cast_fans, cast_rays
 from mssr_drake.world import RobotGeometry, World
 
 
@@ -36,8 +36,9 @@ def cast_frames(world: World, base_poses, pitch, angles, geometry: RobotGeometry
     F, A = pitch.shape
     base_poses = np.broadcast_to(base_poses, (F, A, 3))
     origins, directions = geometry.laser_rays_W(base_poses, pitch, angles[None, :])
-    if F * A * len(world.primitives) <= _DENSE_PAIRS:
-        # Few (beam, primitive) pairs (one frame in a small world): every pair, densely.
+    if F * A * len(world.primitives) <= _DENSE_PAIRS or len(world.primitives) >= GRID_MIN:
+        # Few (beam, primitive) pairs (one frame in a small world): every pair, densely;
+        # a building: each beam walks the grid over the primitives.
         ranges, hit = cast_rays(world.primitives, np.stack([c.ravel() for c in origins], 1),
                                 np.stack([c.ravel() for c in directions], 1),
                                 max_range=2 * max_range)

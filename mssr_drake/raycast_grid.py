@@ -1,0 +1,249 @@
+"""The ray caster at building scale: a uniform grid over the primitives, walked ray by ray.
+
+A world of thousands of primitives (a building from its ROS map: ``mssr world from-map``)
+makes every-pair casting cost rays × primitives. Here the primitives' footprints (x, y)
+are binned once into a uniform grid (:class:`PrimitiveGrid`); each ray walks the cells
+its (x, y) path crosses, nearest first (Amanatides and Woo's traversal), tests each
+primitive of a cell once (exactly: the same box, cylinder, sphere and half-space tests
+as :mod:`mssr_drake.raycast`), and stops at the first cell that begins beyond its nearest
+hit. So a ray's cost grows with what it passes, not with the size of the world.
+
+The walk is compiled with Numba (one thread): numpy's per-call cost, paid on every cell
+of every ray, would be most of the time (docs/benchmarks.md measures both against Open3D's
+Embree). Results are those of :func:`mssr_drake.raycast.cast_rays`: per ray the distance
+to the first hit within ``max_range`` (inf for none) and the primitive's index (−1), the
+lowest index on a tie.
+"""
+
+import math
+
+import numpy as np
+from numba import njit
+
+# (the kinds of mssr_drake.raycast, repeated: this module is imported from it)
+_BOX, _CYLINDER, _SPHERE = 0, 1, 2
+_T_MIN = 1e-9
+#: The most cells a grid may have.
+MAX_CELLS = 4_000_000
+
+
+class PrimitiveGrid:
+    """The bounded primitives' x-y bounding boxes binned into square cells of ``cell``
+    metres over their extent: ``start`` (cells + 1) and ``items`` (CSR, each cell's
+    primitives in index order); ``unbounded``: the half-spaces and the primitives under a
+    quarter of the world or more, tested by every ray."""
+
+    def __init__(self, prims, cell: float | None = None):
+        bounded = np.flatnonzero(prims.bounded)
+        self.aligned = np.all(prims.R_WG == np.eye(3), axis=(1, 2))
+        unbounded = np.flatnonzero(~prims.bounded)
+        if bounded.size:
+            corners = prims.corners_W[bounded]
+            lo, hi = corners[:, :, :2].min(axis=1), corners[:, :, :2].max(axis=1)
+            # A primitive under a quarter of the world or more (a floor, a ceiling) is
+            # tested by every ray before its walk, as the half-spaces are: not in every cell.
+            area = np.prod(hi.max(axis=0) - lo.min(axis=0))
+            wide = np.prod(hi - lo, axis=1) >= 0.25 * area
+            if wide.any() and not wide.all():
+                unbounded = np.sort(np.concatenate([unbounded, bounded[wide]]))
+                bounded, corners, lo, hi = bounded[~wide], corners[~wide], lo[~wide], hi[~wide]
+            self.origin = lo.min(axis=0)
+            extent = np.maximum(hi.max(axis=0) - self.origin, 1e-9)
+            # (a ray that has risen above everything, or sunk below, meets nothing more)
+            self.z_range = (float(corners[:, :, 2].min()), float(corners[:, :, 2].max()))
+        else:
+            lo = hi = np.zeros((0, 2))
+            self.origin, extent = np.zeros(2), np.ones(2)
+            self.z_range = (0.0, 0.0)
+        self.unbounded = unbounded.astype(np.int64)
+        if cell is None:      # half the primitives' spacing (measured best, 0.3–0.4 m
+            # in a building of 2500 boxes: docs/benchmarks.md)
+            cell = 0.45 * math.sqrt(extent[0] * extent[1] / max(bounded.size, 1))
+            cell = min(max(cell, 0.1), 2.0)
+        cell = max(cell, math.sqrt(extent[0] * extent[1] / MAX_CELLS))
+        self.cell = float(cell)
+        self.shape = tuple(int(v) for v in np.maximum(np.ceil(extent / cell), 1))
+        nx, ny = self.shape
+        i0 = np.clip(np.floor((lo - self.origin) / cell).astype(np.int64), 0, [nx - 1, ny - 1])
+        i1 = np.clip(np.floor((hi - self.origin) / cell).astype(np.int64), 0, [nx - 1, ny - 1])
+        spans = (i1[:, 0] - i0[:, 0] + 1) * (i1[:, 1] - i0[:, 1] + 1)
+        owner = np.repeat(bounded, spans)
+        cells = np.concatenate([
+            (np.arange(a[1], b[1] + 1)[:, None] * nx + np.arange(a[0], b[0] + 1)[None, :]).ravel()
+            for a, b in zip(i0, i1)]) if bounded.size else np.zeros(0, np.int64)
+        order = np.lexsort((owner, cells))
+        self.items = owner[order].astype(np.int64)
+        self.start = np.searchsorted(cells[order], np.arange(nx * ny + 1)).astype(np.int64)
+
+    def cast(self, prims, origins, directions, max_range: float):
+        """(ranges, hit) of unit-direction rays (N, 3); one origin (1, 3) or one per ray."""
+        origins = np.ascontiguousarray(np.broadcast_to(origins, directions.shape), float)
+        directions = np.ascontiguousarray(directions, float)
+        return _cast(origins, directions, float(max_range), prims.kind, self.aligned, prims.R_WG,
+                     prims.p_WG, prims.half, self.unbounded, float(self.origin[0]),
+                     float(self.origin[1]), *self.z_range, self.cell, self.shape[0],
+                     self.shape[1], self.start, self.items)
+
+
+@njit(cache=True, error_model="numpy")
+def _roots(a, b, c):
+    disc = b * b - 4.0 * a * c
+    if disc < 0.0 or a == 0.0:
+        return math.inf, math.inf
+    sq = math.sqrt(disc)
+    return (-b - sq) / (2.0 * a), (-b + sq) / (2.0 * a)
+
+
+@njit(cache=True, error_model="numpy")
+def _nearer(best, t):
+    return t if (t > _T_MIN and t < best) else best
+
+
+@njit(cache=True, error_model="numpy")
+def _box(o0, o1, o2, d0, d1, d2, i0, i1, i2, h0, h1, h2):
+    """The slab test of the box |x| <= h0, |y| <= h1, |z| <= h2 (``i``: 1 / ``d``), the
+    three axes written out (a loop over a tuple by index compiles to slow code)."""
+    near, far = -math.inf, math.inf
+    if d0 == 0.0:
+        if o0 < -h0 or o0 > h0:
+            return math.inf
+    else:
+        t1, t2 = (-h0 - o0) * i0, (h0 - o0) * i0
+        near, far = max(near, min(t1, t2)), min(far, max(t1, t2))
+    if d1 == 0.0:
+        if o1 < -h1 or o1 > h1:
+            return math.inf
+    else:
+        t1, t2 = (-h1 - o1) * i1, (h1 - o1) * i1
+        near, far = max(near, min(t1, t2)), min(far, max(t1, t2))
+    if d2 == 0.0:
+        if o2 < -h2 or o2 > h2:
+            return math.inf
+    else:
+        t1, t2 = (-h2 - o2) * i2, (h2 - o2) * i2
+        near, far = max(near, min(t1, t2)), min(far, max(t1, t2))
+    if near <= far and far > _T_MIN:
+        return near if near > _T_MIN else far
+    return math.inf
+
+
+@njit(cache=True, error_model="numpy")
+def _local(kind, o0, o1, o2, d0, d1, d2, i0, i1, i2, h0, h1, h2):
+    """The distance to a primitive of ``kind`` along a ray in its frame."""
+    if kind == _BOX:
+        return _box(o0, o1, o2, d0, d1, d2, i0, i1, i2, h0, h1, h2)
+    if kind == _CYLINDER:
+        best = math.inf
+        ta, tb = _roots(d0 * d0 + d1 * d1, 2.0 * (o0 * d0 + o1 * d1), o0 * o0 + o1 * o1 - h0 * h0)
+        if math.isfinite(ta) and abs(o2 + ta * d2) <= h2:
+            best = _nearer(best, ta)
+        if math.isfinite(tb) and abs(o2 + tb * d2) <= h2:
+            best = _nearer(best, tb)
+        if d2 != 0.0:
+            for cap in (-h2, h2):
+                tc = (cap - o2) * i2
+                x, y = o0 + tc * d0, o1 + tc * d1
+                if x * x + y * y <= h0 * h0:
+                    best = _nearer(best, tc)
+        return best
+    if kind == _SPHERE:
+        ta, tb = _roots(d0 * d0 + d1 * d1 + d2 * d2, 2.0 * (o0 * d0 + o1 * d1 + o2 * d2),
+                        o0 * o0 + o1 * o1 + o2 * o2 - h0 * h0)
+        return _nearer(_nearer(math.inf, ta), tb)
+    if d2 < 0.0:                                      # the half-space z <= 0
+        tz = -o2 * i2
+        if tz > _T_MIN:
+            return tz
+    return math.inf
+
+
+@njit(cache=True, error_model="numpy")
+def _intersect(b, kind, aligned, R, p, half, ox, oy, oz, dx, dy, dz, ix, iy, iz):
+    """The distance along one ray to primitive ``b`` (inf for a miss) (the arrays indexed
+    here, not sliced: a slice is a new array object per test); ``ix``, ``iy``, ``iz``:
+    1 / the direction, used as it is for an aligned primitive (one branch per case: a
+    merge of the two frames' values compiles to slow code)."""
+    rx, ry, rz = ox - p[b, 0], oy - p[b, 1], oz - p[b, 2]
+    if aligned[b]:                                    # R is the identity
+        return _local(kind[b], rx, ry, rz, dx, dy, dz, ix, iy, iz, half[b, 0], half[b, 1],
+                      half[b, 2])
+    o0 = rx * R[b, 0, 0] + ry * R[b, 1, 0] + rz * R[b, 2, 0]
+    o1 = rx * R[b, 0, 1] + ry * R[b, 1, 1] + rz * R[b, 2, 1]
+    o2 = rx * R[b, 0, 2] + ry * R[b, 1, 2] + rz * R[b, 2, 2]
+    d0 = dx * R[b, 0, 0] + dy * R[b, 1, 0] + dz * R[b, 2, 0]
+    d1 = dx * R[b, 0, 1] + dy * R[b, 1, 1] + dz * R[b, 2, 1]
+    d2 = dx * R[b, 0, 2] + dy * R[b, 1, 2] + dz * R[b, 2, 2]
+    return _local(kind[b], o0, o1, o2, d0, d1, d2, 1.0 / d0, 1.0 / d1, 1.0 / d2, half[b, 0],
+                  half[b, 1], half[b, 2])
+
+
+@njit(cache=True, error_model="numpy")
+def _cast(origins, directions, max_range, kind, aligned, R, p, half, unbounded, x0, y0, z0, z1,
+          cell, nx, ny, start, items):
+    n = directions.shape[0]
+    ranges = np.full(n, math.inf)
+    hit = np.full(n, -1, np.int64)
+    stamp = np.full(kind.shape[0], -1, np.int64)
+    gx1, gy1 = x0 + nx * cell, y0 + ny * cell
+    inv_cell = 1.0 / cell
+    for i in range(n):
+        ox, oy, oz = origins[i, 0], origins[i, 1], origins[i, 2]
+        dx, dy, dz = directions[i, 0], directions[i, 1], directions[i, 2]
+        inv_x, inv_y, inv_z = 1.0 / dx, 1.0 / dy, 1.0 / dz
+        best, which = math.inf, -1
+        for b in unbounded:
+            t = _intersect(b, kind, aligned, R, p, half, ox, oy, oz, dx, dy, dz, inv_x, inv_y,
+                           inv_z)
+            if t <= max_range and (t < best or (t == best and b < which)):
+                best, which = t, b
+        # the ray's stretch inside the grid's box (products with 1 / d: no divisions)
+        t_in, t_out = 0.0, min(max_range, best)
+        for o, d, inv, lo, hi in ((ox, dx, inv_x, x0, gx1), (oy, dy, inv_y, y0, gy1),
+                                  (oz, dz, inv_z, z0, z1)):
+            if d == 0.0:
+                if o < lo or o > hi:
+                    t_in, t_out = 1.0, 0.0
+            else:
+                t1, t2 = (lo - o) * inv, (hi - o) * inv
+                if t1 > t2:
+                    t1, t2 = t2, t1
+                t_in, t_out = max(t_in, t1), min(t_out, t2)
+        if t_in <= t_out:
+            ix = min(max(int(math.floor((ox + t_in * dx - x0) * inv_cell)), 0), nx - 1)
+            iy = min(max(int(math.floor((oy + t_in * dy - y0) * inv_cell)), 0), ny - 1)
+            step_x = 1 if dx > 0 else -1
+            step_y = 1 if dy > 0 else -1
+            next_x = delta_x = next_y = delta_y = math.inf
+            if dx != 0.0:
+                next_x = (x0 + (ix + (1 if dx > 0 else 0)) * cell - ox) * inv_x
+                delta_x = cell * abs(inv_x)
+            if dy != 0.0:
+                next_y = (y0 + (iy + (1 if dy > 0 else 0)) * cell - oy) * inv_y
+                delta_y = cell * abs(inv_y)
+            while True:
+                c = iy * nx + ix
+                for k in range(start[c], start[c + 1]):
+                    b = items[k]
+                    if stamp[b] == i:
+                        continue
+                    stamp[b] = i
+                    t = _intersect(b, kind, aligned, R, p, half, ox, oy, oz, dx, dy, dz,
+                                   inv_x, inv_y, inv_z)
+                    if t <= max_range and (t < best or (t == best and b < which)):
+                        best, which = t, b
+                        t_out = min(t_out, t)
+                if min(next_x, next_y) > t_out:
+                    break
+                if next_x < next_y:
+                    ix += step_x
+                    next_x += delta_x
+                    if ix < 0 or ix >= nx:
+                        break
+                else:
+                    iy += step_y
+                    next_y += delta_y
+                    if iy < 0 or iy >= ny:
+                        break
+        if which >= 0:
+            ranges[i], hit[i] = best, which
+    return ranges, hit
