@@ -99,29 +99,24 @@ def _nearer(best, t):
     return t if (t > _T_MIN and t < best) else best
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _slab(o, d, inv, h, near, far):
+    """One axis of the slab test: (near, far) narrowed to |x| <= h (``inv``: 1 / ``d``); a
+    ray along the slab's planes outside it misses: (inf, -inf)."""
+    if d == 0.0:
+        if o < -h or o > h:
+            return math.inf, -math.inf
+        return near, far
+    t1, t2 = (-h - o) * inv, (h - o) * inv
+    return max(near, min(t1, t2)), min(far, max(t1, t2))
+
+
 @njit(cache=True, error_model="numpy")
 def _box(o0, o1, o2, d0, d1, d2, i0, i1, i2, h0, h1, h2):
-    """The slab test of the box |x| <= h0, |y| <= h1, |z| <= h2 (``i``: 1 / ``d``), the
-    three axes written out (a loop over a tuple by index compiles to slow code)."""
-    near, far = -math.inf, math.inf
-    if d0 == 0.0:
-        if o0 < -h0 or o0 > h0:
-            return math.inf
-    else:
-        t1, t2 = (-h0 - o0) * i0, (h0 - o0) * i0
-        near, far = max(near, min(t1, t2)), min(far, max(t1, t2))
-    if d1 == 0.0:
-        if o1 < -h1 or o1 > h1:
-            return math.inf
-    else:
-        t1, t2 = (-h1 - o1) * i1, (h1 - o1) * i1
-        near, far = max(near, min(t1, t2)), min(far, max(t1, t2))
-    if d2 == 0.0:
-        if o2 < -h2 or o2 > h2:
-            return math.inf
-    else:
-        t1, t2 = (-h2 - o2) * i2, (h2 - o2) * i2
-        near, far = max(near, min(t1, t2)), min(far, max(t1, t2))
+    """The slab test of the box |x| <= h0, |y| <= h1, |z| <= h2 (``i``: 1 / ``d``)."""
+    near, far = _slab(o0, d0, i0, h0, -math.inf, math.inf)
+    near, far = _slab(o1, d1, i1, h1, near, far)
+    near, far = _slab(o2, d2, i2, h2, near, far)
     if near <= far and far > _T_MIN:
         return near if near > _T_MIN else far
     return math.inf
