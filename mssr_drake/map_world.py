@@ -15,6 +15,7 @@ import numpy as np
 
 from mssr_drake.maps import FREE, OCCUPIED, UNKNOWN, MapError, RosMap, read_ros_map
 
+
 def _runs(row: np.ndarray):
     """(start, end) of each run of True in a 1D bool array, end exclusive."""
     edges = np.flatnonzero(np.diff(np.r_[False, row, False].astype(np.int8)))
@@ -46,7 +47,7 @@ def occupied_rectangles(mask) -> np.ndarray:
     return np.array(sorted(best), dtype=np.int64).reshape(-1, 4)
 
 
-def _box(name: str, centre, size, yaw: float, rgba: str) -> str:
+def _box_xml(name: str, centre, size, yaw: float, rgba: str) -> str:
     pose = f"{centre[0]:.6g} {centre[1]:.6g} {centre[2]:.6g} 0 0 {yaw:.9g}"
     geometry = f"<geometry><box><size>{size[0]:.6g} {size[1]:.6g} {size[2]:.6g}</size></box>" \
                "</geometry>"
@@ -57,18 +58,19 @@ def _box(name: str, centre, size, yaw: float, rgba: str) -> str:
 
 def world_sdf(ros_map: RosMap, rects, *, wall_height: float, name: str) -> str:
     """The SDF of the map's boxes on a floor the size of the map (a box, 0.1 m thick:
-    Drake 1.51.1's SceneGraph crashes on a plane beside many boxes)."""
+    Drake 1.51.1's SceneGraph crashes on a plane beside many boxes); ``name``: the world's,
+    letters, digits and underscores (it goes into an XML comment too)."""
     res, yaw = ros_map.resolution, ros_map.origin[2]
     w, h = ros_map.size_m
     floor_centre = ros_map.to_world(np.array([w / 2, h / 2]))
     lines = ['<?xml version="1.0"?>',
-             f"<!-- Made by mssr world from-map from {ros_map.path.name}: {len(rects)} boxes "
+             f"<!-- Made by mssr world from-map from {name}: {len(rects)} boxes "
              f"over {int(np.sum((rects[:, 2] - rects[:, 0]) * (rects[:, 3] - rects[:, 1])))} "
              f"cells at {res:g} m. -->",
              '<sdf version="1.9">', f'  <world name="{name}">',
              '    <model name="floor">', "      <static>true</static>",
              '      <link name="floor">',
-             _box("floor", (*floor_centre, -0.05), (w, h, 0.1), yaw, "0.55 0.45 0.35 1")
+             _box_xml("floor", (*floor_centre, -0.05), (w, h, 0.1), yaw, "0.55 0.45 0.35 1")
              .rstrip("\n"),
              "      </link>", "    </model>",
              '    <model name="walls">', "      <static>true</static>",
@@ -76,7 +78,7 @@ def world_sdf(ros_map: RosMap, rects, *, wall_height: float, name: str) -> str:
     centres = ros_map.to_world(np.column_stack([(rects[:, 1] + rects[:, 3]) * res / 2,
                                                 (rects[:, 0] + rects[:, 2]) * res / 2]))
     for k, (r0, c0, r1, c1) in enumerate(rects.tolist()):
-        lines.append(_box(f"wall_{k}", (*centres[k], wall_height / 2),
+        lines.append(_box_xml(f"wall_{k}", (*centres[k], wall_height / 2),
                           ((c1 - c0) * res, (r1 - r0) * res, wall_height), yaw,
                           "0.85 0.85 0.8 1").rstrip("\n"))
     lines += ["      </link>", "    </model>", "  </world>", "</sdf>", ""]
@@ -129,9 +131,8 @@ def world_from_map(yaml_path, out, *, wall_height: float = 2.0,
     if unknown == "occupied":
         walls |= ros_map.cells == UNKNOWN
     if not walls.any():
-        raise MapError(f"{ros_map.path}: an empty map: no "
-                           f"{'occupied or unknown' if unknown == 'occupied' else 'occupied'} "
-                           "cell to make a wall of")
+        walls_of = "occupied or unknown" if unknown == "occupied" else "occupied"
+        raise MapError(f"{ros_map.path}: an empty map: no {walls_of} cell to make a wall of")
     rects = occupied_rectangles(walls)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
