@@ -19,13 +19,13 @@ not reach its goal exits 1.
 
 import argparse
 import contextlib
+import json
 import math
+import os
 import shutil
 import signal
-import time
-import json
-import os
 import sys
+import time
 from pathlib import Path
 
 from mssr_drake.errors import MssrError
