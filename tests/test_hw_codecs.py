@@ -30,6 +30,22 @@ def test_compass_round_trip(heading, pitch, roll, status):
     assert r2.alarm == (status != "N")
 
 
+@given(st.floats(-1e6, 1e6))
+def test_a_heading_prints_within_0_to_360(heading):
+    """Rounded first, then reduced (DEVICES.md §4.6): never ``360.0``, and what is read back
+    is a reading the compass system takes, within 0.05° of the heading (on the circle)."""
+    (reading,) = hmr3000.CompassStream().feed(hmr3000.heading_sentence(heading))
+    assert 0.0 <= reading.heading_deg < 360.0 and reading.plausible()
+    off = (reading.heading_deg - heading) % 360.0
+    assert min(off, 360.0 - off) <= 0.05 + 1e-6
+
+
+@pytest.mark.parametrize("heading, text", [(359.96, "0.0"), (359.94, "359.9"), (360.0, "0.0"),
+                                           (-0.04, "0.0"), (-0.06, "359.9"), (128.04, "128.0")])
+def test_headings_near_north_print_as_the_compass_prints_them(heading, text):
+    assert hmr3000.heading_text(heading) == text
+
+
 def test_heading_to_theta():
     assert hmr3000.compass_heading_to_theta(90.0) == pytest.approx(0.0)        # east
     assert hmr3000.compass_heading_to_theta(0.0) == pytest.approx(math.pi / 2)  # north

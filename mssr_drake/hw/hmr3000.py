@@ -68,13 +68,19 @@ class CompassReading:
                 and not abs(self.pitch_deg) > 90.0 and not abs(self.roll_deg) > 180.0)
 
 
+def heading_text(heading_deg: float) -> str:
+    """A heading as the HMR3000 prints it: to 0.1°, rounded first and then reduced to
+    [0, 360), so 359.96° prints ``0.0``, never ``360.0`` (docs/devices.md)."""
+    return f"{round(heading_deg % 360.0, 1) % 360.0:.1f}"
+
+
 def heading_sentence(heading_deg: float) -> bytes:
-    return encode_sentence(["HCHDT", f"{heading_deg % 360.0:.1f}", "T"])
+    return encode_sentence(["HCHDT", heading_text(heading_deg), "T"])
 
 
 def thpr_sentence(heading_deg: float, pitch_deg: float = 0.0, roll_deg: float = 0.0,
                   status: str = "N") -> bytes:
-    return encode_sentence(["PTNTHPR", f"{heading_deg % 360.0:.1f}", status,
+    return encode_sentence(["PTNTHPR", heading_text(heading_deg), status,
                             f"{pitch_deg:.1f}", status, f"{roll_deg:.1f}", status])
 
 
