@@ -27,3 +27,24 @@ def test_the_ring_reads_every_ranger_in_turn():
         np.testing.assert_allclose(ranges, expected, atol=0.005)   # whole cm; E4: no echo
         assert np.all(np.isfinite(times)) and device.rangings >= 10
         link.close()
+
+
+def test_a_missing_ranger_reads_nan_and_is_counted():
+    """The adapter answers a write to an address with no ranger 0x00 (no acknowledge): that
+    ranger reads NaN, its misses are counted by address, and the others go on."""
+    present = DEFAULT_ADDRESSES[:4]                   # 0xE8 is not fitted
+    with Srf08Emulator(range_m=lambda a: RANGES[a], ranging_time=0.03,
+                       present=present) as device:
+        link = SerialLink(device.path, baudrate=19200)
+        ring = Srf08Ring(driver=Srf08RingDriver(link), ranging_period=0.04)
+        simulator = Simulator(ring)
+        simulator.set_target_realtime_rate(1.0)
+        simulator.AdvanceTo(0.5)
+        context = simulator.get_context()
+        ranges = ring.GetOutputPort("ranges").Eval(context)
+        link.close()
+    np.testing.assert_allclose(ranges[:4], [RANGES[a] for a in present], atol=0.005)
+    assert math.isnan(ranges[4])
+    counters = ring.counters()
+    assert counters["missing"].keys() == {"0xE8"} and counters["missing"]["0xE8"] >= 2
+    assert counters["implausible"] == 0               # its reads are not taken for ranges

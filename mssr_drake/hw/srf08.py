@@ -100,10 +100,14 @@ class Srf08RingDriver:
 
     def __init__(self, link, *, addresses=DEFAULT_ADDRESSES):
         self.link, self.addresses = link, list(addresses)
-        self.pending = []                  # what each expected answer is: ("w",) / ("r", k)
+        self.pending = []                  # what each expected answer is: ("w" or "r", k)
         self.buffer = bytearray()
         self.next = 0
         self.fired = None                  # the ranger fired last step
+        # per ranger, the writes the adapter answered 0x00 (no acknowledge: no ranger there),
+        # and the rangers whose last start went so
+        self.unanswered = [0] * len(self.addresses)
+        self.absent = set()
 
     def step(self) -> None:
         # What the last step's answers did not bring in time is dropped: the queue never
@@ -116,13 +120,14 @@ class Srf08RingDriver:
             expected.append(("r", self.fired))
         k = self.next
         out += start_ranging(self.addresses[k])
-        expected.append(("w",))
+        expected.append(("w", k))
         self.fired, self.next = k, (k + 1) % len(self.addresses)
         if self.link.write(out):
             self.pending = expected
 
-    def poll(self) -> list[tuple[int, float]]:
-        """(ranger index, range [m] or NaN) for each echo read since."""
+    def poll(self) -> list[tuple[int, float | None]]:
+        """(ranger index, range [m] or NaN) for each echo read since; (index, None) for a
+        ranger whose start the adapter did not acknowledge (0x00: no ranger answers)."""
         self.buffer += self.link.read_available()
         out = []
         while self.pending:
@@ -133,8 +138,16 @@ class Srf08RingDriver:
             chunk = bytes(self.buffer[:size])
             del self.buffer[:size]
             self.pending.pop(0)
+            k = kind[1]
             if kind[0] == "r":
-                out.append((kind[1], decode_range(chunk)))
+                if k not in self.absent:     # (an absent ranger's read is the bus's, not its)
+                    out.append((k, decode_range(chunk)))
+            elif chunk == b"\x00":           # the start was not acknowledged: no ranger
+                self.unanswered[k] += 1
+                self.absent.add(k)
+                out.append((k, None))
+            else:
+                self.absent.discard(k)
         return out
 
 
@@ -152,7 +165,9 @@ class Srf08Ring(LeafSystem):
     previous one read: ``ranges`` [m] (NaN: no echo) and ``times`` (when each was
     read) in the order of ``addresses``, as :class:`~mssr_drake.systems.station.sonar.SonarRing`.
     A range beyond :data:`MAX_RANGE_M` is no reading: that ranger keeps its last one, and
-    it is counted in ``implausible``.
+    it is counted in ``implausible``. A ranger that does not acknowledge its start (the
+    adapter's 0x00: nothing at that address) reads NaN from then on until it answers, and
+    its unacknowledged starts are counted in ``missing`` (by address).
     """
 
     def __init__(self, *, driver: Srf08RingDriver, ranging_period: float = 0.065):
@@ -171,12 +186,17 @@ class Srf08Ring(LeafSystem):
                                                 self._update)
 
     def counters(self) -> dict:
-        return {"implausible": self.implausible}
+        return {"implausible": self.implausible,
+                "missing": {f"0x{a:02X}": n for a, n in zip(self.driver.addresses,
+                                                             self.driver.unanswered) if n}}
 
     def _update(self, context, discrete_state):
         n = len(self.driver.addresses)
         state = context.get_discrete_state(self._state).value().copy()
         for k, r in self.driver.poll():
+            if r is None:                    # no ranger there: no range, and no stale one
+                state[k] = np.nan
+                continue
             if r > MAX_RANGE_M:
                 self.implausible += 1
                 continue
