@@ -48,3 +48,19 @@ def test_a_missing_ranger_reads_nan_and_is_counted():
     counters = ring.counters()
     assert counters["missing"].keys() == {"0xE8"} and counters["missing"]["0xE8"] >= 2
     assert counters["implausible"] == 0               # its reads are not taken for ranges
+
+
+def test_the_adapter_is_opened_at_8n2():
+    """The USB-I2C adapter's framing is 8N2: the station's link, and `mssr hw probe`'s, set
+    two stop bits on the tty (read back from the terminal's settings)."""
+    from mssr_drake.hw.srf08 import PROBE, STOPBITS
+
+    assert STOPBITS == 2 and PROBE.stopbits == 2
+    with Srf08Emulator() as device:
+        link = SerialLink(device.path, baudrate=19200, stopbits=PROBE.stopbits)
+        assert link.open()
+        assert device.host_stopbits() == 2 and device.host_baud() == 19200
+        link.close()
+        link = SerialLink(device.path, baudrate=19200)
+        assert link.open() and device.host_stopbits() == 1     # (the others' 8N1)
+        link.close()

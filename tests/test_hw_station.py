@@ -70,6 +70,8 @@ def test_the_hardware_station_has_the_simulated_ports_and_data_flows(devices):
     assert out("compass.heading").values[0, 0] == pytest.approx(math.pi / 2)   # north
     assert out("camera.bearings").ids.tolist() == [1]
     assert np.nanmax(out("sonar.ranges")) == pytest.approx(1.5)
+    assert devices["sonar"].host_stopbits() == 2       # the USB-I2C adapter's 8N2
+    assert devices["compass"].host_stopbits() == 1
     # Each speed is over the 20 ms between two queries, and the emulator's thread (in this
     # process) reads some late on a loaded machine: the median is what is checked.
     np.testing.assert_allclose(np.median(speeds, axis=0), [4.0, 4.0], rtol=0.1)

@@ -49,7 +49,8 @@ def probe(device: str, port: str, *, count: int = 10, out: Path | None = None,
     spec = probes().get(device)
     if spec is None:
         raise ProbeError(f"no device {device!r} (one of {', '.join(DEVICES)})")
-    link = SerialLink(port, baudrate=baud or spec.baud(HardwareParams()))
+    link = SerialLink(port, baudrate=baud or spec.baud(HardwareParams()),
+                      stopbits=spec.stopbits)
     if not link.open():
         raise PortError(f"{device}: cannot open {port} (is it the device's port, and free?)")
     t0 = time.monotonic()

@@ -18,9 +18,12 @@ import serial
 
 
 class SerialLink:
+    """``stopbits``: 1 (8N1, most devices) or 2 (8N2: the Devantech USB-I2C adapter)."""
+
     def __init__(self, url: str, *, baudrate: int = 9600, timeout: float = 0.05,
-                 reconnect_period: float = 0.5, clock=time.monotonic):
+                 reconnect_period: float = 0.5, clock=time.monotonic, stopbits: int = 1):
         self.url, self.baudrate, self.timeout = url, baudrate, timeout
+        self.stopbits = stopbits
         self.reconnect_period, self.clock = reconnect_period, clock
         self.port = None
         self.failures = 0
@@ -41,7 +44,8 @@ class SerialLink:
         self._last_attempt = now
         try:
             self.port = serial.serial_for_url(self.url, baudrate=self.baudrate,
-                                              timeout=self.timeout, write_timeout=self.timeout)
+                                              stopbits=self.stopbits, timeout=self.timeout,
+                                              write_timeout=self.timeout)
         except (serial.SerialException, OSError, ValueError):
             self.failures += 1
             self.port = None

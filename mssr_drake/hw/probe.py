@@ -27,8 +27,10 @@ class ProbeSession:
 class DeviceProbe:
     """How to probe one device: ``open(link, now)`` starts a :class:`ProbeSession` on an
     open link (``now()``: seconds since the probe began), ``baud(hardware)`` is the rate
-    its port is opened at for the scenario's ``hardware`` parameters."""
+    its port is opened at for the scenario's ``hardware`` parameters, ``stopbits`` its
+    framing's (8N1, or 8N2 for the USB-I2C adapter)."""
 
     device: str
     baud: typing.Callable                  # (HardwareParams) -> int
     open: typing.Callable                  # (link, now) -> ProbeSession
+    stopbits: int = 1

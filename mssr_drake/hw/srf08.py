@@ -18,6 +18,8 @@ from mssr_drake.hw.probe import DeviceProbe, ProbeSession
 I2C_AD1 = 0x55
 RANGE_CM = 0x51
 DEFAULT_ADDRESSES = (0xE0, 0xE2, 0xE4, 0xE6, 0xE8)
+#: The USB-I2C adapter's framing: 8 data bits, no parity, two stop bits (8N2) [I2C].
+STOPBITS = 2
 #: The farthest range an SRF08 reports [m]: 1101 cm with its range register at 255 (the
 #: power-on value); anything beyond (0xFFFF, a busy ranger's 0xFF bytes) is not a range.
 MAX_RANGE_M = 11.01
@@ -218,4 +220,4 @@ def _probe(link, now) -> ProbeSession:
                         summary=lambda: {"addresses": [f"0x{a:02X}" for a in driver.addresses]})
 
 
-PROBE = DeviceProbe("sonar", baud=lambda hw: hw.sonar_baud, open=_probe)
+PROBE = DeviceProbe("sonar", baud=lambda hw: hw.sonar_baud, open=_probe, stopbits=STOPBITS)

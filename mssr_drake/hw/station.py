@@ -26,6 +26,7 @@ from mssr_drake.hw.lms2xx import STARTUP_BAUD, Lms2xxDriver, Lms2xxScanner
 from mssr_drake.hw.maestro import MaestroDriver, MaestroTilt, ServoCalibration
 from mssr_drake.hw.pixy import PixyCamera, PixyDriver
 from mssr_drake.hw.roboteq import RoboteqBase, RoboteqDriver
+from mssr_drake.hw.srf08 import STOPBITS as SRF08_STOPBITS
 from mssr_drake.hw.srf08 import Srf08Ring, Srf08RingDriver
 from mssr_drake.scenario import Scenario
 from mssr_drake.systems.station.odometry import WheelOdometry
@@ -45,11 +46,11 @@ def MakeHardwareStation(scenario: Scenario, *, recorder=None, replay=None):
     period = hw.poll_period
     builder = DiagramBuilder()
 
-    def link(device: str, url: str, baud: int):
+    def link(device: str, url: str, baud: int, stopbits: int = 1):
         index = DEVICE_NAMES.index(device)
         if replay is not None:
             return ReplayLink(replay, index, url=f"replay:{device}")
-        raw = SerialLink(url, baudrate=baud)
+        raw = SerialLink(url, baudrate=baud, stopbits=stopbits)
         return RecordingLink(raw, recorder, index) if recorder is not None else raw
 
     variant = (int(round(scenario.scanner.field_of_view_deg)),
@@ -88,7 +89,7 @@ def MakeHardwareStation(scenario: Scenario, *, recorder=None, replay=None):
         driver=Hmr3000Driver(link("compass", hw.compass_port, hw.compass_baud)),
         period=period, theta_offset_deg=hw.compass_theta_offset_deg))
     sonar = builder.AddNamedSystem("sonar", Srf08Ring(
-        driver=Srf08RingDriver(link("sonar", hw.sonar_port, hw.sonar_baud),
+        driver=Srf08RingDriver(link("sonar", hw.sonar_port, hw.sonar_baud, SRF08_STOPBITS),
                                addresses=hw.sonar_addresses),
         ranging_period=scenario.sensors.sonar.ranging_period))
     camera = builder.AddNamedSystem("camera", PixyCamera(

@@ -40,6 +40,13 @@ class PtyDevice:
         except termios.error:
             return None
 
+    def host_stopbits(self) -> int | None:
+        """The stop bits the host set on the tty (1 or 2), or None."""
+        try:
+            return 2 if termios.tcgetattr(self.slave)[2] & termios.CSTOPB else 1
+        except termios.error:
+            return None
+
     def send(self, data: bytes) -> None:
         if self.byte_error_rate and data:
             flip = self.rng.random(len(data)) < self.byte_error_rate
