@@ -30,24 +30,48 @@ def test_the_ring_reads_every_ranger_in_turn():
 
 
 def test_a_missing_ranger_reads_nan_and_is_counted():
-    """The adapter answers a write to an address with no ranger 0x00 (no acknowledge): that
-    ranger reads NaN, its misses are counted by address, and the others go on."""
+    """The adapter answers a write to an address with no ranger 0x00 (no acknowledge): the
+    driver reports that ranger missing (its reads, the bus's 0xFF, are not ranges), counts
+    it, and reads the others right. Step by step, each step's answers awaited (the ring's
+    own pacing is the test above); then the ring's outputs for such a driver."""
+    import time
+
     present = DEFAULT_ADDRESSES[:4]                   # 0xE8 is not fitted
-    with Srf08Emulator(range_m=lambda a: RANGES[a], ranging_time=0.03,
+    with Srf08Emulator(range_m=lambda a: RANGES[a], ranging_time=0.0,
                        present=present) as device:
         link = SerialLink(device.path, baudrate=19200)
-        ring = Srf08Ring(driver=Srf08RingDriver(link), ranging_period=0.04)
-        simulator = Simulator(ring)
-        simulator.set_target_realtime_rate(1.0)
-        simulator.AdvanceTo(0.5)
-        context = simulator.get_context()
-        ranges = ring.GetOutputPort("ranges").Eval(context)
+        driver = Srf08RingDriver(link)
+        seen = {}
+        for _ in range(12):
+            driver.step()
+            deadline = time.monotonic() + 1.0
+            while driver.pending and time.monotonic() < deadline:
+                for k, r in driver.poll():
+                    seen.setdefault(k, []).append(r)
+                time.sleep(0.005)
+            assert not driver.pending
         link.close()
-    np.testing.assert_allclose(ranges[:4], [RANGES[a] for a in present], atol=0.005)
-    assert math.isnan(ranges[4])
-    counters = ring.counters()
-    assert counters["missing"].keys() == {"0xE8"} and counters["missing"]["0xE8"] >= 2
-    assert counters["implausible"] == 0               # its reads are not taken for ranges
+    for k, address in enumerate(present):
+        np.testing.assert_allclose([r for r in seen[k] if r is not None], RANGES[address],
+                                   atol=0.005)
+    assert set(seen[4]) == {None} and driver.unanswered == [0, 0, 0, 0, 2]   # fired twice
+
+    class Missing:                       # the ring over a driver that reports ranger 1 missing
+        addresses, unanswered = [0xE0, 0xE2], [0, 2]
+        answers = [[(0, 1.5), (1, 2.0)], [(1, None)]]
+
+        def step(self):
+            pass
+
+        def poll(self):
+            return self.answers.pop(0) if self.answers else []
+
+    ring = Srf08Ring(driver=Missing(), ranging_period=0.065)
+    context = ring.CreateDefaultContext()
+    Simulator(ring, context).AdvanceTo(0.065 * 2 + 0.01)
+    ranges = ring.GetOutputPort("ranges").Eval(context)
+    assert ranges[0] == 1.5 and math.isnan(ranges[1])          # not its stale 2.0
+    assert ring.counters() == {"implausible": 0, "missing": {"0xE2": 2}}
 
 
 def test_the_adapter_is_opened_at_8n2():
