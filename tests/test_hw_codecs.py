@@ -187,6 +187,7 @@ def test_roboteq_random_bytes_never_raise(data):
 class _FakeLink:
     def __init__(self, ok=True):
         self.ok, self.written, self.incoming = ok, [], b""
+        self.read_time = self.write_time = float("nan")     # (no clock)
 
     def write(self, data):
         self.written.append(data)

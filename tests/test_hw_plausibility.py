@@ -138,6 +138,7 @@ def test_sonar_ranges_beyond_the_srf08s_are_not_readings():
     class Driver:
         addresses = [0xE0, 0xE2]
         unanswered = [0, 0]
+        waited = timeouts = 0
         answers = [[(0, 1.5), (1, 2.0)], [(0, 655.35)], [(1, float("nan"))]]
 
         def step(self):
@@ -153,7 +154,7 @@ def test_sonar_ranges_beyond_the_srf08s_are_not_readings():
     simulator.AdvanceTo(0.065 * 3 + 0.01)
     ranges = ring.GetOutputPort("ranges").Eval(context)
     assert ranges[0] == 1.5 and np.isnan(ranges[1])      # 655.35 m dropped; NaN: no echo
-    assert ring.counters() == {"implausible": 1, "missing": {}}
+    assert ring.counters()["implausible"] == 1 and ring.counters()["missing"] == {}
 
 
 def test_pixy_blocks_outside_the_image_or_signatures_are_left_out():

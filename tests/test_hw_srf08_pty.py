@@ -58,6 +58,7 @@ def test_a_missing_ranger_reads_nan_and_is_counted():
 
     class Missing:                       # the ring over a driver that reports ranger 1 missing
         addresses, unanswered = [0xE0, 0xE2], [0, 2]
+        waited = timeouts = 0
         answers = [[(0, 1.5), (1, 2.0)], [(1, None)]]
 
         def step(self):
@@ -71,7 +72,8 @@ def test_a_missing_ranger_reads_nan_and_is_counted():
     Simulator(ring, context).AdvanceTo(0.065 * 2 + 0.01)
     ranges = ring.GetOutputPort("ranges").Eval(context)
     assert ranges[0] == 1.5 and math.isnan(ranges[1])          # not its stale 2.0
-    assert ring.counters() == {"implausible": 0, "missing": {"0xE2": 2}}
+    counters = ring.counters()
+    assert counters["implausible"] == 0 and counters["missing"] == {"0xE2": 2}
 
 
 def test_the_adapter_is_opened_at_8n2():
@@ -87,4 +89,51 @@ def test_the_adapter_is_opened_at_8n2():
         link.close()
         link = SerialLink(device.path, baudrate=19200)
         assert link.open() and device.host_stopbits() == 1     # (the others' 8N1)
+        link.close()
+
+
+def test_a_late_answer_is_waited_for_not_taken_for_the_next_rangers():
+    """The adapter slow to answer (its answers held back longer than a ranging period): the
+    ring waits for them instead of sending more, so each range is its own ranger's; an
+    adapter that stops answering is given up after ANSWER_TIMEOUT and the ring goes on."""
+    import threading
+    import time
+
+    from mssr_drake.hw.srf08 import ANSWER_TIMEOUT
+
+    with Srf08Emulator(range_m=lambda a: RANGES[a], ranging_time=0.0) as device:
+        send, queue = device.send, []
+        lock, stop = threading.Condition(), threading.Event()
+
+        def late(data):                        # every answer 60 ms late (> the 40 ms period)
+            with lock:
+                queue.append((time.monotonic() + 0.06, data))
+                lock.notify()
+
+        def sender():                          # in order, as the adapter sends
+            while not stop.is_set():
+                with lock:
+                    while not queue and not stop.is_set():
+                        lock.wait(0.05)
+                    item = queue.pop(0) if queue else None
+                if item is not None:
+                    time.sleep(max(0.0, item[0] - time.monotonic()))
+                    send(item[1])
+
+        worker = threading.Thread(target=sender, daemon=True)
+        worker.start()
+        device.send = late
+        link = SerialLink(device.path, baudrate=19200)
+        ring = Srf08Ring(driver=Srf08RingDriver(link), ranging_period=0.04)
+        simulator = Simulator(ring)
+        simulator.set_target_realtime_rate(1.0)
+        simulator.AdvanceTo(1.5)
+        ranges = ring.GetOutputPort("ranges").Eval(simulator.get_context())
+        np.testing.assert_allclose(ranges, [RANGES[a] for a in DEFAULT_ADDRESSES], atol=0.005)
+        assert ring.counters()["waited"] > 0
+        device.send = lambda data: None         # the adapter goes silent
+        simulator.AdvanceTo(1.5 + 3 * ANSWER_TIMEOUT)
+        assert ring.counters()["timeouts"] >= 1
+        stop.set()
+        worker.join()
         link.close()

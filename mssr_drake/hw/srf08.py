@@ -20,6 +20,8 @@ RANGE_CM = 0x51
 DEFAULT_ADDRESSES = (0xE0, 0xE2, 0xE4, 0xE6, 0xE8)
 #: The USB-I2C adapter's framing: 8 data bits, no parity, two stop bits (8N2) [I2C].
 STOPBITS = 2
+#: The longest the adapter takes to answer a transfer [s] [I2C].
+ANSWER_TIMEOUT = 0.5
 #: The farthest range an SRF08 reports [m]: 1101 cm with its range register at 255 (the
 #: power-on value); anything beyond (0xFFFF, a busy ranger's 0xFF bytes) is not a range.
 MAX_RANGE_M = 11.01
@@ -98,6 +100,12 @@ class Srf08RingDriver:
 
     ``step()`` asks the ranger fired one step ago for its echo and fires the next; the
     answers come back in order (2 bytes per read, 1 per write), matched up in ``poll()``.
+    While a step's answers are still due, the next step waits (``waited``) rather than send
+    more: the answers carry no address, so a late one taken for the next step's would be
+    another ranger's range. The adapter answers within :data:`ANSWER_TIMEOUT` [I2C]; past
+    it, the answers still due are given up (``timeouts``) and the steps go on (a lost byte
+    or a silent adapter never misaligns them for good). The times are the link's (its
+    read and write times), so a replay waits where the run did.
     """
 
     def __init__(self, link, *, addresses=DEFAULT_ADDRESSES):
@@ -110,10 +118,16 @@ class Srf08RingDriver:
         # and the rangers whose last start went so
         self.unanswered = [0] * len(self.addresses)
         self.absent = set()
+        self.sent_at = float("nan")        # the link clock's time of the last transfers
+        self.waited = self.timeouts = 0
 
     def step(self) -> None:
-        # What the last step's answers did not bring in time is dropped: the queue never
-        # outlives a step, so a lost byte or a silent adapter cannot misalign it for good.
+        if self.pending:
+            due = self.link.read_time - self.sent_at     # (NaN: no clock, give up at once)
+            if due < ANSWER_TIMEOUT:
+                self.waited += 1
+                return
+            self.timeouts += 1
         self.pending.clear()
         self.buffer.clear()
         out, expected = b"", []
@@ -126,6 +140,7 @@ class Srf08RingDriver:
         self.fired, self.next = k, (k + 1) % len(self.addresses)
         if self.link.write(out):
             self.pending = expected
+            self.sent_at = self.link.write_time
 
     def poll(self) -> list[tuple[int, float | None]]:
         """(ranger index, range [m] or NaN) for each echo read since; (index, None) for a
@@ -188,7 +203,8 @@ class Srf08Ring(LeafSystem):
                                                 self._update)
 
     def counters(self) -> dict:
-        return {"implausible": self.implausible,
+        return {"implausible": self.implausible, "waited": self.driver.waited,
+                "timeouts": self.driver.timeouts,
                 "missing": {f"0x{a:02X}": n for a, n in zip(self.driver.addresses,
                                                              self.driver.unanswered) if n}}
 
