@@ -125,6 +125,16 @@ def test_pixy_frames_round_trip_through_any_chunking(frames, chunk):
         assert got == expected
 
 
+def test_a_zero_word_ends_a_frame():
+    """DEVICES.md 6.1: the camera sends 0x0000 when it has nothing to send; a frame ends there
+    (not only at the next frame's double sync)."""
+    stream = pixy.PixyStream()
+    frame = [pixy.Block(1, 160, 100, 20, 10)]
+    assert stream.feed(pixy.encode_frame(frame)) == []          # not known to be whole yet
+    assert stream.feed(b"\x00\x00\x00\x00") == [frame] and stream.zero_words == 2
+    assert stream.feed(b"\x00\x00") == [] and stream.zero_words == 3
+
+
 def test_pixy_bearing():
     assert pixy.bearing_from_x(160) == 0.0
     assert pixy.bearing_from_x(0) == pytest.approx(math.radians(37.5))

@@ -27,8 +27,19 @@ def test_the_camera_gives_bearings_with_landmark_ids():
         link.close()
 
 
-def test_no_frames_no_reading():
+def test_nothing_in_view_is_an_empty_reading_and_a_silent_camera_none():
+    """Zero words alone (the camera there, nothing in view): an empty reading, as the
+    simulated camera's; a camera that sends nothing at all: no reading."""
     with PixyEmulator(blocks=lambda: []) as device:
+        link = SerialLink(device.path, baudrate=19200)
+        camera = PixyCamera(driver=PixyDriver(link))
+        simulator = Simulator(camera)
+        simulator.set_target_realtime_rate(1.0)
+        simulator.AdvanceTo(0.2)
+        m = camera.GetOutputPort("bearings").Eval(simulator.get_context())
+        assert m.seq >= 0 and len(m.values) == 0 and len(m.ids) == 0
+        link.close()
+    with PixyEmulator(blocks=lambda: [], zero_words=False) as device:
         link = SerialLink(device.path, baudrate=19200)
         camera = PixyCamera(driver=PixyDriver(link))
         simulator = Simulator(camera)
@@ -36,4 +47,21 @@ def test_no_frames_no_reading():
         assert camera.GetOutputPort("bearings").Eval(simulator.get_context()).seq == -1
         assert camera.GetOutputPort("age").Eval(simulator.get_context())[0] == pytest.approx(
             float("inf"))
+        link.close()
+
+
+def test_landmarks_leaving_the_view_are_not_held():
+    """The blobs go out of view: the bearings become empty within a few frames, never the
+    last ones held (the camera says "nothing" with zero words)."""
+    shown = {"blocks": BLOCKS}
+    with PixyEmulator(blocks=lambda: shown["blocks"]) as device:
+        link = SerialLink(device.path, baudrate=19200)
+        camera = PixyCamera(driver=PixyDriver(link))
+        simulator = Simulator(camera)
+        simulator.set_target_realtime_rate(1.0)
+        simulator.AdvanceTo(0.2)
+        assert list(camera.GetOutputPort("bearings").Eval(simulator.get_context()).ids) == [0, 2]
+        shown["blocks"] = []
+        simulator.AdvanceTo(0.4)
+        assert len(camera.GetOutputPort("bearings").Eval(simulator.get_context()).ids) == 0
         link.close()

@@ -167,7 +167,7 @@ def test_pixy_blocks_outside_the_image_or_signatures_are_left_out():
                     Block(5, 100, 100, 10, 300)]]]
 
         class stream:
-            bad_checksum = 0
+            bad_checksum = zero_words = 0
 
         def poll(self):
             return self.frames.pop(0) if self.frames else []

@@ -21,6 +21,8 @@ WIDTH_PX, HEIGHT_PX = 320, 200
 HORIZONTAL_FOV_DEG = 75.0
 #: The colour signatures a Pixy is taught (1–7).
 SIGNATURES = range(1, 8)
+#: Zero words alone for this long [s] (two of its 50 Hz frames) mean nothing is in view.
+NOTHING_IN_VIEW = 0.04
 
 
 class PixyError(MssrError, ValueError):
@@ -69,14 +71,17 @@ def bearing_from_x(x: float, *, width_px: int = WIDTH_PX,
 
 class PixyStream:
     """Frames of blocks from the camera's bytes. ``feed`` returns each complete frame as a
-    list of :class:`Block` (a frame ends where the next one starts); blocks whose checksum
-    fails are dropped and counted; it resynchronises on the sync words."""
+    list of :class:`Block` (a frame ends where the next one starts, or at a zero word: the
+    camera sends 0x0000 when it has nothing to send); blocks whose checksum fails are
+    dropped and counted; it resynchronises on the sync words. ``zero_words``: how many zero
+    words came, in all (the camera is there, with nothing in view between its frames)."""
 
     def __init__(self):
         self.buffer = bytearray()
         self.current: list[Block] | None = None
         self.bad_checksum = 0
         self.bytes_skipped = 0
+        self.zero_words = 0
 
     def _word(self, i):
         return self.buffer[i] | (self.buffer[i + 1] << 8)
@@ -85,6 +90,13 @@ class PixyStream:
         self.buffer += data
         frames = []
         while len(self.buffer) >= 2:
+            if self._word(0) == 0:                 # nothing to send: the frame has ended
+                if self.current is not None:
+                    frames.append(self.current)
+                    self.current = None
+                self.zero_words += 1
+                del self.buffer[:2]
+                continue
             if self._word(0) != SYNC:
                 self.bytes_skipped += 1
                 del self.buffer[0]
@@ -139,7 +151,9 @@ class PixyCamera(MeasurementDevice):
     signature stands for (signature k is landmark k − 1, as the simulated camera's ids);
     ``age`` is how old it is [s]. A block outside the image, of a size the image cannot
     hold, or with a signature the camera cannot have (not 1–7) is left out and counted in
-    ``implausible``.
+    ``implausible``. When the camera sends only zero words for :data:`NOTHING_IN_VIEW`
+    seconds, nothing is in view: the reading is an empty one (as the simulated camera's),
+    not the last bearings held; a camera that sends nothing at all gives no reading.
     """
 
     def __init__(self, *, driver: PixyDriver, period: float = 0.02,
@@ -147,6 +161,8 @@ class PixyCamera(MeasurementDevice):
         MeasurementDevice.__init__(self, name="bearings", period=period)
         self.driver, self.width_px, self.fov_deg = driver, width_px, fov_deg
         self.implausible = 0
+        self._zero_words = 0
+        self._last_reading = -math.inf          # the diagram's time of the last reading
 
     def counters(self) -> dict:
         return {"implausible": self.implausible,
@@ -154,8 +170,14 @@ class PixyCamera(MeasurementDevice):
 
     def read(self, context):
         frames = self.driver.poll()
+        idle = self.driver.stream.zero_words != self._zero_words
+        self._zero_words = self.driver.stream.zero_words
+        now = context.get_time()
         if not frames:
-            return None
+            if not idle or now - self._last_reading < NOTHING_IN_VIEW:
+                return None
+            frames = [[]]                        # zero words only, for a while: nothing seen
+        self._last_reading = now
         blocks = [b for b in frames[-1] if b.plausible()]
         self.implausible += len(frames[-1]) - len(blocks)
         values = np.array([[bearing_from_x(b.x, width_px=self.width_px, fov_deg=self.fov_deg)]
