@@ -21,6 +21,7 @@ lower-left pixel's outer corner, the map turned by yaw about it.
 """
 
 import dataclasses as dc
+import functools
 import math
 from pathlib import Path
 
@@ -135,6 +136,40 @@ def _number(meta: dict, key: str, where: str, default=None) -> float:
             or not math.isfinite(value):
         raise MapError(f"{where}: {key} must be a finite number, not {value!r}")
     return float(value)
+
+
+def read_known_map(yaml_path: str | Path) -> RosMap:
+    """:func:`read_ros_map`, read once per file as it is on disk (the localizer, the planner's
+    static layer and the checks of one run, and a Monte Carlo worker's samples, share it):
+    the cells are read-only."""
+    path = Path(yaml_path)
+    try:
+        stat = path.stat()
+    except OSError as e:
+        raise MapError(f"{path}: cannot read: {e.strerror}") from None
+    return _read_known_map(str(path.resolve()), stat.st_mtime_ns, stat.st_size)
+
+
+@functools.lru_cache(maxsize=4)
+def _read_known_map(path: str, mtime_ns: int, size: int) -> RosMap:
+    ros_map = read_ros_map(path)
+    ros_map.cells.flags.writeable = False
+    return ros_map
+
+
+def cells_at(ros_map: RosMap, xy) -> np.ndarray:
+    """The map's cells (OCCUPIED / FREE / UNKNOWN) at world points (..., 2): UNKNOWN off it."""
+    x0, y0, yaw = ros_map.origin
+    c, s = math.cos(yaw), math.sin(yaw)
+    p = np.asarray(xy, float)
+    dx, dy = p[..., 0] - x0, p[..., 1] - y0
+    col = np.floor((c * dx + s * dy) / ros_map.resolution).astype(np.int64)
+    row = np.floor((-s * dx + c * dy) / ros_map.resolution).astype(np.int64)
+    rows, cols = ros_map.cells.shape
+    inside = (row >= 0) & (row < rows) & (col >= 0) & (col < cols)
+    out = np.full(p.shape[:-1], UNKNOWN, np.int8)
+    out[inside] = ros_map.cells[row[inside], col[inside]]
+    return out
 
 
 def read_ros_map(yaml_path: str | Path) -> RosMap:

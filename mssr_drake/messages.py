@@ -78,6 +78,28 @@ class Measurement(Shared):
         return np.full(len(self.values), self.time) if self.times is None else self.times
 
 
+@dc.dataclass(frozen=True)
+class PoseMeasurement(Shared):
+    """A pose of the robot's base measured on the known map (the localizer's scan match), or
+    the pose the localizer found globally (a relocalization): ``pose`` (x, y, θ) at ``time``,
+    its ``covariance`` (3, 3), and how a systematic range error b of the laser moves it
+    (``range_bias_sensitivity``: the pose measured is the true one + b · it). ``score``: the
+    fraction of the frame's points within 2σ of the map's obstacles; ``points``: how many
+    were matched. ``seq`` counts them (−1: none yet)."""
+
+    seq: int = -1
+    time: float = float("nan")
+    pose: np.ndarray = dc.field(default_factory=lambda: np.full(3, np.nan))
+    covariance: np.ndarray = dc.field(default_factory=lambda: np.full((3, 3), np.nan))
+    range_bias_sensitivity: np.ndarray = dc.field(default_factory=lambda: np.zeros(3))
+    score: float = float("nan")
+    points: int = 0
+    source_frame: int = -1
+
+    def __post_init__(self):
+        freeze(self.pose, self.covariance, self.range_bias_sensitivity)
+
+
 # ---------------------------------------------------------------------------
 # The map
 
@@ -357,6 +379,15 @@ class PlannerState(CheapCopy):
     map_occupied: int = -1
     # the obstacle points sensed so far, kept for the plans after: rows (x, y, time last seen)
     memory: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 3)))
+    # While the localizer has no pose: how far the robot has turned in place since it began to
+    # look (or last moved) [rad], its heading then, and where it moves to see more (NaN: it
+    # turns) and since when; the localizer's relocalizations seen.
+    localizing: bool = False
+    turned: float = 0.0
+    last_heading: float = math.nan
+    explore: np.ndarray = dc.field(default_factory=lambda: np.full(2, np.nan))
+    explore_since: float = math.nan
+    relocalizations: int = 0
 
     def remaining_path(self, pose) -> np.ndarray:
         """The path still to drive while following: the pose, then the corners after the
@@ -402,6 +433,35 @@ class FieldStatus(NamedTuple):
     local_minimum: float
     laser_time: float
     sonar_time: float
+
+
+#: The localizer's states (the first entry of ``localization_status``): tracking on the map,
+#: searching it globally with no pose yet, several poses fit (similar rooms, a symmetric
+#: corridor), or lost (the scans stopped fitting the map where the estimate is).
+TRACKING, GLOBAL, AMBIGUOUS, LOST = 0, 1, 2, 3
+LOCALIZATION_NAMES = {TRACKING: "tracking", GLOBAL: "global", AMBIGUOUS: "ambiguous",
+                      LOST: "lost"}
+
+
+class LocalizationStatus(NamedTuple):
+    """The map localizer's ``localization_status``: its state (TRACKING, GLOBAL, AMBIGUOUS,
+    LOST), the last frame's match ``score`` (the fraction of its points within 2σ of the
+    map's obstacles; NaN before any), the points it matched, the particles the filter holds
+    (0 while tracking), the filter's modes, the weight of the heaviest, how many times the
+    localizer has set the estimate (relocalizations), when it matched last [s], and while it
+    searches, where its last frames show the most room (explore_x, explore_y in the estimate's
+    frame; NaN: nowhere, or tracking) — where the robot may move to see more."""
+
+    state: float
+    score: float
+    points: float
+    particles: float
+    modes: float
+    best_weight: float
+    relocalizations: float
+    match_time: float
+    explore_x: float
+    explore_y: float
 
 
 class SafetyStatus(NamedTuple):

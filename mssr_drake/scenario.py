@@ -350,6 +350,89 @@ class EkfParams:
     initial_heading_std_deg: float = dc.field(default=2.0, metadata=_positive("deg"))
     # Where the estimate starts, relative to the start pose: (x [m], y [m], θ [rad]).
     initial_estimate_offset: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    # The localizer's scan matches on the known map (``localization.map``), when there is one.
+    use_map_match: bool = True
+
+
+LOCALIZATION_MODES = ("tracking", "global")
+
+
+@dc.dataclass
+class LocalizationParams:
+    """Localization on a known map by the laser alone (docs/localization.md): a scan matcher
+    whose pose measurements the EKF fuses (tracking), and a particle filter with a global
+    matcher for a robot that does not know where it is (global) or has lost itself.
+
+    The likelihood field and the particle filter are AMCL's (their defaults beside, Nav2's /
+    ROS 1's); the matcher is Olson's correlative one (2009), refined on the map's signed
+    distance.
+    """
+
+    # The known map: a map_server YAML (and its image), or None (no map: the EKF has the
+    # odometry, compass, laser landmarks and camera). ``mssr navigate --map`` sets it.
+    map: str | None = None
+    # "tracking": the estimate starts at the start pose with the EKF's P₀; "global": it is
+    # not told where it is (``--localize global``).
+    mode: str = "tracking"
+    # The returns compared with the map: those whose 3D point lies between these heights
+    # above the floor [m] (each tilting frame at its own pitch): a building's map holds what
+    # stands from the floor up (its walls); the floor's returns, the ceiling's and what hangs
+    # from it are not on it.
+    height_band_min: float = dc.field(default=0.1, metadata=_nonnegative("m"))
+    height_band_max: float = dc.field(default=2.0, metadata=_positive("m"))
+    # The likelihood field (AMCL's laser model): p = z_hit·exp(−d²/2σ²) + z_rand/max_range,
+    # d the return's distance to the nearest obstacle of the map. AMCL: σ_hit 0.2 m, z_hit
+    # 0.5 / 0.95, z_rand 0.5 / 0.05; the matcher wants the map's own sharpness, the filter
+    # AMCL's width (a particle is seldom within a cell of the truth).
+    sigma_hit: float = dc.field(default=0.05, metadata=_positive("m"))
+    z_hit: float = 0.95
+    z_rand: float = 0.05
+    # A frame's points: at most max_points are matched (evenly over the frame); a frame with
+    # fewer than min_points in the band is not.
+    max_points: int = 180
+    min_points: int = 20
+    # The matcher's window round the prior: ±3σ of the EKF's covariance, within these [m, deg].
+    window_min: float = dc.field(default=0.1, metadata=_positive("m"))
+    window_max: float = dc.field(default=0.5, metadata=_positive("m"))
+    window_angle_min_deg: float = dc.field(default=2.0, metadata=_positive("deg"))
+    window_angle_max_deg: float = dc.field(default=15.0, metadata=_positive("deg"))
+    # The beams of one frame are not independent (a wall's returns share its place on the
+    # map): the scan's log-likelihood is worth that of this many fewer independent returns,
+    # in the match's covariance, the window's surface and the filter's weights.
+    scan_correlation: float = dc.field(default=4.0, metadata=_positive())
+    # A match is used when at least this fraction of its points lie within 2σ of the map's
+    # obstacles; lost_frames frames in a row below it (or as many of the EKF's χ² gate
+    # refusing the matches) and the localizer says it is lost and searches the map again.
+    accept_fraction: float = 0.5
+    lost_frames: int = 8
+    # --- the particle filter (global localization and recovery)
+    # KLD sampling (Fox): ε and the normal quantile z (AMCL: pf_err 0.05 / 0.01, pf_z 0.99 —
+    # a probability where the bound wants the quantile, ≈ 3: navigation2 #4190).
+    min_particles: int = 500
+    max_particles: int = 50000
+    kld_epsilon: float = dc.field(default=0.05, metadata=_positive())
+    kld_z: float = dc.field(default=3.0, metadata=_positive())
+    # The odometry motion model's α₁…α₄ (AMCL: 0.2 each; Probabilistic Robotics Table 5.6).
+    odometry_alphas: list[float] = dc.field(default_factory=lambda: [0.2, 0.2, 0.2, 0.2])
+    # Augmented MCL (Probabilistic Robotics Table 8.3): the averages' rates (AMCL: 0 and 0,
+    # off; suggested 0.001 and 0.1).
+    alpha_slow: float = dc.field(default=0.001, metadata=_nonnegative())
+    alpha_fast: float = dc.field(default=0.1, metadata=_nonnegative())
+    # The filter's likelihood field width [m] (AMCL's σ_hit) and the points it weighs per
+    # frame (AMCL: max_beams 60 / 30).
+    particle_sigma_hit: float = dc.field(default=0.15, metadata=_positive("m"))
+    particle_points: int = 60
+    # Localized: one mode with this share of the weight, within these spreads [m, deg], that
+    # the matcher confirms (accept_fraction) and no other pose of the map explains nearly as
+    # well (the global matcher's second mode at least global_odds times less likely).
+    converged_weight: float = 0.9
+    converged_position_std: float = dc.field(default=0.3, metadata=_positive("m"))
+    converged_heading_std_deg: float = dc.field(default=5.0, metadata=_positive("deg"))
+    global_odds: float = dc.field(default=1000.0, metadata=_positive())
+    # How often the global matcher searches the whole map while the localizer has no pose [s],
+    # on the frames of the last search_memory seconds.
+    global_search_period: float = dc.field(default=1.0, metadata=_positive("s"))
+    search_memory: float = dc.field(default=6.0, metadata=_positive("s"))
 
 
 @dc.dataclass
@@ -501,6 +584,7 @@ class Scenario:
     sensors: SensorParams = dc.field(default_factory=SensorParams)
     ekf: EkfParams = dc.field(default_factory=EkfParams)
     navigation: NavigationParams = dc.field(default_factory=NavigationParams)
+    localization: LocalizationParams = dc.field(default_factory=LocalizationParams)
     hardware: HardwareParams = dc.field(default_factory=HardwareParams)
 
 

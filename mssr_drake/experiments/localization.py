@@ -188,7 +188,8 @@ def run_fig11(out: str | Path, *, scenario_file=None, overrides=()) -> dict:
         state = run["states"][name]
         configs[name] = {
             **estimate_errors(run["t"], run["truth"], est, period),
-            "corrections": {sensor: c._asdict() for sensor, c in state.counts.items()},
+            "corrections": {sensor: c._asdict() for sensor, c in state.counts.items()
+                            if sensor != "map_match" or scenario.localization.map is not None},
             "odometry_invalid": state.odometry_invalid,
             "mean_nis": {sensor: (state.nis_sum[sensor] / c.accepted if c.accepted else None)
                          for sensor, c in state.counts.items()},
@@ -227,9 +228,10 @@ def run_fig11(out: str | Path, *, scenario_file=None, overrides=()) -> dict:
     odometry, fused = configs["odometry"], configs[DRIVING]
     warnings = [f"{name}: no {sensor} correction was accepted (does the world have them in view?)"
                 for name, c in configs.items() for sensor, k in c["corrections"].items()
-                if CONFIGURATIONS[name][{"compass": "use_compass",
-                                         "laser_landmarks": "use_laser_landmarks",
-                                         "camera": "use_camera"}[sensor]] and k["accepted"] == 0]
+                if CONFIGURATIONS[name].get({"compass": "use_compass",
+                                             "laser_landmarks": "use_laser_landmarks",
+                                             "camera": "use_camera"}.get(sensor), False)
+                and k["accepted"] == 0]
     summary = {
         "experiment": "fig11",
         "world": str(scenario.world),

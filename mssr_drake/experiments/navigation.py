@@ -40,7 +40,8 @@ FIG13_RUNS = {"arch": "fig13_arch", "arch+obstacle": "fig13_arch_obstacle",
 #: The built-in default scenario of ``mssr navigate`` (and of ``make demo``).
 DEFAULT_NAVIGATION_SCENARIO = "navigate"
 
-NAVIGATION_LOGS = ("pose_estimate", "planner_status", "field_status", "safety_status")
+NAVIGATION_LOGS = ("pose_estimate", "planner_status", "field_status", "safety_status",
+                   "localization_status")
 
 
 def check_navigation_scenario(scenario: Scenario) -> ClearanceChecker:

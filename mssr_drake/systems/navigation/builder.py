@@ -43,15 +43,21 @@ world, waypoints with the planner) is refused with a :class:`ScenarioError`.
 """
 
 import dataclasses as dc
+import functools
+import math
+from pathlib import Path
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
 
 from mssr_drake.lms import frame_period
+from mssr_drake.maps import FREE, OCCUPIED, cells_at, read_known_map
 from mssr_drake.messages import OccupancyGrid
 from mssr_drake.scenario import EkfParams, Scenario, ScenarioError
 from mssr_drake.systems.navigation.ekf import Ekf
 from mssr_drake.systems.navigation.landmarks import LaserLandmarkDetector
+from mssr_drake.systems.navigation.localization import MapLocalizer
+from mssr_drake.systems.navigation.localization_math import LikelihoodField, likelihood_field
 from mssr_drake.systems.navigation.lyapunov import LyapunovPoseController
 from mssr_drake.systems.navigation.planner import GlobalPlanner
 from mssr_drake.systems.navigation.potential_field import PotentialField
@@ -66,13 +72,46 @@ PROJECTOR = "height_band_projector"
 
 
 def initial_grid(scenario: Scenario) -> OccupancyGrid:
-    """The empty grid of ``scenario.map``: at its origin, or centred on the start."""
+    """The grid of ``scenario.map`` before the laser has seen anything: at its origin, or
+    centred on the start; empty, or with a known map (``localization.map``) its static layer
+    (Nav2's word): the known map's occupied cells occupied (``hit_threshold`` returns each,
+    which the laser's can only add to), its free cells free in every layer of the band, its
+    unknown ones unknown, each cell as the known map has it at the cell's centre."""
     m = scenario.map
     x0 = m.origin_x if m.origin_x is not None else scenario.initial_pose.x - m.width / 2
     y0 = m.origin_y if m.origin_y is not None else scenario.initial_pose.y - m.height / 2
-    return OccupancyGrid.empty((x0, y0), m.resolution, m.width, m.height, m.hit_threshold,
+    grid = OccupancyGrid.empty((x0, y0), m.resolution, m.width, m.height, m.hit_threshold,
                                band=(m.height_band_min, m.height_band_max),
                                layer_height=m.layer_height, max_unseen_gap=m.max_unseen_gap)
+    if scenario.localization.map is not None:
+        xs, ys = grid.cell_centres()
+        cells = cells_at(read_known_map(scenario.localization.map),
+                         np.stack(np.meshgrid(xs, ys), axis=-1))
+        grid.set_counts(hits=np.where(cells == OCCUPIED, grid.hit_threshold, 0),
+                        free=np.broadcast_to((cells == FREE)[None], (grid.layers,) + grid.shape))
+    return grid
+
+
+@functools.lru_cache(maxsize=4)
+def _field(path: str, mtime_ns: int, sigma: float, z_hit: float, z_rand: float,
+           max_range: float) -> LikelihoodField:
+    ros_map = read_known_map(path)
+    if ros_map.origin[2] != 0.0:
+        raise ScenarioError(f"localization.map {path}: its origin is turned by "
+                            f"{ros_map.origin[2]:g} rad; the localizer takes a map whose rows "
+                            "run along the world's x (turn the map's image instead)")
+    return likelihood_field(ros_map.cells == OCCUPIED, ros_map.cells == FREE,
+                            ros_map.origin[:2], ros_map.resolution, sigma=sigma, z_hit=z_hit,
+                            z_rand=z_rand, max_range=max_range)
+
+
+def known_map_field(scenario: Scenario) -> LikelihoodField:
+    """The likelihood field of the known map (``localization.map``), made once per map file
+    and parameters in a process (a Monte Carlo worker's samples share it)."""
+    loc = scenario.localization
+    path = Path(loc.map).resolve()
+    return _field(str(path), path.stat().st_mtime_ns, loc.sigma_hit, loc.z_hit, loc.z_rand,
+                  scenario.scanner.max_range)
 
 
 def plan_time(scenario: Scenario) -> float:
@@ -125,6 +164,9 @@ def _check(scenario: Scenario, extra_ekfs) -> None:
     if scenario.navigation.enabled and scenario.waypoints:
         raise ScenarioError("MakeNavigation: navigation plans its own waypoints; "
                             "leave scenario.waypoints empty")
+    if scenario.localization.map is not None and not scenario.ekf.enabled:
+        raise ScenarioError("MakeNavigation: localization on a map needs the EKF "
+                            "(ekf.enabled), which fuses its matches")
 
 
 def _AddController(builder: DiagramBuilder, scenario: Scenario) -> LyapunovPoseController:
@@ -148,14 +190,28 @@ def _AddLocalization(builder: DiagramBuilder, scenario: Scenario, inputs: _Input
         geometry=geometry, reference=geometry.laser_offset_xy()))
     inputs.connect("scanner.scan", detector.GetInputPort("scan"))
     ekfs = {}
+    x0 = np.add(scenario.initial_pose.to_vector(), scenario.ekf.initial_estimate_offset)
+    initial_std = None
+    loc = scenario.localization
+    if loc.map is not None and loc.mode == "global":
+        # Not told where it starts: the estimate at the map's centre, as uncertain as the map
+        # is large, facing anywhere (the localizer finds it and sets it).
+        field = known_map_field(scenario)
+        ny, nx = field.shape
+        size = field.resolution * np.array([nx, ny])
+        x0 = [*(field.origin + size / 2), 0.0]
+        initial_std = (float(np.hypot(*size)) / 2, math.pi)
     for name, params in variants.items():
         ekf = builder.AddNamedSystem(f"ekf{'_' + name if name else ''}", Ekf(
             params=params, robot=scenario.robot,
             period=1.0 / scenario.sensors.encoders.rate_hz,
-            x0=np.add(scenario.initial_pose.to_vector(), params.initial_estimate_offset),
+            x0=(x0 if name == "" else
+                np.add(scenario.initial_pose.to_vector(), params.initial_estimate_offset)),
             reflectors=world.reflector_positions(),
             camera_landmarks=[m["p_W"] for m in world.landmarks],
-            laser_offset=geometry.laser_offset_xy(), camera_offset=geometry.camera_offset[:2]))
+            laser_offset=geometry.laser_offset_xy(), camera_offset=geometry.camera_offset[:2],
+            map_match=name == "" and loc.map is not None,
+            initial_std=initial_std if name == "" else None))
         for port, station_port in (("wheel_speed_measured", "encoders.wheel_speed"),
                                    ("heading", "compass.heading"),
                                    ("bearings", "camera.bearings")):
@@ -168,6 +224,27 @@ def _AddLocalization(builder: DiagramBuilder, scenario: Scenario, inputs: _Input
                              prefix + "pose_estimate" if name else "pose_estimate")
         ekfs[name] = ekf
     return ekfs
+
+
+def _AddMapLocalizer(builder: DiagramBuilder, scenario: Scenario, inputs: _Inputs,
+                     geometry: RobotGeometry, ekf: Ekf) -> MapLocalizer:
+    """The MapLocalizer on the known map between the scanner and the EKF; exports
+    ``localization_status`` and ``localizer_state``."""
+    period = frame_period(scenario.scanner)
+    start = scenario.scanner.sweep_start_time if scenario.scanner.mode != "fixed" else 0.0
+    localizer = builder.AddNamedSystem("localizer", MapLocalizer(
+        field=known_map_field(scenario), params=scenario.localization, geometry=geometry,
+        period=period, offset=start + period / 2, max_range=scenario.scanner.max_range,
+        range_noise_std=scenario.scanner.range_noise_std, mode=scenario.localization.mode,
+        seed=scenario.random_seed))
+    inputs.connect("scanner.scan", localizer.GetInputPort("scan"))
+    builder.Connect(ekf.GetOutputPort("state"), localizer.GetInputPort("ekf_state"))
+    builder.Connect(localizer.GetOutputPort("map_match"), ekf.GetInputPort("map_match"))
+    builder.Connect(localizer.GetOutputPort("relocalization"),
+                    ekf.GetInputPort("relocalization"))
+    builder.ExportOutput(localizer.GetOutputPort("localization_status"), "localization_status")
+    builder.ExportOutput(localizer.GetOutputPort("localizer_state"), "localizer_state")
+    return localizer
 
 
 def _AddMapping(builder: DiagramBuilder, scenario: Scenario, inputs: _Inputs, pose: _Pose,
@@ -200,10 +277,11 @@ def _AddWaypoints(builder: DiagramBuilder, scenario: Scenario, pose: _Pose, goal
 
 def _AddMapNavigation(builder: DiagramBuilder, scenario: Scenario, inputs: _Inputs, pose: _Pose,
                       geometry: RobotGeometry, controller: LyapunovPoseController,
-                      projector: HeightBandProjector, ekf: Ekf | None):
+                      projector: HeightBandProjector, ekf: Ekf | None,
+                      localizer: MapLocalizer | None = None):
     """The GlobalPlanner, the PotentialField and the SafetyArbiter between the controller and
-    the wheels; exports their status and the plan. Returns the arbiter's
-    (wheel_speed_command, twist_command) ports."""
+    the wheels (the planner told the localizer's state, where there is one); exports their
+    status and the plan. Returns the arbiter's (wheel_speed_command, twist_command) ports."""
     nav = scenario.navigation
     period = scenario.controller.update_period
     planner = builder.AddNamedSystem("planner", GlobalPlanner(
@@ -243,6 +321,9 @@ def _AddMapNavigation(builder: DiagramBuilder, scenario: Scenario, inputs: _Inpu
     builder.Connect(field.GetOutputPort("obstacles"), safety.GetInputPort("obstacles"))
     if ekf is not None:
         builder.Connect(ekf.GetOutputPort("estimate_time"), safety.GetInputPort("estimate_time"))
+    if localizer is not None:
+        builder.Connect(localizer.GetOutputPort("localization_status"),
+                        planner.GetInputPort("localization_status"))
     builder.ExportOutput(safety.GetOutputPort("safety_status"), "safety_status")
     builder.ExportOutput(field.GetOutputPort("status"), "field_status")
     builder.ExportOutput(field.GetOutputPort("obstacles"), "obstacles")
@@ -269,14 +350,20 @@ def MakeNavigation(scenario: Scenario, *,
         ekfs = _AddLocalization(builder, scenario, inputs, world, geometry, extra_ekfs)
     if scenario.ekf.enabled:
         pose.estimate = ekfs[""].GetOutputPort("pose_estimate")
+    localizer = None
+    if scenario.ekf.enabled and scenario.localization.map is not None:
+        localizer = _AddMapLocalizer(builder, scenario, inputs, geometry, ekfs[""])
     pose.connect(controller.get_pose_input_port())
     projector = _AddMapping(builder, scenario, inputs, pose, geometry) if world else None
+    if localizer is not None and projector is not None:
+        builder.Connect(localizer.GetOutputPort("localization_status"),
+                        projector.GetInputPort("localization_status"))
 
     command = (controller.get_wheel_speed_command_output_port(),
                controller.get_twist_command_output_port())
     if scenario.navigation.enabled:
         command = _AddMapNavigation(builder, scenario, inputs, pose, geometry, controller,
-                                    projector, ekfs.get(""))
+                                    projector, ekfs.get(""), localizer)
     elif scenario.waypoints:
         _AddWaypoints(builder, scenario, pose, controller.get_goal_pose_input_port())
     else:

@@ -15,13 +15,13 @@ from pydrake.common.value import Value
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from mssr_drake.copying import copy_value, freeze
-from mssr_drake.messages import Measurement
+from mssr_drake.messages import Measurement, PoseMeasurement
 from mssr_drake.numeric import FLOAT, interpolate_poses
 from mssr_drake.scenario import EkfParams, RobotParams
 from mssr_drake.systems.navigation import ekf_math
 from mssr_drake.systems.ports import eval_optional
 
-SENSORS = ("compass", "laser_landmarks", "camera")
+SENSORS = ("compass", "laser_landmarks", "camera", "map_match")
 
 
 class CorrectionCounts(NamedTuple):
@@ -68,6 +68,11 @@ class EkfState:
     # to a measurement taken after the time the estimate is of.
     wheel_speeds: tuple = (0.0, 0.0)
     wheels: tuple | None = None        # (wheel radius, wheel base) [m]
+    # The localizer's relocalizations taken (the last one's seq, and its time: a map match of
+    # a frame before it is of the pose the estimate no longer holds)
+    relocalizations: int = 0
+    last_reset_seq: int = -1
+    reset_time: float = -math.inf
 
     def __deepcopy__(self, memo):
         # Drake copies the filter's state twice per update: field by field, by hand (the
@@ -118,6 +123,8 @@ class Ekf(LeafSystem):
         - heading (optional)
         - landmarks (optional)
         - bearings (optional)
+        - map_match (optional)
+        - relocalization (optional)
         output_ports:
         - pose_estimate
         - covariance
@@ -126,9 +133,13 @@ class Ekf(LeafSystem):
         - systematic_errors
         - estimate_time
 
+    - ``map_match``: the localizer's pose measurements on the known map
+      (:class:`~mssr_drake.messages.PoseMeasurement`: each with its covariance, χ² gated
+      with 3 degrees of freedom, evaluated at the frame's time); ``relocalization``: a pose
+      the localizer found globally, which replaces the estimate's pose and its covariance.
     - ``pose_estimate``: x̂ = (x, y, θ); ``covariance``: the pose's P, row-major
-      (9); ``nis``: the last NIS of (compass, laser landmarks, camera), NaN before
-      any; ``systematic_errors``: the estimated (e_R, e_L, e_b, b);
+      (9); ``nis``: the last NIS of (compass, laser landmarks, camera, map match), NaN
+      before any; ``systematic_errors``: the estimated (e_R, e_L, e_b, b);
       ``estimate_time``: the time the estimate is of; ``state``:
       the whole :class:`EkfState` (the augmented x and P, counters included).
 
@@ -143,7 +154,7 @@ class Ekf(LeafSystem):
 
     def __init__(self, *, params: EkfParams, robot: RobotParams, period: float, x0,
                  reflectors=(), camera_landmarks=(), laser_offset=(0.0, 0.0),
-                 camera_offset=(0.0, 0.0)):
+                 camera_offset=(0.0, 0.0), map_match: bool = False, initial_std=None):
         LeafSystem.__init__(self)
         self.params, self.robot, self.period = params, robot, period
         self.reflectors = [np.asarray(m, float)[:2] for m in reflectors]
@@ -155,8 +166,14 @@ class Ekf(LeafSystem):
             "laser_landmarks": self.DeclareAbstractInputPort("landmarks", Value(Measurement())),
             "camera": self.DeclareAbstractInputPort("bearings", Value(Measurement())),
         }
+        self._map_match = self.DeclareAbstractInputPort("map_match", Value(PoseMeasurement()))
+        self._relocalization = self.DeclareAbstractInputPort("relocalization",
+                                                             Value(PoseMeasurement()))
         sp, se = params.initial_position_std, params.wheel_radius_error_std
-        P0 = np.diag([sp**2, sp**2, math.radians(params.initial_heading_std_deg) ** 2,
+        sh = math.radians(params.initial_heading_std_deg)
+        if initial_std is not None:          # (a robot not told where it is: the map's size)
+            sp, sh = initial_std
+        P0 = np.diag([sp**2, sp**2, sh ** 2,
                       se**2, se**2, params.wheel_base_error_std**2,
                       params.laser_range_bias_std**2])
         x0 = np.concatenate([np.asarray(x0, float)[:3], np.zeros(ekf_math.STATE_SIZE - 3)])
@@ -172,7 +189,7 @@ class Ekf(LeafSystem):
                                      prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort("covariance", BasicVector(9), self._calc_cov,
                                      prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort("nis", BasicVector(3), self._calc_nis,
+        self.DeclareVectorOutputPort("nis", BasicVector(len(SENSORS)), self._calc_nis,
                                      prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort(
             "estimate_time", BasicVector(1),
@@ -185,14 +202,17 @@ class Ekf(LeafSystem):
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, period / 2, self._update)
         self.gates = {"compass": ekf_math.chi2_gate(params.gate_probability, 1),
                       "laser_landmarks": ekf_math.chi2_gate(params.gate_probability, 2),
-                      "camera": ekf_math.chi2_gate(params.gate_probability, 1)}
+                      "camera": ekf_math.chi2_gate(params.gate_probability, 1),
+                      "map_match": ekf_math.chi2_gate(params.gate_probability, 3)}
         self.R = {"compass": np.array([[math.radians(params.compass_std_deg) ** 2]]),
                   "laser_landmarks": np.diag([params.landmark_range_std ** 2,
                                               math.radians(params.landmark_bearing_std_deg) ** 2]),
                   "camera": np.array([[math.radians(params.camera_bearing_std_deg) ** 2]])}
         self.enabled = {"compass": params.use_compass,
                         "laser_landmarks": params.use_laser_landmarks,
-                        "camera": params.use_camera}
+                        "camera": params.use_camera,
+                        "map_match": bool(map_match and params.use_map_match)}
+        self.relocalizable = bool(map_match)
 
     def _get(self, context) -> EkfState:
         return context.get_abstract_state(int(self._state)).get_value()
@@ -240,6 +260,12 @@ class Ekf(LeafSystem):
                                             R=self.robot.wheel_radius, L=self.robot.wheel_base,
                                             delta=0.0, q_floor=w * w,
                                             error_walk=self.error_walk)
+        if self.relocalizable:
+            reset = eval_optional(self._relocalization, context)
+            if reset is not None and reset.seq > new.last_reset_seq:
+                self._relocalize(new, reset)
+        if self.enabled["map_match"]:
+            self._take_map_match(new, eval_optional(self._map_match, context))
         for sensor, port in self._inputs.items():
             m = eval_optional(port, context) if self.enabled[sensor] else None
             if m is None:
@@ -266,6 +292,63 @@ class Ekf(LeafSystem):
         # Each update makes these anew, never changes them: frozen, Drake's copies of the
         # state share them.
         freeze(new.x, new.P, new.odometry, new.history)
+
+    def _relocalize(self, s: EkfState, m: PoseMeasurement) -> None:
+        """The localizer's pose found globally (at ``m.time``), carried on to the estimate's
+        time by the odometry, becomes the estimate's pose with the localizer's covariance; its
+        correlations with the rest of the state are forgotten."""
+        s.last_reset_seq = m.seq
+        if not (np.all(np.isfinite(m.pose)) and np.all(np.isfinite(m.covariance))):
+            return
+        then = s.odometry_at(m.time) if math.isfinite(m.time) else s.odometry
+        x = s.x.copy()
+        x[:3] = ekf_math.pose_forward(m.pose, then, s.odometry)
+        P = s.P.copy()
+        P[:3, :] = 0.0
+        P[:, :3] = 0.0
+        P[:3, :3] = 0.5 * (m.covariance + m.covariance.T)
+        s.x, s.P = x, P
+        s.relocalizations += 1
+        s.reset_time = m.time if math.isfinite(m.time) else s.time_valid
+        s.last_used_at.pop("map_match", None)
+
+    def _take_map_match(self, s: EkfState, m: PoseMeasurement | None) -> None:
+        """A new map match, counted as the other sensors' readings are: used once the robot has
+        moved since the last one used (the same view's errors repeat), or where it says much
+        more than the estimate knows (at rest after a start or a relocalization)."""
+        sensor = "map_match"
+        if m is None or m.seq <= s.last_seq[sensor]:
+            return
+        if s.last_seq[sensor] >= 0:
+            s.counts[sensor] = s.counts[sensor].added(skipped=m.seq - s.last_seq[sensor] - 1)
+        s.last_seq[sensor] = m.seq
+        if not m.time >= s.reset_time:
+            s.counts[sensor] = s.counts[sensor].added(skipped=1)   # of the pose before a reset
+            return
+        if not (np.all(np.isfinite(m.pose)) and np.all(np.isfinite(m.covariance))
+                and np.all(np.isfinite(m.range_bias_sensitivity))):
+            s.counts[sensor] = s.counts[sensor].added(invalid=1)
+            return
+        P = s.P
+        informative = (P[0, 0] + P[1, 1] > 4.0 * (m.covariance[0, 0] + m.covariance[1, 1])
+                       or P[2, 2] > 4.0 * m.covariance[2, 2])
+        if not informative and not self._moved_since(s, sensor):
+            s.counts[sensor] = s.counts[sensor].added(skipped=1)
+            return
+        if math.isfinite(m.time):
+            x_then, J = s.state_at(m.time)
+        else:
+            x_then, J = s.x, np.eye(len(s.x))
+        z_pred, H = ekf_math.pose_measurement(x_then, m.range_bias_sensitivity)
+        s.x, s.P, value, ok = ekf_math.gated_update(s.x, s.P, np.asarray(m.pose, float), z_pred,
+                                                    H @ J, m.covariance, [2], self.gates[sensor])
+        s.last_nis[sensor] = value
+        if ok:
+            s.counts[sensor] = s.counts[sensor].added(accepted=1)
+            s.nis_sum[sensor] += value
+            s.last_used_at[sensor] = s.x.copy()
+        else:
+            s.counts[sensor] = s.counts[sensor].added(rejected=1)
 
     def _moved_since(self, s: EkfState, sensor: str) -> bool:
         last = s.last_used_at.get(sensor)

@@ -32,13 +32,21 @@ from mssr_drake.numeric import wrap_angle as wrap  # (−π, π]
 
 
 def chi2_gate(probability: float, dof: int) -> float:
-    """The χ² quantile of ``probability`` for 1 or 2 degrees of freedom (closed forms)."""
+    """The χ² quantile of ``probability`` for 1, 2 or 3 degrees of freedom (closed forms; for 3
+    the CDF erf(√(x/2)) − √(2x/π)·e^(−x/2) inverted by bisection)."""
     if not 0 < probability < 1:
         raise ValueError(f"gate probability must be in (0, 1), not {probability}")
     if dof == 1:
         return NormalDist().inv_cdf((1 + probability) / 2) ** 2
     if dof == 2:
         return -2.0 * math.log(1 - probability)
+    if dof == 3:
+        lo, hi = 0.0, 200.0
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            cdf = math.erf(math.sqrt(mid / 2)) - math.sqrt(2 * mid / math.pi) * math.exp(-mid / 2)
+            lo, hi = (mid, hi) if cdf < probability else (lo, mid)
+        return 0.5 * (lo + hi)
     raise ValueError(f"chi2_gate: {dof} degrees of freedom not supported")
 
 
@@ -178,6 +186,29 @@ def pose_back(x, odometry_now, odometry_then):
     J[0, 2] = s * bx + c * by
     J[1, 2] = -(c * bx - s * by)
     return x_then, J
+
+
+def pose_forward(pose, odometry_then, odometry_now):
+    """``pose`` (x, y, θ) carried on by the odometry's own motion from then to now (the motion
+    in the robot's frame, as :func:`pose_back` takes it back)."""
+    c0, s0 = math.cos(odometry_then[2]), math.sin(odometry_then[2])
+    dx, dy = odometry_now[0] - odometry_then[0], odometry_now[1] - odometry_then[1]
+    bx, by = c0 * dx + s0 * dy, -s0 * dx + c0 * dy        # the motion in the robot's frame
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    return np.array([pose[0] + c * bx - s * by, pose[1] + s * bx + c * by,
+                     wrap(pose[2] + wrap(odometry_now[2] - odometry_then[2], FLOAT), FLOAT)])
+
+
+def pose_measurement(x, sensitivity):
+    """The map match's model: the base pose, plus a range bias b of the laser times the
+    match's ``sensitivity`` ∂pose/∂b (an augmented state's b); and H = ∂h/∂x."""
+    H = np.zeros((3, len(x)))
+    H[:, :3] = np.eye(3)
+    z = np.array(x[:3], float)
+    if len(x) > RANGE_BIAS:
+        H[:, RANGE_BIAS] = sensitivity
+        z = z + np.asarray(sensitivity, float) * x[RANGE_BIAS]
+    return z, H
 
 
 def sensor_position(x, offset):

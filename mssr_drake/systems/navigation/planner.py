@@ -16,8 +16,9 @@ from pydrake.common.value import Value
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from mssr_drake.copying import freeze
-from mssr_drake.messages import (FAILED, FOLLOWING, REACHED, WAITING, ControllerStatus,
-                                 FieldStatus, Plan, PlannerState, PlannerStatus, SafetyStatus)
+from mssr_drake.messages import (FAILED, FOLLOWING, REACHED, TRACKING, WAITING,
+                                 ControllerStatus, FieldStatus, LocalizationStatus, Plan,
+                                 PlannerState, PlannerStatus, SafetyStatus)
 from mssr_drake.numeric import FLOAT, wrap_angle
 from mssr_drake.systems.navigation.planner_math import (blocking_radius, controller_arc,
                                                         merge_points, path_free_on_grid,
@@ -30,6 +31,14 @@ TURNED = math.radians(20.0)
 #: than the waypoint tolerance) makes it turn in place to face the reference, or, facing it
 #: already, replan: the controller's command ran into a wall, and would stay there.
 STOP_RECOVERY_TIME = 2.0
+#: Without a pose, the robot turns in place toward a heading this far ahead of its own (the
+#: controller's alignment then turns it at about k_α times this, within its limit) [rad].
+LOOK_STEP = math.radians(30.0)
+#: Turned this far in place without the localizer finding a pose, the robot moves to see
+#: more: to where the localizer's last frames show the most room (its ``explore`` target),
+#: for at most EXPLORE_TIME [s], then turns again.
+LOOK_TURN = 2.0 * math.pi
+EXPLORE_TIME = 15.0
 
 
 class GlobalPlanner(LeafSystem):
@@ -45,6 +54,7 @@ class GlobalPlanner(LeafSystem):
         - field_status
         - controller_status
         - safety_status (optional)
+        - localization_status (optional)
         output_ports:
         - reference_pose
         - plan
@@ -61,6 +71,13 @@ class GlobalPlanner(LeafSystem):
     - ``safety_status``: the arbiter's :class:`~mssr_drake.messages.SafetyStatus` (its
       ``stop_zone``: held for ``stop_recovery_time`` short of the reference, the robot turns
       in place to face it, or replans if it faces it already).
+    - ``localization_status``: the map localizer's
+      :class:`~mssr_drake.messages.LocalizationStatus`, where there is one. The planner does
+      not plan on a pose the localizer does not have: while it is not tracking, the robot turns
+      in place (a full turn shows the laser all round), then moves to where the localizer
+      sees the most room, and turns again; the plan waits (or, lost on the way, is dropped).
+      A relocalization (the estimate set anew) makes a new plan from where the robot is: the
+      obstacles sensed before it were placed at a pose it did not have.
     - ``reference_pose``: the current O_k for the controller; before a plan,
       and after a failure, the pose the robot stood at (it stays put).
     - ``plan``: the :class:`~mssr_drake.messages.PlannerState` (path, waypoints, status,
@@ -109,6 +126,8 @@ class GlobalPlanner(LeafSystem):
                                                               len(ControllerStatus._fields))
         self._safety_status = self.DeclareVectorInputPort("safety_status",
                                                           len(SafetyStatus._fields))
+        self._localization = self.DeclareVectorInputPort("localization_status",
+                                                         len(LocalizationStatus._fields))
         self._state = self.DeclareAbstractState(Value(PlannerState()))
         ticket = {self.abstract_state_ticket(self._state)}
         self.DeclareVectorOutputPort("reference_pose", BasicVector(3), self._calc_reference,
@@ -241,11 +260,60 @@ class GlobalPlanner(LeafSystem):
             s.reference = self._first_reference(s, pose)
             s.message = f"replanned: {why}{how}"
 
+    def _look_for_pose(self, s: PlannerState, status: LocalizationStatus, pose, now) -> None:
+        """The localizer has no pose: turn in place; turned all round, move to where it sees
+        the most room (for EXPLORE_TIME at most), then turn again."""
+        if not s.localizing:
+            s.localizing, s.turned, s.last_heading = True, 0.0, float(pose[2])
+            s.explore, s.explore_since = np.full(2, np.nan), math.nan
+        s.turned += abs(wrap_angle(float(pose[2]) - s.last_heading, FLOAT))
+        s.last_heading = float(pose[2])
+        if np.all(np.isfinite(s.explore)):
+            offset = s.explore - pose[:2]
+            if math.hypot(*offset) > self.tolerance and now - s.explore_since < EXPLORE_TIME:
+                s.turning = False
+                s.reference = np.array([*s.explore, math.atan2(offset[1], offset[0])])
+                return
+            s.explore, s.explore_since, s.turned = np.full(2, np.nan), math.nan, 0.0
+        target = np.array([status.explore_x, status.explore_y])
+        if s.turned >= LOOK_TURN and np.all(np.isfinite(target)):
+            s.explore, s.explore_since = target, now
+            s.message = "localizing: moving to see more of the building"
+            return
+        s.turning = True
+        s.reference = np.array([pose[0], pose[1], pose[2] + LOOK_STEP])
+        s.message = "localizing: turning in place"
+
+    def _localized(self, s: PlannerState, status: LocalizationStatus, pose, now, context):
+        """The localizer tracks. Just relocalized (the estimate set anew): what was sensed at
+        the old pose is dropped, and a plan being followed is made again from here."""
+        relocalizations = int(status.relocalizations)
+        if not s.localizing and relocalizations == s.relocalizations:
+            return
+        s.localizing, s.turning = False, False
+        s.explore, s.explore_since = np.full(2, np.nan), math.nan
+        if relocalizations != s.relocalizations:
+            s.relocalizations = relocalizations
+            s.memory = np.zeros((0, 3))
+        if s.status == FOLLOWING:
+            self._replan(s, self._map.Eval(context), pose, now, "relocalized",
+                         np.zeros((0, 2)))
+        elif s.status == WAITING:
+            s.reference = pose.copy()
+
     def _update(self, context, state):
         # Drake hands the update a copy of the current state: it is changed in place.
         s = state.get_mutable_abstract_state(int(self._state)).get_mutable_value()
         pose = np.asarray(self._pose.Eval(context))
         now = context.get_time()
+        localization = eval_optional(self._localization, context)
+        if localization is not None and s.status in (WAITING, FOLLOWING):
+            status = LocalizationStatus(*localization.tolist())
+            if int(status.state) != TRACKING:
+                self._look_for_pose(s, status, pose, now)
+                freeze(s.reference, s.first_plan_points, s.memory, s.explore)
+                return
+            self._localized(s, status, pose, now, context)
         if s.status == WAITING and not np.all(np.isfinite(s.reference)):
             s.reference = pose.copy()
             if self.face_goal and math.hypot(*(self.goal[:2] - pose[:2])) > 1e-6:
@@ -285,4 +353,4 @@ class GlobalPlanner(LeafSystem):
                     self._replan(s, grid, pose, now, why, sensed)
         # Each update makes its arrays anew, never changes them: frozen, Drake's copies of
         # the state share them.
-        freeze(s.reference, s.first_plan_points, s.memory)
+        freeze(s.reference, s.first_plan_points, s.memory, s.explore)

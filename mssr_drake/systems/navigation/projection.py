@@ -14,10 +14,11 @@ from pydrake.systems.framework import LeafSystem
 
 from mssr_drake.copying import CheapCopy, freeze
 from mssr_drake.errors import SignalError
-from mssr_drake.messages import LaserScan, OccupancyGrid, PointCloud
+from mssr_drake.messages import TRACKING, LaserScan, LocalizationStatus, OccupancyGrid, PointCloud
 from mssr_drake.numeric import interpolate_poses
 from mssr_drake.scenario import MapParams
 from mssr_drake.systems.navigation.projection_math import integrate_frame
+from mssr_drake.systems.ports import eval_optional
 from mssr_drake.world import RobotGeometry
 
 
@@ -29,6 +30,8 @@ class _ProjectorState(CheapCopy):
     # rows (t, x, y, θ) of the pose at the last three updates (frozen: Drake's copies of
     # the state share it)
     history: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 4)))
+    # the localizer's relocalizations seen (a relocalization starts the map again)
+    relocalizations: int = 0
 
 
 class HeightBandProjector(LeafSystem):
@@ -40,6 +43,7 @@ class HeightBandProjector(LeafSystem):
         input_ports:
         - scan
         - pose
+        - localization_status (optional)
         output_ports:
         - occupancy_grid
         - point_cloud
@@ -48,6 +52,12 @@ class HeightBandProjector(LeafSystem):
     - ``pose``: the robot's (x, y, θ) — the estimate on the robot, the truth
       or a measurement in simulation — at this system's update times; each
       beam's pose is interpolated at its own time.
+    - ``localization_status``: the map localizer's
+      :class:`~mssr_drake.messages.LocalizationStatus`, where there is one: no frame goes into
+      the map while it is not tracking (a pose it does not have would draw walls where there
+      are none), and each relocalization starts the map again from ``grid`` (the known map:
+      what was drawn before it may have been drawn at a wrong pose, as Nav2 clears its
+      costmaps).
     - ``occupancy_grid``: the :class:`OccupancyGrid` so far (abstract).
     - ``point_cloud``: the :class:`PointCloud` so far (abstract).
 
@@ -60,6 +70,9 @@ class HeightBandProjector(LeafSystem):
         self.geometry, self.params, self.max_range = geometry, params, max_range
         self._scan = self.DeclareAbstractInputPort("scan", Value(LaserScan()))
         self._pose = self.DeclareVectorInputPort("pose", 3)
+        self._localization = self.DeclareVectorInputPort(
+            "localization_status", len(LocalizationStatus._fields))
+        self._initial = grid.copy().frozen()
         # The map and the cloud are frozen: Drake's copies of the state share them, and
         # the outputs hand them out as they are (copy one to change it).
         self._state = self.DeclareAbstractState(Value(_ProjectorState(
@@ -90,11 +103,18 @@ class HeightBandProjector(LeafSystem):
         scan = self._scan.Eval(context)
         new = dc.replace(old, history=history)
         wanted = self.params.frames == "all" or scan.sweep_frame
+        localization = eval_optional(self._localization, context)
+        if localization is not None:
+            status = LocalizationStatus(*localization.tolist())
+            if int(status.relocalizations) != old.relocalizations:
+                new = dc.replace(new, grid=self._initial,
+                                 relocalizations=int(status.relocalizations))
+            wanted = wanted and int(status.state) == TRACKING
         if scan.frame > old.last_frame and scan.frame >= 0 and wanted:
             if not np.all(np.isfinite(pose)):
                 raise SignalError(f"HeightBandProjector: pose is not finite at t = {t}: {pose}")
             poses = interpolate_poses(scan.beam_times, history[:, 0], history[:, 1:])
-            grid = old.grid.copy()
+            grid = new.grid.copy()
             points, band = integrate_frame(grid, scan, poses, self.geometry, self.params,
                                            max_range=self.max_range)
             new = dc.replace(new, grid=grid.frozen(), last_frame=scan.frame,

@@ -1,0 +1,435 @@
+"""Localization on the known map by the laser alone, as a LeafSystem: the MapLocalizer
+(docs/localization.md).
+
+Tracking, it matches each LMS frame to the map round the EKF's estimate at the frame's time
+and hands the EKF the matched pose with its covariance (the EKF fuses it as one more sensor,
+χ² gated). With no pose — not told where it starts, or lost — it searches the map: a particle
+filter (AMCL's class: KLD sampling, the likelihood field, augmented MCL, low-variance
+resampling) into which a global branch-and-bound matcher injects the poses that fit the
+frames of the last seconds best, until one pose holds the filter's weight, the matcher
+confirms it, and no other place of the map explains the frames nearly as well; it then sets
+the EKF's estimate there (a relocalization) and tracks again. Its state says which:
+``tracking``, ``global``, ``ambiguous`` (several places fit: similar rooms, a symmetric
+corridor) or ``lost`` (the frames stopped fitting the map where the estimate is). The math
+is :mod:`~mssr_drake.systems.navigation.localization_math` and
+:mod:`~mssr_drake.systems.navigation.particle_filter_math`.
+"""
+
+import dataclasses as dc
+import math
+
+import numpy as np
+from pydrake.common.value import Value
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from mssr_drake.copying import CheapCopy, freeze
+from mssr_drake.messages import (AMBIGUOUS, GLOBAL, LOST, TRACKING, LaserScan,
+                                 LocalizationStatus, PoseMeasurement)
+from mssr_drake.scenario import LocalizationParams
+from mssr_drake.systems.navigation import localization_math as lm
+from mssr_drake.systems.navigation import particle_filter_math as pf
+from mssr_drake.world import RobotGeometry
+
+
+@dc.dataclass
+class LocalizerState(CheapCopy):
+    """The localizer's state: its mode, the last frame it took, its outputs (the last match
+    and relocalization), its counters, and while it searches, the particles and the frames
+    of the last seconds (as points in the estimate's frame, rows x, y, frame time)."""
+
+    mode: int = TRACKING
+    last_frame: int = -1
+    match: PoseMeasurement = dc.field(default_factory=PoseMeasurement)
+    relocalization: PoseMeasurement = dc.field(default_factory=PoseMeasurement)
+    score: float = math.nan
+    points: int = 0
+    match_time: float = math.nan
+    bad_frames: int = 0
+    rejected_seen: int = 0       # the EKF's refusals of the matches, when last looked at
+    accepted_seen: int = 0
+    refused_in_a_row: int = 0
+    # the search
+    particles: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 3)))
+    weights: np.ndarray = dc.field(default_factory=lambda: np.zeros(0))
+    w_slow: float = 0.0
+    w_fast: float = 0.0
+    last_pose: np.ndarray | None = None       # the estimate at the last searched frame
+    memory: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 3)))
+    last_global_search: float = -math.inf
+    modes: int = 0
+    best_weight: float = math.nan
+    explore: np.ndarray = dc.field(default_factory=lambda: np.full(2, np.nan))
+    rng: np.random.Generator | None = None
+    # what happened, for the run's summary: the times each mode began
+    transitions: tuple = ()
+    losses: int = 0
+
+
+class MapLocalizer(LeafSystem):
+    """Tracks the robot on the known map, and finds it there when it does not know where it is.
+
+    .. pydrake_system::
+
+        name: MapLocalizer
+        input_ports:
+        - scan
+        - ekf_state
+        output_ports:
+        - map_match
+        - relocalization
+        - localization_status
+        - localizer_state
+
+    - ``scan``: the scanner's :class:`~mssr_drake.messages.LaserScan`.
+    - ``ekf_state``: the EKF's :class:`~mssr_drake.systems.navigation.ekf.EkfState` (the prior
+      at each frame's time, and the odometry's motion between the frame's beams).
+    - ``map_match``: the last match (:class:`~mssr_drake.messages.PoseMeasurement`), for the
+      EKF; ``relocalization``: the last pose found globally, for the EKF.
+    - ``localization_status``: a :class:`~mssr_drake.messages.LocalizationStatus` vector.
+    - ``localizer_state``: the whole :class:`LocalizerState`.
+
+    It updates at the scanner's ``period``, half a period after the scanner (``offset``), and
+    takes in each new frame once.
+    """
+
+    def __init__(self, *, field: lm.LikelihoodField, params: LocalizationParams,
+                 geometry: RobotGeometry, period: float, offset: float, max_range: float,
+                 range_noise_std: float, mode: str = "tracking", seed: int = 0):
+        LeafSystem.__init__(self)
+        self.field, self.params, self.geometry = field, params, geometry
+        self.max_range, self.noise_floor = max_range, max(range_noise_std, 1e-3)
+        self.band = (params.height_band_min, params.height_band_max)
+        self.search = lm.GlobalSearch(field)
+        self.pf_table = field.scores_for(params.particle_sigma_hit)
+        self.pf_low = float(lm.beam_log_likelihood(lm.MAX_FIELD_DISTANCE,
+                                                   params.particle_sigma_hit, field.z_hit,
+                                                   field.z_rand, field.max_range))
+        self._scan = self.DeclareAbstractInputPort("scan", Value(LaserScan()))
+        self._ekf = self.DeclareAbstractInputPort("ekf_state", Value(object()))
+        initial = LocalizerState(mode=TRACKING if mode == "tracking" else GLOBAL,
+                                 rng=np.random.default_rng([seed, 0x4D434C]),  # "MCL"
+                                 transitions=((0.0, TRACKING if mode == "tracking" else GLOBAL),))
+        self._state = self.DeclareAbstractState(Value(initial))
+        ticket = {self.abstract_state_ticket(self._state)}
+        self.DeclareAbstractOutputPort("map_match", lambda: Value(PoseMeasurement()),
+                                       lambda c, o: o.set_value(self._get(c).match),
+                                       prerequisites_of_calc=ticket)
+        self.DeclareAbstractOutputPort("relocalization", lambda: Value(PoseMeasurement()),
+                                       lambda c, o: o.set_value(self._get(c).relocalization),
+                                       prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("localization_status",
+                                     BasicVector(len(LocalizationStatus._fields)),
+                                     self._calc_status, prerequisites_of_calc=ticket)
+        self.DeclareStateOutputPort("localizer_state", self._state)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, offset, self._update)
+
+    def _get(self, context) -> LocalizerState:
+        return context.get_abstract_state(int(self._state)).get_value()
+
+    def _calc_status(self, context, out):
+        s = self._get(context)
+        out.SetFromVector(LocalizationStatus(
+            state=s.mode, score=s.score, points=s.points, particles=len(s.particles),
+            modes=s.modes, best_weight=s.best_weight,
+            relocalizations=max(s.relocalization.seq + 1, 0), match_time=s.match_time,
+            explore_x=s.explore[0], explore_y=s.explore[1]))
+
+    # --- a frame
+
+    def _frame(self, scan: LaserScan, ekf):
+        """The frame's points in the robot's frame at the frame's time (the odometry's motion
+        between its beams taken out), their range directions, and the EKF's prior then:
+        (points, directions, x_then (the augmented state), P_then)."""
+        t_ref = float(scan.time)
+        x_then, J = ekf.state_at(t_ref)
+        P_then = J @ ekf.P @ J.T
+        # The motion between the beams: the odometry at the first beam's time, relative to the
+        # frame's, spread linearly over the beams (a frame lasts 13–53 ms).
+        t0 = float(scan.beam_times[0]) if len(scan.beam_times) else t_ref
+        ref, first = ekf.odometry_at(t_ref), ekf.odometry_at(t0)
+        c, s = math.cos(ref[2]), math.sin(ref[2])
+        d = first[:2] - ref[:2]
+        rel0 = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1],
+                         math.atan2(math.sin(first[2] - ref[2]), math.cos(first[2] - ref[2]))])
+        span = t_ref - t0
+        u = ((t_ref - np.asarray(scan.beam_times, float)) / span if span > 0
+             else np.zeros(len(scan.beam_times)))
+        points, directions, _ = lm.frame_points(scan, u[:, None] * rel0[None, :], self.geometry,
+                                                band=self.band, max_range=self.max_range)
+        return points, directions, x_then, P_then
+
+    def _update(self, context, state):
+        s = state.get_mutable_abstract_state(int(self._state)).get_mutable_value()
+        scan = self._scan.Eval(context)
+        if scan.frame <= s.last_frame or scan.frame < 0 or not len(scan.ranges):
+            return
+        s.last_frame = scan.frame
+        ekf = self._ekf.Eval(context)
+        points, directions, x_then, P_then = self._frame(scan, ekf)
+        now = context.get_time()
+        if s.mode == TRACKING:
+            self._track(s, scan, ekf, points, directions, x_then, P_then, now)
+        else:
+            self._search(s, scan, points, directions, x_then, now)
+
+    # --- tracking
+
+    def _track(self, s, scan, ekf, points, directions, x_then, P_then, now):
+        p = self.params
+        # The EKF's refusals of the matches since the last frame (its χ² gate): a run of them
+        # says the estimate and the map disagree, as low scores do.
+        counts = ekf.counts.get("map_match")
+        if counts is not None:
+            if counts.rejected > s.rejected_seen:
+                s.refused_in_a_row += counts.rejected - s.rejected_seen
+            if counts.accepted > s.accepted_seen:
+                s.refused_in_a_row = 0
+            s.rejected_seen, s.accepted_seen = counts.rejected, counts.accepted
+        if len(points) < p.min_points:
+            return                              # too little of this frame in the band
+        keep = lm.thin_points(len(points), p.max_points)
+        points, directions = points[keep], directions[keep]
+        match = self.match_near(points, directions, x_then[:3], P_then[:3, :3])
+        s.score, s.points, s.match_time = match.score, match.points, float(scan.time)
+        if match.score >= p.accept_fraction:
+            s.bad_frames = 0
+            s.match = dc.replace(match, seq=s.match.seq + 1, time=float(scan.time),
+                                 source_frame=scan.frame)
+        else:
+            s.bad_frames += 1
+        if s.bad_frames >= p.lost_frames or s.refused_in_a_row >= p.lost_frames:
+            self._begin_search(s, LOST, now, x_then[:3])
+
+    def match_near(self, points, directions, prior, P) -> PoseMeasurement:
+        """The frame matched round ``prior`` (its covariance ``P`` sizing the window): the
+        refined pose, its covariance and range-bias sensitivity, its score."""
+        p = self.params
+        sigma = np.sqrt(np.maximum(np.diag(P), 0.0))
+        half = float(np.clip(3 * max(sigma[0], sigma[1]), p.window_min, p.window_max))
+        angle = float(np.clip(3 * sigma[2], math.radians(p.window_angle_min_deg),
+                              math.radians(p.window_angle_max_deg)))
+        surface = lm.match_window(self.field, points, prior, half_width=half, half_angle=angle)
+        best, _ = surface.best()
+        refined = lm.refine(self.field, points, directions, best)
+        _, surface_cov = lm.surface_covariance(surface, p.scan_correlation)
+        step = surface.thetas[1] - surface.thetas[0] if len(surface.thetas) > 1 else 0.0
+        multimodal = lm.second_mode(surface, p.scan_correlation, exclude=2.5 * surface.step,
+                                    exclude_angle=2.5 * step) > 0.1
+        cov = lm.match_covariance(refined, surface_cov, correlation=p.scan_correlation,
+                                  noise_floor=self.noise_floor, multimodal=multimodal)
+        pose = refined.pose.copy()
+        return PoseMeasurement(pose=pose, covariance=cov,
+                               range_bias_sensitivity=refined.bias_sensitivity.copy(),
+                               score=refined.inliers / max(refined.points, 1),
+                               points=refined.points)
+
+    # --- the search
+
+    def _begin_search(self, s, mode, now, pose):
+        """From tracking to searching the map (``mode``: GLOBAL or LOST): a uniform prior over
+        the free space."""
+        p = self.params
+        s.losses += mode == LOST and s.mode != LOST
+        self._set_mode(s, mode, now)
+        s.particles = pf.sample_free_poses(self.field.free, self.field.origin,
+                                           self.field.resolution, p.max_particles, s.rng)
+        s.weights = np.full(len(s.particles), 1.0 / len(s.particles))
+        s.w_slow = s.w_fast = 0.0
+        s.last_pose = None
+        s.memory = np.zeros((0, 3))
+        s.last_global_search = -math.inf
+        s.bad_frames = s.refused_in_a_row = 0
+        freeze(s.particles, s.weights, s.memory)
+
+    def _search(self, s, scan, points, directions, x_then, now):
+        p = self.params
+        pose = x_then[:3]
+        rng = s.rng
+        if s.mode != TRACKING and not len(s.particles):
+            self._begin_search(s, s.mode, now, pose)
+        # Predict: the estimate's motion since the last frame (odometry, and the compass where
+        # the EKF has one), in the robot's frame then.
+        particles = s.particles
+        if s.last_pose is not None:
+            delta = _relative(s.last_pose, pose)
+            if abs(delta[0]) + abs(delta[1]) + abs(delta[2]) > 1e-9:
+                particles = pf.motion_update(particles, delta, p.odometry_alphas, rng)
+        s.last_pose = pose.copy()
+        # The frames of the last seconds, in the estimate's frame (for the global matcher).
+        if len(points):
+            world = _compose_points(pose, points)
+            s.memory = np.vstack([s.memory[s.memory[:, 2] >= now - p.search_memory],
+                                  np.column_stack([world, np.full(len(world), now)])])
+        weights = s.weights
+        if len(points) >= p.min_points:
+            keep = lm.thin_points(len(points), p.particle_points)
+            log_l = pf.log_weights(particles, points[keep], self.pf_table, self.field.origin,
+                                   self.field.resolution, self.pf_low)
+            # augmented MCL: the mean likelihood per point, its slow and fast averages
+            w_avg = math.exp(pf.mean_log_likelihood(log_l) / len(keep))
+            s.w_slow = w_avg if s.w_slow == 0 else s.w_slow + p.alpha_slow * (w_avg - s.w_slow)
+            s.w_fast = w_avg if s.w_fast == 0 else s.w_fast + p.alpha_fast * (w_avg - s.w_fast)
+            log_w = np.log(np.maximum(weights, 1e-300)) + log_l / p.scan_correlation
+            weights = pf.normalized(log_w)
+            particles, weights = self._resample(s, particles, weights, pose, now)
+        s.particles, s.weights = particles, weights
+        s.explore = explore_target(pose, s.memory[:, :2], radius=self.geometry.footprint_radius)
+        freeze(s.particles, s.weights, s.memory, s.explore)
+        self._decide(s, float(scan.time), pose, now)
+
+    def _resample(self, s, particles, weights, pose, now):
+        p = self.params
+        rng = s.rng
+        n_eff = 1.0 / float(np.sum(weights * weights))
+        if n_eff < 0.5 * len(particles):
+            particles = pf.kld_resample(particles, weights, rng, min_particles=p.min_particles,
+                                        max_particles=p.max_particles, epsilon=p.kld_epsilon,
+                                        z=p.kld_z)
+            # augmented MCL: poses drawn anew over the free space where the fast average has
+            # fallen below the slow (the filter's poses explain the frames less than they did)
+            inject = max(0.0, 1.0 - s.w_fast / s.w_slow) if s.w_slow > 0 else 0.0
+            n_new = int(rng.binomial(len(particles), min(inject, 1.0)))
+            if n_new:
+                particles = particles.copy()
+                particles[rng.choice(len(particles), n_new, replace=False)] = \
+                    pf.sample_free_poses(self.field.free, self.field.origin,
+                                         self.field.resolution, n_new, rng)
+            weights = np.full(len(particles), 1.0 / len(particles))
+        # The global matcher: the poses that fit the last seconds' frames best, injected
+        # (sensor resetting): the filter need not wait for a particle to fall near the truth.
+        if now - s.last_global_search >= p.global_search_period and len(s.memory) >= 2 * p.min_points:
+            s.last_global_search = now
+            found = self._global_match(s, pose)
+            if found is not None:
+                seeds = [found.pose] + ([found.second_pose]
+                                        if np.all(np.isfinite(found.second_pose)) else [])
+                n_each = max(p.min_particles // 2, len(particles) // 10)
+                extra = np.vstack([np.asarray(q)[None] + rng.normal(
+                    0.0, [0.1, 0.1, math.radians(3.0)], (n_each, 3)) for q in seeds])
+                particles = np.vstack([particles, extra])
+                # each injected pose weighs as a resampled particle would
+                weights = np.full(len(particles), 1.0 / len(particles))
+        return particles, weights
+
+    def _memory_in_robot_frame(self, s, pose):
+        """The remembered frames' points in the robot's frame now (thinned)."""
+        pts = _relative_points(pose, s.memory[:, :2])
+        keep = lm.thin_points(len(pts), 4 * self.params.max_points)
+        return pts[keep]
+
+    def _global_match(self, s, pose):
+        pts = self._memory_in_robot_frame(s, pose)
+        if len(pts) < 2 * self.params.min_points:
+            return None
+        return lm.match_global(self.search, pts)
+
+    def _decide(self, s, t_frame, pose, now):
+        """The search's verdict: one mode that the matcher confirms and no other place of the
+        map explains as well — localized (the EKF is set there); several modes — ambiguous;
+        none yet — global (or lost)."""
+        p = self.params
+        found = pf.clusters(s.particles, s.weights)
+        s.modes = len(found)
+        s.best_weight = found[0].weight if found else math.nan
+        searching = GLOBAL if s.mode == GLOBAL or (s.mode == AMBIGUOUS and s.losses == 0) else LOST
+        if not found:
+            self._set_mode(s, searching, now)
+            return
+        top = found[0]
+        spread_ok = (math.sqrt(max(top.covariance[0, 0], top.covariance[1, 1]))
+                     <= p.converged_position_std and math.sqrt(top.covariance[2, 2])
+                     <= math.radians(p.converged_heading_std_deg))
+        several = len(found) > 1 and found[1].weight >= 0.05
+        if top.weight >= p.converged_weight and spread_ok:
+            verdict = self._confirm(s, top, pose, t_frame, now)
+            if verdict == "localized":
+                return
+            self._set_mode(s, AMBIGUOUS if verdict == "ambiguous" else searching, now)
+            return
+        self._set_mode(s, AMBIGUOUS if several else searching, now)
+
+    def _confirm(self, s, top: pf.Cluster, pose, t_frame, now) -> str:
+        """The filter's mode checked on the last seconds' frames: matched round it, and against
+        the best pose of the map elsewhere (the global matcher's second mode)."""
+        p = self.params
+        pts = self._memory_in_robot_frame(s, pose)
+        if len(pts) < 2 * p.min_points:
+            return "wait"
+        cov = np.diag([0.3 ** 2, 0.3 ** 2, math.radians(5.0) ** 2])
+        directions = np.zeros_like(pts)             # (no range bias sensitivity from memory)
+        match = self.match_near(pts, directions, top.mean, cov)
+        if match.score < p.accept_fraction:
+            return "wait"
+        found = lm.match_global(self.search, pts)
+        if not np.isfinite(found.score):
+            return "wait"
+        near_first = (math.hypot(found.pose[0] - match.pose[0], found.pose[1] - match.pose[1])
+                      < 1.0 and abs(_wrap(found.pose[2] - match.pose[2])) < math.radians(30))
+        if not near_first:
+            # the best place on the map is not the filter's: the filter has not found it yet
+            return "ambiguous"
+        odds = (found.score - found.second_score) / p.scan_correlation
+        if odds < math.log(p.global_odds):
+            return "ambiguous"
+        # Localized: the pose at the frame's time (the remembered points are in the robot's
+        # frame then).
+        s.relocalization = PoseMeasurement(seq=s.relocalization.seq + 1, time=t_frame,
+                                           pose=match.pose, covariance=match.covariance,
+                                           score=match.score, points=match.points)
+        s.particles = np.zeros((0, 3))
+        s.weights = np.zeros(0)
+        s.memory = np.zeros((0, 3))
+        s.explore = np.full(2, np.nan)
+        freeze(s.particles, s.weights, s.memory, s.explore)
+        s.bad_frames = s.refused_in_a_row = 0
+        self._set_mode(s, TRACKING, now)
+        return "localized"
+
+    def _set_mode(self, s, mode, now):
+        if mode != s.mode:
+            s.mode = mode
+            s.transitions = s.transitions + ((now, mode),)
+
+
+def explore_target(pose, points_world, *, radius: float, reach: float = 2.5,
+                   directions: int = 36) -> np.ndarray:
+    """Where the robot may move to see more: up to ``reach`` [m] along the direction whose way
+    is clearest of the ``points_world`` (a body of ``radius`` keeping clear of them by 0.1 m),
+    in the points' frame; NaN where no direction has 0.5 m of room."""
+    if not len(points_world):
+        return np.full(2, np.nan)
+    rel = np.asarray(points_world, float)[:, :2] - np.asarray(pose[:2], float)
+    angles = pose[2] + np.linspace(0.0, 2 * math.pi, directions, endpoint=False)
+    d = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    along = rel @ d.T                                   # (n, directions)
+    across = np.abs(rel[:, :1] * d[None, :, 1] - rel[:, 1:] * d[None, :, 0])
+    blocking = (along > 0) & (across < radius + 0.1)
+    free = np.where(blocking, along, np.inf).min(axis=0) - radius - 0.1
+    room = np.minimum(free, reach)
+    best = int(np.argmax(room))
+    if room[best] < 0.5:
+        return np.full(2, np.nan)
+    return np.asarray(pose[:2], float) + room[best] * d[best]
+
+
+def _wrap(a: float) -> float:
+    return math.atan2(math.sin(a), math.cos(a))
+
+
+def _relative(a, b) -> np.ndarray:
+    """Pose ``b`` in the frame of pose ``a`` (dx, dy, dθ)."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    return np.array([c * dx + s * dy, -s * dx + c * dy, _wrap(b[2] - a[2])])
+
+
+def _compose_points(pose, points) -> np.ndarray:
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    return np.column_stack([pose[0] + c * points[:, 0] - s * points[:, 1],
+                            pose[1] + s * points[:, 0] + c * points[:, 1]])
+
+
+def _relative_points(pose, world) -> np.ndarray:
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    dx, dy = world[:, 0] - pose[0], world[:, 1] - pose[1]
+    return np.column_stack([c * dx + s * dy, -s * dx + c * dy])
