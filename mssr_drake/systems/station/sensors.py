@@ -93,9 +93,13 @@ class WheelEncoders(LeafSystem):
             lambda context, out: out.SetFromVector(
                 context.get_discrete_state(self._state).value()[4:6]),
             prerequisites_of_calc={self.discrete_state_ticket(self._state)})
-        # The first count at t = period: the speed input at an update time is the one
-        # the wheels turned at over the period just ended, and before t = 0 they stood.
-        self.DeclarePeriodicDiscreteUpdateEvent(self.period, self.period, self._update)
+        # The speed input at an update time is the one the wheels turned at over the period
+        # just ended (the first, at t = 0, counts nothing: before it they stood). The offset
+        # is 0, as the motor commands' updates have it: an event at offset + k·period lands
+        # on the commands' k'·period only if the two are computed alike — with the offset
+        # one period, 0.02 + 2 × 0.02 is 0.06000000000000001, one ulp after the commands'
+        # 0.06, and that count read the next period's command.
+        self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._update)
 
     def _update(self, context, discrete_state):
         # the noise of eq. 7 and the ticks per wheel, in Python floats (a hot path)
