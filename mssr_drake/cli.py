@@ -322,16 +322,21 @@ def _cmd_fig13(args) -> int:
 
 
 def _cmd_navigate(args) -> int:
+    from mssr_drake.experiments.map_localization import localization_line
     from mssr_drake.experiments.navigation import DEFAULT_NAVIGATION_SCENARIO, run_navigate
 
     _prepare_out(args.out, args.overwrite)
     summary = run_navigate(args.out, world=args.world, start=args.start, goal=args.goal,
+                           map=args.map, localize=args.localize,
                            scenario_file=args.scenario_file,
                            scenario_name=args.scenario_name or DEFAULT_NAVIGATION_SCENARIO,
                            overrides=args.overrides)
-    _report(args, summary, [f"navigate in {summary['world']} from "
-                            f"{_pose_text(summary['start'])} to {_pose_text(summary['goal'])}: "
-                            + _navigation_line(summary)])
+    lines = [f"navigate in {summary['world']} from {_pose_text(summary['start'])} to "
+             f"{_pose_text(summary['goal'])}: " + _navigation_line(summary)]
+    located = localization_line(summary.get("localization", {}))
+    if located:
+        lines.append("  " + located)
+    _report(args, summary, lines)
     if not summary["reached_goal"]:
         print(f"mssr: the goal was not reached: {summary.get('failure', '')}", file=sys.stderr)
         return 1
@@ -853,6 +858,12 @@ def make_parser() -> argparse.ArgumentParser:
                           help="the start pose (default: the scenario's)")
     navigate.add_argument("--goal", type=_pose, default=None, metavar="x,y,theta_deg",
                           help="the goal pose (default: the scenario's)")
+    navigate.add_argument("--map", type=Path, default=None, metavar="MAP.yaml",
+                          help="the building's map (map_server YAML and image): the robot "
+                               "localizes on it by the laser and plans on it from the start")
+    navigate.add_argument("--localize", choices=("tracking", "global"), default=None,
+                          help="tracking (default): the estimate starts at --start; global: the "
+                               "robot is not told where it is and finds itself on --map")
     _add_out(navigate)
     _add_meshcat(navigate)
     from mssr_drake.experiments.navigation import DEFAULT_NAVIGATION_SCENARIO

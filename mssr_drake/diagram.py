@@ -23,7 +23,8 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from mssr_drake.live_view import AddLiveView, live_meshcat_instance
-from mssr_drake.messages import FAILED, REACHED, STATUS_NAMES, ControllerStatus, PlannerStatus
+from mssr_drake.messages import (FAILED, LOST, REACHED, STATUS_NAMES, TRACKING, WAITING,
+                                 ControllerStatus, PlannerStatus)
 from mssr_drake.progress import ProgressBar, progress_shown, raise_if_stop_requested, stop_watched
 from mssr_drake.scenario import Scenario
 from mssr_drake.systems.navigation.builder import MakeNavigation
@@ -107,8 +108,9 @@ def AddClosedLoop(builder: DiagramBuilder, scenario: Scenario, *, hardware: bool
         goal_source = builder.AddNamedSystem("goal", ConstantVectorSource(goal))
         builder.Connect(goal_source.get_output_port(), navigation.GetInputPort("goal_pose"))
     builder.ExportOutput(navigation.GetOutputPort("controller_status"), "controller_status")
-    if navigation.HasOutputPort("planner_status"):
-        builder.ExportOutput(navigation.GetOutputPort("planner_status"), "planner_status")
+    for name in ("planner_status", "localization_status"):
+        if navigation.HasOutputPort(name):
+            builder.ExportOutput(navigation.GetOutputPort(name), name)
     meshcat = live_meshcat_instance()
     if meshcat is not None:         # inside mssr_drake.live_view.live_meshcat(): watch it run
         world = None
@@ -140,6 +142,10 @@ def build_closed_loop(scenario: Scenario, *, hardware: bool = False, recorder=No
                       hardware=hardware)
 
 
+#: The termination's message when the frames at the start do not fit the known map.
+MAP_MISMATCH = "the laser's frames at the start do not fit the map"
+
+
 class RouteClock:
     """A navigation run's time limit from its route (``navigation.time_limit: route``).
 
@@ -159,9 +165,15 @@ class RouteClock:
         self.deadline = sweep_end + self.slack
         self.plan = (None, None)             # (replans, length) of the plan seen last
         self.expired = False
+        self.last_t = None
 
-    def update(self, t: float, replans: float, length: float) -> bool:
-        """Takes the planner's status at ``t``; True once the route's time is up."""
+    def update(self, t: float, replans: float, length: float, localizing: bool = False) -> bool:
+        """Takes the planner's status at ``t``; True once the route's time is up. The time the
+        localizer spends without a pose (``localizing``: finding itself, at the start or after
+        a loss) is the robot's, not the route's: the limit moves on by it."""
+        if localizing and self.last_t is not None:
+            self.deadline += t - self.last_t
+        self.last_t = t
         if math.isfinite(length) and length > 0 and (replans, length) != self.plan:
             self.plan = (replans, length)
             self.deadline = max(self.deadline,
@@ -185,14 +197,26 @@ def termination_monitor(diagram: Diagram, scenario: Scenario, route_clock=None):
         code_index = PlannerStatus._fields.index("code")
         replans_index = PlannerStatus._fields.index("replans")
         length_index = PlannerStatus._fields.index("path_length")
+        localization_port = (diagram.GetOutputPort("localization_status")
+                             if diagram.HasOutputPort("localization_status") else None)
+        told = scenario.localization.mode == "tracking"
 
         def monitor(root_context):
             status = planner_port.Eval(root_context)
             code = int(status[code_index])
             if code == FAILED or (code == REACHED and scenario.stop_at_goal):
                 return EventStatus.ReachedTermination(diagram, STATUS_NAMES[code])
+            localizing = False
+            if localization_port is not None:
+                state = int(localization_port.Eval(root_context)[0])
+                localizing = state != TRACKING
+                if told and state == LOST and code == WAITING:
+                    # Told where it starts, the frames there do not fit the map: the map's
+                    # frame is not the world's (or the start is wrong). Not driven on.
+                    return EventStatus.ReachedTermination(diagram, MAP_MISMATCH)
             if route_clock is not None and code != REACHED and route_clock.update(
-                    root_context.get_time(), status[replans_index], status[length_index]):
+                    root_context.get_time(), status[replans_index], status[length_index],
+                    localizing):
                 return EventStatus.ReachedTermination(diagram, route_clock.message)
             return EventStatus.DidNothing()
 

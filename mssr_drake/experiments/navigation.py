@@ -23,12 +23,15 @@ from pathlib import Path
 import numpy as np
 
 from mssr_drake.diagram import advance, build_closed_loop, make_simulator
-from mssr_drake.messages import (FAILED, REACHED, STATUS_NAMES, FieldStatus, PlannerStatus,
-                                 SafetyStatus)
-from mssr_drake.numeric import path_length
+from mssr_drake.experiments.map_localization import localization_metrics
+from mssr_drake.messages import (FAILED, LOST, REACHED, STATUS_NAMES, WAITING, FieldStatus,
+                                 LocalizationStatus, PlannerStatus, SafetyStatus)
+from mssr_drake.numeric import path_length, wrap_angle
 from mssr_drake.plotting import draw_map, draw_pose, draw_unmapped_obstacles, plt
 from mssr_drake.results import save_figure, write_csv, write_json
-from mssr_drake.scenario import Scenario, ScenarioError, check_map_size, load_scenario
+from mssr_drake.maps import FREE, OCCUPIED, cells_at, read_known_map
+from mssr_drake.scenario import (LOCALIZATION_MODES, Scenario, ScenarioError, check_map_size,
+                                 load_scenario)
 from mssr_drake.systems.navigation.builder import initial_grid
 from mssr_drake.systems.navigation.planner_math import PlanningError
 from mssr_drake.world import ClearanceChecker, load_world, resolve_world_path, robot_collisions
@@ -72,6 +75,7 @@ def check_navigation_scenario(scenario: Scenario) -> ClearanceChecker:
             name, part, depth = hits[0]
             raise ScenarioError(f"{where}: the robot would stand inside '{name}': its "
                                 f"{part.split('::')[-1]} overlaps it by {100 * depth:.0f} cm")
+    check_known_map(scenario)
     # The robot turns in place at the start (to face the goal for its scan): it needs room.
     checker = ClearanceChecker(world_path)
     p = np.array(scenario.initial_pose.to_vector())
@@ -83,6 +87,43 @@ def check_navigation_scenario(scenario: Scenario) -> ClearanceChecker:
                 f"{np.degrees(heading):.0f}° the robot would overlap '{name}' by "
                 f"{-100 * clearance:.0f} cm")
     return checker
+
+
+def check_known_map(scenario: Scenario) -> None:
+    """Refuses, with one line, a known map (``localization.map``) that cannot be used: not a
+    map_server map, turned, with no wall or no free cell, not covering the start or the goal,
+    or a wall where the robot starts or should stop; and global localization without one."""
+    loc = scenario.localization
+    if loc.mode not in LOCALIZATION_MODES:
+        raise ScenarioError(f"localization.mode must be one of {', '.join(LOCALIZATION_MODES)}, "
+                            f"not {loc.mode!r}")
+    if loc.map is None:
+        if loc.mode == "global":
+            raise ScenarioError("--localize global needs the building's map (--map MAP.yaml): "
+                                "the robot finds itself on it")
+        return
+    if not scenario.ekf.enabled:
+        raise ScenarioError("--map: localization on the map needs the EKF (ekf.enabled), "
+                            "which fuses its matches")
+    ros_map = read_known_map(loc.map)              # (a MapError names what is wrong)
+    if ros_map.origin[2] != 0.0:
+        raise ScenarioError(f"--map {loc.map}: its origin is turned by {ros_map.origin[2]:g} "
+                            "rad; the localizer takes a map whose rows run along the world's x")
+    if not (ros_map.cells == OCCUPIED).any():
+        raise ScenarioError(f"--map {loc.map}: no occupied cell: nothing to localize on")
+    if not (ros_map.cells == FREE).any():
+        raise ScenarioError(f"--map {loc.map}: no free cell: nowhere the robot may stand")
+    lo, hi = ros_map.world_corners().min(axis=0), ros_map.world_corners().max(axis=0)
+    for what, pose in (("start", scenario.initial_pose), ("goal", scenario.goal_pose)):
+        if what == "start" and loc.mode == "global":
+            continue                                 # (the robot is not told it)
+        where = f"{what} ({pose.x:g}, {pose.y:g})"
+        if not (lo[0] <= pose.x < hi[0] and lo[1] <= pose.y < hi[1]):
+            raise ScenarioError(f"--map {loc.map} does not cover the {where}: it spans x in "
+                                f"[{lo[0]:g}, {hi[0]:g}), y in [{lo[1]:g}, {hi[1]:g})")
+        if cells_at(ros_map, [pose.x, pose.y]) == OCCUPIED:
+            raise ScenarioError(f"--map {loc.map} has a wall at the {where}: is its origin the "
+                                "world's?")
 
 
 def collision_events(clearance: np.ndarray) -> int:
@@ -113,20 +154,30 @@ def run_navigation(scenario: Scenario, *, label: str = "navigate") -> dict:
     truth = logs["ground_truth.pose"].data().T.copy()
     series = {name: log.data().T.copy() for name, log in logs.items()}
     nav_context = loop.navigation.GetMyContextFromRoot(context)
+    _refuse_a_map_that_does_not_fit(s, loop, nav_context)
     plan = loop.navigation.GetOutputPort("plan").Eval(nav_context)
     grid = loop.navigation.GetOutputPort("navigation_map").Eval(nav_context)
+    ekf_state = (loop.navigation.GetOutputPort("ekf.state").Eval(nav_context)
+                 if loop.navigation.HasOutputPort("ekf.state") else None)
     clearance, nearest = checker.along(truth)
     codes = PlannerStatus(*series["planner_status"].T).code
     code = int(codes[-1])
     goal = np.array(s.goal_pose.to_vector())
     final_error = float(np.hypot(*(truth[-1, :2] - goal[:2])))
+    final_heading_error = float(np.degrees(abs(wrap_angle(truth[-1, 2] - goal[2]))))
+    tolerance = goal_tolerance(s)
+    # The goal is reached when the robot is there — the truth, not the planner's (its estimate's)
+    # word: a drifting estimate stops the robot where it believes the goal is.
+    at_goal = code == REACHED and final_error <= tolerance
     reached_time = None
     hit = np.nonzero(codes == REACHED)[0]
     if len(hit):
         reached_time = float(t[hit[0]])
     k_min = int(np.argmin(clearance))
     metrics = {
-        "reached_goal": code == REACHED,
+        "reached_goal": at_goal,
+        "planner_reached_goal": code == REACHED,
+        "goal_tolerance_m": tolerance,
         "collisions": collision_events(clearance),
         "min_clearance_m": float(clearance[k_min]),
         "min_clearance_geometry": nearest[k_min],
@@ -137,6 +188,7 @@ def run_navigation(scenario: Scenario, *, label: str = "navigate") -> dict:
         "replans": int(plan.replans),
         "first_plan": [[round(float(x), 3), round(float(y), 3)] for x, y in plan.first_plan_points],
         "final_position_error_m": final_error,
+        "final_heading_error_deg": final_heading_error,
         "planner": STATUS_NAMES[code],
         "message": plan.message,
         "field_active_fraction": float(np.mean(FieldStatus(*series["field_status"].T).active
@@ -144,15 +196,53 @@ def run_navigation(scenario: Scenario, *, label: str = "navigate") -> dict:
     }
     metrics["time_limit_s"] = (min(clock.deadline, s.simulation_duration) if clock is not None
                                else s.simulation_duration)
-    if code == FAILED:
+    if code == REACHED and not at_goal:
+        metrics["failure"] = (f"the planner took the goal for reached, but the robot stands "
+                              f"{final_error:.2f} m from it (the tolerance "
+                              f"{tolerance:.2f} m): the estimate was off")
+    elif code == FAILED:
         metrics["failure"] = plan.message or "no path to the goal"
     elif code != REACHED and clock is not None and clock.expired:
         metrics["failure"] = (f"the goal was not reached in the route's time, "
                               f"{clock.deadline:.0f} s")
     elif code != REACHED:
         metrics["failure"] = f"the goal was not reached in {s.simulation_duration:g} s"
-    return {"t": t, "truth": truth, "series": series, "clearance": clearance, "plan": plan,
-            "grid": grid, "metrics": metrics, "scenario": s}
+    run = {"t": t, "truth": truth, "series": series, "clearance": clearance, "plan": plan,
+           "grid": grid, "metrics": metrics, "scenario": s, "ekf_state": ekf_state}
+    localization = localization_metrics(run)
+    if localization:
+        metrics["localization"] = localization
+    return run
+
+
+def _refuse_a_map_that_does_not_fit(s: Scenario, loop, nav_context) -> None:
+    """Told where it starts, the localizer lost itself before the first plan: the frames at
+    the start do not fit the known map there — its frame is not the world's, or the start is
+    not where the robot is. A mistake in the input, refused with one line (the robot was not
+    driven on it)."""
+    if s.localization.map is None or s.localization.mode != "tracking" \
+            or not loop.navigation.HasOutputPort("localization_status"):
+        return
+    status = LocalizationStatus(*loop.navigation.GetOutputPort("localization_status")
+                                .Eval(nav_context).tolist())
+    code = PlannerStatus(*loop.navigation.GetOutputPort("planner_status")
+                         .Eval(nav_context).tolist()).code
+    if int(status.state) == LOST and int(code) == WAITING:
+        score = "" if not math.isfinite(status.score) else \
+            f" (the last: {100 * status.score:.0f}% of its points on the map's walls)"
+        raise ScenarioError(
+            f"--map {s.localization.map}: the laser's frames at the start "
+            f"({s.initial_pose.x:g}, {s.initial_pose.y:g}) do not fit the map there{score}: is "
+            "its origin the world's, and --start where the robot stands? (--localize global "
+            "finds the robot without --start)")
+
+
+def goal_tolerance(scenario: Scenario) -> float:
+    """How near the goal the robot must truly stand for the goal to be reached [m]: the
+    controller's own at-goal band (its position tolerance; twice it for a robot turning onto
+    the goal heading, ``final_alignment``)."""
+    c = scenario.controller
+    return (2.0 if c.final_alignment else 1.0) * c.position_tolerance
 
 
 def write_navigation_run(run: dict, out: Path, *, name: str, replay: bool = True) -> dict:
@@ -163,13 +253,19 @@ def write_navigation_run(run: dict, out: Path, *, name: str, replay: bool = True
     twist = series["twist_command"]
     field = FieldStatus(*series["field_status"].T)
     safety = SafetyStatus(*series["safety_status"].T)
-    write_csv(out / "log.csv", {
+    columns = {
         "t": t, "x": truth[:, 0], "y": truth[:, 1], "theta": truth[:, 2],
         "x_estimate": est[:, 0], "y_estimate": est[:, 1], "theta_estimate": est[:, 2],
         "v": twist[:, 0], "omega": twist[:, 1], "clearance": run["clearance"],
         "planner_status": PlannerStatus(*series["planner_status"].T).code,
         "field_active": field.active, "obstacle_distance": np.minimum(field.distance, 1e6),
-        "stop_zone": safety.stop_zone, "watchdog": safety.watchdog})
+        "stop_zone": safety.stop_zone, "watchdog": safety.watchdog}
+    if "localization_status" in series:
+        # the localizer's state (0 tracking, 1 global, 2 ambiguous, 3 lost) and the last
+        # frame's match score
+        status = LocalizationStatus(*series["localization_status"].T)
+        columns.update({"localization_state": status.state, "match_score": status.score})
+    write_csv(out / "log.csv", columns)
     plot_runs([(name, run)], out / "trajectory.png", title=f"mssr navigate: {name}")
     files = ["log.csv", "trajectory.png"]
     if replay:
@@ -223,11 +319,11 @@ def plot_runs(runs, path: Path, *, title: str) -> Path:
     return save_figure(fig, path)
 
 
-def run_navigate(out, *, world=None, start=None, goal=None, scenario_file=None,
-                 scenario_name=None, overrides=()) -> dict:
-    """``mssr navigate``: one run into ``out`` (log.csv, trajectory.png, replay.html,
-    summary.json)."""
-    out = Path(out)
+def navigation_scenario(*, world=None, start=None, goal=None, map=None, localize=None,
+                        scenario_file=None, scenario_name=None, overrides=()) -> Scenario:
+    """The scenario of ``mssr navigate``: the named one with the overrides, then ``world``,
+    ``start``, ``goal`` (x, y, θ°), the known ``map`` and how to ``localize`` on it; the map
+    then covers the world (or the known map, where there is one)."""
     scenario = load_scenario(filename=scenario_file, scenario_name=scenario_name,
                              scenario_text=list(overrides))
     if world is not None:
@@ -237,8 +333,26 @@ def run_navigate(out, *, world=None, start=None, goal=None, scenario_file=None,
         scenario.initial_pose.x, scenario.initial_pose.y, scenario.initial_pose.theta_deg = start
     if goal is not None:
         scenario.goal_pose.x, scenario.goal_pose.y, scenario.goal_pose.theta_deg = goal
-    if world is not None and (scenario.map.origin_x is None or scenario.map.origin_y is None):
+    if map is not None:
+        scenario.localization.map = str(map)
+    if localize is not None:
+        scenario.localization.mode = localize
+    check_known_map(scenario)
+    if scenario.localization.map is not None and (map is not None or world is not None):
+        fit_map_to_known_map(scenario)
+    elif world is not None and (scenario.map.origin_x is None or scenario.map.origin_y is None):
         fit_map_to_world(scenario)
+    return scenario
+
+
+def run_navigate(out, *, world=None, start=None, goal=None, map=None, localize=None,
+                 scenario_file=None, scenario_name=None, overrides=()) -> dict:
+    """``mssr navigate``: one run into ``out`` (log.csv, trajectory.png, replay.html,
+    summary.json)."""
+    out = Path(out)
+    scenario = navigation_scenario(world=world, start=start, goal=goal, map=map,
+                                   localize=localize, scenario_file=scenario_file,
+                                   scenario_name=scenario_name, overrides=overrides)
     run = run_navigation(scenario)      # (a bad start or goal: a ScenarioError, no files)
     row = write_navigation_run(run, out, name="navigate")
     summary = {"command": "navigate", "world": str(scenario.world),
@@ -247,6 +361,16 @@ def run_navigate(out, *, world=None, start=None, goal=None, scenario_file=None,
                "world_load_s": load_world(resolve_world_path(scenario.world)).load_seconds}
     write_json(out / "summary.json", summary)
     return summary
+
+
+def fit_map_to_known_map(scenario: Scenario) -> None:
+    """The navigation map of ``scenario`` made to cover its known map (``localization.map``),
+    at the navigation map's own resolution."""
+    corners = read_known_map(scenario.localization.map).world_corners()
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    scenario.map.origin_x, scenario.map.origin_y = float(lo[0]), float(lo[1])
+    scenario.map.width, scenario.map.height = float(hi[0] - lo[0]), float(hi[1] - lo[1])
+    check_map_size(scenario.map, where=f"the navigation map of {scenario.localization.map}")
 
 
 def fit_map_to_world(scenario: Scenario) -> None:

@@ -48,6 +48,10 @@ class LocalizerState(CheapCopy):
     rejected_seen: int = 0       # the EKF's refusals of the matches, when last looked at
     accepted_seen: int = 0
     refused_in_a_row: int = 0
+    good_in_a_row: int = 0       # frames matched with a good score, in a row
+    # the estimate set to a match once (the EKF refused good matches): not again until the
+    # matches are taken again
+    reset_locally: bool = False
     # the search
     particles: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 3)))
     weights: np.ndarray = dc.field(default_factory=lambda: np.zeros(0))
@@ -193,10 +197,23 @@ class MapLocalizer(LeafSystem):
         s.score, s.points, s.match_time = match.score, match.points, float(scan.time)
         if match.score >= p.accept_fraction:
             s.bad_frames = 0
+            s.good_in_a_row += 1
             s.match = dc.replace(match, seq=s.match.seq + 1, time=float(scan.time),
                                  source_frame=scan.frame)
         else:
             s.bad_frames += 1
+            s.good_in_a_row = 0
+        refused = s.refused_in_a_row >= p.lost_frames // 2
+        if refused and s.good_in_a_row >= p.lost_frames // 2 and not s.reset_locally:
+            # The frames fit the map well, match after match, and the EKF's gate refuses
+            # them: the estimate has drifted beyond its own covariance (odometry worse than
+            # its model), not the robot off the map. The estimate is set to the match.
+            s.relocalization = dc.replace(s.match, seq=s.relocalization.seq + 1)
+            s.reset_locally = True
+            s.refused_in_a_row = 0
+            return
+        if s.refused_in_a_row == 0 and s.good_in_a_row >= p.lost_frames:
+            s.reset_locally = False
         if s.bad_frames >= p.lost_frames or s.refused_in_a_row >= p.lost_frames:
             self._begin_search(s, LOST, now, x_then[:3])
 
@@ -238,7 +255,7 @@ class MapLocalizer(LeafSystem):
         s.last_pose = None
         s.memory = np.zeros((0, 3))
         s.last_global_search = -math.inf
-        s.bad_frames = s.refused_in_a_row = 0
+        s.bad_frames = s.refused_in_a_row = s.good_in_a_row = 0
         freeze(s.particles, s.weights, s.memory)
 
     def _search(self, s, scan, points, directions, x_then, now):

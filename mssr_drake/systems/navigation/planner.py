@@ -117,6 +117,7 @@ class GlobalPlanner(LeafSystem):
         self.plan_time, self.robot_radius, self.margin = plan_time, robot_radius, margin
         self.tolerance, self.replan_period = waypoint_tolerance, replan_period
         self.unknown_is_free = unknown_is_free
+        self._arcs = {}          # the controller's arc from the last corner of the plan seen last
         self._map = self.DeclareAbstractInputPort("navigation_map", Value(object()))
         self._pose = self.DeclareVectorInputPort("pose", 3)
         self._obstacles = self.DeclareAbstractInputPort("obstacles", Value(np.zeros((0, 2))))
@@ -236,7 +237,13 @@ class GlobalPlanner(LeafSystem):
         else:
             d = rest[-1] - rest[-2]
             start = (*rest[-2], math.atan2(d[1], d[0]))
-        arc = controller_arc(start, waypoints[-1], self.controller, self.robot, s.plan.length)
+        key = (*map(float, start), *map(float, waypoints[-1]), float(s.plan.length))
+        arc = self._arcs.get(key)
+        if arc is None:         # (from a corner the arc is the plan's own: made once per plan)
+            arc = controller_arc(start, waypoints[-1], self.controller, self.robot,
+                                 s.plan.length)
+            if len(rest) > 2:
+                self._arcs = {key: arc}
         return np.vstack([rest[:-1], arc])
 
     def _replan(self, s: PlannerState, grid, pose, now, why: str, sensed) -> None:

@@ -362,13 +362,33 @@ def points_near_path(points_xy, obstacles_W, distance: float) -> bool:
 
 def path_free_on_grid(grid, points_xy, *, robot_radius: float) -> bool:
     """Whether the polyline ``points_xy`` crosses no cell that the grid's obstacles,
-    inflated by ``robot_radius``, block."""
-    blocked = dilate(grid.occupied(), robot_radius / grid.resolution + 0.5)
+    inflated by ``robot_radius``, block: each cell :func:`segment_free` samples on a segment
+    between two cells on the map checked for an obstacle within the disk of
+    :func:`dilate` — the cells the path visits, not the whole map."""
     row, col, inside = grid.cell_of(np.asarray(points_xy, float).reshape(-1, 2))
-    cells = np.stack([row, col], axis=-1)
-    for a, b, ia, ib in zip(cells[:-1], cells[1:], inside[:-1], inside[1:]):
-        if ia and ib and not segment_free(blocked, a, b):
-            return False
+    cells = np.stack([row, col], axis=-1).astype(np.int64)
+    return _polyline_clear(np.ascontiguousarray(grid.occupied()), cells, inside,
+                           disk_offsets(robot_radius / grid.resolution + 0.5))
+
+
+@njit(cache=True)
+def _polyline_clear(occupied, cells, inside, offsets):
+    ny, nx = occupied.shape
+    for k in range(cells.shape[0] - 1):
+        if not (inside[k] and inside[k + 1]):
+            continue
+        a0, a1 = float(cells[k, 0]), float(cells[k, 1])
+        b0, b1 = float(cells[k + 1, 0]), float(cells[k + 1, 1])
+        n = max(2, int(math.ceil(4 * max(abs(b0 - a0), abs(b1 - a1)))) + 1)
+        step = 1.0 / (n - 1)            # (the samples of _segment_free)
+        for i in range(n):
+            u = 1.0 if i == n - 1 else i * step
+            ci = int(np.rint(a0 + u * (b0 - a0)))
+            cj = int(np.rint(a1 + u * (b1 - a1)))
+            for m in range(offsets.shape[0]):
+                r, c = ci + offsets[m, 0], cj + offsets[m, 1]
+                if 0 <= r < ny and 0 <= c < nx and occupied[r, c]:
+                    return False
     return True
 
 
