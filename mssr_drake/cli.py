@@ -618,10 +618,11 @@ def _cmd_montecarlo(args) -> int:
         if args.out is not None and args.out != args.resume:
             raise UsageError("--resume DIR resumes the study in DIR: leave --out out")
         if args.overrides or args.scenario_file or args.scenario_name or args.rerun is not None \
-                or args.world is not None:
+                or args.world is not None or args.map is not None or args.global_localization \
+                or args.kidnap:
             raise UsageError("--resume runs the study's own scenario (DIR/scenario.yaml) and "
-                             "samples: no --set, --scenario-file, --scenario-name, --rerun or "
-                             "--world")
+                             "samples: no --set, --scenario-file, --scenario-name, --rerun, "
+                             "--world, --map, --global or --kidnap")
         header, done = RecordLog.read(args.resume)
         if header["study"] != study.name:
             raise UsageError(f"--resume {args.resume}: holds a {header['study']} study, "
@@ -635,10 +636,15 @@ def _cmd_montecarlo(args) -> int:
         scenario = load_scenario(filename=args.scenario_file,
                                  scenario_name=args.scenario_name or f"montecarlo_{args.study}",
                                  scenario_text=args.overrides)
-        if args.world is not None:
+        if study.name == "localization":
+            _localization_study_scenario(scenario, args)
+        elif args.map is not None or args.global_localization or args.kidnap:
+            raise UsageError(f"mssr montecarlo {study.name}: --map, --global and --kidnap are "
+                             "for the localization study")
+        elif args.world is not None:
             if study.name != "navigation":
                 raise UsageError(f"mssr montecarlo {study.name}: --world is for the "
-                                 "navigation study")
+                                 "navigation and localization studies")
             from mssr_drake.experiments.navigation import fit_map_to_world
             from mssr_drake.world import resolve_world_path
 
@@ -692,6 +698,25 @@ def _cmd_montecarlo(args) -> int:
         raise stopped                   # exit 130 or 143; the folder stays marked unfinished
     _report(args, summary, _study_lines(summary))
     return 0 if summary["succeeded"] == runs else 1
+
+
+def _localization_study_scenario(scenario, args) -> None:
+    """The localization study's scenario: its world and the building's map (both needed), how
+    the robot localizes, and whether it is kidnapped on its way."""
+    from mssr_drake.experiments.navigation import check_known_map, fit_map_to_known_map
+    from mssr_drake.world import resolve_world_path
+
+    if args.world is None or args.map is None:
+        raise UsageError("mssr montecarlo localization needs --world W (the building to "
+                         "simulate) and --map MAP.yaml (its map, which the robot localizes on)")
+    resolve_world_path(str(args.world))              # (a missing world: one line, now)
+    scenario.world = str(args.world)
+    scenario.localization.map = str(args.map)
+    scenario.localization.mode = "global" if args.global_localization else "tracking"
+    scenario.localization.study_kidnap = bool(args.kidnap)
+    scenario.navigation.study_pairs = True
+    check_known_map(scenario)
+    fit_map_to_known_map(scenario)
 
 
 def _dask_client(address: str, *, security_file=None, insecure=False):
@@ -917,6 +942,14 @@ def make_parser() -> argparse.ArgumentParser:
                             help="navigation: random start/goal pairs in this SDF world's free "
                                  "space (a path existing on its true geometry) instead of "
                                  "random corridors")
+    montecarlo.add_argument("--map", type=Path, default=None, metavar="MAP.yaml",
+                            help="localization: the building's map (map_server YAML) the robot "
+                                 "localizes on, the world (--world) being the building itself")
+    montecarlo.add_argument("--global", dest="global_localization", action="store_true",
+                            help="localization: the robot is not told where it starts")
+    montecarlo.add_argument("--kidnap", action="store_true",
+                            help="localization: each robot is carried 5-20 m on its way, "
+                                 "without being told")
     montecarlo.add_argument("--seed", type=_nonnegative_int, default=0, help="the study's seed")
     montecarlo.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1,
                             help="local worker processes (default: every core)")

@@ -388,6 +388,7 @@ class PlannerState(CheapCopy):
     explore: np.ndarray = dc.field(default_factory=lambda: np.full(2, np.nan))
     explore_since: float = math.nan
     relocalizations: int = 0
+    no_path_since: float = math.nan     # a replan found no path since (NaN: it found one)
 
     def remaining_path(self, pose) -> np.ndarray:
         """The path still to drive while following: the pose, then the corners after the

@@ -433,6 +433,9 @@ class LocalizationParams:
     # on the frames of the last search_memory seconds.
     global_search_period: float = dc.field(default=1.0, metadata=_positive("s"))
     search_memory: float = dc.field(default=6.0, metadata=_positive("s"))
+    # `mssr montecarlo localization --kidnap`: each sample's robot carried 5–20 m on its way
+    # without being told (experiments/map_localization.py).
+    study_kidnap: bool = False
 
 
 @dc.dataclass

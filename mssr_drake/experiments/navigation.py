@@ -21,19 +21,22 @@ import math
 from pathlib import Path
 
 import numpy as np
+from pydrake.systems.framework import DiagramBuilder
 
-from mssr_drake.diagram import advance, build_closed_loop, make_simulator
-from mssr_drake.experiments.map_localization import localization_metrics
+from mssr_drake.diagram import AddClosedLoop, ClosedLoop, advance, make_simulator
+from mssr_drake.experiments.map_localization import MatchLogger, localization_metrics
+from mssr_drake.lms import frame_period
+from mssr_drake.maps import FREE, OCCUPIED, cells_at, read_known_map
 from mssr_drake.messages import (FAILED, LOST, REACHED, STATUS_NAMES, WAITING, FieldStatus,
                                  LocalizationStatus, PlannerStatus, SafetyStatus)
 from mssr_drake.numeric import path_length, wrap_angle
 from mssr_drake.plotting import draw_map, draw_pose, draw_unmapped_obstacles, plt
 from mssr_drake.results import save_figure, write_csv, write_json
-from mssr_drake.maps import FREE, OCCUPIED, cells_at, read_known_map
 from mssr_drake.scenario import (LOCALIZATION_MODES, Scenario, ScenarioError, check_map_size,
                                  load_scenario)
 from mssr_drake.systems.navigation.builder import initial_grid
 from mssr_drake.systems.navigation.planner_math import PlanningError
+from mssr_drake.systems.station.builder import station_plant
 from mssr_drake.world import ClearanceChecker, load_world, resolve_world_path, robot_collisions
 
 #: fig. 13's runs and their scenario names in models/mssr.scenarios.yaml.
@@ -132,18 +135,41 @@ def collision_events(clearance: np.ndarray) -> int:
     return int(np.count_nonzero(touching[1:] & ~touching[:-1]) + (1 if touching[:1].any() else 0))
 
 
-def run_navigation(scenario: Scenario, *, label: str = "navigate") -> dict:
+def run_navigation(scenario: Scenario, *, label: str = "navigate", kidnap=None,
+                   log_matches: bool = False) -> dict:
     """Simulates one navigation run; returns its logs, final plan, map and metrics
-    (``label`` names it on the progress bar)."""
+    (``label`` names it on the progress bar). ``kidnap`` = (t, pose): at time t the robot is
+    carried to ``pose`` (x, y, θ) without being told (its wheels do not turn). With
+    ``log_matches``, the run keeps every map match the localizer made (``matches``). (``pose``
+    may be a function of the true pose then.)"""
     checker = check_navigation_scenario(scenario)
     s = copy.deepcopy(scenario)
     s.navigation.enabled = True
-    loop = build_closed_loop(s, extra_logs=NAVIGATION_LOGS)
+    builder = DiagramBuilder()
+    station, navigation, loggers = AddClosedLoop(builder, s, extra_logs=NAVIGATION_LOGS)
+    matches = None
+    if log_matches and navigation.HasOutputPort("map_match"):
+        matches = builder.AddNamedSystem("match_logger", MatchLogger(
+            period=frame_period(s.scanner)))
+        builder.Connect(navigation.GetOutputPort("map_match"), matches.get_input_port())
+    diagram = builder.Build()
+    loop = ClosedLoop(diagram=diagram, station=station, navigation=navigation, loggers=loggers)
     simulator = make_simulator(s, loop)
     clock = loop.route_clock
+    limit = None if clock is None else (lambda: clock.deadline)
+    kidnapped_at = None
     try:
-        advance(simulator, s.simulation_duration, label=label,
-                limit=None if clock is None else (lambda: clock.deadline))
+        if kidnap is not None and kidnap[0] < s.simulation_duration:
+            advance(simulator, kidnap[0], label=label, limit=limit)
+            if simulator.get_context().get_time() >= kidnap[0] - 1e-9:   # (not ended before)
+                plant = station_plant(loop.station)
+                plant_context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+                where = kidnap[1]
+                if callable(where):        # (of the pose then)
+                    where = where(plant.get_pose_output_port().Eval(plant_context))
+                plant.set_pose(plant_context, np.asarray(where, float))
+                kidnapped_at = float(kidnap[0])
+        advance(simulator, s.simulation_duration, label=label, limit=limit)
     except PlanningError as e:
         raise ScenarioError(str(e)) from None
     context = simulator.get_context()
@@ -182,7 +208,7 @@ def run_navigation(scenario: Scenario, *, label: str = "navigate") -> dict:
         "min_clearance_m": float(clearance[k_min]),
         "min_clearance_geometry": nearest[k_min],
         "time_s": reached_time if reached_time is not None else float(context.get_time()),
-        "path_length_m": path_length(truth),
+        "path_length_m": driven_length(t, truth, kidnapped_at),
         "planned_length_m": (float(plan.first_plan_length)
                              if math.isfinite(plan.first_plan_length) else None),
         "replans": int(plan.replans),
@@ -208,7 +234,9 @@ def run_navigation(scenario: Scenario, *, label: str = "navigate") -> dict:
     elif code != REACHED:
         metrics["failure"] = f"the goal was not reached in {s.simulation_duration:g} s"
     run = {"t": t, "truth": truth, "series": series, "clearance": clearance, "plan": plan,
-           "grid": grid, "metrics": metrics, "scenario": s, "ekf_state": ekf_state}
+           "grid": grid, "metrics": metrics, "scenario": s, "ekf_state": ekf_state,
+           "kidnapped_at": kidnapped_at,
+           "matches": matches.records if matches is not None else None}
     localization = localization_metrics(run)
     if localization:
         metrics["localization"] = localization
@@ -235,6 +263,14 @@ def _refuse_a_map_that_does_not_fit(s: Scenario, loop, nav_context) -> None:
             f"({s.initial_pose.x:g}, {s.initial_pose.y:g}) do not fit the map there{score}: is "
             "its origin the world's, and --start where the robot stands? (--localize global "
             "finds the robot without --start)")
+
+
+def driven_length(t, truth, kidnapped_at=None) -> float:
+    """The length driven [m]: the true path's, less the carry of a kidnap."""
+    if kidnapped_at is None:
+        return path_length(truth)
+    k = int(np.searchsorted(t, kidnapped_at, side="right"))
+    return path_length(truth[:k]) + path_length(truth[k:])
 
 
 def goal_tolerance(scenario: Scenario) -> float:

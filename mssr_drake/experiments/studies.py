@@ -311,10 +311,26 @@ class Study:
     settings: tuple = ()
 
 
+def _localization_study(scenario, seed):
+    from mssr_drake.experiments.map_localization import localization_study
+
+    return localization_study(scenario, seed)
+
+
+def _localization_report(out, records, summary):
+    from mssr_drake.experiments.map_localization import localization_report
+
+    return localization_report(out, records, summary)
+
+
 STUDIES = {s.name: s for s in (
     Study("ekf", ekf_study, "fig. 11's configurations under random noise and odometry errors",
           ekf_report),
     Study("noise", noise_study, "the final error against the noise level", noise_report,
           settings=("noise_level",)),
     Study("navigation", navigation_study, "random corridors, success and path length"),
+    Study("localization", _localization_study,
+          "random routes on the building's map (--world, --map), ±2% odometry errors: the "
+          "localizer against the truth (--global, --kidnap)", _localization_report,
+          settings=("global", "kidnap")),
 )}

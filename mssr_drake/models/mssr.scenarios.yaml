@@ -146,3 +146,14 @@ montecarlo_navigation:
   scanner: {mode: continuous, field_of_view_deg: 180.0, sweep_start_time: 1.0}
   ekf: {enabled: true}
   navigation: {enabled: true}
+
+# `mssr montecarlo localization --world W --map MAP.yaml`: each sample a random route in
+# the building W, localized on its map MAP (the EKF fusing the localizer's matches; no
+# landmarks there), with random systematic odometry errors (experiments/map_localization.py).
+montecarlo_localization:
+  world: arch_corridor        # each study sets it (--world)
+  simulation_duration: 1800.0
+  controller: {position_tolerance: 0.05, heading_tolerance_deg: 3.0, final_alignment: true}
+  scanner: {mode: continuous, field_of_view_deg: 180.0, sweep_start_time: 3.0}
+  ekf: {enabled: true}
+  navigation: {enabled: true}

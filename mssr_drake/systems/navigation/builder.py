@@ -242,8 +242,8 @@ def _AddMapLocalizer(builder: DiagramBuilder, scenario: Scenario, inputs: _Input
     builder.Connect(localizer.GetOutputPort("map_match"), ekf.GetInputPort("map_match"))
     builder.Connect(localizer.GetOutputPort("relocalization"),
                     ekf.GetInputPort("relocalization"))
-    builder.ExportOutput(localizer.GetOutputPort("localization_status"), "localization_status")
-    builder.ExportOutput(localizer.GetOutputPort("localizer_state"), "localizer_state")
+    for name in ("localization_status", "localizer_state", "map_match"):
+        builder.ExportOutput(localizer.GetOutputPort(name), name)
     return localizer
 
 

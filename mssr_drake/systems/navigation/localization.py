@@ -49,6 +49,7 @@ class LocalizerState(CheapCopy):
     accepted_seen: int = 0
     refused_in_a_row: int = 0
     good_in_a_row: int = 0       # frames matched with a good score, in a row
+    typical_score: float = math.nan    # the running mean of the scores of the frames that fit
     # the estimate set to a match once (the EKF refused good matches): not again until the
     # matches are taken again
     reset_locally: bool = False
@@ -67,6 +68,16 @@ class LocalizerState(CheapCopy):
     # what happened, for the run's summary: the times each mode began
     transitions: tuple = ()
     losses: int = 0
+
+
+#: A frame fits the map when its score is at least this share of the run's typical one (and
+#: at least ``accept_fraction``); the typical score follows the fitting frames at this rate.
+TYPICAL_SHARE = 0.75
+TYPICAL_RATE = 0.05
+#: The estimate is set to a match that the EKF refuses only for a correction this small (a
+#: drift) [m, deg]: a larger one is a robot moved, and the map is searched again.
+LOCAL_RESET_M = 0.15
+LOCAL_RESET_DEG = 5.0
 
 
 class MapLocalizer(LeafSystem):
@@ -195,19 +206,31 @@ class MapLocalizer(LeafSystem):
         points, directions = points[keep], directions[keep]
         match = self.match_near(points, directions, x_then[:3], P_then[:3, :3])
         s.score, s.points, s.match_time = match.score, match.points, float(scan.time)
-        if match.score >= p.accept_fraction:
+        # A frame fits when enough of its points lie on the map's walls, and not far fewer
+        # than the run's own frames do (a map that is not quite the building keeps its typical
+        # score below 1; a robot carried elsewhere finds the walls of a similar room at best).
+        typical = s.typical_score if math.isfinite(s.typical_score) else match.score
+        fits = match.score >= max(p.accept_fraction, TYPICAL_SHARE * typical)
+        if fits:
             s.bad_frames = 0
             s.good_in_a_row += 1
+            s.typical_score = (match.score if not math.isfinite(s.typical_score) else
+                               s.typical_score + TYPICAL_RATE * (match.score - s.typical_score))
             s.match = dc.replace(match, seq=s.match.seq + 1, time=float(scan.time),
                                  source_frame=scan.frame)
         else:
             s.bad_frames += 1
             s.good_in_a_row = 0
         refused = s.refused_in_a_row >= p.lost_frames // 2
-        if refused and s.good_in_a_row >= p.lost_frames // 2 and not s.reset_locally:
-            # The frames fit the map well, match after match, and the EKF's gate refuses
-            # them: the estimate has drifted beyond its own covariance (odometry worse than
-            # its model), not the robot off the map. The estimate is set to the match.
+        correction = _relative(x_then[:3], match.pose)
+        small = (math.hypot(correction[0], correction[1]) <= LOCAL_RESET_M
+                 and abs(correction[2]) <= math.radians(LOCAL_RESET_DEG))
+        if refused and fits and small and s.good_in_a_row >= p.lost_frames // 2 \
+                and not s.reset_locally:
+            # The frames fit the map well, match after match, a little off the estimate, and
+            # the EKF's gate refuses them: the estimate has drifted beyond its own covariance
+            # (odometry worse than its model), not the robot off the map. The estimate is set
+            # to the match.
             s.relocalization = dc.replace(s.match, seq=s.relocalization.seq + 1)
             s.reset_locally = True
             s.refused_in_a_row = 0

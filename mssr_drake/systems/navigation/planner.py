@@ -39,6 +39,9 @@ LOOK_STEP = math.radians(30.0)
 #: for at most EXPLORE_TIME [s], then turns again.
 LOOK_TURN = 2.0 * math.pi
 EXPLORE_TIME = 15.0
+#: With a localizer, a replan that finds no path makes the robot stand and try again for this
+#: long [s] before the run fails.
+NO_PATH_PATIENCE = 5.0
 
 
 class GlobalPlanner(LeafSystem):
@@ -246,7 +249,8 @@ class GlobalPlanner(LeafSystem):
                 self._arcs = {key: arc}
         return np.vstack([rest[:-1], arc])
 
-    def _replan(self, s: PlannerState, grid, pose, now, why: str, sensed) -> None:
+    def _replan(self, s: PlannerState, grid, pose, now, why: str, sensed,
+                patient: bool = False) -> None:
         """A new plan round everything sensed; failing that, round what was sensed in the
         last ``recent_memory`` seconds (older points may be misplaced, or gone); failing
         that, round what the sensors see now. No path even then is a failure."""
@@ -259,10 +263,21 @@ class GlobalPlanner(LeafSystem):
             if plan is not None:
                 break
         if plan is None:
+            if patient:
+                # With a localizer, what blocks every way may have been sensed at a pose the
+                # robot did not have (it was carried off, and the localizer has yet to notice):
+                # the robot stands and tries again for a while before it gives up.
+                if not math.isfinite(s.no_path_since):
+                    s.no_path_since = now
+                if now - s.no_path_since < NO_PATH_PATIENCE:
+                    s.reference, s.turning = pose.copy(), False
+                    s.message = f"no path ({why}): standing, trying again"
+                    return
             s.status = FAILED
             s.message = f"no path to the goal ({why})"
             s.reference = pose.copy()
         else:
+            s.no_path_since = math.nan
             s.plan, s.index = plan, 0
             s.reference = self._first_reference(s, pose)
             s.message = f"replanned: {why}{how}"
@@ -357,7 +372,8 @@ class GlobalPlanner(LeafSystem):
                 why = held or self._reason_to_replan(s, context, grid, pose, sensed)
                 if why is not None:
                     s.memory = merge_points(s.memory, sensed, now, 0.5 * grid.resolution)
-                    self._replan(s, grid, pose, now, why, sensed)
+                    self._replan(s, grid, pose, now, why, sensed,
+                                 patient=localization is not None)
         # Each update makes its arrays anew, never changes them: frozen, Drake's copies of
         # the state share them.
         freeze(s.reference, s.first_plan_points, s.memory, s.explore)
