@@ -352,6 +352,13 @@ class EkfParams:
     initial_estimate_offset: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
     # The localizer's scan matches on the known map (``localization.map``), when there is one.
     use_map_match: bool = True
+    # A map match is used again only once the robot has moved this far [m] or turned this much
+    # [deg] since the last one used (as AMCL updates every update_min_d 0.2–0.25 m /
+    # update_min_a 0.2 rad): frames this close see the same walls from nearly the same place,
+    # their errors repeat, and fusing each as independent would make the filter overconfident.
+    min_motion_between_map_matches: float = dc.field(default=0.1, metadata=_nonnegative("m"))
+    min_turn_between_map_matches_deg: float = dc.field(default=3.0,
+                                                      metadata=_nonnegative("deg"))
 
 
 LOCALIZATION_MODES = ("tracking", "global")
@@ -400,6 +407,11 @@ class LocalizationParams:
     # map): the scan's log-likelihood is worth that of this many fewer independent returns,
     # in the match's covariance, the window's surface and the filter's weights.
     scan_correlation: float = dc.field(default=4.0, metadata=_positive())
+    # The matched pose's covariance along the directions the fit constrains: the residuals'
+    # variance times the inverse of the fit's normal matrix, times this (1: the frame's points
+    # independent); set so that the matches' NEES against the truth is χ²(3)'s over
+    # `mssr montecarlo localization` (docs/localization.md).
+    match_variance_scale: float = dc.field(default=1.0, metadata=_positive())
     # A match is used when at least this fraction of its points lie within 2σ of the map's
     # obstacles; lost_frames frames in a row below it (or as many of the EKF's χ² gate
     # refusing the matches) and the localizer says it is lost and searches the map again.

@@ -193,4 +193,5 @@ def test_montecarlo_navigation_in_a_world(tmp_path, capsys):
     assert main(["montecarlo", "ekf", "--world", "lab", "--out", str(tmp_path / "e")]) == 2
     assert main(["montecarlo", "navigation", "--resume", str(out), "--world", "lab"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert "--world is for the navigation study" in err[-2] and "--world" in err[-1]
+    assert "--world is for the navigation and localization studies" in err[-2] \
+        and "--world" in err[-1]

@@ -17,6 +17,7 @@ from pydrake.systems.framework import LeafSystem
 from mssr_drake.experiments.localization import truth_at_estimate_times
 from mssr_drake.messages import LOCALIZATION_NAMES, TRACKING, LocalizationStatus, PoseMeasurement
 from mssr_drake.numeric import wrap_angle
+from mssr_drake.systems.navigation.localization_math import UNCONSTRAINED
 
 #: After a relocalization the estimate is the localizer's from the EKF's next update on; the
 #: logs of the instant between are not judged [s].
@@ -137,6 +138,8 @@ KIDNAP_DISTANCE = (5.0, 20.0)
 #: The floors' thresholds: localized within 0.2 m and 5°; a pose held while tracking farther
 #: than 0.5 m from the truth is a confident wrong one.
 LOCALIZED_M, LOCALIZED_DEG, WRONG_M = 0.2, 5.0, 0.5
+#: The two-sided 95 % interval of χ² with 1, 2 and 3 degrees of freedom.
+CHI2_95 = {1: (0.000982, 5.0239), 2: (0.0506, 7.3778), 3: (0.2158, 9.3484)}
 #: The errors kept per sample (at this period [s]), to pool the study's percentiles.
 KEEP_PERIOD = 1.0
 
@@ -270,6 +273,18 @@ def sample_figures(run, *, bias: float) -> dict:
         "relocalizations": int(relocs[-1]),
         "position_errors_m": p[keep].tolist(), "heading_errors_deg": h[keep].tolist()})
     out.update(match_consistency(run, bias=bias))
+    cov = run["series"].get("ekf.covariance")
+    if cov is not None:
+        # the EKF's pose NEES where it tracks (χ²(3) if its covariance is right)
+        period = 1.0 / s.sensors.encoders.rate_hz
+        keep, _, true_at = truth_at_estimate_times(run["t"], run["truth"], period)
+        e = run["series"]["pose_estimate"][keep] - true_at
+        e[:, 2] = wrap_angle(e[:, 2])
+        P = cov[keep].reshape(-1, 3, 3)[judged]
+        nees = np.einsum("ni,ni->n", e[judged], np.linalg.solve(P, e[judged][..., None])[..., 0])
+        out["ekf_nees_mean"] = float(np.mean(nees)) if len(nees) else math.nan
+        out["ekf_nees_inside95"] = (float(np.mean((nees >= 0.2158) & (nees <= 9.3484)))
+                                    if len(nees) else math.nan)
     return out
 
 
@@ -289,16 +304,20 @@ def match_consistency(run, *, bias: float) -> dict:
                       np.interp(m.time, t, heading)])
         e = np.asarray(m.pose) - x - np.asarray(m.range_bias_sensitivity) * bias
         e[2] = wrap_angle(e[2])
-        try:
-            values.append(float(e @ np.linalg.solve(m.covariance, e)))
-        except np.linalg.LinAlgError:
-            continue
-    values = np.asarray(values)
-    if not len(values):
-        return {"matches": 0, "match_nees_mean": math.nan, "match_nees_inside95": math.nan}
-    lo, hi = 0.2158, 9.3484                  # χ²(3)'s 2.5 % and 97.5 % quantiles
-    return {"matches": int(len(values)), "match_nees_mean": float(np.mean(values)),
-            "match_nees_inside95": float(np.mean((values >= lo) & (values <= hi)))}
+        # over the directions the match measures (those it leaves unconstrained say nothing)
+        lam, V = np.linalg.eigh(m.covariance)
+        measured = lam < 0.1 * UNCONSTRAINED
+        z = (V.T @ e)[measured] / np.sqrt(lam[measured])
+        if len(z):
+            values.append((float(z @ z), int(len(z))))
+    if not values:
+        return {"matches": 0, "match_nees_per_dof": math.nan, "match_nees_inside95": math.nan}
+    nees = np.array([v for v, _ in values])
+    dof = np.array([k for _, k in values])
+    inside = [CHI2_95[k][0] <= v <= CHI2_95[k][1] for v, k in values]
+    return {"matches": int(len(values)), "match_nees_per_dof": float(nees.sum() / dof.sum()),
+            "match_nees_inside95": float(np.mean(inside)),
+            "match_unconstrained_share": float(np.mean(dof < 3))}
 
 
 def localization_report(out, records: list[dict], summary: dict) -> list:
@@ -331,8 +350,10 @@ def localization_report(out, records: list[dict], summary: dict) -> list:
         "localized_in_time": share("localized_in_time") if ok[0]["global"] else None,
         "kidnap_detected_in_2s": share("kidnap_detected_in_2s"),
         "kidnap_relocalized_in_15s": share("kidnap_relocalized_in_15s"),
-        "match_nees_mean": float(np.nansum([r["match_nees_mean"] * r["matches"] for r in ok])
-                                 / max(sum(r["matches"] for r in ok), 1)),
+        "match_nees_per_dof": float(np.nansum([r["match_nees_per_dof"] * r["matches"]
+                                                for r in ok])
+                                    / max(sum(r["matches"] for r in ok), 1)),
+        "ekf_nees_mean": float(np.nanmean([r.get("ekf_nees_mean", math.nan) for r in ok])),
         "match_nees_inside95": float(np.nansum([r["match_nees_inside95"] * r["matches"]
                                                 for r in ok])
                                      / max(sum(r["matches"] for r in ok), 1)),

@@ -47,7 +47,7 @@ FIG13_RUNS = {"arch": "fig13_arch", "arch+obstacle": "fig13_arch_obstacle",
 DEFAULT_NAVIGATION_SCENARIO = "navigate"
 
 NAVIGATION_LOGS = ("pose_estimate", "planner_status", "field_status", "safety_status",
-                   "localization_status")
+                   "localization_status", "ekf.covariance")
 
 
 def check_navigation_scenario(scenario: Scenario) -> ClearanceChecker:

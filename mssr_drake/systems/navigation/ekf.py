@@ -62,8 +62,11 @@ class EkfState:
     # last HISTORY_S: a measurement taken in the past is predicted from the current
     # estimate moved back by the odometry's motion since (out-of-sequence measurements).
     odometry: np.ndarray = dc.field(default_factory=lambda: np.zeros(3))
-    # rows (time_valid, x, y, θ), oldest first (one array: Drake copies the state often)
-    history: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 4)))
+    # rows (time_valid, x, y, θ, q_s, q_θ), oldest first (one array: Drake copies the state
+    # often); q_s [m²] and q_θ [rad²] the variances of the odometry's travel and turn summed
+    # since the start (``noise``, now), so that the noise of the motion since a time is known
+    history: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 6)))
+    noise: tuple = (0.0, 0.0)
     # The last wheel speeds (ω_R, ω_L) and the wheels (R, L), to carry the odometry on
     # to a measurement taken after the time the estimate is of.
     wheel_speeds: tuple = (0.0, 0.0)
@@ -97,11 +100,24 @@ class EkfState:
         if not len(self.history) or t == self.time_valid:
             return self.odometry
         return interpolate_poses(t, np.append(self.history[:, 0], self.time_valid),
-                                 np.vstack([self.history[:, 1:], self.odometry]))
+                                 np.vstack([self.history[:, 1:4], self.odometry]))
 
     def state_at(self, t: float):
         """The estimate of the state at time ``t``, and its Jacobian ∂x_t/∂x."""
         return ekf_math.pose_back(self.x, self.odometry, self.odometry_at(t))
+
+    def motion_noise_since(self, t: float) -> np.ndarray:
+        """The covariance (3 × 3, of x, y, θ) of the odometry's noise over its motion from time
+        ``t`` to the estimate's: a measurement of the pose then, applied to the estimate now
+        through that motion (:meth:`state_at`), knows the pose now only to within it. The
+        travel's variance is taken along x and y alike (the turn's share of the sideways
+        error over a delay of a frame is below a tenth of a millimetre)."""
+        if not t < self.time_valid or not len(self.history):
+            return np.zeros((3, 3))
+        times = np.append(self.history[:, 0], self.time_valid)
+        q_s = self.noise[0] - np.interp(t, times, np.append(self.history[:, 4], self.noise[0]))
+        q_t = self.noise[1] - np.interp(t, times, np.append(self.history[:, 5], self.noise[1]))
+        return np.diag([q_s, q_s, q_t])
 
 #: How long the EKF remembers its past estimates [s].
 HISTORY_S = 0.5
@@ -234,7 +250,7 @@ class Ekf(LeafSystem):
         history = new.history
         new.history = np.concatenate((
             history[np.searchsorted(history[:, 0], now_valid - HISTORY_S, side="right"):],
-            ((new.time_valid, *new.odometry.tolist()),)))
+            ((new.time_valid, *new.odometry.tolist(), *new.noise),)))
         new.time_valid = now_valid
         # wheel_speeds is left at (0, 0) until a finite odometry sample sets it (without
         # odometry the estimate coasts, standing).
@@ -251,6 +267,8 @@ class Ekf(LeafSystem):
                                             R=self.robot.wheel_radius, L=self.robot.wheel_base,
                                             delta=self.params.delta, q_floor=self.params.q_floor,
                                             error_walk=self.error_walk)
+            q = (self.params.delta * (omega_R * omega_R + omega_L * omega_L)
+                 + 2.0 * self.params.q_floor)
         else:
             # No odometry (or none to believe): the pose stays, but it may have moved at up
             # to full speed.
@@ -260,6 +278,12 @@ class Ekf(LeafSystem):
                                             R=self.robot.wheel_radius, L=self.robot.wheel_base,
                                             delta=0.0, q_floor=w * w,
                                             error_walk=self.error_walk)
+            q = 2.0 * w * w
+        # the odometry noise of this period (eq. 7's Q through eq. 2: Δs = R dt (ω_R + ω_L)/2,
+        # Δθ = R dt (ω_R − ω_L)/L), summed for motion_noise_since
+        step = self.robot.wheel_radius * self.period
+        new.noise = (new.noise[0] + 0.25 * step * step * q,
+                     new.noise[1] + (step / self.robot.wheel_base) ** 2 * q)
         if self.relocalizable:
             reset = eval_optional(self._relocalization, context)
             if reset is not None and reset.seq > new.last_reset_seq:
@@ -340,8 +364,9 @@ class Ekf(LeafSystem):
         else:
             x_then, J = s.x, np.eye(len(s.x))
         z_pred, H = ekf_math.pose_measurement(x_then, m.range_bias_sensitivity)
+        Rm = m.covariance + (s.motion_noise_since(m.time) if math.isfinite(m.time) else 0.0)
         s.x, s.P, value, ok = ekf_math.gated_update(s.x, s.P, np.asarray(m.pose, float), z_pred,
-                                                    H @ J, m.covariance, [2], self.gates[sensor])
+                                                    H @ J, Rm, [2], self.gates[sensor])
         s.last_nis[sensor] = value
         if ok:
             s.counts[sensor] = s.counts[sensor].added(accepted=1)
@@ -355,9 +380,11 @@ class Ekf(LeafSystem):
         if last is None:
             return True
         p = self.params
-        return (math.hypot(s.x[0] - last[0], s.x[1] - last[1]) >= p.min_motion_between_corrections
-                or abs(ekf_math.wrap(s.x[2] - last[2], FLOAT))
-                >= math.radians(p.min_turn_between_corrections_deg))
+        distance, turn = ((p.min_motion_between_map_matches, p.min_turn_between_map_matches_deg)
+                          if sensor == "map_match" else
+                          (p.min_motion_between_corrections, p.min_turn_between_corrections_deg))
+        return (math.hypot(s.x[0] - last[0], s.x[1] - last[1]) >= distance
+                or abs(ekf_math.wrap(s.x[2] - last[2], FLOAT)) >= math.radians(turn))
 
     def _correct(self, s: EkfState, sensor: str, z, ident: int, t_measured: float):
         """One correction. The prediction h(x) is made from the estimate at the time the
@@ -389,6 +416,9 @@ class Ekf(LeafSystem):
                 return
             z_pred, H = ekf_math.bearing(x_then, self.camera_landmarks[ident], self.camera_offset)
             angular = [0]
+        if math.isfinite(t_measured):
+            # (the odometry's noise since the measurement: H's pose columns, of the pose then)
+            Rm = Rm + H[:, :3] @ s.motion_noise_since(t_measured) @ H[:, :3].T
         s.x, s.P, value, ok = ekf_math.gated_update(s.x, s.P, z, z_pred, H @ J, Rm, angular,
                                                     gate)
         s.last_nis[sensor] = value

@@ -70,6 +70,9 @@ class LocalizerState(CheapCopy):
     losses: int = 0
 
 
+#: Half the window over which the odometry gives the robot's motion between a frame's beams
+#: (two encoder periods either side of the frame's middle) [s].
+DESKEW_WINDOW = 0.04
 #: A frame fits the map when its score is at least this share of the run's typical one (and
 #: at least ``accept_fraction``); the typical score follows the fitting frames at this rate.
 TYPICAL_SHARE = 0.75
@@ -158,18 +161,15 @@ class MapLocalizer(LeafSystem):
         t_ref = float(scan.time)
         x_then, J = ekf.state_at(t_ref)
         P_then = J @ ekf.P @ J.T
-        # The motion between the beams: the odometry at the first beam's time, relative to the
-        # frame's, spread linearly over the beams (a frame lasts 13–53 ms).
-        t0 = float(scan.beam_times[0]) if len(scan.beam_times) else t_ref
-        ref, first = ekf.odometry_at(t_ref), ekf.odometry_at(t0)
-        c, s = math.cos(ref[2]), math.sin(ref[2])
-        d = first[:2] - ref[:2]
-        rel0 = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1],
-                         math.atan2(math.sin(first[2] - ref[2]), math.cos(first[2] - ref[2]))])
-        span = t_ref - t0
-        u = ((t_ref - np.asarray(scan.beam_times, float)) / span if span > 0
-             else np.zeros(len(scan.beam_times)))
-        points, directions, _ = lm.frame_points(scan, u[:, None] * rel0[None, :], self.geometry,
+        # The motion between the beams (a frame lasts 13–53 ms): the robot's twist in its own
+        # frame, from the odometry over DESKEW_WINDOW about the frame's middle — over the
+        # frame alone, one encoder tick would be a large part of the motion measured.
+        times = np.asarray(scan.beam_times, float)
+        middle = float(times.mean()) if len(times) else t_ref
+        twist = _relative(ekf.odometry_at(middle - DESKEW_WINDOW),
+                          ekf.odometry_at(middle + DESKEW_WINDOW)) / (2 * DESKEW_WINDOW)
+        relative = (times - t_ref)[:, None] * twist[None, :]
+        points, directions, _ = lm.frame_points(scan, relative, self.geometry,
                                                 band=self.band, max_range=self.max_range)
         return points, directions, x_then, P_then
 
@@ -255,8 +255,9 @@ class MapLocalizer(LeafSystem):
         step = surface.thetas[1] - surface.thetas[0] if len(surface.thetas) > 1 else 0.0
         multimodal = lm.second_mode(surface, p.scan_correlation, exclude=2.5 * surface.step,
                                     exclude_angle=2.5 * step) > 0.1
-        cov = lm.match_covariance(refined, surface_cov, correlation=p.scan_correlation,
-                                  noise_floor=self.noise_floor, multimodal=multimodal)
+        cov = lm.match_covariance(refined, surface_cov, correlation=p.match_variance_scale,
+                                  noise_floor=self.noise_floor, multimodal=multimodal,
+                                  window=(half, half, angle))
         pose = refined.pose.copy()
         return PoseMeasurement(pose=pose, covariance=cov,
                                range_bias_sensitivity=refined.bias_sensitivity.copy(),

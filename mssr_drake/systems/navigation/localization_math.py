@@ -453,28 +453,43 @@ def refine(field: LikelihoodField, points, directions, pose, *, sigma: float | N
                    points=len(points), iterations=done)
 
 
+#: The variance of a direction the match says nothing about [m², rad²]: a 100 m σ.
+UNCONSTRAINED = 1e4
+#: A direction is flat when the window's surface spreads along it at least this share of a
+#: uniform spread over the whole window: the scan fits as well at the window's edge.
+FLAT_SHARE = 0.5
+
+
 def match_covariance(refined: Refined, surface_cov, *, correlation: float,
-                     noise_floor: float, multimodal: bool = False) -> np.ndarray:
+                     noise_floor: float, multimodal: bool = False,
+                     window=None) -> np.ndarray:
     """The matched pose's covariance from the cost surface: along the directions the fit's
     curvature constrains, its inverse (σ_r² (Σ w JᵀJ)⁻¹, σ_r² the residuals' variance, at
-    least ``noise_floor``², times ``correlation``: the beams of one scan are not independent);
-    along those it leaves flat (a corridor's axis), the window surface's own spread
-    (``surface_cov``) — whichever is smaller, direction by direction. A ``multimodal``
-    window (the scan fits a second pose too) keeps the surface's whole covariance."""
+    least ``noise_floor``², times ``correlation``), and where the window surface
+    (``surface_cov``) falls off faster, its own spread — direction by direction. A direction
+    the surface leaves flat to the ``window``'s edges (its half sizes x, y, θ: a corridor's
+    axis) is not measured at all: its variance is UNCONSTRAINED, not the window's — a match
+    that fits as well anywhere along a corridor would otherwise hand the filter its own
+    prior as a measurement, and the filter's covariance, which sizes the next window, would
+    shrink on nothing. A ``multimodal`` window (the scan fits a second pose too) keeps the
+    surface's whole covariance, its flat directions unconstrained likewise."""
     variance = max(refined.residual_variance, noise_floor ** 2) * correlation
     info = 0.5 * (refined.information + refined.information.T) / variance
     surface_cov = 0.5 * (np.asarray(surface_cov, float) + np.asarray(surface_cov, float).T)
-    if multimodal:
-        return surface_cov
+    uniform = None if window is None else np.diag(np.asarray(window, float) ** 2 / 3.0)
     # In the eigenbasis of the information (the fit's own directions, m and rad), the smaller
-    # of 1/λ and the surface's variance along each direction.
+    # of 1/λ and the surface's variance along each direction (the surface's, if multimodal).
     lam, V = np.linalg.eigh(info)
     out = np.zeros((3, 3))
     for k in range(3):
         v = V[:, k]
         along = float(v @ surface_cov @ v)
         fit = 1.0 / lam[k] if lam[k] > 0 else math.inf
-        out += min(fit, along) * np.outer(v, v)
+        chosen = along if multimodal else min(fit, along)
+        if uniform is not None and along >= FLAT_SHARE * float(v @ uniform @ v) \
+                and chosen >= 0.25 * along:
+            chosen = UNCONSTRAINED
+        out += chosen * np.outer(v, v)
     return 0.5 * (out + out.T)
 
 
