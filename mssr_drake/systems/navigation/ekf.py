@@ -326,11 +326,20 @@ class Ekf(LeafSystem):
             return
         then = s.odometry_at(m.time) if math.isfinite(m.time) else s.odometry
         x = s.x.copy()
-        x[:3] = ekf_math.pose_forward(m.pose, then, s.odometry)
         P = s.P.copy()
+        # The pose found holds the laser's range bias b times its sensitivity S (as a map
+        # match does): the pose is z − S·b̂, uncertain by R + S P_bb Sᵀ, correlated with b̂.
+        S = np.asarray(m.range_bias_sensitivity, float)
+        pose, cov = np.asarray(m.pose, float), 0.5 * (m.covariance + m.covariance.T)
         P[:3, :] = 0.0
         P[:, :3] = 0.0
-        P[:3, :3] = 0.5 * (m.covariance + m.covariance.T)
+        if len(x) > ekf_math.RANGE_BIAS and np.all(np.isfinite(S)):
+            b, Pbb = x[ekf_math.RANGE_BIAS], s.P[ekf_math.RANGE_BIAS, ekf_math.RANGE_BIAS]
+            pose = pose - S * b
+            cov = cov + Pbb * np.outer(S, S)
+            P[:3, ekf_math.RANGE_BIAS] = P[ekf_math.RANGE_BIAS, :3] = -S * Pbb
+        x[:3] = ekf_math.pose_forward(pose, then, s.odometry)
+        P[:3, :3] = cov
         s.x, s.P = x, P
         s.relocalizations += 1
         s.reset_time = m.time if math.isfinite(m.time) else s.time_valid

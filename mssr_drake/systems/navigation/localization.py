@@ -73,6 +73,8 @@ class LocalizerState(CheapCopy):
 #: Half the window over which the odometry gives the robot's motion between a frame's beams
 #: (two encoder periods either side of the frame's middle) [s].
 DESKEW_WINDOW = 0.04
+#: The least uncertainty (m, deg) of a pose found on the remembered frames alone.
+RELOCALIZED_STD = (0.05, 1.0)
 #: A frame fits the map when its score is at least this share of the run's typical one (and
 #: at least ``accept_fraction``); the typical score follows the fitting frames at this rate.
 TYPICAL_SHARE = 0.75
@@ -316,7 +318,7 @@ class MapLocalizer(LeafSystem):
         s.particles, s.weights = particles, weights
         s.explore = explore_target(pose, s.memory[:, :2], radius=self.geometry.footprint_radius)
         freeze(s.particles, s.weights, s.memory, s.explore)
-        self._decide(s, float(scan.time), pose, now)
+        self._decide(s, float(scan.time), pose, now, (points, directions))
 
     def _resample(self, s, particles, weights, pose, now):
         p = self.params
@@ -364,7 +366,7 @@ class MapLocalizer(LeafSystem):
             return None
         return lm.match_global(self.search, pts)
 
-    def _decide(self, s, t_frame, pose, now):
+    def _decide(self, s, t_frame, pose, now, frame):
         """The search's verdict: one mode that the matcher confirms and no other place of the
         map explains as well — localized (the EKF is set there); several modes — ambiguous;
         none yet — global (or lost)."""
@@ -382,14 +384,14 @@ class MapLocalizer(LeafSystem):
                      <= math.radians(p.converged_heading_std_deg))
         several = len(found) > 1 and found[1].weight >= 0.05
         if top.weight >= p.converged_weight and spread_ok:
-            verdict = self._confirm(s, top, pose, t_frame, now)
+            verdict = self._confirm(s, top, pose, t_frame, now, frame)
             if verdict == "localized":
                 return
             self._set_mode(s, AMBIGUOUS if verdict == "ambiguous" else searching, now)
             return
         self._set_mode(s, AMBIGUOUS if several else searching, now)
 
-    def _confirm(self, s, top: pf.Cluster, pose, t_frame, now) -> str:
+    def _confirm(self, s, top: pf.Cluster, pose, t_frame, now, frame) -> str:
         """The filter's mode checked on the last seconds' frames: matched round it, and against
         the best pose of the map elsewhere (the global matcher's second mode)."""
         p = self.params
@@ -413,10 +415,28 @@ class MapLocalizer(LeafSystem):
         if odds < math.log(p.global_odds):
             return "ambiguous"
         # Localized: the pose at the frame's time (the remembered points are in the robot's
-        # frame then).
-        s.relocalization = PoseMeasurement(seq=s.relocalization.seq + 1, time=t_frame,
-                                           pose=match.pose, covariance=match.covariance,
-                                           score=match.score, points=match.points)
+        # frame then). The remembered frames were placed by the estimate as it dead-reckoned
+        # (a compass's ±0.5° smears them by centimetres): the pose is refined on this frame
+        # alone, whose points are the robot's own; failing that, it is taken as it is with no
+        # less than RELOCALIZED_STD of uncertainty.
+        found = match
+        points, directions = frame
+        if len(points) >= p.min_points:
+            keep = lm.thin_points(len(points), p.max_points)
+            refined = self.match_near(points[keep], directions[keep], match.pose,
+                                      np.diag([0.1 ** 2, 0.1 ** 2, math.radians(3.0) ** 2]))
+            if refined.score >= p.accept_fraction:
+                found = refined
+        cov = found.covariance
+        if found is match:
+            floor = np.diag([RELOCALIZED_STD[0] ** 2, RELOCALIZED_STD[0] ** 2,
+                             math.radians(RELOCALIZED_STD[1]) ** 2])
+            cov = np.maximum(cov, floor) if np.all(np.diag(cov) < floor.diagonal()) else \
+                cov + floor
+        s.relocalization = PoseMeasurement(
+            seq=s.relocalization.seq + 1, time=t_frame, pose=found.pose, covariance=cov,
+            range_bias_sensitivity=found.range_bias_sensitivity, score=found.score,
+            points=found.points)
         s.particles = np.zeros((0, 3))
         s.weights = np.zeros(0)
         s.memory = np.zeros((0, 3))
