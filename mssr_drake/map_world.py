@@ -47,6 +47,61 @@ def occupied_rectangles(mask) -> np.ndarray:
     return np.array(sorted(best), dtype=np.int64).reshape(-1, 4)
 
 
+def stale_walls(walls, free, resolution: float, share: float, rng: np.random.Generator):
+    """The building as it is now, where the map was drawn before: ``share`` of the map's boxes
+    of 0.1 m² or more (:func:`occupied_rectangles` of ``walls``: its walls and furniture)
+    changed — a piece 1–2 m long gone from a wall (a box 1 m long or more, or thin: a wall the
+    map drew that is not there), a compact box (furniture, a column) moved 0.5–1.5 m into free
+    space (or gone, where it fits nowhere) — and a quarter as many new boxes of 0.4–0.9 m
+    (furniture the map never saw) on free cells. Returns (walls now, {"removed": k, "moved": k,
+    "gone": k, "added": k})."""
+    walls = np.asarray(walls, bool)
+    free = np.asarray(free, bool)
+    rects = occupied_rectangles(walls)
+    # (a SLAM map's lone speckles are no furniture: boxes under 0.1 m² are left as they are)
+    rects = rects[(rects[:, 2] - rects[:, 0]) * (rects[:, 3] - rects[:, 1])
+                  * resolution ** 2 >= 0.1]
+    out = walls.copy()
+    counts = {"removed": 0, "moved": 0, "gone": 0, "added": 0}
+    n = int(round(share * len(rects)))
+    cells = lambda metres: max(1, int(round(metres / resolution)))      # noqa: E731
+    rows, cols = walls.shape
+    for k in rng.choice(len(rects), size=min(n, len(rects)), replace=False):
+        r0, c0, r1, c1 = (int(v) for v in rects[k])
+        h, w = r1 - r0, c1 - c0
+        if max(h, w) * resolution >= 1.0 or max(h, w) > 3 * min(h, w):
+            # a wall (long, or thin): a piece of it gone
+            piece = cells(rng.uniform(1.0, 2.0))
+            if h >= w:
+                a = int(rng.integers(r0, max(r0 + 1, r1 - piece)))
+                out[a:a + piece, c0:c1] = False
+            else:
+                a = int(rng.integers(c0, max(c0 + 1, c1 - piece)))
+                out[r0:r1, a:a + piece] = False
+            counts["removed"] += 1
+            continue
+        out[r0:r1, c0:c1] = False
+        for _ in range(20):                                  # furniture: moved
+            angle, reach = rng.uniform(0, 2 * math.pi), rng.uniform(0.5, 1.5)
+            a0 = r0 + int(round(reach * math.sin(angle) / resolution))
+            b0 = c0 + int(round(reach * math.cos(angle) / resolution))
+            if 0 <= a0 and a0 + h <= rows and 0 <= b0 and b0 + w <= cols \
+                    and free[a0:a0 + h, b0:b0 + w].all() and not out[a0:a0 + h, b0:b0 + w].any():
+                out[a0:a0 + h, b0:b0 + w] = True
+                counts["moved"] += 1
+                break
+        else:
+            counts["gone"] += 1
+    spots = np.argwhere(free & ~out)
+    for _ in range(max(1, n // 4) if n else 0):               # new things on the floor
+        side = cells(rng.uniform(0.4, 0.9))
+        r, c = spots[int(rng.integers(len(spots)))]
+        if r + side <= rows and c + side <= cols and free[r:r + side, c:c + side].all():
+            out[r:r + side, c:c + side] = True
+            counts["added"] += 1
+    return out, counts
+
+
 def _box_xml(name: str, centre, size, yaw: float, rgba: str) -> str:
     pose = f"{centre[0]:.6g} {centre[1]:.6g} {centre[2]:.6g} 0 0 {yaw:.9g}"
     geometry = f"<geometry><box><size>{size[0]:.6g} {size[1]:.6g} {size[2]:.6g}</size></box>" \
@@ -116,15 +171,20 @@ def plot_world(ros_map: RosMap, rects, path) -> Path:
 
 
 def world_from_map(yaml_path, out, *, wall_height: float = 2.0,
-                   unknown: str = "free") -> dict:
+                   unknown: str = "free", changes: float = 0.0, seed: int = 0) -> dict:
     """Writes ``out/world.sdf``, ``out/world.png`` and ``out/summary.json`` for a
-    map_server map (see the module docstring); returns the summary."""
+    map_server map (see the module docstring); returns the summary. With ``changes`` > 0,
+    the world is the building as it is now, ``changes`` of the map's boxes changed
+    (:func:`stale_walls`, drawn from ``seed``): the map, as drawn before, is stale."""
     from mssr_drake.results import write_bytes_atomic, write_json
 
     if unknown not in ("free", "occupied"):
         raise MapError(f"unknown cells are 'free' or 'occupied', not {unknown!r}")
     if not (math.isfinite(wall_height) and 0.0 < wall_height <= 100.0):
         raise MapError(f"the wall height must be within 0 … 100 m, not {wall_height:g}")
+    if not (math.isfinite(changes) and 0.0 <= changes <= 1.0):
+        raise MapError(f"the share of the map's boxes changed must be within 0 … 1, "
+                       f"not {changes:g}")
     start = time.perf_counter()
     ros_map = read_ros_map(yaml_path)
     walls = ros_map.cells == OCCUPIED
@@ -133,6 +193,10 @@ def world_from_map(yaml_path, out, *, wall_height: float = 2.0,
     if not walls.any():
         walls_of = "occupied or unknown" if unknown == "occupied" else "occupied"
         raise MapError(f"{ros_map.path}: an empty map: no {walls_of} cell to make a wall of")
+    changed = None
+    if changes > 0:
+        walls, changed = stale_walls(walls, ros_map.cells == FREE, ros_map.resolution, changes,
+                                     np.random.default_rng(seed))
     rects = occupied_rectangles(walls)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -155,6 +219,8 @@ def world_from_map(yaml_path, out, *, wall_height: float = 2.0,
         "bounds": {"x": [float(corners[:, 0].min()), float(corners[:, 0].max())],
                    "y": [float(corners[:, 1].min()), float(corners[:, 1].max())]},
         "world": str(sdf), "seconds": time.perf_counter() - start}
+    if changed is not None:
+        summary["changes"] = {"share": changes, "seed": seed, **changed}
     write_json(out / "summary.json", summary)
     return summary
 
