@@ -53,6 +53,10 @@ class LocalizerState(CheapCopy):
     # the estimate set to a match once (the EKF refused good matches): not again until the
     # matches are taken again
     reset_locally: bool = False
+    # told where it starts: the first frames checked against the whole map (START_CHECK_S),
+    # and whether they fitted elsewhere decisively better (the map's frame is not the world's)
+    start_checked: bool = False
+    start_mismatch: bool = False
     # the search
     particles: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 3)))
     weights: np.ndarray = dc.field(default_factory=lambda: np.zeros(0))
@@ -73,6 +77,9 @@ class LocalizerState(CheapCopy):
 #: Half the window over which the odometry gives the robot's motion between a frame's beams
 #: (two encoder periods either side of the frame's middle) [s].
 DESKEW_WINDOW = 0.04
+#: Told where it starts, the localizer checks the first frames of this long [s] against the
+#: whole map.
+START_CHECK_S = 2.0
 #: The least uncertainty (m, deg) of a pose found on the remembered frames alone.
 RELOCALIZED_STD = (0.05, 1.0)
 #: A frame fits the map when its score is at least this share of the run's typical one (and
@@ -127,6 +134,7 @@ class MapLocalizer(LeafSystem):
         self._scan = self.DeclareAbstractInputPort("scan", Value(LaserScan()))
         self._ekf = self.DeclareAbstractInputPort("ekf_state", Value(object()))
         initial = LocalizerState(mode=TRACKING if mode == "tracking" else GLOBAL,
+                                 start_checked=mode != "tracking",
                                  rng=np.random.default_rng([seed, 0x4D434C]),  # "MCL"
                                  transitions=((0.0, TRACKING if mode == "tracking" else GLOBAL),))
         self._state = self.DeclareAbstractState(Value(initial))
@@ -204,6 +212,10 @@ class MapLocalizer(LeafSystem):
             s.rejected_seen, s.accepted_seen = counts.rejected, counts.accepted
         if len(points) < p.min_points:
             return                              # too little of this frame in the band
+        if not s.start_checked:
+            self._check_start(s, points, x_then[:3], float(scan.time), now)
+            if s.mode != TRACKING:
+                return
         keep = lm.thin_points(len(points), p.max_points)
         points, directions = points[keep], directions[keep]
         match = self.match_near(points, directions, x_then[:3], P_then[:3, :3])
@@ -241,6 +253,31 @@ class MapLocalizer(LeafSystem):
             s.reset_locally = False
         if s.bad_frames >= p.lost_frames or s.refused_in_a_row >= p.lost_frames:
             self._begin_search(s, LOST, now, x_then[:3])
+
+    def _check_start(self, s, points, pose, t_frame, now) -> None:
+        """Told where it starts: once the first START_CHECK_S of frames are in, the best pose of
+        the whole map for them (the global matcher) is compared with the pose told. Where the
+        map explains them decisively better elsewhere (global_odds), the map's frame is not the
+        world's, or the start is not where the robot stands: the localizer says it is lost
+        (and is not driven on: :func:`~mssr_drake.diagram.termination_monitor`)."""
+        p = self.params
+        world = _compose_points(pose, points)
+        s.memory = np.vstack([s.memory, np.column_stack([world, np.full(len(world), t_frame)])])
+        if t_frame - s.memory[0, 2] < START_CHECK_S:
+            freeze(s.memory)
+            return
+        pts = self._memory_in_robot_frame(s, pose)
+        s.memory = np.zeros((0, 3))
+        freeze(s.memory)
+        s.start_checked = True
+        found = lm.match_global(self.search, pts, exclude=1.0)
+        told = lm.match_window(self.field, pts, pose, half_width=p.window_max,
+                               half_angle=math.radians(p.window_angle_max_deg)).best()[1]
+        far = (math.hypot(found.pose[0] - pose[0], found.pose[1] - pose[1]) > 1.0
+               or abs(_wrap(found.pose[2] - pose[2])) > math.radians(20.0))
+        if far and (found.score - told) / p.scan_correlation > math.log(p.global_odds):
+            s.start_mismatch = True
+            self._begin_search(s, LOST, now, pose)
 
     def match_near(self, points, directions, prior, P) -> PoseMeasurement:
         """The frame matched round ``prior`` (its covariance ``P`` sizing the window): the

@@ -1,0 +1,206 @@
+"""Localization on a known map, as a user runs it: ``mssr navigate --map`` told where it starts
+or not, a kidnap, a map that does not fit, a stale building, the mistakes — in a small
+building made from a SLAM-like map (8 m × 12 m: a corridor, four rooms)."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from mssr_drake.cli import main
+from mssr_drake.maps import FREE, OCCUPIED, read_ros_map, save_image_map
+from mssr_drake.map_world import sample_floor_plan, stale_walls, world_from_map
+from mssr_drake.messages import LOST, TRACKING, LocalizationStatus
+
+START, GOAL = (-2.2, -3.0, 0.0), (2.5, 3.0, 90.0)
+WHEELS = "{sensors: {encoders: {right_wheel_radius_error: 0.02, left_wheel_radius_error: -0.01}}}"
+
+
+@pytest.fixture(scope="module")
+def building(tmp_path_factory):
+    """(world.sdf, map.yaml) of the small building (its doors wide enough for the robot)."""
+    folder = tmp_path_factory.mktemp("building")
+    image = sample_floor_plan(8, 12, 0.05, rng=np.random.default_rng(6), speckle=5)
+    _, yaml_path = save_image_map(image, folder / "plan", 0.05, (-4.5, -6.5, 0.0))
+    world_from_map(yaml_path, folder / "world")
+    return folder / "world" / "world.sdf", yaml_path
+
+
+def _navigate(out, building, *extra):
+    world, known_map = building
+    code = main(["navigate", "--world", str(world), "--map", str(known_map),
+                 f"--start={START[0]},{START[1]},{START[2]}",
+                 f"--goal={GOAL[0]},{GOAL[1]},{GOAL[2]}", "--set", WHEELS, "--out", str(out),
+                 "--quiet", *extra])
+    return code, json.loads((out / "summary.json").read_text()) if code in (0, 1) else None
+
+
+@pytest.fixture(scope="module")
+def tracked(building, tmp_path_factory):
+    out = tmp_path_factory.mktemp("tracked") / "run"
+    return out, *_navigate(out, building)
+
+
+def test_told_where_it_starts_the_robot_tracks_to_millimetres_and_stops_at_the_goal(tracked):
+    out, code, summary = tracked
+    assert code == 0 and summary["reached_goal"] and summary["collisions"] == 0
+    loc = summary["localization"]
+    assert loc["mode"] == "tracking" and loc["final_state"] == "tracking" and loc["losses"] == 0
+    assert loc["position_error_rms_m"] < 0.01 and loc["position_error_max_m"] < 0.03
+    assert loc["heading_error_rms_deg"] < 0.5
+    assert loc["map_matches"]["accepted"] > 50
+    assert summary["final_position_error_m"] <= summary["goal_tolerance_m"]
+    header = (out / "log.csv").read_text().splitlines()[0].split(",")
+    assert "localization_state" in header and "match_score" in header
+
+
+def test_with_the_map_the_first_plan_is_the_real_route(tracked, building, tmp_path):
+    # without the map the first plan crosses the unknown beyond the room's walls
+    _, _, with_map = tracked
+    world, _ = building
+    code = main(["navigate", "--world", str(world), f"--start={START[0]},{START[1]},{START[2]}",
+                 f"--goal={GOAL[0]},{GOAL[1]},{GOAL[2]}", "--out", str(tmp_path / "blind"),
+                 "--quiet"])
+    blind = json.loads((tmp_path / "blind" / "summary.json").read_text())
+    assert code in (0, 1)
+    straight = math.hypot(GOAL[0] - START[0], GOAL[1] - START[1])
+    assert blind["planned_length_m"] < straight + 1.0              # through the walls
+    assert with_map["planned_length_m"] > straight + 2.0           # out by the doors
+    assert abs(with_map["planned_length_m"] - with_map["path_length_m"]) < 2.0
+
+
+def test_not_told_where_it_starts_the_robot_finds_itself_without_driving(building, tmp_path):
+    code, summary = _navigate(tmp_path / "global", building, "--localize", "global")
+    assert code == 0 and summary["reached_goal"]
+    loc = summary["localization"]
+    assert loc["mode"] == "global" and loc["relocalizations"] >= 1
+    assert loc["time_to_localize_s"] < 3.0 + 10.0        # the first frame at 3 s
+    assert loc["time_in_state_s"]["global"] + loc["time_in_state_s"]["ambiguous"] < 10.0
+    assert loc["position_error_max_m"] < 0.05             # judged from the localization on
+
+
+def test_a_kidnapped_robot_notices_and_finds_itself_again(building):
+    from mssr_drake.experiments.navigation import navigation_scenario, run_navigation
+
+    world, known_map = building
+    s = navigation_scenario(world=world, map=known_map, start=START, goal=GOAL,
+                            scenario_name="navigate", overrides=[WHEELS])
+    t_kidnap, carried_to = 16.0, (2.6, -3.2, 1.0)         # into the room across the corridor
+    run = run_navigation(s, kidnap=(t_kidnap, carried_to))
+    t = run["t"]
+    state = np.asarray(LocalizationStatus(*run["series"]["localization_status"].T).state, int)
+    assert np.all(state[(t > 4.0) & (t < t_kidnap)] == TRACKING)
+    noticed = t[(t >= t_kidnap) & (state == LOST)]
+    assert len(noticed) and noticed[0] - t_kidnap <= 2.0
+    found = t[(t > noticed[0]) & (state == TRACKING)]
+    assert len(found) and found[0] - t_kidnap <= 15.0
+    est, truth = run["series"]["pose_estimate"], run["truth"]
+    later = t > found[0] + 1.0
+    assert np.hypot(*(est[later, :2] - truth[later, :2]).T).max() < 0.05
+    assert run["metrics"]["reached_goal"] and run["metrics"]["collisions"] == 0
+
+
+def test_a_map_whose_frame_is_not_the_worlds_is_refused_before_driving(building, tmp_path,
+                                                                        capsys):
+    world, known_map = building
+    shifted = tmp_path / "shifted.yaml"
+    text = known_map.read_text().replace("origin: [-4.5, -6.5, 0.0]", "origin: [-4.5, -8.0, 0.0]")
+    assert "-8.0" in text
+    shifted.write_text(text.replace("image: plan.pgm", f"image: {known_map.parent / 'plan.pgm'}"))
+    out = tmp_path / "run"
+    code = main(["navigate", "--world", str(world), "--map", str(shifted),
+                 f"--start={START[0]},{START[1]},0", "--goal=2.5,3,90", "--out", str(out),
+                 "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "do not fit the map" in err[0]
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("args, says", [
+    (["--localize", "global"], "needs the building's map"),
+    (["--map", "MISSING.yaml"], "cannot read"),
+    (["--map", "NOT_A_MAP.yaml"], "not a map_server YAML"),
+])
+def test_bad_localization_input_gets_one_line(building, tmp_path, capsys, args, says):
+    world, known_map = building
+    (tmp_path / "NOT_A_MAP.yaml").write_text("just: a mapping\n")
+    args = [str(tmp_path / a) if a.endswith(".yaml") else str(known_map) if a == "PLAN" else a
+            for a in args]
+    out = tmp_path / "run"
+    code = main(["navigate", "--world", str(world), "--out", str(out), "--quiet", *args])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and says in err[0], err
+    assert not out.exists()
+
+
+def test_a_map_that_does_not_cover_the_goal_is_refused(building, tmp_path, capsys):
+    world, known_map = building
+    # the world made of only the map's lower half: the goal lies beyond the map's half
+    ros_map = read_ros_map(known_map)
+    half = np.full(ros_map.cells.shape[0] // 2, 0)
+    image = np.where(ros_map.cells[:len(half)] == OCCUPIED, 0,
+                     np.where(ros_map.cells[:len(half)] == FREE, 254, 205))[::-1]
+    _, small = save_image_map(image, tmp_path / "lower", 0.05, (-4.5, -6.5, 0.0))
+    code = main(["navigate", "--world", str(world), "--map", str(small),
+                 f"--start={START[0]},{START[1]},0", f"--goal={GOAL[0]},{GOAL[1]},0",
+                 "--out", str(tmp_path / "run"), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "does not cover the goal" in err[0]
+
+
+def test_the_localization_study_counts_what_the_truth_says(building, tmp_path):
+    world, known_map = building
+    out = tmp_path / "study"
+    code = main(["montecarlo", "localization", "--world", str(world), "--map", str(known_map),
+                 "--global", "--runs", "2", "--workers", "1", "--out", str(out), "--quiet"])
+    summary = json.loads((out / "summary.json").read_text())
+    assert code in (0, 1) and summary["succeeded"] == 2
+    pooled = summary["localization"]
+    assert pooled["samples"] == 2 and pooled["confident_wrong"] == 0
+    assert pooled["localized_in_time"] == 1.0 and pooled["position_rms_m"] < 0.02
+    assert (out / "errors.png").is_file()
+    rows = (out / "samples.csv").read_text().splitlines()
+    assert "right_wheel_radius_error" in rows[0] and "time_to_localize_s" in rows[0]
+    assert main(["montecarlo", "localization", "--world", str(world), "--runs", "1",
+                 "--out", str(tmp_path / "no_map")]) == 2
+    assert main(["montecarlo", "ekf", "--kidnap", "--out", str(tmp_path / "ekf")]) == 2
+
+
+def test_a_stale_building_changes_a_share_of_the_maps_boxes_and_no_more(building):
+    _, known_map = building
+    ros_map = read_ros_map(known_map)
+    walls, free = ros_map.cells == OCCUPIED, ros_map.cells == FREE
+    same, counts = stale_walls(walls, free, 0.05, 0.0, np.random.default_rng(0))
+    assert np.array_equal(same, walls) and sum(counts.values()) == 0
+    a, ca = stale_walls(walls, free, 0.05, 0.5, np.random.default_rng(1))
+    b, cb = stale_walls(walls, free, 0.05, 0.5, np.random.default_rng(1))
+    assert np.array_equal(a, b) and ca == cb                      # seeded
+    assert ca["removed"] + ca["moved"] + ca["gone"] >= 5 and not np.array_equal(a, walls)
+    assert np.all(a[~walls] <= free[~walls])         # nothing new outside the free space
+
+
+def test_the_ekf_knows_the_odometry_noise_since_a_delayed_measurement():
+    from mssr_drake.scenario import EkfParams, RobotParams
+    from mssr_drake.systems.navigation.ekf import Ekf
+
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    params, robot = EkfParams(), RobotParams()
+    builder = DiagramBuilder()
+    ekf = builder.AddSystem(Ekf(params=params, robot=robot, period=0.02, x0=[0, 0, 0]))
+    wheels = builder.AddSystem(ConstantVectorSource([5.0, 3.0]))
+    builder.Connect(wheels.get_output_port(), ekf.GetInputPort("wheel_speed_measured"))
+    simulator = Simulator(builder.Build())
+    simulator.AdvanceTo(0.3)
+    s = ekf.GetOutputPort("state").Eval(ekf.GetMyContextFromRoot(simulator.get_context()))
+    q = params.delta * (5.0 ** 2 + 3.0 ** 2) + 2 * params.q_floor
+    step = robot.wheel_radius * 0.02
+    periods = round((s.time_valid - 0.1) / 0.02)
+    noise = s.motion_noise_since(0.1)
+    np.testing.assert_allclose(noise[2, 2], periods * (step / robot.wheel_base) ** 2 * q,
+                               rtol=1e-9)
+    np.testing.assert_allclose(noise[0, 0], periods * 0.25 * step ** 2 * q, rtol=1e-9)
+    assert not s.motion_noise_since(s.time_valid).any()
