@@ -50,6 +50,16 @@ def _add_out(parser, *, required: bool = True):
     _add_output_options(parser)
 
 
+def _add_map_options(parser):
+    parser.add_argument("--map", type=Path, default=None, metavar="MAP.yaml",
+                        help="the building's map (map_server YAML and image): the robot "
+                             "localizes on it by the laser and plans on it from the start")
+    parser.add_argument("--localize", choices=("tracking", "global"), default=None,
+                        help="tracking (default): the estimate starts at the start pose; "
+                             "global: the robot is not told where it is and finds itself on "
+                             "--map")
+
+
 def _add_meshcat(parser):
     parser.add_argument("--meshcat", action="store_true",
                         help="watch the run live in Meshcat (a browser, on 127.0.0.1 only; its "
@@ -371,6 +381,15 @@ def _cmd_hw_run(args) -> int:
                              scenario_text=args.overrides)
     from mssr_drake.hw.record import RecordError
 
+    if args.map is not None or args.localize is not None:
+        from mssr_drake.experiments.navigation import check_known_map, fit_map_to_known_map
+
+        if args.map is not None:
+            scenario.localization.map = str(args.map)
+        if args.localize is not None:
+            scenario.localization.mode = args.localize
+        check_known_map(scenario)
+        fit_map_to_known_map(scenario)
     _prepare_out(args.out, args.overwrite)
     try:
         summary = run_hardware(scenario, args.out, record=args.record)
@@ -907,12 +926,7 @@ def make_parser() -> argparse.ArgumentParser:
                           help="the start pose (default: the scenario's)")
     navigate.add_argument("--goal", type=_pose, default=None, metavar="x,y,theta_deg",
                           help="the goal pose (default: the scenario's)")
-    navigate.add_argument("--map", type=Path, default=None, metavar="MAP.yaml",
-                          help="the building's map (map_server YAML and image): the robot "
-                               "localizes on it by the laser and plans on it from the start")
-    navigate.add_argument("--localize", choices=("tracking", "global"), default=None,
-                          help="tracking (default): the estimate starts at --start; global: the "
-                               "robot is not told where it is and finds itself on --map")
+    _add_map_options(navigate)
     _add_out(navigate)
     _add_meshcat(navigate)
     from mssr_drake.experiments.navigation import DEFAULT_NAVIGATION_SCENARIO
@@ -937,6 +951,7 @@ def make_parser() -> argparse.ArgumentParser:
         "run", help="the navigation diagram on the robot's serial devices, in real time")
     run.add_argument("--record", default=None, metavar="FILE",
                      help="keep every port's bytes in FILE (append-only; mssr hw replay)")
+    _add_map_options(run)
     _add_out(run)
     _add_meshcat(run)
     _add_scenario_options(run)
@@ -960,7 +975,8 @@ def make_parser() -> argparse.ArgumentParser:
     from mssr_drake.experiments.studies import STUDIES
 
     montecarlo.add_argument("study", choices=list(STUDIES),
-                            help="; ".join(f"{s.name}: {s.description}" for s in STUDIES.values()))
+                            help="; ".join(f"{s.name}: {s.description}" for s in STUDIES.values())
+                            .replace("%", "%%"))
     montecarlo.add_argument("--runs", type=_positive_int, default=20, help="how many samples")
     montecarlo.add_argument("--world", default=None,
                             help="navigation: random start/goal pairs in this SDF world's free "

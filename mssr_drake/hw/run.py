@@ -11,13 +11,16 @@ import signal
 import threading
 from pathlib import Path
 
+import numpy as np
+
 from mssr_drake.diagram import advance, build_closed_loop, make_simulator
-from mssr_drake.messages import FAILED, REACHED, STATUS_NAMES, PlannerStatus
+from mssr_drake.messages import (FAILED, LOCALIZATION_NAMES, REACHED, STATUS_NAMES,
+                                 LocalizationStatus, PlannerStatus)
 from mssr_drake.results import write_csv, write_json
 from mssr_drake.scenario import Scenario, scenario_from_text, scenario_to_text
 
 #: What a hardware run logs beside the closed loop's own signals.
-HARDWARE_LOGS = ("pose_estimate",)
+HARDWARE_LOGS = ("pose_estimate", "localization_status")
 
 
 def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
@@ -76,9 +79,22 @@ def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
                "recording": str(record) if record is not None else None,
                "devices": device_counters(loop.station)}
     out.mkdir(parents=True, exist_ok=True)
+    columns = {"t": t, "x": est[:, 0], "y": est[:, 1], "theta": est[:, 2],
+               "v": twist[:, 0], "omega": twist[:, 1]}
+    if "localization_status" in loop.loggers:
+        # on the building's map: the localizer's state (0 tracking, 1 global, 2 ambiguous,
+        # 3 lost) and its match score, and the summary's time in each state
+        status = LocalizationStatus(*loop.loggers["localization_status"].FindLog(context)
+                                    .data())
+        columns.update({"localization_state": status.state, "match_score": status.score})
+        dt = np.diff(t, append=t[-1]) if len(t) else np.zeros(0)
+        summary["localization"] = {
+            "map": scenario.localization.map, "mode": scenario.localization.mode,
+            "time_in_state_s": {name: float(dt[np.asarray(status.state) == code].sum())
+                                for code, name in LOCALIZATION_NAMES.items()},
+            "final_state": (LOCALIZATION_NAMES[int(status.state[-1])] if len(t) else None)}
     if len(t):
-        write_csv(out / "log.csv", {"t": t, "x": est[:, 0], "y": est[:, 1], "theta": est[:, 2],
-                                    "v": twist[:, 0], "omega": twist[:, 1]})
+        write_csv(out / "log.csv", columns)
     write_json(out / "summary.json", summary)
     summary["estimates"] = est          # (not in the file: for the caller)
     return summary
