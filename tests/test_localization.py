@@ -204,3 +204,50 @@ def test_the_ekf_knows_the_odometry_noise_since_a_delayed_measurement():
                                rtol=1e-9)
     np.testing.assert_allclose(noise[0, 0], periods * 0.25 * step ** 2 * q, rtol=1e-9)
     assert not s.motion_noise_since(s.time_valid).any()
+
+
+def _room_image(width=6.0, height=4.0, res=0.05, marked=False):
+    """A room's map image (rows top-down): walls 0.2 m thick, a pillar at its centre (the room
+    the same turned by a half turn), and with ``marked`` a box in one corner (not so)."""
+    margin = 0.5
+    nx, ny = int(round((width + 2 * margin) / res)), int(round((height + 2 * margin) / res))
+    image = np.full((ny, nx), 205, np.uint8)
+
+    def fill(x0, y0, x1, y1, value):             # metres from the room's lower-left corner
+        image[ny - int(round((y1 + margin) / res)):ny - int(round((y0 + margin) / res)),
+              int(round((x0 + margin) / res)):int(round((x1 + margin) / res))] = value
+
+    fill(0, 0, width, height, 0)
+    fill(0.2, 0.2, width - 0.2, height - 0.2, 254)
+    fill(width / 2 - 0.3, height / 2 - 0.3, width / 2 + 0.3, height / 2 + 0.3, 0)
+    if marked:
+        fill(0.2, height - 1.0, 0.8, height - 0.2, 0)
+    return image
+
+
+@pytest.mark.parametrize("marked", [False, True])
+def test_in_a_room_the_same_turned_the_robot_is_ambiguous_never_wrong(tmp_path, marked):
+    from mssr_drake.experiments.navigation import navigation_scenario, run_navigation
+
+    _, known_map = save_image_map(_room_image(marked=marked), tmp_path / "room", 0.05,
+                                  (-3.5, -2.5, 0.0))
+    world_from_map(known_map, tmp_path / "world")
+    s = navigation_scenario(world=tmp_path / "world" / "world.sdf", map=known_map,
+                            localize="global", start=(-1.5, -0.9, 20.0), goal=(1.5, 0.9, 0.0),
+                            scenario_name="navigate")
+    s.navigation.time_limit = "fixed"
+    s.simulation_duration = 25.0
+    run = run_navigation(s)
+    status = LocalizationStatus(*run["series"]["localization_status"].T)
+    state, t = np.asarray(status.state, int), run["t"]
+    est, truth = run["series"]["pose_estimate"], run["truth"]
+    wrong = np.hypot(*(est[:, :2] - truth[:, :2]).T) > 0.5
+    # (the EKF takes a relocalization at its next update, up to 20 ms after the localizer's)
+    set_at = t[np.flatnonzero(np.diff(status.relocalizations) > 0) + 1]
+    settling = np.any((t[:, None] >= set_at) & (t[:, None] < set_at + 0.05), axis=1)
+    assert not np.any((state == TRACKING) & wrong & ~settling)   # never a confident wrong pose
+    assert run["metrics"]["collisions"] == 0
+    if marked:
+        assert run["metrics"]["localization"]["time_to_localize_s"] < 12.0
+    else:
+        assert np.any(state == 2) and not np.any(state == TRACKING)   # ambiguous, to the end

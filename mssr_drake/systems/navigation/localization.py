@@ -65,6 +65,7 @@ class LocalizerState(CheapCopy):
     last_pose: np.ndarray | None = None       # the estimate at the last searched frame
     memory: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 3)))
     last_global_search: float = -math.inf
+    last_confirm: float = -math.inf          # (a mode is confirmed once a search period)
     modes: int = 0
     best_weight: float = math.nan
     explore: np.ndarray = dc.field(default_factory=lambda: np.full(2, np.nan))
@@ -386,9 +387,11 @@ class MapLocalizer(LeafSystem):
                 n_each = max(p.min_particles // 2, len(particles) // 10)
                 extra = np.vstack([np.asarray(q)[None] + rng.normal(
                     0.0, [0.1, 0.1, math.radians(3.0)], (n_each, 3)) for q in seeds])
+                n = len(particles)
                 particles = np.vstack([particles, extra])
-                # each injected pose weighs as a resampled particle would
-                weights = np.full(len(particles), 1.0 / len(particles))
+                # each injected pose weighs as much as a particle does on average
+                weights = np.concatenate([weights, np.full(len(extra), 1.0 / n)])
+                weights = weights / weights.sum()
         return particles, weights
 
     def _memory_in_robot_frame(self, s, pose):
@@ -422,8 +425,8 @@ class MapLocalizer(LeafSystem):
         several = len(found) > 1 and found[1].weight >= 0.05
         if top.weight >= p.converged_weight and spread_ok:
             verdict = self._confirm(s, top, pose, t_frame, now, frame)
-            if verdict == "localized":
-                return
+            if verdict in ("localized", "wait"):
+                return                           # (waiting: the state it had)
             self._set_mode(s, AMBIGUOUS if verdict == "ambiguous" else searching, now)
             return
         self._set_mode(s, AMBIGUOUS if several else searching, now)
@@ -433,8 +436,9 @@ class MapLocalizer(LeafSystem):
         the best pose of the map elsewhere (the global matcher's second mode)."""
         p = self.params
         pts = self._memory_in_robot_frame(s, pose)
-        if len(pts) < 2 * p.min_points:
+        if len(pts) < 2 * p.min_points or now - s.last_confirm < p.global_search_period:
             return "wait"
+        s.last_confirm = now
         cov = np.diag([0.3 ** 2, 0.3 ** 2, math.radians(5.0) ** 2])
         directions = np.zeros_like(pts)             # (no range bias sensitivity from memory)
         match = self.match_near(pts, directions, top.mean, cov)
