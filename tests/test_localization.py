@@ -251,3 +251,5 @@ def test_in_a_room_the_same_turned_the_robot_is_ambiguous_never_wrong(tmp_path, 
         assert run["metrics"]["localization"]["time_to_localize_s"] < 12.0
     else:
         assert np.any(state == 2) and not np.any(state == TRACKING)   # ambiguous, to the end
+        # turned all round without a pose, it moved to see more (and turned again there)
+        assert np.hypot(*(truth[:, :2] - truth[0, :2]).T).max() > 0.5

@@ -290,18 +290,18 @@ class GlobalPlanner(LeafSystem):
             s.explore, s.explore_since = np.full(2, np.nan), math.nan
         s.turned += abs(wrap_angle(float(pose[2]) - s.last_heading, FLOAT))
         s.last_heading = float(pose[2])
+        target = np.array([status.explore_x, status.explore_y])
+        if not np.all(np.isfinite(s.explore)) and s.turned >= LOOK_TURN \
+                and np.all(np.isfinite(target)):
+            s.explore, s.explore_since = target, now
         if np.all(np.isfinite(s.explore)):
             offset = s.explore - pose[:2]
             if math.hypot(*offset) > self.tolerance and now - s.explore_since < EXPLORE_TIME:
                 s.turning = False
                 s.reference = np.array([*s.explore, math.atan2(offset[1], offset[0])])
+                s.message = "localizing: moving to see more of the building"
                 return
             s.explore, s.explore_since, s.turned = np.full(2, np.nan), math.nan, 0.0
-        target = np.array([status.explore_x, status.explore_y])
-        if s.turned >= LOOK_TURN and np.all(np.isfinite(target)):
-            s.explore, s.explore_since = target, now
-            s.message = "localizing: moving to see more of the building"
-            return
         s.turning = True
         s.reference = np.array([pose[0], pose[1], pose[2] + LOOK_STEP])
         s.message = "localizing: turning in place"
