@@ -98,7 +98,10 @@ _API = {
     "simulate_pose_control": "experiments.pose_control",
     "run_fig13": "experiments.navigation", "run_navigate": "experiments.navigation",
     "run_navigation": "experiments.navigation",
+    "navigation_scenario": "experiments.navigation",
     "run_stability_analysis": "analysis.stability",
+    # localization on a building's map: the localizer stage, and the map files
+    "MapLocalizer": "systems.navigation.localization", "read_known_map": "maps",
     # Monte Carlo studies: the engine and the shipped studies
     "run_study": "analysis.montecarlo", "write_study": "analysis.montecarlo",
     "local_executor": "analysis.montecarlo", "STUDIES": "experiments.studies",
