@@ -17,12 +17,19 @@ the estimate at rest.
   against the truth.
 
     python benchmarks/bench_localization.py [--repeat 2] [--frames 120]
+    python benchmarks/bench_localization.py --against OTHER_CHECKOUT [--rounds 3] [--repeat 1]
+
+``--against``: the building run as it was (another checkout — an older commit's worktree —
+without the map, as it could only run) against this one with the map, in alternating fresh
+processes, one core each; the median of the per-round ratios (this / other: above 0.9 is
+within 10 %).
 """
 
 import argparse
 import math
 import os
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -176,11 +183,74 @@ def at_rest(world, known_map, seconds=60.0):
             "moved_m": float(np.hypot(*(truth[-1, :2] - truth[0, :2])))}
 
 
+def route_run(use_map: bool) -> tuple[float, float]:
+    """The building route once, in whichever package is first on the path (an older checkout's
+    too: only what it had is used): (simulated seconds, wall seconds of AdvanceTo)."""
+    from mssr_drake.diagram import build_closed_loop, make_simulator
+    from mssr_drake.experiments.navigation import fit_map_to_world
+    from mssr_drake.progress import show_progress
+    from mssr_drake.scenario import load_scenario
+
+    show_progress(False)
+    with tempfile.TemporaryDirectory(prefix="mssr_bench_route_") as folder:
+        world, known_map = make_building(Path(folder))
+        s = load_scenario(scenario_name="navigate", scenario_text=[WHEELS])
+        s.world = str(world)
+        (s.initial_pose.x, s.initial_pose.y, s.initial_pose.theta_deg) = START
+        (s.goal_pose.x, s.goal_pose.y, s.goal_pose.theta_deg) = GOAL
+        s.map.origin_x = s.map.origin_y = None
+        fit_map_to_world(s)
+        if use_map:
+            s.localization.map = str(known_map)
+        s.navigation.enabled = True
+        loop = build_closed_loop(s)
+        simulator = make_simulator(s, loop)
+        start = time.perf_counter()
+        simulator.AdvanceTo(s.simulation_duration)
+        return simulator.get_context().get_time(), time.perf_counter() - start
+
+
+def _child(tree: Path, use_map: bool, repeat: int) -> tuple[float, float]:
+    env = dict(os.environ, PYTHONPATH=str(tree), OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
+    out = subprocess.run([sys.executable, __file__, "--child", "map" if use_map else "none",
+                          "--repeat", str(repeat)], env=env, check=True, capture_output=True,
+                         text=True, cwd=tempfile.gettempdir()).stdout
+    sim_s, wall_s = map(float, out.split()[-2:])
+    return sim_s, wall_s
+
+
+def against(other: Path, rounds: int, repeat: int) -> None:
+    here = Path(__file__).resolve().parent.parent
+    ratios = []
+    for k in range(rounds):          # alternate which goes first: drift hits both alike
+        jobs = [("this, with the map", here, True), ("other, without", other, False)]
+        runs = {name: _child(tree, use_map, repeat)
+                for name, tree, use_map in (jobs if k % 2 == 0 else jobs[::-1])}
+        rates = {name: s_ / w_ for name, (s_, w_) in runs.items()}
+        ratios.append(rates["this, with the map"] / rates["other, without"])
+        print(f"round {k + 1}: " + ", ".join(f"{name} {rate:.2f} sim-s/wall-s"
+                                             for name, rate in rates.items())
+              + f": ratio {ratios[-1]:.3f}", flush=True)
+    print(f"the building run, this ({here}) with the map against the other ({other}) without: "
+          f"median ratio {statistics.median(ratios):.3f} (floor: >= 0.9), range "
+          f"{min(ratios):.3f}-{max(ratios):.3f}")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=2)
     parser.add_argument("--frames", type=int, default=120)
+    parser.add_argument("--against", type=Path, default=None, metavar="CHECKOUT")
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--child", choices=("map", "none"), default=None, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.child is not None:
+        print(*max((route_run(args.child == "map") for _ in range(args.repeat)),
+                   key=lambda r: r[0] / r[1]))
+        return 0
+    if args.against is not None:
+        against(args.against.resolve(), args.rounds, args.repeat)
+        return 0
     with tempfile.TemporaryDirectory(prefix="mssr_bench_loc_") as folder:
         world, known_map = make_building(Path(folder))
         localizer, frames = record_frames(world, known_map, args.frames)
