@@ -55,18 +55,26 @@ def test_told_where_it_starts_the_robot_tracks_to_millimetres_and_stops_at_the_g
     assert "localization_state" in header and "match_score" in header
 
 
-def test_with_the_map_the_first_plan_is_the_real_route(tracked, building, tmp_path):
-    # without the map the first plan crosses the unknown beyond the room's walls
+def test_with_the_map_the_first_plan_is_the_real_route(tracked, building):
+    # the planner's static layer: without the map, the first plan crosses the unknown beyond
+    # the room's walls; with it, the route out by the doors, which the robot then drove
+    from mssr_drake.experiments.navigation import navigation_scenario
+    from mssr_drake.systems.navigation.builder import initial_grid
+    from mssr_drake.systems.navigation.planner_math import plan_on_grid
+
     _, _, with_map = tracked
-    world, _ = building
-    code = main(["navigate", "--world", str(world), f"--start={START[0]},{START[1]},{START[2]}",
-                 f"--goal={GOAL[0]},{GOAL[1]},{GOAL[2]}", "--out", str(tmp_path / "blind"),
-                 "--quiet"])
-    blind = json.loads((tmp_path / "blind" / "summary.json").read_text())
-    assert code in (0, 1)
+    world, known_map = building
+    goal = np.array([GOAL[0], GOAL[1], math.radians(GOAL[2])])
+    lengths = {}
+    for name, m in (("blind", None), ("map", known_map)):
+        s = navigation_scenario(world=world, map=m, start=START, goal=GOAL,
+                                scenario_name="navigate")
+        plan = plan_on_grid(initial_grid(s), np.zeros((0, 2)), START[:2], goal,
+                            robot_radius=0.37, margin=0.3, lethal_radius=0.27)
+        lengths[name] = plan.length
     straight = math.hypot(GOAL[0] - START[0], GOAL[1] - START[1])
-    assert blind["planned_length_m"] < straight + 1.0              # through the walls
-    assert with_map["planned_length_m"] > straight + 2.0           # out by the doors
+    assert lengths["blind"] < straight + 0.5 and lengths["map"] > straight + 2.0
+    assert abs(with_map["planned_length_m"] - lengths["map"]) < 0.5
     assert abs(with_map["planned_length_m"] - with_map["path_length_m"]) < 2.0
 
 
