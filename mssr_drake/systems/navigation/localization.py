@@ -81,8 +81,12 @@ DESKEW_WINDOW = 0.04
 #: Told where it starts, the localizer checks the first frames of this long [s] against the
 #: whole map.
 START_CHECK_S = 2.0
-#: The least uncertainty (m, deg) of a pose found on the remembered frames alone.
+#: A search concludes on the frames of this long at least [s] (not on the first one or two).
+CONFIRM_AFTER_S = 1.5
+#: The uncertainty (m, deg) added to a pose found on the remembered frames alone; and the
+#: largest (1σ, m, deg) a pose found may have to be taken at all.
 RELOCALIZED_STD = (0.05, 1.0)
+RELOCALIZED_BOUND = (0.15, 3.0)
 #: A frame fits the map when its score is at least this share of the run's typical one (and
 #: at least ``accept_fraction``); the typical score follows the fitting frames at this rate.
 TYPICAL_SHARE = 0.75
@@ -300,7 +304,8 @@ class MapLocalizer(LeafSystem):
                                   window=(half, half, angle))
         pose = refined.pose.copy()
         return PoseMeasurement(pose=pose, covariance=cov,
-                               range_bias_sensitivity=refined.bias_sensitivity.copy(),
+                               range_bias_sensitivity=lm.measured_only(refined.bias_sensitivity,
+                                                                       cov),
                                score=refined.inliers / max(refined.points, 1),
                                points=refined.points)
 
@@ -436,7 +441,9 @@ class MapLocalizer(LeafSystem):
         the best pose of the map elsewhere (the global matcher's second mode)."""
         p = self.params
         pts = self._memory_in_robot_frame(s, pose)
-        if len(pts) < 2 * p.min_points or now - s.last_confirm < p.global_search_period:
+        # (evidence first: the frames of CONFIRM_AFTER_S at least, a turn's part, not one frame)
+        if len(pts) < 2 * p.min_points or now - s.last_confirm < p.global_search_period \
+                or not len(s.memory) or s.memory[-1, 2] - s.memory[0, 2] < CONFIRM_AFTER_S:
             return "wait"
         s.last_confirm = now
         cov = np.diag([0.3 ** 2, 0.3 ** 2, math.radians(5.0) ** 2])
@@ -460,20 +467,24 @@ class MapLocalizer(LeafSystem):
         # (a compass's ±0.5° smears them by centimetres): the pose is refined on this frame
         # alone, whose points are the robot's own; failing that, it is taken as it is with no
         # less than RELOCALIZED_STD of uncertainty.
+        # Either must be constrained in every direction: a pose the frames leave free along a
+        # corridor's axis is no pose to track from.
+        bound = dict(position=RELOCALIZED_BOUND[0], heading=math.radians(RELOCALIZED_BOUND[1]))
         found = match
         points, directions = frame
         if len(points) >= p.min_points:
             keep = lm.thin_points(len(points), p.max_points)
             refined = self.match_near(points[keep], directions[keep], match.pose,
-                                      np.diag([0.1 ** 2, 0.1 ** 2, math.radians(3.0) ** 2]))
-            if refined.score >= p.accept_fraction:
+                                      np.diag([0.2 ** 2, 0.2 ** 2, math.radians(4.0) ** 2]))
+            if refined.score >= p.accept_fraction and lm.constrained(refined.covariance,
+                                                                     **bound):
                 found = refined
         cov = found.covariance
         if found is match:
-            floor = np.diag([RELOCALIZED_STD[0] ** 2, RELOCALIZED_STD[0] ** 2,
-                             math.radians(RELOCALIZED_STD[1]) ** 2])
-            cov = np.maximum(cov, floor) if np.all(np.diag(cov) < floor.diagonal()) else \
-                cov + floor
+            if not lm.constrained(match.covariance, **bound):
+                return "ambiguous"
+            cov = cov + np.diag([RELOCALIZED_STD[0] ** 2, RELOCALIZED_STD[0] ** 2,
+                                 math.radians(RELOCALIZED_STD[1]) ** 2])
         s.relocalization = PoseMeasurement(
             seq=s.relocalization.seq + 1, time=t_frame, pose=found.pose, covariance=cov,
             range_bias_sensitivity=found.range_bias_sensitivity, score=found.score,

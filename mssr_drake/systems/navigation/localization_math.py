@@ -493,6 +493,23 @@ def match_covariance(refined: Refined, surface_cov, *, correlation: float,
     return 0.5 * (out + out.T)
 
 
+def measured_only(vector, covariance) -> np.ndarray:
+    """``vector`` (3,) without its components along the directions ``covariance`` leaves
+    unconstrained: the fit's sensitivity to a range bias is ill-determined where the fit's
+    curvature is nearly zero (a corridor's axis), and would move a pose along it by metres."""
+    lam, V = np.linalg.eigh(0.5 * (np.asarray(covariance) + np.asarray(covariance).T))
+    keep = V[:, lam < 0.1 * UNCONSTRAINED]
+    return keep @ (keep.T @ np.asarray(vector, float))
+
+
+def constrained(covariance, *, position: float, heading: float) -> bool:
+    """Whether ``covariance`` (x, y, θ) is within ``position`` [m] and ``heading`` [rad] (1σ)
+    in every direction of the plane and in heading."""
+    c = np.asarray(covariance, float)
+    return bool(np.max(np.linalg.eigvalsh(0.5 * (c[:2, :2] + c[:2, :2].T))) <= position ** 2
+                and c[2, 2] <= heading ** 2)
+
+
 # ---------------------------------------------------------------------------
 # The global search: branch and bound
 
