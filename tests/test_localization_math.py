@@ -273,3 +273,13 @@ def test_free_space_poses_lie_in_free_cells():
     i = np.floor((poses[:, 1] - origin[1]) / RES).astype(int)
     assert free[i, j].all()
     assert np.ptp(poses[:, 2]) > 6.0
+
+
+def test_a_direction_left_unconstrained_carries_no_range_bias_sensitivity():
+    # a corridor along x: the covariance leaves x free; the sensitivity's x part goes
+    cov = np.diag([lm.UNCONSTRAINED, 1e-6, 1e-8])
+    np.testing.assert_allclose(lm.measured_only([40.0, 0.3, 0.1], cov), [0.0, 0.3, 0.1])
+    assert lm.constrained(np.diag([0.01, 0.01, 1e-4]), position=0.15, heading=0.02)
+    assert not lm.constrained(cov, position=0.15, heading=0.02)
+    turned = np.array([[0.5, 0.49, 0], [0.49, 0.5, 0], [0, 0, 1e-5]]) * 0.1   # long diagonally
+    assert not lm.constrained(turned, position=0.15, heading=0.02)
