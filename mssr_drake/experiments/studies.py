@@ -28,6 +28,7 @@ import numpy as np
 from mssr_drake.analysis.montecarlo import nees_consistency
 from mssr_drake.experiments.localization import truth_at_estimate_times
 from mssr_drake.experiments.map_localization import SETTLE_S, _percentile, _rms
+from mssr_drake.maps import OCCUPIED, cells_at, read_known_map
 from mssr_drake.messages import LOCALIZATION_NAMES, TRACKING, LocalizationStatus
 from mssr_drake.numeric import wrap_angle
 from mssr_drake.results import save_figure, write_csv
@@ -283,8 +284,12 @@ def localization_study(scenario, seed):
     world = load_world(resolve_world_path(s.world))
     grid = initial_grid(s)
     radius = geometry.footprint_radius + s.navigation.inflation_margin
-    start, goal, shortest = random_pair(world, grid, rng, robot_radius=radius,
-                                        robot_height=geometry.height)
+    known = read_known_map(s.localization.map)
+    for _ in range(PAIR_ATTEMPTS):          # free in the building, and not a wall on its map
+        start, goal, shortest = random_pair(world, grid, rng, robot_radius=radius,
+                                            robot_height=geometry.height)
+        if not np.any(cells_at(known, np.array([start[:2], goal[:2]])) == OCCUPIED):
+            break
     s.initial_pose = Pose2d(float(start[0]), float(start[1]), math.degrees(start[2]))
     s.goal_pose = Pose2d(float(goal[0]), float(goal[1]), math.degrees(goal[2]))
     kidnap = None
