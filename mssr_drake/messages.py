@@ -389,6 +389,7 @@ class PlannerState(CheapCopy):
     explore_since: float = math.nan
     relocalizations: int = 0
     no_path_since: float = math.nan     # a replan found no path since (NaN: it found one)
+    replan_due: bool = False            # relocalized: a new plan at the next update
 
     def remaining_path(self, pose) -> np.ndarray:
         """The path still to drive while following: the pose, then the corners after the

@@ -318,8 +318,10 @@ class GlobalPlanner(LeafSystem):
             s.relocalizations = relocalizations
             s.memory = np.zeros((0, 3))
         if s.status == FOLLOWING:
-            self._replan(s, self._map.Eval(context), pose, now, "relocalized",
-                         np.zeros((0, 2)))
+            # (on the next updates, patiently: the map may still hold what was drawn at the
+            # wrong pose until the projector starts it again)
+            s.replan_due, s.last_replan = True, -math.inf
+            s.no_path_since = math.nan          # (the patience starts again from here)
         elif s.status == WAITING:
             s.reference = pose.copy()
 
@@ -369,7 +371,10 @@ class GlobalPlanner(LeafSystem):
             if s.status == FOLLOWING and (held or now - s.last_replan >= self.replan_period):
                 sensed = np.asarray(self._obstacles.Eval(context), float).reshape(-1, 2)
                 grid = self._map.Eval(context)
-                why = held or self._reason_to_replan(s, context, grid, pose, sensed)
+                why = (held or ("relocalized" if s.replan_due else None)
+                       or ("trying again" if math.isfinite(s.no_path_since) else None)
+                       or self._reason_to_replan(s, context, grid, pose, sensed))
+                s.replan_due = False
                 if why is not None:
                     s.memory = merge_points(s.memory, sensed, now, 0.5 * grid.resolution)
                     self._replan(s, grid, pose, now, why, sensed,
