@@ -243,7 +243,11 @@ class MapLocalizer(LeafSystem):
         refused = s.refused_in_a_row >= p.lost_frames // 2
         correction = _relative(x_then[:3], match.pose)
         small = (math.hypot(correction[0], correction[1]) <= LOCAL_RESET_M
-                 and abs(correction[2]) <= math.radians(LOCAL_RESET_DEG))
+                 and abs(correction[2]) <= math.radians(LOCAL_RESET_DEG)
+                 # (and measured in every direction: along a corridor's axis the match says
+                 # nothing, and the reset would take the estimate's own knowledge away)
+                 and lm.constrained(match.covariance, position=RELOCALIZED_BOUND[0],
+                                    heading=math.radians(RELOCALIZED_BOUND[1])))
         if refused and fits and small and s.good_in_a_row >= p.lost_frames // 2 \
                 and not s.reset_locally:
             # The frames fit the map well, match after match, a little off the estimate, and
