@@ -283,3 +283,28 @@ def test_a_direction_left_unconstrained_carries_no_range_bias_sensitivity():
     assert not lm.constrained(cov, position=0.15, heading=0.02)
     turned = np.array([[0.5, 0.49, 0], [0.49, 0.5, 0], [0, 0, 1e-5]]) * 0.1   # long diagonally
     assert not lm.constrained(turned, position=0.15, heading=0.02)
+
+
+def test_a_return_on_a_walls_far_face_does_not_fit():
+    # a wall 0.15 m thick along x; the robot above it looks down at it: its returns lie on the
+    # upper face. The same points a wall's thickness lower lie on the lower face, which the
+    # beams would have had to cross: without the beams' directions both fit alike; with them,
+    # only the near face does.
+    nx, ny = 80, 60
+    occ = np.zeros((ny, nx), bool)
+    occ[20:23, :] = True                                     # y from 1.0 to 1.15 m
+    field = _field(occ, ~occ, np.zeros(2))
+    truth = np.array([2.0, 2.0, -math.pi / 2])               # facing the wall
+    angles = np.radians(np.arange(-40.0, 40.5, 2.0))
+    ranges = cast_on_grid(occ, np.zeros(2), truth, angles, max_range=4.0)
+    points, rays = scan_points(ranges, angles)
+    lower = truth + [0.0, -0.15, 0.0]
+    blind = [lm.match_window(field, points, pose, half_width=0.0, half_angle=0.0).best()[1]
+             for pose in (truth, lower)]
+    seen = [lm.match_window(field, points, pose, half_width=0.0, half_angle=0.0,
+                            rays=rays).best()[1] for pose in (truth, lower)]
+    assert blind[0] == pytest.approx(blind[1], abs=1.0)
+    assert seen[0] == pytest.approx(blind[0]) and seen[1] < seen[0] - 20 * len(points) / 10
+    far = lm.refine(field, points, rays, lower, iterations=0)
+    near = lm.refine(field, points, rays, truth, iterations=0)
+    assert far.inliers == 0 and near.inliers == len(points)

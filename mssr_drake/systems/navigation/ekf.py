@@ -76,6 +76,7 @@ class EkfState:
     relocalizations: int = 0
     last_reset_seq: int = -1
     reset_time: float = -math.inf
+    matches_since_reset: int = 0
 
     def __deepcopy__(self, memo):
         # Drake copies the filter's state twice per update: field by field, by hand (the
@@ -119,6 +120,8 @@ class EkfState:
         q_t = self.noise[1] - np.interp(t, times, np.append(self.history[:, 5], self.noise[1]))
         return np.diag([q_s, q_s, q_t])
 
+#: After a relocalization the EKF takes this many map matches even at rest.
+MATCHES_AFTER_RESET = 5
 #: How long the EKF remembers its past estimates [s].
 HISTORY_S = 0.5
 #: The fastest wheel speed the EKF believes, as a multiple of the robot's limit (a margin
@@ -342,6 +345,7 @@ class Ekf(LeafSystem):
         P[:3, :3] = cov
         s.x, s.P = x, P
         s.relocalizations += 1
+        s.matches_since_reset = 0
         s.reset_time = m.time if math.isfinite(m.time) else s.time_valid
         s.last_used_at.pop("map_match", None)
 
@@ -364,7 +368,10 @@ class Ekf(LeafSystem):
             return
         P = s.P
         informative = (P[0, 0] + P[1, 1] > 4.0 * (m.covariance[0, 0] + m.covariance[1, 1])
-                       or P[2, 2] > 4.0 * m.covariance[2, 2])
+                       or P[2, 2] > 4.0 * m.covariance[2, 2]
+                       # (after a relocalization, a few matches at rest too: the pose set may
+                       # be off by its covariance, and the robot may stand a while)
+                       or s.matches_since_reset < MATCHES_AFTER_RESET)
         if not informative and not self._moved_since(s, sensor):
             s.counts[sensor] = s.counts[sensor].added(skipped=1)
             return
@@ -381,6 +388,7 @@ class Ekf(LeafSystem):
             s.counts[sensor] = s.counts[sensor].added(accepted=1)
             s.nis_sum[sensor] += value
             s.last_used_at[sensor] = s.x.copy()
+            s.matches_since_reset += 1
         else:
             s.counts[sensor] = s.counts[sensor].added(rejected=1)
 

@@ -58,12 +58,12 @@ class LocalizerState(CheapCopy):
     start_checked: bool = False
     start_mismatch: bool = False
     # the search
-    particles: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 3)))
+    particles: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 5)))
     weights: np.ndarray = dc.field(default_factory=lambda: np.zeros(0))
     w_slow: float = 0.0
     w_fast: float = 0.0
     last_pose: np.ndarray | None = None       # the estimate at the last searched frame
-    memory: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 3)))
+    memory: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 5)))  # (x, y, t, ux, uy)
     last_global_search: float = -math.inf
     last_confirm: float = -math.inf          # (a mode is confirmed once a search period)
     modes: int = 0
@@ -83,9 +83,7 @@ DESKEW_WINDOW = 0.04
 START_CHECK_S = 2.0
 #: A search concludes on the frames of this long at least [s] (not on the first one or two).
 CONFIRM_AFTER_S = 1.5
-#: The uncertainty (m, deg) added to a pose found on the remembered frames alone; and the
-#: largest (1σ, m, deg) a pose found may have to be taken at all.
-RELOCALIZED_STD = (0.05, 1.0)
+#: The largest uncertainty (1σ, m, deg) a pose found may have, in any direction, to be taken.
 RELOCALIZED_BOUND = (0.15, 3.0)
 #: A frame fits the map when its score is at least this share of the run's typical one (and
 #: at least ``accept_fraction``); the typical score follows the fitting frames at this rate.
@@ -218,7 +216,7 @@ class MapLocalizer(LeafSystem):
         if len(points) < p.min_points:
             return                              # too little of this frame in the band
         if not s.start_checked:
-            self._check_start(s, points, x_then[:3], float(scan.time), now)
+            self._check_start(s, points, directions, x_then[:3], float(scan.time), now)
             if s.mode != TRACKING:
                 return
         keep = lm.thin_points(len(points), p.max_points)
@@ -263,25 +261,25 @@ class MapLocalizer(LeafSystem):
         if s.bad_frames >= p.lost_frames or s.refused_in_a_row >= p.lost_frames:
             self._begin_search(s, LOST, now, x_then[:3])
 
-    def _check_start(self, s, points, pose, t_frame, now) -> None:
+    def _check_start(self, s, points, directions, pose, t_frame, now) -> None:
         """Told where it starts: once the first START_CHECK_S of frames are in, the best pose of
         the whole map for them (the global matcher) is compared with the pose told. Where the
         map explains them decisively better elsewhere (global_odds), the map's frame is not the
         world's, or the start is not where the robot stands: the localizer says it is lost
         (and is not driven on: :func:`~mssr_drake.diagram.termination_monitor`)."""
         p = self.params
-        world = _compose_points(pose, points)
-        s.memory = np.vstack([s.memory, np.column_stack([world, np.full(len(world), t_frame)])])
+        s.memory = np.vstack([s.memory, _memory_rows(pose, points, directions, t_frame)])
         if t_frame - s.memory[0, 2] < START_CHECK_S:
             freeze(s.memory)
             return
-        pts = self._memory_in_robot_frame(s, pose)
-        s.memory = np.zeros((0, 3))
+        pts, rays = self._memory_in_robot_frame(s, pose)
+        s.memory = np.zeros((0, 5))
         freeze(s.memory)
         s.start_checked = True
-        found = lm.match_global(self.search, pts, exclude=1.0)
+        found = lm.match_global(self.search, pts, exclude=1.0, rays=rays)
         told = lm.match_window(self.field, pts, pose, half_width=p.window_max,
-                               half_angle=math.radians(p.window_angle_max_deg)).best()[1]
+                               half_angle=math.radians(p.window_angle_max_deg),
+                               rays=rays).best()[1]
         far = (math.hypot(found.pose[0] - pose[0], found.pose[1] - pose[1]) > 1.0
                or abs(_wrap(found.pose[2] - pose[2])) > math.radians(20.0))
         if far and (found.score - told) / p.scan_correlation > math.log(p.global_odds):
@@ -296,7 +294,8 @@ class MapLocalizer(LeafSystem):
         half = float(np.clip(3 * max(sigma[0], sigma[1]), p.window_min, p.window_max))
         angle = float(np.clip(3 * sigma[2], math.radians(p.window_angle_min_deg),
                               math.radians(p.window_angle_max_deg)))
-        surface = lm.match_window(self.field, points, prior, half_width=half, half_angle=angle)
+        surface = lm.match_window(self.field, points, prior, half_width=half, half_angle=angle,
+                                  rays=directions)
         best, _ = surface.best()
         refined = lm.refine(self.field, points, directions, best)
         _, surface_cov = lm.surface_covariance(surface, p.scan_correlation)
@@ -326,7 +325,7 @@ class MapLocalizer(LeafSystem):
         s.weights = np.full(len(s.particles), 1.0 / len(s.particles))
         s.w_slow = s.w_fast = 0.0
         s.last_pose = None
-        s.memory = np.zeros((0, 3))
+        s.memory = np.zeros((0, 5))
         s.last_global_search = -math.inf
         s.bad_frames = s.refused_in_a_row = s.good_in_a_row = 0
         freeze(s.particles, s.weights, s.memory)
@@ -347,14 +346,15 @@ class MapLocalizer(LeafSystem):
         s.last_pose = pose.copy()
         # The frames of the last seconds, in the estimate's frame (for the global matcher).
         if len(points):
-            world = _compose_points(pose, points)
             s.memory = np.vstack([s.memory[s.memory[:, 2] >= now - p.search_memory],
-                                  np.column_stack([world, np.full(len(world), now)])])
+                                  _memory_rows(pose, points, directions, now)])
         weights = s.weights
         if len(points) >= p.min_points:
             keep = lm.thin_points(len(points), p.particle_points)
             log_l = pf.log_weights(particles, points[keep], self.pf_table, self.field.origin,
-                                   self.field.resolution, self.pf_low)
+                                   self.field.resolution, self.pf_low,
+                                   rays=lm.unit_rays(directions[keep]),
+                                   normals=self.field.normals, back_face=lm.BACK_FACE)
             # augmented MCL: the mean likelihood per point, its slow and fast averages
             w_avg = math.exp(pf.mean_log_likelihood(log_l) / len(keep))
             s.w_slow = w_avg if s.w_slow == 0 else s.w_slow + p.alpha_slow * (w_avg - s.w_slow)
@@ -404,16 +404,20 @@ class MapLocalizer(LeafSystem):
         return particles, weights
 
     def _memory_in_robot_frame(self, s, pose):
-        """The remembered frames' points in the robot's frame now (thinned)."""
-        pts = _relative_points(pose, s.memory[:, :2])
-        keep = lm.thin_points(len(pts), 4 * self.params.max_points)
-        return pts[keep]
+        """The remembered frames' points and their beams' directions in the robot's frame now
+        (thinned)."""
+        keep = lm.thin_points(len(s.memory), 4 * self.params.max_points)
+        pts = _relative_points(pose, s.memory[keep, :2])
+        c, sn = math.cos(pose[2]), math.sin(pose[2])
+        rays = s.memory[keep, 3:5]
+        return pts, np.column_stack([c * rays[:, 0] + sn * rays[:, 1],
+                                     -sn * rays[:, 0] + c * rays[:, 1]])
 
     def _global_match(self, s, pose):
-        pts = self._memory_in_robot_frame(s, pose)
+        pts, rays = self._memory_in_robot_frame(s, pose)
         if len(pts) < 2 * self.params.min_points:
             return None
-        return lm.match_global(self.search, pts)
+        return lm.match_global(self.search, pts, rays=rays)
 
     def _decide(self, s, t_frame, pose, now, frame):
         """The search's verdict: one mode that the matcher confirms and no other place of the
@@ -444,18 +448,19 @@ class MapLocalizer(LeafSystem):
         """The filter's mode checked on the last seconds' frames: matched round it, and against
         the best pose of the map elsewhere (the global matcher's second mode)."""
         p = self.params
-        pts = self._memory_in_robot_frame(s, pose)
+        pts, rays = self._memory_in_robot_frame(s, pose)
         # (evidence first: the frames of CONFIRM_AFTER_S at least, a turn's part, not one frame)
         if len(pts) < 2 * p.min_points or now - s.last_confirm < p.global_search_period \
                 or not len(s.memory) or s.memory[-1, 2] - s.memory[0, 2] < CONFIRM_AFTER_S:
             return "wait"
         s.last_confirm = now
         cov = np.diag([0.3 ** 2, 0.3 ** 2, math.radians(5.0) ** 2])
-        directions = np.zeros_like(pts)             # (no range bias sensitivity from memory)
-        match = self.match_near(pts, directions, top.mean, cov)
+        # (the beams' directions, for which face of a wall each point is on; the remembered
+        # match's range-bias sensitivity is not used)
+        match = self.match_near(pts, rays, top.mean, cov)
         if match.score < p.accept_fraction:
             return "wait"
-        found = lm.match_global(self.search, pts)
+        found = lm.match_global(self.search, pts, rays=rays)
         if not np.isfinite(found.score):
             return "wait"
         near_first = (math.hypot(found.pose[0] - match.pose[0], found.pose[1] - match.pose[1])
@@ -469,33 +474,27 @@ class MapLocalizer(LeafSystem):
         # Localized: the pose at the frame's time (the remembered points are in the robot's
         # frame then). The remembered frames were placed by the estimate as it dead-reckoned
         # (a compass's ±0.5° smears them by centimetres): the pose is refined on this frame
-        # alone, whose points are the robot's own; failing that, it is taken as it is with no
-        # less than RELOCALIZED_STD of uncertainty.
-        # Either must be constrained in every direction: a pose the frames leave free along a
-        # corridor's axis is no pose to track from.
+        # alone, whose points are the robot's own.
+        # It must be constrained in every direction: a pose the frame leaves free along a
+        # corridor's axis, or a room's whose far end is beyond the laser, is no pose to track
+        # from — the robot turns on, and a later frame sees more.
         bound = dict(position=RELOCALIZED_BOUND[0], heading=math.radians(RELOCALIZED_BOUND[1]))
-        found = match
         points, directions = frame
-        if len(points) >= p.min_points:
-            keep = lm.thin_points(len(points), p.max_points)
-            refined = self.match_near(points[keep], directions[keep], match.pose,
-                                      np.diag([0.2 ** 2, 0.2 ** 2, math.radians(4.0) ** 2]))
-            if refined.score >= p.accept_fraction and lm.constrained(refined.covariance,
-                                                                     **bound):
-                found = refined
+        if len(points) < p.min_points:
+            return "wait"
+        keep = lm.thin_points(len(points), p.max_points)
+        found = self.match_near(points[keep], directions[keep], match.pose,
+                                np.diag([0.2 ** 2, 0.2 ** 2, math.radians(4.0) ** 2]))
+        if found.score < p.accept_fraction or not lm.constrained(found.covariance, **bound):
+            return "wait"
         cov = found.covariance
-        if found is match:
-            if not lm.constrained(match.covariance, **bound):
-                return "ambiguous"
-            cov = cov + np.diag([RELOCALIZED_STD[0] ** 2, RELOCALIZED_STD[0] ** 2,
-                                 math.radians(RELOCALIZED_STD[1]) ** 2])
         s.relocalization = PoseMeasurement(
             seq=s.relocalization.seq + 1, time=t_frame, pose=found.pose, covariance=cov,
             range_bias_sensitivity=found.range_bias_sensitivity, score=found.score,
             points=found.points)
-        s.particles = np.zeros((0, 3))
+        s.particles = np.zeros((0, 5))
         s.weights = np.zeros(0)
-        s.memory = np.zeros((0, 3))
+        s.memory = np.zeros((0, 5))
         s.explore = np.full(2, np.nan)
         freeze(s.particles, s.weights, s.memory, s.explore)
         s.bad_frames = s.refused_in_a_row = 0
@@ -540,10 +539,15 @@ def _relative(a, b) -> np.ndarray:
     return np.array([c * dx + s * dy, -s * dx + c * dy, _wrap(b[2] - a[2])])
 
 
-def _compose_points(pose, points) -> np.ndarray:
+def _memory_rows(pose, points, directions, t) -> np.ndarray:
+    """A frame's remembered rows (x, y, t, ux, uy): its points and their beams' unit directions
+    in the estimate's frame, at the pose the estimate had."""
     c, s = math.cos(pose[2]), math.sin(pose[2])
+    rays = lm.unit_rays(directions)
     return np.column_stack([pose[0] + c * points[:, 0] - s * points[:, 1],
-                            pose[1] + s * points[:, 0] + c * points[:, 1]])
+                            pose[1] + s * points[:, 0] + c * points[:, 1],
+                            np.full(len(points), t),
+                            c * rays[:, 0] - s * rays[:, 1], s * rays[:, 0] + c * rays[:, 1]])
 
 
 def _relative_points(pose, world) -> np.ndarray:

@@ -124,15 +124,18 @@ class LikelihoodField(Shared):
     ``signed_distance`` [m] (ny, nx) and ``score``, the log-likelihood of a return in each
     cell (its centre's distance), on the map's cells: cell (i, j) is row i (y), column j (x),
     its lower-left corner at ``origin`` + (j, i)·``resolution``, as in
-    :class:`~mssr_drake.messages.OccupancyGrid`. ``free`` marks the cells a robot may stand
-    in (the map's known free space: where a particle filter draws poses). ``low`` is the
-    score of a return off the map, or farther than the field reaches.
+    :class:`~mssr_drake.messages.OccupancyGrid`. ``normals`` (ny, nx, 2): each cell's outward
+    normal (the field's gradient, unit; zero where it has none, as in a wall's middle), which
+    tells a wall's two faces apart. ``free`` marks the cells a robot may stand in (the map's
+    known free space: where a particle filter draws poses). ``low`` is the score of a return
+    off the map, or farther than the field reaches, or on a face turned away from the beam.
     """
 
     origin: np.ndarray
     resolution: float
     signed_distance: np.ndarray
     score: np.ndarray
+    normals: np.ndarray
     free: np.ndarray
     sigma: float
     z_hit: float
@@ -141,7 +144,7 @@ class LikelihoodField(Shared):
     low: float
 
     def __post_init__(self):
-        freeze(self.origin, self.signed_distance, self.score, self.free)
+        freeze(self.origin, self.signed_distance, self.score, self.normals, self.free)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -170,10 +173,35 @@ def likelihood_field(occupied, free, origin, resolution: float, *, sigma: float,
     score = beam_log_likelihood(np.abs(sd), sigma, z_hit, z_rand, max_range)
     low = float(beam_log_likelihood(MAX_FIELD_DISTANCE, sigma, z_hit, z_rand, max_range))
     return LikelihoodField(origin=np.asarray(origin, float)[:2].copy(), resolution=float(resolution),
-                           signed_distance=sd, score=score,
+                           signed_distance=sd, score=score, normals=outward_normals(sd, resolution),
                            free=np.ascontiguousarray(free, bool).copy(), sigma=float(sigma),
                            z_hit=float(z_hit), z_rand=float(z_rand), max_range=float(max_range),
                            low=low)
+
+
+#: A return lies on a face turned away from its beam (the far face of a wall, which the beam
+#: would have had to pass through) when the face's outward normal and the beam's direction
+#: agree by more than this cosine.
+BACK_FACE = 0.3
+
+
+def outward_normals(sd: np.ndarray, resolution: float) -> np.ndarray:
+    """Each cell's outward normal (ny, nx, 2): the signed distance's gradient made unit where
+    it is clear (a wall's middle, or a point between two walls, has none: zero there)."""
+    gy, gx = np.gradient(sd, resolution)
+    norm = np.hypot(gx, gy)
+    clear = (norm > 0.5) & (np.abs(sd) < MAX_FIELD_DISTANCE)
+    out = np.zeros(sd.shape + (2,))
+    out[clear, 0] = gx[clear] / norm[clear]
+    out[clear, 1] = gy[clear] / norm[clear]
+    return out
+
+
+def unit_rays(directions) -> np.ndarray:
+    """The beams' horizontal directions (k, 2), unit (zero where there is none)."""
+    d = np.asarray(directions, float).reshape(-1, 2)
+    n = np.hypot(d[:, 0], d[:, 1])
+    return np.where(n[:, None] > 0, d / np.maximum(n, 1e-12)[:, None], 0.0)
 
 
 # ---------------------------------------------------------------------------
@@ -225,7 +253,8 @@ def angular_step(resolution: float, points) -> float:
 
 
 @njit(cache=True)
-def _window_scores(table, ox, oy, res, low, points, x0, y0, th0, thetas, na, nb):
+def _window_scores(table, normals, ox, oy, res, low, points, rays, x0, y0, th0, thetas, na,
+                   nb):
     nt = thetas.shape[0]
     ny, nx = table.shape
     out = np.zeros((nt, 2 * nb + 1, 2 * na + 1))
@@ -234,6 +263,8 @@ def _window_scores(table, ox, oy, res, low, points, x0, y0, th0, thetas, na, nb)
         for p in range(points.shape[0]):
             qx = c * points[p, 0] - s * points[p, 1] + x0
             qy = s * points[p, 0] + c * points[p, 1] + y0
+            ux = c * rays[p, 0] - s * rays[p, 1]
+            uy = s * rays[p, 0] + c * rays[p, 1]
             cj = int(math.floor((qx - ox) / res))
             ci = int(math.floor((qy - oy) / res))
             for b in range(-nb, nb + 1):
@@ -241,7 +272,8 @@ def _window_scores(table, ox, oy, res, low, points, x0, y0, th0, thetas, na, nb)
                 row_in = 0 <= i < ny
                 for a in range(-na, na + 1):
                     j = cj + a
-                    if row_in and 0 <= j < nx:
+                    if row_in and 0 <= j < nx and \
+                            normals[i, j, 0] * ux + normals[i, j, 1] * uy <= BACK_FACE:
                         out[k, b + nb, a + na] += table[i, j]
                     else:
                         out[k, b + nb, a + na] += low
@@ -281,19 +313,23 @@ class WindowSurface:
 
 
 def match_window(field: LikelihoodField, points, prior, *, half_width: float,
-                 half_angle: float, theta_step: float | None = None) -> WindowSurface:
+                 half_angle: float, theta_step: float | None = None,
+                 rays=None) -> WindowSurface:
     """The scan's log-likelihood (the sum of its points' cell scores) at every pose of the
     window ``prior`` ± ``half_width`` [m] (on the map's cells) ± ``half_angle`` [rad] (in
-    Olson's steps, or ``theta_step``)."""
+    Olson's steps, or ``theta_step``). With the beams' directions ``rays`` (k, 2, in the
+    robot's frame), a point on a face turned away from its beam scores ``low``."""
     points = np.ascontiguousarray(points, float).reshape(-1, 2)
+    rays = (np.zeros_like(points) if rays is None
+            else np.ascontiguousarray(unit_rays(rays), float))
     res = field.resolution
     step = angular_step(res, points) if theta_step is None else theta_step
     nt = max(0, int(math.ceil(half_angle / step - 1e-9)))
     thetas = np.arange(-nt, nt + 1) * step
     n = max(0, int(math.ceil(half_width / res - 1e-9)))
     prior = np.asarray(prior, float)
-    scores = _window_scores(field.score, field.origin[0], field.origin[1], res, field.low,
-                            points, prior[0], prior[1], prior[2], thetas, n, n)
+    scores = _window_scores(field.score, field.normals, field.origin[0], field.origin[1], res,
+                            field.low, points, rays, prior[0], prior[1], prior[2], thetas, n, n)
     return WindowSurface(prior=prior.copy(), thetas=thetas, step=res, half=(n, n),
                          scores=scores)
 
@@ -372,6 +408,13 @@ def _normal_equations(sd, ox, oy, res, points, directions, x, y, th, sigma, z_hi
         d, gx, gy, ok = _bilinear(sd, ox, oy, res, qx, qy)
         if not ok:
             cost -= math.log(rand)
+            continue
+        ux = c * directions[p, 0] - s * directions[p, 1]
+        uy = s * directions[p, 0] + c * directions[p, 1]
+        gn = math.sqrt(gx * gx + gy * gy)
+        un = math.sqrt(ux * ux + uy * uy)
+        if gn > 0.5 and un > 0.0 and (gx * ux + gy * uy) > BACK_FACE * gn * un:
+            cost -= math.log(rand)          # on a face turned away from its beam: no return
             continue
         e = z_hit * math.exp(-0.5 * d * d / (sigma * sigma))
         cost -= math.log(e + rand)
@@ -551,8 +594,25 @@ def _score_cells(table, low, ci, cj, a, b):
 
 
 @njit(cache=True)
-def _branch_and_bound(tables, low, cells_i, cells_j, n_a, n_b, levels, min_score,
-                      exclude_k, exclude_a, exclude_b, exclude_cells, exclude_thetas, n_theta):
+def _score_faced(table, normals, low, ci, cj, ux, uy, a, b):
+    # a leaf's exact score: as _score_cells, a point on a face turned away from its beam low
+    ny, nx = table.shape
+    total = 0.0
+    for p in range(ci.shape[0]):
+        i = ci[p] + b
+        j = cj[p] + a
+        if 0 <= i < ny and 0 <= j < nx and \
+                normals[i, j, 0] * ux[p] + normals[i, j, 1] * uy[p] <= BACK_FACE:
+            total += table[i, j]
+        else:
+            total += low
+    return total
+
+
+@njit(cache=True)
+def _branch_and_bound(tables, normals, low, cells_i, cells_j, rays_x, rays_y, n_a, n_b, levels,
+                      min_score, exclude_k, exclude_a, exclude_b, exclude_cells, exclude_thetas,
+                      n_theta):
     # Depth-first branch and bound over (θ index, a, b) at the top level's 2^levels blocks;
     # children of a block are its four quarters one level down, pushed so that the best is
     # taken first. Returns (score, k, a, b) of the best leaf, or (min_score, −1, 0, 0).
@@ -626,8 +686,12 @@ def _branch_and_bound(tables, low, cells_i, cells_j, n_a, n_b, levels, min_score
         for da in (0, half):
             for db in (0, half):
                 if a + da < n_a and b + db < n_b:
-                    cs[c] = _score_cells(tables[h - 1], low, cells_i[k], cells_j[k],
-                                         a + da, b + db)
+                    if h - 1 == 0:                  # (a leaf: its exact score)
+                        cs[c] = _score_faced(tables[0], normals, low, cells_i[k], cells_j[k],
+                                             rays_x[k], rays_y[k], a + da, b + db)
+                    else:
+                        cs[c] = _score_cells(tables[h - 1], low, cells_i[k], cells_j[k],
+                                             a + da, b + db)
                     ca[c] = a + da
                     cb[c] = b + db
                     c += 1
@@ -679,23 +743,31 @@ class GlobalSearch:
     field: LikelihoodField
     levels: int = 6
     tables: np.ndarray | None = None
+    normals: np.ndarray | None = None       # the field's, padded as the tables are
     pad: int = 0
 
     def prepared(self) -> "GlobalSearch":
         if self.tables is None:
             self.tables, self.pad = pooled_tables(self.field.score, self.field.low, self.levels)
+            P = self.pad
+            ny, nx = self.field.shape
+            self.normals = np.zeros((ny + 2 * P, nx + 2 * P, 2))
+            self.normals[P:P + ny, P:P + nx] = self.field.normals
         return self
 
 
 def match_global(search: GlobalSearch, points, *, theta_step: float | None = None,
                  exclude: float = 1.0, exclude_angle: float = math.radians(30.0),
-                 min_score: float = -math.inf) -> GlobalMatch:
+                 min_score: float = -math.inf, rays=None) -> GlobalMatch:
     """The scan's best pose over every cell of the map and every heading, by branch and
     bound (exact on the cell grid), then its best pose at least ``exclude`` [m] or
-    ``exclude_angle`` [rad] away (the second mode)."""
+    ``exclude_angle`` [rad] away (the second mode). With the beams' directions ``rays``
+    (k, 2), a point on a face turned away from its beam scores low (as in
+    :func:`match_window`)."""
     search.prepared()
     field = search.field
     points = np.ascontiguousarray(points, float).reshape(-1, 2)
+    rays = np.zeros_like(points) if rays is None else unit_rays(rays)
     res = field.resolution
     step = angular_step(res, points) if theta_step is None else theta_step
     n_theta = int(math.ceil(2 * math.pi / step))
@@ -709,7 +781,10 @@ def match_global(search: GlobalSearch, points, *, theta_step: float | None = Non
     qy = s * points[None, :, 0] + c * points[None, :, 1]
     cells_j = (np.floor(qx / res + 0.5).astype(np.int64) + P)
     cells_i = (np.floor(qy / res + 0.5).astype(np.int64) + P)
-    args = (search.tables, np.float32(field.low), cells_i, cells_j, nx, ny, search.levels)
+    rays_x = np.ascontiguousarray(c * rays[None, :, 0] - s * rays[None, :, 1])
+    rays_y = np.ascontiguousarray(s * rays[None, :, 0] + c * rays[None, :, 1])
+    args = (search.tables, search.normals, np.float32(field.low), cells_i, cells_j, rays_x,
+            rays_y, nx, ny, search.levels)
     best, k, a, b = _branch_and_bound(*args, min_score, -1, 0, 0, 0, 0, n_theta)
 
     def pose_of(k, a, b):

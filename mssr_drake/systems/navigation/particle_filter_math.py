@@ -82,7 +82,7 @@ def motion_update(particles: np.ndarray, delta, alphas, rng: np.random.Generator
 
 
 @njit(cache=True)
-def _log_weights(particles, points, table, ox, oy, res, low):
+def _log_weights(particles, points, rays, table, normals, ox, oy, res, low, back_face):
     n = particles.shape[0]
     ny, nx = table.shape
     out = np.empty(n)
@@ -93,9 +93,12 @@ def _log_weights(particles, points, table, ox, oy, res, low):
         for p in range(points.shape[0]):
             qx = c * points[p, 0] - s * points[p, 1] + x
             qy = s * points[p, 0] + c * points[p, 1] + y
+            ux = c * rays[p, 0] - s * rays[p, 1]
+            uy = s * rays[p, 0] + c * rays[p, 1]
             j = int(math.floor((qx - ox) / res))
             i = int(math.floor((qy - oy) / res))
-            if 0 <= i < ny and 0 <= j < nx:
+            if 0 <= i < ny and 0 <= j < nx and \
+                    normals[i, j, 0] * ux + normals[i, j, 1] * uy <= back_face:
                 total += table[i, j]
             else:
                 total += low
@@ -103,13 +106,20 @@ def _log_weights(particles, points, table, ox, oy, res, low):
     return out
 
 
-def log_weights(particles, points, table, origin, resolution: float, low: float) -> np.ndarray:
+def log_weights(particles, points, table, origin, resolution: float, low: float, *,
+                rays=None, normals=None, back_face: float = 0.3) -> np.ndarray:
     """Each particle's log-likelihood of the scan ``points`` (k, 2, in the robot's frame): the
-    sum of the cell scores ``table`` where its points fall (``low`` off the map)."""
-    return _log_weights(np.ascontiguousarray(particles, float),
-                        np.ascontiguousarray(points, float).reshape(-1, 2),
-                        np.ascontiguousarray(table, float), float(origin[0]), float(origin[1]),
-                        float(resolution), float(low))
+    sum of the cell scores ``table`` where its points fall (``low`` off the map, and — given
+    the beams' unit directions ``rays`` and the field's outward ``normals`` — on a face turned
+    away from the beam, which it would have had to pass through)."""
+    points = np.ascontiguousarray(points, float).reshape(-1, 2)
+    table = np.ascontiguousarray(table, float)
+    rays = np.zeros_like(points) if rays is None else np.ascontiguousarray(rays, float)
+    normals = (np.zeros(table.shape + (2,)) if normals is None
+               else np.ascontiguousarray(normals, float))
+    return _log_weights(np.ascontiguousarray(particles, float), points, rays, table, normals,
+                        float(origin[0]), float(origin[1]), float(resolution), float(low),
+                        float(back_face))
 
 
 def normalized(log_w: np.ndarray) -> np.ndarray:
