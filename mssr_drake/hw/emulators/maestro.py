@@ -208,7 +208,10 @@ class MaestroEmulator(PtyDevice):
             else:
                 u = v_max
                 step = u * dt
-            if step >= distance:
+            # Get Position answers whole ¼ µs: within half of one the servo is there (else a
+            # host that reads the target back would see it arrived while Get Moving State
+            # still says it moves)
+            if step >= distance - 0.5:
                 self.positions[ch], self.velocity[ch] = float(target), 0.0
             else:
                 self.positions[ch], self.velocity[ch] = p + sign * step, sign * u
