@@ -68,11 +68,15 @@ class Measurement(Shared):
     # When each row was measured (default: ``time``): a laser landmark's beams
     # were measured up to a frame's duration before the frame was complete.
     times: np.ndarray | None = None
+    # Each row's standard deviations (k, m), where the sensor knows them (a laser
+    # landmark: how well its beams placed the post); None: the filter's own figures.
+    stds: np.ndarray | None = None
 
     def __post_init__(self):
         # A reading is never changed once made (a frozen dataclass, its arrays frozen):
         # Drake's copies of a sensor's state are the reading itself.
-        freeze(*(a for a in (self.values, self.ids, self.times) if isinstance(a, np.ndarray)))
+        freeze(*(a for a in (self.values, self.ids, self.times, self.stds)
+                 if isinstance(a, np.ndarray)))
 
     def row_times(self) -> np.ndarray:
         return np.full(len(self.values), self.time) if self.times is None else self.times

@@ -325,18 +325,20 @@ class EkfParams:
     # How fast the odometry errors may drift [1/√s] (tyre wear, load): a random walk.
     odometry_error_walk: float = dc.field(default=1e-4, metadata=_nonnegative("1/sqrt(s)"))
     # R (eq. 12): the corrections' standard deviations. HMR3000: 0.5° RMS. Pixy: 1 px
-    # of a 320 px, 75° image ≈ 0.27°. A laser landmark: the LMS's 5 mm 1σ, and a post's
+    # noise and whole-pixel blob centres, √(1 + 1/12) px of a 320 px, 75° image (f =
+    # 208.5 px) ≈ 0.29° at the image's centre (the filter scales it by cos²φ off the
+    # axis, a pixel's span there). A laser landmark: the LMS's 5 mm 1σ, and a post's
     # centre placed from its few beams (one beam at a lateral offset u on a post of
-    # radius a = 4 cm misses the mean a(1 − π/4) by up to 3 cm, 0.9 cm 1σ; its bearing
-    # is off by up to half a beam, 0.29° 1σ of the 1° resolution) — measured 0.9 cm and
-    # 0.24° per reading. Those centre errors are fixed by the geometry, so readings a
-    # few cm apart share part of them: R is 1.5 times the per-reading σ, which brings
-    # the filter's heading NEES from 1.4 to 1.2 per degree of freedom (`mssr
-    # montecarlo ekf`).
+    # radius a = 4 cm leaves the centre √(a² − u²) behind it, 0 to 4 cm: 0.9 cm 1σ
+    # beyond 4.6 m, where one beam at most meets it, less nearer; the bearing is off by
+    # up to half a beam, 0.29° 1σ of the 1° resolution, or asin(a/r)/√3 where that is
+    # less) — measured 0.8 cm and 0.22° per reading over the route of `mssr montecarlo
+    # ekf`. The filter uses a post again only once the beams have moved across it (the
+    # Ekf's LANDMARK_SHIFT): the same view repeats the same centre error.
     compass_std_deg: float = dc.field(default=0.5, metadata=_positive("deg"))
-    landmark_range_std: float = dc.field(default=0.015, metadata=_positive("m"))
-    landmark_bearing_std_deg: float = dc.field(default=0.4, metadata=_positive("deg"))
-    camera_bearing_std_deg: float = dc.field(default=0.3, metadata=_positive("deg"))
+    landmark_range_std: float = dc.field(default=0.008, metadata=_positive("m"))
+    landmark_bearing_std_deg: float = dc.field(default=0.22, metadata=_positive("deg"))
+    camera_bearing_std_deg: float = dc.field(default=0.29, metadata=_positive("deg"))
     # The χ² (Mahalanobis) gate's probability, per sensor.
     gate_probability: float = 0.997
     # Laser landmarks and camera bearings are used again only once the robot has

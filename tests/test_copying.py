@@ -30,7 +30,8 @@ def test_the_filter_state_copies_every_field_it_has():
 
     assert {f.name for f in dc.fields(EkfState)} == {
         "x", "P", "time_valid", "last_seq", "counts", "odometry_invalid", "last_used_at",
-        "last_nis", "nis_sum", "odometry", "history", "wheel_speeds", "wheels"}
+        "last_nis", "nis_sum", "odometry", "history", "lag", "landmark_bearings", "wheel_speeds",
+        "wheels"}
 
 
 def test_frozen_arrays_are_shared_and_cannot_change():

@@ -176,3 +176,93 @@ def test_pose_back_undoes_the_odometry_motion(x, y, th, bx, by, dth, th_odo):
     np.testing.assert_array_equal(back[3:], state[3:])
     np.testing.assert_allclose(J, _numeric_jacobian(
         lambda s: pose_back(s, now_odo, then_odo)[0], state), atol=1e-6)
+
+
+
+def _kalman(x, P, z, H, Rm):
+    K = P @ H.T @ np.linalg.inv(H @ P @ H.T + Rm)
+    return x + K @ (z - H @ x), P - K @ H @ P
+
+
+def _linear_case(seed, n=4):
+    rng = np.random.default_rng(seed)
+
+    def spd(scale, m=n):
+        M = rng.normal(size=(m, m))
+        return scale * (M @ M.T + m * np.eye(m))
+
+    return dict(x=rng.normal(size=n) * 0.1, P=spd(0.01),
+                A=[np.eye(n) + 0.1 * rng.normal(size=(n, n)) for _ in range(2)],
+                Q=[spd(0.003), spd(0.002)], H=[rng.normal(size=(2, n)) for _ in range(2)],
+                R=[spd(0.001, 2), spd(0.002, 2)])
+
+
+def _delayed_filter(c, x, z_now, z_then, *, now_too):
+    """Two predict steps from t₀; after the first a measurement of the present (if
+    ``now_too``), after the second one of x(t₀) — fused with the lag terms."""
+    from mssr_drake.systems.navigation.ekf_math import (delayed_gated_update, lag_correct,
+                                                        lag_predict)
+
+    n = len(x)
+    (A1, A2), (Q1, Q2), (H1, H0), (R1, R0) = c["A"], c["Q"], c["H"], c["R"]
+    lag, P, none = np.zeros((1, 2, n, n)), c["P"], np.zeros((2, n, n))
+    x, P, lag = A1 @ x, A1 @ P @ A1.T + Q1, lag_predict(lag, A1, Q1)
+    if now_too:
+        x, P, _, ok, gain = delayed_gated_update(x, P, z_now, H1 @ x, H1, np.eye(n), none, R1,
+                                                 [], np.inf)
+        lag = lag_correct(lag, [0.0], 1.0, none, gain)
+    lag = np.concatenate([lag, np.zeros((1, 2, n, n))])
+    x, P, lag = A2 @ x, A2 @ P @ A2.T + Q2, lag_predict(lag, A2, Q2)
+    J = np.linalg.inv(A2 @ A1)                   # x(t₀) from x now, the noise aside
+    x, P, _, ok, _ = delayed_gated_update(x, P, z_then, H0 @ (J @ x), H0, J, lag[0], R0, [],
+                                          np.inf)
+    assert ok
+    return x, P
+
+
+def test_a_delayed_measurement_is_fused_as_the_clone_of_its_time_would_be():
+    """A linear system: the state at t₀ carried as a clone through two predict steps, then a
+    measurement of x(t₀): the lag terms give the augmented filter's estimate and
+    covariance of the present."""
+    c = _linear_case(5)
+    n = len(c["x"])
+    (A1, A2), (Q1, Q2), H0, R0 = c["A"], c["Q"], c["H"][1], c["R"][1]
+    z0 = np.array([0.07, -0.03])
+    F = lambda A: np.block([[A, np.zeros((n, n))], [np.zeros((n, n)), np.eye(n)]])  # noqa: E731
+    G = lambda Q: np.block([[Q, np.zeros((n, n))], [np.zeros((n, 2 * n))]])        # noqa: E731
+    xa, Pa = np.concatenate([c["x"], c["x"]]), np.block([[c["P"], c["P"]], [c["P"], c["P"]]])
+    for A, Q in ((A1, Q1), (A2, Q2)):
+        xa, Pa = F(A) @ xa, F(A) @ Pa @ F(A).T + G(Q)
+    xa, Pa = _kalman(xa, Pa, z0, np.hstack([np.zeros((2, n)), H0]), R0)
+    x, P = _delayed_filter(c, c["x"], None, z0, now_too=False)
+    np.testing.assert_allclose(x, xa[:n], atol=1e-12)
+    np.testing.assert_allclose(P, Pa[:n, :n], atol=1e-12)
+
+
+def test_the_delayed_measurements_covariance_is_the_estimates_error_covariance():
+    """With a measurement of the present in between, the lag terms still give the true
+    covariance of the estimate's error (sampled), where fusing the delayed measurement as
+    one of the present moved back (the old way) claims less than the error has."""
+    c = _linear_case(7)
+    n = len(c["x"])
+    rng = np.random.default_rng(8)
+    (A1, A2), (Q1, Q2), (H1, H0), (R1, R0) = c["A"], c["Q"], c["H"], c["R"]
+    N = 2000
+    draw = lambda cov: rng.multivariate_normal(np.zeros(len(cov)), cov, size=N)  # noqa: E731
+    x0 = c["x"] + draw(c["P"])
+    x1 = x0 @ A1.T + draw(Q1)
+    x2 = x1 @ A2.T + draw(Q2)
+    z1, z0 = x1 @ H1.T + draw(R1), x0 @ H0.T + draw(R0)
+    errors, P = [], None
+    for k in range(N):
+        x, P = _delayed_filter(c, c["x"], z1[k], z0[k], now_too=True)
+        errors.append(x - x2[k])
+    sampled = np.cov(np.array(errors).T)
+    ratio = np.linalg.eigvals(np.linalg.solve(P, sampled)).real
+    assert ratio.min() > 0.9 and ratio.max() < 1.1                 # (2000 samples: ±3 %)
+    # the old way: the noise since t₀ taken as known
+    P_old = A1 @ c["P"] @ A1.T + Q1
+    P_old = _kalman(np.zeros(n), P_old, np.zeros(2), H1, R1)[1]
+    P_old = A2 @ P_old @ A2.T + Q2
+    P_old = _kalman(np.zeros(n), P_old, np.zeros(2), H0 @ np.linalg.inv(A2 @ A1), R0)[1]
+    assert np.linalg.eigvals(np.linalg.solve(P_old, sampled)).real.max() > 2

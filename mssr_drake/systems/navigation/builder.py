@@ -145,7 +145,8 @@ def _AddLocalization(builder: DiagramBuilder, scenario: Scenario, inputs: _Input
         variants = {"": scenario.ekf, **variants}
     detector = builder.AddNamedSystem("laser_landmarks", LaserLandmarkDetector(
         params=scenario.sensors.laser_landmarks, period=frame_period(scenario.scanner),
-        geometry=geometry, reference=geometry.laser_offset_xy()))
+        geometry=geometry, reference=geometry.laser_offset_xy(),
+        range_noise_std=scenario.scanner.range_noise_std))
     inputs.connect("scanner.scan", detector.GetInputPort("scan"))
     ekfs = {}
     for name, params in variants.items():
@@ -155,7 +156,8 @@ def _AddLocalization(builder: DiagramBuilder, scenario: Scenario, inputs: _Input
             x0=np.add(scenario.initial_pose.to_vector(), params.initial_estimate_offset),
             reflectors=world.reflector_positions(),
             camera_landmarks=[m["p_W"] for m in world.landmarks],
-            laser_offset=geometry.laser_offset_xy(), camera_offset=geometry.camera_offset[:2]))
+            laser_offset=geometry.laser_offset_xy(), camera_offset=geometry.camera_offset[:2],
+            landmark_radius=scenario.sensors.laser_landmarks.landmark_radius))
         for port, station_port in (("wheel_speed_measured", "encoders.wheel_speed"),
                                    ("heading", "compass.heading"),
                                    ("bearings", "camera.bearings")):

@@ -64,6 +64,13 @@ class EkfState:
     odometry: np.ndarray = dc.field(default_factory=lambda: np.zeros(3))
     # rows (time_valid, x, y, θ), oldest first (one array: Drake copies the state often)
     history: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 4)))
+    # Per history row, the process noise w since its time and its covariance with the
+    # estimate's error: (C = cov(e, w), cov(w)) (ekf_math.lag_predict), so that a
+    # measurement of that time is fused as one of the past (ekf_math.delayed_gated_update).
+    lag: np.ndarray = dc.field(default_factory=lambda: np.zeros(
+        (0, 2, ekf_math.STATE_SIZE, ekf_math.STATE_SIZE)))
+    # each laser landmark's bearing from the LRF when it was last used [rad]
+    landmark_bearings: dict = dc.field(default_factory=dict)
     # The last wheel speeds (ω_R, ω_L) and the wheels (R, L), to carry the odometry on
     # to a measurement taken after the time the estimate is of.
     wheel_speeds: tuple = (0.0, 0.0)
@@ -75,10 +82,11 @@ class EkfState:
         new = object.__new__(EkfState)
         d = self.__dict__
         new.__dict__.update(d)
-        for name in ("x", "P", "odometry", "history"):
+        for name in ("x", "P", "odometry", "history", "lag"):
             new.__dict__[name] = copy_value(d[name])
         new.last_seq, new.last_nis, new.nis_sum = (dict(self.last_seq), dict(self.last_nis),
                                                    dict(self.nis_sum))
+        new.landmark_bearings = dict(self.landmark_bearings)
         new.counts = dict(self.counts)            # (its counters are immutable)
         new.last_used_at = {k: copy_value(v) for k, v in self.last_used_at.items()}
         return new
@@ -98,11 +106,29 @@ class EkfState:
         """The estimate of the state at time ``t``, and its Jacobian ∂x_t/∂x."""
         return ekf_math.pose_back(self.x, self.odometry, self.odometry_at(t))
 
+    def lag_at(self, t: float) -> np.ndarray:
+        """The lag terms (C, cov(w)) at time ``t`` (interpolated between the history's
+        rows; zero now and after, and before the first row those of the first)."""
+        if not t < self.time_valid or not len(self.lag):
+            return np.zeros(self.lag.shape[1:])
+        times = np.append(self.history[:, 0], self.time_valid)
+        j = min(max(int(np.searchsorted(times, t)), 1), len(times) - 1)
+        span = times[j] - times[j - 1]          # (0 at the start: two rows of t = 0)
+        a = min(max((t - times[j - 1]) / span, 0.0), 1.0) if span > 0 else 1.0
+        later = self.lag[j] if j < len(self.lag) else 0.0
+        return (1 - a) * self.lag[j - 1] + a * later
+
 #: How long the EKF remembers its past estimates [s].
 HISTORY_S = 0.5
 #: The fastest wheel speed the EKF believes, as a multiple of the robot's limit (a margin
 #: for the encoders' noise and the motors' overshoot).
 PLAUSIBLE_WHEEL_SPEED = 1.5
+#: How far the LMS's beams must have moved across a laser landmark (a multiple of the
+#: post's radius a) before the filter uses it again. Where a beam meets the post fixes
+#: the error of its centre, the same again from the same view; over a beam's lateral
+#: offset u ~ U(−a, a) that error's correlation falls to zero at a shift of 0.4 a
+#: (and goes negative beyond).
+LANDMARK_SHIFT = 0.4
 
 
 class Ekf(LeafSystem):
@@ -134,7 +160,9 @@ class Ekf(LeafSystem):
 
     The update runs half an encoder period after the encoders, so that it
     integrates the wheel speeds just measured; ``time_valid`` in the state is
-    the time the estimate is of. A wheel speed that is not finite, or beyond
+    the time the estimate is of. ``landmark_radius`` (the reflector posts') sets
+    how far the beams must move across a post before it is used again
+    (:data:`LANDMARK_SHIFT`; 0: no such rule). A wheel speed that is not finite, or beyond
     :data:`PLAUSIBLE_WHEEL_SPEED` times the robot's ``max_wheel_speed`` (an increment no
     wheel makes in one period: a corrupted count), is refused and counted in
     ``odometry_invalid``; the pose then coasts with its covariance grown as if the wheels
@@ -143,9 +171,10 @@ class Ekf(LeafSystem):
 
     def __init__(self, *, params: EkfParams, robot: RobotParams, period: float, x0,
                  reflectors=(), camera_landmarks=(), laser_offset=(0.0, 0.0),
-                 camera_offset=(0.0, 0.0)):
+                 camera_offset=(0.0, 0.0), landmark_radius=0.0):
         LeafSystem.__init__(self)
         self.params, self.robot, self.period = params, robot, period
+        self.landmark_radius = float(landmark_radius)
         self.reflectors = [np.asarray(m, float)[:2] for m in reflectors]
         self.camera_landmarks = [np.asarray(m, float)[:2] for m in camera_landmarks]
         self.laser_offset, self.camera_offset = tuple(laser_offset), tuple(camera_offset)
@@ -212,9 +241,10 @@ class Ekf(LeafSystem):
         new = state.get_mutable_abstract_state(int(self._state)).get_mutable_value()
         now_valid = context.get_time() - self.period / 2
         history = new.history
-        new.history = np.concatenate((
-            history[np.searchsorted(history[:, 0], now_valid - HISTORY_S, side="right"):],
-            ((new.time_valid, *new.odometry.tolist()),)))
+        kept = np.searchsorted(history[:, 0], now_valid - HISTORY_S, side="right")
+        new.history = np.concatenate((history[kept:],
+                                      ((new.time_valid, *new.odometry.tolist()),)))
+        new.lag = np.concatenate((new.lag[kept:], np.zeros((1, *new.lag.shape[1:]))))
         new.time_valid = now_valid
         # wheel_speeds is left at (0, 0) until a finite odometry sample sets it (without
         # odometry the estimate coasts, standing).
@@ -227,19 +257,13 @@ class Ekf(LeafSystem):
                 new.odometry, new.x, omega_R, omega_L, self.period,
                 self.robot.wheel_radius, self.robot.wheel_base)
             new.wheel_speeds = (omega_R, omega_L)
-            new.x, new.P = ekf_math.predict(new.x, new.P, omega_R, omega_L, self.period,
-                                            R=self.robot.wheel_radius, L=self.robot.wheel_base,
-                                            delta=self.params.delta, q_floor=self.params.q_floor,
-                                            error_walk=self.error_walk)
+            self._predict(new, omega_R, omega_L, self.params.delta, self.params.q_floor)
         else:
             # No odometry (or none to believe): the pose stays, but it may have moved at up
             # to full speed.
             new.odometry_invalid += 1
             w = self.robot.max_wheel_speed
-            new.x, new.P = ekf_math.predict(new.x, new.P, 0.0, 0.0, self.period,
-                                            R=self.robot.wheel_radius, L=self.robot.wheel_base,
-                                            delta=0.0, q_floor=w * w,
-                                            error_walk=self.error_walk)
+            self._predict(new, 0.0, 0.0, 0.0, w * w)
         for sensor, port in self._inputs.items():
             m = eval_optional(port, context) if self.enabled[sensor] else None
             if m is None:
@@ -261,11 +285,27 @@ class Ekf(LeafSystem):
                 continue
             if sensor != "compass" and len(m.values):
                 new.last_used_at[sensor] = new.x.copy()
-            for row, ident, t_row in zip(m.values, m.ids, times):
-                self._correct(new, sensor, np.asarray(row, float), int(ident), float(t_row))
+            stds = m.stds if m.stds is not None and len(m.stds) == len(m.values) \
+                else (None,) * len(m.values)
+            for row, ident, t_row, std in zip(m.values, m.ids, times, stds):
+                self._correct(new, sensor, np.asarray(row, float), int(ident), float(t_row),
+                              std)
         # Each update makes these anew, never changes them: frozen, Drake's copies of the
         # state share them.
-        freeze(new.x, new.P, new.odometry, new.history)
+        freeze(new.x, new.P, new.odometry, new.history, new.lag)
+
+    def _predict(self, s: EkfState, omega_R, omega_L, delta, q_floor):
+        """Eq. 5–7, and the lag terms carried on by the same step."""
+        s.x, A, Q = ekf_math.process_model(s.x, omega_R, omega_L, self.period,
+                                           R=self.robot.wheel_radius, L=self.robot.wheel_base,
+                                           delta=delta, q_floor=q_floor,
+                                           error_walk=self.error_walk)
+        P = A @ s.P @ A.T
+        P += Q
+        P += P.T
+        P *= 0.5
+        s.P = P
+        s.lag = ekf_math.lag_predict(s.lag, A, Q)
 
     def _moved_since(self, s: EkfState, sensor: str) -> bool:
         last = s.last_used_at.get(sensor)
@@ -276,28 +316,41 @@ class Ekf(LeafSystem):
                 or abs(ekf_math.wrap(s.x[2] - last[2], FLOAT))
                 >= math.radians(p.min_turn_between_corrections_deg))
 
-    def _correct(self, s: EkfState, sensor: str, z, ident: int, t_measured: float):
+    def _correct(self, s: EkfState, sensor: str, z, ident: int, t_measured: float, std=None):
         """One correction. The prediction h(x) is made from the estimate at the time the
         measurement was taken (the current one moved back by the odometry since), and
-        H = ∂h/∂x_then · ∂x_then/∂x."""
+        H = ∂h/∂x_then · ∂x_then/∂x; the process noise since then is the lag terms'
+        (:func:`~mssr_drake.systems.navigation.ekf_math.delayed_gated_update`). ``std``:
+        the reading's own standard deviations, if its sensor gave them (R is then theirs)."""
         counts = s.counts
         if not np.all(np.isfinite(z)):
             counts[sensor] = counts[sensor].added(invalid=1)
             return
         Rm, gate = self.R[sensor], self.gates[sensor]
+        if std is not None and len(std) == len(Rm) and np.all(std > 0):
+            Rm = np.diag(np.square(std))
         if math.isfinite(t_measured):
             x_then, J = s.state_at(t_measured)
+            lag = s.lag_at(t_measured)
         else:
             x_then, J = s.x, np.eye(len(s.x))
+            lag = np.zeros(s.lag.shape[1:])
+        j = -1
         if sensor == "compass":
             z_pred, H = ekf_math.heading(x_then)
             angular = [0]
         elif sensor == "laser_landmarks":
+            C, Q_then = lag
             j, z_pred, H, _ = ekf_math.associate(
-                x_then, J @ s.P @ J.T, z, self.reflectors,
+                x_then, J @ (s.P - C - C.T + Q_then) @ J.T, z, self.reflectors,
                 lambda x, m: ekf_math.range_bearing(x, m, self.laser_offset), Rm, [1], gate)
             if j < 0:
                 counts[sensor] = counts[sensor].added(rejected=1)
+                return
+            last = s.landmark_bearings.get(j)
+            if last is not None and z_pred[0] * abs(ekf_math.wrap(z_pred[1] - last, FLOAT)) \
+                    < LANDMARK_SHIFT * self.landmark_radius:
+                counts[sensor] = counts[sensor].added(skipped=1)   # the same view of it
                 return
             angular = [1]
         else:
@@ -306,11 +359,18 @@ class Ekf(LeafSystem):
                 return
             z_pred, H = ekf_math.bearing(x_then, self.camera_landmarks[ident], self.camera_offset)
             angular = [0]
-        s.x, s.P, value, ok = ekf_math.gated_update(s.x, s.P, z, z_pred, H @ J, Rm, angular,
-                                                    gate)
+            # The pinhole's bearing φ = atan(column / f): a pixel spans cos²φ / f [rad]
+            # (R's figure is the image centre's).
+            Rm = Rm * math.cos(float(z[0])) ** 4
+        s.x, s.P, value, ok, G = ekf_math.delayed_gated_update(s.x, s.P, z, z_pred, H, J, lag,
+                                                               Rm, angular, gate)
         s.last_nis[sensor] = value
         if ok:
             counts[sensor] = counts[sensor].added(accepted=1)
             s.nis_sum[sensor] += value
+            if len(s.lag):
+                s.lag = ekf_math.lag_correct(s.lag, s.history[:, 0], t_measured, lag, G)
+            if j >= 0:
+                s.landmark_bearings[j] = float(z_pred[1])
         else:
             counts[sensor] = counts[sensor].added(rejected=1)

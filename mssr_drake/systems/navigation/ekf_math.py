@@ -18,7 +18,10 @@ predict step's input (docs/paper.md: §3, and the eq. 11/12 erratum):
 The corrections — compass θ, laser landmark range and bearing (r, ψ), camera
 bearing φ — use eq. 8–10 with the Joseph form of eq. 10, a χ² gate on the
 normalised innovation squared (NIS), and angles wrapped in the state and in
-the innovations.
+the innovations. A measurement of an earlier time (a laser landmark's beams, a
+frame's transmission before the filter sees them) is predicted from the estimate
+moved back (:func:`pose_back`) and fused with the process noise since then
+(:func:`lag_predict`, :func:`delayed_gated_update`, :func:`lag_correct`).
 """
 
 import math
@@ -122,6 +125,18 @@ def predict(x, P, omega_R, omega_L, dt, *, R, L, delta, q_floor=0.0, error_walk=
     """Eq. 5–7. ``q_floor`` [(rad/s)²] keeps Q positive when the wheels stand still;
     ``error_walk`` [1/√s] (a scalar, or one per odometry error) lets an augmented state's
     odometry errors drift as a random walk."""
+    x_next, A, Q = process_model(x, omega_R, omega_L, dt, R=R, L=L, delta=delta,
+                                 q_floor=q_floor, error_walk=error_walk)
+    P_next = A @ P @ A.T
+    P_next += Q
+    P_next += P_next.T
+    P_next *= 0.5
+    return x_next, P_next
+
+
+def process_model(x, omega_R, omega_L, dt, *, R, L, delta, q_floor=0.0, error_walk=0.0):
+    """One predict step's parts (eq. 5–7, as :func:`predict`): x⁺ = f(x, u), A = ∂f/∂x and
+    the process noise W Q Wᵀ (with the errors' random walk) as an n × n array."""
     x = np.asarray(x, float)
     n = len(x)
     if n not in (3, 6, STATE_SIZE):
@@ -149,12 +164,8 @@ def predict(x, P, omega_R, omega_L, dt, *, R, L, delta, q_floor=0.0, error_walk=
             walk = np.broadcast_to(np.asarray(error_walk, float), (3,)).tolist()
         for k in range(3):
             Q[3 + k][3 + k] = walk[k] * walk[k] * dt
-    P_next = A @ P @ A.T
-    P_next += Q
     x_next = np.array([pose[0], pose[1], wrap(pose[2], FLOAT), *xs[3:]])
-    P_next += P_next.T
-    P_next *= 0.5
-    return x_next, P_next
+    return x_next, A, np.array(Q)
 
 
 def pose_back(x, odometry_now, odometry_then):
@@ -178,6 +189,52 @@ def pose_back(x, odometry_now, odometry_then):
     J[0, 2] = s * bx + c * by
     J[1, 2] = -(c * bx - s * by)
     return x_then, J
+
+
+def lag_predict(lag, A, Q):
+    """A predict step for the lag terms of the past times the filter keeps (``lag``: (k, 2,
+    n, n), per time t_j the pair C_j = cov(e, w_j) and Q_j = cov(w_j), w_j the process noise
+    from t_j to now as it moved the state, e the estimate's error): both go on as
+    A (·) Aᵀ + Q."""
+    return A @ lag @ A.T + Q
+
+
+def delayed_gated_update(x, P, z, z_pred, H, J, lag, Rm, angular, gate):
+    """One correction by a measurement of the state at an earlier time t (:func:`gated_update`
+    for a delayed one). ``z_pred`` = h(x_t) and ``H`` = ∂h/∂x_t at the estimate taken back,
+    x_t = g(x), ``J`` = ∂g/∂x; ``lag`` = (C, Q_t) of :func:`lag_predict` at t.
+
+    The state then is the state now less the process noise w since t: e_t = J (e − w). So
+    the innovation's covariance is H J (P − C − Cᵀ + Q_t) Jᵀ Hᵀ + R and its covariance with
+    the state now (P − C) Jᵀ Hᵀ: a measurement of the past informs the present less than
+    one of the present would (by the noise since, which it did not see). With C = Q_t = 0
+    (t now) this is eq. 8–10 in Joseph form. Returns (x, P, nis, accepted, G = K H J): G
+    updates the lag terms (:func:`lag_correct`)."""
+    C, Q_t = lag
+    nu = innovation(z, z_pred, angular)
+    HJ = H @ J
+    S = HJ @ (P - C - C.T + Q_t) @ HJ.T + Rm
+    value = nis(nu, S)
+    if not value <= gate:  # also refuses NaN
+        return x, P, value, False, None
+    X = (P - C) @ HJ.T                          # cov(e, ν)
+    K = np.linalg.solve(S, X.T).T               # X S⁻¹ (S symmetric)
+    x_new = x + K @ nu
+    x_new[2] = wrap(x_new[2], FLOAT)
+    # cov(e − K ν): P − K Xᵀ − X Kᵀ + K S Kᵀ (for any gain, as Joseph's form)
+    KX = K @ X.T
+    P_new = P - KX - KX.T + K @ S @ K.T
+    return x_new, 0.5 * (P_new + P_new.T), value, True, K @ HJ
+
+
+def lag_correct(lag, times, t, lag_t, G):
+    """The lag terms after a correction of gain G = K H J by a measurement of time ``t``
+    (``lag_t``: the terms at t): e becomes e − K ν with ν = H J (e − w_t) + v, so
+    C_j −= G (C_j − cov(w_t, w_j)), and cov(w_t, w_j) is the noise since the later of
+    the two times: Q_j for t_j ≥ t, Q_t before."""
+    C, Q = lag[:, 0], lag[:, 1]
+    shared = np.where((np.asarray(times) >= t)[:, None, None], Q, lag_t[1])
+    return np.stack([C - G @ (C - shared), Q], axis=1)
 
 
 def sensor_position(x, offset):

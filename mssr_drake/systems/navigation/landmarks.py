@@ -28,9 +28,11 @@ class LaserLandmarkDetector(LeafSystem):
     angles, reflector bits, pitch), so it runs on the real LMS unchanged.
     """
 
-    def __init__(self, *, params, period, geometry=None, reference=(0.0, 0.0)):
+    def __init__(self, *, params, period, geometry=None, reference=(0.0, 0.0),
+                 range_noise_std=0.0):
         LeafSystem.__init__(self)
         self.params, self.geometry, self.reference = params, geometry, tuple(reference)
+        self.range_noise_std = float(range_noise_std)   # the LMS's 1σ [m]
         self._scan = self.DeclareAbstractInputPort("scan", Value(LaserScan()))
         self._state = self.DeclareAbstractState(Value(Measurement(values=np.zeros((0, 2)))))
         self.DeclareStateOutputPort("landmarks", self._state)
@@ -41,10 +43,12 @@ class LaserLandmarkDetector(LeafSystem):
         scan = self._scan.Eval(context)
         if scan.frame < 0 or scan.frame == old.source_frame:
             return
-        values, times = cluster_reflector_returns(
+        values, times, stds = cluster_reflector_returns(
             scan.ranges, scan.angles, scan.reflector, scan.pitch, gap=self.params.cluster_gap,
             landmark_radius=self.params.landmark_radius, beam_times=scan.beam_times,
-            geometry=self.geometry, reference=self.reference)
+            geometry=self.geometry, reference=self.reference,
+            range_noise_std=self.range_noise_std)
         state.get_mutable_abstract_state(int(self._state)).set_value(
             Measurement(seq=old.seq + 1, time=float(scan.time), values=values,
-                        ids=np.full(values.shape[0], -1), source_frame=scan.frame, times=times))
+                        ids=np.full(values.shape[0], -1), source_frame=scan.frame, times=times,
+                        stds=stds))
