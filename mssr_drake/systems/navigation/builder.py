@@ -187,7 +187,8 @@ def _AddLocalization(builder: DiagramBuilder, scenario: Scenario, inputs: _Input
         variants = {"": scenario.ekf, **variants}
     detector = builder.AddNamedSystem("laser_landmarks", LaserLandmarkDetector(
         params=scenario.sensors.laser_landmarks, period=frame_period(scenario.scanner),
-        geometry=geometry, reference=geometry.laser_offset_xy()))
+        geometry=geometry, reference=geometry.laser_offset_xy(),
+        range_noise_std=scenario.scanner.range_noise_std))
     inputs.connect("scanner.scan", detector.GetInputPort("scan"))
     ekfs = {}
     x0 = np.add(scenario.initial_pose.to_vector(), scenario.ekf.initial_estimate_offset)
@@ -211,7 +212,8 @@ def _AddLocalization(builder: DiagramBuilder, scenario: Scenario, inputs: _Input
             camera_landmarks=[m["p_W"] for m in world.landmarks],
             laser_offset=geometry.laser_offset_xy(), camera_offset=geometry.camera_offset[:2],
             map_match=name == "" and loc.map is not None,
-            initial_std=initial_std if name == "" else None))
+            initial_std=initial_std if name == "" else None,
+            landmark_radius=scenario.sensors.laser_landmarks.landmark_radius))
         for port, station_port in (("wheel_speed_measured", "encoders.wheel_speed"),
                                    ("heading", "compass.heading"),
                                    ("bearings", "camera.bearings")):
