@@ -308,3 +308,20 @@ def test_a_return_on_a_walls_far_face_does_not_fit():
     far = lm.refine(field, points, rays, lower, iterations=0)
     near = lm.refine(field, points, rays, truth, iterations=0)
     assert far.inliers == 0 and near.inliers == len(points)
+
+
+def test_a_pose_elsewhere_along_the_flat_direction_is_no_second_mode():
+    # a corridor along x: the scan fits as well 0.2 m on along it, nowhere else
+    thetas = np.radians([-1.0, 0.0, 1.0])
+    scores = np.full((3, 11, 11), -50.0)
+    scores[1, 5, 5] = 0.0
+    scores[1, 5, 9] = -0.1                               # (x + 0.2 m, same y and θ)
+    surface = lm.WindowSurface(prior=np.zeros(3), thetas=thetas, step=0.05, half=(5, 5),
+                               scores=scores)
+    far = dict(exclude=0.125, exclude_angle=math.radians(2.5))
+    assert lm.second_mode(surface, 1.0, **far) > 0.4
+    flat = lm.unconstrained_directions(np.diag([lm.UNCONSTRAINED, 1e-6, 1e-6]))
+    np.testing.assert_allclose(np.abs(flat[:, 0]), [1, 0, 0])
+    assert lm.second_mode(surface, 1.0, flat=flat, **far) < 1e-6
+    scores[1, 8, 5] = -0.1                               # across it too: a second mode
+    assert lm.second_mode(surface, 1.0, flat=flat, **far) > 0.2

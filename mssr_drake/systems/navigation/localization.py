@@ -300,11 +300,18 @@ class MapLocalizer(LeafSystem):
         refined = lm.refine(self.field, points, directions, best)
         _, surface_cov = lm.surface_covariance(surface, p.scan_correlation)
         step = surface.thetas[1] - surface.thetas[0] if len(surface.thetas) > 1 else 0.0
-        multimodal = lm.second_mode(surface, p.scan_correlation, exclude=2.5 * surface.step,
-                                    exclude_angle=2.5 * step) > 0.1
+        window = (half, half, angle)
         cov = lm.match_covariance(refined, surface_cov, correlation=p.match_variance_scale,
-                                  noise_floor=self.noise_floor, multimodal=multimodal,
-                                  window=(half, half, angle))
+                                  noise_floor=self.noise_floor, window=window)
+        # A second mode of the window (the scan fits another pose too) leaves the surface's
+        # whole spread; one that lies only along the match's flat directions (a corridor's
+        # axis, its doors alike) is none: those are not measured anyway.
+        if lm.second_mode(surface, p.scan_correlation, exclude=2.5 * surface.step,
+                          exclude_angle=2.5 * step,
+                          flat=lm.unconstrained_directions(cov)) > 0.1:
+            cov = lm.match_covariance(refined, surface_cov, correlation=p.match_variance_scale,
+                                      noise_floor=self.noise_floor, multimodal=True,
+                                      window=window)
         pose = refined.pose.copy()
         return PoseMeasurement(pose=pose, covariance=cov,
                                range_bias_sensitivity=lm.measured_only(refined.bias_sensitivity,

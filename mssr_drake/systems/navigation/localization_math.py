@@ -347,14 +347,25 @@ def surface_covariance(surface: WindowSurface, temperature: float):
 
 
 def second_mode(surface: WindowSurface, temperature: float, *, exclude: float,
-                exclude_angle: float) -> float:
+                exclude_angle: float, flat=None) -> float:
     """The tempered surface's mass farther than ``exclude`` [m] or ``exclude_angle`` [rad]
-    from its best pose: how much of it says the scan fits elsewhere in the window."""
+    from its best pose: how much of it says the scan fits elsewhere in the window. ``flat``
+    (3, k): directions the match leaves unconstrained (a corridor's axis), along which a pose
+    elsewhere is no second mode — it is the match's flat direction, measured not at all."""
     offsets, p = surface.distribution(temperature)
     k = int(np.argmax(p))
-    far = ((np.hypot(offsets[:, 0] - offsets[k, 0], offsets[:, 1] - offsets[k, 1]) > exclude)
-           | (np.abs(offsets[:, 2] - offsets[k, 2]) > exclude_angle))
+    d = offsets - offsets[k]
+    if flat is not None and np.size(flat):
+        U = np.asarray(flat, float).reshape(3, -1)
+        d = d - (d @ U) @ U.T
+    far = (np.hypot(d[:, 0], d[:, 1]) > exclude) | (np.abs(d[:, 2]) > exclude_angle)
     return float(p[far].sum())
+
+
+def unconstrained_directions(covariance) -> np.ndarray:
+    """(3, k): the unit directions that ``covariance`` leaves UNCONSTRAINED."""
+    lam, V = np.linalg.eigh(0.5 * (np.asarray(covariance) + np.asarray(covariance).T))
+    return V[:, lam >= 0.1 * UNCONSTRAINED]
 
 
 # ---------------------------------------------------------------------------
