@@ -18,6 +18,12 @@ from mssr_drake.cli import INCOMPLETE, main
 from mssr_drake.experiments.studies import STUDIES
 from mssr_drake.scenario import load_scenario
 
+
+def as_from_a_terminal():
+    """In the child: Ctrl-C as a terminal delivers it (a shell's background job, as a CI runner
+    may start this suite, has SIGINT ignored, and Python then keeps it ignored)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
 SHORT = "simulation_duration: 8.0"          # (a shorter run per sample: the test's time)
 STUDY = ["montecarlo", "noise", "--runs", "4", "--seed", "3", "--quiet", "--set", SHORT]
 TIMING = {"wall_time_s", "samples_per_second", "workers", "backend"}
@@ -55,7 +61,8 @@ def test_a_stopped_study_keeps_its_samples_and_resumes(tmp_path, uninterrupted, 
     out = tmp_path / "study"
     child = subprocess.Popen([sys.executable, "-m", "mssr_drake.cli", *STUDY, "--workers", "2",
                               "--out", str(out)], stdout=subprocess.DEVNULL,
-                             stderr=subprocess.PIPE, text=True, start_new_session=True)
+                             stderr=subprocess.PIPE, text=True, start_new_session=True,
+                             preexec_fn=as_from_a_terminal)
     log = out / RecordLog.NAME
     deadline = time.monotonic() + 120
     while not (log.exists() and len(log.read_text().splitlines()) >= 2):   # one sample done

@@ -12,6 +12,12 @@ import pytest
 from mssr_drake.cli import INCOMPLETE, main
 
 
+def as_from_a_terminal():
+    """In the child: Ctrl-C as a terminal delivers it (a shell's background job, as a CI runner
+    may start this suite, has SIGINT ignored, and Python then keeps it ignored)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_a_folder_with_another_run_is_refused_unless_overwrite(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["simulate", "--out", str(out), "--quiet"]) == 0
@@ -37,7 +43,8 @@ def test_a_stopped_run_leaves_its_folder_marked_unfinished(tmp_path, signum, cod
     out = tmp_path / "fig13"
     child = subprocess.Popen([sys.executable, "-m", "mssr_drake.cli", "experiment", "fig13",
                               "--out", str(out), "--quiet"],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                             preexec_fn=as_from_a_terminal)
     deadline = time.monotonic() + 120
     while not (out / "arch" / "trajectory.png").exists():     # the first run is written
         assert child.poll() is None and time.monotonic() < deadline
