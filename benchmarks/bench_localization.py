@@ -108,7 +108,7 @@ def time_global(localizer, frames):
     p, field = localizer.params, localizer.field
     rng = np.random.default_rng(0)
     scan, ekf = frames[len(frames) // 2]
-    points, _, _, _ = localizer._frame(scan, ekf)
+    points, directions, _, _ = localizer._frame(scan, ekf)
     keep = lm.thin_points(len(points), p.particle_points)
     out = {}
     for n in (10_000, 100_000):
@@ -119,19 +119,31 @@ def time_global(localizer, frames):
             start = time.perf_counter()
             moved = pf.motion_update(particles, (0.05, 0.0, 0.01), p.odometry_alphas, rng)
             log_l = pf.log_weights(moved, points[keep], localizer.pf_table, field.origin,
-                                   field.resolution, localizer.pf_low)
+                                   field.resolution, localizer.pf_low,
+                                   rays=lm.unit_rays(directions[keep]),
+                                   back_face=lm.BACK_FACE, packed=localizer.pf_packed)
             w = pf.normalized(np.log(weights) + log_l / p.scan_correlation)
             pf.kld_resample(moved, w, rng, min_particles=p.min_particles, max_particles=n,
                             epsilon=p.kld_epsilon, z=p.kld_z)
             best = min(best, time.perf_counter() - start)
         out[n] = best
-    # a turn's worth of frames: a dozen of them, their points together
-    turn = np.vstack([localizer._frame(s_, e_)[0] for s_, e_ in frames[::4][:12]])
+    # The search's memory, as the localizer keeps it: a dozen frames' points and beams placed
+    # by the estimate at each frame's time, seen from the last one's pose (and thinned alike).
+    from mssr_drake.systems.navigation.localization import _memory_rows
+    rows = []
+    for scan_, ekf_ in frames[::4][:12]:
+        pts, dirs, x_then, _ = localizer._frame(scan_, ekf_)
+        rows.append(_memory_rows(x_then[:3], pts, dirs, float(scan_.time)))
+    localizer_state = type("Memory", (), {"memory": np.vstack(rows)})()
+    pose = localizer._frame(*frames[::4][:12][-1])[2][:3]
+    turn, rays = localizer._memory_in_robot_frame(localizer_state, pose)
     search = lm.GlobalSearch(field).prepared()
-    lm.match_global(search, turn[:40])          # (compiled once)
+    lm.match_global(search, turn[:40], rays=rays[:40])          # (compiled once)
     start = time.perf_counter()
-    lm.match_global(search, turn[lm.thin_points(len(turn), 720)])
+    found = lm.match_global(search, turn, rays=rays)
     out["branch_and_bound"] = time.perf_counter() - start
+    out["branch_and_bound_points"] = len(turn)
+    out["branch_and_bound_error_m"] = float(np.hypot(*(found.pose[:2] - pose[:2])))
     return out
 
 

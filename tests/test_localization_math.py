@@ -216,6 +216,27 @@ def test_kld_sample_count_is_foxs_bound():
         expected = math.ceil((k - 1) / (2 * eps) * (1 - b + math.sqrt(b) * z) ** 3)
         assert pf.kld_sample_count(k, eps, z) == expected
     assert pf.kld_sample_count(1, 0.05, 3.0) == 1
+    ks = np.arange(0, 3000)
+    np.testing.assert_array_equal(pf.kld_sample_counts(ks, 0.05, 3.0),
+                                  [pf.kld_sample_count(int(k), 0.05, 3.0) for k in ks])
+
+
+def test_the_weights_are_the_same_in_the_tiles_order_and_packed():
+    rng = np.random.default_rng(3)
+    table = rng.uniform(-8, 0, (60, 80))
+    normals = rng.normal(size=(60, 80, 2))
+    particles = np.column_stack([rng.uniform(-1, 5, 500), rng.uniform(-1, 4, 500),
+                                 rng.uniform(-math.pi, math.pi, 500)])
+    points, rays = rng.uniform(-1, 1, (30, 2)), lm.unit_rays(rng.normal(size=(30, 2)))
+    args = (particles, points, table, (0.0, 0.0), 0.05, -9.0)
+    got = pf.log_weights(*args, rays=rays, normals=normals)
+    packed = pf.log_weights(*args, rays=rays, packed=pf.pack_field(table, normals))
+    # one at a time (no reordering), against the float32 table the packing holds
+    one = np.array([pf.log_weights(particles[k:k + 1], points, table, (0.0, 0.0), 0.05, -9.0,
+                                   rays=rays, normals=normals)[0] for k in range(500)])
+    np.testing.assert_allclose(got, one, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(packed, got, rtol=0, atol=1e-12)
+    assert np.ptp(got) > 1.0
 
 
 def test_low_variance_resampling_keeps_each_particle_in_proportion_to_its_weight():

@@ -131,6 +131,7 @@ class MapLocalizer(LeafSystem):
         self.band = (params.height_band_min, params.height_band_max)
         self.search = lm.GlobalSearch(field)
         self.pf_table = field.scores_for(params.particle_sigma_hit)
+        self.pf_packed = pf.pack_field(self.pf_table, field.normals)
         self.pf_low = float(lm.beam_log_likelihood(lm.MAX_FIELD_DISTANCE,
                                                    params.particle_sigma_hit, field.z_hit,
                                                    field.z_rand, field.max_range))
@@ -361,7 +362,7 @@ class MapLocalizer(LeafSystem):
             log_l = pf.log_weights(particles, points[keep], self.pf_table, self.field.origin,
                                    self.field.resolution, self.pf_low,
                                    rays=lm.unit_rays(directions[keep]),
-                                   normals=self.field.normals, back_face=lm.BACK_FACE)
+                                   back_face=lm.BACK_FACE, packed=self.pf_packed)
             # augmented MCL: the mean likelihood per point, its slow and fast averages
             w_avg = math.exp(pf.mean_log_likelihood(log_l) / len(keep))
             s.w_slow = w_avg if s.w_slow == 0 else s.w_slow + p.alpha_slow * (w_avg - s.w_slow)

@@ -82,9 +82,9 @@ def motion_update(particles: np.ndarray, delta, alphas, rng: np.random.Generator
 
 
 @njit(cache=True)
-def _log_weights(particles, points, rays, table, normals, ox, oy, res, low, back_face):
+def _log_weights(particles, points, rays, packed, ox, oy, res, low, back_face):
     n = particles.shape[0]
-    ny, nx = table.shape
+    ny, nx = packed.shape[0], packed.shape[1]
     out = np.empty(n)
     for k in range(n):
         c, s = math.cos(particles[k, 2]), math.sin(particles[k, 2])
@@ -98,28 +98,55 @@ def _log_weights(particles, points, rays, table, normals, ox, oy, res, low, back
             j = int(math.floor((qx - ox) / res))
             i = int(math.floor((qy - oy) / res))
             if 0 <= i < ny and 0 <= j < nx and \
-                    normals[i, j, 0] * ux + normals[i, j, 1] * uy <= back_face:
-                total += table[i, j]
+                    packed[i, j, 1] * ux + packed[i, j, 2] * uy <= back_face:
+                total += packed[i, j, 0]
             else:
                 total += low
         out[k] = total
     return out
 
 
+#: The side of the tiles :func:`log_weights` orders the particles by [cells] (16 cells of 16
+#: bytes a row: a tile's rows are a few cache lines each).
+TILE_CELLS = 16
+
+
+def pack_field(table, normals=None) -> np.ndarray:
+    """(ny, nx, 4) float32: each cell's score and outward normal (x, y) side by side (and a
+    pad), so that a point's lookup reads one 16-byte run of memory, not two arrays far apart
+    (at 10⁵ particles the lookups are cache misses, and half of them went)."""
+    table = np.asarray(table)
+    out = np.zeros(table.shape + (4,), np.float32)
+    out[..., 0] = table
+    if normals is not None:
+        out[..., 1:3] = normals
+    return out
+
+
 def log_weights(particles, points, table, origin, resolution: float, low: float, *,
-                rays=None, normals=None, back_face: float = 0.3) -> np.ndarray:
+                rays=None, normals=None, back_face: float = 0.3, packed=None) -> np.ndarray:
     """Each particle's log-likelihood of the scan ``points`` (k, 2, in the robot's frame): the
     sum of the cell scores ``table`` where its points fall (``low`` off the map, and — given
     the beams' unit directions ``rays`` and the field's outward ``normals`` — on a face turned
-    away from the beam, which it would have had to pass through)."""
+    away from the beam, which it would have had to pass through). ``packed``: the table and
+    normals as :func:`pack_field` makes them, once per map (``table`` and ``normals`` are then
+    not read)."""
     points = np.ascontiguousarray(points, float).reshape(-1, 2)
-    table = np.ascontiguousarray(table, float)
     rays = np.zeros_like(points) if rays is None else np.ascontiguousarray(rays, float)
-    normals = (np.zeros(table.shape + (2,)) if normals is None
-               else np.ascontiguousarray(normals, float))
-    return _log_weights(np.ascontiguousarray(particles, float), points, rays, table, normals,
-                        float(origin[0]), float(origin[1]), float(resolution), float(low),
-                        float(back_face))
+    if packed is None:
+        packed = pack_field(table, normals)
+    particles = np.asarray(particles, float)
+    # In the order of the map's tiles the particles stand on: neighbours read the same part
+    # of the table, still in the cache (spread over a building, each lookup missed it).
+    tile = TILE_CELLS * float(resolution)
+    tiles = (np.floor((particles[:, 1] - origin[1]) / tile) * (packed.shape[1] // TILE_CELLS + 1)
+             + np.floor((particles[:, 0] - origin[0]) / tile))
+    order = np.argsort(tiles, kind="stable")
+    out = np.empty(len(particles))
+    out[order] = _log_weights(np.ascontiguousarray(particles[order]), points, rays, packed,
+                              float(origin[0]), float(origin[1]), float(resolution), float(low),
+                              float(back_face))
+    return out
 
 
 def normalized(log_w: np.ndarray) -> np.ndarray:
@@ -157,6 +184,15 @@ def kld_sample_count(bins: int, epsilon: float, z: float) -> int:
     return int(math.ceil(k / (2.0 * epsilon) * (1.0 - b + math.sqrt(b) * z) ** 3))
 
 
+def kld_sample_counts(bins, epsilon: float, z: float) -> np.ndarray:
+    """:func:`kld_sample_count` of each of an array of ``bins`` counts (vectorised)."""
+    bins = np.asarray(bins, np.int64)
+    k = np.maximum(bins - 1, 1).astype(float)
+    b = 2.0 / (9.0 * k)
+    n = np.ceil(k / (2.0 * epsilon) * (1.0 - b + np.sqrt(b) * z) ** 3).astype(np.int64)
+    return np.where(bins <= 1, 1, n)
+
+
 def kld_bins(particles: np.ndarray) -> np.ndarray:
     """Each particle's KLD histogram bin as one integer."""
     bx = np.floor(particles[:, 0] / KLD_BIN_XY).astype(np.int64)
@@ -177,8 +213,8 @@ def kld_resample(particles, weights, rng, *, min_particles: int, max_particles: 
     first.sort()
     counts = np.arange(1, max_particles + 1)
     bins = np.searchsorted(first, counts, side="left")      # distinct bins among the first n
-    needed = np.array([kld_sample_count(int(k), epsilon, z) for k in range(max_particles + 1)])
-    ok = np.flatnonzero(counts >= np.maximum(needed[bins], min_particles))
+    ok = np.flatnonzero(counts >= np.maximum(kld_sample_counts(bins, epsilon, z),
+                                             min_particles))
     n = int(ok[0]) + 1 if len(ok) else max_particles
     return draws[:n].copy()
 
