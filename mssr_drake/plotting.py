@@ -1,6 +1,7 @@
 """Matplotlib for headless PNG output, and the drawings the experiments share: a pose, the
 navigation map."""
 
+import math
 from pathlib import Path
 
 import matplotlib
@@ -29,16 +30,45 @@ def draw_pose(ax, x, y, theta, *, length=0.25, color="k", label=None):
 MAP_STATES = (("occupied", 0.0), ("free", 1.0), ("unknown", 0.8))
 
 
+#: The resolution figures are saved at (results.save_figure's default) [dpi].
+FIGURE_DPI = 130
+
+
+def map_image(tri: np.ndarray, block: int = 1) -> np.ndarray:
+    """The grey levels of a trinary map (1 occupied, 0 free, −1 unknown), ``block`` × ``block``
+    cells to a pixel: occupied where any cell of the block is, else free where any is, else
+    unknown — so that a wall one cell thick still shows on a map of more cells than pixels
+    (sampled, it fell between them)."""
+    tri = np.asarray(tri)
+    if block > 1:
+        ny, nx = tri.shape
+        padded = np.full((-(-ny // block) * block, -(-nx // block) * block), -1, tri.dtype)
+        padded[:ny, :nx] = tri
+        tiles = padded.reshape(padded.shape[0] // block, block, padded.shape[1] // block, block)
+        occupied, free = (tiles == 1).any(axis=(1, 3)), (tiles == 0).any(axis=(1, 3))
+        tri = np.where(occupied, 1, np.where(free, 0, -1))
+    image = np.full(tri.shape, dict(MAP_STATES)["unknown"])
+    image[tri == 0] = dict(MAP_STATES)["free"]
+    image[tri == 1] = dict(MAP_STATES)["occupied"]
+    return image
+
+
 def draw_map(ax, grid: OccupancyGrid, *, legend_entries: bool = True) -> None:
     """The map on ``ax``: occupied black, free white, unknown grey, in world metres; with
-    ``legend_entries``, one entry per state for the axes' legend."""
+    ``legend_entries``, one entry per state for the axes' legend. A map of more cells than the
+    axes have pixels is drawn a block of cells to a pixel (:func:`map_image`)."""
     tri = grid.trinary()
-    image = np.full(tri.shape, 0.8)
-    image[tri == 0] = 1.0
-    image[tri == 1] = 0.0
     ny, nx = tri.shape
-    extent = [grid.origin[0], grid.origin[0] + nx * grid.resolution,
-              grid.origin[1], grid.origin[1] + ny * grid.resolution]
+    width, height = ax.figure.get_size_inches()
+    box = ax.get_position()
+    # pixels per cell with the map fitted to the axes at equal aspect: fewer than one, and
+    # every pixel stands for a block of cells (rounded up, so that no block is dropped)
+    scale = min(width * box.width / nx, height * box.height / ny) * FIGURE_DPI
+    block = max(1, math.ceil(1.0 / scale - 1e-9)) if scale > 0 else 1
+    image = map_image(tri, block)
+    # (the padded blocks may reach past the map's last cell)
+    extent = [grid.origin[0], grid.origin[0] + image.shape[1] * block * grid.resolution,
+              grid.origin[1], grid.origin[1] + image.shape[0] * block * grid.resolution]
     ax.imshow(image, origin="lower", extent=extent, cmap="gray", vmin=0, vmax=1,
               interpolation="nearest")
     if legend_entries:

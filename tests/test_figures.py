@@ -71,3 +71,25 @@ def test_a_primitive_s_height_takes_in_its_rotation():
                        p_WG=[[0, 0, 1.0], [0, 0, 0.5]], half=[[0.1, 0.6, 0.1], [0.2, 0.2, 1.0]])
     np.testing.assert_allclose(primitive_z_range(prims, 0), (0.4, 1.6))   # its y now up
     np.testing.assert_allclose(primitive_z_range(prims, 1), (0.3, 0.7), atol=1e-9)   # lying
+
+
+def test_a_wall_one_cell_thick_shows_on_a_map_of_more_cells_than_pixels():
+    from mssr_drake.messages import OccupancyGrid
+    from mssr_drake.plotting import draw_map, map_image
+
+    tri = np.zeros((1200, 1000), np.int8)          # free, a wall one cell thick across it
+    tri[601, :] = 1
+    tri[:, :10] = -1                                # and an unknown strip
+    image = map_image(tri, 4)
+    assert image.shape == (300, 250)
+    assert np.all(image[150, 3:] == 0.0)           # the wall, in every column it crosses
+    assert np.all(image[:, :2] == 0.8) and np.all(image[:, 3:][image[:, 3:] != 0.0] == 1.0)
+    np.testing.assert_array_equal(map_image(tri[:8, 10:18]), np.ones((8, 8)))
+    # drawn: a block of cells to a pixel, the wall still black
+    grid = OccupancyGrid.empty((0.0, 0.0), 0.05, 50.0, 60.0)      # 1000 × 1200 cells
+    fig, ax = plt.subplots(figsize=(5, 5))
+    try:
+        draw_map(ax, grid, legend_entries=False)
+        assert ax.images[0].get_array().shape[0] <= 600     # 2 × 2 cells a pixel, or more
+    finally:
+        plt.close(fig)
