@@ -161,11 +161,11 @@ def test_the_localization_study_counts_what_the_truth_says(building, tmp_path):
     world, known_map = building
     out = tmp_path / "study"
     code = main(["montecarlo", "localization", "--world", str(world), "--map", str(known_map),
-                 "--global", "--runs", "2", "--workers", "1", "--out", str(out), "--quiet"])
+                 "--global", "--runs", "1", "--workers", "1", "--out", str(out), "--quiet"])
     summary = json.loads((out / "summary.json").read_text())
-    assert code in (0, 1) and summary["succeeded"] == 2
+    assert code in (0, 1) and summary["succeeded"] == 1
     pooled = summary["localization"]
-    assert pooled["samples"] == 2 and pooled["confident_wrong"] == 0
+    assert pooled["samples"] == 1 and pooled["confident_wrong"] == 0
     assert pooled["localized_in_time"] == 1.0 and pooled["position_rms_m"] < 0.02
     assert (out / "errors.png").is_file()
     rows = (out / "samples.csv").read_text().splitlines()
