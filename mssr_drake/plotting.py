@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from mssr_drake.messages import OccupancyGrid  # noqa: E402
-from mssr_drake.results import save_figure  # noqa: E402
+from mssr_drake.results import FIGURE_DPI, save_figure  # noqa: E402
 
 __all__ = ["plt", "draw_pose", "draw_map", "draw_unmapped_obstacles", "save_map_png", "MAP_STATES",
            "LegendOnce", "primitive_footprint", "primitive_z_range"]
@@ -28,10 +28,6 @@ def draw_pose(ax, x, y, theta, *, length=0.25, color="k", label=None):
 
 #: The map's three cell states as figures draw them (the grey scale of map_server's PGM).
 MAP_STATES = (("occupied", 0.0), ("free", 1.0), ("unknown", 0.8))
-
-
-#: The resolution figures are saved at (results.save_figure's default) [dpi].
-FIGURE_DPI = 130
 
 
 def map_image(tri: np.ndarray, block: int = 1) -> np.ndarray:

@@ -76,7 +76,11 @@ def write_csv(path: str | Path, columns: dict) -> Path:
     return write_bytes_atomic(path, buffer.getvalue().encode())
 
 
-def save_figure(fig, path: str | Path, *, dpi: int = 130) -> Path:
+#: The resolution figures are saved at [dpi].
+FIGURE_DPI = 130
+
+
+def save_figure(fig, path: str | Path, *, dpi: int = FIGURE_DPI) -> Path:
     """Saves a matplotlib figure as PNG atomically and closes it."""
     import matplotlib.pyplot as plt
 

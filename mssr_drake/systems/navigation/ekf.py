@@ -112,6 +112,14 @@ class EkfState:
         """The estimate of the state at time ``t``, and its Jacobian ∂x_t/∂x."""
         return ekf_math.pose_back(self.x, self.odometry, self.odometry_at(t))
 
+    def prior_at(self, t: float):
+        """What a measurement of time ``t`` is fused against: (x_t, ∂x_t/∂x, the lag terms at
+        t); the estimate itself where ``t`` is not finite (a reading of no known time)."""
+        if not math.isfinite(t):
+            return self.x, np.eye(len(self.x)), np.zeros(self.lag.shape[1:])
+        x_then, J = self.state_at(t)
+        return x_then, J, self.lag_at(t)
+
     def lag_at(self, t: float) -> np.ndarray:
         """The lag terms (C, cov(w)) at time ``t`` (interpolated between the history's
         rows; zero now and after, and before the first row those of the first)."""
@@ -331,11 +339,7 @@ class Ekf(LeafSystem):
                                            R=self.robot.wheel_radius, L=self.robot.wheel_base,
                                            delta=delta, q_floor=q_floor,
                                            error_walk=self.error_walk)
-        P = A @ s.P @ A.T
-        P += Q
-        P += P.T
-        P *= 0.5
-        s.P = P
+        s.P = ekf_math.propagate(s.P, A, Q)
         s.lag = ekf_math.lag_predict(s.lag, A, Q)
 
     def _relocalize(self, s: EkfState, m: PoseMeasurement) -> None:
@@ -360,7 +364,7 @@ class Ekf(LeafSystem):
             cov = cov + Pbb * np.outer(S, S)
             P[:3, ekf_math.RANGE_BIAS] = P[ekf_math.RANGE_BIAS, :3] = -S * Pbb
         # carried on to now by the odometry, with the process noise since the pose's time
-        lag = s.lag_at(m.time) if math.isfinite(m.time) else np.zeros(s.lag.shape[1:])
+        lag = s.lag_at(m.time)                 # (zero for a pose of no known time)
         x[:3] = ekf_math.pose_forward(pose, then, s.odometry)
         P[:3, :3] = cov + lag[1][:3, :3]
         s.x, s.P = x, P
@@ -400,12 +404,7 @@ class Ekf(LeafSystem):
         if not informative and not self._moved_since(s, sensor):
             s.counts[sensor] = s.counts[sensor].added(skipped=1)
             return
-        if math.isfinite(m.time):
-            x_then, J = s.state_at(m.time)
-            lag = s.lag_at(m.time)
-        else:
-            x_then, J = s.x, np.eye(len(s.x))
-            lag = np.zeros(s.lag.shape[1:])
+        x_then, J, lag = s.prior_at(m.time)
         z_pred, H = ekf_math.pose_measurement(x_then, m.range_bias_sensitivity)
         s.x, s.P, value, ok, G = ekf_math.delayed_gated_update(
             s.x, s.P, np.asarray(m.pose, float), z_pred, H, J, lag,
@@ -445,12 +444,7 @@ class Ekf(LeafSystem):
         Rm, gate = self.R[sensor], self.gates[sensor]
         if std is not None and len(std) == len(Rm) and np.all(std > 0):
             Rm = np.diag(np.square(std))
-        if math.isfinite(t_measured):
-            x_then, J = s.state_at(t_measured)
-            lag = s.lag_at(t_measured)
-        else:
-            x_then, J = s.x, np.eye(len(s.x))
-            lag = np.zeros(s.lag.shape[1:])
+        x_then, J, lag = s.prior_at(t_measured)
         j = -1
         if sensor == "compass":
             z_pred, H = ekf_math.heading(x_then)

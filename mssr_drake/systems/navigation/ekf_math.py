@@ -135,11 +135,16 @@ def predict(x, P, omega_R, omega_L, dt, *, R, L, delta, q_floor=0.0, error_walk=
     odometry errors drift as a random walk."""
     x_next, A, Q = process_model(x, omega_R, omega_L, dt, R=R, L=L, delta=delta,
                                  q_floor=q_floor, error_walk=error_walk)
+    return x_next, propagate(P, A, Q)
+
+
+def propagate(P, A, Q):
+    """Eq. 6: A P Aᵀ + Q, kept symmetric."""
     P_next = A @ P @ A.T
     P_next += Q
     P_next += P_next.T
     P_next *= 0.5
-    return x_next, P_next
+    return P_next
 
 
 def process_model(x, omega_R, omega_L, dt, *, R, L, delta, q_floor=0.0, error_walk=0.0):

@@ -364,8 +364,15 @@ def second_mode(surface: WindowSurface, temperature: float, *, exclude: float,
 
 def unconstrained_directions(covariance) -> np.ndarray:
     """(3, k): the unit directions that ``covariance`` leaves UNCONSTRAINED."""
+    return _directions(covariance)[1]
+
+
+def _directions(covariance):
+    """The unit directions (3, k) that ``covariance`` measures, and those it leaves
+    UNCONSTRAINED."""
     lam, V = np.linalg.eigh(0.5 * (np.asarray(covariance) + np.asarray(covariance).T))
-    return V[:, lam >= 0.1 * UNCONSTRAINED]
+    flat = lam >= 0.1 * UNCONSTRAINED
+    return V[:, ~flat], V[:, flat]
 
 
 # ---------------------------------------------------------------------------
@@ -551,8 +558,7 @@ def measured_only(vector, covariance) -> np.ndarray:
     """``vector`` (3,) without its components along the directions ``covariance`` leaves
     unconstrained: the fit's sensitivity to a range bias is ill-determined where the fit's
     curvature is nearly zero (a corridor's axis), and would move a pose along it by metres."""
-    lam, V = np.linalg.eigh(0.5 * (np.asarray(covariance) + np.asarray(covariance).T))
-    keep = V[:, lam < 0.1 * UNCONSTRAINED]
+    keep = _directions(covariance)[0]
     return keep @ (keep.T @ np.asarray(vector, float))
 
 
