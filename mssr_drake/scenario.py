@@ -411,9 +411,14 @@ class LocalizationParams:
     scan_correlation: float = dc.field(default=4.0, metadata=_positive())
     # The matched pose's covariance along the directions the fit constrains: the residuals'
     # variance times the inverse of the fit's normal matrix, times this (1: the frame's points
-    # independent); set so that the matches' NEES against the truth is χ²(3)'s over
-    # `mssr montecarlo localization` (docs/localization.md).
-    match_variance_scale: float = dc.field(default=1.0, metadata=_positive())
+    # independent), plus the floor below (the errors the fit's curvature does not hold: the
+    # beams each placed by the odometry from the frame's time, the map's raster) [m, deg];
+    # both set so that the matches' NEES against the truth is χ²'s over `mssr montecarlo
+    # localization` (measured on one sample's 383 matches, checked on the study's 20:
+    # docs/localization.md).
+    match_variance_scale: float = dc.field(default=1.5, metadata=_positive())
+    match_floor_position: float = dc.field(default=1e-4, metadata=_nonnegative("m"))
+    match_floor_heading_deg: float = dc.field(default=0.006, metadata=_nonnegative("deg"))
     # A match is used when at least this fraction of its points lie within 2σ of the map's
     # obstacles; lost_frames frames in a row below it (or as many of the EKF's χ² gate
     # refusing the matches) and the localizer says it is lost and searches the map again.

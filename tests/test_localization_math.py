@@ -346,3 +346,32 @@ def test_a_pose_elsewhere_along_the_flat_direction_is_no_second_mode():
     assert lm.second_mode(surface, 1.0, flat=flat, **far) < 1e-6
     scores[1, 8, 5] = -0.1                               # across it too: a second mode
     assert lm.second_mode(surface, 1.0, flat=flat, **far) > 0.2
+
+
+def test_a_second_mode_leaves_only_its_own_direction_unmeasured():
+    # the scan fits as well 0.15 m across (y) as at the best pose: the match cannot tell the
+    # two apart along y, and still measures x and θ, where they agree
+    thetas = np.radians([-1.0, 0.0, 1.0])
+    scores = np.full((3, 11, 11), -50.0)
+    scores[1, 5, 5] = 0.0
+    scores[1, 8, 5] = -0.1                               # (y + 0.15 m)
+    surface = lm.WindowSurface(prior=np.zeros(3), thetas=thetas, step=0.05, half=(5, 5),
+                               scores=scores)
+    far = dict(exclude=0.125, exclude_angle=math.radians(2.5))
+    found = lm.ambiguous_directions(surface, 1.0, **far)
+    assert found.shape == (3, 1)
+    np.testing.assert_allclose(np.abs(found[:, 0]), [0, 1, 0], atol=1e-9)
+    # one that lies along a corridor's axis (flat already) is none
+    scores[1, 8, 5] = -50.0
+    scores[1, 5, 9] = -0.1
+    flat = lm.unconstrained_directions(np.diag([lm.UNCONSTRAINED, 1e-6, 1e-6]))
+    assert lm.ambiguous_directions(surface, 1.0, flat=flat, **far).shape == (3, 0)
+    # two modes in different directions: both are left unmeasured, θ still measured
+    scores[1, 8, 5] = -0.1
+    found = lm.ambiguous_directions(surface, 1.0, **far)
+    assert found.shape == (3, 2)
+    np.testing.assert_allclose(found.T @ found, np.eye(2), atol=1e-9)
+    np.testing.assert_allclose(found[2], 0.0, atol=1e-9)
+    # a clear single peak: nothing ambiguous
+    scores[1, 8, 5] = scores[1, 5, 9] = -50.0
+    assert lm.ambiguous_directions(surface, 1.0, **far).shape == (3, 0)

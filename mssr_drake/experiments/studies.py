@@ -479,6 +479,10 @@ def localization_report(out, records: list[dict], summary: dict) -> list:
         "final_states": {name: sum(r["final_state"] == name for r in ok)
                          for name in LOCALIZATION_NAMES.values()},
     }
+    # the matches' covariance right (the EKF study's rule: 90% of the NEES in their two-sided
+    # 95% band, the matches of a run being correlated)
+    inside = pooled["match_nees_inside95"]
+    pooled["match_consistent"] = bool(np.isfinite(inside) and inside >= 0.9)
     summary["localization"] = pooled
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     axes[0].hist(100 * p, bins=50, color="tab:blue")

@@ -303,16 +303,17 @@ class MapLocalizer(LeafSystem):
         step = surface.thetas[1] - surface.thetas[0] if len(surface.thetas) > 1 else 0.0
         window = (half, half, angle)
         cov = lm.match_covariance(refined, surface_cov, correlation=p.match_variance_scale,
-                                  noise_floor=self.noise_floor, window=window)
-        # A second mode of the window (the scan fits another pose too) leaves the surface's
-        # whole spread; one that lies only along the match's flat directions (a corridor's
-        # axis, its doors alike) is none: those are not measured anyway.
-        if lm.second_mode(surface, p.scan_correlation, exclude=2.5 * surface.step,
-                          exclude_angle=2.5 * step,
-                          flat=lm.unconstrained_directions(cov)) > 0.1:
-            cov = lm.match_covariance(refined, surface_cov, correlation=p.match_variance_scale,
-                                      noise_floor=self.noise_floor, multimodal=True,
-                                      window=window)
+                                  noise_floor=self.noise_floor, window=window,
+                                  floor=(p.match_floor_position, p.match_floor_position,
+                                         math.radians(p.match_floor_heading_deg)))
+        # A second mode of the window (the scan fits another pose too) leaves the directions
+        # to it unmeasured; one that lies only along the match's flat directions (a
+        # corridor's axis, its doors alike) is none: those are not measured anyway.
+        ambiguous = lm.ambiguous_directions(surface, p.scan_correlation,
+                                            exclude=2.5 * surface.step, exclude_angle=2.5 * step,
+                                            flat=lm.unconstrained_directions(cov))
+        if ambiguous.size:
+            cov = cov + lm.UNCONSTRAINED * (ambiguous @ ambiguous.T)
         pose = refined.pose.copy()
         return PoseMeasurement(pose=pose, covariance=cov,
                                range_bias_sensitivity=lm.measured_only(refined.bias_sensitivity,

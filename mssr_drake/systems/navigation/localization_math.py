@@ -346,6 +346,20 @@ def surface_covariance(surface: WindowSurface, temperature: float):
     return mean, cov
 
 
+def _far_mass(offsets, p, directions, exclude, exclude_angle):
+    """The offsets from the surface's best pose off ``directions`` (3, k orthonormal), and
+    which lie farther than ``exclude`` [m] or ``exclude_angle`` [rad] from it."""
+    d = offsets - offsets[int(np.argmax(p))]
+    if directions.size:
+        d = d - (d @ directions) @ directions.T
+    return d, (np.hypot(d[:, 0], d[:, 1]) > exclude) | (np.abs(d[:, 2]) > exclude_angle)
+
+
+def _as_directions(flat) -> np.ndarray:
+    return (np.zeros((3, 0)) if flat is None or not np.size(flat)
+            else np.asarray(flat, float).reshape(3, -1))
+
+
 def second_mode(surface: WindowSurface, temperature: float, *, exclude: float,
                 exclude_angle: float, flat=None) -> float:
     """The tempered surface's mass farther than ``exclude`` [m] or ``exclude_angle`` [rad]
@@ -353,13 +367,34 @@ def second_mode(surface: WindowSurface, temperature: float, *, exclude: float,
     (3, k): directions the match leaves unconstrained (a corridor's axis), along which a pose
     elsewhere is no second mode — it is the match's flat direction, measured not at all."""
     offsets, p = surface.distribution(temperature)
-    k = int(np.argmax(p))
-    d = offsets - offsets[k]
-    if flat is not None and np.size(flat):
-        U = np.asarray(flat, float).reshape(3, -1)
-        d = d - (d @ U) @ U.T
-    far = (np.hypot(d[:, 0], d[:, 1]) > exclude) | (np.abs(d[:, 2]) > exclude_angle)
+    _, far = _far_mass(offsets, p, _as_directions(flat), exclude, exclude_angle)
     return float(p[far].sum())
+
+
+def ambiguous_directions(surface: WindowSurface, temperature: float, *, exclude: float,
+                         exclude_angle: float, flat=None, share: float = 0.1) -> np.ndarray:
+    """(3, k) unit directions along which the window holds a second mode: while more than
+    ``share`` of the tempered surface's mass lies farther than ``exclude`` [m] or
+    ``exclude_angle`` [rad] from its best pose (:func:`second_mode`, off the ``flat``
+    directions and those found so far), the principal direction of that far mass (its second
+    moment about the best pose, so a pair of modes either side counts as one direction).
+
+    The scan fits as well at a pose displaced along these: the match cannot tell the modes
+    apart there, and measures only where they agree — the directions are left
+    UNCONSTRAINED, as a corridor's axis is (the surface's whole spread instead would claim
+    centimetres where the fit knows a millimetre, and still not cover the wrong mode)."""
+    offsets, p = surface.distribution(temperature)
+    U = _as_directions(flat)
+    found = np.zeros((3, 0))
+    while U.shape[1] + found.shape[1] < 3:
+        W = np.column_stack([U, found])
+        d, far = _far_mass(offsets, p, W, exclude, exclude_angle)
+        if p[far].sum() <= share:
+            break
+        u = np.linalg.eigh((d[far] * p[far, None]).T @ d[far])[1][:, -1]
+        u = u - W @ (W.T @ u)                   # (⊥ the span so far, to rounding)
+        found = np.column_stack([found, u / np.linalg.norm(u)])
+    return found
 
 
 def unconstrained_directions(covariance) -> np.ndarray:
@@ -522,8 +557,7 @@ FLAT_SHARE = 0.5
 
 
 def match_covariance(refined: Refined, surface_cov, *, correlation: float,
-                     noise_floor: float, multimodal: bool = False,
-                     window=None) -> np.ndarray:
+                     noise_floor: float, window=None, floor=None) -> np.ndarray:
     """The matched pose's covariance from the cost surface: along the directions the fit's
     curvature constrains, its inverse (σ_r² (Σ w JᵀJ)⁻¹, σ_r² the residuals' variance, at
     least ``noise_floor``², times ``correlation``), and where the window surface
@@ -532,25 +566,28 @@ def match_covariance(refined: Refined, surface_cov, *, correlation: float,
     axis) is not measured at all: its variance is UNCONSTRAINED, not the window's — a match
     that fits as well anywhere along a corridor would otherwise hand the filter its own
     prior as a measurement, and the filter's covariance, which sizes the next window, would
-    shrink on nothing. A ``multimodal`` window (the scan fits a second pose too) keeps the
-    surface's whole covariance, its flat directions unconstrained likewise."""
+    shrink on nothing. ``floor`` (x, y, θ standard deviations) is added to every direction:
+    the errors the fit's curvature does not hold. (A window with a second mode:
+    :func:`ambiguous_directions`.)"""
     variance = max(refined.residual_variance, noise_floor ** 2) * correlation
     info = 0.5 * (refined.information + refined.information.T) / variance
     surface_cov = 0.5 * (np.asarray(surface_cov, float) + np.asarray(surface_cov, float).T)
     uniform = None if window is None else np.diag(np.asarray(window, float) ** 2 / 3.0)
     # In the eigenbasis of the information (the fit's own directions, m and rad), the smaller
-    # of 1/λ and the surface's variance along each direction (the surface's, if multimodal).
+    # of 1/λ and the surface's variance along each direction.
     lam, V = np.linalg.eigh(info)
     out = np.zeros((3, 3))
     for k in range(3):
         v = V[:, k]
         along = float(v @ surface_cov @ v)
         fit = 1.0 / lam[k] if lam[k] > 0 else math.inf
-        chosen = along if multimodal else min(fit, along)
+        chosen = min(fit, along)
         if uniform is not None and along >= FLAT_SHARE * float(v @ uniform @ v) \
                 and chosen >= 0.25 * along:
             chosen = UNCONSTRAINED
         out += chosen * np.outer(v, v)
+    if floor is not None:
+        out += np.diag(np.square(np.asarray(floor, float)))
     return 0.5 * (out + out.T)
 
 
