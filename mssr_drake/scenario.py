@@ -310,10 +310,13 @@ class EkfParams:
     use_camera: bool = True
     # δ of eq. 7 as the filter assumes it (Q = diag(δ ω_R², δ ω_L²)): the encoders'.
     delta: float = dc.field(default=1e-3, metadata=_nonnegative())
-    # A floor under Q [(rad/s)²] so that P grows a little even at rest (and covers
-    # the encoders' quantisation: 1 tick of 2048 in 20 ms is 0.15 rad/s, though it
-    # does not accumulate).
-    q_floor: float = dc.field(default=1e-4, metadata=_nonnegative())
+    # A floor under Q [(rad/s)²], so that P grows even at rest. 0: the wheels' noise is
+    # δω² (eq. 7), none at rest, and the encoders' quantisation (1 tick of 2048 in 20 ms,
+    # 0.15 rad/s) does not accumulate: the ticks' sum is the wheel's angle to a tick. With
+    # 1e-4 the filter was too cautious wherever the robot drove slowly or stood (the
+    # `mssr montecarlo ekf` seeds 0–9: 9 of 10 consistent, the average NEES 2.7–3.2; with 0,
+    # 10 of 10 and 2.8–3.3).
+    q_floor: float = dc.field(default=0.0, metadata=_nonnegative())
     # The errors that persist over a run, estimated as states (random constants
     # with these prior standard deviations; 0 trusts the nominal value and does not
     # estimate it): each wheel's relative radius error and the wheel base's
