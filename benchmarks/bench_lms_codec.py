@@ -14,9 +14,8 @@ import time
 
 import numpy as np
 
-from mssr_drake.hw import hmr3000
+from mssr_drake.hw import hmr3000, maestro, pixy, roboteq, srf08
 from mssr_drake.hw import lms2xx as lms
-from mssr_drake.hw import maestro, pixy, roboteq, srf08
 
 ROUNDS = 7
 CHUNK = 4096

@@ -145,8 +145,11 @@ def building(folder: Path) -> dict:
     from PIL import Image
 
     from mssr_drake.diagram import build_closed_loop, make_simulator
-    from mssr_drake.experiments.navigation import (NAVIGATION_LOGS, check_navigation_scenario,
-                                                   fit_map_to_world)
+    from mssr_drake.experiments.navigation import (
+        NAVIGATION_LOGS,
+        check_navigation_scenario,
+        fit_map_to_world,
+    )
     from mssr_drake.map_world import sample_floor_plan, world_from_map
     from mssr_drake.maps import save_image_map
     from mssr_drake.messages import REACHED

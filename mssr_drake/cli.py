@@ -644,8 +644,14 @@ def _resume_out(out: Path) -> Path:
 
 
 def _cmd_montecarlo(args) -> int:
-    from mssr_drake.analysis.montecarlo import (RecordLog, StudyInterrupted, local_executor,
-                                                run_sample, run_study, write_study)
+    from mssr_drake.analysis.montecarlo import (
+        RecordLog,
+        StudyInterrupted,
+        local_executor,
+        run_sample,
+        run_study,
+        write_study,
+    )
     from mssr_drake.experiments.studies import STUDIES
     from mssr_drake.scenario import load_scenario, scenario_to_text
 

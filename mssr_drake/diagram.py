@@ -23,8 +23,16 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from mssr_drake.live_view import AddLiveView, live_meshcat_instance
-from mssr_drake.messages import (FAILED, LOST, REACHED, STATUS_NAMES, TRACKING, WAITING,
-                                 ControllerStatus, PlannerStatus)
+from mssr_drake.messages import (
+    FAILED,
+    LOST,
+    REACHED,
+    STATUS_NAMES,
+    TRACKING,
+    WAITING,
+    ControllerStatus,
+    PlannerStatus,
+)
 from mssr_drake.progress import ProgressBar, progress_shown, raise_if_stop_requested, stop_watched
 from mssr_drake.scenario import Scenario
 from mssr_drake.systems.navigation.builder import MakeNavigation

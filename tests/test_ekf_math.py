@@ -5,10 +5,20 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from mssr_drake.systems.navigation.ekf_math import (RANGE_BIAS, STATE_SIZE, associate, bearing,
-                                                    chi2_gate, gated_update, heading,
-                                                    odometry_predict, pose_back, predict,
-                                                    range_bearing, wrap)
+from mssr_drake.systems.navigation.ekf_math import (
+    RANGE_BIAS,
+    STATE_SIZE,
+    associate,
+    bearing,
+    chi2_gate,
+    gated_update,
+    heading,
+    odometry_predict,
+    pose_back,
+    predict,
+    range_bearing,
+    wrap,
+)
 
 finite = st.floats(-5, 5, allow_nan=False)
 
@@ -200,8 +210,11 @@ def _linear_case(seed, n=4):
 def _delayed_filter(c, x, z_now, z_then, *, now_too):
     """Two predict steps from t₀; after the first a measurement of the present (if
     ``now_too``), after the second one of x(t₀) — fused with the lag terms."""
-    from mssr_drake.systems.navigation.ekf_math import (delayed_gated_update, lag_correct,
-                                                        lag_predict)
+    from mssr_drake.systems.navigation.ekf_math import (
+        delayed_gated_update,
+        lag_correct,
+        lag_predict,
+    )
 
     n = len(x)
     (A1, A2), (Q1, Q2), (H1, H0), (R1, R0) = c["A"], c["Q"], c["H"], c["R"]

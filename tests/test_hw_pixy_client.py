@@ -20,11 +20,12 @@ import time
 
 import pytest
 import serial
-from pixy_worked import FORUM, ROW1, ROW2, ROW4, WORKED, ZEROS
 
 from mssr_drake.hw.emulators.pixy import PixyEmulator
+
 # the scene the emulated camera sees (its input), never used to make or read bytes here
 from mssr_drake.hw.pixy import Block, ColourCodeBlock
+from pixy_worked import FORUM, ROW1, ROW2, ROW4, WORKED, ZEROS
 
 # --- the client (DEVICES.md §6.1, §6.3; the maker's library's logic)
 

@@ -4,18 +4,26 @@ the worked frames of DEVICES.md §6.6 byte for byte."""
 import struct
 
 import numpy as np
-import pixy_worked
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-from pixy_worked import FORUM, ROW1, ROW2, ROW4, ZEROS
 from pydrake.systems.analysis import Simulator
 
+import pixy_worked
 from mssr_drake.hw import pixy
 from mssr_drake.hw.emulators.pixy import PixyEmulator
 from mssr_drake.hw.link import SerialLink
-from mssr_drake.hw.pixy import (Block, ColourCodeBlock, PixyCamera, PixyDriver, PixyError,
-                                PixyStream, bearing_from_x, colour_code)
+from mssr_drake.hw.pixy import (
+    Block,
+    ColourCodeBlock,
+    PixyCamera,
+    PixyDriver,
+    PixyError,
+    PixyStream,
+    bearing_from_x,
+    colour_code,
+)
+from pixy_worked import FORUM, ROW1, ROW2, ROW4, ZEROS
 
 BLOCKS = [Block(1, 100, 90, 12, 10), Block(3, 250, 95, 8, 8)]
 

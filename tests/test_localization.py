@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from mssr_drake.cli import main
-from mssr_drake.maps import FREE, OCCUPIED, read_ros_map, save_image_map
 from mssr_drake.map_world import sample_floor_plan, stale_walls, world_from_map
+from mssr_drake.maps import FREE, OCCUPIED, read_ros_map, save_image_map
 from mssr_drake.messages import LOST, TRACKING, LocalizationStatus
 
 START, GOAL = (-2.2, -3.0, 0.0), (2.5, 3.0, 90.0)
@@ -189,12 +189,12 @@ def test_a_stale_building_changes_a_share_of_the_maps_boxes_and_no_more(building
 
 
 def test_the_ekf_knows_the_odometry_noise_since_a_delayed_measurement():
-    from mssr_drake.scenario import EkfParams, RobotParams
-    from mssr_drake.systems.navigation.ekf import Ekf
-
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource
+
+    from mssr_drake.scenario import EkfParams, RobotParams
+    from mssr_drake.systems.navigation.ekf import Ekf
 
     params, robot = EkfParams(), RobotParams()
     builder = DiagramBuilder()

@@ -8,9 +8,13 @@ from mssr_drake.messages import ControllerStatus
 from mssr_drake.numeric import sin_over_x, wrap_angle
 from mssr_drake.scenario import LyapunovControllerParams, RobotParams
 from mssr_drake.systems.navigation.lyapunov import LyapunovPoseController
-from mssr_drake.systems.navigation.lyapunov_math import (lyapunov_command, navigation_variables,
-                                                         pose_control_step, saturate_uniformly,
-                                                         wheel_speed_command)
+from mssr_drake.systems.navigation.lyapunov_math import (
+    lyapunov_command,
+    navigation_variables,
+    pose_control_step,
+    saturate_uniformly,
+    wheel_speed_command,
+)
 
 CONTROLLER = LyapunovControllerParams()
 ROBOT = RobotParams()

@@ -16,8 +16,15 @@ from hypothesis.extra.numpy import arrays
 
 from mssr_drake.cli import main
 from mssr_drake.map_world import occupied_rectangles, sample_floor_plan, world_from_map
-from mssr_drake.maps import (FREE, OCCUPIED, UNKNOWN, MapError, classify, read_ros_map,
-                             save_image_map)
+from mssr_drake.maps import (
+    FREE,
+    OCCUPIED,
+    UNKNOWN,
+    MapError,
+    classify,
+    read_ros_map,
+    save_image_map,
+)
 from mssr_drake.world import load_world
 
 #: map_saver's YAML (ROS 1), as it writes it.

@@ -6,8 +6,13 @@ import numpy as np
 import pytest
 
 from mssr_drake.analysis import montecarlo
-from mssr_drake.analysis.montecarlo import (local_executor, mean_and_ci, nees_consistency,
-                                            run_study, sample_seeds)
+from mssr_drake.analysis.montecarlo import (
+    local_executor,
+    mean_and_ci,
+    nees_consistency,
+    run_study,
+    sample_seeds,
+)
 from mssr_drake.cli import main
 from mssr_drake.experiments.studies import STUDIES
 from mssr_drake.scenario import load_scenario
@@ -157,8 +162,12 @@ def test_random_pairs_lie_in_free_space_with_a_path_between():
     from mssr_drake.experiments.navigation import fit_map_to_world
     from mssr_drake.experiments.studies import PAIR_DISTANCE, random_pair
     from mssr_drake.systems.navigation.builder import initial_grid
-    from mssr_drake.world import (ClearanceChecker, load_robot_geometry, load_world,
-                                  resolve_world_path)
+    from mssr_drake.world import (
+        ClearanceChecker,
+        load_robot_geometry,
+        load_world,
+        resolve_world_path,
+    )
 
     scenario = load_scenario(scenario_name="montecarlo_navigation", scenario_text=["world: lab"])
     fit_map_to_world(scenario)

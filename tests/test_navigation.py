@@ -11,11 +11,19 @@ from mssr_drake.cli import main
 from mssr_drake.messages import OccupancyGrid
 from mssr_drake.raycast import BOX, HALFSPACE, Primitives, surface_normals
 from mssr_drake.scenario import NavigationParams, RobotParams, SonarParams, load_scenario
-from mssr_drake.systems.navigation.planner_math import (astar, dilate, inflate, path_waypoints,
-                                                        plan_on_grid, points_near_path,
-                                                        smooth_path)
-from mssr_drake.systems.navigation.potential_field_math import (potential_field_command,
-                                                                sonar_point_W)
+from mssr_drake.systems.navigation.planner_math import (
+    astar,
+    dilate,
+    inflate,
+    path_waypoints,
+    plan_on_grid,
+    points_near_path,
+    smooth_path,
+)
+from mssr_drake.systems.navigation.potential_field_math import (
+    potential_field_command,
+    sonar_point_W,
+)
 from mssr_drake.systems.navigation.safety_math import free_distance_ahead, limit_twist
 from mssr_drake.systems.station.sonar_math import cone_directions, obstacles_for_sonar, sonar_range
 
@@ -614,8 +622,12 @@ def test_a_pinned_robot_backs_out_the_way_it_came():
     from pydrake.systems.analysis import Simulator
 
     from mssr_drake.messages import FieldStatus
-    from mssr_drake.systems.navigation.safety import (BACKUP_DISTANCE, BACKUP_SPEED, PIN_TIME,
-                                                      SafetyArbiter)
+    from mssr_drake.systems.navigation.safety import (
+        BACKUP_DISTANCE,
+        BACKUP_SPEED,
+        PIN_TIME,
+        SafetyArbiter,
+    )
     from mssr_drake.world import load_robot_geometry
 
     geometry = load_robot_geometry()

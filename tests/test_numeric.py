@@ -10,8 +10,16 @@ from hypothesis import strategies as st
 from pydrake.autodiffutils import AutoDiffXd
 
 from mssr_drake.kinematics import differential_drive_derivatives
-from mssr_drake.numeric import (ARRAY, AUTODIFF, FLOAT, SYMBOLIC, namespace, sin_over_x,
-                                uniform_scale, wrap_angle)
+from mssr_drake.numeric import (
+    ARRAY,
+    AUTODIFF,
+    FLOAT,
+    SYMBOLIC,
+    namespace,
+    sin_over_x,
+    uniform_scale,
+    wrap_angle,
+)
 from mssr_drake.scenario import RobotParams
 
 values = st.one_of(st.floats(-60, 60), st.sampled_from([0.0, math.pi, -math.pi, 1e-5,

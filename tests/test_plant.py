@@ -95,8 +95,10 @@ def test_the_compiled_plant_integrates_as_the_python_one():
     from pydrake.systems.primitives import ConstantVectorSource
 
     from mssr_drake.kinematics import WheelGeometry
-    from mssr_drake.systems.station.plant import (CompiledDifferentialDrivePlant,
-                                                  DifferentialDrivePlant)
+    from mssr_drake.systems.station.plant import (
+        CompiledDifferentialDrivePlant,
+        DifferentialDrivePlant,
+    )
 
     robot = RobotParams()
     wheels = WheelGeometry(robot.wheel_radius * 1.01, robot.wheel_radius * 0.99,

@@ -8,8 +8,12 @@ from mssr_drake.cli import main
 from mssr_drake.maps import MapError, load_map, save_map
 from mssr_drake.messages import LaserScan, OccupancyGrid
 from mssr_drake.scenario import MapParams
-from mssr_drake.systems.navigation.projection_math import (band_segments, clear_along, in_band,
-                                                           integrate_frame)
+from mssr_drake.systems.navigation.projection_math import (
+    band_segments,
+    clear_along,
+    in_band,
+    integrate_frame,
+)
 from mssr_drake.world import load_robot_geometry
 
 

@@ -3,9 +3,19 @@ import math
 import numpy as np
 import pytest
 
-from mssr_drake.raycast import (BOX, CYLINDER, HALFSPACE, SPHERE, Primitives, cast_fans,
-                                cast_rays, fan_directions, intersect_pairs, surface_normal,
-                                surface_normals)
+from mssr_drake.raycast import (
+    BOX,
+    CYLINDER,
+    HALFSPACE,
+    SPHERE,
+    Primitives,
+    cast_fans,
+    cast_rays,
+    fan_directions,
+    intersect_pairs,
+    surface_normal,
+    surface_normals,
+)
 from mssr_drake.world import WorldError, load_world
 
 

@@ -6,8 +6,17 @@ from hypothesis import given
 from hypothesis import strategies as st
 from pydrake.systems.analysis import Simulator
 
-from mssr_drake.lms import (ABOVE_MAXIMUM, NO_ECHO, beam_angles, beam_time_offsets, decode_words,
-                            encode_ranges, frame_period, min_frame_period, sweep_pitch)
+from mssr_drake.lms import (
+    ABOVE_MAXIMUM,
+    NO_ECHO,
+    beam_angles,
+    beam_time_offsets,
+    decode_words,
+    encode_ranges,
+    frame_period,
+    min_frame_period,
+    sweep_pitch,
+)
 from mssr_drake.messages import LaserScan
 from mssr_drake.scenario import LaserScannerParams, ScenarioError, load_scenario
 from mssr_drake.systems.station.scanner import TiltingLaserScanner

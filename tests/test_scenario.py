@@ -3,7 +3,7 @@ import math
 import pytest
 
 from mssr_drake.cli import main
-from mssr_drake.scenario import (DEFAULT_SCENARIO_FILE, Scenario, ScenarioError, load_scenario)
+from mssr_drake.scenario import DEFAULT_SCENARIO_FILE, Scenario, ScenarioError, load_scenario
 
 
 def test_default_scenario_is_the_paper_and_assumed_values():

@@ -4,10 +4,15 @@ import numpy as np
 import pytest
 from pydrake.symbolic import Expression
 
-from mssr_drake.analysis.stability import (convergence_study, linearization_at_goal,
-                                           noise_robustness, printed_law_counterexample,
-                                           saturation_check, symbolic_lyapunov_residual,
-                                           symbolic_saturation_residual)
+from mssr_drake.analysis.stability import (
+    convergence_study,
+    linearization_at_goal,
+    noise_robustness,
+    printed_law_counterexample,
+    saturation_check,
+    symbolic_lyapunov_residual,
+    symbolic_saturation_residual,
+)
 from mssr_drake.systems.navigation.lyapunov_math import lyapunov_command, lyapunov_derivative
 
 

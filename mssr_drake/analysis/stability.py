@@ -24,13 +24,21 @@ from pydrake.systems.primitives import Linearize
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from mssr_drake.analysis.batch import poses_from_navigation_variables, simulate_batch
-from mssr_drake.analysis.metrics import (REACHED_HEADING_DEG, REACHED_POSITION_M, largest_increase,
-                                         lyapunov_tolerance)
+from mssr_drake.analysis.metrics import (
+    REACHED_HEADING_DEG,
+    REACHED_POSITION_M,
+    largest_increase,
+    lyapunov_tolerance,
+)
 from mssr_drake.progress import ProgressBar, progress_shown
 from mssr_drake.scenario import LyapunovControllerParams, Scenario
-from mssr_drake.systems.navigation.lyapunov_math import (lyapunov_command, lyapunov_derivative,
-                                                         navigation_dynamics, saturate_uniformly,
-                                                         wheel_speed_command)
+from mssr_drake.systems.navigation.lyapunov_math import (
+    lyapunov_command,
+    lyapunov_derivative,
+    navigation_dynamics,
+    saturate_uniformly,
+    wheel_speed_command,
+)
 
 # ---------------------------------------------------------------------------
 # a–c: V̇ along eq. 19, symbolically and sampled

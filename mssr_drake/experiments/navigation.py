@@ -27,13 +27,27 @@ from mssr_drake.diagram import AddClosedLoop, ClosedLoop, advance, make_simulato
 from mssr_drake.experiments.map_localization import MatchLogger, localization_metrics
 from mssr_drake.lms import frame_period
 from mssr_drake.maps import FREE, OCCUPIED, cells_at, read_known_map
-from mssr_drake.messages import (FAILED, LOST, REACHED, STATUS_NAMES, WAITING, FieldStatus,
-                                 LocalizationStatus, PlannerStatus, SafetyStatus)
+from mssr_drake.messages import (
+    FAILED,
+    LOST,
+    REACHED,
+    STATUS_NAMES,
+    WAITING,
+    FieldStatus,
+    LocalizationStatus,
+    PlannerStatus,
+    SafetyStatus,
+)
 from mssr_drake.numeric import path_length, wrap_angle
 from mssr_drake.plotting import draw_map, draw_pose, draw_unmapped_obstacles, plt
 from mssr_drake.results import save_figure, write_csv, write_json
-from mssr_drake.scenario import (LOCALIZATION_MODES, Scenario, ScenarioError, check_map_size,
-                                 load_scenario)
+from mssr_drake.scenario import (
+    LOCALIZATION_MODES,
+    Scenario,
+    ScenarioError,
+    check_map_size,
+    load_scenario,
+)
 from mssr_drake.systems.navigation.builder import initial_grid
 from mssr_drake.systems.navigation.planner_math import PlanningError
 from mssr_drake.systems.station.builder import station_plant

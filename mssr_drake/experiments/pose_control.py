@@ -14,8 +14,14 @@ from pathlib import Path
 
 import numpy as np
 
-from mssr_drake.analysis.metrics import (REACHED_HEADING_DEG, REACHED_POSITION_M, final_pose_error,
-                                         largest_increase, lyapunov_along, lyapunov_tolerance)
+from mssr_drake.analysis.metrics import (
+    REACHED_HEADING_DEG,
+    REACHED_POSITION_M,
+    final_pose_error,
+    largest_increase,
+    lyapunov_along,
+    lyapunov_tolerance,
+)
 from mssr_drake.diagram import LOGGED_SIGNALS, advance, build_closed_loop, make_simulator
 from mssr_drake.messages import ControllerStatus
 from mssr_drake.numeric import path_length

@@ -53,9 +53,13 @@ def _seeded(scenario, seed):
 
 def ekf_study(scenario, seed):
     """One fig. 11 run with random noise and random systematic odometry errors."""
-    from mssr_drake.experiments.localization import (DRIVING, estimate_errors,
-                                                     odometry_errors_nees, run_localization,
-                                                     systematic_errors)
+    from mssr_drake.experiments.localization import (
+        DRIVING,
+        estimate_errors,
+        odometry_errors_nees,
+        run_localization,
+        systematic_errors,
+    )
 
     s, rng = _seeded(scenario, seed)
     e = s.sensors.encoders
@@ -193,8 +197,14 @@ def navigation_study(scenario, seed):
     from pathlib import Path
 
     from mssr_drake.experiments.navigation import run_navigation
-    from mssr_drake.experiments.random_worlds import (GOAL, LENGTH, START, WIDTH, random_corridor,
-                                                      true_shortest_path)
+    from mssr_drake.experiments.random_worlds import (
+        GOAL,
+        LENGTH,
+        START,
+        WIDTH,
+        random_corridor,
+        true_shortest_path,
+    )
     from mssr_drake.scenario import Pose2d
     from mssr_drake.systems.navigation.builder import initial_grid
     from mssr_drake.world import load_robot_geometry, load_world

@@ -22,8 +22,17 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from mssr_drake.errors import MssrError
 from mssr_drake.hw.link import ReplyWait
 from mssr_drake.hw.probe import DeviceProbe, ProbeSession
-from mssr_drake.lms import (ABOVE_MAXIMUM, FLAG_SHIFT, RANGE_MASK, WORD_RANGE_M, beam_angles,
-                            beam_time_offsets, blind_corruptions, decode_words, sweep_pitch)
+from mssr_drake.lms import (
+    ABOVE_MAXIMUM,
+    FLAG_SHIFT,
+    RANGE_MASK,
+    WORD_RANGE_M,
+    beam_angles,
+    beam_time_offsets,
+    blind_corruptions,
+    decode_words,
+    sweep_pitch,
+)
 from mssr_drake.messages import LaserScan
 
 STX, ACK, NAK = 0x02, 0x06, 0x15

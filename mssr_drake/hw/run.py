@@ -14,8 +14,14 @@ from pathlib import Path
 import numpy as np
 
 from mssr_drake.diagram import advance, build_closed_loop, make_simulator
-from mssr_drake.messages import (FAILED, LOCALIZATION_NAMES, REACHED, STATUS_NAMES,
-                                 LocalizationStatus, PlannerStatus)
+from mssr_drake.messages import (
+    FAILED,
+    LOCALIZATION_NAMES,
+    REACHED,
+    STATUS_NAMES,
+    LocalizationStatus,
+    PlannerStatus,
+)
 from mssr_drake.results import write_csv, write_json
 from mssr_drake.scenario import Scenario, scenario_from_text, scenario_to_text
 

@@ -32,8 +32,7 @@ import numpy as np
 
 from mssr_drake.hw import lms2xx as lms
 from mssr_drake.hw.emulators.pty import PtyDevice
-from mssr_drake.lms import (ABOVE_MAXIMUM, FLAG_SHIFT, MIRROR_HZ, NO_ECHO, RANGE_MASK,
-                            telegram_bytes)
+from mssr_drake.lms import ABOVE_MAXIMUM, FLAG_SHIFT, MIRROR_HZ, NO_ECHO, RANGE_MASK, telegram_bytes
 
 #: A gap longer than this between two bytes of a request drops it [SICK §4.3].
 BYTE_GAP_S = 0.006

@@ -64,8 +64,13 @@ from mssr_drake.systems.navigation.potential_field import PotentialField
 from mssr_drake.systems.navigation.projection import HeightBandProjector
 from mssr_drake.systems.navigation.safety import SafetyArbiter
 from mssr_drake.systems.navigation.waypoints import WaypointSequencer
-from mssr_drake.world import (RobotGeometry, World, load_robot_geometry, load_world,
-                              resolve_world_path)
+from mssr_drake.world import (
+    RobotGeometry,
+    World,
+    load_robot_geometry,
+    load_world,
+    resolve_world_path,
+)
 
 CONTROLLER = "lyapunov_controller"
 PROJECTOR = "height_band_projector"

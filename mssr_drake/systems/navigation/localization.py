@@ -23,8 +23,15 @@ from pydrake.common.value import Value
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from mssr_drake.copying import CheapCopy, freeze
-from mssr_drake.messages import (AMBIGUOUS, GLOBAL, LOST, TRACKING, LaserScan,
-                                 LocalizationStatus, PoseMeasurement)
+from mssr_drake.messages import (
+    AMBIGUOUS,
+    GLOBAL,
+    LOST,
+    TRACKING,
+    LaserScan,
+    LocalizationStatus,
+    PoseMeasurement,
+)
 from mssr_drake.scenario import LocalizationParams
 from mssr_drake.systems.navigation import localization_math as lm
 from mssr_drake.systems.navigation import particle_filter_math as pf

@@ -25,8 +25,16 @@ import math
 import numpy as np
 
 from mssr_drake.kinematics import twist_to_wheel_speeds
-from mssr_drake.numeric import (ARRAY, FLOAT, SYMBOLIC, Ops, namespace, sin_over_x, uniform_scale,
-                                wrap_angle)
+from mssr_drake.numeric import (
+    ARRAY,
+    FLOAT,
+    SYMBOLIC,
+    Ops,
+    namespace,
+    sin_over_x,
+    uniform_scale,
+    wrap_angle,
+)
 from mssr_drake.scenario import LYAPUNOV_LAWS, LyapunovControllerParams, RobotParams
 
 #: Below this ρ [m] the bearing atan2(Y₂−Y, X₂−X) is undefined (atan2(0, 0));

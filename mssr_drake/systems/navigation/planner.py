@@ -16,13 +16,29 @@ from pydrake.common.value import Value
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from mssr_drake.copying import freeze
-from mssr_drake.messages import (FAILED, FOLLOWING, REACHED, TRACKING, WAITING,
-                                 ControllerStatus, FieldStatus, LocalizationStatus, Plan,
-                                 PlannerState, PlannerStatus, SafetyStatus)
+from mssr_drake.messages import (
+    FAILED,
+    FOLLOWING,
+    REACHED,
+    TRACKING,
+    WAITING,
+    ControllerStatus,
+    FieldStatus,
+    LocalizationStatus,
+    Plan,
+    PlannerState,
+    PlannerStatus,
+    SafetyStatus,
+)
 from mssr_drake.numeric import FLOAT, wrap_angle
-from mssr_drake.systems.navigation.planner_math import (blocking_radius, controller_arc,
-                                                        merge_points, path_free_on_grid,
-                                                        plan_on_grid, points_near_path)
+from mssr_drake.systems.navigation.planner_math import (
+    blocking_radius,
+    controller_arc,
+    merge_points,
+    path_free_on_grid,
+    plan_on_grid,
+    points_near_path,
+)
 from mssr_drake.systems.ports import eval_optional
 
 #: A robot turning in place to face its first reference pose goes on to it within this.

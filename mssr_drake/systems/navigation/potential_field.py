@@ -18,8 +18,10 @@ from mssr_drake.messages import FieldStatus, LaserScan
 from mssr_drake.numeric import interpolate_poses
 from mssr_drake.scenario import NavigationParams, RobotParams
 from mssr_drake.systems.navigation.planner_math import distances_to_path
-from mssr_drake.systems.navigation.potential_field_math import (potential_field_command,
-                                                                sonar_point_W)
+from mssr_drake.systems.navigation.potential_field_math import (
+    potential_field_command,
+    sonar_point_W,
+)
 from mssr_drake.systems.navigation.projection_math import points_from_scan
 from mssr_drake.systems.ports import eval_optional
 

@@ -29,9 +29,12 @@ from mssr_drake.messages import FieldStatus, SafetyStatus
 from mssr_drake.numeric import FLOAT
 from mssr_drake.scenario import NavigationParams, RobotParams
 from mssr_drake.systems.navigation.lyapunov_math import wheel_speed_command
-from mssr_drake.systems.navigation.safety_math import (free_distance_ahead,
-                                                       free_distance_along_arc, limit_twist,
-                                                       turn_sweeps_into)
+from mssr_drake.systems.navigation.safety_math import (
+    free_distance_ahead,
+    free_distance_along_arc,
+    limit_twist,
+    turn_sweeps_into,
+)
 
 #: A turn that would bring the body nearer than this [m] to a sensed point (and nearer than
 #: it is) is not made: its corners sweep the footprint's circle, beyond the stop zone's strip.

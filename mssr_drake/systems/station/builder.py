@@ -41,8 +41,12 @@ from mssr_drake.kinematics import WheelGeometry
 from mssr_drake.scenario import Scenario
 from mssr_drake.systems.station.plant import CompiledDifferentialDrivePlant
 from mssr_drake.systems.station.scanner import TiltingLaserScanner
-from mssr_drake.systems.station.sensors import (BlobCamera, BoundedNoisePoseSensor, Compass,
-                                                WheelEncoders)
+from mssr_drake.systems.station.sensors import (
+    BlobCamera,
+    BoundedNoisePoseSensor,
+    Compass,
+    WheelEncoders,
+)
 from mssr_drake.systems.station.sonar import SonarRing
 from mssr_drake.world import load_robot_geometry, load_world, resolve_world_path
 

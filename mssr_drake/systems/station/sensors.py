@@ -17,9 +17,13 @@ from mssr_drake.messages import Measurement
 from mssr_drake.numeric import FLOAT, TWO_PI, wrap_angle
 from mssr_drake.scenario import PoseSensorParams
 from mssr_drake.systems.ports import eval_optional
-from mssr_drake.systems.station.sensors_math import (bounded_pose_error, encoder_ticks,
-                                                     focal_length_px, landmarks_in_view,
-                                                     magnetic_deflection)
+from mssr_drake.systems.station.sensors_math import (
+    bounded_pose_error,
+    encoder_ticks,
+    focal_length_px,
+    landmarks_in_view,
+    magnetic_deflection,
+)
 
 
 class BoundedNoisePoseSensor(LeafSystem):

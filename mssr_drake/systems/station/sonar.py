@@ -9,8 +9,12 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from mssr_drake.scenario import SonarParams
 from mssr_drake.systems.ports import eval_optional
-from mssr_drake.systems.station.sonar_math import (cone_directions, obstacles_for_sonar,
-                                                   ranger_rays_W, sonar_range)
+from mssr_drake.systems.station.sonar_math import (
+    cone_directions,
+    obstacles_for_sonar,
+    ranger_rays_W,
+    sonar_range,
+)
 from mssr_drake.world import WorldError
 
 
