@@ -12,7 +12,7 @@ OUT    ?= results
 
 BENCH_VENV ?= .venv-bench
 
-.PHONY: demo test stability fig5 fig11 fig12 fig13 bench wheel check-wheel clean
+.PHONY: demo test lint stability fig5 fig11 fig12 fig13 bench wheel check-wheel clean
 
 $(BIN)/mssr: pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' 2>/dev/null || \
@@ -31,6 +31,10 @@ demo: $(BIN)/mssr
 test: $(BIN)/mssr
 	@$(BIN)/python -c 'import sys; print("make test: Python", sys.version.split()[0], "in $(VENV)")'
 	$(BIN)/python -m pytest -q
+
+# pyflakes, isort and the line length ([tool.ruff] in pyproject.toml); CI runs it
+lint: $(BIN)/mssr
+	$(BIN)/ruff check .
 
 # The package as a user installs it: a wheel (dist/), installed non-editable into a
 # fresh environment of every CPython >= 3.11 found here (or those of CHECK_PYTHONS),
