@@ -52,3 +52,20 @@ def test_every_command_is_in_the_tables():
 def test_the_readme_is_a_front_page():
     assert len((ROOT / "README.md").read_text().splitlines()) < 120
     assert (ROOT / "LICENSE").read_text().startswith("BSD 3-Clause License")
+
+
+def test_the_architecture_names_every_top_level_module():
+    # docs/architecture.md's tree and its layer table: every module and package of the
+    # package's top level, so that a new one is placed (and the page stays the map)
+    text = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
+    package = ROOT / "mssr_drake"
+    names = sorted({p.stem for p in package.glob("*.py") if p.stem != "__init__"}
+                   | {p.name for p in package.iterdir()
+                      if p.is_dir() and (p / "__init__.py").exists()})
+    tree = text[text.index("\n    mssr_drake/"):text.index("\n    models/")]
+    missing = [n for n in names if not re.search(rf"\b{re.escape(n)}(\.py|/)", tree)]
+    assert not missing, f"docs/architecture.md's tree leaves out {missing}"
+    table = text[text.index("    0  foundation"):]
+    table = table[:table.index("\n\n")]
+    unplaced = [n for n in names if not re.search(rf"\b{re.escape(n)}\b", table)]
+    assert not unplaced, f"docs/architecture.md's layer table leaves out {unplaced}"
