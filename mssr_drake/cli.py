@@ -22,13 +22,13 @@ import contextlib
 import json
 import math
 import os
-import shutil
 import signal
 import sys
 import time
 from pathlib import Path
 
 from mssr_drake.errors import MssrError
+from mssr_drake.results import INCOMPLETE
 from mssr_drake.scenario import DEFAULT_SCENARIO_FILE, DEFAULT_SCENARIO_NAME
 
 
@@ -94,77 +94,26 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-#: The mark of a result folder whose run has not ended (a killed run leaves it; the run's
-#: last step removes it): the command line and when it began.
-INCOMPLETE = ".mssr-incomplete"
-
-#: The result folder of the command running now, and whether it made the folder (see
-#: :func:`main`).
-_current_out: list[tuple[Path, bool]] = []
-
-
-def _mark_unfinished(out: Path) -> None:
-    (out / INCOMPLETE).write_text(f"{' '.join(sys.argv)}\n"
-                                  f"{time.strftime('%Y-%m-%dT%H:%M:%S%z')}\n")
-
-
-def _is_result_folder(out: Path) -> bool:
-    return (out / "summary.json").exists() or (out / INCOMPLETE).exists()
+#: The result folders of the command running now (see :func:`main`).
+_current_out: list = []
 
 
 def _prepare_out(out: Path, overwrite: bool = False) -> Path:
-    """Creates the result folder up front, so a bad --out fails before the run, not after.
+    """Opens the result folder up front, so a bad --out fails before the run, not after
+    (:class:`~mssr_drake.results.ResultFolder`: another run's results are replaced only
+    with ``overwrite``, and only once this run has written something)."""
+    from mssr_drake.results import ResultFolder
 
-    A folder holds one run: one that holds another run's results (or an unfinished run's)
-    is refused unless ``overwrite``, which removes them first; one that holds anything
-    else is refused either way. The folder is marked incomplete until the run ends."""
-    if str(out) in ("", "."):
-        raise UsageError("--out: give the result folder a name (not the current folder)")
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {out}: exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()):
-        names = sorted(p.name for p in out.iterdir())
-        shown = ", ".join(names[:4]) + (", ..." if len(names) > 4 else "")
-        if not _is_result_folder(out):
-            raise UsageError(f"--out {out}: holds files that are not an mssr result ({shown});"
-                             " give an empty or new folder")
-        if not overwrite:
-            what = ("an unfinished run" if (out / INCOMPLETE).exists()
-                    else "another run's results")
-            raise UsageError(f"--out {out}: holds {what} ({shown}); give another folder, or "
-                             "--overwrite to replace them")
-        for entry in out.iterdir():
-            if entry.is_dir() and not entry.is_symlink():
-                shutil.rmtree(entry)
-            else:
-                entry.unlink()
-    created = not out.exists()
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise UsageError(f"--out {out}: cannot create the folder: {e.strerror}") from None
-    if not os.access(out, os.W_OK | os.X_OK):
-        raise UsageError(f"--out {out}: the folder is not writable")
-    _mark_unfinished(out)
-    _current_out.append((out, created))
+    folder = ResultFolder(out, overwrite=overwrite, command=" ".join(sys.argv))
+    folder.open()
+    _current_out.append(folder)
     return out
 
 
 def _end_out(*, completed: bool) -> list[Path]:
-    """The run's last step: a completed run's folder loses its mark; a refused one's (it
-    holds nothing but the mark) goes if the run made it, so a mistake leaves no files.
-    Returns the folders left marked unfinished."""
-    unfinished = []
-    for out, created in _current_out:
-        marker = out / INCOMPLETE
-        others = [p for p in out.iterdir() if p.name != INCOMPLETE] if out.is_dir() else []
-        if completed or not others:
-            marker.unlink(missing_ok=True)
-        if not completed and not others and created and out.is_dir():
-            with contextlib.suppress(OSError):
-                out.rmdir()
-        if not completed and others:
-            unfinished.append(out)
+    """The run's last step for each folder (:meth:`~mssr_drake.results.ResultFolder.close`);
+    returns the folders left marked unfinished."""
+    unfinished = [folder.path for folder in _current_out if folder.close(completed=completed)]
     _current_out.clear()
     return unfinished
 
@@ -224,8 +173,11 @@ def _report(args, summary: dict, lines: list[str]) -> None:
         return
     for line in lines:
         print(line)
-    files = sorted(p.name for p in args.out.iterdir()
-                   if not p.name.startswith(".")) if args.out.is_dir() else []
+    folder = next((f for f in _current_out if f.path == args.out), None)
+    files = [name for name in (folder.written() if folder is not None
+                               else sorted(p.name for p in args.out.iterdir())
+                               if args.out.is_dir() else [])
+             if not name.startswith(".")]
     shown = ", ".join(files[:8]) + (f" and {len(files) - 8} more" if len(files) > 8 else "")
     print(f"results in {args.out}{': ' + shown if shown else ''}")
 
@@ -626,10 +578,10 @@ def _write_study_scenario(out, scenario) -> None:
 
 def _resume_out(out: Path) -> Path:
     """The folder of an unfinished study, marked running again (its samples stay)."""
-    if not out.is_dir():
-        raise UsageError(f"--resume {out}: no such folder")
+    from mssr_drake.results import ResultFolder
+
     summary = out / "summary.json"
-    if summary.is_file() and not (out / INCOMPLETE).exists():
+    if out.is_dir() and summary.is_file() and not (out / INCOMPLETE).exists():
         import json as _json
 
         try:
@@ -638,8 +590,9 @@ def _resume_out(out: Path) -> Path:
             done = False
         if done:
             raise UsageError(f"--resume {out}: the study there is complete (nothing to resume)")
-    _mark_unfinished(out)
-    _current_out.append((out, False))
+    folder = ResultFolder(out, command=" ".join(sys.argv))
+    folder.resume()
+    _current_out.append(folder)
     return out
 
 

@@ -28,7 +28,11 @@ def test_a_folder_with_another_run_is_refused_unless_overwrite(tmp_path, capsys)
     err = capsys.readouterr().err
     assert "holds another run's results" in err and "--overwrite" in err
     assert main(["simulate", "--out", str(out), "--quiet", "--overwrite"]) == 0
-    assert not (out / "stale.csv").exists() and (out / "summary.json").is_file()
+    # the user's own file stays (only what the run wrote is replaced), and is not called
+    # one of the results
+    assert (out / "stale.csv").read_text() == "from before\n"
+    assert (out / "summary.json").is_file()
+    assert "stale.csv" not in capsys.readouterr().out
 
 
 def test_a_folder_of_other_files_is_never_emptied(tmp_path, capsys):
