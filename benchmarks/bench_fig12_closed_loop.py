@@ -82,7 +82,8 @@ def main():
     plain = times["plain numpy loop"]
     print(f"fig. 12 closed loop, {args.duration:g} s simulated, controller at "
           f"{1 / scenario.controller.update_period:g} Hz, {args.repeats} interleaved rounds")
-    print(f"{'':44s} {'sim s / wall s':>15s} {'median wall s':>14s} {'time / plain (median, range)':>30s}")
+    print(f"{'':44s} {'sim s / wall s':>15s} {'median wall s':>14s} "
+          f"{'time / plain (median, range)':>30s}")
     for name, t in times.items():
         ratio = t / plain
         print(f"{name:44s} {args.duration / np.median(t):15.1f} {np.median(t):14.4f} "

@@ -121,7 +121,8 @@ def main():
     print(f"{'codec':26s} {'line [kB/s]':>11s} {'decoded [MB/s]':>15s} {'× the line':>11s}")
     for name, line, _data, _decode, goal in cases:
         ratio = best[name] / line
-        verdict = "" if goal is None else f"  (goal >= {goal}x: {'met' if ratio >= goal else 'NOT met'})"
+        verdict = ("" if goal is None
+                   else f"  (goal >= {goal}x: {'met' if ratio >= goal else 'NOT met'})")
         print(f"{name:26s} {line / 1e3:11.2f} {best[name] / 1e6:15.2f} {ratio:11.0f}{verdict}")
 
 

@@ -101,7 +101,8 @@ def main():
           + (f"tiles of {tile} x {tile}" if tile else "a dense map"))
     for name, side, resolution in SIZES:
         grid = OccupancyGrid.empty((-side / 2, -side / 2), resolution, side, side,
-                                   params.hit_threshold, band=(params.height_band_min, params.height_band_max),
+                                   params.hit_threshold,
+                                   band=(params.height_band_min, params.height_band_max),
                                    layer_height=params.layer_height).frozen()
         # 20 m of driving along x, a frame every 10 cm, turning the scanner's pitch
         for k in range(200):

@@ -108,18 +108,21 @@ def main():
         mid = pitch[:, A // 2]
         o_mid = origins[:, A // 2]
         c, s = np.cos(POSE[2]), np.sin(POSE[2])
-        forward = np.cos(mid)[:, None] * np.array([c, s, 0]) + np.sin(mid)[:, None] * np.array([0, 0, 1.0])
+        forward = (np.cos(mid)[:, None] * np.array([c, s, 0])
+                   + np.sin(mid)[:, None] * np.array([0, 0, 1.0]))
         right = np.tile([s, -c, 0.0], (F, 1))
         t_fan, m_fan, _ = best(lambda: cast_fans(world.primitives, o_mid, right, forward, angles,
                                                  max_range=16.0), args.repeats)
         n = F * A
-        row = f"{fov:5.0f}°/{res:<4g}×{F:3d} {n:7d} | {n / t_ours / 1e6:6.2f} ({n / m_ours / 1e6:5.2f}) " \
+        row = f"{fov:5.0f}°/{res:<4g}×{F:3d} {n:7d} | " \
+              f"{n / t_ours / 1e6:6.2f} ({n / m_ours / 1e6:5.2f}) " \
               f"{n / t_fan / 1e6:10.2f} "
         if has_open3d:
             build_start = time.perf_counter()
             scene = open3d_scene(world)
             build = time.perf_counter() - build_start
-            rays = o3d.core.Tensor(np.concatenate([origins.reshape(-1, 3), directions.reshape(-1, 3)],
+            rays = o3d.core.Tensor(np.concatenate([origins.reshape(-1, 3),
+                                                   directions.reshape(-1, 3)],
                                                   axis=1).astype(np.float32))
             t_o3d, m_o3d, result = best(lambda: scene.cast_rays(rays), args.repeats)
             t_hit = result["t_hit"].numpy().reshape(F, A).astype(float)
@@ -143,7 +146,8 @@ def main():
             grid = OccupancyGrid.empty((-2.5, -2.5), 0.05, 14.0, 12.0)
             points = 0
             for scan in scans:
-                pts, _ = integrate_frame(grid, scan, pose_rows, geometry, MapParams(), max_range=8.0)
+                pts, _ = integrate_frame(grid, scan, pose_rows, geometry, MapParams(),
+                                         max_range=8.0)
                 points += int(np.isfinite(pts[:, 0]).sum())
             return points
 

@@ -40,7 +40,8 @@ def _add_scenario_options(parser, *, with_name=True, default_name=DEFAULT_SCENAR
         parser.add_argument("--scenario-name", default=None,
                             help=f"the scenario to run (default: {default_name})")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="YAML",
-                        help="YAML that overrides scenario keys, e.g. --set 'controller: {k_v: 0.4}'")
+                        help="YAML that overrides scenario keys, "
+                             "e.g. --set 'controller: {k_v: 0.4}'")
 
 
 def _add_out(parser, *, required: bool = True):

@@ -123,7 +123,8 @@ def encode_ranges(true_range, reflective, params: LaserScannerParams, *, noise=N
                         | (mm >= ABOVE_MAXIMUM))
     valid = ~no_echo & ~above
     mm = np.clip(np.where(valid, mm, 0), 0, ABOVE_MAXIMUM - 1).astype(np.uint16)
-    level = np.where(valid & np.asarray(reflective, bool), params.reflector_level, 0).astype(np.uint16)
+    level = np.where(valid & np.asarray(reflective, bool),
+                     params.reflector_level, 0).astype(np.uint16)
     words = np.where(no_echo, NO_ECHO, np.where(above, ABOVE_MAXIMUM, mm | (level << FLAG_SHIFT)))
     ranges = np.where(valid, mm / 1000.0, np.nan)
     return words.astype(np.uint16), ranges, level.astype(np.uint8)

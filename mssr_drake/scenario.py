@@ -648,7 +648,9 @@ def check_yaml_against_schema(node, schema, *, path: str = "") -> None:
     fields = _schema_fields(schema)
     if fields is not None:
         if not isinstance(node, dict):
-            raise ScenarioError(f"{where}: expected a mapping of {_type_name(schema)} fields, got {node!r}")
+            raise ScenarioError(
+                f"{where}: expected a mapping of {_type_name(schema)} fields, got {node!r}"
+            )
         for key, value in node.items():
             key_path = f"{path}.{key}" if path else str(key)
             if key not in fields:
@@ -761,7 +763,8 @@ def load_scenario(
     if not isinstance(document, dict) or scenario_name not in document:
         names = list(document) if isinstance(document, dict) else []
         raise ScenarioError(
-            f"{filename}: no scenario named '{scenario_name}' (it has: {', '.join(map(str, names))})"
+            f"{filename}: no scenario named '{scenario_name}' "
+            f"(it has: {', '.join(map(str, names))})"
         )
     where = f"{filename} [{scenario_name}]"
     node = document[scenario_name]
@@ -923,7 +926,9 @@ def validate_scenario(scenario: Scenario, *, where: str = "scenario") -> None:
             f"{where}: controller.law must be one of {', '.join(LYAPUNOV_LAWS)}, not {law!r}"
         )
     if not 0 <= scenario.random_seed < 2**32:
-        raise ScenarioError(f"{where}: random_seed must be in [0, 2**32), not {scenario.random_seed}")
+        raise ScenarioError(
+            f"{where}: random_seed must be in [0, 2**32), not {scenario.random_seed}"
+        )
     validate_scanner(scenario.scanner, where=where)
     if scenario.ekf.enabled and scenario.world is None:
         raise ScenarioError(f"{where}: ekf.enabled needs a world (its sensors and landmarks): "
@@ -999,7 +1004,8 @@ def validate_scanner(p: LaserScannerParams, *, where: str = "scanner") -> None:
         extra = (" (the LMS offers 0.25° only with the 100° field)"
                  if p.angular_resolution_deg == 0.25 else "")
         raise ScenarioError(
-            f"{where}: scanner: {p.field_of_view_deg:g}° at {p.angular_resolution_deg:g}° is not an "
+            f"{where}: scanner: {p.field_of_view_deg:g}° at "
+            f"{p.angular_resolution_deg:g}° is not an "
             f"LMS 2xx variant{extra}; it offers "
             + ", ".join(f"{f:g}°/{r:g}°" for f, r in LMS_VARIANTS))
     if p.baud_rate not in LMS_BAUD_RATES:

@@ -15,7 +15,8 @@ from mssr_drake.results import write_bytes_atomic
 from mssr_drake.world import World
 
 # See-through, so that the points inside the world stay visible.
-_COLORS = {BOX: (0.75, 0.75, 0.72, 0.35), CYLINDER: (0.7, 0.7, 0.75, 0.5), SPHERE: (0.8, 0.5, 0.7, 0.5)}
+_COLORS = {BOX: (0.75, 0.75, 0.72, 0.35), CYLINDER: (0.7, 0.7, 0.75, 0.5),
+           SPHERE: (0.8, 0.5, 0.7, 0.5)}
 
 
 def _meshcat():

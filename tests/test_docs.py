@@ -34,7 +34,8 @@ def test_links_stay_in_the_repository_and_resolve(page):
         path, _, fragment = target.partition("#")
         resolved = (page.parent / path).resolve() if path else page
         assert resolved.exists(), f"{page.name}: {target} does not exist"
-        assert ROOT in resolved.parents or resolved == ROOT, f"{page.name}: {target} leaves the repo"
+        assert ROOT in resolved.parents or resolved == ROOT, \
+            f"{page.name}: {target} leaves the repo"
         if fragment and resolved.suffix == ".md":
             assert fragment in _anchors(resolved), f"{page.name}: no heading #{fragment}"
 

@@ -124,7 +124,8 @@ def test_gate_rejects_outliers_and_nan():
 def test_angle_innovation_is_wrapped():
     x, P = np.array([0.0, 0.0, math.pi - 0.01]), np.diag([0.01, 0.01, 0.01])
     z_pred, H = heading(x)
-    x2, _, value, ok = gated_update(x, P, [-math.pi + 0.01], z_pred, H, np.array([[1e-4]]), [0], 9.0)
+    x2, _, value, ok = gated_update(x, P, [-math.pi + 0.01], z_pred, H, np.array([[1e-4]]),
+                                    [0], 9.0)
     assert ok and value < 0.1
     assert abs(wrap(x2[2] - math.pi)) < 0.02
 

@@ -129,8 +129,10 @@ WORKED_REQUESTS = [
     (lms.encode_telegram(0x10), "02 00 01 00 10 34 12"),
 ]
 WORKED_REPLIES = [
-    ((lms.REPLY_VARIANT, bytes.fromhex("01 B4 00 32 00")), "02 80 07 00 BB 01 B4 00 32 00 10 03 9D"),
-    ((lms.REPLY_VARIANT, bytes.fromhex("01 B4 00 64 00")), "02 80 07 00 BB 01 B4 00 64 00 10 5B 30"),
+    ((lms.REPLY_VARIANT, bytes.fromhex("01 B4 00 32 00")),
+     "02 80 07 00 BB 01 B4 00 32 00 10 03 9D"),
+    ((lms.REPLY_VARIANT, bytes.fromhex("01 B4 00 64 00")),
+     "02 80 07 00 BB 01 B4 00 64 00 10 5B 30"),
     ((lms.REPLY_MODE, b"\x00"), "02 80 03 00 A0 00 10 16 0A"),
     ((lms.REPLY_MODE, b"\x01"), "02 80 03 00 A0 01 10 14 0B"),
     ((lms.REPLY_RESET, b""), "02 80 02 00 91 10 79 30"),
@@ -155,7 +157,8 @@ def test_worked_replies(reply, listed):
 
 def test_worked_scans():
     """The three B0 examples: values, unit and flags, and the two long frames' CRCs."""
-    (t,) = lms.TelegramStream().feed(bytes.fromhex("02 80 0A 00 B0 03 40 FF 1F DC 45 F7 1F 10 A9 6D"))
+    (t,) = lms.TelegramStream().feed(bytes.fromhex("02 80 0A 00 B0 03 40 FF "
+                                                   "1F DC 45 F7 1F 10 A9 6D"))
     values = lms.decode_measured_values(t)
     assert values.unit == lms.UNIT_MM
     np.testing.assert_array_equal(values.ranges_m(), [np.nan, 1.5, np.nan])

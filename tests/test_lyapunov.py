@@ -178,7 +178,8 @@ def test_final_alignment_turns_in_place_inside_the_position_tolerance():
     # having started, it keeps aligning within twice the tolerance
     assert pose_control_step([2.008, 2.0, 0.3], goal, 0.0, c, ROBOT, 1.0)["aligning"] == 1.0
     assert pose_control_step([2.008, 2.0, 0.3], goal, 0.0, c, ROBOT, 0.0)["aligning"] == 0.0
-    assert pose_control_step([2.008, 2.0, 0.3], goal, 0.0, CONTROLLER, ROBOT, 1.0)["aligning"] == 0.0
+    assert pose_control_step([2.008, 2.0, 0.3], goal, 0.0, CONTROLLER, ROBOT,
+                             1.0)["aligning"] == 0.0
 
 
 def test_an_aligned_robot_a_little_out_of_the_position_tolerance_is_at_the_goal():

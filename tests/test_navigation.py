@@ -77,7 +77,8 @@ REFERENCE_MOVES = [(-1, -1, SQRT2), (-1, 0, 1.0), (-1, 1, SQRT2), (0, -1, 1.0), 
           (1, -1, SQRT2), (1, 0, 1.0), (1, 1, SQRT2)]
 
 
-def reference_astar(blocked: np.ndarray, cost: np.ndarray, start, goal) -> list[tuple[int, int]] | None:
+def reference_astar(blocked: np.ndarray, cost: np.ndarray,
+                    start, goal) -> list[tuple[int, int]] | None:
     """The cheapest 8-connected path of cells from ``start`` to ``goal`` (row, column), the
     step cost being its length times the mean of the two cells' costs; None if there is
     none. Diagonal steps may not cut a blocked corner."""
@@ -444,7 +445,7 @@ def test_navigate_reports_an_unreachable_goal(tmp_path, capsys):
     <collision name="east"><pose>2.5 3 1 0 0 0</pose><geometry><box><size>0.1 9 2</size></box></geometry></collision>
     <collision name="across"><pose>0 3 1 0 0 0</pose><geometry><box><size>5 0.1 2</size></box></geometry></collision>
   </link></model>
-</world></sdf>""")
+</world></sdf>""")  # noqa: E501
     code = main(["navigate", "--world", str(world), "--start", "0,0,90", "--goal", "0,6,90",
                  "--out", str(tmp_path / "out"), "--set", "simulation_duration: 60.0"])
     assert code == 1
@@ -607,7 +608,8 @@ def test_the_turn_guard_keeps_the_corners_off_what_a_turn_sweeps():
     # the same, the robot elsewhere and turned: the guard works in the world frame
     pose = [2.0, -1.0, 0.7]
     c, s = math.cos(0.7), math.sin(0.7)
-    post_W = np.array([[2.0 + c * post[0, 0] - s * post[0, 1], -1.0 + s * post[0, 0] + c * post[0, 1]]])
+    post_W = np.array([[2.0 + c * post[0, 0] - s * post[0, 1],
+                        -1.0 + s * post[0, 0] + c * post[0, 1]]])
     assert turn_sweeps_into(pose, post_W, 0.0, -1.5, **guard)
     assert not turn_sweeps_into(pose, post_W, 0.0, 1.5, **guard)
     touching = np.array([[0.2, 0.225]])      # 5 mm off the left side, near its front corner

@@ -58,7 +58,8 @@ def test_in_band_return_marks_its_cell_and_clears_before_it():
     # A beam up at 10°: it is in the band from 2.3 m to 4.5 m ahead; it returns at 3 m.
     scan = _scan([3.0 / math.cos(math.radians(10))], 10.0)
     points, band = integrate_frame(grid, scan, np.zeros((1, 3)), geometry, p, max_range=8.0)
-    assert band[0] and points[0, 2] == pytest.approx(0.4 + 3.0 * math.tan(math.radians(10)), abs=0.01)
+    assert band[0] and points[0, 2] == pytest.approx(0.4 + 3.0 * math.tan(math.radians(10)),
+                                                     abs=0.01)
     row, col, _ = grid.cell_of(points[:, :2])
     assert grid.occupied()[row[0], col[0]]
     free_cols = np.flatnonzero(grid.free[0, row[0]])
@@ -124,7 +125,8 @@ def test_map_server_round_trip(tmp_path):
                     free=rng.integers(0, 2, grid.free.shape).astype(bool))
     pgm, yaml_path = save_map(grid, tmp_path / "m")
     text = yaml_path.read_text()
-    assert "image: m.pgm" in text and "resolution: 0.05" in text and "origin: [-2.5, 1.25, 0.0]" in text
+    assert ("image: m.pgm" in text and "resolution: 0.05" in text
+            and "origin: [-2.5, 1.25, 0.0]" in text)
     assert pgm.read_bytes().startswith(b"P5")
     back = load_map(yaml_path)
     np.testing.assert_array_equal(back.trinary(), grid.trinary())

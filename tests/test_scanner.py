@@ -51,7 +51,8 @@ def test_paper_sweep_and_an_impossible_one():
 
 def test_variants_the_lms_does_not_offer_are_refused():
     with pytest.raises(ScenarioError, match="0.25° only with the 100° field"):
-        load_scenario(scenario_text="scanner: {field_of_view_deg: 180, angular_resolution_deg: 0.25}")
+        load_scenario(scenario_text="scanner: {field_of_view_deg: 180, "
+                                    "angular_resolution_deg: 0.25}")
     with pytest.raises(ScenarioError, match="not an LMS 2xx variant"):
         load_scenario(scenario_text="scanner: {angular_resolution_deg: 0.3}")
 
@@ -61,7 +62,8 @@ def test_beam_times_interlace():
     offsets = beam_time_offsets(p)
     assert np.all(offsets <= 0) and offsets.min() >= -4 / 75
     # Neighbouring beams come from different revolutions, 1/75 s apart.
-    assert offsets[1] - offsets[0] == pytest.approx(1 / 75 + math.radians(0.25) / (2 * math.pi * 75))
+    assert offsets[1] - offsets[0] == pytest.approx(1 / 75
+                                                    + math.radians(0.25) / (2 * math.pi * 75))
 
 
 def test_pitch_profile():

@@ -31,7 +31,8 @@ def test_overrides_apply_in_order():
 
 def test_scenario_file_of_the_users_own(tmp_path):
     f = tmp_path / "mine.scenarios.yaml"
-    f.write_text("mine:\n  robot: {wheel_radius: 0.1}\n  goal_pose: {x: 1, y: -1, theta_deg: -45}\n")
+    f.write_text("mine:\n  robot: {wheel_radius: 0.1}\n"
+                 "  goal_pose: {x: 1, y: -1, theta_deg: -45}\n")
     s = load_scenario(filename=f, scenario_name="mine")
     assert s.robot.wheel_radius == 0.1
     assert s.goal_pose.to_vector() == pytest.approx([1, -1, -math.pi / 4])
@@ -70,7 +71,8 @@ def test_unknown_scenario_name_lists_the_names():
 def test_bad_key_in_the_file_names_file_scenario_and_key(tmp_path):
     f = tmp_path / "bad.scenarios.yaml"
     f.write_text("broken:\n  controller:\n    k_v: 0.5\n    gain: 2\n")
-    with pytest.raises(ScenarioError, match=r"bad.scenarios.yaml \[broken\]: controller.gain: unknown key"):
+    with pytest.raises(ScenarioError,
+                       match=r"bad.scenarios.yaml \[broken\]: controller.gain: unknown key"):
         load_scenario(filename=f, scenario_name="broken")
 
 

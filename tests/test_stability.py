@@ -23,7 +23,8 @@ def test_a_symbolic_proof_vdot_is_minus_kv_rho2_cos2_minus_kalpha_alpha2():
 
 def test_a_numeric_check_of_the_same_identity():
     rng = np.random.default_rng(0)
-    rho, alpha, phi = rng.uniform(0.01, 10, 1000), rng.uniform(-3, 3, 1000), rng.uniform(-3, 3, 1000)
+    rho, alpha, phi = (rng.uniform(0.01, 10, 1000), rng.uniform(-3, 3, 1000),
+                       rng.uniform(-3, 3, 1000))
     v, omega = lyapunov_command(rho, alpha, phi, k_v=0.7, k_alpha=1.3, h=2.5)
     vdot = lyapunov_derivative(rho, alpha, phi, v, omega, h=2.5)
     np.testing.assert_allclose(vdot, -0.7 * rho**2 * np.cos(alpha) ** 2 - 1.3 * alpha**2,

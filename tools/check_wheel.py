@@ -8,7 +8,8 @@ wheel installed into it non-editable with its pinned dependencies, and then, fro
 empty temporary folder far from the checkout, ``mssr --version``, ``mssr experiment
 fig12 --out D``, ``mssr navigate --out D`` and ``mssr world from-map`` of a map it writes,
 each of which must exit 0 and leave its ``summary.json``. The package must import from
-the environment's site-packages, never from the checkout. Exit status 1 when any Python fails, 2 when there is no Python to
+the environment's site-packages, never from the checkout. Exit status 1 when any Python
+fails, 2 when there is no Python to
 check; one line per Python and step on stdout.
 """
 

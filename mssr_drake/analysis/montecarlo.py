@@ -2,7 +2,8 @@
 
 A study is a pure, module-level function ``sample(scenario, seed) -> {configuration:
 {metric: value}}`` (the studies are :mod:`mssr_drake.experiments.studies`) and the
-reductions here (mean and confidence interval, the NEES consistency test). Every sample's seed is drawn from the study's seed by numpy's
+reductions here (mean and confidence interval, the NEES consistency test). Every sample's
+seed is drawn from the study's seed by numpy's
 ``SeedSequence``, so a study's results are a function of (scenario, runs,
 seed) only — whatever the number of workers or the backend — and any sample
 can be rerun alone from the seed in its row of ``samples.csv``.
@@ -35,7 +36,8 @@ from mssr_drake.scenario import scenario_from_text, scenario_to_text
 
 def sample_seeds(seed: int, runs: int) -> list[int]:
     """The seeds of a study's samples (independent streams from one SeedSequence)."""
-    return [int(s.generate_state(1, np.uint32)[0]) for s in np.random.SeedSequence(seed).spawn(runs)]
+    return [int(s.generate_state(1, np.uint32)[0])
+            for s in np.random.SeedSequence(seed).spawn(runs)]
 
 
 def run_sample(sample, scenario_text: str, index: int, seed: int) -> dict:

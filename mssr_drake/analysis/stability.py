@@ -488,7 +488,8 @@ def _stability_analysis(scenario: Scenario, out: Path, initial_conditions: int, 
     }
     stage("figures")
     figures = [
-        stability_plots.plot_lyapunov_trajectories(corrected, printed, out / "lyapunov_trajectories.png"),
+        stability_plots.plot_lyapunov_trajectories(corrected, printed,
+                                                   out / "lyapunov_trajectories.png"),
         stability_plots.plot_convergence_map(corrected, out / "convergence_map.png"),
         stability_plots.plot_ultimate_bound(noise, out / "ultimate_bound.png"),
         stability_plots.plot_printed_law_vdot(gains, out / "printed_law_vdot.png"),

@@ -63,7 +63,8 @@ def plot_ultimate_bound(noise: dict, path: Path) -> Path:
         ax1.plot(eps, series["ultimate_position_bound_m"], "o-", color=color, label=f"{label}: max")
         ax1.plot(eps, series["p95_position_error_m"], "s--", color=color, alpha=0.6,
                  label=f"{label}: 95th pct.")
-        ax2.plot(eps, series["ultimate_heading_bound_deg"], "o-", color=color, label=f"{label}: max")
+        ax2.plot(eps, series["ultimate_heading_bound_deg"], "o-", color=color,
+                 label=f"{label}: max")
         ax2.plot(eps, series["p95_heading_error_deg"], "s--", color=color, alpha=0.6,
                  label=f"{label}: 95th pct.")
     ax1.plot(eps, eps, "k:", lw=1, label="ε̄ itself")

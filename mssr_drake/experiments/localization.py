@@ -25,7 +25,8 @@ CONFIGURATIONS = {
     "odometry": dict(use_compass=False, use_laser_landmarks=False, use_camera=False),
     "odometry+compass": dict(use_compass=True, use_laser_landmarks=False, use_camera=False),
     "odometry+compass+lrf": dict(use_compass=True, use_laser_landmarks=True, use_camera=False),
-    "odometry+compass+lrf+camera": dict(use_compass=True, use_laser_landmarks=True, use_camera=True),
+    "odometry+compass+lrf+camera": dict(use_compass=True, use_laser_landmarks=True,
+                                        use_camera=True),
 }
 DRIVING = "odometry+compass+lrf+camera"
 

@@ -1,4 +1,5 @@
-"""One stationary 3D sweep into a navigation map (`mssr map`), and fig. 4–5 (`mssr experiment fig5`).
+"""One stationary 3D sweep into a navigation map (`mssr map`), and fig. 4–5
+(`mssr experiment fig5`).
 
 Both run the station (the plant standing still, the tilting scanner casting
 against the world) and the navigation diagram's HeightBandProjector, then
@@ -175,7 +176,8 @@ def _primitive_cells(grid: OccupancyGrid, world: World, name_part: str) -> np.nd
             continue
         p = np.stack([X - prims.p_WG[b, 0], Y - prims.p_WG[b, 1], np.zeros_like(X)], axis=-1)
         local = p @ prims.R_WG[b]
-        mask |= (np.abs(local[..., 0]) <= prims.half[b, 0]) & (np.abs(local[..., 1]) <= prims.half[b, 1])
+        mask |= ((np.abs(local[..., 0]) <= prims.half[b, 0])
+                 & (np.abs(local[..., 1]) <= prims.half[b, 1]))
     return mask
 
 

@@ -96,7 +96,8 @@ def summarize_run(scenario: Scenario, log: RunLog, *, name: str) -> dict:
     increase = largest_increase(V)
     return {
         "name": name,
-        "start": [scenario.initial_pose.x, scenario.initial_pose.y, scenario.initial_pose.theta_deg],
+        "start": [scenario.initial_pose.x, scenario.initial_pose.y,
+                  scenario.initial_pose.theta_deg],
         "goal": [scenario.goal_pose.x, scenario.goal_pose.y, scenario.goal_pose.theta_deg],
         "final_position_error_m": position_error,
         "final_heading_error_deg": heading_error,
@@ -150,7 +151,8 @@ def plot_pose_runs(runs: list[tuple[dict, RunLog]], out: Path, *, title: str,
     def trajectories(ax):
         for k, (summary, log) in enumerate(runs):
             c = colors[k % len(colors)]
-            label = f"goal ({summary['goal'][0]:g}, {summary['goal'][1]:g}, {summary['goal'][2]:g}°)"
+            label = (f"goal ({summary['goal'][0]:g}, {summary['goal'][1]:g}, "
+                     f"{summary['goal'][2]:g}°)")
             ax.plot(log["x"], log["y"], color=c, label=label)
             gx, gy, gth = summary["goal"]
             draw_pose(ax, gx, gy, math.radians(gth), color=c)
@@ -182,7 +184,8 @@ def plot_pose_runs(runs: list[tuple[dict, RunLog]], out: Path, *, title: str,
     for filename, draw in [
         ("trajectories.png", trajectories),
         ("linear_velocity.png", lambda ax: signal(ax, "v", "v [m/s]", "linear velocity v(t)")),
-        ("angular_velocity.png", lambda ax: signal(ax, "omega", "ω [rad/s]", "angular velocity ω(t)")),
+        ("angular_velocity.png",
+         lambda ax: signal(ax, "omega", "ω [rad/s]", "angular velocity ω(t)")),
     ]:
         fig, ax = plt.subplots(figsize=(6, 4.5))
         draw(ax)

@@ -35,7 +35,8 @@ class MaestroEmulator(PtyDevice):
     """A Maestro with ``channels`` servo channels on a pty.
 
     ``start_us``: every channel's "On startup or error" setting — None (Off: no pulses),
-    "ignore" (Ignore: an error leaves it), or a pulse [µs] (Go to; held within the limits). ``speed_us_per_s`` and
+    "ignore" (Ignore: an error leaves it), or a pulse [µs] (Go to; held within the limits).
+    ``speed_us_per_s`` and
     ``acceleration_us_per_s2``: the stored speed and acceleration (0: none). ``min_us`` /
     ``max_us``: the channels' limits (a target beyond is held at them); ``neutral_us`` /
     ``range_us``: the Mini SSC mapping; ``device_number``, ``crc``, ``mini_ssc_offset``,
@@ -94,7 +95,8 @@ class MaestroEmulator(PtyDevice):
 
     @property
     def position(self) -> dict:
-        """The positions [¼ µs] of the channels that send pulses (Get Position: 0 for the others)."""
+        """The positions [¼ µs] of the channels that send pulses (Get Position: 0 for the
+        others)."""
         with self._lock:
             self._advance(time.monotonic())
             return {ch: p for ch, p in enumerate(self.positions) if p}

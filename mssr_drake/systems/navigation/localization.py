@@ -403,7 +403,8 @@ class MapLocalizer(LeafSystem):
             weights = np.full(len(particles), 1.0 / len(particles))
         # The global matcher: the poses that fit the last seconds' frames best, injected
         # (sensor resetting): the filter need not wait for a particle to fall near the truth.
-        if now - s.last_global_search >= p.global_search_period and len(s.memory) >= 2 * p.min_points:
+        if now - s.last_global_search >= p.global_search_period \
+                and len(s.memory) >= 2 * p.min_points:
             s.last_global_search = now
             found = self._global_match(s, pose)
             if found is not None:

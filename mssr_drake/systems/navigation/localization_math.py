@@ -172,7 +172,8 @@ def likelihood_field(occupied, free, origin, resolution: float, *, sigma: float,
     sd = signed_distance(occupied, resolution)
     score = beam_log_likelihood(np.abs(sd), sigma, z_hit, z_rand, max_range)
     low = float(beam_log_likelihood(MAX_FIELD_DISTANCE, sigma, z_hit, z_rand, max_range))
-    return LikelihoodField(origin=np.asarray(origin, float)[:2].copy(), resolution=float(resolution),
+    return LikelihoodField(origin=np.asarray(origin, float)[:2].copy(),
+                           resolution=float(resolution),
                            signed_distance=sd, score=score, normals=outward_normals(sd, resolution),
                            free=np.ascontiguousarray(free, bool).copy(), sigma=float(sigma),
                            z_hit=float(z_hit), z_rand=float(z_rand), max_range=float(max_range),

@@ -63,7 +63,8 @@ def LyapunovPoseController_(T):
             self._status_state = self.DeclareDiscreteState(
                 np.array(ControllerStatus(at_goal=0.0, invalid_input=0.0,
                                           time_goal_reached=np.nan, aligning=0.0)))
-            self._wheel_output = self.DeclareStateOutputPort("wheel_speed_command", self._wheel_state)
+            self._wheel_output = self.DeclareStateOutputPort("wheel_speed_command",
+                                                             self._wheel_state)
             self._twist_output = self.DeclareStateOutputPort("twist_command", self._twist_state)
             self._status_output = self.DeclareStateOutputPort("status", self._status_state)
             self.DeclarePeriodicDiscreteUpdateEvent(

@@ -82,7 +82,8 @@ def lyapunov_command(rho, alpha, phi, *, k_v, k_alpha, h, law="corrected",
     if law == "as_printed":
         cross = xp.divide(cross, rho)
     elif law != "corrected":
-        raise ValueError(f"lyapunov_command: unknown law {law!r} (one of {', '.join(LYAPUNOV_LAWS)})")
+        raise ValueError(f"lyapunov_command: unknown law {law!r} "
+                         f"(one of {', '.join(LYAPUNOV_LAWS)})")
     return v, k_alpha * alpha + cross
 
 

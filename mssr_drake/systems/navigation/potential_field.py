@@ -77,7 +77,8 @@ class PotentialField(LeafSystem):
       (the planner's current reference pose).
     - ``scan``: the LMS frames (the sweep's and the fixed-pitch ones after it);
       returns between ``z_min`` and ``z_max`` above the floor are obstacles.
-    - ``plan``: the planner's :class:`~mssr_drake.messages.PlannerState`; with it (and ``field_path_margin`` ≥ 0)
+    - ``plan``: the planner's :class:`~mssr_drake.messages.PlannerState`; with it (and
+      ``field_path_margin`` ≥ 0)
       only the obstacles near the path still to drive count (within ``path_clearance``,
       the footprint's radius by default, and the margin).
     - ``sonar_ranges`` / ``sonar_times``: the ring's last echoes and their times

@@ -117,7 +117,8 @@ class CompiledDifferentialDrivePlant(Diagram):
 
     Its dynamics are a ``SymbolicVectorSystem`` whose expressions come from
     :func:`differential_drive_derivatives` applied to symbolic variables, its wheel-speed
-    output a ``Saturation`` at the motors' limits, so a simulation does not call into Python at each of the integrator's
+    output a ``Saturation`` at the motors' limits, so a simulation does not call into
+    Python at each of the integrator's
     derivative evaluations (three per step). The simulated station uses it; the
     analyses (AutoDiff, Linearize) use :class:`DifferentialDrivePlant`. A command that
     is not finite is not refused here: it makes the pose NaN, which the scanner refuses.
