@@ -2,6 +2,7 @@
 and a run stopped by Ctrl-C or SIGTERM leaves its folder marked unfinished, with no
 temporary file in it."""
 
+import json
 import signal
 import subprocess
 import sys
@@ -60,3 +61,74 @@ def test_a_stopped_run_leaves_its_folder_marked_unfinished(tmp_path, signum, cod
     assert (out / INCOMPLETE).is_file() and not (out / "summary.json").exists()
     assert not list(out.rglob("*.tmp"))                       # no half-written file
     assert main(["experiment", "fig13", "--out", str(out), "--quiet"]) == 2   # refused
+
+
+#: For every command that takes --out, a mistake it finds only once it has opened the
+#: folder (a misspelt world, a goal outside it, a key that is not one).
+MISTAKES = {
+    "fig12": ["experiment", "fig12", "--set", "no_such_key: 1"],
+    "fig11": ["experiment", "fig11", "--set", "no_such_key: 1"],
+    "fig13": ["experiment", "fig13", "--set", "no_such_key: 1"],
+    "fig5": ["experiment", "fig5", "--set", "no_such_key: 1"],
+    "navigate world": ["navigate", "--world", "no_such_world.sdf"],
+    "navigate goal": ["navigate", "--goal", "400,0,0"],
+    "map": ["map", "--world", "no_such_world.sdf", "--pose", "0,0,0"],
+    "world from-map": ["world", "from-map", "no_such_map.yaml"],
+    "hw probe": ["hw", "probe", "compass", "--port", "/dev/no_such_port", "--count", "1"],
+    "hw run": ["hw", "run", "--set", "no_such_key: 1"],
+    "hw replay": ["hw", "replay", "no_such_recording.mssrrec"],
+    "montecarlo": ["montecarlo", "navigation", "--runs", "2", "--world", "no_such_world.sdf"],
+    "simulate": ["simulate", "--set", "no_such_key: 1"],
+    "stability": ["stability", "--set", "no_such_key: 1"],
+}
+
+
+def _old_run(folder):
+    """A finished run's folder (its manifest naming its files) with a file of the user's."""
+    folder.mkdir()
+    (folder / "summary.json").write_text('{"old": true}\n')
+    (folder / "figure.png").write_bytes(b"\x89PNG old")
+    (folder / "logs").mkdir()
+    (folder / "logs" / "log.csv").write_text("t\n0\n")
+    (folder / ".mssr-manifest").write_text('{"files": ["figure.png", "logs", "summary.json"]}')
+    (folder / "notes.txt").write_text("the user's own\n")
+
+
+def _snapshot(folder):
+    return {str(p.relative_to(folder)): (p.read_bytes() if p.is_file() else None)
+            for p in sorted(folder.rglob("*"))}
+
+
+@pytest.mark.parametrize("command", sorted(MISTAKES))
+def test_a_mistake_after_overwrite_leaves_the_folder_as_it_was(tmp_path, capsys, command):
+    out = tmp_path / "run"
+    _old_run(out)
+    before = _snapshot(out)
+    assert main([*MISTAKES[command], "--out", str(out), "--overwrite", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("mssr: error:") and err.count("\n") == 1 and "Traceback" not in err
+    assert _snapshot(out) == before
+
+
+def test_results_without_a_manifest_are_not_guessed_at(tmp_path, capsys):
+    # an older mssr's results: which of the files are the run's is not known
+    out = tmp_path / "run"
+    _old_run(out)
+    (out / ".mssr-manifest").unlink()
+    before = _snapshot(out)
+    assert main(["simulate", "--out", str(out), "--overwrite", "--quiet"]) == 2
+    assert "without a manifest" in capsys.readouterr().err
+    assert _snapshot(out) == before
+
+
+def test_overwrite_replaces_the_old_runs_files_and_keeps_the_users(tmp_path):
+    out = tmp_path / "run"
+    _old_run(out)
+    assert main(["simulate", "--out", str(out), "--overwrite", "--quiet"]) == 0
+    names = sorted(p.name for p in out.iterdir())
+    assert "figure.png" not in names and "logs" not in names and "notes.txt" in names
+    assert (out / "notes.txt").read_text() == "the user's own\n"
+    assert '"old"' not in (out / "summary.json").read_text()
+    assert not (out / ".mssr-previous").exists() and not (out / INCOMPLETE).exists()
+    manifest = json.loads((out / ".mssr-manifest").read_text())["files"]
+    assert "summary.json" in manifest and "notes.txt" not in manifest
