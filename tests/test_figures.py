@@ -5,7 +5,11 @@ import math
 
 import numpy as np
 
-from mssr_drake.analysis.montecarlo import distribution_panels, plot_distributions
+from mssr_drake.analysis.montecarlo import (
+    distribution_panels,
+    distributions_figure,
+    plot_distributions,
+)
 from mssr_drake.cli import _study_lines
 from mssr_drake.plotting import draw_unmapped_obstacles, plt, primitive_z_range
 from mssr_drake.raycast import BOX, CYLINDER, Primitives
@@ -33,6 +37,14 @@ def test_flags_are_rates_numbers_are_boxes_and_settings_are_left_out(tmp_path):
     assert "series" not in panels               # a list, not a number
     assert plot_distributions(records, tmp_path / "d.png", title="t").read_bytes()[:4] == \
         b"\x89PNG"
+    # every panel, bars and boxes alike, labelled by the configurations (boxplot resets the
+    # ticks it is given before it: the box panels said 1, 2)
+    fig = distributions_figure(records, title="t", settings=("noise_level",))
+    shown = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(shown) == 2
+    for ax in shown:
+        assert [t.get_text() for t in ax.get_xticklabels()] == ["A", "B"], ax.get_title()
+    plt.close(fig)
     failed = [{"index": 0, "seed": 1, "error": "x", "metrics": None}]
     assert distribution_panels(failed) == []
     assert plot_distributions(failed, tmp_path / "f.png", title="t").is_file()

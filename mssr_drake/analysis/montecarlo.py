@@ -287,9 +287,14 @@ def distribution_panels(records: list[dict], settings=()) -> list[tuple[str, str
 
 def plot_distributions(records: list[dict], path: Path, *, title: str,
                        settings=()) -> Path:
+    """distributions.png: :func:`distributions_figure`, saved to ``path``."""
+    return save_figure(distributions_figure(records, title=title, settings=settings), path)
+
+
+def distributions_figure(records: list[dict], *, title: str, settings=()):
     """A grid of one panel per metric (:func:`distribution_panels`): a flag's rate per
     configuration as bars with its 95% interval, a number's distribution as a box per
-    configuration with the samples over it."""
+    configuration with the samples over it, each labelled by its configuration."""
     from mssr_drake.plotting import plt
 
     panels = distribution_panels(records, settings)
@@ -297,7 +302,7 @@ def plot_distributions(records: list[dict], path: Path, *, title: str,
         fig, ax = plt.subplots()
         ax.text(0.5, 0.5, "no sample succeeded" if all(r["error"] for r in records)
                 else "no metric to draw", ha="center")
-        return save_figure(fig, path)
+        return fig
     columns = min(3, len(panels))
     rows = math.ceil(len(panels) / columns)
     fig, axes = plt.subplots(rows, columns, figsize=(5.2 * columns, 3.6 * rows), squeeze=False)
@@ -305,7 +310,6 @@ def plot_distributions(records: list[dict], path: Path, *, title: str,
     colors = {config: f"C{k % 10}" for k, config in enumerate(every)}
     for ax, (metric, kind, values) in zip(axes.flat, panels):
         names = list(values)
-        ax.set_xticks(range(len(names)), names, rotation=20, ha="right", fontsize=7)
         if kind == "rate":     # bars with their interval, not a histogram of 0s and 1s
             stats = [mean_and_ci([float(v) for v in values[c]]) for c in names]
             means = [st["mean"] for st in stats]
@@ -327,12 +331,14 @@ def plot_distributions(records: list[dict], path: Path, *, title: str,
             fewest, most = min(map(len, data)), max(map(len, data))
             count = f"{fewest}" if fewest == most else f"{fewest}-{most}"
             ax.set_title(f"{metric.replace('_', ' ')} ({count} samples)", fontsize=9)
+        # (after the boxes: boxplot sets its own ticks, 1 … n, over any given before)
+        ax.set_xticks(range(len(names)), names, rotation=20, ha="right", fontsize=7)
         ax.grid(True, alpha=0.3)
     for ax in list(axes.flat)[len(panels):]:
         ax.set_visible(False)
     fig.suptitle(title)
     fig.tight_layout()
-    return save_figure(fig, path)
+    return fig
 
 
 def chi2_quantile(p: float, dof: float) -> float:
