@@ -190,6 +190,12 @@ def _num(value, fmt: str, unit: str = "") -> str:
     return f"{value:{fmt}}{unit}"
 
 
+def _count(n, noun: str, plural: str | None = None) -> str:
+    """``n`` of ``noun`` for a person: "1 replan", "2 replans", "0 collisions"."""
+    n = int(n or 0)
+    return f"{n} {noun if n == 1 else (plural or noun + 's')}"
+
+
 def _pose_text(pose) -> str:
     x, y, theta = (pose["x"], pose["y"], pose["theta_deg"]) if isinstance(pose, dict) else pose
     return f"({x:g}, {y:g}, {theta:g}°)"
@@ -197,19 +203,24 @@ def _pose_text(pose) -> str:
 
 def _pose_control_line(run: dict) -> str:
     """One pose-control run (a fig. 12 run, mssr simulate) for a person."""
-    return (f"{'reached' if run['reached_goal'] else 'did NOT reach'} the goal in "
-            f"{_num(run['time_to_goal_s'], '.1f', ' s')}, final error "
+    if run["reached_goal"]:
+        verdict = f"reached the goal in {_num(run['time_to_goal_s'], '.1f', ' s')}"
+    else:
+        verdict = "did NOT reach the goal"
+    return (f"{verdict}, final error "
             f"{_num(1000 * run['final_position_error_m'], '.2f', ' mm')} / "
             f"{_num(run['final_heading_error_deg'], '.2f', '°')}, V "
             f"{'non-increasing' if run['lyapunov_nonincreasing'] else 'INCREASED'}")
 
 
 def _navigation_line(run: dict) -> str:
-    verdict = "reached the goal" if run["reached_goal"] else "did NOT reach the goal"
-    line = (f"{verdict} in {_num(run.get('time_s'), '.1f', ' s')}: path "
+    verdict = ("reached the goal in" if run["reached_goal"] else
+               "did NOT reach the goal; stopped after")
+    line = (f"{verdict} {_num(run.get('time_s'), '.1f', ' s')}: path "
             f"{_num(run.get('path_length_m'), '.2f', ' m')} (first plan "
-            f"{_num(run.get('planned_length_m'), '.2f', ' m')}), {run.get('replans', 0)} "
-            f"replans, {run.get('collisions', 0)} collisions, min clearance "
+            f"{_num(run.get('planned_length_m'), '.2f', ' m')}), "
+            f"{_count(run.get('replans'), 'replan')}, "
+            f"{_count(run.get('collisions'), 'collision')}, min clearance "
             f"{_num(run.get('min_clearance_m'), '.3f', ' m')}")
     if run.get("min_clearance_geometry"):
         line += f" ({run['min_clearance_geometry']})"

@@ -105,3 +105,20 @@ def test_a_wall_one_cell_thick_shows_on_a_map_of_more_cells_than_pixels():
         assert ax.images[0].get_array().shape[0] <= 600     # 2 × 2 cells a pixel, or more
     finally:
         plt.close(fig)
+
+
+def test_the_short_summaries_count_in_words():
+    from mssr_drake.cli import _navigation_line, _pose_control_line
+
+    run = {"reached_goal": False, "time_s": 12.04, "path_length_m": 3.0, "replans": 1,
+           "collisions": 1, "min_clearance_m": 0.2, "message": "no path"}
+    line = _navigation_line(run)
+    assert "1 replan," in line and "1 collision," in line
+    assert line.startswith("did NOT reach the goal; stopped after 12.0 s")
+    run.update(reached_goal=True, replans=3, collisions=0)
+    line = _navigation_line(run)
+    assert line.startswith("reached the goal in 12.0 s") and "3 replans, 0 collisions" in line
+    missed = {"reached_goal": False, "time_to_goal_s": None, "final_position_error_m": 0.1,
+              "final_heading_error_deg": 2.0, "lyapunov_nonincreasing": True}
+    line = _pose_control_line(missed)
+    assert line.startswith("did NOT reach the goal, final error 100.00 mm") and " -" not in line
