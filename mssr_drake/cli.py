@@ -44,8 +44,8 @@ def _add_scenario_options(parser, *, with_name=True, default_name=DEFAULT_SCENAR
                              "e.g. --set 'controller: {k_v: 0.4}'")
 
 
-def _add_out(parser, *, required: bool = True):
-    parser.add_argument("--out", type=Path, required=required, help="the result folder")
+def _add_out(parser):
+    parser.add_argument("--out", type=Path, required=True, help="the result folder")
     parser.add_argument("--overwrite", action="store_true",
                         help="replace the results of an earlier run in --out")
     _add_output_options(parser)
@@ -623,8 +623,6 @@ def _cmd_montecarlo(args) -> int:
     study = STUDIES[args.study]
     done = []
     if args.resume is not None:
-        if args.out is not None and args.out != args.resume:
-            raise UsageError("--resume DIR resumes the study in DIR: leave --out out")
         if args.overrides or args.scenario_file or args.scenario_name or args.rerun is not None \
                 or args.world is not None or args.map is not None or args.global_localization \
                 or args.kidnap:
@@ -639,8 +637,6 @@ def _cmd_montecarlo(args) -> int:
         runs, seed = header["runs"], header["seed"]
         args.out = _resume_out(args.resume)
     else:
-        if args.out is None:
-            raise UsageError("mssr montecarlo: --out DIR is needed (or --resume DIR)")
         scenario = load_scenario(filename=args.scenario_file,
                                  scenario_name=args.scenario_name or f"montecarlo_{args.study}",
                                  scenario_text=args.overrides)
@@ -821,10 +817,22 @@ def _stability_lines(s: dict) -> list[str]:
 
 
 def make_parser() -> argparse.ArgumentParser:
+    import textwrap
+
     from mssr_drake import __version__
 
-    parser = _Parser(prog="mssr", description=__doc__.splitlines()[0],
-                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    # The module's docstring for a person: its commands and conventions, without the
+    # reStructuredText quotes, and where every command is documented.
+    body = __doc__.split("\n", 1)[1].replace("``", "").strip("\n")
+    parser = _Parser(
+        prog="mssr", formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=textwrap.fill(
+            "The MSSR robot's navigation stack as a Drake diagram: the paper's experiments, "
+            "runs in your own worlds and buildings, Monte Carlo studies, the real robot's "
+            "serial devices.", 84),
+        epilog=body + "\n\n" + textwrap.fill(
+            "Each command's --help gives its options; every command is documented in "
+            "docs/commands/ of the mssr-drake source (its README.md first).", 84))
     parser.add_argument("--version", action="version", version=f"mssr {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -912,8 +920,10 @@ def make_parser() -> argparse.ArgumentParser:
     probe.add_argument("device", choices=devices)
     probe.add_argument("--port", required=True,
                        help="a pyserial URL: /dev/ttyUSB0, socket://host:port, rfc2217://...")
-    probe.add_argument("--count", type=_positive_int, default=10, help="how many readings")
-    probe.add_argument("--timeout", type=_seconds, default=10.0, help="at most this long [s]")
+    probe.add_argument("--count", type=_positive_int, default=10,
+                       help="how many readings (default: 10)")
+    probe.add_argument("--timeout", type=_seconds, default=10.0,
+                       help="at most this long [s] (default: 10)")
     probe.add_argument("--baud", type=_baud, default=None,
                        help="the port's rate (default: the device's usual one)")
     _add_out(probe)
@@ -948,7 +958,8 @@ def make_parser() -> argparse.ArgumentParser:
     montecarlo.add_argument("study", choices=list(STUDIES),
                             help="; ".join(f"{s.name}: {s.description}" for s in STUDIES.values())
                             .replace("%", "%%"))
-    montecarlo.add_argument("--runs", type=_positive_int, default=20, help="how many samples")
+    montecarlo.add_argument("--runs", type=_positive_int, default=20,
+                            help="how many samples (default: 20)")
     montecarlo.add_argument("--world", default=None,
                             help="navigation: random start/goal pairs in this SDF world's free "
                                  "space (a path existing on its true geometry) instead of "
@@ -961,7 +972,8 @@ def make_parser() -> argparse.ArgumentParser:
     montecarlo.add_argument("--kidnap", action="store_true",
                             help="localization: each robot is carried 5-20 m on its way, "
                                  "without being told")
-    montecarlo.add_argument("--seed", type=_nonnegative_int, default=0, help="the study's seed")
+    montecarlo.add_argument("--seed", type=_nonnegative_int, default=0,
+                            help="the study's seed (default: 0)")
     montecarlo.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1,
                             help="local worker processes (default: every core)")
     montecarlo.add_argument("--dask", metavar="ADDRESS", default=None,
@@ -977,11 +989,16 @@ def make_parser() -> argparse.ArgumentParser:
                                  "(anyone on the network path could run code here)")
     montecarlo.add_argument("--rerun", type=_nonnegative_int, metavar="SAMPLE_SEED", default=None,
                             help="rerun the one sample whose seed samples.csv gives")
-    montecarlo.add_argument("--resume", type=Path, metavar="DIR", default=None,
-                            help="run only the samples missing from an interrupted study's "
-                                 "folder DIR (with its own scenario, runs and seed); the files "
-                                 "are then those of an uninterrupted run")
-    _add_out(montecarlo, required=False)
+    # the folder: a new study's --out, or the interrupted study's folder to resume (one)
+    folder = montecarlo.add_mutually_exclusive_group(required=True)
+    folder.add_argument("--out", type=Path, default=None, help="the result folder")
+    folder.add_argument("--resume", type=Path, metavar="DIR", default=None,
+                        help="run only the samples missing from an interrupted study's "
+                             "folder DIR (with its own scenario, runs and seed); the files "
+                             "are then those of an uninterrupted run")
+    montecarlo.add_argument("--overwrite", action="store_true",
+                            help="replace the results of an earlier run in --out")
+    _add_output_options(montecarlo)
     _add_scenario_options(montecarlo, default_name="montecarlo_STUDY (e.g. montecarlo_ekf)")
     montecarlo.set_defaults(run=_cmd_montecarlo)
 
@@ -995,9 +1012,9 @@ def make_parser() -> argparse.ArgumentParser:
     _add_scenario_options(stability)
     stability.add_argument("--initial-conditions", type=_bounded_int(100_000), default=1200,
                            help="how many initial conditions the convergence study covers "
-                                "(at most 100000)")
+                                "(default: 1200, at most 100000)")
     stability.add_argument("--seed", type=_nonnegative_int, default=0,
-                           help="the seed of the sampled studies")
+                           help="the seed of the sampled studies (default: 0)")
     stability.set_defaults(run=_cmd_stability)
     return parser
 

@@ -133,3 +133,19 @@ def test_an_interrupted_run_restores_the_monitor_and_ends_the_bar_s_line(capsys)
     monitor = simulator.get_monitor()                # the termination rule, as before
     assert monitor is not None
     assert isinstance(monitor(simulator.get_context()), EventStatus)
+
+
+def test_the_help_says_where_the_docs_are_and_shows_the_defaults(capsys):
+    from mssr_drake.cli import main
+
+    for argv, wanted in ((["--help"], ["docs/commands/"]),
+                         (["montecarlo", "--help"], ["(default: 20)", "(default: 0)",
+                                                     "(--out OUT | --resume DIR)"]),
+                         (["stability", "--help"], ["(default: 1200", "(default: 0)"]),
+                         (["hw", "probe", "--help"], ["(default: 10)", "[s] (default: 10)"])):
+        with pytest.raises(SystemExit):
+            main(argv)
+        text = " ".join(capsys.readouterr().out.split())
+        assert "``" not in text
+        for w in wanted:
+            assert w in text, (argv, w)
