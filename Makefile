@@ -12,7 +12,7 @@ OUT    ?= results
 
 BENCH_VENV ?= .venv-bench
 
-.PHONY: demo test lint stability fig5 fig11 fig12 fig13 bench wheel check-wheel clean
+.PHONY: demo test lint stability fig5 fig11 fig12 fig13 bench wheel check-wheel clean distclean
 
 $(BIN)/mssr: pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' 2>/dev/null || \
@@ -26,7 +26,7 @@ $(BIN)/mssr: pyproject.toml
 # The main job: navigation on the built-in default scenario (fig. 13's arch run):
 # the 3D scan, the map, the plan, the drive with the EKF in the loop.
 demo: $(BIN)/mssr
-	$(BIN)/mssr navigate --out $(OUT)/demo
+	$(BIN)/mssr navigate --out $(OUT)/demo --overwrite
 
 test: $(BIN)/mssr
 	@$(BIN)/python -c 'import sys; print("make test: Python", sys.version.split()[0], "in $(VENV)")'
@@ -47,19 +47,19 @@ check-wheel: wheel
 	$(BIN)/python tools/check_wheel.py dist/mssr_drake-*.whl $(foreach p,$(CHECK_PYTHONS),--python $(p))
 
 stability: $(BIN)/mssr
-	$(BIN)/mssr stability --out $(OUT)/stability
+	$(BIN)/mssr stability --out $(OUT)/stability --overwrite
 
 fig5: $(BIN)/mssr
-	$(BIN)/mssr experiment fig5 --out $(OUT)/fig5
+	$(BIN)/mssr experiment fig5 --out $(OUT)/fig5 --overwrite
 
 fig11: $(BIN)/mssr
-	$(BIN)/mssr experiment fig11 --out $(OUT)/fig11
+	$(BIN)/mssr experiment fig11 --out $(OUT)/fig11 --overwrite
 
 fig12: $(BIN)/mssr
-	$(BIN)/mssr experiment fig12 --out $(OUT)/fig12
+	$(BIN)/mssr experiment fig12 --out $(OUT)/fig12 --overwrite
 
 fig13: $(BIN)/mssr
-	$(BIN)/mssr experiment fig13 --out $(OUT)/fig13
+	$(BIN)/mssr experiment fig13 --out $(OUT)/fig13 --overwrite
 
 # The benchmarks, in a venv of their own: the peers they measure against
 # (benchmarks/requirements.txt) are not the package's dependencies.
@@ -80,5 +80,10 @@ bench: $(BENCH_VENV)/bin/python
 	$(BENCH_VENV)/bin/python benchmarks/bench_lms_crc.py
 	$(BENCH_VENV)/bin/python benchmarks/bench_hw_jitter.py
 
+# clean: what a build leaves (the environments and the results stay: make demo and
+# make test work again at once); distclean: those too.
 clean:
-	rm -rf .venv .venv-* $(BENCH_VENV) $(OUT) dist build .pytest_cache
+	rm -rf dist build .pytest_cache
+
+distclean: clean
+	rm -rf .venv .venv-* $(BENCH_VENV) $(OUT)
