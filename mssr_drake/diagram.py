@@ -296,7 +296,7 @@ def advance(simulator: Simulator, duration: float, *, label: str, note=None,
         raise_if_stop_requested()          # a Ctrl-C that a callback swallowed
         if bar is not None:
             if limit is not None:
-                bar.total = min(duration, limit())
+                bar.set_total(min(duration, limit()))
             bar.update(root_context.get_time())
         return inner(root_context) if inner is not None else EventStatus.DidNothing()
 

@@ -103,6 +103,16 @@ class ProgressBar:
             self._next_tenth = math.floor(10 * self.done / self.total) + 1
             self._draw("", "\n")
 
+    def set_total(self, total: float) -> None:
+        """A new whole way (a route's time limit that grew): the tenths still to log are
+        counted on it (else a log would stay silent until the old total's tenth came)."""
+        total = float(total)
+        if total == self.total:
+            return
+        self.total = total
+        if total > 0:
+            self._next_tenth = math.floor(10 * self.done / total) + 1
+
     def close(self, note: str | None = None) -> None:
         """Draws the last state (with ``note``, if given: how it ended) and ends the line
         (once)."""

@@ -72,6 +72,22 @@ def test_progress_bar_into_a_file_writes_a_line_per_tenth():
     assert "\r" not in stream.getvalue()
 
 
+def test_a_grown_total_keeps_the_log_coming():
+    # a route's time limit that grows (diagram.advance's limit): the lines keep coming at
+    # each tenth of the new whole way, not only at its end
+    stream = io.StringIO()
+    bar = ProgressBar(10, label="run", unit="s", stream=stream)
+    for done in np.linspace(0, 10, 101):
+        bar.update(done)
+    before = len(stream.getvalue().splitlines())
+    bar.set_total(100)
+    for done in np.linspace(10, 60, 501):
+        bar.update(done)
+    lines = stream.getvalue().splitlines()[before:]
+    assert len(lines) == 5, lines                            # at 20, 30, 40, 50, 60 s
+    assert lines[0].startswith("run [====>") and "20/100 s" in lines[0]
+
+
 def test_progress_does_not_change_a_run(capsys):
     """The bar rides on the simulator's monitor: the steps, and the log, are those of a
     plain AdvanceTo, and the termination rule still ends the run."""
