@@ -26,7 +26,7 @@ it, never in a cycle; the station and the navigation never import each other, an
 hardware never imports the navigation (``tests/test_layers.py`` holds the package to
 this table)::
 
-    0  foundation     errors, numeric, copying, results, resources, progress
+    0  foundation     errors, numeric, copying, results, resources, progress, inputs
     1  models         scenario, messages, kinematics, lms, raycast, raycast_grid, world,
                       maps, map_world, plotting, viz
     2  systems        systems, systems.*

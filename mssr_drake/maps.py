@@ -23,6 +23,7 @@ lower-left pixel's outer corner, the map turned by yaw about it.
 import dataclasses as dc
 import functools
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -36,8 +37,13 @@ PGM_OCCUPIED, PGM_FREE, PGM_UNKNOWN = 0, 254, 205
 # A map's cells as read (map_server's 100, 0 and -1).
 OCCUPIED, FREE, UNKNOWN = 1, 0, -1
 MODES = ("trinary", "scale", "raw")
-#: The largest map read (cells): a 1 km square at 5 cm.
-MAX_CELLS = 4 * 10**8
+#: The largest map read (cells): a 350 m square at 5 cm (the pixels are read as floats, 32
+#: bytes a cell; Pillow's own bound against decompression bombs is 8.9·10⁷ pixels).
+MAX_CELLS = 5 * 10**7
+#: The largest map YAML read [bytes] (a map_server YAML is a few lines).
+MAX_MAP_YAML_BYTES = 64 * 1024
+#: The largest map image file read [bytes].
+MAX_IMAGE_BYTES = 512 * 1024 * 1024
 
 
 class MapError(MssrError, ValueError):
@@ -177,13 +183,17 @@ def read_ros_map(yaml_path: str | Path) -> RosMap:
     wrong (a missing image, a YAML without the keys, an image that does not decode)."""
     import yaml
 
+    from mssr_drake.inputs import InputError, check_yaml_bounds, read_text
+
     yaml_path = Path(yaml_path)
     where = str(yaml_path)
     try:
-        meta = yaml.safe_load(yaml_path.read_text())
-    except OSError as e:
-        raise MapError(f"{where}: cannot read: {e.strerror}") from None
-    except (UnicodeDecodeError, yaml.YAMLError) as e:
+        text = read_text(yaml_path, what="map", max_bytes=MAX_MAP_YAML_BYTES)
+        check_yaml_bounds(text, what=where)
+        meta = yaml.safe_load(text)
+    except InputError as e:
+        raise MapError(str(e)) from None
+    except yaml.YAMLError as e:
         first = " ".join(str(e).split())[:100]
         raise MapError(f"{where}: not a map_server YAML: {first}") from None
     if not isinstance(meta, dict):
@@ -228,8 +238,17 @@ def _read_image(path: Path):
     reads through SDL_image / ImageMagick); 16-bit greys scaled from 65535."""
     from PIL import Image, UnidentifiedImageError
 
+    from mssr_drake.inputs import InputError, regular_file
+
     try:
-        with Image.open(path) as img:
+        regular_file(path, what="the map's image", max_bytes=MAX_IMAGE_BYTES)
+    except InputError as e:
+        raise MapError(str(e)) from None
+    try:
+        with warnings.catch_warnings():            # (ours is the bound: MAX_CELLS, below)
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            img = Image.open(path)
+        with img:
             if img.width * img.height > MAX_CELLS:
                 raise MapError(f"{path}: {img.width} x {img.height} pixels is more than "
                                    f"{MAX_CELLS:.0e} cells")
@@ -244,6 +263,9 @@ def _read_image(path: Path):
             pixels = np.asarray(img.convert("RGBA" if has_alpha else "RGB"), float) / 255.0
     except FileNotFoundError:
         raise MapError(f"{path}: cannot read the map's image: no such file") from None
+    except Image.DecompressionBombError:           # (Pillow's own bound, below ours)
+        raise MapError(f"{path}: more pixels than Pillow opens (its bound against "
+                       "decompression bombs)") from None
     except OSError as e:                               # (UnidentifiedImageError among them)
         kind = "not an image Pillow reads" if isinstance(e, UnidentifiedImageError) \
             else "cannot read"

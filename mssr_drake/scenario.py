@@ -24,6 +24,7 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
 from mssr_drake.errors import MssrError
+from mssr_drake.inputs import InputError, check_yaml_bounds, quoted, read_text
 from mssr_drake.resources import SCENARIOS_FILE
 
 #: The scenario file that ships with the package.
@@ -649,7 +650,8 @@ def check_yaml_against_schema(node, schema, *, path: str = "") -> None:
     if fields is not None:
         if not isinstance(node, dict):
             raise ScenarioError(
-                f"{where}: expected a mapping of {_type_name(schema)} fields, got {node!r}"
+                f"{where}: expected a mapping of {_type_name(schema)} fields, "
+                f"got {_short(node)}"
             )
         for key, value in node.items():
             key_path = f"{path}.{key}" if path else str(key)
@@ -676,30 +678,30 @@ def check_yaml_against_schema(node, schema, *, path: str = "") -> None:
         raise ScenarioError(errors[0])
     if origin is list:
         if not isinstance(node, list):
-            raise ScenarioError(f"{where}: expected a list, got {node!r}")
+            raise ScenarioError(f"{where}: expected a list, got {_short(node)}")
         (item,) = typing.get_args(schema)
         for i, value in enumerate(node):
             check_yaml_against_schema(value, item, path=f"{path}[{i}]")
         return
     if origin is dict:
         if not isinstance(node, dict):
-            raise ScenarioError(f"{where}: expected a mapping, got {node!r}")
+            raise ScenarioError(f"{where}: expected a mapping, got {_short(node)}")
         _, item = typing.get_args(schema)
         for key, value in node.items():
             check_yaml_against_schema(value, item, path=f"{path}.{key}")
         return
     if schema is float:
         if isinstance(node, bool) or not isinstance(node, (int, float)):
-            raise ScenarioError(f"{where}: expected a number, got {node!r}")
+            raise ScenarioError(f"{where}: expected a number, got {_short(node)}")
     elif schema is int:
         if isinstance(node, bool) or not isinstance(node, int):
-            raise ScenarioError(f"{where}: expected an integer, got {node!r}")
+            raise ScenarioError(f"{where}: expected an integer, got {_short(node)}")
     elif schema is bool:
         if not isinstance(node, bool):
-            raise ScenarioError(f"{where}: expected true or false, got {node!r}")
+            raise ScenarioError(f"{where}: expected true or false, got {_short(node)}")
     elif schema is str:
         if not isinstance(node, str):
-            raise ScenarioError(f"{where}: expected a string, got {node!r}")
+            raise ScenarioError(f"{where}: expected a string, got {_short(node)}")
 
 
 class _Yaml12Loader(yaml.SafeLoader):
@@ -732,7 +734,17 @@ _Yaml12Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
                               _mapping_without_duplicates)
 
 
+def _short(node) -> str:
+    """A YAML node for a message: its repr, a line of it at most."""
+    text = repr(node)
+    return text if len(text) <= 60 else text[:60] + "…"
+
+
 def _parse_yaml(text: str, *, what: str):
+    try:
+        check_yaml_bounds(text, what=what)        # (before anything is built of it)
+    except InputError as e:
+        raise ScenarioError(str(e)) from None
     try:
         return yaml.load(text, Loader=_Yaml12Loader)
     except yaml.YAMLError as e:
@@ -753,12 +765,12 @@ def load_scenario(
     """
     filename = Path(filename) if filename is not None else DEFAULT_SCENARIO_FILE
     scenario_name = scenario_name or DEFAULT_SCENARIO_NAME
-    if not filename.is_file():
+    if not filename.exists():
         raise ScenarioError(f"scenario file not found: {filename}")
     try:
-        text = filename.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise ScenarioError(f"{filename}: cannot read: {e}") from None
+        text = read_text(filename, what="scenario file")
+    except InputError as e:
+        raise ScenarioError(str(e)) from None
     document = _parse_yaml(text, what=str(filename))
     if not isinstance(document, dict) or scenario_name not in document:
         names = list(document) if isinstance(document, dict) else []
@@ -782,7 +794,7 @@ def load_scenario(
     validate_scenario(scenario, where=where)
     texts = [scenario_text] if isinstance(scenario_text, str) else list(scenario_text)
     for text in texts:
-        what = f"override {text!r}"
+        what = f"override {quoted(text)}"
         node = _parse_yaml(text, what=what)
         if node is None:  # an empty override changes nothing
             continue

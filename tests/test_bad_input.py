@@ -173,3 +173,89 @@ def test_a_mistake_gets_one_line(argv, expected, tmp_path):
     assert "Traceback" not in err.getvalue()
     out = tmp_path / "out"
     assert not out.exists() or not any(out.iterdir()), sorted(p.name for p in out.iterdir())
+
+
+# --- inputs that explode, nest, never end or block (issue 23, parts 2-3)
+
+#: A billion laughs: nine levels of nine aliases each, 9⁹ nodes from a few hundred bytes.
+BOMB = ("a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
+    f"{c}: &{c} [*{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}]\n"
+    for p, c in zip("abcdefgh", "bcdefghi")))
+
+
+def _one_line(argv, *, seconds=60):
+    """main(argv) under an alarm (a read that blocks fails the test, not the suite): its
+    exit status and its stderr's lines."""
+    import signal
+
+    def late(*_):
+        raise TimeoutError(f"mssr {' '.join(argv)} took over {seconds} s")
+
+    previous = signal.signal(signal.SIGALRM, late)
+    signal.alarm(seconds)
+    err = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            try:
+                code = main(argv)
+            except SystemExit as e:
+                code = e.code
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+    assert "Traceback" not in err.getvalue()
+    return code, err.getvalue().strip().splitlines()
+
+
+def test_yaml_that_explodes_or_nests_is_refused_before_it_is_built(tmp_path):
+    out = str(tmp_path / "out")
+    deep = "controller: " + "[" * 5000 + "]" * 5000
+    scenario_file = tmp_path / "bomb.yaml"
+    scenario_file.write_text("s:\n" + "".join("  " + line + "\n" for line in BOMB.splitlines()))
+    map_yaml = tmp_path / "map.yaml"
+    map_yaml.write_text("image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n" + BOMB)
+    for argv, wanted in ((["simulate", "--set", BOMB, "--out", out], "alias bomb"),
+                         (["simulate", "--set", deep, "--out", out], "nested more than"),
+                         (["simulate", "--scenario-file", str(scenario_file),
+                           "--scenario-name", "s", "--out", out], "alias bomb"),
+                         (["world", "from-map", str(map_yaml), "--out", out], "alias bomb")):
+        code, lines = _one_line(argv)
+        assert code == 2 and len(lines) == 1 and wanted in lines[0], lines
+        assert len(lines[0]) < 400                     # the text quoted by a line at most
+        assert not (tmp_path / "out").exists()
+
+
+def test_a_scenario_too_large_to_be_one_is_refused(tmp_path):
+    big = tmp_path / "big.yaml"
+    big.write_text("s:\n  random_seed: 1\n" + "# padding\n" * 300_000)      # 3 MB
+    code, lines = _one_line(["simulate", "--scenario-file", str(big), "--scenario-name", "s",
+                             "--out", str(tmp_path / "out")])
+    assert code == 2 and len(lines) == 1 and "bytes" in lines[0], lines
+
+
+def test_a_long_override_is_quoted_by_a_line(tmp_path):
+    code, lines = _one_line(["simulate", "--set", "controller: {k_v: " + "9" * 10_000 + "x}",
+                             "--out", str(tmp_path / "out")])
+    assert code == 2 and len(lines) == 1 and len(lines[0]) < 400, lines
+
+
+def test_special_files_are_not_read(tmp_path):
+    import os
+
+    fifo = tmp_path / "fifo.yaml"
+    os.mkfifo(fifo)
+    image_fifo = tmp_path / "fifo.pgm"
+    os.mkfifo(image_fifo)
+    map_yaml = tmp_path / "map.yaml"
+    map_yaml.write_text("image: fifo.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n")
+    out = str(tmp_path / "out")
+    for argv in (["world", "from-map", str(fifo), "--out", out],
+                 ["world", "from-map", "/dev/zero", "--out", out],
+                 ["world", "from-map", str(map_yaml), "--out", out],
+                 ["world", "from-map", str(tmp_path), "--out", out],
+                 ["simulate", "--scenario-file", str(fifo), "--out", out],
+                 ["simulate", "--scenario-file", "/dev/zero", "--out", out]):
+        code, lines = _one_line(argv, seconds=30)
+        assert code == 2 and len(lines) == 1, (argv, lines)
+        assert "not a regular file" in lines[0] or "folder" in lines[0], lines
+        assert not (tmp_path / "out").exists()

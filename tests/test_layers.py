@@ -25,7 +25,8 @@ PACKAGE = Path(mssr_drake.__file__).resolve().parent
 #: patterns (relative to ``mssr_drake``) it matches; it may import from its own layer and
 #: from those below it, never from one above.
 LAYERS = [
-    ("foundation", ["errors", "numeric", "copying", "results", "resources", "progress"]),
+    ("foundation", ["errors", "numeric", "copying", "results", "resources", "progress",
+                    "inputs"]),
     ("models", ["scenario", "messages", "kinematics", "lms", "raycast", "raycast_grid", "world",
                 "maps", "map_world", "plotting", "viz"]),
     ("systems", ["systems", "systems.*"]),
