@@ -32,7 +32,7 @@ def test_compass_round_trip(heading, pitch, roll, status):
 
 @given(st.floats(-1e6, 1e6))
 def test_a_heading_prints_within_0_to_360(heading):
-    """Rounded first, then reduced (DEVICES.md §4.6): never ``360.0``, and what is read back
+    """Rounded first, then reduced (docs/devices.md §4): never ``360.0``, and what is read back
     is a reading the compass system takes, within 0.05° of the heading (on the circle)."""
     (reading,) = hmr3000.CompassStream().feed(hmr3000.heading_sentence(heading))
     assert 0.0 <= reading.heading_deg < 360.0 and reading.plausible()
@@ -189,7 +189,7 @@ def test_pixy_frames_round_trip_through_any_chunking(frames, chunk):
 
 
 def test_a_zero_word_ends_a_frame():
-    """DEVICES.md 6.1: the camera sends 0x0000 when it has nothing to send; a frame ends there
+    """docs/devices.md §6: the camera sends 0x0000 when it has nothing to send; a frame ends there
     (not only at the next frame's double sync)."""
     stream = pixy.PixyStream()
     frame = [pixy.Block(1, 160, 100, 20, 10)]

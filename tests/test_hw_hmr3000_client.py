@@ -1,7 +1,7 @@
 """The HMR3000 emulator as other people's software sees it: a client written from
-DEVICES.md §4 (not from our driver, which it does not import), speaking NMEA 0183 and the
+docs/devices.md §4 (not from our driver, which it does not import), speaking NMEA 0183 and the
 ``#`` commands over the emulator's pty at 19200 8N1, against a factory-fresh compass; and
-the worked lines of DEVICES.md §4.7, byte for byte: the client's own checksum and lines
+the worked lines of docs/devices.md §4, byte for byte: the client's own checksum and lines
 against the row's text, and the emulator's lines. (Our codec against the same lines:
 tests/test_hw_hmr3000_pty.py.)"""
 
@@ -23,7 +23,7 @@ def xor(body: str) -> str:
 
 
 def command(body: str) -> bytes:
-    """A '#' command: '#' body '*hh' CR LF, hh the XOR of the body [DEVICES.md §4.1]."""
+    """A '#' command: '#' body '*hh' CR LF, hh the XOR of the body [HMR §4.4]."""
     return f"#{body}*{xor(body)}\r\n".encode()
 
 
@@ -83,8 +83,8 @@ def compass():
 
 def test_a_factory_fresh_compass_is_silent_until_asked(compass):
     _, client = compass
-    assert client.lines(0.6) == []                              # every rate 0 [§4.3]
-    line = client.ask(b"$PTNT,HPR*78\r\n", "$PTNTHPR")         # one sentence back [§4.2]
+    assert client.lines(0.6) == []                              # every rate 0 [HMR defaults table]
+    line = client.ask(b"$PTNT,HPR*78\r\n", "$PTNTHPR")         # one sentence back [HMR §3.9]
     assert fields(line) == ["PTNTHPR", "123.4", "N", "2.5", "N", "-1.0", "N"]
     assert client.lines(0.4) == []                              # and only one
     assert fields(client.ask(b"$TNHCQ,HDG*27\r\n", "$HCHDG")) == ["HCHDG", "123.4", "", "",
@@ -117,7 +117,7 @@ def test_a_client_sets_the_rates_and_reads_them_back(compass):
     assert 8 <= len(hpr) <= 20                               # 600 a minute: ~10 Hz
     assert all(xor(line[1:line.rindex("*")]) == line[-2:] for line in hpr)
     assert all(fields(line)[1] == "123.4" for line in hpr)
-    # off again; then the ASCII display output alone (4 digits in 0.1°, CR) [§4.2]
+    # off again; then the ASCII display output alone (4 digits in 0.1°, CR) [HMR §3.10]
     client.port.write(command("BAD=0") + command("BAB=0"))
     client.lines(0.3)
     assert client.lines(0.5) == []
@@ -166,7 +166,7 @@ def test_bad_input_is_not_answered(compass):
     assert client.ask(command("BAD?"), "#") == f"#0*{xor('0')}"           # unchanged
 
 
-# --- DEVICES.md §4.7, byte for byte
+# --- docs/devices.md §4, "Worked lines", byte for byte
 
 
 @pytest.mark.parametrize("line", [

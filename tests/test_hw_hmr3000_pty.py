@@ -173,8 +173,9 @@ def test_warnings_are_used_and_counted():
         link.close()
 
 
-# --- DEVICES.md §4.7, byte for byte: our codec (moved from test_hw_hmr3000_client.py,
-# whose client checks the same lines with its own checksum, and the emulator's)
+# --- docs/devices.md §4, "Worked lines", byte for byte: our codec (moved from
+# test_hw_hmr3000_client.py, whose client checks the same lines with its own checksum, and the
+# emulator's)
 
 
 @pytest.mark.parametrize("line, made", [

@@ -108,7 +108,7 @@ def test_a_corrupted_byte_costs_at_most_that_frame(words, data):
     np.testing.assert_array_equal(values.words, words[::-1])
 
 
-# DEVICES.md §1.7, every worked telegram: built by our codec, byte for byte.
+# docs/devices.md §1, "Worked telegrams", every one: built by our codec, byte for byte.
 WORKED_REQUESTS = [
     (lms.request_status(), "02 00 01 00 31 15 12"),
     (lms.set_variant(180, 50), "02 00 05 00 3B B4 00 32 00 3B 1F"),

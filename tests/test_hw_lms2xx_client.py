@@ -1,6 +1,6 @@
 """The LMS emulator as another program's driver sees it.
 
-The client below is written from SICK's telegram listing as DEVICES.md §1 restates it —
+The client below is written from SICK's telegram listing as docs/devices.md §1 restates it —
 its own CRC, framing and requests, nothing of ``mssr_drake.hw.lms2xx`` — and does what a
 stock LMS 2xx driver does at start-up (sicktoolbox, LMS-py): status, type, variant,
 configuration read and write in installation mode, baud change, monitoring-mode streaming,
@@ -21,7 +21,7 @@ STREAMED = (0xB0, 0xB6, 0xB7, 0xBE, 0xBF, 0xF5)
 
 
 def crc(data: bytes) -> int:
-    """DEVICES.md §1.1's restatement of the listing's CRC."""
+    """The listing's CRC as docs/devices.md §1 restates it [SICK §9]."""
     value = prev = 0
     for b in data:
         value = (((value & 0x7FFF) << 1) ^ 0x8005) if value & 0x8000 else (value << 1) & 0xFFFF
@@ -116,7 +116,7 @@ def test_a_stock_start_up_sequence(scanner):
     assert c.request(b"\x20\x25") == bytes.fromhex("02800300A0001016 0A")
     kind = c.request(b"\x3A")
     assert kind[4] == 0xBA and kind[5:-3] == b"LMS211;30106;V02.10 "
-    # DEVICES.md §1.7: variant 180°/0.5°, its reply byte for byte
+    # docs/devices.md §1, "Worked telegrams": variant 180°/0.5°, its reply byte for byte
     assert c.request(bytes.fromhex("3BB4003200")) == bytes.fromhex("028007 00BB01B4003200 10039D")
     assert c.request(bytes.fromhex("3BB4006400")) == bytes.fromhex("028007 00BB01B4006400 105B30")
     refused = c.request(bytes.fromhex("3BB4001900"))                        # 0.25° needs 100°
@@ -206,8 +206,8 @@ def test_an_addressed_scanner_answers_its_address_and_the_broadcast():
         c.port.close()
 
 
-# --- the other value formats, as a sicktoolbox-like client asks for them (DEVICES.md
-# §1.2; the layouts as docs/devices.md §1 gives them, from sicktoolbox and the listing)
+# --- the other value formats, as a sicktoolbox-like client asks for them (the requests and
+# the layouts as docs/devices.md §1 gives them, from sicktoolbox and the listing)
 
 def u16(data: bytes, at: int) -> int:
     return data[at] | data[at + 1] << 8

@@ -1,11 +1,11 @@
 """The Maestro emulator as other people's software sees it.
 
-``StockMaestroClient`` is written from DEVICES.md §2 alone — it imports nothing of
+``StockMaestroClient`` is written from docs/devices.md §2 alone — it imports nothing of
 mssr-drake — and does what the widely copied third-party ``maestro.py`` (MAE-py) and
 Pololu's Arduino library (MAE-lib) do: the Pololu protocol ``AA 0C cmd&7F …`` (compact
 with ``device=None``), setTarget, setSpeed, setAccel, getPosition, isMoving,
 getMovingState, goHome, getErrors, and the script commands, with the CRC-7 byte when the
-Maestro's CRC is on. Then one byte-level test per row of DEVICES.md §2.7: the client's own
+Maestro's CRC is on. Then one byte-level test per worked row of docs/devices.md §2: the client's own
 bytes against the row's hex, and the emulator's answer to that hex. (Our codec's bytes
 against the same rows: tests/test_hw_maestro_pty.py; its packing and framing properties:
 tests/test_hw_codecs.py.)
@@ -20,7 +20,7 @@ from mssr_drake.hw.emulators.maestro import MaestroEmulator
 
 
 def client_crc7(message: bytes) -> int:
-    """DEVICES.md §2.1: for each byte crc ^= b, then 8 times: if crc & 1: crc ^= 0x91; crc >>= 1."""
+    """[MAE-lib]: for each byte crc ^= b, then 8 times: if crc & 1: crc ^= 0x91; crc >>= 1."""
     crc = 0
     for b in message:
         crc ^= b
@@ -32,7 +32,7 @@ def client_crc7(message: bytes) -> int:
 
 
 class StockMaestroClient:
-    """A Maestro client as open-source code writes one (DEVICES.md §2.1–2.2)."""
+    """A Maestro client as open-source code writes one (docs/devices.md §2)."""
 
     def __init__(self, port: str, device: int | None = 0x0C, *, crc: bool = False,
                  timeout: float = 2.0):
@@ -304,7 +304,7 @@ def test_the_command_port_of_a_uart_mode_maestro_is_not_read(emulated):
     assert m.read(2) == b"" and device.target == {}
 
 
-# --- DEVICES.md §2.7, row by row: the client's bytes and the emulator's answer
+# --- docs/devices.md §2, "Worked bytes", row by row: the client's bytes and the emulator's answer
 
 
 def _exchange(device, request: bytes, n: int) -> bytes:

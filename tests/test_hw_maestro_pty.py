@@ -38,7 +38,7 @@ def test_the_mount_reaches_the_commanded_pitch():
         link.close()
 
 
-# --- the driver against the device's states and forms (DEVICES.md §2.3–2.4)
+# --- the driver against the device's states and forms (docs/devices.md §2)
 
 def _drive(driver, pitch_rad: float, *, timeout: float = 5.0):
     """Commands ``pitch_rad`` every 10 ms until the read-back pitch is there; the pitches
@@ -233,8 +233,9 @@ def test_any_pitch_on_any_calibration_is_a_target_within_the_range(centre, per_d
     assert 4 * 1000.0 - 1 <= target <= 4 * 2000.0 + 1
 
 
-# --- DEVICES.md §2.7, row by row: our codec's bytes (moved from test_hw_maestro_client.py,
-# whose client checks the same rows with its own bytes against the emulator)
+# --- docs/devices.md §2, "Worked bytes", row by row: our codec's bytes (moved from
+# test_hw_maestro_client.py, whose client checks the same rows with its own bytes against the
+# emulator)
 
 
 def test_codec_worked_set_target_1500_us_compact_and_pololu():

@@ -1,12 +1,12 @@
 """The Pixy as other people's software reads it.
 
-``TPixyClient`` is written from DEVICES.md §6, not from our parser: it reads words as the
+``TPixyClient`` is written from docs/devices.md §6, not from our parser: it reads words as the
 maker's Arduino library does (PXY-lib ``TPixy.h``: ``getStart`` waits for two sync words,
 takes two zero words for "no data" and drops a byte on 0x55AA; ``getBlocks`` reads blocks
 up to the next frame's start, a zero word or any other word, and drops a block whose
 checksum fails) and sends ``setServos`` / ``setBrightness`` / ``setLED`` as it does. It
-runs against the emulator over its pty, and against the worked frames of DEVICES.md §6.6
-byte for byte, with its own block encoder (§6.1) checked against the same hex; the
+runs against the emulator over its pty, and against the worked frames of docs/devices.md §6
+byte for byte, with its own block encoder (§6's block table) checked against the same hex; the
 emulator is checked to send those frames. Our codec against the same bytes, and its round
 trips: tests/test_hw_pixy_pty.py.
 
@@ -27,20 +27,20 @@ from mssr_drake.hw.emulators.pixy import PixyEmulator
 from mssr_drake.hw.pixy import Block, ColourCodeBlock
 from pixy_worked import FORUM, ROW1, ROW2, ROW4, WORKED, ZEROS
 
-# --- the client (DEVICES.md §6.1, §6.3; the maker's library's logic)
+# --- the client (docs/devices.md §6; the maker's library's logic, PXY-lib)
 
 START_WORD, START_WORD_CC, START_WORDX = 0xAA55, 0xAA56, 0x55AA
 MAX_SIGNATURE = 7
-DEFAULT_BAUD = 19200                                   # DEVICES.md §6.1 / §6.2
+DEFAULT_BAUD = 19200                                   # [PXY-fw serial.cpp]
 
 
 def colour_code(*signatures: int) -> int:
-    """§6.1: a colour code's octal digits are its tags' signatures."""
+    """A colour code's octal digits are its tags' signatures."""
     return int("".join(str(s) for s in signatures), 8)
 
 
 def encode_block(signature, x, y, width, height, angle=None) -> bytes:
-    """§6.1: sync, checksum (sum of the data words mod 2¹⁶), the data words, low byte
+    """Sync, checksum (sum of the data words mod 2¹⁶), the data words, low byte
     first; a colour-code block (``angle`` given) has sync 0xAA56 and a signed angle."""
     words = [signature, x, y, width, height] + ([] if angle is None else [angle & 0xFFFF])
     sync = START_WORD if angle is None else START_WORD_CC
@@ -48,7 +48,7 @@ def encode_block(signature, x, y, width, height, angle=None) -> bytes:
 
 
 def encode_frame(*blocks) -> bytes:
-    """§6.1: one extra 0xAA55 word, then the blocks (each a tuple for ``encode_block``)."""
+    """One extra 0xAA55 word, then the blocks (each a tuple for ``encode_block``)."""
     return struct.pack("<H", START_WORD) + b"".join(encode_block(*b) for b in blocks)
 
 
@@ -75,7 +75,7 @@ class TPixyClient:
 
     def get_word(self) -> int:
         lo = self.get_byte()
-        return (self.get_byte() << 8) | lo             # low byte first (§6.1)
+        return (self.get_byte() << 8) | lo             # low byte first [PXY-lib]
 
     def get_start(self) -> bool:
         lastw = 0xFFFF
@@ -237,7 +237,7 @@ def test_the_client_sees_no_data_when_nothing_is_in_view():
 
 
 def test_at_19200_baud_a_frame_carries_what_the_line_can():
-    """DEVICES.md §6.4: 2 + 14 n bytes a frame, ≈ 38 bytes a 20 ms frame at 19200 baud. Of
+    """docs/devices.md §6: 2 + 14 n bytes a frame, ≈ 38 bytes a 20 ms frame at 19200 baud. Of
     six blocks a frame only the first two or three come (one begun is finished), the rest
     of the frame is tossed for the next one; at 115200 baud all six come."""
     six = [Block(k, 20 * k, 50, 6, 6) for k in range(1, 7)]
@@ -281,8 +281,8 @@ def test_servo_brightness_and_led_commands_are_taken_and_frames_go_on():
         port.close()
 
 
-# --- DEVICES.md §6.6, byte for byte (tests/pixy_worked.py): the client's encoder, the
-# client, the emulator
+# --- docs/devices.md §6, "Worked frames", byte for byte (tests/pixy_worked.py): the client's
+# encoder, the client, the emulator
 
 def _block(signature, x, y, width, height, angle=0) -> dict:
     return {"signature": signature, "x": x, "y": y, "width": width, "height": height,
@@ -302,7 +302,7 @@ def test_worked_frames_byte_for_byte(data, blocks, checksum):
 @pytest.mark.parametrize("data, blocks, checksum", WORKED[:4])
 def test_the_emulator_sends_the_worked_frames(data, blocks, checksum):
     """The camera seeing a row's blocks sends the row's bytes, then zero words; the client
-    reads them. (FORUM2 is a forum dump, not a DEVICES.md row.)"""
+    reads them. (FORUM2 is a forum dump, not a row of the page.)"""
     scene = [Block(*b) if len(b) == 5 else ColourCodeBlock(*b) for b in blocks]
     with PixyEmulator(blocks=lambda: scene) as device:
         port = _open(device)

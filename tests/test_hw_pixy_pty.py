@@ -1,5 +1,5 @@
 """The Pixy's LeafSystem against its emulator over a pseudo-terminal, and our codec against
-the worked frames of DEVICES.md §6.6 byte for byte."""
+the worked frames of docs/devices.md §6 byte for byte."""
 
 import struct
 
@@ -168,8 +168,8 @@ def test_a_map_the_camera_cannot_meet_is_refused(kwargs):
         PixyCamera(driver=ScriptedDriver([]), **kwargs)
 
 
-# --- DEVICES.md §6.6, byte for byte: our codec (test_hw_pixy_client.py's client reads the
-# same bytes and checks the emulator sends them)
+# --- docs/devices.md §6, "Worked frames", byte for byte: our codec (test_hw_pixy_client.py's
+# client reads the same bytes and checks the emulator sends them)
 
 WORKED = [(data, [pixy.Block(*b) if len(b) == 5 else pixy.ColourCodeBlock(*b) for b in blocks],
            checksum) for data, blocks, checksum in pixy_worked.WORKED]
@@ -259,7 +259,7 @@ def test_blocks_of_a_frame_joined_late_are_counted():
     (pixy.Block(0o12, 200, 80, 30, 12), False),                     # a code in a normal block
 ])
 def test_colour_code_plausibility(block, plausible):
-    """DEVICES.md §6.5; a colour code is 2–5 tags [PXY "Using Color Codes"]."""
+    """docs/devices.md §6; a colour code is 2–5 tags [PXY "Using Color Codes"]."""
     assert block.plausible() is plausible
 
 

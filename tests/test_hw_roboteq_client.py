@@ -1,12 +1,12 @@
 """The Roboteq emulator as other people's software sees it.
 
-A client written from DEVICES.md §3 alone — not from our driver, which it does not
+A client written from docs/devices.md §3 alone — not from our driver, which it does not
 import — talks to the emulator over its pseudo-terminal the way the stock drivers do:
 Roboteq's own sample API (RQ-api, ``RoboteqDevice.cpp``: it sends a command, reads what
 came, takes the character before the last CR as ``+`` / ``-``, and finds a query's
 answer by searching ``<name as sent>=``, echo on, ``?$1E`` to detect the device) and the
 ROS drivers (RQ-py: the 0x05 probe, ``^ECHOF 1``, ``^RWD``, ``!G`` / ``!S``). Then a
-byte-level test per line of DEVICES.md §3.7's worked lines, echo on and off.
+byte-level test per worked line of docs/devices.md §3, echo on and off.
 """
 
 import time
@@ -35,19 +35,21 @@ def _quiet(port, seconds=0.05) -> bytes:
 
 
 class StockClient:
-    """A Roboteq client as RQ-api and the ROS drivers write it, from DEVICES.md §3:
-    115200 8N1 [§3.1]; a command is ``<type><name>[ <args>]`` CR [§3.1, §3.2]."""
+    """A Roboteq client as RQ-api and the ROS drivers write it, from docs/devices.md §3:
+    115200 8N1 [RQ-kb]; a command is ``<type><name>[ <args>]`` CR [RQ "Communication
+    Protocol Description"; RQ-py]."""
 
     def __init__(self, path):
         self.port = serial.Serial(path, 115200, bytesize=8, parity="N", stopbits=1,
                                   timeout=0.02)
-        self.echo = True                      # the controller's power-on state [§3.3]
+        self.echo = True                      # the controller's power-on state [RQ-kb]
 
     def close(self):
         self.port.close()
 
     def present(self) -> bool:
-        """The controller-present check: 0x05 is answered 0x06 [§3.1]."""
+        """The controller-present check: 0x05 is answered 0x06 [RQ V1.8 "Controller Present
+        Check"]."""
         self.port.write(b"\x05")
         return _read_until(self.port, lambda d: len(d) >= 1, timeout=2.0) == b"\x06"
 
@@ -56,8 +58,8 @@ class StockClient:
         return line.encode() + CR
 
     def plus_minus(self, line: str) -> str:
-        """A command with no answer: ``+`` or ``-`` after the echo [§3.1]; RQ-api takes the
-        character before the last CR."""
+        """A command with no answer: ``+`` or ``-`` after the echo [RQ "Communication Protocol
+        Description"]; RQ-api takes the character before the last CR."""
         sent = self.send(line)
         echo = sent if self.echo else b""
         read = _read_until(self.port, lambda d: d.startswith(echo) and d.endswith(CR)
@@ -103,11 +105,11 @@ def controller():
 def test_a_stock_client_finds_queries_and_sets_up_the_controller(controller):
     device, client = controller
     assert client.present()
-    # RQ-api's Connect: ?$1E, an answer of 12 characters at least [§3.2]
+    # RQ-api's Connect: ?$1E, an answer of 12 characters at least [RQ-api]
     version = client.get("?", "$1E")
     assert version is not None and len(version) >= 12 and version.startswith("Roboteq v")
     assert client.get("?", "FID") == version
-    # queries with and without channels, echo on [§3.1, §3.2]
+    # queries with and without channels, echo on [RQ V2.1 "Runtime Queries"]
     assert client.values("C") == [0, 0]
     assert client.values("C", "1") == [0] and client.values("C", "2") == [0]
     assert client.values("S") == [0, 0] and client.values("S", "2") == [0]
@@ -116,7 +118,7 @@ def test_a_stock_client_finds_queries_and_sets_up_the_controller(controller):
     assert len(volts) == 3 and volts[1] == 240             # battery, volts ×10
     assert client.values("V", "2") == [240]
     assert client.values("FF") == [0]
-    assert client.get("~", "RWD") == "1000"                 # power-on watchdog [§3.3]
+    assert client.get("~", "RWD") == "1000"                 # power-on watchdog [RQ "RWD"]
     assert client.get("~", "$08") == "1000"                 # the same by its hex code
     # echo off, as the ROS drivers do first
     assert client.plus_minus("^ECHOF 1") == "+"
@@ -125,7 +127,7 @@ def test_a_stock_client_finds_queries_and_sets_up_the_controller(controller):
     assert client.plus_minus("^RWD 300") == "+"
     assert client.get("~", "RWD") == "300"
     assert client.get("~", "ECHOF") == "1"
-    # not case sensitive [§3.1]
+    # not case sensitive [RQ "Communication Protocol Description"]
     assert client.values("c", "2") == [0]
     assert client.plus_minus("!g 1 0") == "+"
 
@@ -134,11 +136,11 @@ def test_motor_commands_run_the_motors_and_the_counters(controller):
     device, client = controller
     assert client.plus_minus("^ECHOF 1") == "+"
     client.echo = False
-    # !G: ‰ of the max RPM in closed-loop speed mode [§3.2]
+    # !G: ‰ of the max RPM in closed-loop speed mode [RQ commands list]
     assert client.plus_minus("!G 1 500") == "+"
     assert client.plus_minus("!G 2 -250") == "+"
     assert client.values("S") == [500, -250]
-    # !S: RPM; two commands in one line with "_" [§3.1, §3.7]
+    # !S: RPM [RQ-py]; two commands in one line with "_" [RQ "Communication Protocol Description"]
     client.send("!S 1 120_!S 2 -120")
     assert _read_until(client.port, lambda d: d == b"+\r+\r") == b"+\r+\r"
     assert client.values("S") == [120, -120]
@@ -149,7 +151,7 @@ def test_motor_commands_run_the_motors_and_the_counters(controller):
     second = client.values("C")
     assert second[0] > first[0] and second[1] < first[1]    # the wheels turn both ways
     assert second[0] - first[0] == pytest.approx(-(second[1] - first[1]), rel=0.2)
-    # stop one channel; emergency stop and release [§3.2]
+    # stop one channel; emergency stop and release [RQ-py]
     assert client.plus_minus("!MS 2") == "+"
     assert client.values("S") == [120, 0]
     assert client.plus_minus("!EX") == "+"
@@ -172,7 +174,8 @@ def test_refused_lines_get_a_minus(controller):
 
 def test_the_watchdog_stops_the_motors_and_the_next_command_resumes(controller):
     """Only ``!`` commands feed the watchdog; on expiry the motors stop, the controller
-    answers on; the next command resumes at the speeds run before [§3.4; RQ "RWD"]."""
+    answers on; the next command resumes at the speeds run before [RQ "Watchdog time-out",
+    "RWD"]."""
     device, client = controller
     assert client.plus_minus("^ECHOF 1") == "+"
     client.echo = False
@@ -203,9 +206,9 @@ def test_reset_returns_to_the_power_on_state(controller):
     client.echo = False
     assert client.plus_minus("^RWD 0") == "+"
     assert client.plus_minus("!S 1 100") == "+"
-    client.send("%RESET 321654987")                          # no answer [§3.2]
+    client.send("%RESET 321654987")                          # no answer [RQ "RESET"]
     assert _quiet(client.port, 0.1) == b""
-    client.echo = True                                       # as at power-on [§3.3]
+    client.echo = True                                       # as at power-on [RQ "Character Echo"]
     assert client.values("S") == [0, 0] and client.values("C") == [0, 0]
     assert client.get("~", "RWD") == "1000"
 
@@ -243,7 +246,7 @@ def test_the_counters_wrap_as_signed_32_bit(controller):
     assert -2**31 <= counts[0] < 0 < counts[1] < 2**31
 
 
-# --- DEVICES.md §3.7, byte for byte
+# --- docs/devices.md §3, "Worked lines", byte for byte
 
 WORKED = [
     # (sent, received with echo on, received with echo off)

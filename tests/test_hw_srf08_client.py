@@ -1,7 +1,7 @@
 """The USB-I2C adapter and SRF08 emulator as other people's software sees it: a client
-written from DEVICES.md §5 (not from our driver, which it does not import), as typical
+written from docs/devices.md §5 (not from our driver, which it does not import), as typical
 USB-I2C Python code does it — pyserial at 19200 8N2, one command in one write, wait for
-the answer (0.5 s) — over the emulator's pty; and the worked bytes of DEVICES.md §5.7: the
+the answer (0.5 s) — over the emulator's pty; and the worked bytes of docs/devices.md §5: the
 client's own requests against the row's hex, and the emulator's answers to that hex. (Our
 codec against the same rows: tests/test_hw_srf08_pty.py.)
 
@@ -16,7 +16,7 @@ import serial
 
 from mssr_drake.hw.emulators.srf08 import Srf08Emulator
 
-RANGING_S = 0.065                   # DEVICES.md §5.5: a ranging takes 65 ms by default
+RANGING_S = 0.065                   # a ranging takes 65 ms by default [SRF]
 
 # --- the client
 
@@ -200,7 +200,7 @@ def test_a_command_with_a_gap_is_dropped(bus):
     assert device.commands.dropped >= 1
 
 
-# --- DEVICES.md §5.7, byte for byte
+# --- docs/devices.md §5, "Worked bytes", byte for byte
 
 
 def test_the_client_sends_the_worked_bytes_and_gets_their_answers():

@@ -219,8 +219,8 @@ def test_the_range_register_sets_the_plausibility_limit():
     assert Srf08RingDriver(None, range_register=24).max_range_m == pytest.approx(1.08)
 
 
-# --- DEVICES.md §5.7, byte for byte: our codec (moved from test_hw_srf08_client.py, whose
-# client sends the same bytes to the emulator)
+# --- docs/devices.md §5, "Worked bytes", byte for byte: our codec (moved from
+# test_hw_srf08_client.py, whose client sends the same bytes to the emulator)
 
 
 def test_the_codec_makes_the_worked_bytes_of_devices_md():

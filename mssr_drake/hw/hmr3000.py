@@ -23,7 +23,7 @@ from mssr_drake.hw.link import LinkWatch
 from mssr_drake.hw.probe import DeviceProbe, ProbeSession
 from mssr_drake.numeric import FLOAT, wrap_angle
 
-#: The longest line: the NMEA 0183 limit (not stated in the guide) [DEVICES.md §4.6].
+#: The longest line: the NMEA 0183 limit, not stated in the guide (docs/devices.md §4).
 MAX_LINE = 82
 
 #: The sentence rates the compass can be set to, in sentences per minute [HMR §3.8]. The

@@ -627,7 +627,7 @@ def scan_reply(command: int, words, *, status: int = 0x10, address: int = 0x80,
 
 
 class ScanCheck:
-    """The host's check of each B0 frame before its ranges are used (docs/devices.md §1.6).
+    """The host's check of each B0 frame before its ranges are used (docs/devices.md §1).
 
     A frame is refused whole (``refused``, by reason) when its info word, length or status
     disagree with the scanner's setting: a count that is not the variant's, a unit that is
@@ -695,7 +695,7 @@ REPLY_RESET, REPLY_CONFIG, REPLY_WRITE_CONFIG = 0x91, 0xF4, 0xF7
 PASSWORD = b"SICK_LMS"
 #: Why an A0 reply says a mode was not switched [SICK T7-19 as GearBox sickdefines.h
 #: MODE_SWITCH_FAIL_BAD_PASSWORD / _LMS_FAULT, Robotics Library SickLms200.cpp and ARIA
-#: ArLMS2xx.cpp read it; DEVICES.md §1.2 gives 01 for both, docs/devices.md].
+#: ArLMS2xx.cpp read it; a first reading gave 01 for both: docs/devices.md §1].
 MODE_REFUSALS = {0x01: "wrong password", 0x02: "LMS fault"}
 #: 77h offset 5: the measuring mode in which bits 13–15 are the reflector level (8 m / 80 m)
 #: [SICK T7-122 D]; the landmarks need it.
@@ -708,7 +708,7 @@ NAK_PAUSE_S = 0.03
 
 @dc.dataclass(frozen=True)
 class ScannerStatus:
-    """What a B1 status reply says (the offsets of DEVICES.md §1.2.2) [SICK T7-34]."""
+    """What a B1 status reply says (the offsets of docs/devices.md §1) [SICK T7-34]."""
 
     version: str
     operating_mode: int
@@ -924,7 +924,7 @@ class Lms2xxDriver:
 
     def stop(self) -> None:
         """Ends the stream and leaves the scanner at 9600 baud, its power-on rate
-        (DEVICES.md §1.8), so the next start finds it at once; best effort."""
+        (docs/devices.md §1), so the next start finds it at once; best effort."""
         try:
             self._request(set_mode(MODE_ON_REQUEST), REPLY_MODE, 0.5, attempts=1)
             if getattr(self.link, "baudrate", STARTUP_BAUD) != STARTUP_BAUD and \

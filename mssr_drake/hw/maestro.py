@@ -1,5 +1,5 @@
-"""The Pololu Maestro servo controller (docs/devices.md §2; DEVICES.md §2): the codec (no
-I/O), the device-side command parser, the driver, and the tilt LeafSystem.
+"""The Pololu Maestro servo controller (docs/devices.md §2): the codec (no I/O), the
+device-side command parser, the driver, and the tilt LeafSystem.
 
 Command bytes have bit 7 set, data bytes carry 7 bits each; a 14-bit value goes low 7 bits
 first. Every command exists in the compact protocol (``cmd, data…``) and in the Pololu
@@ -59,7 +59,7 @@ REPLY_BYTES = {GET_POSITION: 2, GET_MOVING_STATE: 1, GET_ERRORS: 2, GET_SCRIPT_S
 #: The commands whose first data byte is a channel number.
 CHANNEL_COMMANDS = (SET_TARGET, SET_SPEED, SET_ACCELERATION, GET_POSITION)
 
-#: The error register's bits [MAE §4.e]; bit 8 from a third-party header (DEVICES.md §2.2).
+#: The error register's bits [MAE §4.e]; bit 8 from a third-party header (docs/devices.md §2).
 ERROR_BITS = {0: "serial_signal", 1: "serial_overrun", 2: "serial_rx_buffer_full",
               3: "serial_crc", 4: "serial_protocol", 5: "serial_timeout",
               6: "script_stack", 7: "script_call_stack", 8: "script_program_counter"}

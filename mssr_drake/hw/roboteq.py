@@ -1,4 +1,4 @@
-"""The Roboteq motor controller's ASCII command set (docs/devices.md §3; DEVICES.md §3):
+"""The Roboteq motor controller's ASCII command set (docs/devices.md §3):
 the codec (no I/O), the driver, and the base LeafSystem.
 
 Lines end in ``\\r`` (``_`` counts as one). Commands ``!…`` are answered ``+`` (done) or

@@ -1,5 +1,5 @@
 """The LMS 2xx's side of its protocol on a pseudo-terminal, as SICK's telegram listing
-describes it (docs/devices.md §1; ../shared/spec/DEVICES.md §1).
+describes it (docs/devices.md §1).
 
 Power-on: 9600 baud (or the rate ``66 01`` kept), values on request (mode 25h), the
 factory variant 180°/0.5°, the configuration kept in its EEPROM (an LMS-211's factory
@@ -45,8 +45,9 @@ FACTORY_CONFIG = bytes([0, 0, 0x46, 0, 0, 0, 0, 0, 0, 2, 2, 2, 0]
                        + [0, 0x0A, 0x0A, 0x50, 0x64] * 3 + [0, 0, 0, 0, 2, 0])
 #: The measuring modes 77h offset 5 accepts, and the distance bits of each [SICK T7-122 D];
 #: 0Dh / 0Eh, "remission normalized / direct", as CARMEN's sick.c sick_parse_conf_data writes
-#: them before it streams 2Bh (not in DEVICES.md's list; their distance bits are not known:
-#: 13 as mode 00, no flag bits, which CARMEN's 16-bit read of F5's distances agrees with).
+#: them before it streams 2Bh (not in the listing's list, docs/devices.md §1; their distance
+#: bits are not known: 13 as mode 00, no flag bits, which CARMEN's 16-bit read of F5's
+#: distances agrees with).
 MEASURING_BITS = {0x00: 13, 0x01: 13, 0x02: 13, 0x03: 14, 0x04: 14, 0x05: 15, 0x06: 15,
                   0x0D: 13, 0x0E: 13, 0x0F: 13, 0x3F: 13}
 #: B1's baud codes (offset 115) [SICK T7-34 B2]: the driver's table, the other way round.
@@ -420,7 +421,7 @@ class Lms2xxEmulator(PtyDevice):
             return None                      # an LMS200/220 measures no reflectivity; 1° only
         n = u16(0) if len(params) >= 2 else 0
         if not 1 <= n <= lms.MAX_REFLECTIVITY_RANGES:
-            return None                      # the invalid segment count of DEVICES.md §1.4
+            return None                      # an invalid segment count: 92 (docs/devices.md §1)
         ranges = [beams(2 + 4 * j) for j in range(n)]
         if not all(ranges):
             return None
@@ -458,11 +459,11 @@ class Lms2xxEmulator(PtyDevice):
         return True
 
     def status_block(self) -> bytes:
-        """B1's 152 data bytes [SICK T7-34; offsets as DEVICES.md §1.2.2 gives them]."""
+        """B1's 152 data bytes [SICK T7-34; offsets as docs/devices.md §1 gives them]."""
         b = bytearray(152)
         b[0:7] = self.version.encode("ascii")[:7].ljust(7)
         b[7] = self.mode
-        b[8] = 1 if self.fault else 0        # > 0: defective [DEVICES.md §1.2.2 C]
+        b[8] = 1 if self.fault else 0        # > 0: defective [SICK T7-34 C]
         b[66:68] = round(1e6 / MIRROR_HZ / 90).to_bytes(2, "little")   # µs per 1/90 rev
         b[101] = self.config[5]
         b[106:108] = self.variant[0].to_bytes(2, "little")

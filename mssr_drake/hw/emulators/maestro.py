@@ -1,7 +1,7 @@
-"""The Maestro's side on a pseudo-terminal (DEVICES.md §2): its USB Command Port.
+"""The Maestro's side on a pseudo-terminal (docs/devices.md §2): its USB Command Port.
 
 All three protocols at once (compact, Pololu with its device number, Mini SSC), the CRC
-mode, every command of DEVICES.md §2.2 with its answer, the error register (set by what
+mode, every command of docs/devices.md §2 with its answer, the error register (set by what
 :class:`~mssr_drake.hw.maestro.CommandParser` finds, by the serial timeout; cleared by Get
 Errors) and the homing on an error. Power-on, unless told otherwise: serial mode "USB Dual
 Port", which is *not* the factory's "UART, detect baud rate" [MAE §3 "Default settings";

@@ -1,4 +1,4 @@
-"""The Roboteq controller's side on a pseudo-terminal (docs/devices.md §3; DEVICES.md §3).
+"""The Roboteq controller's side on a pseudo-terminal (docs/devices.md §3).
 
 It behaves as the controller does from power-on: it echoes every character it accepts
 (until ``^ECHOF 1``), takes ``_`` as a CR, is not case sensitive, answers ``+`` / ``-``
@@ -31,7 +31,7 @@ HISTORY_MAX_MS = 32000       # [RQ V2.0 "# nn"]: 1 … 32000 ms
 # speed]: 0 open loop, 1 closed-loop speed, 2–6 the position / torque modes.
 OPEN_LOOP, CLOSED_LOOP_SPEED, MODE_MAX = 0, 1, 6
 # Hex codes the maker's API sends instead of names [RQ-api; RQ "RWD" HexCode 08, "ECHOF"
-# HexCode 09 (V2.0), FID $1E as DEVICES.md §3.2 gives it].
+# HexCode 09 (V2.0); RQ-api for FID's $1E, docs/devices.md §3].
 _HEX_NAMES = {"$1E": "FID", "$08": "RWD", "$09": "ECHOF"}
 _INT32 = 2**32
 
@@ -54,7 +54,7 @@ class RoboteqEmulator(PtyDevice):
         self.cpr, self.channels = counts_per_revolution, channels
         self.battery_volts, self.firmware = battery_volts, firmware
         self.factory = {"max_rpm": int(max_rpm), "mode": int(operating_mode)}
-        self.counts = [0.0] * channels       # counters at power-on: 0 (DEVICES.md: unverified)
+        self.counts = [0.0] * channels       # at power-on: 0 (docs/devices.md §3: unverified)
         self.stop_time = None
         self.speed_commands = 0              # valid !S taken, since the emulator started
         self._power_on()
@@ -170,7 +170,7 @@ class RoboteqEmulator(PtyDevice):
         elif name == "S" and len(args) == 2 and c is not None \
                 and -SPEED_LIMIT <= args[1] <= SPEED_LIMIT:
             # RPM in closed-loop speed mode; in the other modes taken, without effect on
-            # the motor (DEVICES.md: unverified; RQ "S": a position mode's move speed)
+            # the motor (docs/devices.md §3: unverified; RQ "S": a position mode's move speed)
             self.speed_commands += 1
             if not self.emergency_stopped and self.mode[c] == CLOSED_LOOP_SPEED:
                 self.setpoint[c] = float(args[1])
