@@ -375,3 +375,26 @@ def test_a_second_mode_leaves_only_its_own_direction_unmeasured():
     # a clear single peak: nothing ambiguous
     scores[1, 8, 5] = scores[1, 5, 9] = -50.0
     assert lm.ambiguous_directions(surface, 1.0, **far).shape == (3, 0)
+
+
+def test_a_flat_direction_is_the_surfaces_not_the_fits_eigenvector():
+    # a corridor along y whose fit couples y a little with the heading (a door far along it):
+    # the window fits as well along y to its edges. An error of 1 m along the axis must not
+    # show in what the match says it measures (it leaked through the fit's tilted eigenvector)
+    information = np.array([[4e2, 0.0, 0.0],
+                            [0.0, 1e-3, 1.0],
+                            [0.0, 1.0, 3e3]])
+    fit = lm.Refined(pose=np.zeros(3), information=information, residual_variance=1e-4,
+                     bias_sensitivity=np.zeros(3), cost=0.0, inliers=100, points=100,
+                     iterations=3)
+    half = 0.5
+    surface_cov = np.diag([2e-4, half ** 2 / 3, 1e-6])       # spread along y, to the edges
+    cov = lm.match_covariance(fit, surface_cov, correlation=1.0, noise_floor=0.005,
+                              window=(half, half, math.radians(5)))
+    flat = lm.unconstrained_directions(cov)
+    assert flat.shape == (3, 1) and abs(flat[1, 0]) > 0.999999
+    along_axis = np.array([0.0, 1.0, 0.0])
+    info = np.linalg.inv(cov)
+    assert along_axis @ info @ along_axis < 1e-3             # (it was 3: 1.8 σ a metre)
+    # the heading and x are still measured as the fit says
+    assert math.sqrt(cov[2, 2]) < 1e-3 and math.sqrt(cov[0, 0]) < 1e-2

@@ -578,6 +578,7 @@ def match_covariance(refined: Refined, surface_cov, *, correlation: float,
     # of 1/λ and the surface's variance along each direction.
     lam, V = np.linalg.eigh(info)
     out = np.zeros((3, 3))
+    flat = []
     for k in range(3):
         v = V[:, k]
         along = float(v @ surface_cov @ v)
@@ -585,8 +586,15 @@ def match_covariance(refined: Refined, surface_cov, *, correlation: float,
         chosen = min(fit, along)
         if uniform is not None and along >= FLAT_SHARE * float(v @ uniform @ v) \
                 and chosen >= 0.25 * along:
-            chosen = UNCONSTRAINED
+            flat.append(surface_cov @ v)
         out += chosen * np.outer(v, v)
+    # A flat direction as the window's surface spreads along it (a corridor's axis, in m),
+    # not as the fit's eigenvector, which mixes in a little of the directions it measures
+    # (m and rad): 1 m along the axis leaked into the heading the match claimed to 0.3 mrad.
+    # Unconstrained in the covariance, the match measures what does not change along it.
+    if flat:
+        U = np.linalg.qr(np.column_stack(flat))[0]
+        out += UNCONSTRAINED * (U @ U.T)
     if floor is not None:
         out += np.diag(np.square(np.asarray(floor, float)))
     return 0.5 * (out + out.T)
