@@ -34,7 +34,7 @@ this table)::
     4  diagram        diagram, live_view
     5  analysis       analysis, analysis.*
     6  applications   experiments, experiments.*, hw.run, hw.commands
-    7  command line   cli
+    7  command line   cli, cli.*
 
 - foundation: the error base class, angles and numeric helpers, cheap copies, atomic
   result files, the package's data files (the models), progress bars;
@@ -46,11 +46,12 @@ this table)::
   emulators;
 - diagram: the station of a scenario (simulated or hardware) joined to its navigation,
   and the live view in Meshcat that watches both;
-- analysis: the stability analysis, the batch closed loop, the Monte Carlo engine,
-  metrics;
+- analysis: the stability analysis, the batch closed loop, the Monte Carlo engine and
+  its Dask trust policy, metrics;
 - applications: the paper's experiments and the Monte Carlo studies, ``mssr hw run``,
   ``probe`` and ``emulate``;
-- command line: ``mssr`` (and this package, whose API sits on top of everything).
+- command line: ``mssr``, one module per command group (and this package, whose API
+  sits on top of everything).
 
 The API, for scripts (each name is imported from its module on first use)::
 

@@ -28,6 +28,7 @@ def test_every_error_class_of_the_package_derives_from_mssr_error():
 @pytest.mark.parametrize("error", ["ScenarioError", "WorldError", "MapError", "SignalError"])
 def test_the_command_prints_any_of_them_in_one_line(error, monkeypatch, capsys):
     from mssr_drake import cli, errors, maps, scenario, world
+    from mssr_drake.cli import simulate
 
     cls = {"ScenarioError": scenario.ScenarioError, "WorldError": world.WorldError,
            "MapError": maps.MapError, "SignalError": errors.SignalError}[error]
@@ -35,7 +36,7 @@ def test_the_command_prints_any_of_them_in_one_line(error, monkeypatch, capsys):
     def fail(args):
         raise cls(f"a {error} that names what and where")
 
-    monkeypatch.setattr(cli, "_cmd_simulate", fail)
+    monkeypatch.setattr(simulate, "_cmd_simulate", fail)
     assert cli.main(["simulate", "--out", "/tmp/unused"]) == 2
     err = capsys.readouterr().err
     assert err == f"mssr: error: a {error} that names what and where\n"

@@ -10,7 +10,7 @@ from mssr_drake.analysis.montecarlo import (
     distributions_figure,
     plot_distributions,
 )
-from mssr_drake.cli import _study_lines
+from mssr_drake.cli.montecarlo import _study_lines
 from mssr_drake.plotting import draw_unmapped_obstacles, plt, primitive_z_range
 from mssr_drake.raycast import BOX, CYLINDER, Primitives
 from mssr_drake.world import load_world, resolve_world_path
@@ -108,7 +108,7 @@ def test_a_wall_one_cell_thick_shows_on_a_map_of_more_cells_than_pixels():
 
 
 def test_the_short_summaries_count_in_words():
-    from mssr_drake.cli import _navigation_line, _pose_control_line
+    from mssr_drake.cli.experiments import _navigation_line, _pose_control_line
 
     run = {"reached_goal": False, "time_s": 12.04, "path_length_m": 3.0, "replans": 1,
            "collisions": 1, "min_clearance_m": 0.2, "message": "no path"}

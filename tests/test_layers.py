@@ -33,7 +33,7 @@ LAYERS = [
     ("diagram", ["diagram", "live_view"]),
     ("analysis", ["analysis", "analysis.*"]),
     ("applications", ["experiments", "experiments.*", "hw.run", "hw.commands"]),
-    ("command line", ["cli", ""]),          # "": the package itself (its API)
+    ("command line", ["cli", "cli.*", ""]),  # "": the package itself (its API)
 ]
 #: Modules that sit above their package's layer (checked before the table).
 LAYER_OVERRIDES = {"hw.run": "applications", "hw.commands": "applications"}
