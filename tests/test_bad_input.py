@@ -254,7 +254,9 @@ def test_special_files_are_not_read(tmp_path):
                  ["world", "from-map", str(map_yaml), "--out", out],
                  ["world", "from-map", str(tmp_path), "--out", out],
                  ["simulate", "--scenario-file", str(fifo), "--out", out],
-                 ["simulate", "--scenario-file", "/dev/zero", "--out", out]):
+                 ["simulate", "--scenario-file", "/dev/zero", "--out", out],
+                 ["montecarlo", "noise", "--runs", "1", "--dask", "tls://127.0.0.1:8786",
+                  "--dask-security", str(fifo), "--out", out]):
         code, lines = _one_line(argv, seconds=30)
         assert code == 2 and len(lines) == 1, (argv, lines)
         assert "not a regular file" in lines[0] or "folder" in lines[0], lines

@@ -71,10 +71,14 @@ def read_security(path: Path):
     except ImportError:
         raise DaskPolicyError("--dask needs the distributed package: "
                               "pip install 'mssr-drake[dask]'") from None
+    from mssr_drake.inputs import InputError, check_yaml_bounds, read_bytes, read_text
+
     try:
-        spec = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as e:
-        raise DaskPolicyError(f"--dask-security {path}: cannot read: {e}") from None
+        text = read_text(path, what="--dask-security", max_bytes=64 * 1024)
+        check_yaml_bounds(text, what=f"--dask-security {path}")
+        spec = yaml.safe_load(text)
+    except InputError as e:
+        raise DaskPolicyError(str(e)) from None
     except yaml.YAMLError as e:
         raise DaskPolicyError(f"--dask-security {path}: not YAML: "
                               f"{' '.join(str(e).split())[:120]}") from None
@@ -85,8 +89,12 @@ def read_security(path: Path):
     files = {}
     for key in keys:
         file = (path.parent / str(spec[key])).resolve()
-        if not file.is_file():
+        if not file.exists():
             raise DaskPolicyError(f"--dask-security {path}: {key}: no file {file}")
+        try:                               # (a certificate: a regular file, read to the end)
+            read_bytes(file, what=f"--dask-security {path}: {key}", max_bytes=1 << 20)
+        except InputError as e:
+            raise DaskPolicyError(str(e)) from None
         files[key] = str(file)
     return Security(**files, require_encryption=True)
 
