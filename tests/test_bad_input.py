@@ -261,3 +261,81 @@ def test_special_files_are_not_read(tmp_path):
         assert code == 2 and len(lines) == 1, (argv, lines)
         assert "not a regular file" in lines[0] or "folder" in lines[0], lines
         assert not (tmp_path / "out").exists()
+
+
+# --- a resumed study's files are checked, never half-used (issue 23, part 5)
+
+def _study_folder(tmp_path, header, records, *, tail=""):
+    import json
+
+    folder = tmp_path / "study"
+    folder.mkdir()
+    lines = [json.dumps(header)] + [json.dumps(r) for r in records]
+    (folder / "samples.jsonl").write_text("\n".join(lines) + "\n" + tail)
+    return folder
+
+
+def _records(seed=0, runs=3, done=2):
+    from mssr_drake.analysis.montecarlo import sample_seeds
+
+    return [{"index": i, "seed": s, "metrics": {"ekf@0": {"final_position_error_m": 0.1}},
+             "error": None} for i, s in enumerate(sample_seeds(seed, runs)[:done])]
+
+
+def test_a_study_log_is_read_whole_or_refused(tmp_path):
+    from mssr_drake.analysis.montecarlo import RecordLog, StudyFolderError
+
+    header = {"study": "noise", "runs": 3, "seed": 0}
+    good = _records()
+    # a torn last line (a kill mid-write) is left out: that sample runs again
+    folder = _study_folder(tmp_path, header, good, tail='{"index": 2, "se')
+    assert RecordLog.read(folder) == (header, good)
+    damaged = {
+        "runs 0": ({**header, "runs": 0}, good),
+        "runs -1": ({**header, "runs": -1}, good),
+        "runs '6'": ({**header, "runs": "6"}, good),
+        "runs 1e12": ({**header, "runs": 10**12}, good),
+        "runs true": ({**header, "runs": True}, good),
+        "seed -1": ({**header, "seed": -1}, good),
+        "a study not named": ({**header, "study": 3}, good),
+        "a header of other keys": ({"study": "noise", "runs": 3}, good),
+        "an index beyond the runs": (header, [*good, {**good[0], "index": 7}]),
+        "an index that is text": (header, [{**good[0], "index": "0"}]),
+        "the wrong seed": (header, [{**good[0], "seed": good[0]["seed"] + 1}]),
+        "metrics and an error": (header, [{**good[0], "error": "x"}]),
+        "neither": (header, [{**good[0], "metrics": None}]),
+        "metrics of the wrong shape": (header, [{**good[0], "metrics": [1, 2]}]),
+        "a record of the wrong shape": (header, [[1, 2, 3]]),
+        "twice, differently": (header, [good[0], {**good[0], "error": "x", "metrics": None}]),
+    }
+    for k, (name, (h, records)) in enumerate(damaged.items()):
+        (tmp_path / str(k)).mkdir()
+        folder = _study_folder(tmp_path / str(k), h, records)
+        with pytest.raises(StudyFolderError, match=r"samples\.jsonl:\d+: "):
+            RecordLog.read(folder)                                     # (name: the case)
+    # a damaged line in the middle is no torn last line
+    folder = tmp_path / "middle"
+    folder.mkdir()
+    import json
+    (folder / "samples.jsonl").write_text("\n".join(
+        [json.dumps(header), "{not json", json.dumps(good[0])]) + "\n")
+    with pytest.raises(StudyFolderError, match=r"samples\.jsonl:2: not a JSON record"):
+        RecordLog.read(folder)
+    # not UTF-8
+    (folder / "samples.jsonl").write_bytes(b"\xff\xfe" + json.dumps(header).encode())
+    with pytest.raises(StudyFolderError, match="not UTF-8"):
+        RecordLog.read(folder)
+
+
+def test_a_damaged_study_is_refused_by_resume_in_one_line(tmp_path):
+    folder = _study_folder(tmp_path, {"study": "noise", "runs": -1, "seed": 0}, [])
+    code, lines = _one_line(["montecarlo", "noise", "--resume", str(folder)])
+    assert code == 2 and len(lines) == 1 and "runs -1" in lines[0], lines
+
+
+def test_the_command_lines_bounds_are_the_engines():
+    from mssr_drake.analysis import montecarlo as engine
+    from mssr_drake.cli import montecarlo as command
+
+    assert (command.RUNS_AT_MOST, command.SEED_AT_MOST, command.SAMPLE_SEED_AT_MOST) == (
+        engine.MAX_RUNS, engine.MAX_SEED, engine.MAX_SAMPLE_SEED)

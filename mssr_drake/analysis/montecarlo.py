@@ -33,6 +33,14 @@ from mssr_drake.progress import ProgressBar, progress_shown, raise_if_stop_reque
 from mssr_drake.results import save_figure, write_bytes_atomic, write_json
 from mssr_drake.scenario import scenario_from_text, scenario_to_text
 
+#: The most samples a study may have (--runs, and a resumed study's header): 10⁶ samples of
+#: the shortest study take a day on 100 cores; 10¹² would not fit the seeds in memory.
+MAX_RUNS = 1_000_000
+#: The study's seed (a SeedSequence's entropy) lies in [0, MAX_SEED]; a sample's seed (its
+#: stream's first 32-bit word, as samples.csv gives it) in [0, 2³² − 1].
+MAX_SEED = 2**63 - 1
+MAX_SAMPLE_SEED = 2**32 - 1
+
 
 def sample_seeds(seed: int, runs: int) -> list[int]:
     """The seeds of a study's samples (independent streams from one SeedSequence)."""
@@ -180,26 +188,95 @@ class RecordLog:
 
     @staticmethod
     def read(folder: Path) -> tuple[dict, list[dict]]:
-        """(the header, the records) of a study folder; a torn last line is left out.
-        Raises StudyFolderError when the folder holds no such log."""
+        """(the header, the records) of a study folder, each checked: the header's study,
+        runs (1 … MAX_RUNS) and seed (0 … MAX_SEED), each record's index (one of the runs',
+        once), its seed (the one the study's seed gives that index), its metrics or error.
+        A torn last line (a kill mid-write) is left out: that sample runs again. Anything
+        else damaged refuses the folder (:class:`StudyFolderError`, the line and why),
+        rather than resuming on half of it."""
+        from mssr_drake.inputs import InputError, read_text
+
         path = Path(folder) / RecordLog.NAME
-        if not path.is_file():
+        if not path.exists():
             raise StudyFolderError(f"{folder}: no {RecordLog.NAME} (not a study's folder)")
-        lines = path.read_text(encoding="utf-8").splitlines()
         try:
-            header = json.loads(lines[0])
-            if set(header) != {"study", "runs", "seed"}:
-                raise ValueError("not a study header")
-        except (IndexError, ValueError):
-            raise StudyFolderError(f"{path}: not a study's record log") from None
+            text = read_text(path, what="the study's record log", max_bytes=1 << 31)
+        except InputError as e:
+            raise StudyFolderError(str(e)) from None
+        lines = text.split("\n")
+        torn_allowed = not text.endswith("\n")      # (the last line, if it has no newline)
+        if lines and lines[-1] == "":
+            lines.pop()
+        try:
+            header = json.loads(lines[0]) if lines else None
+        except ValueError:
+            header = None
+        header_problem = _header_problem(header)
+        if header_problem:
+            raise StudyFolderError(f"{path}:1: not a study's record log: {header_problem}")
+        seeds = sample_seeds(header["seed"], header["runs"])
         records = {}
-        for line in lines[1:]:
+        for number, line in enumerate(lines[1:], start=2):
             try:
                 record = json.loads(line)
-            except ValueError:          # a line cut short by a kill: that sample runs again
-                continue
-            records[record["index"]] = record
+            except ValueError:
+                if number == len(lines) and torn_allowed:
+                    continue                  # cut short by a kill: that sample runs again
+                raise StudyFolderError(f"{path}:{number}: not a JSON record (the log is "
+                                       "damaged)") from None
+            problem = _record_problem(record, header["runs"], seeds)
+            if problem:
+                raise StudyFolderError(f"{path}:{number}: {problem}")
+            index = record["index"]
+            if index in records and records[index] != record:
+                raise StudyFolderError(f"{path}:{number}: sample {index} recorded twice, "
+                                       "differently")
+            records[index] = record
         return header, [records[i] for i in sorted(records)]
+
+
+def _is_int(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _shown(value) -> str:
+    """A value of a record log for a message, as the log writes it (a line at most)."""
+    text = json.dumps(value, default=str)
+    return text if len(text) <= 40 else text[:40] + "…"
+
+
+def _header_problem(header) -> str | None:
+    """Why ``header`` is not a record log's first line (None if it is one)."""
+    if not isinstance(header, dict) or set(header) != {"study", "runs", "seed"}:
+        return "its first line is not {study, runs, seed}"
+    if not isinstance(header["study"], str):
+        return f"study {_shown(header['study'])} is not a name"
+    if not _is_int(header["runs"]) or not 1 <= header["runs"] <= MAX_RUNS:
+        return f"runs {_shown(header['runs'])} is not a whole number in 1 … {MAX_RUNS}"
+    if not _is_int(header["seed"]) or not 0 <= header["seed"] <= MAX_SEED:
+        return f"seed {_shown(header['seed'])} is not a whole number in 0 … {MAX_SEED}"
+    return None
+
+
+def _record_problem(record, runs: int, seeds: list[int]) -> str | None:
+    """Why ``record`` is not one of the study's samples (None if it is)."""
+    if not isinstance(record, dict) or not {"index", "seed", "metrics", "error"} <= set(record):
+        return "not a sample's record (index, seed, metrics, error)"
+    index = record["index"]
+    if not _is_int(index) or not 0 <= index < runs:
+        return f"index {_shown(index)} is not one of the study's {runs} samples"
+    if record["seed"] != seeds[index] or not _is_int(record["seed"]):
+        return (f"sample {index}'s seed {_shown(record['seed'])} is not the study's "
+                f"({seeds[index]})")
+    error, metrics = record["error"], record["metrics"]
+    if error is not None and not isinstance(error, str):
+        return f"sample {index}'s error is not a message"
+    if (error is None) == (metrics is None):
+        return f"sample {index} must have metrics or an error (one of them)"
+    if metrics is not None and not (isinstance(metrics, dict) and all(
+            isinstance(k, str) and isinstance(v, dict) for k, v in metrics.items())):
+        return f"sample {index}'s metrics are not {{configuration: {{metric: value}}}}"
+    return None
 
 
 class StudyFolderError(MssrError, ValueError):

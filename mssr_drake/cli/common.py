@@ -74,15 +74,23 @@ def _add_output_options(parser):
 
 # --- the argparse types -----------------------------------------------------------------
 
-def _int_at_least(low: int):
-    """An argparse type: a whole number, ``low`` or more."""
+def _int_at_least(low: int, high: int | None = None):
+    """An argparse type: a whole number, ``low`` or more (and ``high`` at most, if given)."""
     def parse(text: str) -> int:
+        shown = text if len(text) <= 30 else text[:30] + "…"
         try:
-            value = int(text)
+            value = int(text) if len(text) <= 30 else None
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+            value = None
+        if value is None:
+            if text.strip().lstrip("+-").isdigit():
+                raise argparse.ArgumentTypeError(
+                    f"must be at most {high if high is not None else 10 ** 30}, not {shown}")
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {shown!r}")
         if value < low:
             raise argparse.ArgumentTypeError(f"must be at least {low}, not {value}")
+        if high is not None and value > high:
+            raise argparse.ArgumentTypeError(f"must be at most {high}, not {value}")
         return value
     return parse
 
@@ -92,12 +100,8 @@ _positive_int = _int_at_least(1)
 
 
 def _bounded_int(high: int):
-    def parse(text: str) -> int:
-        value = _positive_int(text)
-        if value > high:
-            raise argparse.ArgumentTypeError(f"must be at most {high}, not {value}")
-        return value
-    return parse
+    """An argparse type: a whole number in 1 … ``high``."""
+    return _int_at_least(1, high)
 
 
 def _port(text: str) -> int:

@@ -11,13 +11,17 @@ from mssr_drake.cli.common import (
     UsageError,
     _add_output_options,
     _add_scenario_options,
-    _nonnegative_int,
+    _int_at_least,
     _num,
     _positive_int,
     _prepare_out,
     _report,
     _resume_out,
 )
+
+#: The bounds of --runs, --seed and --rerun: analysis.montecarlo's MAX_RUNS, MAX_SEED and
+#: MAX_SAMPLE_SEED (a test holds them equal; that module is not imported to parse options).
+RUNS_AT_MOST, SEED_AT_MOST, SAMPLE_SEED_AT_MOST = 1_000_000, 2**63 - 1, 2**32 - 1
 
 
 def add_parser(commands) -> None:
@@ -27,8 +31,8 @@ def add_parser(commands) -> None:
     montecarlo.add_argument("study", choices=list(STUDIES),
                             help="; ".join(f"{s.name}: {s.description}" for s in STUDIES.values())
                             .replace("%", "%%"))
-    montecarlo.add_argument("--runs", type=_positive_int, default=20,
-                            help="how many samples (default: 20)")
+    montecarlo.add_argument("--runs", type=_int_at_least(1, RUNS_AT_MOST), default=20,
+                            help=f"how many samples (default: 20, at most {RUNS_AT_MOST})")
     montecarlo.add_argument("--world", default=None,
                             help="navigation: random start/goal pairs in this SDF world's free "
                                  "space (a path existing on its true geometry) instead of "
@@ -41,7 +45,7 @@ def add_parser(commands) -> None:
     montecarlo.add_argument("--kidnap", action="store_true",
                             help="localization: each robot is carried 5-20 m on its way, "
                                  "without being told")
-    montecarlo.add_argument("--seed", type=_nonnegative_int, default=0,
+    montecarlo.add_argument("--seed", type=_int_at_least(0, SEED_AT_MOST), default=0,
                             help="the study's seed (default: 0)")
     montecarlo.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1,
                             help="local worker processes (default: every core)")
@@ -56,7 +60,8 @@ def add_parser(commands) -> None:
     montecarlo.add_argument("--dask-insecure", action="store_true",
                             help="accept a plain tcp:// scheduler that is not on this machine "
                                  "(anyone on the network path could run code here)")
-    montecarlo.add_argument("--rerun", type=_nonnegative_int, metavar="SAMPLE_SEED", default=None,
+    montecarlo.add_argument("--rerun", type=_int_at_least(0, SAMPLE_SEED_AT_MOST),
+                            metavar="SAMPLE_SEED", default=None,
                             help="rerun the one sample whose seed samples.csv gives")
     # the folder: a new study's --out, or the interrupted study's folder to resume (one)
     folder = montecarlo.add_mutually_exclusive_group(required=True)
