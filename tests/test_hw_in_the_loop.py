@@ -76,6 +76,8 @@ def test_a_recorded_run_replays_to_the_same_estimates(recorded, tmp_path):
     assert main(["hw", "replay", str(tmp_path / "run.rec"), "--out", str(tmp_path / "cli")]) == 0
     summary = json.loads((tmp_path / "cli" / "summary.json").read_text())
     assert summary["final_estimate"] == [float(v) for v in live["estimates"][-1]]
+    assert summary["figures"] == ["trajectory.png"]
+    assert (tmp_path / "cli" / "trajectory.png").read_bytes()[:4] == b"\x89PNG"
     # A killed run leaves a readable file: a torn last record is left out.
     data = (tmp_path / "run.rec").read_bytes()
     (tmp_path / "torn.rec").write_bytes(data[:-3])

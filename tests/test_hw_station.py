@@ -84,7 +84,7 @@ def test_the_hardware_station_has_the_simulated_ports_and_data_flows(devices):
     # process) reads some late on a loaded machine: the median is what is checked.
     np.testing.assert_allclose(np.median(speeds, axis=0), [4.0, 4.0], rtol=0.1)
     assert out("base.pose_measured")[0] > 0.1                      # odometry moved forward
-    for name in ("scanner", "tilt", "base", "compass", "camera"):
+    for name in ("scanner", "tilt", "base", "compass", "sonar", "camera"):
         assert out(f"{name}.age")[0] < 0.3, name
     assert devices["tilt"].target                                  # the mount was commanded
     stop(station)                         # every way out sends the base zero at once

@@ -53,11 +53,13 @@ def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
     previous = None
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, terminate)   # SIGTERM stops as Ctrl-C does
+    clock = loop.route_clock             # (the bar's whole way: the route's time, not 1800 s)
     try:
         advance(simulator, scenario.simulation_duration,
                 label="hw replay" if replay is not None else "hw run",
                 unit="s replayed" if replay is not None else "s of real time",
-                note=_device_ages(loop.station))
+                note=_device_ages(loop.station),
+                limit=None if clock is None else (lambda: clock.deadline))
     except KeyboardInterrupt:
         ended = "interrupted"
     finally:
@@ -99,11 +101,42 @@ def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
             "time_in_state_s": {name: float(dt[np.asarray(status.state) == code].sum())
                                 for code, name in LOCALIZATION_NAMES.items()},
             "final_state": (LOCALIZATION_NAMES[int(status.state[-1])] if len(t) else None)}
+    figures = []
     if len(t):
         write_csv(out / "log.csv", columns)
+        grid = (loop.navigation.GetOutputPort("navigation_map").Eval(
+            loop.navigation.GetMyContextFromRoot(context))
+            if loop.navigation.HasOutputPort("navigation_map") else None)
+        figures.append(plot_hardware_run(out / "trajectory.png", scenario, est, grid,
+                                         title=f"mssr {summary['command']}: "
+                                               f"{summary['ended']}, {t[-1]:.1f} s"))
+    summary["figures"] = [p.name for p in figures]
     write_json(out / "summary.json", summary)
     summary["estimates"] = est          # (not in the file: for the caller)
     return summary
+
+
+def plot_hardware_run(path: Path, scenario: Scenario, estimate, grid=None, *, title: str):
+    """trajectory.png of a hardware run: the map the robot made (if it made one), the path it
+    estimated it drove, its start and goal — in world metres."""
+    from mssr_drake.plotting import draw_map, draw_pose, plt
+    from mssr_drake.results import save_figure
+
+    fig, ax = plt.subplots(figsize=(6.4, 6.0))
+    if grid is not None:
+        draw_map(ax, grid)
+    est = np.asarray(estimate, float).reshape(-1, 3)
+    if len(est):
+        ax.plot(est[:, 0], est[:, 1], "b-", lw=1.8, label="driven (the robot's estimate)")
+    draw_pose(ax, *scenario.initial_pose.to_vector(), color="k", label="start")
+    draw_pose(ax, *scenario.goal_pose.to_vector(), color="m", label="goal")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("X [m]")
+    ax.set_ylabel("Y [m]")
+    ax.set_title(title, fontsize=9)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3, fontsize=7,
+              frameon=False)
+    return save_figure(fig, path)
 
 
 def _device_ages(station):

@@ -375,10 +375,12 @@ class Srf08Ring(LeafSystem):
         output_ports:
         - ranges
         - times
+        - age
 
     Every ``ranging_period`` (65 ms: the SRF08's) the next ranger is fired and the
     previous one read: ``ranges`` [m] (NaN: no echo) and ``times`` (when each was
-    read) in the order of ``addresses``, as :class:`~mssr_drake.systems.station.sonar.SonarRing`.
+    read) in the order of ``addresses``, as :class:`~mssr_drake.systems.station.sonar.SonarRing`;
+    ``age`` [s], how old the newest of them is (inf before the first), as every device's.
     At construction it asks the driver for its start-up (``startup=False``: not): the
     rangers' gain and range register are set and their revisions read (``revisions`` in
     :meth:`counters`). A range beyond the driver's ``max_range_m`` (:data:`MAX_RANGE_M` at
@@ -403,9 +405,17 @@ class Srf08Ring(LeafSystem):
             c.get_discrete_state(self._state).value()[:n]), prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort("times", BasicVector(n), lambda c, o: o.SetFromVector(
             c.get_discrete_state(self._state).value()[n:]), prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("age", BasicVector(1), self._calc_age,
+                                     prerequisites_of_calc={*ticket, self.time_ticket()})
         self.DeclarePeriodicPublishEvent(ranging_period, 0.0, lambda c: self.driver.step())
         self.DeclarePeriodicDiscreteUpdateEvent(ranging_period, ranging_period / 2,
                                                 self._update)
+
+    def _calc_age(self, context, out):
+        n = len(self.driver.addresses)
+        times = context.get_discrete_state(self._state).value()[n:]
+        read = times[np.isfinite(times)]
+        out.SetAtIndex(0, context.get_time() - read.max() if read.size else math.inf)
 
     def counters(self) -> dict:
         d = self.driver

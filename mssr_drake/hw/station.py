@@ -114,7 +114,7 @@ def MakeHardwareStation(scenario: Scenario, *, recorder=None, replay=None):
     builder.ExportOutput(sonar.GetOutputPort("ranges"), "sonar.ranges")
     builder.ExportOutput(sonar.GetOutputPort("times"), "sonar.times")
     for name, system in (("scanner", scanner), ("tilt", tilt), ("base", base),
-                         ("compass", compass), ("camera", camera)):
+                         ("compass", compass), ("sonar", sonar), ("camera", camera)):
         builder.ExportOutput(system.GetOutputPort("age"), f"{name}.age")
     diagram = builder.Build()
     diagram.set_name("hardware_station")
