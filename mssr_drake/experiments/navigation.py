@@ -57,6 +57,11 @@ from mssr_drake.world import ClearanceChecker, load_world, resolve_world_path, r
 FIG13_RUNS = {"arch": "fig13_arch", "arch+obstacle": "fig13_arch_obstacle",
               "arch_2d_only": "fig13_arch_2d_only"}
 
+#: What each run of fig. 13 navigates on (its trajectory.png's title).
+FIG13_MAPS = {"arch": "the 2D map of the 3D scan",
+              "arch+obstacle": "the 2D map of the 3D scan, an obstacle on the way",
+              "arch_2d_only": "the map of a level 2D scan (the arch's crossbar unseen)"}
+
 #: The built-in default scenario of ``mssr navigate`` (and of ``make demo``).
 DEFAULT_NAVIGATION_SCENARIO = "navigate"
 
@@ -295,8 +300,10 @@ def goal_tolerance(scenario: Scenario) -> float:
     return (2.0 if c.final_alignment else 1.0) * c.position_tolerance
 
 
-def write_navigation_run(run: dict, out: Path, *, name: str, replay: bool = True) -> dict:
-    """One run's log.csv, trajectory.png (and replay.html) into ``out``; its summary row."""
+def write_navigation_run(run: dict, out: Path, *, name: str, replay: bool = True,
+                         title: str | None = None) -> dict:
+    """One run's log.csv, trajectory.png (and replay.html) into ``out``; its summary row.
+    ``title``: trajectory.png's (by default: the world, the start and the goal)."""
     out.mkdir(parents=True, exist_ok=True)
     t, truth, series = run["t"], run["truth"], run["series"]
     est = series.get("pose_estimate", truth)
@@ -316,7 +323,11 @@ def write_navigation_run(run: dict, out: Path, *, name: str, replay: bool = True
         status = LocalizationStatus(*series["localization_status"].T)
         columns.update({"localization_state": status.state, "match_score": status.score})
     write_csv(out / "log.csv", columns)
-    plot_runs([(name, run)], out / "trajectory.png", title=f"mssr navigate: {name}")
+    if title is None:
+        s = run["scenario"]
+        title = (f"mssr navigate in {Path(s.world).stem}: from {_pose_text(s.initial_pose)} "
+                 f"to {_pose_text(s.goal_pose)}")
+    plot_runs([(name, run)], out / "trajectory.png", title=title)
     files = ["log.csv", "trajectory.png"]
     if replay:
         from mssr_drake.viz import drive_replay_html
@@ -434,6 +445,10 @@ def fit_map_to_world(scenario: Scenario) -> None:
                                        "bounds + 1 m)")
 
 
+def _pose_text(pose) -> str:
+    return f"({pose.x:g}, {pose.y:g}, {pose.theta_deg:g}°)"
+
+
 def _pose_dict(pose) -> dict:
     return {"x": pose.x, "y": pose.y, "theta_deg": pose.theta_deg}
 
@@ -447,12 +462,14 @@ def run_fig13(out, *, scenario_file=None, overrides=()) -> dict:
                                  scenario_text=list(overrides))
         run = run_navigation(scenario, label=f"fig13 {name}")
         folder = name.replace("+", "_")
-        row = write_navigation_run(run, out / folder, name=name, replay=name == "arch+obstacle")
+        row = write_navigation_run(run, out / folder, name=name, replay=name == "arch+obstacle",
+                                   title=f"Fig. 13, {name}: {FIG13_MAPS[name]}")
         row["files"] = [f"{folder}/{f}" for f in row["files"]]
         rows.append(row)
         runs.append((name, run))
     figure = plot_runs(runs, out / "fig13.png",
-                       title="Fig. 13: navigation on the 2D map from the 3D scan")
+                       title="Fig. 13: navigation on the 2D map of the 3D scan (arch, "
+                             "arch+obstacle) and of a 2D scan (arch_2d_only)")
     summary = {"experiment": "fig13", "runs": rows, "figures": [figure.name],
                "replay": "arch_obstacle/replay.html"}
     write_json(out / "summary.json", summary)
