@@ -141,33 +141,43 @@ def world_sdf(ros_map: RosMap, rects, *, wall_height: float, name: str) -> str:
 
 
 def plot_world(ros_map: RosMap, rects, path) -> Path:
-    """``world.png``: the map's cells, the boxes outlined over them (the map's frame)."""
-    import matplotlib
+    """``world.png``: :func:`world_figure`, saved to ``path``."""
+    from mssr_drake.results import save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    return save_figure(world_figure(ros_map, rects), path)
+
+
+def world_figure(ros_map: RosMap, rects):
+    """The map's cells, the boxes outlined over them — in world metres (the map's origin and
+    yaw applied), as ``--start`` and ``--goal`` take them."""
+    from matplotlib import transforms
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Rectangle
 
+    from mssr_drake.plotting import plt
+
     res = ros_map.resolution
     w, h = ros_map.size_m
+    x0, y0, yaw = ros_map.origin
     shade = np.select([ros_map.cells == OCCUPIED, ros_map.cells == FREE], [0.0, 1.0], 0.8)
-    fig, ax = plt.subplots(figsize=(8, 8 * h / w if w >= h else 8), dpi=120)
-    ax.imshow(shade, cmap="gray", vmin=0, vmax=1, origin="lower", extent=(0, w, 0, h),
-              interpolation="nearest")
+    fig, ax = plt.subplots(figsize=(8, 8 * h / w if w >= h else 8))
+    to_world = transforms.Affine2D().rotate(yaw).translate(x0, y0) + ax.transData
+    image = ax.imshow(shade, cmap="gray", vmin=0, vmax=1, origin="lower", extent=(0, w, 0, h),
+                      interpolation="nearest")
+    image.set_transform(to_world)
     boxes = [Rectangle((c0 * res, r0 * res), (c1 - c0) * res, (r1 - r0) * res)
              for r0, c0, r1, c1 in rects.tolist()]
     ax.add_collection(PatchCollection(boxes, facecolor="none", edgecolor="tab:red",
-                                      linewidth=0.6))
-    ax.set_xlabel("x along the map's rows [m] (from its origin)")
-    ax.set_ylabel("y along its columns [m]")
+                                      linewidth=0.6, transform=to_world))
+    corners = ros_map.to_world(np.array([[0, 0], [w, 0], [0, h], [w, h]], float))
+    ax.set_xlim(corners[:, 0].min(), corners[:, 0].max())
+    ax.set_ylim(corners[:, 1].min(), corners[:, 1].max())
+    ax.set_xlabel("X [m] (the world's, as --start and --goal take it)")
+    ax.set_ylabel("Y [m]")
     ax.set_title(f"{ros_map.path.name}: {len(rects)} boxes (red) over the occupied cells "
                  f"(black); unknown grey")
     ax.set_aspect("equal")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return Path(path)
+    return fig
 
 
 def world_from_map(yaml_path, out, *, wall_height: float = 2.0,

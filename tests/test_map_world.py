@@ -249,3 +249,31 @@ def test_a_large_worlds_collision_checks_see_what_the_whole_model_sees(tmp_path,
         assert [h[:2] for h in hits] == [h[:2] for h in whole_hits]
         np.testing.assert_allclose([h[2] for h in hits], [h[2] for h in whole_hits], atol=1e-6)
     assert any(d < 0 for d, _ in got) and any(d > 0.1 for d, _ in got)
+
+
+@pytest.mark.parametrize("yaw", [0.0, math.pi / 2])
+def test_world_png_is_drawn_in_world_metres(yaw):
+    # a 4 m x 2 m map whose origin lies at (-10, 5): the axes span the world's coordinates
+    # (what --start and --goal take), not the cells' from the map's corner
+    from pathlib import Path
+
+    from mssr_drake.map_world import world_figure
+    from mssr_drake.maps import FREE, OCCUPIED, RosMap
+    from mssr_drake.plotting import plt
+
+    cells = np.full((40, 80), FREE, np.int8)
+    cells[:, :2] = OCCUPIED
+    ros_map = RosMap(path=Path("m.yaml"), image=Path("m.pgm"), cells=cells, resolution=0.05,
+                     origin=(-10.0, 5.0, yaw))
+    fig = world_figure(ros_map, occupied_rectangles(cells == OCCUPIED))
+    ax = fig.axes[0]
+    corners = ros_map.to_world(np.array([[0, 0], [4, 0], [0, 2], [4, 2]], float))
+    np.testing.assert_allclose(ax.get_xlim(), (corners[:, 0].min(), corners[:, 0].max()))
+    np.testing.assert_allclose(ax.get_ylim(), (corners[:, 1].min(), corners[:, 1].max()))
+    assert "X [m]" in ax.get_xlabel() and "world" in ax.get_xlabel()
+    # the wall (the first two columns of cells) is drawn where the world has it
+    box = ax.collections[0].get_paths()[0].get_extents(ax.collections[0].get_transform()
+                                                        - ax.transData)
+    wall = ros_map.to_world(np.array([[0.0, 0.0], [0.1, 2.0]]))
+    np.testing.assert_allclose(sorted([box.x0, box.x1]), sorted(wall[:, 0]), atol=1e-9)
+    plt.close(fig)
