@@ -44,7 +44,7 @@ def regular_file(path, *, what: str, max_bytes: int) -> Path:
     try:
         st = os.stat(path)
     except FileNotFoundError:
-        raise InputError(f"{what} {path}: no such file") from None
+        raise InputError(f"{what} {path}: cannot read: no such file") from None
     except OSError as e:
         raise InputError(f"{what} {path}: cannot read: {e.strerror}") from None
     if stat.S_ISDIR(st.st_mode):

@@ -155,7 +155,7 @@ def test_the_help_says_where_the_docs_are_and_shows_the_defaults(capsys):
     from mssr_drake.cli import main
 
     for argv, wanted in ((["--help"], ["docs/commands/"]),
-                         (["montecarlo", "--help"], ["(default: 20)", "(default: 0)",
+                         (["montecarlo", "--help"], ["(default: 20,", "(default: 0)",
                                                      "(--out OUT | --resume DIR)"]),
                          (["stability", "--help"], ["(default: 1200", "(default: 0)"]),
                          (["hw", "probe", "--help"], ["(default: 10)", "[s] (default: 10)"])):
