@@ -27,8 +27,8 @@ hardware never imports the navigation (``tests/test_layers.py`` holds the packag
 this table)::
 
     0  foundation     errors, numeric, copying, results, resources, progress, inputs
-    1  models         scenario, messages, kinematics, lms, raycast, raycast_grid, world,
-                      maps, map_world, plotting, viz
+    1  models         scenario, scenario.*, messages, kinematics, lms, raycast,
+                      raycast_grid, world, maps, map_world, plotting, viz
     2  systems        systems, systems.*
     3  hardware       hw, hw.*
     4  diagram        diagram, live_view

@@ -12,7 +12,7 @@ import numpy as np
 
 from mssr_drake.raycast import BOX, CYLINDER, SPHERE
 from mssr_drake.results import write_bytes_atomic
-from mssr_drake.world import World
+from mssr_drake.world import World, primitive_shape
 
 # See-through, so that the points inside the world stay visible.
 _COLORS = {BOX: (0.75, 0.75, 0.72, 0.35), CYLINDER: (0.7, 0.7, 0.75, 0.5),
@@ -32,7 +32,7 @@ def _meshcat():
 
 def draw_world(meshcat, world: World, *, prefix="world", skip_below=-0.01):
     """Adds the world's bounded primitives (not the floor's half-space) to ``meshcat``."""
-    from pydrake.geometry import Box, Cylinder, Rgba, Sphere
+    from pydrake.geometry import Rgba
     from pydrake.math import RigidTransform, RotationMatrix
 
     prims = world.primitives
@@ -41,8 +41,7 @@ def draw_world(meshcat, world: World, *, prefix="world", skip_below=-0.01):
         if kind not in _COLORS:
             continue
         h = prims.half[b]
-        shape = {BOX: lambda: Box(*(2 * h)), CYLINDER: lambda: Cylinder(h[0], 2 * h[2]),
-                 SPHERE: lambda: Sphere(h[0])}[kind]()
+        shape = primitive_shape(kind, h)
         rgba = (0.9, 0.85, 0.2, 1.0) if world.reflective[b] else _COLORS[kind]
         if prims.p_WG[b, 2] + h[2] < skip_below:  # the floor slab: drawn thin and dark
             rgba = (0.35, 0.3, 0.25, 1.0)

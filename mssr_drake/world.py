@@ -29,6 +29,7 @@ import numpy as np
 from mssr_drake.errors import MssrError
 from mssr_drake.raycast import BOX, CYLINDER, HALFSPACE, SPHERE, Primitives
 from mssr_drake.resources import ROBOT_SDF, WORLDS_DIR
+from mssr_drake.scenario import POSITION_LIMIT
 
 
 class WorldError(MssrError, ValueError):
@@ -157,6 +158,25 @@ def _shape_to_primitive(shape):
     return None
 
 
+def primitive_shape(kind: int, half):
+    """The Drake shape of a bounded primitive (BOX, CYLINDER or SPHERE) of half extents
+    ``half``: :func:`_shape_to_primitive`'s inverse."""
+    from pydrake.geometry import Box, Cylinder, Sphere
+
+    if kind == BOX:
+        return Box(*(2 * np.asarray(half, float)))
+    if kind == CYLINDER:
+        return Cylinder(half[0], 2 * half[2])
+    if kind == SPHERE:
+        return Sphere(half[0])
+    raise ValueError(f"no bounded shape of kind {kind}")
+
+
+#: The largest half extent of a world's box, cylinder or sphere [m] (a shape 100 km across is
+#: no building's; a radius of 1e300 m would overflow the ray caster).
+MAX_HALF_EXTENT = 5e4
+
+
 #: The worlds parsed in this process, by file identity (path, size, modification time): a
 #: run reads its world once, however many of its parts ask for it (the map's bounds, the
 #: station, the navigation, the checks). A changed file is parsed again.
@@ -225,7 +245,6 @@ def local_collision_model(world: "World", keep: np.ndarray, robot_path=ROBOT_SDF
     """The robot's SDF and the world primitives ``keep`` selects (as anchored geometry of
     the world body, under their names) in one MultibodyPlant + SceneGraph diagram, as
     :func:`collision_model` gives the whole world's."""
-    from pydrake.geometry import Box, Cylinder, Sphere
     from pydrake.math import RigidTransform, RotationMatrix
     from pydrake.multibody.parsing import Parser
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, CoulombFriction
@@ -237,9 +256,7 @@ def local_collision_model(world: "World", keep: np.ndarray, robot_path=ROBOT_SDF
     with quiet_drake():
         (robot,) = Parser(plant).AddModels(str(robot_path))
     for i in np.nonzero(keep)[0]:
-        h = prims.half[i]
-        shape = {BOX: lambda: Box(*(2 * h)), CYLINDER: lambda: Cylinder(h[0], 2 * h[2]),
-                 SPHERE: lambda: Sphere(h[0])}[int(prims.kind[i])]()
+        shape = primitive_shape(int(prims.kind[i]), prims.half[i])
         X_WG = RigidTransform(RotationMatrix(prims.R_WG[i]), prims.p_WG[i])
         plant.RegisterCollisionGeometry(plant.world_body(), X_WG, shape, world.names[i],
                                         CoulombFriction())
@@ -335,6 +352,13 @@ def _parse_world(path: Path) -> World:
         kind, half = converted
         if kind != HALFSPACE and min(half) <= 0:
             raise WorldError(f"{path}: geometry '{name}' of link '{link}' has a zero size")
+        if kind != HALFSPACE and not max(half) <= MAX_HALF_EXTENT:
+            raise WorldError(f"{path}: geometry '{name}' of link '{link}' is {2 * max(half):g} m "
+                             f"across; at most {2 * MAX_HALF_EXTENT:g} m")
+        if not np.all(np.abs(X_WG.translation()) <= POSITION_LIMIT):
+            raise WorldError(f"{path}: geometry '{name}' of link '{link}' lies at "
+                             f"{X_WG.translation().tolist()}; at most {POSITION_LIMIT:g} m from "
+                             "the origin")
         kinds.append(kind)
         rotations.append(X_WG.rotation().matrix())
         positions.append(X_WG.translation())

@@ -27,8 +27,8 @@ PACKAGE = Path(mssr_drake.__file__).resolve().parent
 LAYERS = [
     ("foundation", ["errors", "numeric", "copying", "results", "resources", "progress",
                     "inputs"]),
-    ("models", ["scenario", "messages", "kinematics", "lms", "raycast", "raycast_grid", "world",
-                "maps", "map_world", "plotting", "viz"]),
+    ("models", ["scenario", "scenario.*", "messages", "kinematics", "lms", "raycast",
+                "raycast_grid", "world", "maps", "map_world", "plotting", "viz"]),
     ("systems", ["systems", "systems.*"]),
     ("hardware", ["hw", "hw.*"]),          # (hw.run and hw.commands: below, applications)
     ("diagram", ["diagram", "live_view"]),

@@ -15,14 +15,14 @@ from mssr_drake.cli.common import (
     _report,
     _seconds,
 )
+from mssr_drake.scenario import DEVICE_NAMES
 
 
 def add_parser(commands) -> None:
     hw = commands.add_parser("hw", help="the real robot's serial devices")
     hw_commands = hw.add_subparsers(dest="hw_command", required=True, metavar="COMMAND")
-    devices = ["lms", "tilt", "base", "compass", "sonar", "camera"]
     probe = hw_commands.add_parser("probe", help="read a few readings from one device")
-    probe.add_argument("device", choices=devices)
+    probe.add_argument("device", choices=DEVICE_NAMES)
     probe.add_argument("--port", required=True,
                        help="a pyserial URL: /dev/ttyUSB0, socket://host:port, rfc2217://...")
     probe.add_argument("--count", type=_positive_int, default=10,
@@ -48,7 +48,7 @@ def add_parser(commands) -> None:
     replay.set_defaults(run=_cmd_hw_replay)
     emulate = hw_commands.add_parser(
         "emulate", help="stand in for one device on a pseudo-terminal (prints its path)")
-    emulate.add_argument("device", choices=devices + ["robot"],
+    emulate.add_argument("device", choices=[*DEVICE_NAMES, "robot"],
                          help="one device (fixed readings), or robot: all six driven by a "
                               "simulated robot in the scenario's world (prints the hardware "
                               "keys for --set)")

@@ -42,11 +42,11 @@ from mssr_drake.numeric import path_length, wrap_angle
 from mssr_drake.plotting import draw_map, draw_pose, draw_unmapped_obstacles, plt
 from mssr_drake.results import save_figure, write_csv, write_json
 from mssr_drake.scenario import (
-    LOCALIZATION_MODES,
     Scenario,
     ScenarioError,
     check_map_size,
     load_scenario,
+    validate_scenario,
 )
 from mssr_drake.systems.navigation.builder import initial_grid
 from mssr_drake.systems.navigation.planner_math import PlanningError
@@ -110,10 +110,10 @@ def check_known_map(scenario: Scenario) -> None:
     """Refuses, with one line, a known map (``localization.map``) that cannot be used: not a
     map_server map, turned, with no wall or no free cell, not covering the start or the goal,
     or a wall where the robot starts or should stop; and global localization without one."""
+    # (what the command set after loading — the world, the poses, the map, the mode — checked
+    # as a loaded scenario is)
+    validate_scenario(scenario)
     loc = scenario.localization
-    if loc.mode not in LOCALIZATION_MODES:
-        raise ScenarioError(f"localization.mode must be one of {', '.join(LOCALIZATION_MODES)}, "
-                            f"not {loc.mode!r}")
     if loc.map is None:
         if loc.mode == "global":
             raise ScenarioError("--localize global needs the building's map (--map MAP.yaml): "

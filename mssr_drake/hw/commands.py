@@ -7,9 +7,7 @@ import numpy as np
 
 from mssr_drake.errors import MssrError
 from mssr_drake.results import write_csv, write_json
-from mssr_drake.scenario import HardwareParams
-
-DEVICES = ("lms", "tilt", "base", "compass", "sonar", "camera")
+from mssr_drake.scenario import DEVICE_NAMES, HardwareParams
 
 
 class ProbeError(MssrError, RuntimeError):
@@ -48,7 +46,7 @@ def probe(device: str, port: str, *, count: int = 10, out: Path | None = None,
 
     spec = probes().get(device)
     if spec is None:
-        raise ProbeError(f"no device {device!r} (one of {', '.join(DEVICES)})")
+        raise ProbeError(f"no device {device!r} (one of {', '.join(DEVICE_NAMES)})")
     link = SerialLink(port, baudrate=baud or spec.baud(HardwareParams()),
                       stopbits=spec.stopbits)
     if not link.open():
@@ -104,5 +102,5 @@ def make_emulator(device: str):
         "camera": lambda: PixyEmulator(blocks=lambda: [pixy.Block(1, 160, 100, 10, 10)]),
     }
     if device not in factories:
-        raise ProbeError(f"no device {device!r} (one of {', '.join(DEVICES)})")
+        raise ProbeError(f"no device {device!r} (one of {', '.join(DEVICE_NAMES)})")
     return factories[device]()

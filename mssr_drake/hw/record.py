@@ -21,13 +21,13 @@ import struct
 from pathlib import Path
 
 from mssr_drake.errors import MssrError
+from mssr_drake.scenario import DEVICE_NAMES as DEVICE_NAMES  # a record's device: its index
 
 MAGIC = b"MSSRREC1\n"
 _HEAD = struct.Struct("<dBBI")
 READ, WRITE, SCENARIO, FAILURES = 0, 1, 2, 3
 _COUNT = struct.Struct("<I")
 SCENARIO_DEVICE = 255
-DEVICE_NAMES = ("lms", "tilt", "base", "compass", "sonar", "camera")
 
 
 class RecordError(MssrError, ValueError):
