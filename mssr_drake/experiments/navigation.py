@@ -376,8 +376,9 @@ def plot_runs(runs, path: Path, *, title: str) -> Path:
         ax.set_xlabel("X [m]")
         ax.set_ylabel("Y [m]")
         # below the axes: on them it covered a corner of the map, the goal's as often as not
-        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3, fontsize=6.5,
-                  frameon=False)
+        # (two columns side by side: three of a panel's width ran into the next panel's)
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3 if n == 1 else 2,
+                  fontsize=6.5, frameon=False)
     fig.suptitle(title)
     return save_figure(fig, path)
 
