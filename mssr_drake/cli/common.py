@@ -111,15 +111,27 @@ def _port(text: str) -> int:
     return value
 
 
-def _seconds(text: str) -> float:
-    """A duration [s]: a finite number, 0 or more."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
-    if not (value >= 0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f"must be a finite number of seconds >= 0, not {text}")
-    return value
+def _float_in(what: str, accepts, refusal: str):
+    """An argparse type: a finite number (``what``, as the message names it) that
+    ``accepts(value)``; else "must be ``refusal``, not <text>"."""
+    def parse(text: str) -> float:
+        shown = text if len(text) <= 30 else text[:30] + "…"
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {shown!r}") from None
+        if not (math.isfinite(value) and accepts(value)):
+            raise argparse.ArgumentTypeError(f"must be {refusal}, not {shown}")
+        return value
+    return parse
+
+
+#: A duration [s]: 0 or more.
+_seconds = _float_in("seconds", lambda v: v >= 0, "a finite number of seconds >= 0")
+#: A length [m] above 0, at most 100.
+_metres = _float_in("metres", lambda v: 0 < v <= 100, "above 0 and at most 100 m")
+#: A share within 0 … 1.
+_share = _float_in("a share within 0 … 1", lambda v: 0 <= v <= 1, "within 0 … 1")
 
 
 def _baud(text: str) -> int:
@@ -142,28 +154,6 @@ def _pose(text: str):
     if not all(math.isfinite(v) for v in values):
         raise argparse.ArgumentTypeError(f"expected three finite numbers, got {text!r}")
     return values
-
-
-def _metres(text: str) -> float:
-    """A length [m] above 0 (and at most 100)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected metres, got {text!r}") from None
-    if not (0 < value <= 100 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f"must be above 0 and at most 100 m, not {text}")
-    return value
-
-
-def _share(text: str) -> float:
-    """A share within 0 … 1."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a share within 0 … 1, got {text!r}") from None
-    if not (0 <= value <= 1):
-        raise argparse.ArgumentTypeError(f"must be within 0 … 1, not {text}")
-    return value
 
 
 _POSE_OPTIONS = ("--pose", "--start", "--goal")

@@ -17,31 +17,21 @@ from mssr_drake.cli.common import (
 def add_parser(commands) -> None:
     experiment = commands.add_parser("experiment", help="reproduce one of the paper's experiments")
     experiments = experiment.add_subparsers(dest="experiment", required=True, metavar="NAME")
-    fig12 = experiments.add_parser(
-        "fig12", help="fig. 12: Lyapunov control from (0,0,0) to (2,2,30/60/90°)")
-    _add_out(fig12)
-    _add_scenario_options(fig12, with_name=False)
-    fig12.set_defaults(run=_cmd_fig12)
-
-    fig11 = experiments.add_parser(
-        "fig11", help="fig. 11: the trajectory each EKF configuration estimates on one run")
-    _add_out(fig11)
-    _add_scenario_options(fig11, with_name=False)
-    fig11.set_defaults(run=_cmd_fig11)
-
-    fig13 = experiments.add_parser(
-        "fig13", help="fig. 13-14: navigation through the arch corridor on the 3D scan's map "
-                      "(arch, arch+obstacle, arch_2d_only)")
-    _add_out(fig13)
-    _add_meshcat(fig13)
-    _add_scenario_options(fig13, with_name=False)
-    fig13.set_defaults(run=_cmd_fig13)
-
-    fig5 = experiments.add_parser(
-        "fig5", help="fig. 4-5: the 3D sweep in the arch corridor, its band, the 3D vs 2D map")
-    _add_out(fig5)
-    _add_scenario_options(fig5, with_name=False)
-    fig5.set_defaults(run=_cmd_fig5)
+    for name, text, live, run in (
+            ("fig12", "fig. 12: Lyapunov control from (0,0,0) to (2,2,30/60/90°)", False,
+             _cmd_fig12),
+            ("fig11", "fig. 11: the trajectory each EKF configuration estimates on one run",
+             False, _cmd_fig11),
+            ("fig13", "fig. 13-14: navigation through the arch corridor on the 3D scan's map "
+                      "(arch, arch+obstacle, arch_2d_only)", True, _cmd_fig13),
+            ("fig5", "fig. 4-5: the 3D sweep in the arch corridor, its band, the 3D vs 2D map",
+             False, _cmd_fig5)):
+        figure = experiments.add_parser(name, help=text)
+        _add_out(figure)
+        if live:
+            _add_meshcat(figure)
+        _add_scenario_options(figure, with_name=False)
+        figure.set_defaults(run=run)
 
 
 def _pose_control_line(run: dict) -> str:
