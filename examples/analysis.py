@@ -27,14 +27,13 @@ import numpy as np
 from pydrake.systems.primitives import Linearize
 
 import mssr_drake as mssr
-from mssr_drake.analysis.stability import LINEARIZATION_RHO, NavigationClosedLoop
 
 
 def linearize_at_goal(gains) -> np.ndarray:
     """The eigenvalues of Drake's linearisation of the closed loop at the goal."""
-    system = NavigationClosedLoop(gains=gains)
+    system = mssr.NavigationClosedLoop(gains=gains)
     context = system.CreateDefaultContext()
-    context.SetContinuousState([LINEARIZATION_RHO, 0.0, 0.0])   # ρ → 0: eq. 19 divides by ρ
+    context.SetContinuousState([mssr.LINEARIZATION_RHO, 0.0, 0.0])   # ρ → 0: eq. 19 divides by ρ
     linear = Linearize(system, context, equilibrium_check_tolerance=1e-6)
     return np.linalg.eigvals(linear.A())
 

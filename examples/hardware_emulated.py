@@ -15,9 +15,6 @@ import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 
 import mssr_drake as mssr
-from mssr_drake.hw.emulators.robot import EmulatedRobot
-from mssr_drake.hw.station import stop
-from mssr_drake.messages import REACHED, STATUS_NAMES, PlannerStatus
 
 # A short drive: 2 m up the arch corridor, navigating on the laser's map with the EKF.
 SCENARIO = [
@@ -40,7 +37,7 @@ def closed_loop(scenario, *, hardware: bool) -> mssr.ClosedLoop:
     mssr.ConnectToStation(builder, station, navigation)
     builder.ExportOutput(navigation.GetOutputPort("planner_status"), "planner_status")
     builder.ExportOutput(navigation.GetOutputPort("pose_estimate"), "pose_estimate")
-    return mssr.ClosedLoop(builder.Build(), station, navigation, loggers={}, hardware=hardware)
+    return mssr.ClosedLoop(builder.Build(), station, navigation, hardware=hardware)
 
 
 def drive(scenario, *, hardware: bool):
@@ -51,22 +48,22 @@ def drive(scenario, *, hardware: bool):
         simulator.AdvanceTo(25.0)
     finally:
         if hardware:
-            stop(loop.station)         # whatever happened: a zero command to the base
+            mssr.stop_base(loop.station)         # whatever happened: a zero command to the base
     context = simulator.get_context()
-    status = PlannerStatus(*loop.diagram.GetOutputPort("planner_status").Eval(context))
+    status = mssr.PlannerStatus(*loop.diagram.GetOutputPort("planner_status").Eval(context))
     estimate = loop.diagram.GetOutputPort("pose_estimate").Eval(context)
     return int(status.code), estimate, context.get_time()
 
 
 def report(name, code, estimate, t):
-    print(f"{name}: {STATUS_NAMES[code]} after {t:.1f} s, the EKF's estimate "
+    print(f"{name}: {mssr.STATUS_NAMES[code]} after {t:.1f} s, the EKF's estimate "
           f"x {estimate[0]:.3f} m, y {estimate[1]:.3f} m, θ {np.degrees(estimate[2]):.1f}°")
 
 
 if __name__ == "__main__":
     simulated = drive(mssr.load_scenario(scenario_text=SCENARIO), hardware=False)
     report("simulated station", *simulated)
-    with EmulatedRobot(mssr.load_scenario(scenario_text=SCENARIO)) as robot:
+    with mssr.EmulatedRobot(mssr.load_scenario(scenario_text=SCENARIO)) as robot:
         ports = ", ".join(f"{device}: '{path}'" for device, path in robot.ports().items())
         print(f"the emulated devices: {ports}")
         scenario = mssr.load_scenario(scenario_text=SCENARIO + ["hardware: {" + ports + "}"])
@@ -74,4 +71,4 @@ if __name__ == "__main__":
         truth = robot.pose.copy()
     report("hardware station", *hardware)
     print(f"the emulated robot's true pose: x {truth[0]:.3f} m, y {truth[1]:.3f} m")
-    sys.exit(0 if simulated[0] == REACHED and hardware[0] == REACHED else 1)
+    sys.exit(0 if simulated[0] == mssr.REACHED and hardware[0] == mssr.REACHED else 1)

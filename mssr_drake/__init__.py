@@ -58,7 +58,7 @@ The API, for scripts (each name is imported from its module on first use)::
     import mssr_drake as mssr
     scenario = mssr.load_scenario(scenario_name="navigate",
                                   scenario_text=["controller: {k_v: 0.4}"])
-    loop = mssr.build_closed_loop(scenario)           # station + navigation, connected
+    loop = mssr.MakeClosedLoop(scenario)              # station + navigation, connected
     simulator = mssr.make_simulator(scenario, loop)
     simulator.AdvanceTo(scenario.simulation_duration)
 
@@ -88,7 +88,18 @@ _API = {
     "MakeStation": "diagram", "MakeSimulatedStation": "systems.station.builder",
     "MakeHardwareStation": "hw.station", "MakeNavigation": "systems.navigation.builder",
     "ConnectToStation": "diagram", "AddClosedLoop": "diagram", "ClosedLoop": "diagram",
-    "build_closed_loop": "diagram", "make_simulator": "diagram", "advance": "diagram",
+    "MakeClosedLoop": "diagram", "make_simulator": "diagram", "advance": "diagram",
+    "build_closed_loop": "diagram",          # (MakeClosedLoop's old name, kept for a release)
+    # what the loop's status ports hold: named fields and codes, not raw vectors
+    "PlannerStatus": "messages", "ControllerStatus": "messages", "FieldStatus": "messages",
+    "SafetyStatus": "messages", "LocalizationStatus": "messages",
+    "STATUS_NAMES": "messages", "WAITING": "messages", "FOLLOWING": "messages",
+    "REACHED": "messages", "FAILED": "messages", "LOCALIZATION_NAMES": "messages",
+    "TRACKING": "messages", "GLOBAL": "messages", "AMBIGUOUS": "messages", "LOST": "messages",
+    # the analyses' closed loop (eq. 19), as Drake's Linearize and the proofs take it
+    "NavigationClosedLoop": "analysis.stability", "LINEARIZATION_RHO": "analysis.stability",
+    # the device emulators, to drive the hardware diagram without the robot
+    "EmulatedRobot": "hw.emulators.robot", "stop_base": "hw.station",
     # worlds
     "load_world": "world", "resolve_world_path": "world", "world_from_map": "map_world",
     "read_ros_map": "maps",

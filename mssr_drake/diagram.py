@@ -84,12 +84,15 @@ def ConnectToStation(builder: DiagramBuilder, station: Diagram, navigation: Diag
 
 @dc.dataclass
 class ClosedLoop:
-    """The built diagram and handles to its parts."""
+    """The built diagram and handles to its parts: the ``station`` and ``navigation`` halves
+    (subsystems of ``diagram``), the ``loggers`` :func:`AddClosedLoop` added (a VectorLogSink
+    by the name of the signal it logs, as ``loggers["ground_truth.pose"]``; none for a loop
+    built without them), and whether the station is the ``hardware`` one."""
 
     diagram: Diagram
     station: Diagram
     navigation: Diagram
-    loggers: dict
+    loggers: dict = dc.field(default_factory=dict)
     hardware: bool = False
     #: The navigation run's time limit, once :func:`make_simulator` set it (RouteClock).
     route_clock: object = None
@@ -136,10 +139,11 @@ def AddClosedLoop(builder: DiagramBuilder, scenario: Scenario, *, hardware: bool
     return station, navigation, loggers
 
 
-def build_closed_loop(scenario: Scenario, *, hardware: bool = False, recorder=None, replay=None,
-                      goal: np.ndarray | None = None, extra_ekfs=None,
-                      extra_logs=()) -> ClosedLoop:
-    """The whole loop of :func:`AddClosedLoop` as one Diagram, with handles to its parts."""
+def MakeClosedLoop(scenario: Scenario, *, hardware: bool = False, recorder=None, replay=None,
+                   goal: np.ndarray | None = None, extra_ekfs=None,
+                   extra_logs=()) -> ClosedLoop:
+    """The whole loop of :func:`AddClosedLoop` as one Diagram, with handles to its parts (named
+    as the other builders are: ``MakeStation``, ``MakeNavigation``)."""
     builder = DiagramBuilder()
     station, navigation, loggers = AddClosedLoop(
         builder, scenario, hardware=hardware, recorder=recorder, replay=replay, goal=goal,
@@ -148,6 +152,10 @@ def build_closed_loop(scenario: Scenario, *, hardware: bool = False, recorder=No
     diagram.set_name("mssr_closed_loop")
     return ClosedLoop(diagram=diagram, station=station, navigation=navigation, loggers=loggers,
                       hardware=hardware)
+
+
+#: The name :func:`MakeClosedLoop` had, kept for a release.
+build_closed_loop = MakeClosedLoop
 
 
 #: The termination's message when the frames at the start do not fit the known map.

@@ -46,3 +46,37 @@ def test_analysis_example_linearizes_and_runs_a_study(tmp_path):
     assert "4 of 4 samples ran; reached the goal: 100%" in out
     assert {p.name for p in (tmp_path / "mc").iterdir()} >= {"samples.csv", "summary.json",
                                                             "distributions.png"}
+
+
+def test_the_examples_need_only_the_packages_api():
+    # a script of a user's: `import mssr_drake as mssr`, and nothing from its modules
+    import ast
+    from pathlib import Path
+
+    import mssr_drake
+
+    for path in sorted((Path(__file__).resolve().parent.parent / "examples").glob("*.py")):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("mssr_drake"):
+                raise AssertionError(f"{path.name}:{node.lineno} imports from {node.module}")
+            if isinstance(node, ast.Import):
+                assert not any(a.name.startswith("mssr_drake.") for a in node.names), path.name
+            if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) \
+                    and node.value.id == "mssr":
+                assert node.attr in dir(mssr_drake), f"{path.name}: mssr.{node.attr}"
+
+
+def test_a_scripts_start_and_goal_are_checked(tmp_path):
+    import pytest
+
+    import mssr_drake as mssr
+
+    scenario = mssr.navigation_scenario(start="1,1,0", goal=(2.0, 1.0, 90))
+    assert (scenario.initial_pose.x, scenario.goal_pose.theta_deg) == (1.0, 90.0)
+    for bad in ("1,1", "a,b,c", (1, 2), "1,1,nan"):
+        with pytest.raises(mssr.ScenarioError, match="start: expected"):
+            mssr.navigation_scenario(start=bad)
+    loop_type = mssr.ClosedLoop
+    assert loop_type.__dataclass_fields__["loggers"].default_factory() == {}
+    assert mssr.MakeClosedLoop is mssr.build_closed_loop

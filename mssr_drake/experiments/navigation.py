@@ -394,9 +394,11 @@ def navigation_scenario(*, world=None, start=None, goal=None, map=None, localize
         scenario.world = str(world)
         scenario.map.origin_x = scenario.map.origin_y = None
     if start is not None:
-        scenario.initial_pose.x, scenario.initial_pose.y, scenario.initial_pose.theta_deg = start
+        scenario.initial_pose.x, scenario.initial_pose.y, scenario.initial_pose.theta_deg = \
+            _pose_argument(start, "start")
     if goal is not None:
-        scenario.goal_pose.x, scenario.goal_pose.y, scenario.goal_pose.theta_deg = goal
+        scenario.goal_pose.x, scenario.goal_pose.y, scenario.goal_pose.theta_deg = \
+            _pose_argument(goal, "goal")
     if map is not None:
         scenario.localization.map = str(map)
     if localize is not None:
@@ -412,7 +414,11 @@ def navigation_scenario(*, world=None, start=None, goal=None, map=None, localize
 def run_navigate(out, *, world=None, start=None, goal=None, map=None, localize=None,
                  scenario_file=None, scenario_name=None, overrides=()) -> dict:
     """``mssr navigate``: one run into ``out`` (log.csv, trajectory.png, replay.html,
-    summary.json)."""
+    summary.json); returns the summary. ``world``: an SDF path or a shipped world's name;
+    ``start``, ``goal``: (x [m], y [m], θ [deg]), or the command line's "x,y,theta_deg";
+    ``map``: a map_server YAML of the building, ``localize``: "tracking" (told the start) or
+    "global"; the scenario as :func:`~mssr_drake.scenario.load_scenario` takes it. A bad
+    value raises :class:`~mssr_drake.scenario.ScenarioError` before anything is written."""
     out = Path(out)
     scenario = navigation_scenario(world=world, start=start, goal=goal, map=map,
                                    localize=localize, scenario_file=scenario_file,
@@ -444,6 +450,20 @@ def fit_map_to_world(scenario: Scenario) -> None:
     scenario.map.width, scenario.map.height = float(hi[0] - lo[0]), float(hi[1] - lo[1])
     check_map_size(scenario.map, where=f"the map of {Path(scenario.world).name} (its "
                                        "bounds + 1 m)")
+
+
+def _pose_argument(pose, name: str) -> tuple[float, float, float]:
+    """A ``start`` or ``goal`` as a script gives it: (x [m], y [m], θ [deg]) — three numbers,
+    or the text "x,y,theta_deg" the command line takes; :class:`ScenarioError` otherwise."""
+    values = pose.split(",") if isinstance(pose, str) else pose
+    try:
+        values = [float(v) for v in values]
+    except (TypeError, ValueError):
+        values = None
+    if values is None or len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise ScenarioError(f"{name}: expected (x [m], y [m], theta [deg]) or "
+                            f"'x,y,theta_deg', not {str(pose)[:60]!r}")
+    return tuple(values)
 
 
 def _pose_text(pose) -> str:

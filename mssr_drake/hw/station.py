@@ -136,4 +136,7 @@ def stop(station) -> None:
     station.GetSubsystemByName("base").stop()
 
 
-__all__ = ["DEVICES", "MakeHardwareStation", "device_counters", "stop"]
+#: :func:`stop` by the name the package's API gives it (``mssr.stop_base(loop.station)``).
+stop_base = stop
+
+__all__ = ["DEVICES", "MakeHardwareStation", "device_counters", "stop", "stop_base"]
