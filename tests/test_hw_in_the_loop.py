@@ -84,6 +84,26 @@ def test_a_recorded_run_replays_to_the_same_estimates(recorded, tmp_path):
     assert len(read_recording(tmp_path / "torn.rec")) == len(records) - 1
 
 
+@pytest.mark.parametrize("stop, code", [("int", 130), ("term", 143)])
+def test_a_replay_stopped_half_way_is_no_finished_run(recorded, tmp_path, monkeypatch, stop,
+                                                       code):
+    # Ctrl-C or SIGTERM during a replay: its files are written, the folder stays marked
+    # unfinished and the command exits 130 or 143 (it said 0, a finished run's)
+    from mssr_drake.cli import INCOMPLETE, main
+    from mssr_drake.cli.session import Terminated
+    from mssr_drake.hw import run as hw_run
+
+    def stopped(*args, **kwargs):
+        raise Terminated() if stop == "term" else KeyboardInterrupt()
+
+    monkeypatch.setattr(hw_run, "advance", stopped)
+    _, recording = recorded
+    out = tmp_path / "replay"
+    assert main(["hw", "replay", str(recording), "--out", str(out), "--quiet"]) == code
+    assert (out / INCOMPLETE).is_file()
+    assert '"ended": "interrupted"' in (out / "summary.json").read_text()
+
+
 def _rewrite(records, path, change):
     """The recording ``records`` with ``change(device, kind, data)`` applied to each record's
     bytes (the first record it changes, only), written to ``path``."""

@@ -51,8 +51,11 @@ def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
         raise KeyboardInterrupt
 
     previous = None
-    if threading.current_thread() is threading.main_thread():
-        previous = signal.signal(signal.SIGTERM, terminate)   # SIGTERM stops as Ctrl-C does
+    stopped = None
+    if threading.current_thread() is threading.main_thread() \
+            and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+        # SIGTERM stops as Ctrl-C does (the command line has its own handler: kept)
+        previous = signal.signal(signal.SIGTERM, terminate)
     clock = loop.route_clock             # (the bar's whole way: the route's time, not 1800 s)
     try:
         advance(simulator, scenario.simulation_duration,
@@ -60,8 +63,9 @@ def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
                 unit="s replayed" if replay is not None else "s of real time",
                 note=_device_ages(loop.station),
                 limit=None if clock is None else (lambda: clock.deadline))
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as e:
         ended = "interrupted"
+        stopped = e
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
@@ -112,6 +116,10 @@ def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
                                                f"{summary['ended']}, {t[-1]:.1f} s"))
     summary["figures"] = [p.name for p in figures]
     write_json(out / "summary.json", summary)
+    if stopped is not None and replay is not None:
+        # a replay stopped half-way is not the recording's run: its files are written, and
+        # the stop goes on (the command's exit 130 or 143, the folder marked unfinished)
+        raise stopped
     summary["estimates"] = est          # (not in the file: for the caller)
     return summary
 
