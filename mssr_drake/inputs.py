@@ -9,8 +9,11 @@ The bounds are the package's, documented with the keys (docs/commands/README.md)
 """
 
 import os
+import re
 import stat
 from pathlib import Path
+
+import yaml
 
 from mssr_drake.errors import MssrError
 
@@ -127,3 +130,36 @@ def check_yaml_bounds(text: str, *, what: str, max_bytes: int = MAX_YAML_BYTES,
                 add(sizes.get(event.anchor, 1))
     except yaml.YAMLError:
         return                             # (not YAML: the reader says so)
+
+
+class Yaml12Loader(yaml.SafeLoader):
+    """PyYAML's safe loader with YAML 1.2's floats (``1e-3``, ``5e-2``: Drake's reader and
+    map_server's yaml-cpp take them so), merge keys (``<<: *base``), and duplicate keys
+    refused rather than silently overwritten (a key merged in is overridden, as YAML says)."""
+
+
+Yaml12Loader.yaml_implicit_resolvers = {
+    k: [(tag, regexp) for tag, regexp in v if tag != "tag:yaml.org,2002:float"]
+    for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+Yaml12Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?
+                  |[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."))
+
+
+def _mapping_without_duplicates(loader, node, deep=False):
+    keys = set()
+    for key_node, _ in node.value:
+        if key_node.tag == "tag:yaml.org,2002:merge":
+            continue                          # (flattened below, overridden by these keys)
+        key = loader.construct_object(key_node, deep=deep)
+        if key in keys:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate key '{key}'", key_node.start_mark)
+        keys.add(key)
+    return loader.construct_mapping(node, deep=deep)
+
+
+Yaml12Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
+                             _mapping_without_duplicates)

@@ -183,14 +183,14 @@ def read_ros_map(yaml_path: str | Path) -> RosMap:
     wrong (a missing image, a YAML without the keys, an image that does not decode)."""
     import yaml
 
-    from mssr_drake.inputs import InputError, check_yaml_bounds, read_text
+    from mssr_drake.inputs import InputError, Yaml12Loader, check_yaml_bounds, read_text
 
     yaml_path = Path(yaml_path)
     where = str(yaml_path)
     try:
         text = read_text(yaml_path, what="map", max_bytes=MAX_MAP_YAML_BYTES)
         check_yaml_bounds(text, what=where)
-        meta = yaml.safe_load(text)
+        meta = yaml.load(text, Loader=Yaml12Loader)   # (5e-2 a number, as map_server reads it)
     except InputError as e:
         raise MapError(str(e)) from None
     except yaml.YAMLError as e:

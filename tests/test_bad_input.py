@@ -348,3 +348,26 @@ def test_the_command_lines_bounds_are_the_engines():
 
     assert (command.RUNS_AT_MOST, command.SEED_AT_MOST, command.SAMPLE_SEED_AT_MOST) == (
         engine.MAX_RUNS, engine.MAX_SEED, engine.MAX_SAMPLE_SEED)
+
+
+# --- valid input that was refused (issue 23, part 9)
+
+def test_yaml_merge_keys_and_exponent_floats_are_read(tmp_path):
+    from PIL import Image
+
+    from mssr_drake.maps import read_ros_map
+    from mssr_drake.scenario import ScenarioError, load_scenario
+
+    scenario_file = tmp_path / "s.yaml"
+    scenario_file.write_text("base: &base\n  random_seed: 3\n  simulation_duration: 5.0\n"
+                             "s:\n  <<: *base\n  random_seed: 4\n")
+    s = load_scenario(filename=scenario_file, scenario_name="s")
+    assert (s.random_seed, s.simulation_duration) == (4, 5.0)     # the key given wins
+    scenario_file.write_text("s:\n  random_seed: 3\n  random_seed: 4\n")
+    with pytest.raises(ScenarioError, match="duplicate key"):
+        load_scenario(filename=scenario_file, scenario_name="s")
+    # map_server's reader (yaml-cpp) takes 5e-2 for 0.05; YAML 1.1's PyYAML took a string
+    Image.new("L", (20, 10), 254).save(tmp_path / "m.pgm")
+    (tmp_path / "m.yaml").write_text("image: m.pgm\nresolution: 5e-2\norigin: [-1e0, 0, 0]\n")
+    ros_map = read_ros_map(tmp_path / "m.yaml")
+    assert ros_map.resolution == 0.05 and ros_map.origin[0] == -1.0

@@ -18,7 +18,13 @@ import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
-from mssr_drake.inputs import InputError, check_yaml_bounds, quoted, read_text
+from mssr_drake.inputs import (
+    InputError,
+    Yaml12Loader,
+    check_yaml_bounds,
+    quoted,
+    read_text,
+)
 from mssr_drake.resources import SCENARIOS_FILE
 from mssr_drake.scenario.fields import ScenarioError, check_fields, one_of, within
 from mssr_drake.scenario.hardware import DEVICE_NAMES, SRF08_ADDRESSES, HardwareParams
@@ -298,36 +304,6 @@ def check_yaml_against_schema(node, schema, *, path: str = "") -> None:
             raise ScenarioError(f"{where}: expected a string, got {_short(node)}")
 
 
-class _Yaml12Loader(yaml.SafeLoader):
-    """PyYAML's safe loader with YAML 1.2's floats (``1e-3``), as Drake's reader has them,
-    and duplicate keys refused rather than silently overwritten."""
-
-
-_Yaml12Loader.yaml_implicit_resolvers = {
-    k: [(tag, regexp) for tag, regexp in v if tag != "tag:yaml.org,2002:float"]
-    for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
-_Yaml12Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"""^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?
-                  |[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$""", re.X),
-    list("-+0123456789."))
-
-
-def _mapping_without_duplicates(loader, node, deep=False):
-    keys = set()
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node, deep=deep)
-        if key in keys:
-            raise yaml.constructor.ConstructorError(
-                None, None, f"duplicate key '{key}'", key_node.start_mark)
-        keys.add(key)
-    return loader.construct_mapping(node, deep=deep)
-
-
-_Yaml12Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
-                              _mapping_without_duplicates)
-
-
 def _short(node) -> str:
     """A YAML node for a message: its repr, a line of it at most."""
     text = repr(node)
@@ -340,7 +316,7 @@ def _parse_yaml(text: str, *, what: str):
     except InputError as e:
         raise ScenarioError(str(e)) from None
     try:
-        return yaml.load(text, Loader=_Yaml12Loader)
+        return yaml.load(text, Loader=Yaml12Loader)
     except yaml.YAMLError as e:
         raise ScenarioError(f"{what}: not valid YAML: {_yaml_error_to_key(str(e))}") from None
 
