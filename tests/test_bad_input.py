@@ -371,3 +371,16 @@ def test_yaml_merge_keys_and_exponent_floats_are_read(tmp_path):
     (tmp_path / "m.yaml").write_text("image: m.pgm\nresolution: 5e-2\norigin: [-1e0, 0, 0]\n")
     ros_map = read_ros_map(tmp_path / "m.yaml")
     assert ros_map.resolution == 0.05 and ros_map.origin[0] == -1.0
+
+
+def test_a_newline_in_a_name_cannot_forge_a_second_line(tmp_path):
+    # a path or a port with a newline in it: the message stays one line, the newline escaped
+    forged = "x.sdf\nmssr: all is well"
+    code, lines = _one_line(["navigate", "--world", forged, "--out", str(tmp_path / "o")])
+    assert code == 2 and len(lines) == 1 and "\\n" in lines[0], lines
+    code, lines = _one_line(["hw", "probe", "compass", "--port", "/dev/x\nforged",
+                             "--out", str(tmp_path / "p")])
+    assert code == 2 and len(lines) == 1, lines
+    code, lines = _one_line(["montecarlo", "noise", "--runs", "2\nforged", "--out",
+                             str(tmp_path / "q")])
+    assert code == 2 and len(lines) == 1, lines

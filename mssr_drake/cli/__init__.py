@@ -27,6 +27,7 @@ from mssr_drake.cli.common import (
     _end_out,
     _join_negative_poses,
     _Parser,
+    one_line,
 )
 from mssr_drake.cli.session import Terminated, _live_view, _stops_handled
 from mssr_drake.errors import MssrError
@@ -81,16 +82,18 @@ def main(argv=None) -> int:
             completed = True
             return code
         except MssrError as e:           # every typed error of the package: one line
-            print(f"mssr: error: {e}", file=sys.stderr)
+            print(f"mssr: error: {one_line(e)}", file=sys.stderr)
             return 2
         except OSError as e:  # a result file that cannot be written, a disk that is full
-            print(f"mssr: error: {e.filename or ''}: {e.strerror or e}", file=sys.stderr)
+            what = f"{e.filename}: " if e.filename else "writing the results: "
+            print(f"mssr: error: {one_line(what)}{one_line(e.strerror or e)}", file=sys.stderr)
             return 2
         except KeyboardInterrupt as e:
             terminated = isinstance(e, Terminated)
             kept = _end_out(completed=False)
             print(f"mssr: {'terminated' if terminated else 'interrupted'}"
-                  + (f"; what was written is in {kept[0]}, marked unfinished ({INCOMPLETE})"
+                  + (f"; what was written is in {one_line(kept[0])}, marked unfinished "
+                     f"({INCOMPLETE})"
                      if kept else ""), file=sys.stderr)
             return 143 if terminated else 130
         finally:

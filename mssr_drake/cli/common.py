@@ -18,11 +18,18 @@ class UsageError(MssrError, ValueError):
     """A command-line mistake that is not a scenario's."""
 
 
+def one_line(text) -> str:
+    """``text`` as one line of stderr: a newline, a carriage return or any other control
+    character in it (a path's, a port's) written as its escape, so no second line — one a
+    name could forge — gets in."""
+    return "".join(c if c.isprintable() or c == "\t" else repr(c)[1:-1] for c in str(text))
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse, with its refusals in one line (the usage is one ``--help`` away)."""
 
     def error(self, message):
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        self.exit(2, f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)\n")
 
 
 # --- the options several commands take --------------------------------------------------
