@@ -30,7 +30,7 @@ demo: $(BIN)/mssr
 
 test: $(BIN)/mssr
 	@$(BIN)/python -c 'import sys; print("make test: Python", sys.version.split()[0], "in $(VENV)")'
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q --durations=12
 
 # pyflakes, isort and the line length ([tool.ruff] in pyproject.toml); CI runs it
 lint: $(BIN)/mssr
