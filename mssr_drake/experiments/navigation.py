@@ -366,8 +366,9 @@ def plot_runs(runs, path: Path, *, title: str) -> Path:
         draw_pose(ax, *s.initial_pose.to_vector(), color="k", label="start")
         draw_pose(ax, *s.goal_pose.to_vector(), color="m", label="goal")
         m = run["metrics"]
+        collisions = int(m["collisions"])
         ax.set_title(f"{name}: {'reached' if m['reached_goal'] else 'NOT reached'}, "
-                     f"{m['collisions']} collision(s)\nclearance ≥ {100 * m['min_clearance_m']:.0f}"
+                     f"{collisions} collision{'' if collisions == 1 else 's'}\nclearance ≥ {100 * m['min_clearance_m']:.0f}"
                      f" cm, {m['time_s']:.1f} s, {m['path_length_m']:.1f} m", fontsize=9)
         lo, hi = world.xy_bounds(0.3)
         ax.set_xlim(lo[0], hi[0])
