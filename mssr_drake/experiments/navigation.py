@@ -368,8 +368,9 @@ def plot_runs(runs, path: Path, *, title: str) -> Path:
         m = run["metrics"]
         collisions = int(m["collisions"])
         ax.set_title(f"{name}: {'reached' if m['reached_goal'] else 'NOT reached'}, "
-                     f"{collisions} collision{'' if collisions == 1 else 's'}\nclearance ≥ {100 * m['min_clearance_m']:.0f}"
-                     f" cm, {m['time_s']:.1f} s, {m['path_length_m']:.1f} m", fontsize=9)
+                     f"{collisions} collision{'' if collisions == 1 else 's'}\n"
+                     f"clearance ≥ {100 * m['min_clearance_m']:.0f} cm, {m['time_s']:.1f} s, "
+                     f"{m['path_length_m']:.1f} m", fontsize=9)
         lo, hi = world.xy_bounds(0.3)
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
