@@ -384,3 +384,37 @@ def test_a_newline_in_a_name_cannot_forge_a_second_line(tmp_path):
     code, lines = _one_line(["montecarlo", "noise", "--runs", "2\nforged", "--out",
                              str(tmp_path / "q")])
     assert code == 2 and len(lines) == 1, lines
+
+
+# --- recordings (issue 23, part 6)
+
+def test_a_damaged_recording_is_refused_in_one_line(tmp_path):
+    import os
+
+    from mssr_drake.hw.record import FAILURES, READ, SCENARIO, SCENARIO_DEVICE, Recorder
+
+    def recording(name, records):
+        path = tmp_path / name
+        recorder = Recorder(path)
+        for device, kind, data in records:
+            recorder.record(device, kind, data, 1.0)
+        recorder.close()
+        return path
+
+    cases = {
+        "not UTF-8": recording("utf8.rec", [(SCENARIO_DEVICE, SCENARIO, b"\xff\xfe{}")]),
+        "failure count": recording("short.rec", [(SCENARIO_DEVICE, SCENARIO, b"{}"),
+                                                 (0, READ, b"x"), (0, FAILURES, b"\x01")]),
+        "unknown kind": recording("kind.rec", [(SCENARIO_DEVICE, SCENARIO, b"{}"),
+                                               (0, 9, b"x")]),
+        "names no device": recording("device.rec", [(SCENARIO_DEVICE, SCENARIO, b"{}"),
+                                                    (17, READ, b"x")]),
+    }
+    fifo = tmp_path / "fifo.rec"
+    os.mkfifo(fifo)
+    cases["not a regular file"] = fifo
+    for wanted, path in cases.items():
+        code, lines = _one_line(["hw", "replay", str(path), "--out", str(tmp_path / "out")],
+                                seconds=30)
+        assert code == 2 and len(lines) == 1 and wanted in lines[0], (wanted, lines)
+        assert not (tmp_path / "out").exists()

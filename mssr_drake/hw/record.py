@@ -61,28 +61,54 @@ def recorded_scenario(records) -> str:
     """The scenario YAML the run was recorded with."""
     for r in records:
         if r[1] == SCENARIO_DEVICE and r[2] == SCENARIO:
-            return r[3].decode("utf-8")
+            try:
+                return r[3].decode("utf-8")
+            except UnicodeDecodeError as e:
+                raise RecordError(f"the recording's scenario is not UTF-8 text (byte "
+                                  f"{e.start}): the file is damaged") from None
     raise RecordError("the recording holds no scenario")
 
 
 def read_recording(path: str | Path) -> list[tuple[float, int, int, bytes]]:
     """Every whole record of a recording (a torn last one is left out)."""
+    from mssr_drake.inputs import InputError, read_bytes
+
     path = Path(path)
-    if not path.is_file():            # a folder, a device (/dev/zero reads without end)
-        raise RecordError(f"{path}: not a recording file" if path.exists()
-                          else f"{path}: no such file")
-    with open(path, "rb") as f:
-        if f.read(len(MAGIC)) != MAGIC:
-            raise RecordError(f"{path}: not an mssr recording")
-    data = path.read_bytes()
+    try:                              # a folder, a device (/dev/zero reads without end), a FIFO
+        data = read_bytes(path, what="recording", max_bytes=MAX_RECORDING_BYTES)
+    except InputError as e:
+        raise RecordError(str(e).replace("recording ", "", 1)) from None
+    if data[:len(MAGIC)] != MAGIC:
+        raise RecordError(f"{path}: not an mssr recording")
     out, i = [], len(MAGIC)
     while i + _HEAD.size <= len(data):
         t, device, kind, n = _HEAD.unpack_from(data, i)
         if i + _HEAD.size + n > len(data):
-            break
-        out.append((t, device, kind, data[i + _HEAD.size:i + _HEAD.size + n]))
+            break                     # a torn last record (a kill mid-write): left out
+        body = data[i + _HEAD.size:i + _HEAD.size + n]
+        problem = _record_problem(device, kind, body)
+        if problem:
+            raise RecordError(f"{path}: the record at byte {i} {problem}: the file is damaged")
+        out.append((t, device, kind, body))
         i += _HEAD.size + n
     return out
+
+
+#: The largest recording read [bytes] (an hour of all six devices is about 100 MB).
+MAX_RECORDING_BYTES = 4 << 30
+
+
+def _record_problem(device: int, kind: int, body: bytes) -> str | None:
+    """Why a record cannot be one a Recorder wrote (None if it can)."""
+    if kind not in (READ, WRITE, SCENARIO, FAILURES):
+        return f"is of an unknown kind ({kind})"
+    if (kind == SCENARIO) != (device == SCENARIO_DEVICE):
+        return "mixes the scenario with a device's bytes"
+    if device != SCENARIO_DEVICE and device >= len(DEVICE_NAMES):
+        return f"names no device ({device})"
+    if kind == FAILURES and len(body) != _COUNT.size:
+        return f"holds a failure count of {len(body)} bytes, not {_COUNT.size}"
+    return None
 
 
 class RecordingLink:
