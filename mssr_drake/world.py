@@ -31,6 +31,9 @@ from mssr_drake.raycast import BOX, CYLINDER, HALFSPACE, SPHERE, Primitives
 from mssr_drake.resources import ROBOT_SDF, WORLDS_DIR
 from mssr_drake.scenario import POSITION_LIMIT
 
+#: The largest world file read [bytes] (a building of 10⁴ boxes is about 5 MB of SDF).
+MAX_WORLD_BYTES = 256 << 20
+
 
 class WorldError(MssrError, ValueError):
     """A world file that cannot be used, with what and where."""
@@ -305,6 +308,12 @@ def _parse_world(path: Path) -> World:
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
     from pydrake.systems.framework import DiagramBuilder
 
+    from mssr_drake.inputs import InputError, read_text
+
+    try:                    # a regular file of UTF-8 text (the names in it are read as such)
+        read_text(path, what="world", max_bytes=MAX_WORLD_BYTES)
+    except InputError as e:
+        raise WorldError(str(e)) from None
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
     parser = Parser(plant)

@@ -418,3 +418,14 @@ def test_a_damaged_recording_is_refused_in_one_line(tmp_path):
                                 seconds=30)
         assert code == 2 and len(lines) == 1 and wanted in lines[0], (wanted, lines)
         assert not (tmp_path / "out").exists()
+
+
+def test_a_world_that_is_not_utf8_is_refused_in_one_line(tmp_path):
+    # a model's name of bad UTF-8 was a traceback out of SceneGraph's inspector
+    world = tmp_path / "bad.sdf"
+    world.write_bytes(b'<?xml version="1.0"?>\n<sdf version="1.9"><world name="w">'
+                      b'<model name="m\xff"><static>true</static><pose>3 3 0 0 0 0</pose>'
+                      b'<link name="l"><collision name="c"><geometry><box><size>1 1 1</size>'
+                      b"</box></geometry></collision></link></model></world></sdf>\n")
+    code, lines = _one_line(["navigate", "--world", str(world), "--out", str(tmp_path / "o")])
+    assert code == 2 and len(lines) == 1 and "not UTF-8" in lines[0], lines
