@@ -175,3 +175,25 @@ def test_a_tls_scheduler_with_the_certificates_of_a_security_file(tmp_path, caps
                              "--out", str(tmp_path / "ran")]) == 0
     summary = json.loads((tmp_path / "ran" / "summary.json").read_text())
     assert summary["succeeded"] == 1 and summary["backend"] == f"dask {address}"
+
+
+@pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGHUP])
+def test_a_study_whose_parent_is_killed_alone_leaves_no_worker(tmp_path, signum):
+    # the parent alone killed (not its group, as a terminal's Ctrl-C is): it cannot stop its
+    # workers, which notice they have another parent and exit (they ran on for minutes)
+    out = tmp_path / "study"
+    child = subprocess.Popen([sys.executable, "-m", "mssr_drake.cli", *STUDY, "--workers", "2",
+                              "--out", str(out)], stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL, start_new_session=True,
+                             preexec_fn=as_from_a_terminal)
+    deadline = time.monotonic() + 120
+    while len(_session_processes(child.pid)) < 3:          # the parent and its workers
+        assert child.poll() is None and time.monotonic() < deadline
+        time.sleep(0.05)
+    time.sleep(1.0)                                       # (the workers set up)
+    os.kill(child.pid, signum)
+    child.wait(timeout=30)
+    deadline = time.monotonic() + 10
+    while _session_processes(child.pid) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert _session_processes(child.pid) == []            # no worker, no resource tracker

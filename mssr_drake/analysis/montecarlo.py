@@ -20,6 +20,7 @@ import io
 import json
 import math
 import multiprocessing
+import os
 import time
 import traceback
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
@@ -64,10 +65,22 @@ def run_sample(sample, scenario_text: str, index: int, seed: int) -> dict:
 
 def _worker_ignores_sigint():
     """Ctrl-C reaches the whole process group: the study's parent handles it (it stops the
-    workers itself), so a worker does not die mid-sample on its own."""
+    workers itself), so a worker does not die mid-sample on its own. A parent killed alone
+    (SIGKILL, SIGHUP: it cannot stop them) is noticed within half a second — the worker's
+    parent is then another process — and the worker exits (it ran on for minutes, and kept
+    the resource tracker with it)."""
     import signal
+    import threading
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = os.getppid()
+
+    def watch_parent():
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch_parent, name="mssr-parent-watch", daemon=True).start()
 
 
 def local_executor(workers: int) -> Executor:
