@@ -31,6 +31,12 @@ class InputError(MssrError, ValueError):
     """A file or text that is not one to read (its kind, size or shape), named with why."""
 
 
+def shortened(text, limit: int = 60) -> str:
+    """``text`` for a message: at most ``limit`` characters of it, "…" where it goes on."""
+    text = str(text)
+    return text if len(text) <= limit else text[:limit] + "…"
+
+
 def quoted(text, limit: int = 60) -> str:
     """``text`` for a message: its first line, at most ``limit`` characters, repr-quoted."""
     text = str(text)

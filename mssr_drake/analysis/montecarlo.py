@@ -30,6 +30,7 @@ from statistics import NormalDist
 import numpy as np
 
 from mssr_drake.errors import MssrError
+from mssr_drake.inputs import InputError, read_text, shortened
 from mssr_drake.progress import ProgressBar, progress_shown, raise_if_stop_requested
 from mssr_drake.results import save_figure, write_bytes_atomic, write_json
 from mssr_drake.scenario import scenario_from_text, scenario_to_text
@@ -207,8 +208,6 @@ class RecordLog:
         A torn last line (a kill mid-write) is left out: that sample runs again. Anything
         else damaged refuses the folder (:class:`StudyFolderError`, the line and why),
         rather than resuming on half of it."""
-        from mssr_drake.inputs import InputError, read_text
-
         path = Path(folder) / RecordLog.NAME
         if not path.exists():
             raise StudyFolderError(f"{folder}: no {RecordLog.NAME} (not a study's folder)")
@@ -254,8 +253,7 @@ def _is_int(value) -> bool:
 
 def _shown(value) -> str:
     """A value of a record log for a message, as the log writes it (a line at most)."""
-    text = json.dumps(value, default=str)
-    return text if len(text) <= 40 else text[:40] + "…"
+    return shortened(json.dumps(value, default=str), 40)
 
 
 def _header_problem(header) -> str | None:

@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 from mssr_drake.errors import MssrError
+from mssr_drake.inputs import shortened
 from mssr_drake.results import INCOMPLETE
 from mssr_drake.scenario import DEFAULT_SCENARIO_FILE, DEFAULT_SCENARIO_NAME
 
@@ -84,7 +85,7 @@ def _add_output_options(parser):
 def _int_at_least(low: int, high: int | None = None):
     """An argparse type: a whole number, ``low`` or more (and ``high`` at most, if given)."""
     def parse(text: str) -> int:
-        shown = text if len(text) <= 30 else text[:30] + "…"
+        shown = shortened(text, 30)
         try:
             value = int(text) if len(text) <= 30 else None
         except ValueError:
@@ -122,7 +123,7 @@ def _float_in(what: str, accepts, refusal: str):
     """An argparse type: a finite number (``what``, as the message names it) that
     ``accepts(value)``; else "must be ``refusal``, not <text>"."""
     def parse(text: str) -> float:
-        shown = text if len(text) <= 30 else text[:30] + "…"
+        shown = shortened(text, 30)
         try:
             value = float(text)
         except ValueError:

@@ -24,6 +24,7 @@ from mssr_drake.inputs import (
     check_yaml_bounds,
     quoted,
     read_text,
+    shortened,
 )
 from mssr_drake.resources import SCENARIOS_FILE
 from mssr_drake.scenario.fields import ScenarioError, check_fields, one_of, within
@@ -306,8 +307,7 @@ def check_yaml_against_schema(node, schema, *, path: str = "") -> None:
 
 def _short(node) -> str:
     """A YAML node for a message: its repr, a line of it at most."""
-    text = repr(node)
-    return text if len(text) <= 60 else text[:60] + "…"
+    return shortened(repr(node))
 
 
 def _parse_yaml(text: str, *, what: str):
