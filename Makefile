@@ -28,9 +28,13 @@ $(BIN)/mssr: pyproject.toml
 demo: $(BIN)/mssr
 	$(BIN)/mssr navigate --out $(OUT)/demo --overwrite
 
+# The suite in TEST_WORKERS processes (pytest-xdist; 2 by default, CI's cores; 1: one
+# process, as `pytest` alone runs it). The real-time tests hold on a loaded machine.
+TEST_WORKERS ?= 2
+
 test: $(BIN)/mssr
 	@$(BIN)/python -c 'import sys; print("make test: Python", sys.version.split()[0], "in $(VENV)")'
-	$(BIN)/python -m pytest -q --durations=12
+	$(BIN)/python -m pytest -q --durations=12 $(if $(filter-out 1,$(TEST_WORKERS)),-n $(TEST_WORKERS))
 
 # pyflakes, isort and the line length ([tool.ruff] in pyproject.toml); CI runs it
 lint: $(BIN)/mssr
