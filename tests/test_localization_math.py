@@ -108,6 +108,30 @@ def test_the_refinement_finds_the_true_pose_and_the_range_bias_moves_it_by_its_s
     np.testing.assert_allclose(long.pose - fit.pose, fit.bias_sensitivity * b, atol=1.5e-3)
 
 
+def test_the_residuals_variance_is_the_noises_with_the_range_bias_fitted_out():
+    """A range bias spreads the residuals by itself (a room's far walls cannot all move out
+    by b), but the filter takes it through the sensitivity: the match's variance is the
+    noise's. And a narrower σ refines as well, its inliers still counted within 2σ_hit."""
+    occ, free, origin = _room()
+    field = _field(occ, free, origin)
+    truth = np.array([1.3, 1.1, 0.4])
+    ranges = cast_on_grid(occ, origin, truth, ANGLES)
+    noise = np.random.default_rng(3).normal(0.0, 0.005, len(ranges))
+    for b in (0.0, 0.02, -0.03):
+        points, directions = scan_points(ranges + noise + b, ANGLES)
+        fit = lm.refine(field, points, directions, truth)
+        # (the residuals' plain variance at the fit, the bias in it)
+        c, s = math.cos(fit.pose[2]), math.sin(fit.pose[2])
+        world = fit.pose[:2] + points @ np.array([[c, s], [-s, c]])
+        plain = float(np.mean(field.distance_at(world) ** 2))
+        assert 0.004 < math.sqrt(fit.residual_variance) < 0.006, b
+        if b:
+            assert plain > 2.0 * fit.residual_variance, b
+        narrow = lm.refine(field, points, directions, truth, sigma=0.02)
+        assert np.hypot(*(narrow.pose[:2] - fit.pose[:2])) < 0.002
+        assert narrow.inliers == fit.inliers
+
+
 def test_the_window_match_and_its_covariance_say_a_corridor_is_uncertain_along_its_axis():
     # a long corridor along x, 2 m wide, no end in sight of the scan
     nx, ny = int(40 / RES), int(3 / RES)

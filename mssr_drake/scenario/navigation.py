@@ -283,12 +283,17 @@ class LocalizationParams:
     # map): the scan's log-likelihood is worth that of this many fewer independent returns,
     # in the match's covariance, the window's surface and the filter's weights.
     scan_correlation: float = dc.field(default=4.0, metadata=within(1e-2, 1e4, "a factor"))
+    # The window's best pose refined with a narrower σ than σ_hit [m]: within a cell of the
+    # map, the points off the map's faces by more than the LMS's noise and a quarter cell
+    # (a corner's raster, a chair's leg) pull the pose by their weight.
+    match_sigma: float = dc.field(default=0.02, metadata=_length(1e-3, 10.0))
     # The matched pose's covariance along the directions the fit constrains: the residuals'
-    # variance times the inverse of the fit's normal matrix, times this (1: the frame's points
-    # independent), plus the floor below (the errors the fit's curvature does not hold: the
-    # beams each placed by the odometry from the frame's time, the map's raster) [m, deg];
-    # both set so that the matches' NEES against the truth is χ²'s over `mssr montecarlo
-    # localization` (measured on one sample's 383 matches, checked on the study's 20:
+    # variance (a range bias fitted out: the filter takes the bias through the match's
+    # sensitivity), at least the LMS's noise², times the inverse of the fit's normal matrix,
+    # times this (1: the frame's points independent), plus the floor below (the errors the
+    # fit's curvature does not hold: the beams each placed by the odometry from the frame's
+    # time, the map's raster) [m, deg]; set so that the matches' NEES against the truth is
+    # χ²'s over `mssr montecarlo localization` (measured on its 20 samples' 6,500 matches:
     # docs/localization.md).
     match_variance_scale: float = dc.field(default=1.5, metadata=within(1e-3, 1e4, "a factor"))
     match_floor_position: float = dc.field(default=1e-4, metadata=_length(0.0, 10.0))

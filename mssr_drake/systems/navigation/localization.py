@@ -305,7 +305,7 @@ class MapLocalizer(LeafSystem):
         surface = lm.match_window(self.field, points, prior, half_width=half, half_angle=angle,
                                   rays=directions)
         best, _ = surface.best()
-        refined = lm.refine(self.field, points, directions, best)
+        refined = lm.refine(self.field, points, directions, best, sigma=p.match_sigma)
         _, surface_cov = lm.surface_covariance(surface, p.scan_correlation)
         step = surface.thetas[1] - surface.thetas[0] if len(surface.thetas) > 1 else 0.0
         window = (half, half, angle)

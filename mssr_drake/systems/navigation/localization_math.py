@@ -443,13 +443,17 @@ def _distances_at(sd, ox, oy, res, xy, out):
 
 
 @njit(cache=True)
-def _normal_equations(sd, ox, oy, res, points, directions, x, y, th, sigma, z_hit, rand):
+def _normal_equations(sd, ox, oy, res, points, directions, x, y, th, sigma, z_hit, rand,
+                      near):
     # H = Σ w JᵀJ, g = Σ w d J over the points (w the inlier probability, J = ∂d/∂pose), the
-    # range bias column B = Σ w J ∂d/∂b, Σ w d², Σ w, and the points near the surface.
+    # range bias column B = Σ w J ∂d/∂b, Σ w d², Σ w, and the points within ``near`` of the
+    # surface; R holds
+    # the range bias's own sums (Σ w (∂d/∂b)², Σ w d ∂d/∂b).
     c, s = math.cos(th), math.sin(th)
     H = np.zeros((3, 3))
     g = np.zeros(3)
     B = np.zeros(3)
+    R = np.zeros(2)
     sw = 0.0
     swd2 = 0.0
     cost = 0.0
@@ -483,19 +487,22 @@ def _normal_equations(sd, ox, oy, res, points, directions, x, y, th, sigma, z_hi
             B[m] += w * J[m] * db
             for n in range(3):
                 H[m, n] += w * J[m] * J[n]
+        R[0] += w * db * db
+        R[1] += w * d * db
         sw += w
         swd2 += w * d * d
-        if abs(d) < 2.0 * sigma:
+        if abs(d) < near:
             inliers += 1
-    return H, g, B, sw, swd2, cost, inliers
+    return H, g, B, R, sw, swd2, cost, inliers
 
 
 @dc.dataclass(frozen=True)
 class Refined:
     """The refined match: ``pose``, the fit's normal matrix ``information`` (Σ w JᵀJ, w the
-    points' inlier weights), the residuals' weighted variance [m²], ``bias_sensitivity``
-    ∂pose/∂b (a range bias b moves the matched pose by it), the robust ``cost`` (−Σ log p),
-    and ``inliers`` (points within 2σ of the surface) of ``points``."""
+    points' inlier weights), the residuals' weighted variance [m²] (a range bias fitted out
+    with the pose), ``bias_sensitivity`` ∂pose/∂b (a range bias b moves the matched pose by
+    it), the robust ``cost`` (−Σ log p), and ``inliers`` (points within 2σ_hit of the
+    field's surface) of ``points``."""
 
     pose: np.ndarray
     information: np.ndarray
@@ -512,7 +519,8 @@ def refine(field: LikelihoodField, points, directions, pose, *, sigma: float | N
     """The pose that minimises the scan's robust cost −Σ log(z_hit·exp(−d²/2σ²) + z_rand/
     max_range) on the bilinear signed distance d, by Gauss–Newton with the inlier weights
     of the likelihood field (iteratively reweighted), from ``pose``; each step is taken only
-    where it lowers the cost (halved until it does)."""
+    where it lowers the cost (halved until it does). σ is ``sigma``, by default the field's
+    σ_hit (the inliers are counted within 2σ_hit whatever ``sigma``)."""
     sigma = field.sigma if sigma is None else sigma
     points = np.ascontiguousarray(points, float).reshape(-1, 2)
     directions = np.ascontiguousarray(directions, float).reshape(-1, 2)
@@ -520,7 +528,9 @@ def refine(field: LikelihoodField, points, directions, pose, *, sigma: float | N
     args = (field.signed_distance, field.origin[0], field.origin[1], field.resolution, points,
             directions)
     x = np.asarray(pose, float).copy()
-    H, g, B, sw, swd2, cost, inliers = _normal_equations(*args, *x, sigma, field.z_hit, rand)
+    near = 2.0 * field.sigma
+    H, g, B, R, sw, swd2, cost, inliers = _normal_equations(*args, *x, sigma, field.z_hit, rand,
+                                                            near)
     done = 0
     for done in range(1, iterations + 1):
         damped = H + np.diag(1e-9 + 1e-6 * np.diag(H))
@@ -530,14 +540,14 @@ def refine(field: LikelihoodField, points, directions, pose, *, sigma: float | N
             break
         for _ in range(6):
             trial = x + step
-            out = _normal_equations(*args, *trial, sigma, field.z_hit, rand)
-            if out[5] <= cost:
+            out = _normal_equations(*args, *trial, sigma, field.z_hit, rand, near)
+            if out[6] <= cost:
                 break
             step *= 0.5
         else:
             break
         x = trial
-        H, g, B, sw, swd2, cost, inliers = out
+        H, g, B, R, sw, swd2, cost, inliers = out
         if abs(step[0]) + abs(step[1]) < 1e-5 and abs(step[2]) < 1e-6:
             break
     x[2] = math.atan2(math.sin(x[2]), math.cos(x[2]))
@@ -545,7 +555,19 @@ def refine(field: LikelihoodField, points, directions, pose, *, sigma: float | N
         sensitivity = -np.linalg.solve(H + np.diag(1e-9 + 1e-6 * np.diag(H)), B)
     except np.linalg.LinAlgError:
         sensitivity = np.zeros(3)
-    return Refined(pose=x, information=H, residual_variance=swd2 / sw if sw > 0 else math.inf,
+    # The residuals' variance with a range bias fitted out too: the scanner's systematic bias
+    # (which the filter takes through the sensitivity) spreads the residuals by itself, and
+    # is not the match's random error. The least squares in (pose, b) with these weights
+    # lowers Σ w d² by vᵀ M⁻¹ v, M = [[H, B], [Bᵀ, Σ w (∂d/∂b)²]], v = (g, Σ w d ∂d/∂b).
+    M = np.empty((4, 4))
+    M[:3, :3], M[:3, 3], M[3, :3], M[3, 3] = H, B, B, R[0]
+    v = np.append(g, R[1])
+    try:
+        explained = float(v @ np.linalg.solve(M + np.diag(1e-9 + 1e-9 * np.diag(M)), v))
+    except np.linalg.LinAlgError:
+        explained = 0.0
+    variance = max(swd2 - explained, 0.0) / sw if sw > 0 else math.inf
+    return Refined(pose=x, information=H, residual_variance=variance,
                    bias_sensitivity=sensitivity, cost=float(cost), inliers=int(inliers),
                    points=len(points), iterations=done)
 
