@@ -28,7 +28,8 @@ this table)::
 
     0  foundation     errors, numeric, copying, results, resources, progress, inputs
     1  models         scenario, scenario.*, messages, kinematics, lms, raycast,
-                      raycast_grid, world, maps, map_world, plotting, viz
+                      raycast_grid, world, maps, map_world, plotting, viz,
+                      grid_search
     2  systems        systems, systems.*
     3  hardware       hw, hw.*
     4  diagram        diagram, live_view

@@ -138,6 +138,9 @@ class OccupancyGrid(CheapCopy):
     hit_threshold: int = 2
     band: tuple = (0.8, 1.2)
     max_unseen_gap: float = 0.02
+    # Whether a cell's returns are forgotten once its whole band has been seen empty since
+    # (what moved away, a person: MapParams.clear_moved).
+    clear_moved: bool = False
     # (tile row, tile column) -> in-band returns per cell (int32, TILE × TILE) / the band
     # layers a beam crossed (bool, layers × TILE × TILE)
     hit_tiles: dict = dc.field(default_factory=dict)
@@ -147,14 +150,15 @@ class OccupancyGrid(CheapCopy):
 
     @staticmethod
     def empty(origin, resolution, width, height, hit_threshold=2, *, band=(0.8, 1.2),
-              layer_height=None, max_unseen_gap=None) -> "OccupancyGrid":
+              layer_height=None, max_unseen_gap=None, clear_moved=False) -> "OccupancyGrid":
         nx, ny = int(math.ceil(width / resolution)), int(math.ceil(height / resolution))
         layers = 1 if layer_height is None else max(1, int(math.ceil(
             (band[1] - band[0]) / layer_height - 1e-9)))
         gap = (band[1] - band[0]) if max_unseen_gap is None else max_unseen_gap
         return OccupancyGrid(origin=np.asarray(origin, float), resolution=float(resolution),
                              shape=(ny, nx), layers=layers, hit_threshold=int(hit_threshold),
-                             band=tuple(band), max_unseen_gap=float(gap))
+                             band=tuple(band), max_unseen_gap=float(gap),
+                             clear_moved=bool(clear_moved))
 
     # --- whole-grid views (read-only, assembled from the tiles once per grid state)
 
@@ -230,20 +234,47 @@ class OccupancyGrid(CheapCopy):
                    None if layer is None else layer[group])
 
     def add_hits(self, xy) -> None:
-        """Counts one in-band return in the cell of each point (x, y)."""
+        """Counts one in-band return in the cell of each point (x, y). (With
+        ``clear_moved``, the cell's band is unseen again: what is seen empty from now on
+        is seen after this return.)"""
         row, col, inside = self.cell_of(xy)
         for key, r, c, _ in self._groups(row[inside], col[inside]):
             tile = self._writable(self.hit_tiles, key, lambda: np.zeros((TILE, TILE), np.int32))
             np.add.at(tile, (r, c), 1)  # O(points), not O(cells)
+            if self.clear_moved and key in self.free_tiles:
+                self._writable(self.free_tiles, key, None)[:, r, c] = False
 
     def add_free(self, xy, z) -> None:
-        """Marks the band layer at height z of the cell at (x, y) as seen empty."""
+        """Marks the band layer at height z of the cell at (x, y) as seen empty. (With
+        ``clear_moved``, a cell whose band has now been seen empty since its last return
+        forgets its returns: what stood there walked away — a wall's cell is never seen
+        through, a table top's layers never from inside.)"""
         row, col, inside = self.cell_of(xy)
         layer = np.clip(np.floor((np.asarray(z) - self.band[0]) / self.layer_height())
                         .astype(np.int64), 0, self.layers - 1)[inside]
         shape = (self.layers, TILE, TILE)
+        allowed = int(math.floor(self.max_unseen_gap / self.layer_height() + 1e-9))
         for key, r, c, k in self._groups(row[inside], col[inside], layer):
-            self._writable(self.free_tiles, key, lambda: np.zeros(shape, bool))[k, r, c] = True
+            free = self._writable(self.free_tiles, key, lambda: np.zeros(shape, bool))
+            free[k, r, c] = True
+            hits = self.hit_tiles.get(key)
+            if not self.clear_moved or hits is None:
+                continue
+            cells = np.unique(r * TILE + c)
+            cr, cc = cells // TILE, cells % TILE
+            held = hits[cr, cc] > 0
+            if not held.any():
+                continue
+            cr, cc = cr[held], cc[held]
+            seen = free[:, cr, cc]                       # (layers, cells)
+            run = np.zeros(len(cr), np.int64)
+            longest = np.zeros(len(cr), np.int64)
+            for layer_seen in seen:
+                run = np.where(layer_seen, 0, run + 1)
+                np.maximum(longest, run, out=longest)
+            clear = longest <= allowed
+            if clear.any():
+                self._writable(self.hit_tiles, key, None)[cr[clear], cc[clear]] = 0
 
     def set_counts(self, hits=None, free=None) -> None:
         """Replaces the whole grid's hit counts (ny, nx) and/or free layers (layers, ny, nx)

@@ -229,6 +229,35 @@ _COLLISION_MODELS: dict = {}
 LOCAL_MODEL_MIN = 256
 
 
+def obstacle_cells(world: "World", xs, ys, height: float) -> np.ndarray:
+    """The cells (len(ys), len(xs)) of the grid of centres ``xs``, ``ys`` [m] that lie in the
+    plan view of a primitive whose height interval meets [2 cm, ``height``] (the buildings'
+    primitives are upright)."""
+    from mssr_drake.raycast import HALFSPACE, Primitives
+
+    xs, ys = np.asarray(xs, float), np.asarray(ys, float)
+    prims = world.primitives
+    z_lo = prims.corners_W[:, :, 2].min(axis=1)
+    z_hi = prims.corners_W[:, :, 2].max(axis=1)
+    keep = (prims.kind != HALFSPACE) & (z_hi >= 0.02) & (z_lo <= height)
+    occupied = np.zeros((len(ys), len(xs)), bool)
+    for b in np.nonzero(keep)[0]:
+        one = Primitives(prims.kind[b:b + 1], prims.R_WG[b:b + 1], prims.p_WG[b:b + 1],
+                         prims.half[b:b + 1])
+        # only the cells under the primitive's bounding box (a building's thousands of
+        # boxes each cover a few of its million cells)
+        lo, hi = prims.corners_W[b, :, :2].min(axis=0), prims.corners_W[b, :, :2].max(axis=0)
+        j0, j1 = np.searchsorted(xs, lo[0]), np.searchsorted(xs, hi[0], side="right")
+        i0, i1 = np.searchsorted(ys, lo[1]), np.searchsorted(ys, hi[1], side="right")
+        if i0 >= i1 or j0 >= j1:
+            continue
+        X, Y = np.meshgrid(xs[j0:j1], ys[i0:i1])
+        z = prims.p_WG[b, 2]            # test the plan view at the primitive's own centre height
+        points = np.column_stack([X.ravel(), Y.ravel(), np.full(X.size, z)])
+        occupied[i0:i1, j0:j1] |= (contained_in(one, points) >= 0).reshape(X.shape)
+    return occupied
+
+
 def near_poses(world: "World", poses, reach: float) -> np.ndarray:
     """The world primitives (a bool mask) whose bounding boxes come within ``reach`` [m] of
     any of the poses' (N, ≥ 2) positions in the plan view; half-spaces never (the ground)."""

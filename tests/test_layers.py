@@ -28,7 +28,8 @@ LAYERS = [
     ("foundation", ["errors", "numeric", "copying", "results", "resources", "progress",
                     "inputs"]),
     ("models", ["scenario", "scenario.*", "messages", "kinematics", "lms", "raycast",
-                "raycast_grid", "world", "maps", "map_world", "plotting", "viz"]),
+                "raycast_grid", "world", "maps", "map_world", "plotting", "viz",
+                "grid_search"]),
     ("systems", ["systems", "systems.*"]),
     ("hardware", ["hw", "hw.*"]),          # (hw.run and hw.commands: below, applications)
     ("diagram", ["diagram", "live_view"]),

@@ -82,6 +82,16 @@ def _add_output_options(parser):
 
 # --- the argparse types -----------------------------------------------------------------
 
+def _add_people(parser) -> None:
+    from mssr_drake.scenario import MAX_PEOPLE
+
+    parser.add_argument("--people", type=_int_at_least(0, MAX_PEOPLE), default=None,
+                        metavar="N",
+                        help="N people walking in the world between random free points "
+                             "(docs/people.md; the map then forgets what walked away, and a "
+                             "way a person blocks is waited for)")
+
+
 def _int_at_least(low: int, high: int | None = None):
     """An argparse type: a whole number, ``low`` or more (and ``high`` at most, if given)."""
     def parse(text: str) -> int:

@@ -10,6 +10,7 @@ from pathlib import Path
 from mssr_drake.cli.common import (
     UsageError,
     _add_output_options,
+    _add_people,
     _add_scenario_options,
     _int_at_least,
     _num,
@@ -45,6 +46,7 @@ def add_parser(commands) -> None:
     montecarlo.add_argument("--kidnap", action="store_true",
                             help="localization: each robot is carried 5-20 m on its way, "
                                  "without being told")
+    _add_people(montecarlo)
     montecarlo.add_argument("--seed", type=_int_at_least(0, SEED_AT_MOST), default=0,
                             help="the study's seed (default: 0)")
     montecarlo.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1,
@@ -95,10 +97,10 @@ def _cmd_montecarlo(args) -> int:
     if args.resume is not None:
         if args.overrides or args.scenario_file or args.scenario_name or args.rerun is not None \
                 or args.world is not None or args.map is not None or args.global_localization \
-                or args.kidnap:
+                or args.kidnap or args.people is not None:
             raise UsageError("--resume runs the study's own scenario (DIR/scenario.yaml) and "
                              "samples: no --set, --scenario-file, --scenario-name, --rerun, "
-                             "--world, --map, --global or --kidnap")
+                             "--world, --map, --global, --kidnap or --people")
         header, done = RecordLog.read(args.resume)
         if header["study"] != study.name:
             raise UsageError(f"--resume {args.resume}: holds a {header['study']} study, "
@@ -126,6 +128,16 @@ def _cmd_montecarlo(args) -> int:
             scenario.world = str(args.world)
             scenario.navigation.study_pairs = True
             fit_map_to_world(scenario)
+        if args.people is not None:
+            if study.name not in ("navigation", "localization"):
+                raise UsageError(f"mssr montecarlo {study.name}: --people is for the "
+                                 "navigation and localization studies")
+            if scenario.world is None:
+                raise UsageError(f"mssr montecarlo {study.name} --people: needs --world (a "
+                                 "building for the people to walk in)")
+            from mssr_drake.experiments.navigation import with_people
+
+            with_people(scenario, args.people)
         runs, seed = args.runs, args.seed
         _prepare_out(args.out, args.overwrite)
     start = time.perf_counter()

@@ -6,6 +6,7 @@ from mssr_drake.cli.common import (
     _add_map_options,
     _add_meshcat,
     _add_out,
+    _add_people,
     _add_scenario_options,
     _pose,
     _pose_text,
@@ -25,6 +26,7 @@ def add_parser(commands) -> None:
                           help="the start pose (default: the scenario's)")
     navigate.add_argument("--goal", type=_pose, default=None, metavar="x,y,theta_deg",
                           help="the goal pose (default: the scenario's)")
+    _add_people(navigate)
     _add_map_options(navigate)
     _add_out(navigate)
     _add_meshcat(navigate)
@@ -43,7 +45,7 @@ def _cmd_navigate(args) -> int:
                            map=args.map, localize=args.localize,
                            scenario_file=args.scenario_file,
                            scenario_name=args.scenario_name or DEFAULT_NAVIGATION_SCENARIO,
-                           overrides=args.overrides)
+                           overrides=args.overrides, people=args.people)
     lines = [f"navigate in {summary['world']} from {_pose_text(summary['start'])} to "
              f"{_pose_text(summary['goal'])}: " + _navigation_line(summary)]
     located = localization_line(summary.get("localization", {}))

@@ -51,7 +51,13 @@ from mssr_drake.scenario import (
 from mssr_drake.systems.navigation.builder import initial_grid
 from mssr_drake.systems.navigation.planner_math import PlanningError
 from mssr_drake.systems.station.builder import station_plant
-from mssr_drake.world import ClearanceChecker, load_world, resolve_world_path, robot_collisions
+from mssr_drake.world import (
+    ClearanceChecker,
+    load_robot_geometry,
+    load_world,
+    resolve_world_path,
+    robot_collisions,
+)
 
 #: fig. 13's runs and their scenario names in models/mssr.scenarios.yaml.
 FIG13_RUNS = {"arch": "fig13_arch", "arch+obstacle": "fig13_arch_obstacle",
@@ -66,7 +72,7 @@ FIG13_MAPS = {"arch": "the 2D map of the 3D scan",
 DEFAULT_NAVIGATION_SCENARIO = "navigate"
 
 NAVIGATION_LOGS = ("pose_estimate", "planner_status", "field_status", "safety_status",
-                   "localization_status", "ekf.covariance")
+                   "localization_status", "ekf.covariance", "people.state")
 
 
 def check_navigation_scenario(scenario: Scenario) -> ClearanceChecker:
@@ -256,10 +262,42 @@ def run_navigation(scenario: Scenario, *, label: str = "navigate", kidnap=None,
            "grid": grid, "metrics": metrics, "scenario": s, "ekf_state": ekf_state,
            "kidnapped_at": kidnapped_at,
            "matches": matches.records if matches is not None else None}
+    if "people.state" in series:
+        people = people_metrics(t, truth, series["people.state"], s)
+        metrics["collisions"] += people.pop("collisions_with_people")
+        metrics["people"] = people
     localization = localization_metrics(run)
     if localization:
         metrics["localization"] = localization
     return run
+
+
+#: The robot counts as at rest below this speed [m/s] when a person walks into it.
+AT_REST_SPEED = 0.02
+
+
+def people_metrics(t, truth, people_state, s: Scenario) -> dict:
+    """The run against the people walking in it: how many, the closest approach (the gap
+    between the robot's footprint circle and a person's), and the contacts in two kinds —
+    the robot moving into a person (``collisions_with_people``, counted with the walls') and
+    a person walking into the robot at rest (``contacts_by_people``)."""
+    from mssr_drake.systems.station.people_math import clearances
+
+    xy = np.asarray(people_state, float).reshape(len(t), -1, 4)[:, :, :2]
+    radius = load_robot_geometry().footprint_radius
+    gap = clearances(truth[:, :2], radius, xy, s.people.radius)
+    speed = np.zeros(len(t))
+    if len(t) > 1:
+        speed[1:] = np.hypot(*np.diff(truth[:, :2], axis=0).T) / np.maximum(np.diff(t), 1e-9)
+    touching = gap < 0
+    starts = np.flatnonzero(touching & ~np.concatenate([[False], touching[:-1]]))
+    moving = speed[starts] > AT_REST_SPEED
+    k = int(np.argmin(gap)) if len(gap) else 0
+    return {"count": int(xy.shape[1]), "give_way": bool(s.people.give_way),
+            "closest_approach_m": float(gap[k]) if len(gap) else math.inf,
+            "closest_approach_time_s": float(t[k]) if len(gap) else math.nan,
+            "collisions_with_people": int(np.count_nonzero(moving)),
+            "contacts_by_people": int(np.count_nonzero(~moving))}
 
 
 def _refuse_a_map_that_does_not_fit(s: Scenario, loop, nav_context) -> None:
@@ -340,6 +378,17 @@ def write_navigation_run(run: dict, out: Path, *, name: str, replay: bool = True
     return {"name": name, **run["metrics"], "files": files}
 
 
+def draw_people(ax, t, people, radius: float) -> None:
+    """The people's tracks (thin grey lines) and each one where it stood at the end (a
+    circle of its radius)."""
+    from matplotlib.patches import Circle
+
+    for k in range(people.shape[1]):
+        ax.plot(people[:, k, 0], people[:, k, 1], "-", color="0.55", lw=0.7,
+                label="people" if k == 0 else None)
+        ax.add_patch(Circle(people[-1, k, :2], radius, fc="0.8", ec="0.4", lw=0.8))
+
+
 def plot_runs(runs, path: Path, *, title: str) -> Path:
     """Each run's map, plan and trajectories side by side (like fig. 13)."""
     n = len(runs)
@@ -360,6 +409,10 @@ def plot_runs(runs, path: Path, *, title: str) -> Path:
             ax.plot(est[:, 0], est[:, 1], "c:", lw=1.2, label="EKF estimate")
         if collided.any():
             ax.plot(truth[collided, 0], truth[collided, 1], "rx", ms=5, label="collision")
+        people = run["series"].get("people.state")
+        if people is not None:
+            draw_people(ax, run["t"], np.asarray(people).reshape(len(run["t"]), -1, 4),
+                        run["scenario"].people.radius)
         s = run["scenario"]
         world = load_world(resolve_world_path(s.world))
         draw_unmapped_obstacles(ax, world, (s.map.height_band_min, s.map.height_band_max))
@@ -413,18 +466,38 @@ def navigation_scenario(*, world=None, start=None, goal=None, map=None, localize
     return scenario
 
 
+#: `--people`: how long the robot waits for a way blocked by what it saw, at least [s].
+PEOPLE_PATIENCE = 15.0
+
+
+def with_people(scenario: Scenario, count: int) -> None:
+    """``count`` people walking in the world of ``scenario`` (``--people N``), and the
+    navigation set for them: the map forgets what walked away (``map.clear_moved``), and a
+    way blocked by a person is waited for (``navigation.blocked_patience``, at least
+    PEOPLE_PATIENCE)."""
+    if count is None:
+        return
+    scenario.people.count = int(count)
+    if count:
+        scenario.map.clear_moved = True
+        scenario.navigation.blocked_patience = max(scenario.navigation.blocked_patience,
+                                                   PEOPLE_PATIENCE)
+
+
 def run_navigate(out, *, world=None, start=None, goal=None, map=None, localize=None,
-                 scenario_file=None, scenario_name=None, overrides=()) -> dict:
+                 scenario_file=None, scenario_name=None, overrides=(), people=None) -> dict:
     """``mssr navigate``: one run into ``out`` (log.csv, trajectory.png, replay.html,
     summary.json); returns the summary. ``world``: an SDF path or a shipped world's name;
     ``start``, ``goal``: (x [m], y [m], θ [deg]), or the command line's "x,y,theta_deg";
     ``map``: a map_server YAML of the building, ``localize``: "tracking" (told the start) or
-    "global"; the scenario as :func:`~mssr_drake.scenario.load_scenario` takes it. A bad
-    value raises :class:`~mssr_drake.scenario.ScenarioError` before anything is written."""
+    "global"; ``people``: that many people walking in the world (:func:`with_people`); the
+    scenario as :func:`~mssr_drake.scenario.load_scenario` takes it. A bad value raises
+    :class:`~mssr_drake.scenario.ScenarioError` before anything is written."""
     out = Path(out)
     scenario = navigation_scenario(world=world, start=start, goal=goal, map=map,
                                    localize=localize, scenario_file=scenario_file,
                                    scenario_name=scenario_name, overrides=overrides)
+    with_people(scenario, people)
     run = run_navigation(scenario)      # (a bad start or goal: a ScenarioError, no files)
     row = write_navigation_run(run, out, name="navigate")
     summary = {"command": "navigate", "world": str(scenario.world),

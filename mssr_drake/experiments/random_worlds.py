@@ -75,32 +75,11 @@ def random_corridor(rng: np.random.Generator, *, obstacles: tuple[int, int] = (2
 
 
 def true_obstacle_grid(world: World, grid: OccupancyGrid, robot_height: float) -> np.ndarray:
-    """The cells whose centre lies in the plan view of a primitive whose height interval
-    meets [2 cm, ``robot_height``] (the corridors' primitives are upright)."""
-    from mssr_drake.raycast import HALFSPACE, Primitives
-    from mssr_drake.world import contained_in
+    """The cells of ``grid`` whose centre lies in the plan view of a primitive whose height
+    interval meets [2 cm, ``robot_height``] (:func:`~mssr_drake.world.obstacle_cells`)."""
+    from mssr_drake.world import obstacle_cells
 
-    xs, ys = grid.cell_centres()
-    prims = world.primitives
-    z_lo = prims.corners_W[:, :, 2].min(axis=1)
-    z_hi = prims.corners_W[:, :, 2].max(axis=1)
-    keep = (prims.kind != HALFSPACE) & (z_hi >= 0.02) & (z_lo <= robot_height)
-    occupied = np.zeros((len(ys), len(xs)), bool)
-    for b in np.nonzero(keep)[0]:
-        one = Primitives(prims.kind[b:b + 1], prims.R_WG[b:b + 1], prims.p_WG[b:b + 1],
-                         prims.half[b:b + 1])
-        # only the cells under the primitive's bounding box (a building's thousands of
-        # boxes each cover a few of its million cells)
-        lo, hi = prims.corners_W[b, :, :2].min(axis=0), prims.corners_W[b, :, :2].max(axis=0)
-        j0, j1 = np.searchsorted(xs, lo[0]), np.searchsorted(xs, hi[0], side="right")
-        i0, i1 = np.searchsorted(ys, lo[1]), np.searchsorted(ys, hi[1], side="right")
-        if i0 >= i1 or j0 >= j1:
-            continue
-        X, Y = np.meshgrid(xs[j0:j1], ys[i0:i1])
-        z = prims.p_WG[b, 2]            # test the plan view at the primitive's own centre height
-        points = np.column_stack([X.ravel(), Y.ravel(), np.full(X.size, z)])
-        occupied[i0:i1, j0:j1] |= (contained_in(one, points) >= 0).reshape(X.shape)
-    return occupied
+    return obstacle_cells(world, *grid.cell_centres(), robot_height)
 
 
 def true_shortest_path(world: World, grid: OccupancyGrid, start_xy, goal_pose, *,

@@ -38,8 +38,10 @@ from mssr_drake.scenario.navigation import (
 )
 from mssr_drake.scenario.station import (
     LMS_VARIANTS,
+    MAX_PEOPLE,
     MIN_PERIOD,
     LaserScannerParams,
+    PeopleParams,
     Pose2d,
     PoseSensorParams,
     RobotParams,
@@ -114,6 +116,8 @@ class Scenario:
     navigation: NavigationParams = dc.field(default_factory=NavigationParams)
     localization: LocalizationParams = dc.field(default_factory=LocalizationParams)
     hardware: HardwareParams = dc.field(default_factory=HardwareParams)
+    # People walking in the simulated world (none by default).
+    people: PeopleParams = dc.field(default_factory=PeopleParams)
 
 
 # ---------------------------------------------------------------------------
@@ -140,6 +144,16 @@ def _check_rules(s: Scenario, where: str) -> None:
     """The rules that relate two fields (or look inside a list or a string), each once."""
     # --- the station
     _ordered(where, "sensors.sonar", "min_range", "max_range", s.sensors.sonar)
+    _ordered(where, "people", "speed_min", "speed_max", s.people, strict=False)
+    _ordered(where, "people", "pause_min", "pause_max", s.people, strict=False)
+    if s.people.speed_max <= 0 and (s.people.count or s.people.routes):
+        raise ScenarioError(f"{where}: people.speed_max must be above 0 for people to walk")
+    for k, route in enumerate(s.people.routes):
+        if len(route.waypoints) < 1:
+            raise ScenarioError(f"{where}: people.routes[{k}] has no waypoints")
+    if s.people.count + len(s.people.routes) > MAX_PEOPLE:
+        raise ScenarioError(f"{where}: people: {s.people.count} walkers and "
+                            f"{len(s.people.routes)} routes, more than {MAX_PEOPLE} people")
     scanner = s.scanner
     if (scanner.field_of_view_deg, scanner.angular_resolution_deg) not in LMS_VARIANTS:
         extra = (" (the LMS offers 0.25° only with the 100° field)"

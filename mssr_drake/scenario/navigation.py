@@ -104,6 +104,10 @@ class NavigationParams:
     # The next reference pose once within this distance of the current one [m].
     waypoint_tolerance: float = dc.field(default=0.2, metadata=_length(1e-3, 100.0))
     replan_period: float = dc.field(default=1.0, metadata=_period(1e4))
+    # A replan that finds no way round what the sensors saw (a person standing in a door)
+    # makes the robot stand and try again for this long [s] before the run fails (0: it
+    # fails at once; with a localizer at least 5 s). `--people` makes it 15 s.
+    blocked_patience: float = dc.field(default=0.0, metadata=within(0.0, 1e5, "s"))
     # A replan goes round every obstacle point sensed so far; if that leaves no path, round
     # those sensed in the last recent_memory [s] (older ones may be misplaced by the
     # estimate's drift), then on the map alone; only then is there no path.
@@ -367,6 +371,10 @@ class MapParams:
     max_unseen_gap: float = dc.field(default=0.03, metadata=_length(0.0, 100.0))
     # Beams with no echo clear the band along their whole length (max_range).
     clear_on_no_echo: bool = True
+    # Forget a cell's returns once its whole band has been seen empty since (what moved
+    # away: a person, a door opened), as a costmap's obstacle layer clears by ray tracing.
+    # Off, the map is the paper's sum of the marked frames (§2.2); `--people` turns it on.
+    clear_moved: bool = False
     # "sweep": only the frames of 3D sweeps go into the map; "all": fixed-pitch
     # frames too (a 2D map from a scanner at a fixed pitch).
     frames: str = dc.field(default="sweep", metadata=one_of(MAP_FRAMES))

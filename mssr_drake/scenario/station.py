@@ -169,6 +169,54 @@ class SonarParams:
 
 
 @dc.dataclass
+class Point2d:
+    """A point of the floor plan [m]."""
+
+    x: float = dc.field(default=0.0, metadata=_position())
+    y: float = dc.field(default=0.0, metadata=_position())
+
+
+@dc.dataclass
+class PersonRoute:
+    """One person who walks the given waypoints in turn (and round again), pausing at each."""
+
+    waypoints: list[Point2d] = dc.field(default_factory=list)
+
+
+#: At most this many people in one simulated building (each beam is cast against each).
+MAX_PEOPLE = 200
+
+
+@dc.dataclass
+class PeopleParams:
+    """People walking in the simulated building (docs/people.md): ``count`` of them between
+    random free points of the world's floor plan, and one more per ``routes`` entry along
+    its waypoints; each an upright cylinder, at its own preferred speed, pausing at its
+    points, giving way to each other by the social force (Helbing & Molnár 1995) and to the
+    robot too unless ``give_way`` is false (the worst case: they walk into it)."""
+
+    count: int = dc.field(default=0, metadata=within(0, MAX_PEOPLE, "people"))
+    routes: list[PersonRoute] = dc.field(default_factory=list)
+    # A person's plan view: shoulders about 0.46 m wide (an adult's, ISO 7250 / ANSUR II),
+    # arms swinging: a circle of 0.25 m radius; 1.7 m tall.
+    radius: float = dc.field(default=0.25, metadata=within(0.05, 2.0, "m"))
+    height: float = dc.field(default=1.7, metadata=within(0.1, 3.0, "m"))
+    # Each person's preferred walking speed, drawn uniformly in [speed_min, speed_max]
+    # (indoor walking: 0.5–1.4 m/s).
+    speed_min: float = dc.field(default=0.5, metadata=within(0.0, 5.0, "m/s"))
+    speed_max: float = dc.field(default=1.4, metadata=within(0.0, 5.0, "m/s"))
+    # At each of its points a person stands this long, uniform in [pause_min, pause_max].
+    pause_min: float = dc.field(default=1.0, metadata=within(0.0, 3600.0, "s"))
+    pause_max: float = dc.field(default=4.0, metadata=within(0.0, 3600.0, "s"))
+    # Whether people give way to the robot (the social force's repulsion from it too).
+    give_way: bool = True
+    # No one starts nearer the robot's start than this [m] (a random walker's draw).
+    start_clearance: float = dc.field(default=1.5, metadata=within(0.0, 1000.0, "m"))
+    # How often the people move [s].
+    period: float = dc.field(default=0.05, metadata=within(MIN_PERIOD, 1.0, "s"))
+
+
+@dc.dataclass
 class SensorParams:
     """The simulated sensors; each has its own rate and its own seeded noise."""
 

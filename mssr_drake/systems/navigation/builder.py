@@ -87,7 +87,8 @@ def initial_grid(scenario: Scenario) -> OccupancyGrid:
     y0 = m.origin_y if m.origin_y is not None else scenario.initial_pose.y - m.height / 2
     grid = OccupancyGrid.empty((x0, y0), m.resolution, m.width, m.height, m.hit_threshold,
                                band=(m.height_band_min, m.height_band_max),
-                               layer_height=m.layer_height, max_unseen_gap=m.max_unseen_gap)
+                               layer_height=m.layer_height, max_unseen_gap=m.max_unseen_gap,
+                               clear_moved=m.clear_moved)
     if scenario.localization.map is not None:
         xs, ys = grid.cell_centres()
         cells = cells_at(read_known_map(scenario.localization.map),
@@ -301,7 +302,7 @@ def _AddMapNavigation(builder: DiagramBuilder, scenario: Scenario, inputs: _Inpu
         # blocked within the half width (straight through a door), dear within the circle
         lethal_radius=(geometry.half_width + nav.inflation_margin
                        if nav.narrow_passages else None),
-        controller=scenario.controller, robot=scenario.robot))
+        controller=scenario.controller, robot=scenario.robot, patience=nav.blocked_patience))
     field = builder.AddNamedSystem("potential_field", PotentialField(
         params=nav, robot=scenario.robot, geometry=geometry, period=nav.field_period,
         path_clearance=geometry.half_width if nav.narrow_passages else None))

@@ -122,8 +122,9 @@ class GlobalPlanner(LeafSystem):
                  unknown_is_free: bool = True, block_distance: float | None = None,
                  face_goal: bool = True, recent_memory: float = 10.0, max_stalls: int = 5,
                  lethal_radius: float | None = None, controller=None, robot=None,
-                 stop_recovery_time: float = STOP_RECOVERY_TIME):
+                 stop_recovery_time: float = STOP_RECOVERY_TIME, patience: float = 0.0):
         LeafSystem.__init__(self)
+        self.patience = float(patience)
         self.controller, self.robot = controller, robot
         self.stop_recovery_time = stop_recovery_time
         self.lethal_radius = lethal_radius
@@ -279,13 +280,15 @@ class GlobalPlanner(LeafSystem):
             if plan is not None:
                 break
         if plan is None:
-            if patient:
+            wait = max(NO_PATH_PATIENCE if patient else 0.0, self.patience)
+            if wait > 0:
                 # With a localizer, what blocks every way may have been sensed at a pose the
-                # robot did not have (it was carried off, and the localizer has yet to notice):
-                # the robot stands and tries again for a while before it gives up.
+                # robot did not have (it was carried off, and the localizer has yet to notice);
+                # among people, one may stand in the way: the robot stands and tries again for
+                # a while (``patience``) before it gives up.
                 if not math.isfinite(s.no_path_since):
                     s.no_path_since = now
-                if now - s.no_path_since < NO_PATH_PATIENCE:
+                if now - s.no_path_since < wait:
                     s.reference, s.turning = pose.copy(), False
                     s.message = f"no path ({why}): standing, trying again"
                     return

@@ -12,53 +12,23 @@ is x, as in :class:`~mssr_drake.messages.OccupancyGrid`):
   the segment that reaches it, the last one the goal pose itself.
 """
 
-import heapq
 import math
 
 import numpy as np
 from numba import njit
 
-from mssr_drake.errors import MssrError
+from mssr_drake.grid_search import (  # noqa: F401  (the planner's names, re-exported)
+    PlanningError,
+    astar,
+    dilate,
+    disk_offsets,
+    segment_free,
+    smooth_path,
+)
 from mssr_drake.messages import Plan
 from mssr_drake.numeric import FLOAT, path_length, wrap_angle
 from mssr_drake.scenario import LyapunovControllerParams, RobotParams
 from mssr_drake.systems.navigation.lyapunov_math import lyapunov_path
-
-
-class PlanningError(MssrError, ValueError):
-    """A start or goal the planner cannot use (outside the map, inside an obstacle)."""
-
-
-def disk_offsets(radius_cells: float) -> np.ndarray:
-    """(k, 2) integer (di, dj) offsets within ``radius_cells`` of the origin."""
-    r = int(math.floor(radius_cells))
-    di, dj = np.mgrid[-r:r + 1, -r:r + 1]
-    keep = di * di + dj * dj <= radius_cells * radius_cells + 1e-9
-    return np.stack([di[keep], dj[keep]], axis=-1)
-
-
-def dilate(mask: np.ndarray, radius_cells: float) -> np.ndarray:
-    """``mask`` grown by a disk of ``radius_cells`` (cells whose centre is within it)."""
-    mask = np.ascontiguousarray(mask, bool)
-    return _dilate(mask, disk_offsets(radius_cells))
-
-
-@njit(cache=True)
-def _dilate(mask, offsets):
-    # The disk stamped round each marked cell: the cost grows with the obstacles, not with
-    # the map (a building's walls are a few per cent of its cells).
-    ny, nx = mask.shape
-    out = mask.copy()
-    for i in range(ny):
-        for j in range(nx):
-            if not mask[i, j]:
-                continue
-            for k in range(offsets.shape[0]):
-                a, b = i + offsets[k, 0], j + offsets[k, 1]
-                if 0 <= a < ny and 0 <= b < nx:
-                    out[a, b] = True
-    return out
-
 
 #: The cost of a cell nearer an obstacle than the robot's footprint circle but not its
 #: half width (``lethal_radius``): passable straight through (a door), dear elsewhere.
@@ -92,125 +62,6 @@ def inflate(obstacles: np.ndarray, resolution: float, robot_radius: float, margi
     cost[near] += margin_cost
     cost[circle & ~blocked] += TIGHT_COST
     return blocked, cost
-
-
-_MOVES = np.array([(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)],
-                  np.int64)
-
-
-def astar(blocked: np.ndarray, cost: np.ndarray, start, goal) -> list[tuple[int, int]] | None:
-    """The cheapest 8-connected path of cells from ``start`` to ``goal`` (row, column), the
-    step cost being its length times the mean of the two cells' costs; None if there is
-    none. Diagonal steps may not cut a blocked corner. (Compiled: a building's map has
-    10⁶–10⁷ cells, and a search may visit most of them.)"""
-    ny, nx = blocked.shape
-    (si, sj), (gi, gj) = (int(start[0]), int(start[1])), (int(goal[0]), int(goal[1]))
-    for name, (i, j) in (("start", (si, sj)), ("goal", (gi, gj))):
-        if not (0 <= i < ny and 0 <= j < nx):
-            raise PlanningError(f"the {name} cell ({i}, {j}) is outside the map")
-    if blocked[si, sj] or blocked[gi, gj]:
-        return None
-    path = _astar(np.ascontiguousarray(blocked, bool), np.ascontiguousarray(cost, float),
-                  si, sj, gi, gj, _MOVES)
-    return None if path.shape[0] == 0 else [(int(i), int(j)) for i, j in path]
-
-
-@njit(cache=True)
-def _astar(blocked, cost, si, sj, gi, gj, moves):
-    # Flat cell indices k = i·W + j over the map with a one-cell blocked border (no move
-    # needs a bounds check); the heap's entries (f, g, k) break ties as (i, j) would.
-    ny, nx = blocked.shape
-    W = nx + 2
-    n = W * (ny + 2)
-    free = np.zeros(n, np.bool_)
-    cost_k = np.zeros(n)
-    for i in range(ny):
-        for j in range(nx):
-            k = (i + 1) * W + j + 1
-            free[k] = not blocked[i, j]
-            cost_k[k] = cost[i, j]
-    g = np.full(n, np.inf)
-    parent = np.full(n, -1, np.int64)
-    closed = np.zeros(n, np.bool_)
-    dk = np.empty(8, np.int64)
-    dk_i = np.empty(8, np.int64)
-    step = np.empty(8)
-    for m in range(8):
-        dk_i[m] = moves[m, 0] * W
-        dk[m] = dk_i[m] + moves[m, 1]
-        step[m] = math.sqrt(2.0) if moves[m, 0] != 0 and moves[m, 1] != 0 else 1.0
-    start_k, goal_k = (si + 1) * W + sj + 1, (gi + 1) * W + gj + 1
-    c2 = math.sqrt(2.0) - 2
-    di, dj = abs(start_k // W - gi - 1), abs(start_k % W - gj - 1)
-    g[start_k] = 0.0
-    heap = [((di + dj) + c2 * min(di, dj), 0.0, start_k)]
-    while len(heap):
-        _, gc, k = heapq.heappop(heap)
-        if closed[k]:
-            continue
-        if k == goal_k:
-            length = 1
-            q = k
-            while parent[q] >= 0:
-                q = parent[q]
-                length += 1
-            out = np.empty((length, 2), np.int64)
-            q = k
-            for r in range(length - 1, -1, -1):
-                out[r, 0], out[r, 1] = q // W - 1, q % W - 1
-                q = parent[q]
-            return out
-        closed[k] = True
-        ck = cost_k[k]
-        for m in range(8):
-            t = k + dk[m]
-            if not free[t] or closed[t]:
-                continue
-            if moves[m, 0] != 0 and moves[m, 1] != 0 \
-                    and not (free[k + moves[m, 1]] and free[k + dk_i[m]]):
-                continue
-            ng = gc + step[m] * 0.5 * (ck + cost_k[t])
-            if ng < g[t]:
-                g[t] = ng
-                parent[t] = k
-                di, dj = abs(t // W - gi - 1), abs(t % W - gj - 1)
-                heapq.heappush(heap, (ng + ((di + dj) + c2 * min(di, dj)), ng, t))
-    return np.empty((0, 2), np.int64)
-
-
-def segment_free(blocked: np.ndarray, a, b) -> bool:
-    """Whether the straight segment between cells ``a`` and ``b`` (row, column) crosses no
-    blocked cell (sampled at a quarter cell)."""
-    return _segment_free(blocked, float(a[0]), float(a[1]), float(b[0]), float(b[1]))
-
-
-@njit(cache=True)
-def _segment_free(blocked, a0, a1, b0, b1):
-    n = max(2, int(math.ceil(4 * max(abs(b0 - a0), abs(b1 - a1)))) + 1)
-    step = 1.0 / (n - 1)            # (numpy's linspace(0, 1, n): i · step, the last 1)
-    for i in range(n):
-        u = 1.0 if i == n - 1 else i * step
-        if blocked[int(np.rint(a0 + u * (b0 - a0))), int(np.rint(a1 + u * (b1 - a1)))]:
-            return False
-    return True
-
-
-def smooth_path(blocked: np.ndarray, path) -> list:
-    """The grid path's corners: from each kept cell, the farthest later cell that a free
-    straight segment reaches."""
-    if len(path) <= 2:
-        return list(path)
-    out = [path[0]]
-    k = 0
-    while k < len(path) - 1:
-        far = k + 1
-        for m in range(len(path) - 1, k + 1, -1):
-            if segment_free(blocked, path[k], path[m]):
-                far = m
-                break
-        out.append(path[far])
-        k = far
-    return out
 
 
 def path_waypoints(points_xy: np.ndarray, goal_pose, arc_free=None) -> np.ndarray:

@@ -30,6 +30,7 @@ With a world (``scenario.world``), the sensors too:
 Simulation only (as manipulation's station exports its ``query_object``):
 
 - ``ground_truth.pose`` (out): the plant's true pose, for logs and metrics.
+- ``people.state`` (out, with ``scenario.people``): each walking person's (x, y, vx, vy).
 """
 
 import numpy as np
@@ -39,6 +40,7 @@ from pydrake.systems.primitives import RandomSource
 
 from mssr_drake.kinematics import WheelGeometry
 from mssr_drake.scenario import Scenario
+from mssr_drake.systems.station.people import Walkers, check_people, floor_plan
 from mssr_drake.systems.station.plant import CompiledDifferentialDrivePlant
 from mssr_drake.systems.station.scanner import TiltingLaserScanner
 from mssr_drake.systems.station.sensors import (
@@ -83,9 +85,11 @@ def MakeSimulatedStation(scenario: Scenario) -> Diagram:
         builder.ExportOutput(plant.get_pose_output_port(), "base.pose_measured")
     if scenario.world is not None:
         world = load_world(resolve_world_path(scenario.world))
+        walkers = _add_people(builder, scenario, plant, world)
+        people = None if walkers is None else (scenario.people, walkers.num_people())
         scanner = builder.AddNamedSystem(SCANNER, TiltingLaserScanner(
             world=world, geometry=load_robot_geometry(), params=scenario.scanner,
-            systematic_bias=scanner_systematic_bias(scenario)))
+            systematic_bias=scanner_systematic_bias(scenario), people=people))
         builder.Connect(plant.get_pose_output_port(), scanner.get_base_pose_input_port())
         if scenario.scanner.range_noise_std > 0:
             noise = builder.AddNamedSystem("scanner_noise", RandomSource(
@@ -94,18 +98,39 @@ def MakeSimulatedStation(scenario: Scenario) -> Diagram:
             builder.Connect(noise.get_output_port(), scanner.get_range_noise_input_port())
         builder.ExportOutput(scanner.GetOutputPort("scan"), "scanner.scan")
         builder.ExportOutput(scanner.GetOutputPort("pitch"), "scanner.pitch")
-        _add_ekf_sensors(builder, scenario, plant, world)
-        _add_sonar(builder, scenario, plant, world)
+        _add_ekf_sensors(builder, scenario, plant, world, people)
+        _add_sonar(builder, scenario, plant, world, people)
+        if walkers is not None:
+            for name in (SCANNER, "sonar", "camera"):
+                builder.Connect(walkers.GetOutputPort("people"),
+                                builder.GetSubsystemByName(name).GetInputPort("people"))
+            builder.ExportOutput(walkers.GetOutputPort("people"), "people.state")
     builder.ExportOutput(plant.get_pose_output_port(), "ground_truth.pose")
     diagram = builder.Build()
     diagram.set_name("station")
     return diagram
 
 
-def _add_sonar(builder, scenario: Scenario, plant, world) -> None:
+def _add_people(builder, scenario: Scenario, plant, world) -> Walkers | None:
+    """The people walking in the world (``scenario.people``), or None if there are none."""
+    params = scenario.people
+    if not (params.count or params.routes):
+        return None
+    geometry = load_robot_geometry()
+    plan = floor_plan(world, params)
+    start = scenario.initial_pose.to_vector()
+    check_people(plan, params, start, geometry.footprint_radius)
+    walkers = builder.AddNamedSystem("people", Walkers(
+        plan=plan, params=params, robot_radius=geometry.footprint_radius, start_xy=start[:2],
+        seed=scenario.random_seed))
+    builder.Connect(plant.get_pose_output_port(), walkers.GetInputPort("robot_pose"))
+    return walkers
+
+
+def _add_sonar(builder, scenario: Scenario, plant, world, people=None) -> None:
     params = scenario.sensors.sonar
     sonar = builder.AddNamedSystem("sonar", SonarRing(
-        world=world, sonars=load_robot_geometry().sonars, params=params))
+        world=world, sonars=load_robot_geometry().sonars, params=params, people=people))
     builder.Connect(plant.get_pose_output_port(), sonar.GetInputPort("base_pose"))
     uniform = builder.AddNamedSystem("sonar_echo", RandomSource(
         RandomDistribution.kUniform, sonar.GetInputPort("uniform").size(),
@@ -135,7 +160,7 @@ def _gaussian(builder, name, size, period):
                                                      sampling_interval_sec=period))
 
 
-def _add_ekf_sensors(builder, scenario: Scenario, plant, world) -> None:
+def _add_ekf_sensors(builder, scenario: Scenario, plant, world, people=None) -> None:
     p = scenario.sensors
     encoders = builder.AddNamedSystem("encoders", WheelEncoders(params=p.encoders))
     builder.Connect(plant.get_wheel_speed_output_port(), encoders.GetInputPort("wheel_speed"))
@@ -151,7 +176,8 @@ def _add_ekf_sensors(builder, scenario: Scenario, plant, world) -> None:
     builder.ExportOutput(compass.GetOutputPort("heading"), "compass.heading")
 
     camera = builder.AddNamedSystem("camera", BlobCamera(
-        params=p.camera, world=world, camera_offset=load_robot_geometry().camera_offset))
+        params=p.camera, world=world, camera_offset=load_robot_geometry().camera_offset,
+        people=people))
     n = max(1, len(world.landmarks))
     builder.Connect(plant.get_pose_output_port(), camera.GetInputPort("pose"))
     builder.Connect(_gaussian(builder, "camera_noise", n, camera.period).get_output_port(),

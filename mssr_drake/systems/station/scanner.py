@@ -18,6 +18,7 @@ from mssr_drake.messages import LaserScan
 from mssr_drake.numeric import interpolate_poses
 from mssr_drake.scenario import LaserScannerParams
 from mssr_drake.systems.ports import eval_optional
+from mssr_drake.systems.station.people_math import cast_people, people_at
 from mssr_drake.systems.station.scanner_math import cast_frames
 from mssr_drake.world import RobotGeometry, World
 
@@ -35,6 +36,7 @@ class TiltingLaserScanner(LeafSystem):
         input_ports:
         - base_pose
         - range_noise (optional)
+        - people (optional)
         output_ports:
         - scan
         - pitch
@@ -43,6 +45,9 @@ class TiltingLaserScanner(LeafSystem):
     - ``range_noise``: standard normal samples, one per beam, from a
       ``RandomSource`` (so the noise is seeded by the diagram's random
       context); left unconnected, the ranges carry no statistical noise.
+    - ``people``: the people walking in the world (:class:`~.people.Walkers`' output), when
+      ``people`` (their PeopleParams and number) is given: each beam meets each person where
+      the person was at the beam's time.
     - ``scan``: the latest :class:`LaserScan` (abstract), held in state.
     - ``pitch``: the mount's pitch now [rad] (what the tilt servo is told).
 
@@ -53,7 +58,7 @@ class TiltingLaserScanner(LeafSystem):
     """
 
     def __init__(self, *, world: World, geometry: RobotGeometry, params: LaserScannerParams,
-                 systematic_bias: float = 0.0):
+                 systematic_bias: float = 0.0, people=None):
         LeafSystem.__init__(self)
         self.world, self.geometry, self.params = world, geometry, params
         self.bias = float(systematic_bias)
@@ -62,6 +67,9 @@ class TiltingLaserScanner(LeafSystem):
         self.period = frame_period(params)
         self._pose = self.DeclareVectorInputPort("base_pose", 3)
         self._noise = self.DeclareVectorInputPort("range_noise", self.angles.size)
+        self.people = people
+        self._people = (self.DeclareVectorInputPort("people", 4 * people[1])
+                        if people is not None else None)
         self._scan_state = self.DeclareAbstractState(Value(LaserScan()))
         # the frame counter; the base pose sampled as rows (t, x, y, θ), oldest first
         self._memory = self.DeclareDiscreteState(np.array([0.0]))
@@ -95,8 +103,18 @@ class TiltingLaserScanner(LeafSystem):
                              np.concatenate([[t], pose])])
         poses = interpolate_poses(beam_times, samples[:, 0], samples[:, 1:])
         pitch = sweep_pitch(self.params, beam_times, frame)
-        ranges, hit, _, _ = cast_frames(self.world, poses[None], pitch[None], self.angles,
-                                        self.geometry, self.params.max_range)
+        ranges, hit, origins, directions = cast_frames(self.world, poses[None], pitch[None],
+                                                       self.angles, self.geometry,
+                                                       self.params.max_range)
+        if self._people is not None:
+            size = self.people[0]
+            centres = people_at(np.asarray(self._people.Eval(context)), beam_times, t)
+            r, _, _ = cast_people(np.stack([c[0] for c in origins], 1),
+                                  np.stack([c[0] for c in directions], 1), centres,
+                                  size.radius, size.height)
+            nearer = r < ranges[0]
+            ranges[0, nearer] = r[nearer]
+            hit[0, nearer] = -1                 # (a person reflects no more than a wall)
         noise = eval_optional(self._noise, context)
         if noise is not None:
             noise = self.params.range_noise_std * np.asarray(noise)

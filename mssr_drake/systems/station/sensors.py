@@ -180,6 +180,7 @@ class BlobCamera(_MeasurementSensor):
         - pose
         - noise (optional)
         - detection (optional)
+        - people (optional)
         output_ports:
         - bearings
 
@@ -189,7 +190,7 @@ class BlobCamera(_MeasurementSensor):
     noise, and φ is read back from the column through the pinhole model.
     """
 
-    def __init__(self, *, params, world, camera_offset):
+    def __init__(self, *, params, world, camera_offset, people=None):
         _MeasurementSensor.__init__(self, rate_hz=params.rate_hz, name="bearings")
         self.params, self.world = params, world
         self.offset = np.asarray(camera_offset, float)   # (x, y, z) in the base frame
@@ -197,13 +198,22 @@ class BlobCamera(_MeasurementSensor):
         self._noise = self.DeclareVectorInputPort("noise", n)
         self._detect = self.DeclareVectorInputPort("detection", n)
         self.focal_px = focal_length_px(params.width_px, params.horizontal_fov_deg)
+        # (people: (PeopleParams, how many) of the people walking in the world, who stand in
+        # front of a landmark as a wall does)
+        self.people = people
+        self._people = (self.DeclareVectorInputPort("people", 4 * people[1])
+                        if people is not None else None)
 
     def measure(self, context, pose):
         p = self.params
         rows, ids = [], []
         noise = self._noise.Eval(context) if self._noise.HasValue(context) else None
         detect = self._detect.Eval(context) if self._detect.HasValue(context) else None
-        for j, phi in landmarks_in_view(self.world, pose, self.offset, p):
+        people = None
+        if self._people is not None:
+            who = np.asarray(self._people.Eval(context)).reshape(-1, 4)[:, :2]
+            people = (who, self.people[0].radius, self.people[0].height)
+        for j, phi in landmarks_in_view(self.world, pose, self.offset, p, people):
             if detect is not None and detect[j] > p.detection_probability:
                 continue
             column = self.focal_px * math.tan(phi)

@@ -41,10 +41,12 @@ def focal_length_px(width_px: float, horizontal_fov_deg: float) -> float:
     return (width_px / 2) / math.tan(math.radians(horizontal_fov_deg) / 2)
 
 
-def landmarks_in_view(world, pose, camera_offset, params) -> list[tuple[int, float]]:
+def landmarks_in_view(world, pose, camera_offset, params, people=None
+                      ) -> list[tuple[int, float]]:
     """(index, bearing φ [rad]) of each of the world's coloured landmarks that a camera at
     ``camera_offset`` (x, y, z in the base frame) on a base at ``pose`` sees: within its
-    range and field of view, and with nothing in front of it."""
+    range and field of view, and with nothing in front of it — ``people`` (centres (k, 2),
+    radius, height) too, if any walk in the world."""
     c, s = math.cos(pose[2]), math.sin(pose[2])
     cam = np.array([pose[0] + c * camera_offset[0] - s * camera_offset[1],
                     pose[1] + s * camera_offset[0] + c * camera_offset[1], camera_offset[2]])
@@ -62,5 +64,12 @@ def landmarks_in_view(world, pose, camera_offset, params) -> list[tuple[int, flo
                                  max_range=distance)
         if hit_range[0] < distance - 0.15:   # something stands in front of it
             continue
+        if people is not None and len(people[0]):
+            from mssr_drake.systems.station.people_math import cast_people
+
+            r, _, _ = cast_people(cam, (delta / distance)[None], people[0], people[1],
+                                  people[2])
+            if r[0] < distance - 0.15:        # someone does
+                continue
         seen.append((j, phi))
     return seen

@@ -9,6 +9,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from mssr_drake.scenario import SonarParams
 from mssr_drake.systems.ports import eval_optional
+from mssr_drake.systems.station.people_math import cast_people
 from mssr_drake.systems.station.sonar_math import (
     cone_directions,
     obstacles_for_sonar,
@@ -28,6 +29,7 @@ class SonarRing(LeafSystem):
         - base_pose
         - uniform (optional)
         - noise (optional)
+        - people (optional)
         output_ports:
         - ranges
         - times
@@ -35,6 +37,8 @@ class SonarRing(LeafSystem):
     - ``base_pose``: the true (x, y, θ) of the robot's base.
     - ``uniform``: uniform [0, 1) samples, one per ray of a beam, and ``noise``:
       one standard normal, both from ``RandomSource``s at the ranging period.
+    - ``people``: the people walking in the world (:class:`~.people.Walkers`' output), when
+      ``people`` (their PeopleParams and number) is given: each ping meets them too.
     - ``ranges``: each ranger's last first-echo range [m], NaN for no echo (in
       the order of ``names``); ``times``: when each was measured [s] (NaN
       before its first).
@@ -42,7 +46,7 @@ class SonarRing(LeafSystem):
     Every ``ranging_period`` one ranger completes a ranging, in turn.
     """
 
-    def __init__(self, *, world, sonars: dict, params: SonarParams):
+    def __init__(self, *, world, sonars: dict, params: SonarParams, people=None):
         LeafSystem.__init__(self)
         if not sonars:
             raise WorldError("SonarRing: the robot has no sonar_* frames")
@@ -56,6 +60,9 @@ class SonarRing(LeafSystem):
         self._pose = self.DeclareVectorInputPort("base_pose", 3)
         self._uniform = self.DeclareVectorInputPort("uniform", len(self.directions_S))
         self._noise = self.DeclareVectorInputPort("noise", 1)
+        self.people = people
+        self._people = (self.DeclareVectorInputPort("people", 4 * people[1])
+                        if people is not None else None)
         # ranges (n), times (n), the next ranger to fire
         self._state = self.DeclareDiscreteState(np.concatenate([np.full(2 * n, np.nan), [0.0]]))
         ticket = {self.discrete_state_ticket(self._state)}
@@ -84,7 +91,14 @@ class SonarRing(LeafSystem):
         uniform = np.ones(len(directions)) if uniform is None else np.asarray(uniform)
         noise = eval_optional(self._noise, context)
         noise = 0.0 if noise is None else self.params.noise_std * float(noise[0])
-        state[k] = sonar_range(self.prims, origin, directions, self.params, uniform, noise)
+        seen = None
+        if self._people is not None:
+            who = np.asarray(self._people.Eval(context)).reshape(-1, 4)[:, :2]
+            size = self.people[0]
+            r, _, normal = cast_people(origin, directions, who, size.radius, size.height)
+            seen = (r, normal)
+        state[k] = sonar_range(self.prims, origin, directions, self.params, uniform, noise,
+                               people=seen)
         state[n + k] = context.get_time()
         state[2 * n] = (k + 1) % n
         discrete_state.get_mutable_vector(self._state).SetFromVector(state)

@@ -39,12 +39,19 @@ def obstacles_for_sonar(prims: Primitives, floor_height: float = 0.02) -> Primit
 
 
 def sonar_range(prims: Primitives, origin_W, directions_W, params: SonarParams, uniform,
-                noise: float = 0.0) -> float:
+                noise: float = 0.0, people=None) -> float:
     """One ranging: the nearest echo [m] (whole resolution steps, at least min_range), or
     NaN when no ray within max_range returns one. ``uniform`` (k,) in [0, 1) decides the
-    oblique rays' echoes; ``noise`` [m] is added before rounding."""
+    oblique rays' echoes; ``noise`` [m] is added before rounding. ``people``: (ranges (k,),
+    normals (k, 3)) of the rays to the people in the world
+    (:func:`~mssr_drake.systems.station.people_math.cast_people`), or None."""
     ranges, hit = cast_rays(prims, origin_W, directions_W, max_range=params.max_range)
-    found = np.flatnonzero(np.isfinite(ranges) & (hit >= 0))
+    person = np.zeros(len(ranges), bool)
+    if people is not None:
+        person = np.asarray(people[0]) < np.where(hit >= 0, ranges, np.inf)
+        person &= np.asarray(people[0]) <= params.max_range
+        ranges = np.where(person, people[0], ranges)
+    found = np.flatnonzero(np.isfinite(ranges) & ((hit >= 0) | person))
     if not len(found):
         return math.nan
     # The nearest ray that echoes: the rays by range, each one's incidence in turn (the
@@ -56,7 +63,8 @@ def sonar_range(prims: Primitives, origin_W, directions_W, params: SonarParams, 
     for k in found[np.argsort(ranges[found], kind="stable")].tolist():
         r_k, d = ranges[k].item(), directions_W[k].tolist()
         o = origin[0 if one_origin else k].tolist()
-        n = surface_normal(prims, int(hit[k]), [o[i] + r_k * d[i] for i in range(3)])
+        n = (people[1][k].tolist() if person[k] else
+             surface_normal(prims, int(hit[k]), [o[i] + r_k * d[i] for i in range(3)]))
         if abs(n[0] * d[0] + n[1] * d[1] + n[2] * d[2]) >= critical \
                 or uniform[k] < params.oblique_echo_probability:
             r = max(params.min_range, round((r_k + float(noise)) / params.resolution)

@@ -1,0 +1,258 @@
+"""People walking in the simulated building, as one system whose output every sensor of the
+station casts against (the math: :mod:`mssr_drake.systems.station.people_math`).
+"""
+
+import dataclasses as dc
+import math
+
+import numpy as np
+from pydrake.common.value import Value
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from mssr_drake.copying import CheapCopy
+from mssr_drake.scenario import PeopleParams, ScenarioError
+from mssr_drake.systems.station import people_math as pm
+from mssr_drake.world import World
+
+#: The floor plan the people walk on is made at this resolution [m].
+WALK_RESOLUTION = 0.1
+#: A random walker's next point is at least this far [m] from where it stands.
+MIN_WALK = 3.0
+#: Draws of a random point before a walker gives up for this time (and stands).
+DRAWS = 50
+
+
+@dc.dataclass
+class WalkersState(CheapCopy):
+    """Each person's position and velocity (k, 2), its path (m, 2) and the leg it walks
+    (the index of the path's point it heads for), when its pause ends, its preferred speed,
+    its route (−1: a random walker) and the route's waypoint it last stood at; the random
+    stream that draws the walks; and when the state was last moved."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    paths: list
+    leg: np.ndarray
+    pause_until: np.ndarray
+    speed: np.ndarray
+    route_index: np.ndarray
+    route_pos: np.ndarray
+    rng: np.random.Generator
+    time: float = 0.0
+
+
+@dc.dataclass(frozen=True)
+class FloorPlan:
+    """Where people may stand: ``free`` cells (row i: y) of ``resolution`` [m] from
+    ``origin``; ``cells`` (n, 2) the free cells' centres [m]."""
+
+    free: np.ndarray
+    origin: np.ndarray
+    resolution: float
+    cells: np.ndarray
+
+    def walkable(self, xy) -> np.ndarray:
+        """Whether each of the points (n, 2) lies on a free cell."""
+        xy = np.atleast_2d(np.asarray(xy, float))
+        j = np.floor((xy[:, 0] - self.origin[0]) / self.resolution).astype(np.int64)
+        i = np.floor((xy[:, 1] - self.origin[1]) / self.resolution).astype(np.int64)
+        ok = (i >= 0) & (j >= 0) & (i < self.free.shape[0]) & (j < self.free.shape[1])
+        out = np.zeros(len(xy), bool)
+        out[ok] = self.free[i[ok], j[ok]]
+        return out
+
+
+def floor_plan(world: World, params: PeopleParams) -> FloorPlan:
+    """The world's floor plan for people of ``params``' size: the cells whose centre is not
+    within a person's radius of what stands on the floor up to a person's height."""
+    from mssr_drake.world import obstacle_cells
+
+    lo, hi = world.xy_bounds()
+    res = WALK_RESOLUTION
+    nx = max(1, int(math.ceil((hi[0] - lo[0]) / res)))
+    ny = max(1, int(math.ceil((hi[1] - lo[1]) / res)))
+    xs = lo[0] + (np.arange(nx) + 0.5) * res
+    ys = lo[1] + (np.arange(ny) + 0.5) * res
+    occupied = obstacle_cells(world, xs, ys, params.height)
+    free = pm.walkable(occupied, res, params.radius)
+    free[[0, -1], :] = free[:, [0, -1]] = False        # (the world's edge: no one walks off)
+    i, j = np.nonzero(free)
+    return FloorPlan(free=free, origin=np.array(lo, float), resolution=res,
+                     cells=np.column_stack([xs[j], ys[i]]))
+
+
+def check_people(plan: FloorPlan, params: PeopleParams, start_xy, robot_radius: float,
+                 *, where: str = "people") -> None:
+    """Refuses, with one line, a world with no room to walk, a route's waypoint in a wall or
+    outside the world, or a route that starts on the robot's start."""
+    if not (params.count or params.routes):
+        return
+    if len(plan.cells) < 2:
+        raise ScenarioError(f"{where}: the world has no room for a person to walk "
+                            f"(a {2 * params.radius:g} m wide person fits nowhere)")
+    for k, route in enumerate(params.routes):
+        for m, w in enumerate(route.waypoints):
+            if not plan.walkable([[w.x, w.y]])[0]:
+                raise ScenarioError(f"{where}.routes[{k}].waypoints[{m}] ({w.x:g}, {w.y:g}) "
+                                    "is in a wall or outside the world (a person of radius "
+                                    f"{params.radius:g} m cannot stand there)")
+        first = route.waypoints[0]
+        gap = math.hypot(first.x - start_xy[0], first.y - start_xy[1])
+        if gap < robot_radius + params.radius:
+            raise ScenarioError(f"{where}.routes[{k}] starts on the robot's start "
+                                f"({gap:.2f} m from it)")
+
+
+class Walkers(LeafSystem):
+    """People walking in the world (:mod:`~mssr_drake.systems.station.people_math`).
+
+    .. pydrake_system::
+
+        name: Walkers
+        input_ports:
+        - robot_pose
+        output_ports:
+        - people
+
+    - ``robot_pose``: the robot's true (x, y, θ): people give way to it (unless
+      ``give_way`` is false) as to each other.
+    - ``people``: (x, y, vx, vy) of each person, flat (4k), at the context's time (moved
+      on at its velocity from the last update).
+
+    Each ``params.period`` an unrestricted update moves them by the social force. Their
+    walks are drawn from ``seed`` (the scenario's): a run is reproduced from it.
+    """
+
+    def __init__(self, *, plan: FloorPlan, params: PeopleParams, robot_radius: float,
+                 start_xy, seed: int = 0):
+        LeafSystem.__init__(self)
+        self.plan, self.params, self.robot_radius = plan, params, float(robot_radius)
+        self.count = int(params.count) + len(params.routes)
+        self.routes = [np.array([[w.x, w.y] for w in r.waypoints], float)
+                       for r in params.routes]
+        rng = np.random.default_rng([seed, 0x50504C])       # "PPL"
+        self._state = self.DeclareAbstractState(Value(self._initial(rng, start_xy)))
+        self._robot = self.DeclareVectorInputPort("robot_pose", 3)
+        self.DeclareVectorOutputPort("people", BasicVector(4 * self.count), self._calc_people,
+                                     prerequisites_of_calc={self.all_state_ticket(),
+                                                            self.time_ticket()})
+        self.DeclarePeriodicUnrestrictedUpdateEvent(params.period, 0.0, self._update)
+
+    def num_people(self) -> int:
+        return self.count
+
+    # --- the walks
+
+    def _initial(self, rng, start_xy) -> WalkersState:
+        p, k = self.params, self.count
+        position = np.zeros((k, 2))
+        cells = self.plan.cells
+        away = cells[np.hypot(*(cells - np.asarray(start_xy, float)[:2]).T)
+                     >= p.start_clearance]
+        if p.count and not len(away):
+            raise ScenarioError(f"people: no free point {p.start_clearance:g} m from the "
+                                "robot's start for a walker to start at")
+        for n in range(p.count):
+            position[n] = away[rng.integers(len(away))]
+        for r, route in enumerate(self.routes):
+            position[p.count + r] = route[0]
+        speed = rng.uniform(p.speed_min, p.speed_max, k)
+        route_index = np.concatenate([np.full(p.count, -1), np.arange(len(self.routes))])
+        state = WalkersState(position=position, velocity=np.zeros((k, 2)), paths=[None] * k,
+                             leg=np.zeros(k, np.int64), pause_until=np.zeros(k), speed=speed,
+                             route_index=route_index.astype(np.int64),
+                             route_pos=np.zeros(k, np.int64), rng=rng)
+        for n in range(k):
+            self._next_walk(state, n, 0.0)
+        return state
+
+    def _next_walk(self, s: WalkersState, n: int, now: float) -> None:
+        """Person ``n``'s next walk: to its route's next waypoint, or to a random free point
+        at least MIN_WALK away; a walker with nowhere to go stands a pause and tries again."""
+        here = s.position[n]
+        r = int(s.route_index[n])
+        if r >= 0:
+            route = self.routes[r]
+            s.route_pos[n] = (s.route_pos[n] + 1) % len(route)
+            goals = [route[s.route_pos[n]]]
+        else:
+            cells = self.plan.cells
+            goals = [cells[s.rng.integers(len(cells))] for _ in range(DRAWS)]
+            goals = [g for g in goals if math.hypot(*(g - here)) >= MIN_WALK] or goals[:1]
+        for goal in goals:
+            path = pm.plan_walk(self.plan.free, self.plan.origin, self.plan.resolution, here,
+                                goal)
+            if path is not None:
+                s.paths[n] = path
+                s.leg[n] = 1 if len(path) > 1 else 0
+                return
+        s.paths[n] = np.array([here])
+        s.leg[n] = 0
+        s.pause_until[n] = now + self._pause(s)
+
+    def _pause(self, s: WalkersState) -> float:
+        return float(s.rng.uniform(self.params.pause_min, self.params.pause_max))
+
+    def _update(self, context, state):
+        s = context.get_abstract_state(int(self._state)).get_value()
+        s = s.__deepcopy__({})
+        now = context.get_time()
+        dt = now - s.time
+        if dt > 0 and self.count:
+            self._move(s, np.asarray(self._robot.Eval(context)), now, dt)
+        s.time = now
+        state.get_mutable_abstract_state(int(self._state)).set_value(s)
+
+    def _move(self, s: WalkersState, robot, now: float, dt: float) -> None:
+        p = self.params
+        desired = np.zeros((self.count, 2))
+        for n in range(self.count):
+            if now < s.pause_until[n]:
+                continue
+            path = s.paths[n]
+            if s.leg[n] >= len(path) or (s.leg[n] == len(path) - 1 and math.hypot(
+                    *(path[-1] - s.position[n])) < pm.ARRIVED):
+                # at the walk's end: a pause, then the next walk
+                s.pause_until[n] = now + self._pause(s)
+                self._next_walk(s, n, now)
+                continue
+            target = path[s.leg[n]]
+            offset = target - s.position[n]
+            distance = math.hypot(*offset)
+            if distance < pm.WAYPOINT_REACHED and s.leg[n] < len(path) - 1:
+                s.leg[n] += 1
+                target = path[s.leg[n]]
+                offset = target - s.position[n]
+                distance = math.hypot(*offset)
+            if distance > 1e-9:
+                desired[n] = s.speed[n] * offset / distance
+        others = robot[None, :2] if p.give_way else np.zeros((0, 2))
+        radii = np.full(self.count, p.radius)
+        a = pm.social_force(s.position, s.velocity, desired, radii, others,
+                            np.full(len(others), self.robot_radius))
+        paused = now < s.pause_until
+        v = pm.cap_speed(s.velocity + dt * a, s.speed)
+        v[paused] = 0.0
+        moved = s.position + dt * v
+        # a step into a wall is taken along the wall (each axis alone), or not at all
+        ok = self.plan.walkable(moved)
+        for n in np.flatnonzero(~ok):
+            for step in ((v[n, 0], 0.0), (0.0, v[n, 1])):
+                trial = s.position[n] + dt * np.array(step)
+                if self.plan.walkable(trial[None])[0]:
+                    moved[n], v[n] = trial, step
+                    break
+            else:
+                moved[n], v[n] = s.position[n], 0.0
+        s.position, s.velocity = moved, v
+
+    def _calc_people(self, context, output):
+        s = context.get_abstract_state(int(self._state)).get_value()
+        if not self.count:
+            return
+        dt = context.get_time() - s.time
+        now = s.position + max(dt, 0.0) * s.velocity
+        output.SetFromVector(np.column_stack([now, s.velocity]).ravel())
+
+    def get_state(self, context) -> WalkersState:
+        return context.get_abstract_state(int(self._state)).get_value()

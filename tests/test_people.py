@@ -1,0 +1,222 @@
+"""People walking in the simulated building: the casting against them, their social force,
+the walkers system, what the sensors see of them, the map forgetting them, the run's counts
+and the bad input (docs/people.md)."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from mssr_drake.messages import OccupancyGrid
+from mssr_drake.scenario import PeopleParams, PersonRoute, Point2d, ScenarioError, load_scenario
+from mssr_drake.systems.station import people_math as pm
+from mssr_drake.systems.station.people import FloorPlan, Walkers, check_people, floor_plan
+from mssr_drake.world import load_world, resolve_world_path
+
+
+def _march(origin, direction, centres, radius, height, step=1e-4, reach=6.0):
+    """The first point along the ray inside a cylinder, by marching (the reference)."""
+    t = np.arange(0.0, reach, step)
+    p = np.asarray(origin)[None] + t[:, None] * np.asarray(direction)[None]
+    inside = np.zeros(len(t), bool)
+    for c in centres:
+        inside |= (np.hypot(p[:, 0] - c[0], p[:, 1] - c[1]) <= radius) & (p[:, 2] >= 0) \
+            & (p[:, 2] <= height)
+    k = np.flatnonzero(inside)
+    return t[k[0]] if len(k) else math.inf
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 10_000))
+def test_a_ray_meets_the_nearest_person_where_marching_finds_it(seed):
+    rng = np.random.default_rng(seed)
+    centres = rng.uniform(-2, 2, (3, 2))
+    origin = np.array([*rng.uniform(-3, 3, 2), rng.uniform(0.1, 2.2)])
+    if np.any(np.hypot(*(centres - origin[:2]).T) <= 0.3):
+        return                                        # (a ray from inside a person: below)
+    a, e = rng.uniform(-math.pi, math.pi), rng.uniform(-0.6, 0.6)
+    d = np.array([math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)])
+    r, who, normal = pm.cast_people(origin, d[None], centres, 0.3, 1.7)
+    expected = _march(origin, d, centres, 0.3, 1.7)
+    if math.isinf(expected):
+        assert math.isinf(r[0]) and who[0] == -1
+    else:
+        assert r[0] == pytest.approx(expected, abs=2e-4)
+        hit = origin + r[0] * d
+        if hit[2] < 1.7 - 1e-6:                        # on the side: the normal is radial
+            radial = hit[:2] - centres[who[0]]
+            np.testing.assert_allclose(normal[0, :2], radial / np.linalg.norm(radial),
+                                       atol=1e-6)
+
+
+def test_each_beam_meets_the_person_where_it_was_at_the_beams_time():
+    # one person walking +x at 1 m/s; beams along +y from x = 0, 0.5 and 1 at times 0, 0.5, 1
+    state = np.array([0.0, 2.0, 1.0, 0.0])
+    times = np.array([0.0, 0.5, 1.0])
+    centres = pm.people_at(state, times, 0.0)
+    origins = np.array([[0.0, 0, 1], [0.5, 0, 1], [2.0, 0, 1]])
+    r, who, _ = pm.cast_people(origins, np.tile([0.0, 1.0, 0.0], (3, 1)), centres, 0.25, 1.7)
+    np.testing.assert_allclose(r[:2], [1.75, 1.75])
+    assert math.isinf(r[2]) and who[2] == -1          # it had gone by at x = 1 when x = 2 looked
+
+
+def test_the_social_force_takes_up_the_desired_velocity_and_pushes_people_apart():
+    a = pm.social_force([[0.0, 0.0]], [[0.0, 0.0]], [[1.0, 0.0]], [0.25], np.zeros((0, 2)), [])
+    np.testing.assert_allclose(a, [[1.0 / pm.RELAXATION_TIME, 0.0]])
+    # two people face to face, 1 m apart, standing: each is pushed away from the other
+    a = pm.social_force([[0.0, 0.0], [1.0, 0.0]], np.zeros((2, 2)), np.zeros((2, 2)),
+                        [0.25, 0.25], np.zeros((0, 2)), [])
+    push = pm.REPULSION * math.exp((0.5 - 1.0) / pm.REPULSION_RANGE)
+    np.testing.assert_allclose(a, [[-push, 0.0], [push, 0.0]])
+    # the robot too, where people give way to it
+    a = pm.social_force([[0.0, 0.0]], [[0.0, 0.0]], [[0.0, 0.0]], [0.25], [[0.0, 1.0]], [0.3])
+    assert a[0, 1] < 0 and a[0, 0] == 0
+
+
+def _walk(params, seconds=20.0, seed=0, robot=(0.0, 0.0, 0.0)):
+    world = load_world(resolve_world_path("lab"))
+    plan = floor_plan(world, params)
+    builder = DiagramBuilder()
+    walkers = builder.AddSystem(Walkers(plan=plan, params=params, robot_radius=0.3,
+                                        start_xy=robot[:2], seed=seed))
+    pose = builder.AddSystem(ConstantVectorSource(np.asarray(robot, float)))
+    builder.Connect(pose.get_output_port(), walkers.GetInputPort("robot_pose"))
+    diagram = builder.Build()
+    sim = Simulator(diagram)
+    track = []
+    for t in np.arange(0.0, seconds, 0.5):
+        sim.AdvanceTo(t)
+        ctx = walkers.GetMyContextFromRoot(sim.get_context())
+        track.append(np.asarray(walkers.GetOutputPort("people").Eval(ctx)).reshape(-1, 4))
+    return plan, np.array(track)
+
+
+def test_walkers_walk_on_the_floor_plan_at_their_speed_and_are_reproduced_from_the_seed():
+    params = PeopleParams(count=4)
+    plan, track = _walk(params)
+    assert np.all(plan.walkable(track[:, :, :2].reshape(-1, 2)))
+    walked = np.sum(np.hypot(*np.diff(track[:, :, :2], axis=0).transpose(2, 0, 1)), axis=0)
+    assert np.all(walked > 2.0)                       # each of them went somewhere
+    speed = np.hypot(track[:, :, 2], track[:, :, 3])
+    assert speed.max() <= pm.MAX_SPEED_FACTOR * params.speed_max + 1e-9
+    # the robot's start is kept clear at first
+    assert np.all(np.hypot(*track[0, :, :2].T) >= params.start_clearance)
+    _, again = _walk(params)
+    np.testing.assert_array_equal(track, again)
+    _, other = _walk(params, seed=1)
+    assert not np.allclose(track, other)
+
+
+def test_a_person_on_a_route_walks_its_waypoints_in_turn_and_pauses_there():
+    params = PeopleParams(routes=[PersonRoute(waypoints=[Point2d(-1.0, 1.5),
+                                                         Point2d(1.5, 1.5)])],
+                          pause_min=2.0, pause_max=2.0, speed_min=1.0, speed_max=1.0)
+    _, track = _walk(params, seconds=20.0, robot=(0.0, -1.0, 0.0))
+    x = track[:, 0, 0]
+    assert x.max() > 1.4 and x[x.argmax():].min() < -0.9      # there and back again
+    still = np.hypot(track[:, 0, 2], track[:, 0, 3]) == 0
+    assert still.sum() >= 4                                   # its pauses (0.5 s samples)
+
+
+def test_bad_people_get_one_line():
+    world = load_world(resolve_world_path("lab"))
+    params = PeopleParams(routes=[PersonRoute(waypoints=[Point2d(100.0, 100.0)])])
+    plan = floor_plan(world, params)
+    with pytest.raises(ScenarioError, match=r"people.routes\[0\].waypoints\[0\].*outside"):
+        check_people(plan, params, (0.0, 0.0), 0.3)
+    params = PeopleParams(routes=[PersonRoute(waypoints=[Point2d(0.1, 0.0)])])
+    with pytest.raises(ScenarioError, match=r"routes\[0\] starts on the robot's start"):
+        check_people(plan, params, (0.0, 0.0), 0.3)
+    walled = FloorPlan(free=np.zeros((4, 4), bool), origin=np.zeros(2), resolution=0.1,
+                       cells=np.zeros((0, 2)))
+    with pytest.raises(ScenarioError, match="no room for a person to walk"):
+        check_people(walled, PeopleParams(count=1), (0.0, 0.0), 0.3)
+    for text, match in (("people: {count: -1}", "people.count must be"),
+                        ("people: {count: 500}", "people.count must be"),
+                        ("people: {speed_min: 2.0}", "speed_min must be at most"),
+                        ("people: {routes: [{waypoints: []}]}", "has no waypoints")):
+        with pytest.raises(ScenarioError, match=match):
+            load_scenario(scenario_text=text)
+
+
+def test_the_map_forgets_what_walked_away_but_not_a_wall_or_a_table_top():
+    def grid(clear):
+        return OccupancyGrid.empty((0.0, 0.0), 0.1, 1.0, 1.0, 1, band=(0.8, 1.2),
+                                   layer_height=0.1, max_unseen_gap=0.0, clear_moved=clear)
+
+    for clear in (False, True):
+        g = grid(clear)
+        g.add_hits([[0.55, 0.55], [0.25, 0.25]])          # a person; a table's top
+        assert g.occupied()[5, 5] and g.occupied()[2, 2]
+        # beams cross the person's cell at every layer of the band, and the table's under
+        # its top only (0.8–1.1 m)
+        for z in (0.85, 0.95, 1.05, 1.15):
+            g.add_free([[0.55, 0.55]], [z])
+        for z in (0.85, 0.95, 1.05):
+            g.add_free([[0.25, 0.25]], [z])
+        assert g.occupied()[5, 5] == (not clear)
+        assert g.occupied()[2, 2]
+        # seen empty before a return is not seen empty after it
+        g.add_hits([[0.75, 0.75]])
+        g.add_free([[0.75, 0.75]] * 3, [0.85, 0.95, 1.05])
+        g.add_hits([[0.75, 0.75]])
+        g.add_free([[0.75, 0.75]], [1.15])
+        assert g.occupied()[7, 7]
+
+
+def test_the_run_counts_contacts_in_two_kinds_and_the_closest_approach():
+    from mssr_drake.experiments.navigation import people_metrics
+    from mssr_drake.world import load_robot_geometry
+
+    s = load_scenario()
+    s.people.count = 1
+    r = load_robot_geometry().footprint_radius + s.people.radius
+    t = np.arange(0.0, 10.0, 0.1)
+    truth = np.zeros((len(t), 3))
+    truth[:50, 0] = 0.2 * t[:50]                # the robot drives 1 m, then stands
+    truth[50:, 0] = truth[49, 0]
+    person = np.zeros((len(t), 4))
+    person[:, 0] = 5.0
+    person[20:25, 0] = truth[20:25, 0] + r - 0.05   # it drives into a person (moving)
+    person[70:75, 0] = truth[70:75, 0] + r - 0.02   # a person walks into it at rest
+    m = people_metrics(t, truth, person, s)
+    assert m["collisions_with_people"] == 1 and m["contacts_by_people"] == 1
+    assert m["closest_approach_m"] == pytest.approx(-0.05)
+    assert m["count"] == 1
+
+
+def test_the_laser_and_the_sonar_see_a_person_standing_ahead():
+    from mssr_drake.systems.station.builder import MakeSimulatedStation
+    from mssr_drake.world import load_robot_geometry
+
+    s = load_scenario()
+    s.world = "lab"
+    s.initial_pose.x = s.initial_pose.y = s.initial_pose.theta_deg = 0.0
+    s.scanner.mode = "fixed"
+    s.scanner.range_noise_std = 0.0
+    s.scanner.range_bias_bound = 0.0
+    s.sensors.sonar.noise_std = 0.0
+    s.people.routes = [PersonRoute(waypoints=[Point2d(1.5, 0.0)])]     # it stands there
+    s.people.pause_min = s.people.pause_max = 100.0
+    station = MakeSimulatedStation(s)
+    sim = Simulator(station)
+    station.GetInputPort("base.wheel_speed_command").FixValue(
+        station.GetMyMutableContextFromRoot(sim.get_mutable_context()), np.zeros(2))
+    sim.AdvanceTo(0.5)
+    ctx = station.GetMyContextFromRoot(sim.get_context())
+    scan = station.GetOutputPort("scanner.scan").Eval(ctx)
+    ahead = int(np.argmin(np.abs(scan.angles - math.pi / 2)))
+    geometry = load_robot_geometry()
+    laser_x = geometry.laser_rays_W(np.zeros((1, 1, 3)), np.zeros((1, 1)),
+                                    np.array([[math.pi / 2]]))[0][0][0, 0]
+    assert scan.ranges[ahead] == pytest.approx(1.5 - 0.25 - laser_x, abs=0.002)
+    sonar = np.asarray(station.GetOutputPort("sonar.ranges").Eval(ctx))
+    front = list(geometry.sonars).index("sonar_front")
+    assert sonar[front] == pytest.approx(1.5 - 0.25 - 0.25, abs=0.011)
+    people = np.asarray(station.GetOutputPort("people.state").Eval(ctx)).reshape(-1, 4)
+    np.testing.assert_allclose(people[0], [1.5, 0.0, 0.0, 0.0])
