@@ -98,15 +98,22 @@ def sweep_replay_html(world: World, cloud, pose, path: str | Path, *, frame_time
 
 
 def drive_replay_html(world: World, t, poses, path: str | Path, *, planned_xy=None,
-                      height: float = 1.1, frames_per_second: float = 10.0) -> Path:
+                      height: float = 1.1, frames_per_second: float = 10.0,
+                      people=None) -> Path:
     """Writes an offline HTML replay of a drive: the robot moves along ``poses`` (N, 3) at
-    times ``t``, over the world, with the planned path (k, 2) drawn on the floor."""
-    from pydrake.geometry import MeshcatAnimation, Rgba
+    times ``t``, over the world, with the planned path (k, 2) drawn on the floor; and
+    ``people`` (xy (N, k, 2), radius, height), if any walked there, moving too."""
+    from pydrake.geometry import Cylinder, MeshcatAnimation, Rgba
     from pydrake.math import RigidTransform, RotationMatrix
 
     meshcat = _meshcat()
     draw_world(meshcat, world)
     draw_robot(meshcat, poses[0], height=height)
+    walkers = None if people is None else np.asarray(people[0], float)
+    if walkers is not None:
+        for j in range(walkers.shape[1]):
+            meshcat.SetObject(f"people/{j}", Cylinder(people[1], people[2]),
+                              Rgba(0.85, 0.55, 0.2, 0.9))
     if planned_xy is not None and len(planned_xy) > 1:
         line = np.vstack([np.asarray(planned_xy, float).T, np.full(len(planned_xy), 0.02)])
         meshcat.SetLine("plan", line, 3.0, Rgba(0.1, 0.6, 0.1, 1.0))
@@ -120,6 +127,10 @@ def drive_replay_html(world: World, t, poses, path: str | Path, *, planned_xy=No
         x, y, th = poses[i]
         animation.SetTransform(k, "robot", RigidTransform(RotationMatrix.MakeZRotation(th),
                                                           [x, y, height / 2]))
+        if walkers is not None:
+            for j, (px, py) in enumerate(walkers[i]):
+                animation.SetTransform(k, f"people/{j}",
+                                       RigidTransform([px, py, people[2] / 2]))
     meshcat.SetAnimation(animation)
     lo, hi = world.xy_bounds()
     centre = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, 0.0])

@@ -360,6 +360,16 @@ def write_navigation_run(run: dict, out: Path, *, name: str, replay: bool = True
         # frame's match score
         status = LocalizationStatus(*series["localization_status"].T)
         columns.update({"localization_state": status.state, "match_score": status.score})
+    if "people.state" in series:
+        # each person's place, and the robot's gap to the nearest one
+        walkers = np.asarray(series["people.state"]).reshape(len(t), -1, 4)
+        for j in range(walkers.shape[1]):
+            columns[f"person_{j}_x"], columns[f"person_{j}_y"] = walkers[:, j, 0], walkers[:, j, 1]
+        from mssr_drake.systems.station.people_math import clearances
+
+        columns["people_clearance"] = np.minimum(clearances(
+            run["truth"][:, :2], load_robot_geometry().footprint_radius, walkers[:, :, :2],
+            run["scenario"].people.radius), 1e6)
     write_csv(out / "log.csv", columns)
     if title is None:
         s = run["scenario"]
@@ -371,9 +381,14 @@ def write_navigation_run(run: dict, out: Path, *, name: str, replay: bool = True
         from mssr_drake.viz import drive_replay_html
 
         world = load_world(resolve_world_path(run["scenario"].world))
+        people = run["series"].get("people.state")
+        if people is not None:
+            size = run["scenario"].people
+            people = (np.asarray(people).reshape(len(t), -1, 4)[:, :, :2], size.radius,
+                      size.height)
         drive_replay_html(world, t, truth, out / "replay.html",
                           planned_xy=run["plan"].first_plan_points,
-                          height=1.1)
+                          height=1.1, people=people)
         files.append("replay.html")
     return {"name": name, **run["metrics"], "files": files}
 

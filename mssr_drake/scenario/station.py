@@ -208,8 +208,10 @@ class PeopleParams:
     # At each of its points a person stands this long, uniform in [pause_min, pause_max].
     pause_min: float = dc.field(default=1.0, metadata=within(0.0, 3600.0, "s"))
     pause_max: float = dc.field(default=4.0, metadata=within(0.0, 3600.0, "s"))
-    # Whether people give way to the robot (the social force's repulsion from it too).
+    # Whether people give way to the robot (the social force's repulsion from it too), and
+    # how much more room [m] they leave it than each other (a machine's, not a person's).
     give_way: bool = True
+    robot_margin: float = dc.field(default=0.3, metadata=within(0.0, 10.0, "m"))
     # No one starts nearer the robot's start than this [m] (a random walker's draw).
     start_clearance: float = dc.field(default=1.5, metadata=within(0.0, 1000.0, "m"))
     # How often the people move [s].

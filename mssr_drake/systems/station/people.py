@@ -229,7 +229,7 @@ class Walkers(LeafSystem):
         others = robot[None, :2] if p.give_way else np.zeros((0, 2))
         radii = np.full(self.count, p.radius)
         a = pm.social_force(s.position, s.velocity, desired, radii, others,
-                            np.full(len(others), self.robot_radius))
+                            np.full(len(others), self.robot_radius + p.robot_margin))
         paused = now < s.pause_until
         v = pm.cap_speed(s.velocity + dt * a, s.speed)
         v[paused] = 0.0
