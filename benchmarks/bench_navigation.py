@@ -13,6 +13,7 @@ and the whole navigation stack, so the ratio says what the whole stack costs.
 
     python benchmarks/bench_navigation.py [--repeat 3]
     python benchmarks/bench_navigation.py --against OTHER_CHECKOUT [--rounds 8] [--repeat 3]
+    python benchmarks/bench_navigation.py --people 8      # the building with 8 people / without
 
 ``--against`` is an A/B in one run: ours from this checkout and from another one (an
 older commit's worktree, say) in alternating fresh processes, one core each, the best
@@ -135,11 +136,13 @@ BUILDING_RESOLUTION = 0.05
 BUILDING_IRSIM_S = 20.0
 
 
-def building(folder: Path) -> dict:
+def building(folder: Path, people: int = 0, irsim_too: bool = True) -> dict:
     """Issue 14: ``mssr navigate`` across the building (the map made a world by
     ``from-map``; the map the scenario's covering it), ``AdvanceTo`` timed alone, against
     IR-SIM on the same map image (its ``obstacle_map``: a grid map) and the same start and
-    goal, the robot and lidar as for the arch corridor, one core."""
+    goal, the robot and lidar as for the arch corridor, one core. ``people``: that many
+    walking in it (``--people``, as :func:`~mssr_drake.experiments.navigation.with_people`
+    sets them)."""
     import resource
 
     from PIL import Image
@@ -149,6 +152,7 @@ def building(folder: Path) -> dict:
         NAVIGATION_LOGS,
         check_navigation_scenario,
         fit_map_to_world,
+        with_people,
     )
     from mssr_drake.map_world import sample_floor_plan, world_from_map
     from mssr_drake.maps import save_image_map
@@ -165,6 +169,7 @@ def building(folder: Path) -> dict:
      scenario.initial_pose.theta_deg) = BUILDING_START
     scenario.goal_pose.x, scenario.goal_pose.y, scenario.goal_pose.theta_deg = BUILDING_GOAL
     fit_map_to_world(scenario)
+    with_people(scenario, people or None)
     loop, simulator, wall = _timed_run(scenario, build_closed_loop, make_simulator,
                                        check_navigation_scenario, NAVIGATION_LOGS)
     sim_s = simulator.get_context().get_time()
@@ -173,7 +178,7 @@ def building(folder: Path) -> dict:
         loop.navigation.GetMyContextFromRoot(simulator.get_context()))
     row = {"boxes": made["boxes"], "cells": image.size, "sim_s": sim_s, "wall_s": wall,
            "reached": int(status[0]) == REACHED, "rss_mb": ours_rss, "irsim": None}
-    ir, _ = import_peer("irsim", "ir-sim")
+    ir, _ = import_peer("irsim", "ir-sim") if irsim_too else (None, None)
     if ir is not None:
         Image.fromarray(image).save(folder / "plan.png")
         rows, cols = image.shape
@@ -240,7 +245,13 @@ def main():
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--building-only", action="store_true",
                         help="only the building run (issue 14)")
+    parser.add_argument("--people", type=int, default=0, metavar="N",
+                        help="the building run with N people walking in it against the same "
+                             "run without them (issue 22)")
     args = parser.parse_args()
+    if args.people:
+        print_people(args.people)
+        return
     if args.building_only:
         print_building()
         return
@@ -286,6 +297,23 @@ def print_building():
         print(f"IR-SIM on the same map image: {row['irsim'][0]:.0f} s in {row['irsim'][1]:.1f} s: "
               f"{peer:.2f} sim-s/wall-s; ratio ours/IR-SIM {rate / peer:.2f} (goal >= 1.0: "
               f"{'met' if rate >= peer else 'NOT met'})")
+
+
+def print_people(count: int) -> None:
+    """The building run with ``count`` people against the same run without, one core: the
+    ratio of their simulated seconds per wall second (issue 22's floor: within 20 %)."""
+    rows = {}
+    for n in (0, count):
+        with tempfile.TemporaryDirectory() as folder:
+            rows[n] = building(Path(folder), people=n, irsim_too=False)
+    rate = {n: r["sim_s"] / r["wall_s"] for n, r in rows.items()}
+    for n, r in rows.items():
+        print(f"building, {n} people: {'reached' if r['reached'] else 'NOT reached'} in "
+              f"{r['sim_s']:.1f} s simulated, {r['wall_s']:.1f} s wall: {rate[n]:.2f} "
+              "sim-s/wall-s")
+    ratio = rate[count] / rate[0]
+    print(f"with {count} people / without: {ratio:.2f} (floor >= 0.8: "
+          f"{'met' if ratio >= 0.8 else 'NOT met'})")
 
 
 if __name__ == "__main__":
