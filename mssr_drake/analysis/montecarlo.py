@@ -64,17 +64,18 @@ def run_sample(sample, scenario_text: str, index: int, seed: int) -> dict:
                 "traceback": traceback.format_exc(limit=5), "wall_s": time.perf_counter() - start}
 
 
-def _worker_ignores_sigint():
+def _worker_ignores_sigint(parent: int | None = None):
     """Ctrl-C reaches the whole process group: the study's parent handles it (it stops the
     workers itself), so a worker does not die mid-sample on its own. A parent killed alone
     (SIGKILL, SIGHUP: it cannot stop them) is noticed within half a second — the worker's
     parent is then another process — and the worker exits (it ran on for minutes, and kept
-    the resource tracker with it)."""
+    the resource tracker with it). ``parent``: the study's process id, as the pool was made
+    (a worker still starting when its parent was killed already has another parent)."""
     import signal
     import threading
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    parent = os.getppid()
+    parent = os.getppid() if parent is None else parent
 
     def watch_parent():
         while os.getppid() == parent:
@@ -88,7 +89,8 @@ def local_executor(workers: int) -> Executor:
     """A process pool of ``workers`` processes (spawned: a clean interpreter each)."""
     return ProcessPoolExecutor(max_workers=workers,
                                mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_worker_ignores_sigint)
+                               initializer=_worker_ignores_sigint,
+                               initargs=(os.getpid(),))
 
 
 class StudyInterrupted(KeyboardInterrupt):
