@@ -42,8 +42,8 @@ this table)::
   the LMS's data sheet, the worlds and their ray caster, map files, figures;
 - systems: the two halves' LeafSystems and their builders
   (``systems.station.builder``, ``systems.navigation.builder``);
-- hardware: each device's codec, driver and LeafSystem, the hardware station, the
-  emulators;
+- hardware: one package per device (its protocol, driver, LeafSystem and emulator), the
+  hardware station, the emulated robot;
 - diagram: the station of a scenario (simulated or hardware) joined to its navigation,
   and the live view in Meshcat that watches both;
 - analysis: the stability analysis, the batch closed loop, the Monte Carlo engine and

@@ -6,10 +6,10 @@ import time
 import numpy as np
 
 from mssr_drake.hw import lms2xx as lms
-from mssr_drake.hw.emulators.hmr3000 import Hmr3000Emulator
-from mssr_drake.hw.emulators.lms2xx import Lms2xxEmulator
 from mssr_drake.hw.hmr3000 import Hmr3000Driver
+from mssr_drake.hw.hmr3000.emulator import Hmr3000Emulator
 from mssr_drake.hw.link import SerialLink
+from mssr_drake.hw.lms2xx.emulator import Lms2xxEmulator
 
 
 def _words(n):

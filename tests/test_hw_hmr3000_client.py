@@ -10,7 +10,7 @@ import time
 import pytest
 import serial
 
-from mssr_drake.hw.emulators.hmr3000 import Hmr3000Emulator
+from mssr_drake.hw.hmr3000.emulator import Hmr3000Emulator
 
 # --- the client: what a typical NMEA / HMR3000 driver does
 

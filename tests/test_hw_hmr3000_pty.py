@@ -7,8 +7,8 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from mssr_drake.hw import hmr3000
-from mssr_drake.hw.emulators.hmr3000 import Hmr3000Emulator
 from mssr_drake.hw.hmr3000 import Hmr3000Compass, Hmr3000Driver
+from mssr_drake.hw.hmr3000.emulator import Hmr3000Emulator
 from mssr_drake.hw.link import SerialLink
 
 

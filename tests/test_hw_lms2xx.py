@@ -178,7 +178,7 @@ def test_the_table_crc_is_the_listings(data):
 
 
 def test_status_block_decodes():
-    from mssr_drake.hw.emulators.lms2xx import Lms2xxEmulator
+    from mssr_drake.hw.lms2xx.emulator import Lms2xxEmulator
 
     device = Lms2xxEmulator(scanner_address=5)
     try:

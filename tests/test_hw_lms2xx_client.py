@@ -13,7 +13,7 @@ import time
 import pytest
 import serial
 
-from mssr_drake.hw.emulators.lms2xx import Lms2xxEmulator
+from mssr_drake.hw.lms2xx.emulator import Lms2xxEmulator
 
 ACK, NAK = 0x06, 0x15
 #: The reply codes a stream sends unasked (B0, B6, B7, BE, BF, F5).

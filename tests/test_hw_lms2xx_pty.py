@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from mssr_drake.hw import lms2xx as lms
-from mssr_drake.hw.emulators.lms2xx import Lms2xxEmulator
 from mssr_drake.hw.link import SerialLink
+from mssr_drake.hw.lms2xx.emulator import Lms2xxEmulator
 
 
 def _words(n):

@@ -16,7 +16,7 @@ import time
 import pytest
 import serial
 
-from mssr_drake.hw.emulators.maestro import MaestroEmulator
+from mssr_drake.hw.maestro.emulator import MaestroEmulator
 
 
 def client_crc7(message: bytes) -> int:

@@ -12,9 +12,9 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from mssr_drake.hw import maestro
-from mssr_drake.hw.emulators.maestro import MaestroEmulator
 from mssr_drake.hw.link import SerialLink
 from mssr_drake.hw.maestro import MaestroDriver, MaestroTilt, ServoCalibration
+from mssr_drake.hw.maestro.emulator import MaestroEmulator
 
 
 def test_the_mount_reaches_the_commanded_pitch():

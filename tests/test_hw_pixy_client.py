@@ -21,10 +21,10 @@ import time
 import pytest
 import serial
 
-from mssr_drake.hw.emulators.pixy import PixyEmulator
-
-# the scene the emulated camera sees (its input), never used to make or read bytes here
+# the emulated camera, and the scene it sees (its input): the blocks are never used to
+# make or read bytes here
 from mssr_drake.hw.pixy import Block, ColourCodeBlock
+from mssr_drake.hw.pixy.emulator import PixyEmulator
 from pixy_worked import FORUM, ROW1, ROW2, ROW4, WORKED, ZEROS
 
 # --- the client (docs/devices.md §6; the maker's library's logic, PXY-lib)

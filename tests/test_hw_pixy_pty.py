@@ -11,7 +11,6 @@ from pydrake.systems.analysis import Simulator
 
 import pixy_worked
 from mssr_drake.hw import pixy
-from mssr_drake.hw.emulators.pixy import PixyEmulator
 from mssr_drake.hw.link import SerialLink
 from mssr_drake.hw.pixy import (
     Block,
@@ -23,6 +22,7 @@ from mssr_drake.hw.pixy import (
     bearing_from_x,
     colour_code,
 )
+from mssr_drake.hw.pixy.emulator import PixyEmulator
 from pixy_worked import FORUM, ROW1, ROW2, ROW4, ZEROS
 
 BLOCKS = [Block(1, 100, 90, 12, 10), Block(3, 250, 95, 8, 8)]

@@ -14,7 +14,7 @@ import time
 import pytest
 import serial
 
-from mssr_drake.hw.emulators.roboteq import RoboteqEmulator
+from mssr_drake.hw.roboteq.emulator import RoboteqEmulator
 
 CR = b"\r"
 

@@ -12,9 +12,9 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from mssr_drake.hw.emulators.roboteq import RoboteqEmulator
 from mssr_drake.hw.link import SerialLink
 from mssr_drake.hw.roboteq import RoboteqBase, RoboteqDriver
+from mssr_drake.hw.roboteq.emulator import RoboteqEmulator
 
 
 def test_commands_drive_the_wheels_and_the_counts_give_their_speed():
@@ -247,8 +247,8 @@ def test_replies_read_the_same_with_echo_on_or_off_in_any_chunks(exchanges):
 
 @given(st.integers(-2**31, 2**31 - 1), st.integers(-10**6, 10**6))
 def test_a_counter_delta_is_the_shorter_way_round(start, step):
-    from mssr_drake.hw.emulators.roboteq import wrap_int32
     from mssr_drake.hw.roboteq import counter_delta
+    from mssr_drake.hw.roboteq.emulator import wrap_int32
 
     assert counter_delta(wrap_int32(start + step), start) == step
     assert counter_delta(wrap_int32(start + step), start + 5 * 2**32) == step

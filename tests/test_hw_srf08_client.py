@@ -14,7 +14,7 @@ import time
 import pytest
 import serial
 
-from mssr_drake.hw.emulators.srf08 import Srf08Emulator
+from mssr_drake.hw.srf08.emulator import Srf08Emulator
 
 RANGING_S = 0.065                   # a ranging takes 65 ms by default [SRF]
 

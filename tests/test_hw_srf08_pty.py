@@ -7,9 +7,9 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from mssr_drake.hw import srf08
-from mssr_drake.hw.emulators.srf08 import Srf08Emulator
 from mssr_drake.hw.link import SerialLink
 from mssr_drake.hw.srf08 import DEFAULT_ADDRESSES, Srf08Ring, Srf08RingDriver
+from mssr_drake.hw.srf08.emulator import Srf08Emulator
 
 RANGES = {a: 0.5 + 0.25 * i for i, a in enumerate(DEFAULT_ADDRESSES)}
 

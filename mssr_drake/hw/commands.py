@@ -87,12 +87,12 @@ def probes() -> dict:
 def make_emulator(device: str):
     """An emulator of ``device`` with fixed, plausible readings (not started)."""
     from mssr_drake.hw import pixy
-    from mssr_drake.hw.emulators.hmr3000 import Hmr3000Emulator
-    from mssr_drake.hw.emulators.lms2xx import Lms2xxEmulator
-    from mssr_drake.hw.emulators.maestro import MaestroEmulator
-    from mssr_drake.hw.emulators.pixy import PixyEmulator
-    from mssr_drake.hw.emulators.roboteq import RoboteqEmulator
-    from mssr_drake.hw.emulators.srf08 import Srf08Emulator
+    from mssr_drake.hw.hmr3000.emulator import Hmr3000Emulator
+    from mssr_drake.hw.lms2xx.emulator import Lms2xxEmulator
+    from mssr_drake.hw.maestro.emulator import MaestroEmulator
+    from mssr_drake.hw.pixy.emulator import PixyEmulator
+    from mssr_drake.hw.roboteq.emulator import RoboteqEmulator
+    from mssr_drake.hw.srf08.emulator import Srf08Emulator
 
     factories = {
         "lms": lambda: Lms2xxEmulator(scan_words=lambda n: np.full(n, 3000, np.uint16)),

@@ -1,1 +1,4 @@
-"""The devices' side of each protocol, on pseudo-terminals, for tests and hardware-in-the-loop."""
+"""What the device emulators share, and what drives them together: ``pty`` (a
+pseudo-terminal whose other end a driver opens as a real tty: each device's emulator,
+``hw/<device>/emulator.py``, is one) and ``robot`` (all six emulators driven by one
+simulated robot in a world, for the hardware-in-the-loop runs)."""

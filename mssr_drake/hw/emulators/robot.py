@@ -13,14 +13,14 @@ import time
 
 import numpy as np
 
-from mssr_drake.hw import pixy
-from mssr_drake.hw.emulators.hmr3000 import Hmr3000Emulator
-from mssr_drake.hw.emulators.lms2xx import Lms2xxEmulator
-from mssr_drake.hw.emulators.maestro import MaestroEmulator
-from mssr_drake.hw.emulators.pixy import PixyEmulator
-from mssr_drake.hw.emulators.roboteq import RoboteqEmulator
-from mssr_drake.hw.emulators.srf08 import Srf08Emulator
-from mssr_drake.hw.maestro import ServoCalibration
+from mssr_drake.hw.hmr3000.emulator import Hmr3000Emulator
+from mssr_drake.hw.lms2xx.emulator import Lms2xxEmulator
+from mssr_drake.hw.maestro.emulator import MaestroEmulator
+from mssr_drake.hw.maestro.protocol import ServoCalibration
+from mssr_drake.hw.pixy import protocol as pixy
+from mssr_drake.hw.pixy.emulator import PixyEmulator
+from mssr_drake.hw.roboteq.emulator import RoboteqEmulator
+from mssr_drake.hw.srf08.emulator import Srf08Emulator
 from mssr_drake.kinematics import WheelGeometry, differential_drive_derivatives
 from mssr_drake.lms import beam_angles, encode_ranges
 from mssr_drake.scenario import Scenario

@@ -8,7 +8,8 @@ sub-commands are not answered). A write is answered by one status byte — 0x01 
 device acknowledged, 0x00 when not (no device at that address, or a sonar still ranging:
 it does not answer on I²C then); a read by its bytes, 0xFF where nothing answers (the
 bus's pull-ups: what the adapter returns then is not in its documents). A command must
-come in one go: one left incomplete for ``gap`` seconds is dropped.
+come in one go: one left incomplete for ``gap`` seconds is dropped
+(:class:`AdapterCommandStream` reads the host's bytes so).
 
 Each SRF08 on the bus [SRF]: register 0 reads its software revision (``revision``),
 register 1 the light sensor (``light(address)``, taken at each ranging), registers 2–35
@@ -29,8 +30,9 @@ for ranging commands. Power-up: range register 255, gain 31.
 import math
 import time
 
-from mssr_drake.hw import srf08
 from mssr_drake.hw.emulators.pty import PtyDevice
+from mssr_drake.hw.srf08 import protocol as srf08
+from mssr_drake.hw.srf08.protocol import I2C_AD1, I2C_AD2, I2C_MUL, I2C_SGL, I2C_USB, MAX_DATA
 
 #: The SRF08 software revision the emulated sonars report (a choice: the revision of a
 #: real unit depends on its firmware).
@@ -44,6 +46,94 @@ ANN_SLOT = 2048e-6
 _RANGING = (srf08.RANGE_IN, srf08.RANGE_CM, srf08.RANGE_US,
             srf08.ANN_IN, srf08.ANN_CM, srf08.ANN_US)
 
+
+# --- the adapter's side: the host's commands
+
+class AdapterCommandStream:
+    """The adapter's side: the host's commands, as tuples —
+
+    - ``("write", address, register, data)`` and ``("read", address, register, count)``,
+      ``register`` an int (I2C_AD1), a (high, low) pair (I2C_AD2) or None (I2C_SGL, whose
+      write carries one data byte and read one; I2C_MUL, a read);
+    - ``("usb", sub, d1, d2)`` (I2C_USB).
+
+    Bytes that start no command are skipped (``skipped``); a command asking for more than
+    :data:`MAX_DATA` bytes is dropped (``refused``). The adapter takes a command only in one
+    go: given ``now`` [s], a command left incomplete for longer than ``gap`` is dropped
+    (``dropped``) and the adapter looks for the next [I2C] (the gap's length is not in the
+    documents: ``gap`` is a choice)."""
+
+    def __init__(self, *, gap: float = 0.1):
+        self.buffer = bytearray()
+        self.skipped = self.refused = self.dropped = 0
+        self.gap = gap
+        self._since = None
+
+    def feed(self, data: bytes, now: float | None = None) -> list[tuple]:
+        if now is not None and self.buffer and self._since is not None \
+                and now - self._since > self.gap:
+            self.dropped += 1
+            self.buffer.clear()
+        self.buffer += data
+        out = []
+        while self.buffer:
+            n = self._parse(out)
+            if n is None:
+                break
+            del self.buffer[:n]
+        if not self.buffer:
+            self._since = None
+        elif data:                      # (the gap runs from the last bytes that came)
+            self._since = now
+        return out
+
+    def _parse(self, out) -> int | None:
+        """Bytes used by the command at the buffer's head (appended to ``out``), or None
+        while it is incomplete."""
+        b = self.buffer
+        cmd = b[0]
+        heads = {I2C_SGL: 2, I2C_MUL: 3, I2C_AD1: 4, I2C_AD2: 5, I2C_USB: 4}
+        if cmd not in heads:
+            self.skipped += 1
+            return 1
+        if len(b) < heads[cmd]:
+            return None
+        if cmd == I2C_USB:
+            out.append(("usb", b[1], b[2], b[3]))
+            return 4
+        address = b[1]
+        reading = bool(address & 1)
+        if cmd == I2C_SGL:
+            if reading:
+                out.append(("read", address & 0xFE, None, 1))
+                return 2
+            if len(b) < 3:
+                return None
+            out.append(("write", address, None, bytes(b[2:3])))
+            return 3
+        if cmd == I2C_MUL:
+            count = b[2]
+            if not 1 <= count <= MAX_DATA:
+                self.refused += 1
+                return 3
+            out.append(("read", address & 0xFE, None, count))
+            return 3
+        head = heads[cmd]
+        register = b[2] if cmd == I2C_AD1 else (b[2], b[3])
+        count = b[head - 1]
+        if not 1 <= count <= MAX_DATA:
+            self.refused += 1
+            return head
+        if reading:
+            out.append(("read", address & 0xFE, register, count))
+            return head
+        if len(b) < head + count:
+            return None
+        out.append(("write", address, register, bytes(b[head:head + count])))
+        return head + count
+
+
+# --- the rangers and the adapter
 
 class Sonar:
     """One SRF08's registers and state."""
@@ -69,7 +159,7 @@ class Srf08Emulator(PtyDevice):
         self.revision, self.adapter_revision = revision, adapter_revision
         self.any_address = present is None
         self.sonars = {} if present is None else {a: Sonar(a) for a in present}
-        self.commands = srf08.AdapterCommandStream(gap=gap)
+        self.commands = AdapterCommandStream(gap=gap)
         self.pins = 0x0F                  # I/O3, I/O2, Input1 high; the red LED on
         self.analogue = (0x03FF, 0x03FF)  # I/O2, I/O3 pulled high (10-bit values)
         self.rangings = 0

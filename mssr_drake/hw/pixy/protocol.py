@@ -1,4 +1,4 @@
-"""The Pixy (CMUcam5) camera's UART block output (docs/devices.md): the codec, no I/O.
+"""The Pixy (CMUcam5) camera's UART protocol (docs/devices.md §6): bytes ⇄ values, no I/O.
 
 16-bit little-endian words [PXY "Object block format"]. A frame starts with one extra
 sync word 0xAA55 before its first block, so it begins ``AA55 AA55`` (first block normal)
@@ -15,16 +15,11 @@ handleRecv]: ``00 FF`` and two servo positions (16-bit, low byte first, 0–1000
 ``00 FE`` and a brightness byte, ``00 FD`` and the LED's r, g, b bytes.
 """
 
-import collections
 import dataclasses as dc
 import math
 import struct
 
-import numpy as np
-
 from mssr_drake.errors import MssrError
-from mssr_drake.hw.device_system import MeasurementDevice
-from mssr_drake.hw.probe import DeviceProbe, ProbeSession
 
 SYNC = 0xAA55           # a normal block's sync; one more starts a frame [PXY-fw BL_BEGIN_MARKER]
 SYNC_CC = 0xAA56        # a colour-code block's sync [PXY; PXY-fw BL_BEGIN_MARKER_CC]
@@ -49,8 +44,6 @@ LED_COMMAND = b"\x00\xfd"         # [PXY-lib setLED; PXY-fw SYNC_SET_LED 0x00fd]
 DEFAULT_BAUD = 19200
 BITS_PER_BYTE = 10      # 8N1: a start bit, 8 data bits, a stop bit [PXY-fw uart.cpp]
 FRAME_RATE_HZ = 50      # [PXY]
-#: Zero words alone for this long [s] (two of its 50 Hz frames) mean nothing is in view.
-NOTHING_IN_VIEW = 2 / FRAME_RATE_HZ
 
 
 class PixyError(MssrError, ValueError):
@@ -267,124 +260,3 @@ class PixyStream:
                 self.bytes_skipped += 1
                 del self.buffer[0]
         return frames
-
-
-# --- the driver and the LeafSystem (host side)
-
-class PixyDriver:
-    """The camera's frames over a SerialLink; ``poll()`` returns the frames since."""
-
-    def __init__(self, link):
-        self.link = link
-        self.stream = PixyStream()
-
-    def poll(self) -> list[list[Block]]:
-        return self.stream.feed(self.link.read_available())
-
-
-def _checked_map(mapping, what, valid) -> dict[int, int]:
-    out = {}
-    for key, landmark in dict(mapping).items():
-        if not valid(key) or not isinstance(landmark, (int, np.integer)) or landmark < 0:
-            raise PixyError(f"Pixy: {what} {key!r} → landmark {landmark!r}: not a {what} "
-                            "the camera can report, or not a landmark index")
-        out[int(key)] = int(landmark)
-    return out
-
-
-class PixyCamera(MeasurementDevice):
-    """The Pixy on a serial port, behind the simulated camera's port.
-
-    .. pydrake_system::
-
-        name: PixyCamera
-        output_ports:
-        - bearings
-        - age
-
-    Every ``period`` it latches the newest frame: ``bearings`` is a ``Measurement`` of
-    each blob's bearing φ [rad] from its x (rows), with the landmark id it stands for.
-    A landmark is told by its colour signature or by a colour code, as a Pixy's user tells
-    them apart: ``landmark_of_signature`` maps a signature (1–7) to a landmark (by default
-    signature k is landmark k − 1, as the simulated camera's ids), and
-    ``landmark_of_colour_code`` a colour code (e.g. ``0o12``, see :func:`colour_code`) to
-    one (none by default). A valid block whose signature or code is not mapped is left out
-    and counted by its octal digits in ``unmapped``. A block outside the image, of a size
-    the image cannot hold, with a signature the camera cannot have (not 1–7), a code that
-    is none (not 2–5 tags 1–7) or an angle beyond ±180° is left out and counted in
-    ``implausible``. When the camera sends only zero words for :data:`NOTHING_IN_VIEW`
-    seconds, nothing is in view: the reading is an empty one (as the simulated camera's),
-    not the last bearings held; a camera that sends nothing at all gives no reading.
-    """
-
-    def __init__(self, *, driver: PixyDriver, period: float = 0.02,
-                 width_px: int = WIDTH_PX, fov_deg: float = HORIZONTAL_FOV_DEG,
-                 landmark_of_signature=None, landmark_of_colour_code=()):
-        MeasurementDevice.__init__(self, name="bearings", period=period)
-        self.driver, self.width_px, self.fov_deg = driver, width_px, fov_deg
-        if landmark_of_signature is None:
-            landmark_of_signature = {k: k - 1 for k in SIGNATURES}
-        self.landmark_of_signature = _checked_map(landmark_of_signature, "signature",
-                                                  lambda k: k in SIGNATURES)
-        self.landmark_of_colour_code = _checked_map(
-            landmark_of_colour_code, "colour code",
-            lambda k: isinstance(k, (int, np.integer)) and colour_code_tags(k) is not None)
-        self.implausible = 0
-        self.unmapped: collections.Counter = collections.Counter()
-        self._zero_words = 0
-        self._last_reading = -math.inf          # the diagram's time of the last reading
-
-    def counters(self) -> dict:
-        stream = self.driver.stream
-        return {"implausible": self.implausible, "unmapped": dict(self.unmapped),
-                "bad_checksums": stream.bad_checksum,
-                "out_of_step": stream.out_of_step, "before_frame": stream.before_frame}
-
-    def _landmark(self, block: Block) -> int | None:
-        if isinstance(block, ColourCodeBlock):
-            return self.landmark_of_colour_code.get(block.signature)
-        return self.landmark_of_signature.get(block.signature)
-
-    def read(self, context):
-        frames = self.driver.poll()
-        idle = self.driver.stream.zero_words != self._zero_words
-        self._zero_words = self.driver.stream.zero_words
-        now = context.get_time()
-        if not frames:
-            if not idle or now - self._last_reading < NOTHING_IN_VIEW:
-                return None
-            frames = [[]]                        # zero words only, for a while: nothing seen
-        self._last_reading = now
-        bearings, ids = [], []
-        for b in frames[-1]:
-            if not b.plausible():
-                self.implausible += 1
-                continue
-            landmark = self._landmark(b)
-            if landmark is None:
-                self.unmapped[f"{b.signature:o}"] += 1
-                continue
-            bearings.append(bearing_from_x(b.x, width_px=self.width_px, fov_deg=self.fov_deg))
-            ids.append(landmark)
-        return np.array(bearings, float).reshape(-1, 1), np.array(ids, dtype=np.int64)
-
-
-# --- mssr hw probe
-
-def _probe_row(t, b: Block) -> dict:
-    cc = isinstance(b, ColourCodeBlock)
-    return {"t": t, "colour_code": int(cc), "signature": b.signature, "x": b.x, "y": b.y,
-            "width": b.width, "height": b.height, "angle": b.angle if cc else 0}
-
-
-def _probe(link, now) -> ProbeSession:
-    driver = PixyDriver(link)
-    stream = driver.stream
-    return ProbeSession(
-        poll=lambda: [_probe_row(now(), b) for frame in driver.poll() for b in frame],
-        summary=lambda: {"bad_checksums": stream.bad_checksum,
-                         "out_of_step": stream.out_of_step,
-                         "zero_words": stream.zero_words})
-
-
-PROBE = DeviceProbe("camera", baud=lambda hw: hw.camera_baud, open=_probe)

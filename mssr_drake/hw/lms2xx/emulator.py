@@ -30,8 +30,8 @@ import time
 
 import numpy as np
 
-from mssr_drake.hw import lms2xx as lms
 from mssr_drake.hw.emulators.pty import PtyDevice
+from mssr_drake.hw.lms2xx import protocol as lms
 from mssr_drake.lms import ABOVE_MAXIMUM, FLAG_SHIFT, MIRROR_HZ, NO_ECHO, RANGE_MASK, telegram_bytes
 
 #: A gap longer than this between two bytes of a request drops it [SICK §4.3].

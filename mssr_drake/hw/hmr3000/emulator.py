@@ -32,8 +32,8 @@ the compass's, it hears nothing and is not understood.
 import math
 import time
 
-from mssr_drake.hw import hmr3000
 from mssr_drake.hw.emulators.pty import PtyDevice
+from mssr_drake.hw.hmr3000 import protocol as hmr3000
 from mssr_drake.hw.lines import LineStream
 
 #: The parameter letter of each output's rate command (the inverse of RATE_PARAMETERS).

@@ -1,4 +1,4 @@
-"""The SICK LMS 2xx serial protocol (docs/devices.md): the codec, bytes ⇄ values, no I/O.
+"""The SICK LMS 2xx serial protocol (docs/devices.md §1): bytes ⇄ values, no I/O.
 
 A telegram is ``STX(0x02) ADR LEN_L LEN_H CMD DATA… [STATUS] CRC_L CRC_H``; LEN
 counts CMD + DATA (+ STATUS in the scanner's replies). There is no end byte and
@@ -7,33 +7,20 @@ takes bytes as they come and gives back the telegrams, the lone ACK (0x06) and
 NAK (0x15) bytes, and counts what it had to skip, resynchronising after garbage
 or a bad CRC by dropping one byte and searching again.
 
-The driver over a pyserial port and the LeafSystem build on this module.
+Besides the framing: the host's requests, the scanner's value telegrams (B0 and the
+other formats), its status (B1) and its configuration (74h / 77h). The driver
+(:mod:`~mssr_drake.hw.lms2xx.driver`) runs them over a serial link; the LeafSystem
+(:mod:`~mssr_drake.hw.lms2xx.system`) makes scans of them.
 """
 
 import dataclasses as dc
-import math
 from typing import NamedTuple
 
 import numpy as np
 from numba import njit
-from pydrake.common.value import Value
-from pydrake.systems.framework import BasicVector, LeafSystem
 
 from mssr_drake.errors import MssrError
-from mssr_drake.hw.link import ReplyWait
-from mssr_drake.hw.probe import DeviceProbe, ProbeSession
-from mssr_drake.lms import (
-    ABOVE_MAXIMUM,
-    FLAG_SHIFT,
-    RANGE_MASK,
-    WORD_RANGE_M,
-    beam_angles,
-    beam_time_offsets,
-    blind_corruptions,
-    decode_words,
-    sweep_pitch,
-)
-from mssr_drake.messages import LaserScan
+from mssr_drake.lms import WORD_RANGE_M, decode_words
 
 STX, ACK, NAK = 0x02, 0x06, 0x15
 HOST_ADDRESS = 0x00
@@ -49,6 +36,8 @@ CMD_READ_CONFIG, CMD_WRITE_CONFIG = 0x74, 0x77
 REPLY_POWER_ON, REPLY_REFUSED, REPLY_MEASURED = 0x90, 0x92, 0xB0
 MODE_INSTALLATION, MODE_STREAM, MODE_ON_REQUEST = 0x00, 0x24, 0x25
 BAUD_MODES = {9600: 0x42, 19200: 0x41, 38400: 0x40, 500000: 0x48}
+#: The rate the LMS 2xx starts at after power-on; the start-up raises it (docs/devices.md).
+STARTUP_BAUD = 9600
 #: The variants: (angle [deg], resolution [1/100 deg]) -> values per scan.
 VARIANTS = {(180, 100): 181, (180, 50): 361, (100, 100): 101, (100, 50): 201, (100, 25): 401}
 UNIT_CM, UNIT_MM = 0, 1
@@ -625,68 +614,7 @@ def scan_reply(command: int, words, *, status: int = 0x10, address: int = 0x80,
                            address=address, status=status)
 
 
-
-class ScanCheck:
-    """The host's check of each B0 frame before its ranges are used (docs/devices.md §1).
-
-    A frame is refused whole (``refused``, by reason) when its info word, length or status
-    disagree with the scanner's setting: a count that is not the variant's, a unit that is
-    not ``unit`` (mm), a partial-scan bit (the driver never asks for one), or a status whose
-    error bits (0–2) say error or fatal or whose bit 6 says implausible values. In a frame
-    that passes, the beams that a corruption the CRC cannot see explains
-    (:func:`~mssr_drake.lms.blind_corruptions`, against the previous frame too) are dropped:
-    their ranges NaN, their reflector bits 0, counted in ``beams_dropped`` — their words are
-    kept as they came, so the map does not take them for "no echo" (it clears only for
-    that code and "above the maximum").
-    """
-
-    def __init__(self, params, *, unit: int = UNIT_MM):
-        self.count = len(beam_angles(params))
-        self.unit = unit
-        # a lone beam's step must exceed the range noise several times over (5σ, ≥ 2.5 cm)
-        self.isolation = max(0.025, 5 * params.range_noise_std)
-        self.previous = None
-        self.refused = {}
-        self.beams_dropped = 0
-
-    def _refuse(self, reason: str):
-        self.refused[reason] = self.refused.get(reason, 0) + 1
-        return None, None, reason
-
-    def check(self, values: MeasuredValues):
-        """(ranges [m], reflector levels, None) of a frame that passes, with its dropped
-        beams NaN; (None, None, reason) for a frame refused whole."""
-        if len(values.words) != self.count:
-            return self._refuse("count")
-        if values.unit != self.unit:
-            return self._refuse("unit")
-        if values.info is not None and values.info & 0x3C00:
-            return self._refuse("partial scan")
-        if values.status is not None and ((values.status & 0x07) >= 3 or values.status & 0x40):
-            return self._refuse("status")
-        ranges, flags = values.ranges_m(), values.flags()
-        drop = blind_corruptions(values.words, isolation=self.isolation, previous=self.previous)
-        self.previous = values.words
-        if drop.any():
-            ranges, flags = ranges.copy(), flags.copy()
-            ranges[drop], flags[drop] = np.nan, 0
-            self.beams_dropped += int(drop.sum())
-        return ranges, flags, None
-
-    def counters(self) -> dict:
-        return {"frames_refused": dict(self.refused), "beams_dropped": self.beams_dropped}
-
-
-__all__ = ["ABOVE_MAXIMUM", "FLAG_SHIFT", "RANGE_MASK", "Lms2xxDriver", "Lms2xxScanner",
-           "LmsProtocolError", "MeasuredValues", "ScanCheck", "ScanReply",
-           "Telegram", "TelegramStream", "crc16", "decode_measured_values", "decode_scan_reply",
-           "decode_telegram", "encode_measured_values", "encode_reflectivity",
-           "encode_scan_reply", "encode_telegram",
-           "info_word", "measured_values_reply", "request_scan", "request_status",
-           "request_type", "scan_reply", "set_baud", "set_mode", "set_variant"]
-
-
-# --- the driver (host side, over a SerialLink)
+# --- the replies of the start-up: mode, variant, status, type, configuration
 
 #: The scanner's replies to the mode (0x20) and variant (0x3B) requests, …
 REPLY_MODE, REPLY_VARIANT, REPLY_STATUS, REPLY_TYPE = 0xA0, 0xBB, 0xB1, 0xBA
@@ -702,8 +630,6 @@ MODE_REFUSALS = {0x01: "wrong password", 0x02: "LMS fault"}
 MEASURING_REFLECTOR = 0x01
 #: B1's baud codes (offset 115) [SICK T7-34 B2].
 STATUS_BAUDS = {0x8001: 500000, 0x8019: 38400, 0x8033: 19200, 0x8067: 9600}
-#: Wait at least this long after a NAK before sending again [SICK §4.3].
-NAK_PAUSE_S = 0.03
 
 
 @dc.dataclass(frozen=True)
@@ -747,334 +673,3 @@ def configured(config: bytes, *, unit: int, measuring_mode: int) -> bytes:
     out[5], out[6] = measuring_mode, unit
     return bytes(out)
 
-
-class Lms2xxDriver:
-    """The LMS 2xx start-up of docs/devices.md, then the streamed scans.
-
-    ``start()``: find the baud rate (the target rate first, as a previous run leaves it,
-    then 9600, 38400, 19200, 500 000) with a status request; values on request (which also
-    ends a stream and installation mode); read the type and the configuration; set the
-    variant if the status shows another; if the unit is not mm or the measuring mode not
-    01 (reflector levels in bits 13–15), write the configuration in installation mode
-    (an EEPROM write, so only then); raise the baud rate; stream. ``poll()``: the scans
-    that arrived since (``MeasuredValues``), the stream resynchronising by itself;
-    ``stop()`` ends the stream and goes back to 9600 baud. A refused request (0x92)
-    raises LmsProtocolError. After a NAK it waits 30 ms and sends again; a request with
-    no reply is sent once more (the scanner may miss one during a revolution). Replies
-    from another address than the scanner's are ignored (counted in ``foreign``).
-    """
-
-    DETECT_ORDER = (9600, 38400, 19200, 500000)
-
-    def __init__(self, link, *, variant=(180, 100), baud: int = 38400,
-                 address: int = SCANNER_ADDRESS, reply_timeout: float = 0.3,
-                 mode_timeout: float = 3.0, measuring_mode: int = MEASURING_REFLECTOR):
-        if variant not in VARIANTS:
-            raise LmsProtocolError(f"LMS: no variant {variant}")
-        if baud not in BAUD_MODES:
-            raise LmsProtocolError(f"LMS: no baud rate {baud}")
-        if not 0 <= address <= 0x7F:
-            raise LmsProtocolError(f"LMS: address {address} (0 to 127)")
-        self.link, self.variant, self.baud, self.address = link, variant, baud, address
-        self.measuring_mode = measuring_mode
-        # ACK within 60 ms; a mode change can take 3 s (docs/devices.md)
-        self.reply_timeout, self.mode_timeout = reply_timeout, mode_timeout
-        self.stream = TelegramStream(replies=True)
-        self.type_string = ""
-        self.status: ScannerStatus | None = None
-        self.config: bytes | None = None
-        self.config_writes = 0
-        self.scans = 0
-        self.nak = 0
-        self.resent = 0
-        self.foreign = 0
-        # 0x90 power-on telegrams seen while streaming: the scanner restarted (at 9600, values
-        # on request) and must be started again (``needs_restart``).
-        self.power_on_seen = 0
-        self.needs_restart = False
-
-    @property
-    def flags_are_reflector_levels(self) -> bool:
-        """Whether bits 13–15 are the reflector level (measuring mode 01) or field flags."""
-        mode = self.config[5] if self.config is not None else self.measuring_mode
-        return mode == MEASURING_REFLECTOR       # (not started, as in a replay: as it sets)
-
-    def _telegram(self, frame: bytes) -> bytes:
-        """``frame`` (built for address 0) addressed to this scanner."""
-        if self.address == frame[1]:
-            return frame
-        return encode_telegram(frame[4], frame[5:-2], address=self.address)
-
-    def _request(self, frame: bytes, reply_code: int, timeout: float | None = None, *,
-                 attempts: int = 2):
-        """Sends ``frame``; the reply telegram with ``reply_code`` (None on a time-out).
-        Other telegrams that come meanwhile (streamed scans) are dropped. The wait runs on
-        the link's clock (its write and read times), so that a replay of a recorded run
-        reads as often as the run did and gets the same replies (a restart mid-run)."""
-        import time
-
-        frame = self._telegram(frame)
-        timeout = self.reply_timeout if timeout is None else timeout
-        # Whatever is still on the line (a late or repeated answer) is not this request's.
-        self.stream.feed(self.link.read_available())
-        for attempt in range(attempts):
-            if attempt:
-                self.resent += 1
-            self.link.write(frame)
-            wait = ReplyWait(self.link, timeout)
-            nak = False
-            while not nak:
-                for item in self.stream.feed(self.link.read_available(wait=0.01)):
-                    if item == "NAK":
-                        self.nak += 1
-                        nak = True
-                    elif not isinstance(item, Telegram):
-                        continue
-                    elif item.address != 0x80 | self.address:
-                        self.foreign += 1
-                    elif item.command == REPLY_REFUSED:
-                        raise LmsProtocolError(f"LMS: request 0x{frame[4]:02X} refused")
-                    elif item.command == reply_code:
-                        return item
-                if wait.over():
-                    break
-            if nak:
-                time.sleep(NAK_PAUSE_S)      # ≥ 30 ms after a NAK [SICK §4.3]
-        return None
-
-    @property
-    def rates_to_try(self) -> tuple[int, ...]:
-        """The rates ``detect_baud`` tries, in order: the target first (where a previous run
-        left the scanner), then :attr:`DETECT_ORDER`."""
-        return tuple(dict.fromkeys((self.baud,) + self.DETECT_ORDER))
-
-    def detect_baud(self) -> int | None:
-        for baud in self.rates_to_try:
-            self.link.set_baudrate(baud)
-            self.link.reset_input()
-            self.stream = TelegramStream(replies=True)
-            reply = self._request(request_status(), REPLY_STATUS, attempts=1)
-            if reply is not None:
-                self.status = decode_status(reply)
-                return baud
-        return None
-
-    def _required(self, frame: bytes, reply_code: int, what: str, timeout=None) -> Telegram:
-        reply = self._request(frame, reply_code, timeout)
-        if reply is None:
-            raise LmsProtocolError(f"LMS: {what}: no answer")
-        return reply
-
-    def _mode(self, mode: int, what: str, password: bytes = b"") -> None:
-        reply = self._required(set_mode(mode, password), REPLY_MODE, what, self.mode_timeout)
-        if reply.data[:1] != b"\x00":
-            code = reply.data[0] if reply.data else None
-            why = MODE_REFUSALS.get(code, "not 01, wrong password, nor 02, LMS fault")
-            raise LmsProtocolError(f"LMS: {what}: not switched "
-                                   f"(A0 {reply.data[:1].hex() or '(no data)'}: {why})")
-
-    def start(self) -> None:
-        baud = self.detect_baud()
-        if baud is None:
-            raise LmsProtocolError(f"LMS on {self.link.url}: no answer at "
-                                   f"{', '.join(map(str, self.rates_to_try))} baud")
-        self._mode(MODE_ON_REQUEST, "values on request")
-        reply = self._request(request_type(), REPLY_TYPE)
-        self.type_string = reply.data.decode("ascii", "replace") if reply else ""
-        config = self._required(encode_telegram(CMD_READ_CONFIG), REPLY_CONFIG,
-                                "configuration read").data
-        wanted = configured(config, unit=UNIT_MM, measuring_mode=self.measuring_mode)
-        if wanted != config:                 # an EEPROM write: only when needed [SICK §4.5]
-            self._mode(MODE_INSTALLATION, "installation mode", PASSWORD)
-            reply = self._required(encode_telegram(CMD_WRITE_CONFIG, wanted), REPLY_WRITE_CONFIG,
-                                   "configuration write", self.mode_timeout)
-            if reply.data[:1] != b"\x01" or reply.data[1:] != wanted:
-                raise LmsProtocolError("LMS: the configuration (mm, measuring mode "
-                                       f"{self.measuring_mode:02X}) was rejected")
-            self.config_writes += 1
-            self._mode(MODE_ON_REQUEST, "values on request")
-        self.config = wanted
-        if self.status is None or (self.status.angle, self.status.resolution) != self.variant:
-            reply = self._request(set_variant(*self.variant), REPLY_VARIANT, self.mode_timeout)
-            if reply is None or not reply.data or reply.data[0] != 0x01:
-                raise LmsProtocolError(f"LMS: variant {self.variant} not accepted")
-        if baud != self.baud:
-            self._mode(BAUD_MODES[self.baud], f"the change to {self.baud} baud")
-            self.link.set_baudrate(self.baud)
-        self._mode(MODE_STREAM, "the stream")
-        self.needs_restart = False
-
-    def poll(self) -> list[MeasuredValues]:
-        out = []
-        for item in self.stream.feed(self.link.read_available()):
-            if not isinstance(item, Telegram):
-                continue
-            if item.address != 0x80 | self.address:
-                self.foreign += 1
-            elif item.command == REPLY_POWER_ON:
-                self.power_on_seen += 1
-                self.needs_restart = True
-            elif item.command == REPLY_MEASURED:
-                try:
-                    out.append(decode_measured_values(item))
-                except LmsProtocolError:
-                    self.stream.counters.bad_length += 1
-        self.scans += len(out)
-        return out
-
-    def stop(self) -> None:
-        """Ends the stream and leaves the scanner at 9600 baud, its power-on rate
-        (docs/devices.md §1), so the next start finds it at once; best effort."""
-        try:
-            self._request(set_mode(MODE_ON_REQUEST), REPLY_MODE, 0.5, attempts=1)
-            if getattr(self.link, "baudrate", STARTUP_BAUD) != STARTUP_BAUD and \
-                    self._request(set_baud(STARTUP_BAUD), REPLY_MODE, 0.5, attempts=1):
-                self.link.set_baudrate(STARTUP_BAUD)
-        except LmsProtocolError:
-            pass
-
-
-# --- the LeafSystem
-
-class Lms2xxScanner(LeafSystem):
-    """The LMS 2xx on a serial port, behind the simulated scanner's ports.
-
-    .. pydrake_system::
-
-        name: Lms2xxScanner
-        input_ports:
-        - pitch_measured (optional)
-        output_ports:
-        - scan
-        - pitch
-        - age
-
-    Every ``period`` it polls the (started) driver and makes each scan that came a
-    ``LaserScan`` as the simulated scanner does: its words, ranges and reflector
-    levels, its beams' angles and times (the frame taken as complete when it
-    arrived), and their pitch — the tilt's measured pitch if ``pitch_measured`` is
-    connected, else the sweep profile's. ``pitch`` is the sweep profile now: what the
-    tilt servo is told, so the mount moves in step with the scans. ``age``: how old
-    the latest scan is [s]. Every frame passes :class:`ScanCheck` first (``check``: what
-    it refused and dropped).
-    """
-
-    #: No scan for this long while unparsable bytes come: the scanner restarted at another rate.
-    SILENT_RESTART_S = 1.0
-
-    def __init__(self, *, driver: Lms2xxDriver, params, period: float = 0.01):
-        LeafSystem.__init__(self)
-        self.driver, self.params = driver, params
-        self.check = ScanCheck(params)
-        self._last_restart = -math.inf
-        self._silent_since = self._skipped_then = None
-        self.angles = beam_angles(params)
-        self.offsets = beam_time_offsets(params)
-        self._pitch_in = self.DeclareVectorInputPort("pitch_measured", 1)
-        self._scan = self.DeclareAbstractState(Value(LaserScan()))
-        self.DeclareStateOutputPort("scan", self._scan)
-        self.DeclareVectorOutputPort("pitch", BasicVector(1), self._calc_pitch)
-        self.DeclareVectorOutputPort("age", BasicVector(1), self._calc_age,
-                                     prerequisites_of_calc={
-                                         self.abstract_state_ticket(self._scan),
-                                         self.time_ticket()})
-        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
-
-    def counters(self) -> dict:
-        return {**self.check.counters(), "stream": vars(self.driver.stream.counters).copy(),
-                "restarts_seen": self.driver.power_on_seen}
-
-    def _frame(self, context) -> int:
-        return context.get_abstract_state(int(self._scan)).get_value().frame
-
-    def _in_sweep(self, t: float) -> bool:
-        """Whether the scanner sweeps at ``t``: always (continuous), during the sweep's
-        window (sweep), never (fixed). The hardware's frames come at the line's rate, not
-        one per pitch step as in the simulation, so the sweep runs on the clock."""
-        p = self.params
-        return p.mode == "continuous" or (
-            p.mode == "sweep" and p.sweep_start_time <= t <= p.sweep_start_time + p.sweep_duration)
-
-    def _profile_pitch(self, times, now: float):
-        """The sweep profile's pitch at ``times`` (fixed when no sweep is on at ``now``)."""
-        return sweep_pitch(self.params, times, 0 if self._in_sweep(now)
-                           else self.params.sweep_frames)
-
-    def _calc_pitch(self, context, out):
-        t = context.get_time()
-        out.SetAtIndex(0, float(self._profile_pitch(t, t)))
-
-    def _calc_age(self, context, out):
-        scan = context.get_abstract_state(int(self._scan)).get_value()
-        out.SetAtIndex(0, context.get_time() - scan.time if scan.frame >= 0 else np.inf)
-
-    def _restart_needed(self, t: float, came: bool) -> bool:
-        """Whether the scanner restarted: its ``90`` telegram came, or no scan came for
-        ``SILENT_RESTART_S`` while bytes that parse as nothing did (a scanner back at its
-        power-on rate sends its ``90`` at 9600 baud, garbage at the raised rate). A line
-        that goes quiet is not restarted: the scans' age says it."""
-        skipped = self.driver.stream.counters.bytes_skipped + len(self.driver.stream.buffer)
-        if came or self._silent_since is None:
-            self._silent_since, self._skipped_then = t, skipped
-            return self.driver.needs_restart
-        if t - self._silent_since >= self.SILENT_RESTART_S and skipped > self._skipped_then:
-            self.driver.needs_restart = True
-        return self.driver.needs_restart
-
-    def _update(self, context, state):
-        t = context.get_time()
-        scans = self.driver.poll()
-        if self._restart_needed(t, bool(scans)) and t - self._last_restart >= 2.0:
-            self._last_restart = t           # the scanner restarted: start it again
-            try:
-                self.driver.start()
-            except LmsProtocolError:
-                pass                         # tried again in 2 s; the scans' age grows
-            self._silent_since = None
-        if not scans:
-            return
-        for values in scans:                 # (each checked: the check keeps the last)
-            checked = self.check.check(values)
-        ranges, level, refused = checked
-        if refused is not None:
-            return                           # counted in self.check (see ScanCheck)
-        frame = self._frame(context) + len(scans)
-        beam_times = t + self.offsets
-        measured = float(self._pitch_in.Eval(context)[0]) \
-            if self._pitch_in.HasValue(context) else math.nan
-        if math.isfinite(measured):          # the tilt's reading, once there is one
-            pitch = np.full(len(self.angles), measured)
-        else:
-            pitch = self._profile_pitch(beam_times, t)
-        scan = LaserScan(frame=frame, time=t, sweep_frame=self._in_sweep(t),
-                         angles=self.angles, beam_times=beam_times, pitch=pitch,
-                         words=values.words.copy(), ranges=ranges,
-                         reflector=(level if self.driver.flags_are_reflector_levels
-                                    else np.zeros_like(level)).astype(np.uint8))
-        state.get_mutable_abstract_state(int(self._scan)).set_value(scan)
-
-
-# --- mssr hw probe
-
-def _probe(link, now) -> ProbeSession:
-    driver = Lms2xxDriver(link)
-    driver.start()
-    scans = []
-
-    def poll():
-        rows = [{"t": now(), **{f"range_{j}": r for j, r in enumerate(s.ranges_m())}}
-                for s in driver.poll()]
-        scans.extend(rows[:1])
-        return rows
-
-    return ProbeSession(
-        poll=poll, close=driver.stop,
-        summary=lambda: {"type": driver.type_string,
-                         "values_per_scan": len(scans[0]) - 1 if scans else 0,
-                         "stream": vars(driver.stream.counters)})
-
-
-#: The rate the LMS 2xx starts at after power-on; the start-up raises it (docs/devices.md).
-STARTUP_BAUD = 9600
-
-PROBE = DeviceProbe("lms", baud=lambda hw: STARTUP_BAUD, open=_probe)

@@ -26,8 +26,8 @@ values in ``servos``, ``brightness`` and ``led``; ``ignored_bytes`` counts the r
 import struct
 import time
 
-from mssr_drake.hw import pixy
 from mssr_drake.hw.emulators.pty import PtyDevice
+from mssr_drake.hw.pixy import protocol as pixy
 
 # The bytes each command's data takes after its two sync bytes [PXY-fw handleRecv].
 _COMMANDS = {pixy.SERVO_COMMAND: ("servos", 4), pixy.BRIGHTNESS_COMMAND: ("brightness", 1),
