@@ -33,7 +33,7 @@ this table)::
     3  hardware       hw, hw.*
     4  diagram        diagram, live_view
     5  analysis       analysis, analysis.*
-    6  applications   experiments, experiments.*, hw.run, hw.commands
+    6  applications   experiments, experiments.*
     7  command line   cli, cli.*
 
 - foundation: the error base class, angles and numeric helpers, cheap copies, atomic
@@ -48,8 +48,9 @@ this table)::
   and the live view in Meshcat that watches both;
 - analysis: the stability analysis, the batch closed loop, the Monte Carlo engine and
   its Dask trust policy, metrics;
-- applications: the paper's experiments and the Monte Carlo studies, ``mssr hw run``,
-  ``probe`` and ``emulate``;
+- applications: the paper's experiments and the Monte Carlo studies, and on the robot
+  ``mssr hw run`` and ``replay`` (``experiments.hardware``), ``probe`` and ``emulate``
+  (``experiments.devices``);
 - command line: ``mssr``, one module per command group (and this package, whose API
   sits on top of everything).
 
@@ -118,7 +119,7 @@ _API = {
     "run_study": "analysis.montecarlo", "write_study": "analysis.montecarlo",
     "local_executor": "analysis.montecarlo", "STUDIES": "experiments.studies",
     # the real robot
-    "run_hardware": "hw.run", "replay_recording": "hw.run",
+    "run_hardware": "experiments.hardware", "replay_recording": "experiments.hardware",
     # progress bars on stderr, and the live view in Meshcat, as the commands show them
     "show_progress": "progress", "live_meshcat": "live_view",
 }

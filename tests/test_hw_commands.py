@@ -6,7 +6,7 @@ import json
 import pytest
 
 from mssr_drake.cli import main
-from mssr_drake.hw.commands import make_emulator
+from mssr_drake.experiments.devices import make_emulator
 
 
 @pytest.mark.parametrize("device", ["lms", "tilt", "base", "compass", "sonar", "camera"])

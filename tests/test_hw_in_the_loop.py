@@ -41,7 +41,7 @@ def test_navigation_reaches_the_goal_on_the_emulated_robot():
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     """A 4 s run on the emulated robot, recorded: (its summary, the recording's path)."""
-    from mssr_drake.hw.run import run_hardware
+    from mssr_drake.experiments.hardware import run_hardware
 
     tmp_path = tmp_path_factory.mktemp("recorded")
     short = SCENARIO + ["simulation_duration: 4.0"]
@@ -55,8 +55,8 @@ def recorded(tmp_path_factory):
 def test_a_recorded_run_replays_to_the_same_estimates(recorded, tmp_path):
     """``--record`` keeps every port's bytes; the replay, through the same diagram, gives
     the very estimates of the live run."""
+    from mssr_drake.experiments.hardware import replay_recording
     from mssr_drake.hw.record import read_recording
-    from mssr_drake.hw.run import replay_recording
 
     live, recording = recorded
     assert live["time_s"] > 3.9
@@ -91,12 +91,12 @@ def test_a_replay_stopped_half_way_is_no_finished_run(recorded, tmp_path, monkey
     # unfinished and the command exits 130 or 143 (it said 0, a finished run's)
     from mssr_drake.cli import INCOMPLETE, main
     from mssr_drake.cli.session import Terminated
-    from mssr_drake.hw import run as hw_run
+    from mssr_drake.experiments import hardware
 
     def stopped(*args, **kwargs):
         raise Terminated() if stop == "term" else KeyboardInterrupt()
 
-    monkeypatch.setattr(hw_run, "advance", stopped)
+    monkeypatch.setattr(hardware, "advance", stopped)
     _, recording = recorded
     out = tmp_path / "replay"
     assert main(["hw", "replay", str(recording), "--out", str(out), "--quiet"]) == code
@@ -187,8 +187,8 @@ def test_one_corrupted_count_or_scan_moves_the_estimate_less_than_a_centimetre(
     digit more (3451 rad/s, read as it is), or an LMS frame with two flipped bits its CRC
     misses (a range 1.03 m off) — gives estimates within 1 cm of the run's own, all along;
     the device counts what it refused."""
+    from mssr_drake.experiments.hardware import replay_recording
     from mssr_drake.hw.record import read_recording
-    from mssr_drake.hw.run import replay_recording
 
     live, recording = recorded
     records = read_recording(recording)

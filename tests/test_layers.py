@@ -30,15 +30,12 @@ LAYERS = [
     ("models", ["scenario", "scenario.*", "messages", "kinematics", "lms", "raycast",
                 "raycast_grid", "world", "maps", "map_world", "plotting", "viz"]),
     ("systems", ["systems", "systems.*"]),
-    ("hardware", ["hw", "hw.*"]),          # (hw.run and hw.commands: below, applications)
+    ("hardware", ["hw", "hw.*"]),
     ("diagram", ["diagram", "live_view"]),
     ("analysis", ["analysis", "analysis.*"]),
-    ("applications", ["experiments", "experiments.*", "hw.run", "hw.commands"]),
+    ("applications", ["experiments", "experiments.*"]),
     ("command line", ["cli", "cli.*", ""]),  # "": the package itself (its API)
 ]
-#: Modules that sit above their package's layer (checked before the table).
-LAYER_OVERRIDES = {"hw.run": "applications", "hw.commands": "applications"}
-
 #: Imports forbidden even where the layers allow them: (importer pattern, imported
 #: pattern, why).
 FORBIDDEN = [
@@ -100,9 +97,6 @@ def _relative(full: str) -> str | None:
 
 
 def layer_of(name: str) -> int:
-    names = [layer for layer, _ in LAYERS]
-    if name in LAYER_OVERRIDES:
-        return names.index(LAYER_OVERRIDES[name])
     for index, (_, patterns) in enumerate(LAYERS):
         if any(fnmatch.fnmatchcase(name, p) for p in patterns):
             return index
@@ -184,8 +178,7 @@ def test_the_package_docstring_draws_the_same_layers():
         match = re.search(rf"^\s*{index}\s+{re.escape(layer)}\s+((?:.*,\n)*.*)$", doc, re.M)
         assert match, f"the package docstring has no line for layer {index} ({layer})"
         listed = {p.strip() for p in re.split(r",\s*", match.group(1).split("(")[0]) if p.strip()}
-        expected = {p for p in patterns if p} | {m for m, l in LAYER_OVERRIDES.items()
-                                                 if l == layer}
+        expected = {p for p in patterns if p}
         assert listed == expected, f"layer {index} ({layer}): the docstring lists {listed}"
 
 

@@ -59,7 +59,7 @@ def add_parser(commands) -> None:
 
 
 def _cmd_hw_probe(args) -> int:
-    from mssr_drake.hw.commands import ProbeError, probe
+    from mssr_drake.experiments.devices import ProbeError, probe
 
     _prepare_out(args.out, args.overwrite)
     try:
@@ -74,7 +74,7 @@ def _cmd_hw_probe(args) -> int:
 
 
 def _cmd_hw_run(args) -> int:
-    from mssr_drake.hw.run import run_hardware
+    from mssr_drake.experiments.hardware import run_hardware
     from mssr_drake.scenario import load_scenario
 
     scenario = load_scenario(filename=args.scenario_file, scenario_name=args.scenario_name,
@@ -101,8 +101,8 @@ def _cmd_hw_run(args) -> int:
 
 
 def _cmd_hw_replay(args) -> int:
+    from mssr_drake.experiments.hardware import replay_recording
     from mssr_drake.hw.record import RecordError
-    from mssr_drake.hw.run import replay_recording
 
     _prepare_out(args.out, args.overwrite)
     try:
@@ -122,7 +122,7 @@ def _hardware_line(summary: dict) -> str:
 
 
 def _cmd_hw_emulate(args) -> int:
-    from mssr_drake.hw.commands import make_emulator
+    from mssr_drake.experiments.devices import make_emulator
 
     if args.device == "robot":       # all six, driven by a simulated robot in the world
         from mssr_drake.hw.emulators.robot import EmulatedRobot

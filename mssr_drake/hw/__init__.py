@@ -12,6 +12,7 @@ what its modules define. ``link`` and ``lines`` are the serial link and line fra
 the drivers share, ``device_system`` what the LeafSystems share, ``probe`` the probe
 descriptor; ``record`` keeps and replays a run's bytes; ``station`` builds the hardware
 station; ``emulators/`` holds the pseudo-terminal the emulators share and the emulated
-robot that drives all six. ``run`` and ``commands`` are the ``mssr hw`` commands (a
-layer above: they build the whole closed loop).
+robot that drives all six. The ``mssr hw`` commands, which build the whole closed loop
+on the station or read one device, are applications, a layer above
+(:mod:`mssr_drake.experiments.hardware`, :mod:`mssr_drake.experiments.devices`).
 """

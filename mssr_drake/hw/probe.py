@@ -4,8 +4,9 @@ Each device's driver (``lms2xx.driver``, ``maestro.driver``, ``roboteq.driver``,
 ``hmr3000.driver``, ``srf08.driver``, ``pixy.driver``; its package names it too) defines
 ``PROBE``: the name the command knows it by, the rate its port is opened at — read from
 the same :class:`~mssr_drake.scenario.HardwareParams` field as the hardware station's —
-and how to start reading it on an open link. :func:`mssr_drake.hw.commands.probe` does
-the rest (the link, the count, the time-out, the files), the same for all six.
+and how to start reading it on an open link. The command
+(:func:`mssr_drake.experiments.devices.probe`, a layer above) does the rest (the link,
+the count, the time-out, the files), the same for all six.
 """
 
 import dataclasses as dc
