@@ -34,7 +34,7 @@ this table)::
     3  hardware       hw, hw.*
     4  diagram        diagram, live_view
     5  analysis       analysis, analysis.*
-    6  applications   experiments, experiments.*, hw.run, hw.commands
+    6  applications   experiments, experiments.*
     7  command line   cli, cli.*
 
 - foundation: the error base class, angles and numeric helpers, cheap copies, atomic
@@ -43,14 +43,15 @@ this table)::
   the LMS's data sheet, the worlds and their ray caster, map files, figures;
 - systems: the two halves' LeafSystems and their builders
   (``systems.station.builder``, ``systems.navigation.builder``);
-- hardware: each device's codec, driver and LeafSystem, the hardware station, the
-  emulators;
+- hardware: one package per device (its protocol, driver, LeafSystem and emulator), the
+  hardware station, the emulated robot;
 - diagram: the station of a scenario (simulated or hardware) joined to its navigation,
   and the live view in Meshcat that watches both;
 - analysis: the stability analysis, the batch closed loop, the Monte Carlo engine and
   its Dask trust policy, metrics;
-- applications: the paper's experiments and the Monte Carlo studies, ``mssr hw run``,
-  ``probe`` and ``emulate``;
+- applications: the paper's experiments and the Monte Carlo studies, and on the robot
+  ``mssr hw run`` and ``replay`` (``experiments.hardware``), ``probe`` and ``emulate``
+  (``experiments.devices``);
 - command line: ``mssr``, one module per command group (and this package, whose API
   sits on top of everything).
 
@@ -119,7 +120,7 @@ _API = {
     "run_study": "analysis.montecarlo", "write_study": "analysis.montecarlo",
     "local_executor": "analysis.montecarlo", "STUDIES": "experiments.studies",
     # the real robot
-    "run_hardware": "hw.run", "replay_recording": "hw.run",
+    "run_hardware": "experiments.hardware", "replay_recording": "experiments.hardware",
     # progress bars on stderr, and the live view in Meshcat, as the commands show them
     "show_progress": "progress", "live_meshcat": "live_view",
 }
