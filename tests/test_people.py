@@ -220,3 +220,11 @@ def test_the_laser_and_the_sonar_see_a_person_standing_ahead():
     assert sonar[front] == pytest.approx(1.5 - 0.25 - 0.25, abs=0.011)
     people = np.asarray(station.GetOutputPort("people.state").Eval(ctx)).reshape(-1, 4)
     np.testing.assert_allclose(people[0], [1.5, 0.0, 0.0, 0.0])
+
+
+def test_the_studies_carry_the_people_figures_of_a_run():
+    from mssr_drake.experiments.studies import people_figures
+
+    assert people_figures({"collisions": 0}) == {}
+    m = {"people": {"count": 8, "closest_approach_m": 0.4, "contacts_by_people": 1}}
+    assert people_figures(m) == {"people": 8, "closest_person_m": 0.4, "contacts_by_people": 1}

@@ -247,7 +247,18 @@ def _navigation_metrics(m: dict, shortest, extra=None) -> dict:
         "path_length_m": m["path_length_m"],
         "shortest_path_m": shortest if exists else math.nan,
         "path_ratio": m["path_length_m"] / shortest if exists and reached else math.nan,
-        "replans": m["replans"], **(extra or {})}
+        "replans": m["replans"], **people_figures(m), **(extra or {})}
+
+
+def people_figures(m: dict) -> dict:
+    """A run's figures among people (none without them): the closest approach to a person
+    and the contacts by people (a person walking into the robot at rest; the robot moving
+    into one is in ``collisions``)."""
+    people = m.get("people")
+    if not people:
+        return {}
+    return {"people": people["count"], "closest_person_m": people["closest_approach_m"],
+            "contacts_by_people": people["contacts_by_people"]}
 
 
 # ---------------------------------------------------------------------------
@@ -333,7 +344,7 @@ def localization_study(scenario, seed):
         "goal_x": s.goal_pose.x, "goal_y": s.goal_pose.y,
         "right_wheel_radius_error": e.right_wheel_radius_error,
         "left_wheel_radius_error": e.left_wheel_radius_error,
-        "wheel_base_error": e.wheel_base_error})
+        "wheel_base_error": e.wheel_base_error, **people_figures(m)})
     return {"localization": out}
 
 
@@ -488,7 +499,11 @@ def localization_report(out, records: list[dict], summary: dict) -> list:
                                      / max(sum(r["matches"] for r in ok), 1)),
         "final_states": {name: sum(r["final_state"] == name for r in ok)
                          for name in LOCALIZATION_NAMES.values()},
+        "collisions": int(sum(r["collisions"] for r in ok)),
     }
+    if "people" in ok[0]:
+        pooled["closest_person_m"] = float(min(r["closest_person_m"] for r in ok))
+        pooled["contacts_by_people"] = int(sum(r["contacts_by_people"] for r in ok))
     # the matches' covariance right (the EKF study's rule: 90% of the NEES in their two-sided
     # 95% band, the matches of a run being correlated)
     inside = pooled["match_nees_inside95"]
