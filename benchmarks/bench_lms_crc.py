@@ -5,7 +5,7 @@ check (:func:`mssr_drake.lms.blind_corruptions`) stops (goal: none off by more t
 Real frames (the simulated LMS driving about the lab, the arch corridor and the table room,
 180° at 1°, mm mode, with its range noise) are sent as B0 telegrams through a line that
 flips each bit with probability ``--ber``, into the driver's
-:class:`~mssr_drake.hw.lms2xx.TelegramStream` and :func:`~mssr_drake.hw.lms2xx.check_scan`
+:class:`~mssr_drake.hw.lms2xx.TelegramStream` and :meth:`~mssr_drake.hw.lms2xx.ScanCheck.check`
 as the hardware scanner runs them. Each frame the stream accepts is compared with the frame
 that was sent: "wrong" is a beam the host kept that is more than 5 cm (a map cell) off.
 Also counted: the real beams the check drops in the frames that came through unchanged.
