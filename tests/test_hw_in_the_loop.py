@@ -131,10 +131,14 @@ def _corrupt_count(device, kind, data):
     return data[:at + 2] + b"9" + data[at + 2:]
 
 
-def _corrupt_scan():
+def _corrupt_scan(records):
     """A change for :func:`_rewrite`: two bits the CRC cannot see (bit 1 of a range word's
-    low byte, bit 2 of its high byte: 1026 mm) in the 20th whole B0 telegram read, in the
-    middle of a surface."""
+    low byte, bit 2 of its high byte: 1026 mm) in the 20th whole B0 telegram read (or the
+    middle one of fewer: on a loaded machine the reads split more telegrams), in the middle
+    of a surface."""
+    whole = sum(_whole_scan(device, kind, data) is not None for _, device, kind, data in records)
+    assert whole >= 2, f"the recording holds {whole} whole LMS telegrams in one read"
+    pick = min(20, whole // 2)
     seen = 0
 
     def change(device, kind, data):
@@ -143,7 +147,7 @@ def _corrupt_scan():
         if frame is None:
             return None
         seen += 1
-        return _blind_flip(data, *frame) if seen == 20 else None
+        return _blind_flip(data, *frame) if seen == pick else None
 
     return change
 
@@ -179,7 +183,7 @@ def _blind_flip(data, at, end):
     return data[:at] + bytes(frame) + data[end:]
 
 
-@pytest.mark.parametrize("corrupt, device", [(lambda: _corrupt_count, "base"),
+@pytest.mark.parametrize("corrupt, device", [(lambda records: _corrupt_count, "base"),
                                              (_corrupt_scan, "scanner")])
 def test_one_corrupted_count_or_scan_moves_the_estimate_less_than_a_centimetre(
         recorded, tmp_path, corrupt, device):
@@ -192,7 +196,7 @@ def test_one_corrupted_count_or_scan_moves_the_estimate_less_than_a_centimetre(
 
     live, recording = recorded
     records = read_recording(recording)
-    _rewrite(records, tmp_path / "bad.rec", corrupt())
+    _rewrite(records, tmp_path / "bad.rec", corrupt(records))
     replayed = replay_recording(tmp_path / "bad.rec", tmp_path / "replay")
     est, clean = replayed["estimates"], live["estimates"]
     assert est.shape == clean.shape
