@@ -297,7 +297,7 @@ class LocalizationParams:
     # times this (1: the frame's points independent), plus the floor below (the errors the
     # fit's curvature does not hold: the beams each placed by the odometry from the frame's
     # time, the map's raster) [m, deg]; set so that the matches' NEES against the truth is
-    # χ²'s over `mssr montecarlo localization` (measured on its 20 samples' 6,500 matches:
+    # χ²'s over `mssr montecarlo localization` (seed 11's 20 samples, 6,900 matches:
     # docs/localization.md).
     match_variance_scale: float = dc.field(default=1.5, metadata=within(1e-3, 1e4, "a factor"))
     match_floor_position: float = dc.field(default=1e-4, metadata=_length(0.0, 10.0))
