@@ -228,3 +228,23 @@ def test_the_studies_carry_the_people_figures_of_a_run():
     assert people_figures({"collisions": 0}) == {}
     m = {"people": {"count": 8, "closest_approach_m": 0.4, "contacts_by_people": 1}}
     assert people_figures(m) == {"people": 8, "closest_person_m": 0.4, "contacts_by_people": 1}
+
+
+def test_a_person_in_front_of_a_landmark_hides_it_from_the_camera():
+    from mssr_drake.systems.station.sensors_math import landmarks_in_view
+    from mssr_drake.world import load_robot_geometry
+
+    world = load_world(resolve_world_path("lab"))
+    s = load_scenario()
+    landmark = world.landmarks[0]["p_W"]                  # (-1.9, 3.5, 1.6)
+    pose = np.array([-1.9, 0.5, math.pi / 2])             # below it, facing it
+    offset = load_robot_geometry().camera_offset
+    seen = [j for j, _ in landmarks_in_view(world, pose, offset, s.sensors.camera)]
+    assert 0 in seen
+    between = np.array([[landmark[0], 2.0]])              # a person half way, 1.7 m tall
+    hidden = [j for j, _ in landmarks_in_view(world, pose, offset, s.sensors.camera,
+                                              (between, 0.25, 1.7))]
+    assert 0 not in hidden
+    aside = np.array([[landmark[0] + 1.5, 2.0]])
+    assert 0 in [j for j, _ in landmarks_in_view(world, pose, offset, s.sensors.camera,
+                                                 (aside, 0.25, 1.7))]
