@@ -253,7 +253,6 @@ class OccupancyGrid(CheapCopy):
         layer = np.clip(np.floor((np.asarray(z) - self.band[0]) / self.layer_height())
                         .astype(np.int64), 0, self.layers - 1)[inside]
         shape = (self.layers, TILE, TILE)
-        allowed = int(math.floor(self.max_unseen_gap / self.layer_height() + 1e-9))
         for key, r, c, k in self._groups(row[inside], col[inside], layer):
             free = self._writable(self.free_tiles, key, lambda: np.zeros(shape, bool))
             free[k, r, c] = True
@@ -266,13 +265,7 @@ class OccupancyGrid(CheapCopy):
             if not held.any():
                 continue
             cr, cc = cr[held], cc[held]
-            seen = free[:, cr, cc]                       # (layers, cells)
-            run = np.zeros(len(cr), np.int64)
-            longest = np.zeros(len(cr), np.int64)
-            for layer_seen in seen:
-                run = np.where(layer_seen, 0, run + 1)
-                np.maximum(longest, run, out=longest)
-            clear = longest <= allowed
+            clear = self._seen_through(free[:, cr, cc])
             if clear.any():
                 self._writable(self.hit_tiles, key, None)[cr[clear], cc[clear]] = 0
 
@@ -315,13 +308,18 @@ class OccupancyGrid(CheapCopy):
         """No in-band return, and no unseen stretch of the band taller than max_unseen_gap."""
         if self.layers == 1:
             return (self.hits == 0) & self.free[0]
+        return (self.hits == 0) & self._seen_through(self.free) & np.any(self.free, axis=0)
+
+    def _seen_through(self, free) -> np.ndarray:
+        """Per cell of ``free`` (layers, …): no unseen stretch of its band taller than
+        max_unseen_gap (the longest run of unseen layers, per cell)."""
         allowed = int(math.floor(self.max_unseen_gap / self.layer_height() + 1e-9))
-        run = np.zeros(self.shape, np.int32)
-        longest = np.zeros(self.shape, np.int32)
-        for layer in self.free:           # the longest run of unseen layers, per cell
+        run = np.zeros(free.shape[1:], np.int32)
+        longest = np.zeros(free.shape[1:], np.int32)
+        for layer in free:
             run = np.where(layer, 0, run + 1)
             np.maximum(longest, run, out=longest)
-        return (self.hits == 0) & (longest <= allowed) & np.any(self.free, axis=0)
+        return longest <= allowed
 
     def trinary(self) -> np.ndarray:
         """+1 occupied, 0 free, −1 unknown (ROS's occupancy values 100 / 0 / −1, scaled)."""

@@ -263,7 +263,13 @@ def run_navigation(scenario: Scenario, *, label: str = "navigate", kidnap=None,
            "kidnapped_at": kidnapped_at,
            "matches": matches.records if matches is not None else None}
     if "people.state" in series:
-        people = people_metrics(t, truth, series["people.state"], s)
+        from mssr_drake.systems.station.people_math import clearances
+
+        # each person's (x, y) at the logged times, and the robot's gap to the nearest one
+        run["people"] = series["people.state"].reshape(len(t), -1, 4)[:, :, :2]
+        run["people_clearance"] = clearances(truth[:, :2], load_robot_geometry().footprint_radius,
+                                             run["people"], s.people.radius)
+        people = people_metrics(t, truth, run["people_clearance"], s)
         metrics["collisions"] += people.pop("collisions_with_people")
         metrics["people"] = people
     localization = localization_metrics(run)
@@ -276,16 +282,11 @@ def run_navigation(scenario: Scenario, *, label: str = "navigate", kidnap=None,
 AT_REST_SPEED = 0.02
 
 
-def people_metrics(t, truth, people_state, s: Scenario) -> dict:
-    """The run against the people walking in it: how many, the closest approach (the gap
-    between the robot's footprint circle and a person's), and the contacts in two kinds —
-    the robot moving into a person (``collisions_with_people``, counted with the walls') and
-    a person walking into the robot at rest (``contacts_by_people``)."""
-    from mssr_drake.systems.station.people_math import clearances
-
-    xy = np.asarray(people_state, float).reshape(len(t), -1, 4)[:, :, :2]
-    radius = load_robot_geometry().footprint_radius
-    gap = clearances(truth[:, :2], radius, xy, s.people.radius)
+def people_metrics(t, truth, gap, s: Scenario) -> dict:
+    """The run against the people walking in it, from ``gap`` (the robot's footprint circle
+    to the nearest person at each time): how many, the closest approach, and the contacts
+    in two kinds — the robot moving into a person (``collisions_with_people``, counted with
+    the walls') and a person walking into the robot at rest (``contacts_by_people``)."""
     speed = np.zeros(len(t))
     if len(t) > 1:
         speed[1:] = np.hypot(*np.diff(truth[:, :2], axis=0).T) / np.maximum(np.diff(t), 1e-9)
@@ -293,7 +294,7 @@ def people_metrics(t, truth, people_state, s: Scenario) -> dict:
     starts = np.flatnonzero(touching & ~np.concatenate([[False], touching[:-1]]))
     moving = speed[starts] > AT_REST_SPEED
     k = int(np.argmin(gap)) if len(gap) else 0
-    return {"count": int(xy.shape[1]), "give_way": bool(s.people.give_way),
+    return {"count": s.people.count + len(s.people.routes), "give_way": bool(s.people.give_way),
             "closest_approach_m": float(gap[k]) if len(gap) else math.inf,
             "closest_approach_time_s": float(t[k]) if len(gap) else math.nan,
             "collisions_with_people": int(np.count_nonzero(moving)),
@@ -360,16 +361,11 @@ def write_navigation_run(run: dict, out: Path, *, name: str, replay: bool = True
         # frame's match score
         status = LocalizationStatus(*series["localization_status"].T)
         columns.update({"localization_state": status.state, "match_score": status.score})
-    if "people.state" in series:
+    if "people" in run:
         # each person's place, and the robot's gap to the nearest one
-        walkers = np.asarray(series["people.state"]).reshape(len(t), -1, 4)
-        for j in range(walkers.shape[1]):
-            columns[f"person_{j}_x"], columns[f"person_{j}_y"] = walkers[:, j, 0], walkers[:, j, 1]
-        from mssr_drake.systems.station.people_math import clearances
-
-        columns["people_clearance"] = np.minimum(clearances(
-            run["truth"][:, :2], load_robot_geometry().footprint_radius, walkers[:, :, :2],
-            run["scenario"].people.radius), 1e6)
+        for j in range(run["people"].shape[1]):
+            columns[f"person_{j}_x"], columns[f"person_{j}_y"] = run["people"][:, j].T
+        columns["people_clearance"] = np.minimum(run["people_clearance"], 1e6)
     write_csv(out / "log.csv", columns)
     if title is None:
         s = run["scenario"]
@@ -381,11 +377,8 @@ def write_navigation_run(run: dict, out: Path, *, name: str, replay: bool = True
         from mssr_drake.viz import drive_replay_html
 
         world = load_world(resolve_world_path(run["scenario"].world))
-        people = run["series"].get("people.state")
-        if people is not None:
-            size = run["scenario"].people
-            people = (np.asarray(people).reshape(len(t), -1, 4)[:, :, :2], size.radius,
-                      size.height)
+        size = run["scenario"].people
+        people = (run["people"], size.radius, size.height) if "people" in run else None
         drive_replay_html(world, t, truth, out / "replay.html",
                           planned_xy=run["plan"].first_plan_points,
                           height=1.1, people=people)
@@ -393,9 +386,9 @@ def write_navigation_run(run: dict, out: Path, *, name: str, replay: bool = True
     return {"name": name, **run["metrics"], "files": files}
 
 
-def draw_people(ax, t, people, radius: float) -> None:
-    """The people's tracks (thin grey lines) and each one where it stood at the end (a
-    circle of its radius)."""
+def draw_people(ax, people, radius: float) -> None:
+    """The people's tracks (``people`` (T, k, 2): thin grey lines) and each one where it
+    stood at the end (a circle of its radius)."""
     from matplotlib.patches import Circle
 
     for k in range(people.shape[1]):
@@ -424,10 +417,8 @@ def plot_runs(runs, path: Path, *, title: str) -> Path:
             ax.plot(est[:, 0], est[:, 1], "c:", lw=1.2, label="EKF estimate")
         if collided.any():
             ax.plot(truth[collided, 0], truth[collided, 1], "rx", ms=5, label="collision")
-        people = run["series"].get("people.state")
-        if people is not None:
-            draw_people(ax, run["t"], np.asarray(people).reshape(len(run["t"]), -1, 4),
-                        run["scenario"].people.radius)
+        if "people" in run:
+            draw_people(ax, run["people"], run["scenario"].people.radius)
         s = run["scenario"]
         world = load_world(resolve_world_path(s.world))
         draw_unmapped_obstacles(ax, world, (s.map.height_band_min, s.map.height_band_max))

@@ -447,8 +447,7 @@ def _normal_equations(sd, ox, oy, res, points, directions, x, y, th, sigma, z_hi
                       near):
     # H = Σ w JᵀJ, g = Σ w d J over the points (w the inlier probability, J = ∂d/∂pose), the
     # range bias column B = Σ w J ∂d/∂b, Σ w d², Σ w, and the points within ``near`` of the
-    # surface; R holds
-    # the range bias's own sums (Σ w (∂d/∂b)², Σ w d ∂d/∂b).
+    # surface; R holds the range bias's own sums (Σ w (∂d/∂b)², Σ w d ∂d/∂b).
     c, s = math.cos(th), math.sin(th)
     H = np.zeros((3, 3))
     g = np.zeros(3)

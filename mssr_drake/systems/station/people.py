@@ -12,7 +12,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from mssr_drake.copying import CheapCopy
 from mssr_drake.scenario import PeopleParams, ScenarioError
 from mssr_drake.systems.station import people_math as pm
-from mssr_drake.world import World
+from mssr_drake.world import World, obstacle_cells
 
 #: The floor plan the people walk on is made at this resolution [m].
 WALK_RESOLUTION = 0.1
@@ -65,8 +65,6 @@ class FloorPlan:
 def floor_plan(world: World, params: PeopleParams) -> FloorPlan:
     """The world's floor plan for people of ``params``' size: the cells whose centre is not
     within a person's radius of what stands on the floor up to a person's height."""
-    from mssr_drake.world import obstacle_cells
-
     lo, hi = world.xy_bounds()
     res = WALK_RESOLUTION
     nx = max(1, int(math.ceil((hi[0] - lo[0]) / res)))
@@ -101,6 +99,20 @@ def check_people(plan: FloorPlan, params: PeopleParams, start_xy, robot_radius: 
         if gap < robot_radius + params.radius:
             raise ScenarioError(f"{where}.routes[{k}] starts on the robot's start "
                                 f"({gap:.2f} m from it)")
+
+
+class PeopleInput:
+    """A sensor's optional ``people`` input port, for the Walkers' output: ``people`` is
+    (PeopleParams, how many) of the people walking in the world, or None (no port)."""
+
+    def __init__(self, system: LeafSystem, people):
+        self.size = None if people is None else people[0]
+        self.port = (None if people is None else
+                     system.DeclareVectorInputPort("people", 4 * people[1]))
+
+    def states(self, context) -> np.ndarray | None:
+        """Each person's (x, y, vx, vy) now (k, 4), or None without the port."""
+        return None if self.port is None else np.asarray(self.port.Eval(context)).reshape(-1, 4)
 
 
 class Walkers(LeafSystem):
@@ -194,7 +206,7 @@ class Walkers(LeafSystem):
         return float(s.rng.uniform(self.params.pause_min, self.params.pause_max))
 
     def _update(self, context, state):
-        s = context.get_abstract_state(int(self._state)).get_value()
+        s = self.get_state(context)
         s = s.__deepcopy__({})
         now = context.get_time()
         dt = now - s.time
@@ -247,7 +259,7 @@ class Walkers(LeafSystem):
         s.position, s.velocity = moved, v
 
     def _calc_people(self, context, output):
-        s = context.get_abstract_state(int(self._state)).get_value()
+        s = self.get_state(context)
         if not self.count:
             return
         dt = context.get_time() - s.time

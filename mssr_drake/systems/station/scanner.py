@@ -18,6 +18,7 @@ from mssr_drake.messages import LaserScan
 from mssr_drake.numeric import interpolate_poses
 from mssr_drake.scenario import LaserScannerParams
 from mssr_drake.systems.ports import eval_optional
+from mssr_drake.systems.station.people import PeopleInput
 from mssr_drake.systems.station.people_math import cast_people, people_at
 from mssr_drake.systems.station.scanner_math import cast_frames
 from mssr_drake.world import RobotGeometry, World
@@ -67,9 +68,7 @@ class TiltingLaserScanner(LeafSystem):
         self.period = frame_period(params)
         self._pose = self.DeclareVectorInputPort("base_pose", 3)
         self._noise = self.DeclareVectorInputPort("range_noise", self.angles.size)
-        self.people = people
-        self._people = (self.DeclareVectorInputPort("people", 4 * people[1])
-                        if people is not None else None)
+        self._people = PeopleInput(self, people)
         self._scan_state = self.DeclareAbstractState(Value(LaserScan()))
         # the frame counter; the base pose sampled as rows (t, x, y, θ), oldest first
         self._memory = self.DeclareDiscreteState(np.array([0.0]))
@@ -106,12 +105,12 @@ class TiltingLaserScanner(LeafSystem):
         ranges, hit, origins, directions = cast_frames(self.world, poses[None], pitch[None],
                                                        self.angles, self.geometry,
                                                        self.params.max_range)
-        if self._people is not None:
-            size = self.people[0]
-            centres = people_at(np.asarray(self._people.Eval(context)), beam_times, t)
+        walkers = self._people.states(context)
+        if walkers is not None:
+            size = self._people.size
             r, _, _ = cast_people(np.stack([c[0] for c in origins], 1),
-                                  np.stack([c[0] for c in directions], 1), centres,
-                                  size.radius, size.height)
+                                  np.stack([c[0] for c in directions], 1),
+                                  people_at(walkers, beam_times, t), size.radius, size.height)
             nearer = r < ranges[0]
             ranges[0, nearer] = r[nearer]
             hit[0, nearer] = -1                 # (a person reflects no more than a wall)

@@ -17,6 +17,7 @@ from mssr_drake.messages import Measurement
 from mssr_drake.numeric import FLOAT, TWO_PI, wrap_angle
 from mssr_drake.scenario import PoseSensorParams
 from mssr_drake.systems.ports import eval_optional
+from mssr_drake.systems.station.people import PeopleInput
 from mssr_drake.systems.station.sensors_math import (
     bounded_pose_error,
     encoder_ticks,
@@ -198,21 +199,17 @@ class BlobCamera(_MeasurementSensor):
         self._noise = self.DeclareVectorInputPort("noise", n)
         self._detect = self.DeclareVectorInputPort("detection", n)
         self.focal_px = focal_length_px(params.width_px, params.horizontal_fov_deg)
-        # (people: (PeopleParams, how many) of the people walking in the world, who stand in
-        # front of a landmark as a wall does)
-        self.people = people
-        self._people = (self.DeclareVectorInputPort("people", 4 * people[1])
-                        if people is not None else None)
+        # (the people walking in the world stand in front of a landmark as a wall does)
+        self._people = PeopleInput(self, people)
 
     def measure(self, context, pose):
         p = self.params
         rows, ids = [], []
         noise = self._noise.Eval(context) if self._noise.HasValue(context) else None
         detect = self._detect.Eval(context) if self._detect.HasValue(context) else None
-        people = None
-        if self._people is not None:
-            who = np.asarray(self._people.Eval(context)).reshape(-1, 4)[:, :2]
-            people = (who, self.people[0].radius, self.people[0].height)
+        people, walkers = None, self._people.states(context)
+        if walkers is not None:
+            people = (walkers[:, :2], self._people.size.radius, self._people.size.height)
         for j, phi in landmarks_in_view(self.world, pose, self.offset, p, people):
             if detect is not None and detect[j] > p.detection_probability:
                 continue

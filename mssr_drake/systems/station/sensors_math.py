@@ -12,6 +12,7 @@ import numpy as np
 from mssr_drake.numeric import FLOAT, TWO_PI, Ops, namespace, wrap_angle
 from mssr_drake.raycast import cast_rays
 from mssr_drake.scenario import PoseSensorParams
+from mssr_drake.systems.station.people_math import cast_people
 
 
 def bounded_pose_error(uniform_samples, params: PoseSensorParams):
@@ -65,8 +66,6 @@ def landmarks_in_view(world, pose, camera_offset, params, people=None
         if hit_range[0] < distance - 0.15:   # something stands in front of it
             continue
         if people is not None and len(people[0]):
-            from mssr_drake.systems.station.people_math import cast_people
-
             r, _, _ = cast_people(cam, (delta / distance)[None], people[0], people[1],
                                   people[2])
             if r[0] < distance - 0.15:        # someone does

@@ -9,6 +9,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from mssr_drake.scenario import SonarParams
 from mssr_drake.systems.ports import eval_optional
+from mssr_drake.systems.station.people import PeopleInput
 from mssr_drake.systems.station.people_math import cast_people
 from mssr_drake.systems.station.sonar_math import (
     cone_directions,
@@ -60,9 +61,7 @@ class SonarRing(LeafSystem):
         self._pose = self.DeclareVectorInputPort("base_pose", 3)
         self._uniform = self.DeclareVectorInputPort("uniform", len(self.directions_S))
         self._noise = self.DeclareVectorInputPort("noise", 1)
-        self.people = people
-        self._people = (self.DeclareVectorInputPort("people", 4 * people[1])
-                        if people is not None else None)
+        self._people = PeopleInput(self, people)
         # ranges (n), times (n), the next ranger to fire
         self._state = self.DeclareDiscreteState(np.concatenate([np.full(2 * n, np.nan), [0.0]]))
         ticket = {self.discrete_state_ticket(self._state)}
@@ -91,11 +90,11 @@ class SonarRing(LeafSystem):
         uniform = np.ones(len(directions)) if uniform is None else np.asarray(uniform)
         noise = eval_optional(self._noise, context)
         noise = 0.0 if noise is None else self.params.noise_std * float(noise[0])
-        seen = None
-        if self._people is not None:
-            who = np.asarray(self._people.Eval(context)).reshape(-1, 4)[:, :2]
-            size = self.people[0]
-            r, _, normal = cast_people(origin, directions, who, size.radius, size.height)
+        seen, walkers = None, self._people.states(context)
+        if walkers is not None:
+            size = self._people.size
+            r, _, normal = cast_people(origin, directions, walkers[:, :2], size.radius,
+                                       size.height)
             seen = (r, normal)
         state[k] = sonar_range(self.prims, origin, directions, self.params, uniform, noise,
                                people=seen)
