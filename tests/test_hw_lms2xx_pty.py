@@ -156,8 +156,13 @@ def test_a_scanner_back_at_9600_baud_is_started_again_by_the_scanner_system():
         while not (device.streaming and device.baud == 38400) and time.monotonic() < deadline:
             simulator.AdvanceTo(simulator.get_context().get_time() + 0.2)
         assert device.streaming and device.baud == 38400, "not started again"
+        # and its frames come again (polled: on a loaded machine the first one after the
+        # start-up took more than a fixed half second)
         frame = scanner.GetOutputPort("scan").Eval(simulator.get_context()).frame
-        simulator.AdvanceTo(simulator.get_context().get_time() + 0.5)
+        deadline = time.monotonic() + 10
+        while scanner.GetOutputPort("scan").Eval(simulator.get_context()).frame <= frame \
+                and time.monotonic() < deadline:
+            simulator.AdvanceTo(simulator.get_context().get_time() + 0.1)
         assert scanner.GetOutputPort("scan").Eval(simulator.get_context()).frame > frame
         assert driver.power_on_seen == 0             # (its 0x90 never read as one)
 
