@@ -210,6 +210,33 @@ def test_the_global_match_finds_the_robot_in_a_building_and_its_second_mode_is_f
     assert found.score - found.second_score > 50.0
 
 
+def test_better_elsewhere_finds_the_place_a_wrong_start_hides_and_nothing_at_the_right_one():
+    image = sample_floor_plan(12.0, 16.0, RES, rng=np.random.default_rng(2), speckle=0)
+    occ, free = image[::-1] == 0, image[::-1] == 254
+    origin = np.array([-6.5, -8.5])
+    field = _field(occ, free, origin)
+    search = lm.GlobalSearch(field)
+    truth = np.array([-3.4, -4.0, 2.0])
+    angles = np.radians(np.arange(0.0, 360.0, 2.0))
+    points, _ = scan_points(cast_on_grid(occ, origin, truth, angles, max_range=6.0), angles)
+    margin = 4.0 * math.log(1000.0)
+
+    def told_score(pose):
+        return lm.match_window(field, points, pose, half_width=0.3,
+                               half_angle=math.radians(10.0)).best()[1]
+
+    assert lm.better_elsewhere(search, points, truth, min_score=told_score(truth) + margin) \
+        is None
+    wrong = truth + np.array([3.0, 1.5, 0.0])            # the map's frame off by metres
+    found = lm.better_elsewhere(search, points, wrong, min_score=told_score(wrong) + margin)
+    assert found is not None
+    assert np.hypot(*(found[0][:2] - truth[:2])) < 2 * RES
+    # the exclusion is the pose told's neighbourhood: a start told 40° off is found out too
+    turned = truth + np.array([0.0, 0.0, math.radians(40.0)])
+    assert lm.better_elsewhere(search, points, turned,
+                               min_score=told_score(turned) + margin) is not None
+
+
 def test_frame_points_keep_the_returns_in_the_band_and_take_out_the_motion():
     from mssr_drake.messages import LaserScan
     from mssr_drake.world import load_robot_geometry

@@ -284,13 +284,16 @@ class MapLocalizer(LeafSystem):
         s.memory = np.zeros((0, 5))
         freeze(s.memory)
         s.start_checked = True
-        found = lm.match_global(self.search, pts, exclude=1.0, rays=rays)
         told = lm.match_window(self.field, pts, pose, half_width=p.window_max,
                                half_angle=math.radians(p.window_angle_max_deg),
                                rays=rays).best()[1]
-        far = (math.hypot(found.pose[0] - pose[0], found.pose[1] - pose[1]) > 1.0
-               or abs(_wrap(found.pose[2] - pose[2])) > math.radians(20.0))
-        if far and (found.score - told) / p.scan_correlation > math.log(p.global_odds):
+        # The map's best pose for them more than 1 m (in x or y) or 20° from the pose told,
+        # where it explains them decisively better (global_odds): searched for with the bound
+        # at that score, so that a start that is where it was told prunes nearly all the map.
+        elsewhere = lm.better_elsewhere(
+            self.search, pts, pose, exclude=1.0, exclude_angle=math.radians(20.0), rays=rays,
+            min_score=told + p.scan_correlation * math.log(p.global_odds))
+        if elsewhere is not None:
             s.start_mismatch = True
             self._begin_search(s, LOST, now, pose)
 

@@ -840,14 +840,8 @@ class GlobalSearch:
         return self
 
 
-def match_global(search: GlobalSearch, points, *, theta_step: float | None = None,
-                 exclude: float = 1.0, exclude_angle: float = math.radians(30.0),
-                 min_score: float = -math.inf, rays=None) -> GlobalMatch:
-    """The scan's best pose over every cell of the map and every heading, by branch and
-    bound (exact on the cell grid), then its best pose at least ``exclude`` [m] or
-    ``exclude_angle`` [rad] away (the second mode). With the beams' directions ``rays``
-    (k, 2), a point on a face turned away from its beam scores low (as in
-    :func:`match_window`)."""
+def _global_problem(search: GlobalSearch, points, rays, theta_step):
+    """The branch and bound's arguments for ``points`` over the whole map, its headings."""
     search.prepared()
     field = search.field
     points = np.ascontiguousarray(points, float).reshape(-1, 2)
@@ -869,20 +863,62 @@ def match_global(search: GlobalSearch, points, *, theta_step: float | None = Non
     rays_y = np.ascontiguousarray(s * rays[None, :, 0] + c * rays[None, :, 1])
     args = (search.tables, search.normals, np.float32(field.low), cells_i, cells_j, rays_x,
             rays_y, nx, ny, search.levels)
+    return args, thetas
+
+
+def _global_pose(field, thetas, k, a, b) -> np.ndarray:
+    # the robot at the centre of cell (b, a)
+    res = field.resolution
+    return np.array([field.origin[0] + (a + 0.5) * res, field.origin[1] + (b + 0.5) * res,
+                     math.atan2(math.sin(thetas[k]), math.cos(thetas[k]))])
+
+
+def match_global(search: GlobalSearch, points, *, theta_step: float | None = None,
+                 exclude: float = 1.0, exclude_angle: float = math.radians(30.0),
+                 min_score: float = -math.inf, rays=None) -> GlobalMatch:
+    """The scan's best pose over every cell of the map and every heading, by branch and
+    bound (exact on the cell grid), then its best pose at least ``exclude`` [m] or
+    ``exclude_angle`` [rad] away (the second mode). With the beams' directions ``rays``
+    (k, 2), a point on a face turned away from its beam scores low (as in
+    :func:`match_window`)."""
+    field = search.field
+    args, thetas = _global_problem(search, points, rays, theta_step)
+    n_theta = len(thetas)
     best, k, a, b = _branch_and_bound(*args, min_score, -1, 0, 0, 0, 0, n_theta)
 
     def pose_of(k, a, b):
-        # the robot at the centre of cell (b, a)
-        return np.array([field.origin[0] + (a + 0.5) * res, field.origin[1] + (b + 0.5) * res,
-                         math.atan2(math.sin(thetas[k]), math.cos(thetas[k]))])
+        return _global_pose(field, thetas, k, a, b)
 
     if k < 0:
         nothing = np.full(3, np.nan)
         return GlobalMatch(nothing, -math.inf, nothing, -math.inf)
     first = pose_of(k, a, b)
-    cells = int(math.ceil(exclude / res))
+    cells = int(math.ceil(exclude / field.resolution))
     turns = int(math.ceil(exclude_angle / (2 * math.pi / n_theta)))
     second, k2, a2, b2 = _branch_and_bound(*args, min_score, k, a, b, cells, turns, n_theta)
     return GlobalMatch(pose=first, score=float(best),
                        second_pose=pose_of(k2, a2, b2) if k2 >= 0 else np.full(3, np.nan),
                        second_score=float(second) if k2 >= 0 else -math.inf)
+
+
+def better_elsewhere(search: GlobalSearch, points, pose, *, min_score: float,
+                     exclude: float = 1.0, exclude_angle: float = math.radians(20.0),
+                     theta_step: float | None = None, rays=None):
+    """The best pose of the whole map for the scan that scores above ``min_score`` and lies
+    more than ``exclude`` [m] (in x or y) or ``exclude_angle`` [rad] from ``pose``: (pose,
+    score), or None where there is none. One branch and bound whose bound starts at
+    ``min_score``, so that it prunes nearly everything where ``pose`` is the place (the check
+    of a start told)."""
+    field = search.field
+    args, thetas = _global_problem(search, points, rays, theta_step)
+    n_theta = len(thetas)
+    res = field.resolution
+    a = int(math.floor((pose[0] - field.origin[0]) / res))
+    b = int(math.floor((pose[1] - field.origin[1]) / res))
+    k = int(round(float(pose[2]) % (2 * math.pi) / (2 * math.pi / n_theta))) % n_theta
+    cells = int(math.ceil(exclude / res))
+    turns = int(math.ceil(exclude_angle / (2 * math.pi / n_theta)))
+    score, k2, a2, b2 = _branch_and_bound(*args, min_score, k, a, b, cells, turns, n_theta)
+    if k2 < 0:
+        return None
+    return _global_pose(field, thetas, k2, a2, b2), float(score)
