@@ -138,19 +138,30 @@ class OccupancyGrid(CheapCopy):
     hit_threshold: int = 2
     band: tuple = (0.8, 1.2)
     max_unseen_gap: float = 0.02
-    # Whether a cell's returns are forgotten once its whole band has been seen empty since
-    # (what moved away, a person: MapParams.clear_moved).
+    # Whether a cell's returns are forgotten as beams pass through it at their heights
+    # again (what moved away, a person: MapParams.clear_moved).
     clear_moved: bool = False
+    # With clear_moved: returns that beams have passed by since (their cell crossed in the
+    # band at any height) and that have not come again for this long [s] are forgotten too
+    # (0: never; MapParams.moved_decay).
+    moved_decay: float = 0.0
     # (tile row, tile column) -> in-band returns per cell (int32, TILE × TILE) / the band
-    # layers a beam crossed (bool, layers × TILE × TILE)
+    # layers a beam crossed (bool, layers × TILE × TILE) / with clear_moved, the cell's
+    # returns per band layer they came from (uint16, layers × TILE × TILE)
     hit_tiles: dict = dc.field(default_factory=dict)
     free_tiles: dict = dc.field(default_factory=dict)
+    return_tiles: dict = dc.field(default_factory=dict)
+    # with moved_decay: the time of each cell's last return (float64, TILE × TILE), and
+    # whether a beam crossed the cell since (bool, TILE × TILE)
+    last_return_tiles: dict = dc.field(default_factory=dict)
+    crossed_tiles: dict = dc.field(default_factory=dict)
     is_frozen: bool = False
     _dense: dict = dc.field(default_factory=dict, repr=False, compare=False)
 
     @staticmethod
     def empty(origin, resolution, width, height, hit_threshold=2, *, band=(0.8, 1.2),
-              layer_height=None, max_unseen_gap=None, clear_moved=False) -> "OccupancyGrid":
+              layer_height=None, max_unseen_gap=None, clear_moved=False,
+              moved_decay=0.0) -> "OccupancyGrid":
         nx, ny = int(math.ceil(width / resolution)), int(math.ceil(height / resolution))
         layers = 1 if layer_height is None else max(1, int(math.ceil(
             (band[1] - band[0]) / layer_height - 1e-9)))
@@ -158,7 +169,7 @@ class OccupancyGrid(CheapCopy):
         return OccupancyGrid(origin=np.asarray(origin, float), resolution=float(resolution),
                              shape=(ny, nx), layers=layers, hit_threshold=int(hit_threshold),
                              band=tuple(band), max_unseen_gap=float(gap),
-                             clear_moved=bool(clear_moved))
+                             clear_moved=bool(clear_moved), moved_decay=float(moved_decay))
 
     # --- whole-grid views (read-only, assembled from the tiles once per grid state)
 
@@ -195,12 +206,18 @@ class OccupancyGrid(CheapCopy):
         return dc.replace(self, origin=self.origin.copy(),
                           hit_tiles={k: copy_value(v) for k, v in self.hit_tiles.items()},
                           free_tiles={k: copy_value(v) for k, v in self.free_tiles.items()},
+                          return_tiles={k: copy_value(v) for k, v in self.return_tiles.items()},
+                          last_return_tiles={k: copy_value(v)
+                                             for k, v in self.last_return_tiles.items()},
+                          crossed_tiles={k: copy_value(v) for k, v in self.crossed_tiles.items()},
                           is_frozen=False, _dense=dict(self._dense))
 
     def frozen(self) -> "OccupancyGrid":
         """This grid, made read-only: its tiles frozen (copies of it share them), and a
         write to it raises."""
-        freeze(self.origin, *self.hit_tiles.values(), *self.free_tiles.values())
+        freeze(self.origin, *self.hit_tiles.values(), *self.free_tiles.values(),
+               *self.return_tiles.values(), *self.last_return_tiles.values(),
+               *self.crossed_tiles.values())
         self.is_frozen = True
         return self
 
@@ -233,41 +250,102 @@ class OccupancyGrid(CheapCopy):
             yield ((int(ti[k]), int(tj[k])), row[group] - ti[k] * TILE, col[group] - tj[k] * TILE,
                    None if layer is None else layer[group])
 
-    def add_hits(self, xy) -> None:
-        """Counts one in-band return in the cell of each point (x, y). (With
-        ``clear_moved``, the cell's band is unseen again: what is seen empty from now on
-        is seen after this return.)"""
+    def add_hits(self, xy, z=None, *, t=None) -> None:
+        """Counts one in-band return in the cell of each point (x, y), at height ``z`` (n,)
+        where given. (With ``clear_moved``, each cell's returns are also counted per band
+        layer they came from, for :meth:`add_free` to forget; returns without ``z`` are
+        never forgotten. With ``moved_decay``, ``t`` [s] is the returns' time, for
+        :meth:`forget_stale`.)"""
         row, col, inside = self.cell_of(xy)
-        for key, r, c, _ in self._groups(row[inside], col[inside]):
+        layer = None if z is None or not self.clear_moved else self._layer_of(z)[inside]
+        shape = (self.layers, TILE, TILE)
+        for key, r, c, k in self._groups(row[inside], col[inside], layer):
             tile = self._writable(self.hit_tiles, key, lambda: np.zeros((TILE, TILE), np.int32))
             np.add.at(tile, (r, c), 1)  # O(points), not O(cells)
-            if self.clear_moved and key in self.free_tiles:
-                self._writable(self.free_tiles, key, None)[:, r, c] = False
+            if k is not None:
+                marks = self._writable(self.return_tiles, key,
+                                       lambda: np.zeros(shape, np.uint16))
+                np.add.at(marks, (k, r, c), 1)
+                if self.moved_decay > 0 and t is not None:
+                    self._writable(self.last_return_tiles, key,
+                                   lambda: np.full((TILE, TILE), np.nan))[r, c] = t
+                    self._writable(self.crossed_tiles, key,
+                                   lambda: np.zeros((TILE, TILE), bool))[r, c] = False
 
-    def add_free(self, xy, z) -> None:
-        """Marks the band layer at height z of the cell at (x, y) as seen empty. (With
-        ``clear_moved``, a cell whose band has now been seen empty since its last return
-        forgets its returns: what stood there walked away — a wall's cell is never seen
-        through, a table top's layers never from inside.)"""
+    def add_free(self, xy, z, *, returns=None) -> None:
+        """Marks the band layer at height z of the cell at (x, y) as seen empty.
+
+        With ``clear_moved``, what moved away is forgotten as a costmap's voxel layer
+        clears it: a beam that crosses a cell empty at a band layer some of its returns came
+        from takes those returns away. A wall's cell is not crossed at the height it
+        returned from, a table top's layers not from under it; a person who walked away
+        leaves its cells to the beams that pass at the heights it was seen at. ``returns``:
+        the frame's own returns (x, y) — their cells keep what the same frame saw in them
+        (a beam grazing a face before another meets it)."""
         row, col, inside = self.cell_of(xy)
-        layer = np.clip(np.floor((np.asarray(z) - self.band[0]) / self.layer_height())
-                        .astype(np.int64), 0, self.layers - 1)[inside]
+        layer = self._layer_of(z)[inside]
         shape = (self.layers, TILE, TILE)
+        keep = None
+        if self.clear_moved and returns is not None and len(returns):
+            kr, kc, kin = self.cell_of(returns)
+            keep = np.unique(kr[kin] * self.shape[1] + kc[kin])
         for key, r, c, k in self._groups(row[inside], col[inside], layer):
             free = self._writable(self.free_tiles, key, lambda: np.zeros(shape, bool))
             free[k, r, c] = True
-            hits = self.hit_tiles.get(key)
-            if not self.clear_moved or hits is None:
+            marks = self.return_tiles.get(key)
+            if not self.clear_moved or marks is None:
                 continue
-            cells = np.unique(r * TILE + c)
-            cr, cc = cells // TILE, cells % TILE
-            held = hits[cr, cc] > 0
-            if not held.any():
+            if key in self.crossed_tiles:
+                passed = np.ones(len(r), bool)
+                if keep is not None:
+                    passed = ~np.isin((key[0] * TILE + r) * self.shape[1] + key[1] * TILE + c,
+                                      keep)
+                self._writable(self.crossed_tiles, key, None)[r[passed], c[passed]] = True
+            crossed = marks[k, r, c] > 0
+            if not crossed.any():
                 continue
-            cr, cc = cr[held], cc[held]
-            clear = self._seen_through(free[:, cr, cc])
-            if clear.any():
-                self._writable(self.hit_tiles, key, None)[cr[clear], cc[clear]] = 0
+            k, r, c = k[crossed], r[crossed], c[crossed]
+            if keep is not None:
+                flat = (key[0] * TILE + r) * self.shape[1] + key[1] * TILE + c
+                fresh = ~np.isin(flat, keep)
+                k, r, c = k[fresh], r[fresh], c[fresh]
+            if not len(k):
+                continue
+            # each (layer, cell) once, however many samples crossed it
+            unique = np.unique((k * TILE + r) * TILE + c)
+            k, r, c = unique // (TILE * TILE), (unique // TILE) % TILE, unique % TILE
+            marks = self._writable(self.return_tiles, key, None)
+            hits = self._writable(self.hit_tiles, key, None)
+            np.subtract.at(hits, (r, c), marks[k, r, c].astype(np.int32))
+            np.maximum(hits, 0, out=hits)
+            marks[k, r, c] = 0
+
+    def forget_stale(self, now: float) -> None:
+        """With ``clear_moved`` and ``moved_decay``: forgets the returns (those with heights,
+        :meth:`add_hits`) of the cells that beams have crossed since and that had none for
+        ``moved_decay`` [s] before ``now`` — a person seen at heights that the scanner cannot
+        see again from where the robot now stands (a tilted scan's side beams rise less than
+        its middle). A shelf or a table top that the known map does not hold, its height not
+        seen again for that long, is forgotten too, and found again as the nod passes it."""
+        if not (self.clear_moved and self.moved_decay > 0):
+            return
+        for key, crossed in list(self.crossed_tiles.items()):
+            last = self.last_return_tiles[key]
+            with np.errstate(invalid="ignore"):
+                stale = crossed & (now - last >= self.moved_decay)
+            if not stale.any():
+                continue
+            self._start_write()
+            marks = self._writable(self.return_tiles, key, None)
+            hits = self._writable(self.hit_tiles, key, None)
+            hits[stale] = np.maximum(hits[stale] - marks[:, stale].sum(axis=0, dtype=np.int32), 0)
+            marks[:, stale] = 0
+            self._writable(self.last_return_tiles, key, None)[stale] = np.nan
+            self._writable(self.crossed_tiles, key, None)[stale] = False
+
+    def _layer_of(self, z) -> np.ndarray:
+        return np.clip(np.floor((np.asarray(z, float) - self.band[0]) / self.layer_height())
+                       .astype(np.int64), 0, self.layers - 1)
 
     def set_counts(self, hits=None, free=None) -> None:
         """Replaces the whole grid's hit counts (ny, nx) and/or free layers (layers, ny, nx)

@@ -151,23 +151,29 @@ def test_the_map_forgets_what_walked_away_but_not_a_wall_or_a_table_top():
 
     for clear in (False, True):
         g = grid(clear)
-        g.add_hits([[0.55, 0.55], [0.25, 0.25]])          # a person; a table's top
+        # a person seen at 0.95 m, many times; a table's top at 1.15 m
+        g.add_hits([[0.55, 0.55]] * 10, [0.95] * 10)
+        g.add_hits([[0.25, 0.25]] * 3, [1.15] * 3)
         assert g.occupied()[5, 5] and g.occupied()[2, 2]
-        # beams cross the person's cell at every layer of the band, and the table's under
-        # its top only (0.8–1.1 m)
-        for z in (0.85, 0.95, 1.05, 1.15):
-            g.add_free([[0.55, 0.55]], [z])
-        for z in (0.85, 0.95, 1.05):
-            g.add_free([[0.25, 0.25]], [z])
+        # a beam crosses the person's cell at the height it was seen (one frame), and the
+        # table's at every layer under its top
+        g.add_free([[0.55, 0.55]], [0.95])
+        g.add_free([[0.25, 0.25]] * 3, [0.85, 0.95, 1.05])
         assert g.occupied()[5, 5] == (not clear)
         assert g.occupied()[2, 2]
-        # seen empty before a return is not seen empty after it
-        g.add_hits([[0.75, 0.75]])
-        g.add_free([[0.75, 0.75]] * 3, [0.85, 0.95, 1.05])
-        g.add_hits([[0.75, 0.75]])
-        g.add_free([[0.75, 0.75]], [1.15])
+        # a wall's face: a beam grazes its cell in the frame that another meets it there
+        g.add_hits([[0.75, 0.75]], [0.95])
+        for _ in range(5):
+            g.add_hits([[0.75, 0.75]], [0.95])
+            g.add_free([[0.75, 0.75]], [0.95], returns=[[0.75, 0.75]])
         assert g.occupied()[7, 7]
-
+        # a crossing at other heights than the returns': nothing forgotten; at one of
+        # them: its returns only
+        g.add_hits([[0.45, 0.85]] * 3, [0.85, 0.85, 1.05])
+        g.add_free([[0.45, 0.85]] * 2, [0.95, 1.15])
+        assert g.hits[8, 4] == 3
+        g.add_free([[0.45, 0.85]], [1.05])
+        assert g.hits[8, 4] == (3 if not clear else 2) and g.occupied()[8, 4]
 
 def test_the_run_counts_contacts_in_two_kinds_and_the_closest_approach():
     from mssr_drake.experiments.navigation import people_metrics

@@ -472,22 +472,39 @@ def navigation_scenario(*, world=None, start=None, goal=None, map=None, localize
     return scenario
 
 
-#: `--people`: how long the robot waits for a way blocked by what it saw, at least [s].
+#: `--people`: how long the robot waits for a way blocked by what it saw, at least [s], and
+#: how much longer than the map takes to forget a person (:func:`people_decay`).
 PEOPLE_PATIENCE = 15.0
+PEOPLE_PATIENCE_MARGIN = 5.0
+#: `--people`: the map forgets a person's returns that beams have passed by since after this
+#: long at least [s] (``map.moved_decay``) — with the scanner nodding, after one nod up and
+#: down (a standing thing in view is seen again at its height within a nod).
+PEOPLE_DECAY = 10.0
+
+
+def people_decay(scenario: Scenario) -> float:
+    """``map.moved_decay`` among people (:func:`with_people`) [s]."""
+    scan = scenario.scanner
+    nod = 2.0 * scan.sweep_duration if scan.mode == "continuous" else 0.0
+    return max(PEOPLE_DECAY, nod)
 
 
 def with_people(scenario: Scenario, count: int) -> None:
     """``count`` people walking in the world of ``scenario`` (``--people N``), and the
-    navigation set for them: the map forgets what walked away (``map.clear_moved``), and a
-    way blocked by a person is waited for (``navigation.blocked_patience``, at least
-    PEOPLE_PATIENCE)."""
+    navigation set for them: the map forgets what walked away (``map.clear_moved``, and
+    ``map.moved_decay`` at least :func:`people_decay`), and a way blocked by a person is
+    waited for (``navigation.blocked_patience``, at least PEOPLE_PATIENCE and the decay and
+    PEOPLE_PATIENCE_MARGIN)."""
     if count is None:
         return
     scenario.people.count = int(count)
     if count:
-        scenario.map.clear_moved = True
-        scenario.navigation.blocked_patience = max(scenario.navigation.blocked_patience,
-                                                   PEOPLE_PATIENCE)
+        m = scenario.map
+        m.clear_moved = True
+        m.moved_decay = max(m.moved_decay, people_decay(scenario))
+        scenario.navigation.blocked_patience = max(
+            scenario.navigation.blocked_patience, PEOPLE_PATIENCE,
+            m.moved_decay + PEOPLE_PATIENCE_MARGIN)
 
 
 def run_navigate(out, *, world=None, start=None, goal=None, map=None, localize=None,

@@ -375,6 +375,11 @@ class MapParams:
     # away: a person, a door opened), as a costmap's obstacle layer clears by ray tracing.
     # Off, the map is the paper's sum of the marked frames (§2.2); `--people` turns it on.
     clear_moved: bool = False
+    # With clear_moved: a cell's returns that beams have passed by since (at any height of
+    # the band) and that have not come again for this long [s] are forgotten too — a person
+    # seen at heights the scanner cannot see again from where the robot stands (0: never;
+    # `--people` sets one nod of the scanner).
+    moved_decay: float = dc.field(default=0.0, metadata=within(0.0, 1e5, "s"))
     # "sweep": only the frames of 3D sweeps go into the map; "all": fixed-pitch
     # frames too (a 2D map from a scanner at a fixed pitch).
     frames: str = dc.field(default="sweep", metadata=one_of(MAP_FRAMES))

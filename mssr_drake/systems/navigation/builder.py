@@ -88,7 +88,7 @@ def initial_grid(scenario: Scenario) -> OccupancyGrid:
     grid = OccupancyGrid.empty((x0, y0), m.resolution, m.width, m.height, m.hit_threshold,
                                band=(m.height_band_min, m.height_band_max),
                                layer_height=m.layer_height, max_unseen_gap=m.max_unseen_gap,
-                               clear_moved=m.clear_moved)
+                               clear_moved=m.clear_moved, moved_decay=m.moved_decay)
     if scenario.localization.map is not None:
         xs, ys = grid.cell_centres()
         cells = cells_at(read_known_map(scenario.localization.map),

@@ -58,12 +58,15 @@ def band_segments(origins, directions, lengths, params: MapParams):
     return t_in, t_out
 
 
-def clear_along(grid: OccupancyGrid, origins, directions, t_in, t_out) -> None:
+def clear_along(grid: OccupancyGrid, origins, directions, t_in, t_out, *,
+                returns=None) -> None:
     """Marks seen-empty the cells and band layers each segment crosses.
 
     Samples lie one cell apart horizontally and one layer apart vertically,
     whichever is closer. (A sample may step past the corner of a cell that a
-    diagonal segment just grazes: that stays unknown, never wrongly free.)
+    diagonal segment just grazes: that stays unknown, never wrongly free.) ``returns``: the
+    frame's in-band returns (x, y), whose cells it does not clear
+    (:meth:`~mssr_drake.messages.OccupancyGrid.add_free`).
     """
     horizontal = np.hypot(directions[:, 0], directions[:, 1])
     span = np.where(t_out > t_in, t_out - t_in, 0.0)
@@ -79,7 +82,7 @@ def clear_along(grid: OccupancyGrid, origins, directions, t_in, t_out) -> None:
     x = np.repeat(origins[:, 0], n) + t * np.repeat(directions[:, 0], n)
     y = np.repeat(origins[:, 1], n) + t * np.repeat(directions[:, 1], n)
     z = np.repeat(origins[:, 2], n) + t * np.repeat(directions[:, 2], n)
-    grid.add_free(np.column_stack([x, y]), z)
+    grid.add_free(np.column_stack([x, y]), z, returns=returns)
 
 
 def integrate_frame(grid: OccupancyGrid, scan: LaserScan, poses, geometry: RobotGeometry,
@@ -87,7 +90,7 @@ def integrate_frame(grid: OccupancyGrid, scan: LaserScan, poses, geometry: Robot
     """Adds one frame to ``grid``; returns its world points (A, 3) and their in-band flags."""
     points, origins, directions = points_from_scan(scan, poses, geometry)
     band = in_band(points, params)
-    grid.add_hits(points[band, :2])
+    grid.add_hits(points[band, :2], points[band, 2], t=float(scan.time))
     valid = np.isfinite(scan.ranges)
     # Stop clearing a cell short of the return, so that the hit's cell is not
     # cleared by its own beam; no echo (or an echo beyond the maximum) clears the whole
@@ -99,5 +102,6 @@ def integrate_frame(grid: OccupancyGrid, scan: LaserScan, poses, geometry: Robot
     end = np.where(valid, scan.ranges - grid.resolution,
                    np.where(no_echo & params.clear_on_no_echo, max_range, 0.0))
     t_in, t_out = band_segments(origins, directions, end, params)
-    clear_along(grid, origins, directions, t_in, t_out)
+    clear_along(grid, origins, directions, t_in, t_out, returns=points[band, :2])
+    grid.forget_stale(float(scan.time))
     return points, band
