@@ -175,6 +175,25 @@ def test_the_map_forgets_what_walked_away_but_not_a_wall_or_a_table_top():
         g.add_free([[0.45, 0.85]], [1.05])
         assert g.hits[8, 4] == (3 if not clear else 2) and g.occupied()[8, 4]
 
+def test_the_map_forgets_a_person_it_cannot_see_again_at_its_height_after_the_decay():
+    g = OccupancyGrid.empty((0.0, 0.0), 0.1, 1.0, 1.0, 1, band=(0.8, 1.2), layer_height=0.1,
+                            max_unseen_gap=0.0, clear_moved=True, moved_decay=5.0)
+    g.add_hits([[0.55, 0.55], [0.25, 0.25], [0.75, 0.75]], [1.15, 1.15, 1.15], t=0.0)
+    g.add_hits([[0.45, 0.15]], t=0.0)                       # (no height: never forgotten)
+    # beams pass the first and the third below the height they returned from; the second
+    # is never crossed again (out of view); the third returns again at 3 s
+    g.add_free([[0.55, 0.55], [0.75, 0.75], [0.45, 0.15]], [0.85, 0.85, 0.85])
+    g.add_hits([[0.75, 0.75]], [1.15], t=3.0)
+    g.add_free([[0.75, 0.75]], [0.85])
+    g.forget_stale(4.9)
+    assert g.occupied()[5, 5] and g.occupied()[2, 2] and g.occupied()[7, 7]
+    g.forget_stale(5.0)
+    assert not g.occupied()[5, 5]
+    assert g.occupied()[2, 2] and g.occupied()[7, 7] and g.occupied()[1, 4]
+    g.forget_stale(8.0)
+    assert not g.occupied()[7, 7] and g.occupied()[2, 2] and g.occupied()[1, 4]
+
+
 def test_the_run_counts_contacts_in_two_kinds_and_the_closest_approach():
     from mssr_drake.experiments.navigation import people_metrics
     from mssr_drake.world import load_robot_geometry
