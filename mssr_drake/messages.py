@@ -157,6 +157,8 @@ class OccupancyGrid(CheapCopy):
     crossed_tiles: dict = dc.field(default_factory=dict)
     is_frozen: bool = False
     _dense: dict = dc.field(default_factory=dict, repr=False, compare=False)
+    # tile key -> its occupied cells' count, kept over copies while the tile is unchanged
+    _occupied_counts: dict = dc.field(default_factory=dict, repr=False, compare=False)
 
     @staticmethod
     def empty(origin, resolution, width, height, hit_threshold=2, *, band=(0.8, 1.2),
@@ -210,7 +212,8 @@ class OccupancyGrid(CheapCopy):
                           last_return_tiles={k: copy_value(v)
                                              for k, v in self.last_return_tiles.items()},
                           crossed_tiles={k: copy_value(v) for k, v in self.crossed_tiles.items()},
-                          is_frozen=False, _dense=dict(self._dense))
+                          is_frozen=False, _dense=dict(self._dense),
+                          _occupied_counts=dict(self._occupied_counts))
 
     def frozen(self) -> "OccupancyGrid":
         """This grid, made read-only: its tiles frozen (copies of it share them), and a
@@ -222,6 +225,8 @@ class OccupancyGrid(CheapCopy):
         return self
 
     def _writable(self, tiles: dict, key, make) -> np.ndarray:
+        if tiles is self.hit_tiles:
+            self._occupied_counts.pop(key, None)
         tile = tiles.get(key)
         if tile is None:
             tile = tiles[key] = make()
@@ -361,6 +366,7 @@ class OccupancyGrid(CheapCopy):
                                  f"the grid {lead + tuple(self.shape)}")
             self._start_write()
             tiles.clear()
+            self._occupied_counts.clear()
             ny, nx = self.shape
             for r in range(0, ny, TILE):
                 for c in range(0, nx, TILE):
@@ -378,6 +384,18 @@ class OccupancyGrid(CheapCopy):
         if out is None:
             out = self._dense["occupied"] = freeze_array(self.hits >= self.hit_threshold)
         return out
+
+    def occupied_count(self) -> int:
+        """How many cells :meth:`occupied` holds, counted per tile and kept for the tiles a
+        write did not change (a frame changes a few tiles of a building's map)."""
+        total = 0
+        for key, tile in self.hit_tiles.items():
+            n = self._occupied_counts.get(key)
+            if n is None:
+                n = self._occupied_counts[key] = int(np.count_nonzero(
+                    tile >= self.hit_threshold))
+            total += n
+        return total
 
     def layer_height(self) -> float:
         return (self.band[1] - self.band[0]) / self.layers

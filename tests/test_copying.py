@@ -55,6 +55,25 @@ def test_frozen_arrays_are_shared_and_cannot_change():
     assert copy.deepcopy(cloud).points_W is cloud.points_W
 
 
+def test_the_occupied_count_kept_per_tile_follows_every_write_and_copy():
+    rng = np.random.default_rng(5)
+    grid = OccupancyGrid.empty((0, 0), 0.1, 20.0, 10.0, 2, band=(0.8, 1.2), layer_height=0.1,
+                               clear_moved=True, moved_decay=1.0)
+    grids = [grid]
+    for step in range(40):
+        g = grids[-1].copy()
+        xy = rng.uniform(0, [20, 10], (30, 2))
+        g.add_hits(xy, rng.uniform(0.8, 1.2, 30), t=0.1 * step)
+        g.add_free(rng.uniform(0, [20, 10], (200, 2)), rng.uniform(0.8, 1.2, 200))
+        g.forget_stale(0.1 * step)
+        if step == 20:
+            g.set_counts(hits=(rng.random(g.shape) < 0.1) * 2)
+        grids.append(g.frozen())
+        assert g.occupied_count() == int(g.occupied().sum())
+    for g in grids:                              # (the older ones unchanged by the newer)
+        assert g.occupied_count() == int(g.occupied().sum())
+
+
 def test_a_read_only_view_is_copied_not_shared():
     base = np.arange(6.0)
     view = base[:3]

@@ -244,7 +244,8 @@ def _AddMapLocalizer(builder: DiagramBuilder, scenario: Scenario, inputs: _Input
         field=known_map_field(scenario), params=scenario.localization, geometry=geometry,
         period=period, offset=start + period / 2, max_range=scenario.scanner.max_range,
         range_noise_std=scenario.scanner.range_noise_std, mode=scenario.localization.mode,
-        seed=scenario.random_seed))
+        seed=scenario.random_seed,
+        wants_match=ekf.wants_map_match if ekf.enabled["map_match"] else None))
     inputs.connect("scanner.scan", localizer.GetInputPort("scan"))
     builder.Connect(ekf.GetOutputPort("state"), localizer.GetInputPort("ekf_state"))
     builder.Connect(localizer.GetOutputPort("map_match"), ekf.GetInputPort("map_match"))

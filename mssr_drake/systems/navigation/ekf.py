@@ -395,13 +395,7 @@ class Ekf(LeafSystem):
                 and np.all(np.isfinite(m.range_bias_sensitivity))):
             s.counts[sensor] = s.counts[sensor].added(invalid=1)
             return
-        P = s.P
-        informative = (P[0, 0] + P[1, 1] > 4.0 * (m.covariance[0, 0] + m.covariance[1, 1])
-                       or P[2, 2] > 4.0 * m.covariance[2, 2]
-                       # (after a relocalization, a few matches at rest too: the pose set may
-                       # be off by its covariance, and the robot may stand a while)
-                       or s.matches_since_reset < MATCHES_AFTER_RESET)
-        if not informative and not self._moved_since(s, sensor):
+        if not self.wants_map_match(s, m.covariance):
             s.counts[sensor] = s.counts[sensor].added(skipped=1)
             return
         x_then, J, lag = s.prior_at(m.time)
@@ -419,6 +413,18 @@ class Ekf(LeafSystem):
             s.matches_since_reset += 1
         else:
             s.counts[sensor] = s.counts[sensor].added(rejected=1)
+
+    def wants_map_match(self, s: EkfState, covariance) -> bool:
+        """Whether a map match of ``covariance`` would be used now, in the state ``s`` (before
+        its χ² gate): the robot has moved since the last one used (the same view's errors
+        repeat), or the match says much more than the estimate knows, or few have been used
+        since a relocalization (the pose set may be off by its covariance, and the robot may
+        stand a while). The localizer asks it too, and matches only the frames it would."""
+        P, m = s.P, covariance
+        informative = (P[0, 0] + P[1, 1] > 4.0 * (m[0, 0] + m[1, 1])
+                       or P[2, 2] > 4.0 * m[2, 2]
+                       or s.matches_since_reset < MATCHES_AFTER_RESET)
+        return informative or self._moved_since(s, "map_match")
 
     def _moved_since(self, s: EkfState, sensor: str) -> bool:
         last = s.last_used_at.get(sensor)

@@ -126,13 +126,19 @@ class MapLocalizer(LeafSystem):
     - ``localizer_state``: the whole :class:`LocalizerState`.
 
     It updates at the scanner's ``period``, half a period after the scanner (``offset``), and
-    takes in each new frame once.
+    takes in each new frame once. ``wants_match``: the EKF's rule for the matches it uses
+    (:meth:`~mssr_drake.systems.navigation.ekf.Ekf.wants_map_match`, called with the EKF's
+    state and the last match's covariance): a frame whose match it would not take — too near
+    the last one it took — is not matched, only scored at the estimate for the lost check
+    (None: every frame is matched).
     """
 
     def __init__(self, *, field: lm.LikelihoodField, params: LocalizationParams,
                  geometry: RobotGeometry, period: float, offset: float, max_range: float,
-                 range_noise_std: float, mode: str = "tracking", seed: int = 0):
+                 range_noise_std: float, mode: str = "tracking", seed: int = 0,
+                 wants_match=None):
         LeafSystem.__init__(self)
+        self.wants_match = wants_match
         self.field, self.params, self.geometry = field, params, geometry
         self.max_range, self.noise_floor = max_range, max(range_noise_std, 1e-3)
         self.band = (params.height_band_min, params.height_band_max)
@@ -229,23 +235,24 @@ class MapLocalizer(LeafSystem):
                 return
         keep = lm.thin_points(len(points), p.max_points)
         points, directions = points[keep], directions[keep]
+        if self.wants_match is not None and s.match.seq >= 0 \
+                and not self.wants_match(ekf, s.match.covariance):
+            # A match the EKF would not take: the frame scored at the estimate, for the lost
+            # check only.
+            score = lm.inliers_at(self.field, points, directions, x_then[:3]) / len(points)
+            s.score, s.points, s.match_time = score, len(points), float(scan.time)
+            self._count(s, self._fits(s, score))
+            self._check_lost(s, now, x_then)
+            return
         match = self.match_near(points, directions, x_then[:3], P_then[:3, :3])
         s.score, s.points, s.match_time = match.score, match.points, float(scan.time)
-        # A frame fits when enough of its points lie on the map's walls, and not far fewer
-        # than the run's own frames do (a map that is not quite the building keeps its typical
-        # score below 1; a robot carried elsewhere finds the walls of a similar room at best).
-        typical = s.typical_score if math.isfinite(s.typical_score) else match.score
-        fits = match.score >= max(p.accept_fraction, TYPICAL_SHARE * typical)
+        fits = self._fits(s, match.score)
+        self._count(s, fits)
         if fits:
-            s.bad_frames = 0
-            s.good_in_a_row += 1
             s.typical_score = (match.score if not math.isfinite(s.typical_score) else
                                s.typical_score + TYPICAL_RATE * (match.score - s.typical_score))
             s.match = dc.replace(match, seq=s.match.seq + 1, time=float(scan.time),
                                  source_frame=scan.frame)
-        else:
-            s.bad_frames += 1
-            s.good_in_a_row = 0
         refused = s.refused_in_a_row >= p.lost_frames // 2
         correction = _relative(x_then[:3], match.pose)
         small = (math.hypot(correction[0], correction[1]) <= LOCAL_RESET_M
@@ -264,6 +271,26 @@ class MapLocalizer(LeafSystem):
             s.reset_locally = True
             s.refused_in_a_row = 0
             return
+        self._check_lost(s, now, x_then)
+
+    def _fits(self, s, score: float) -> bool:
+        """A frame fits when enough of its points lie on the map's walls, and not far fewer
+        than the run's own frames do (a map that is not quite the building keeps its typical
+        score below 1; a robot carried elsewhere finds the walls of a similar room at best)."""
+        typical = s.typical_score if math.isfinite(s.typical_score) else score
+        return score >= max(self.params.accept_fraction, TYPICAL_SHARE * typical)
+
+    @staticmethod
+    def _count(s, fits: bool) -> None:
+        if fits:
+            s.bad_frames = 0
+            s.good_in_a_row += 1
+        else:
+            s.bad_frames += 1
+            s.good_in_a_row = 0
+
+    def _check_lost(self, s, now, x_then) -> None:
+        p = self.params
         if s.refused_in_a_row == 0 and s.good_in_a_row >= p.lost_frames:
             s.reset_locally = False
         if s.bad_frames >= p.lost_frames or s.refused_in_a_row >= p.lost_frames:

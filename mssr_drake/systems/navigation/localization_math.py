@@ -571,6 +571,19 @@ def refine(field: LikelihoodField, points, directions, pose, *, sigma: float | N
                    points=len(points), iterations=done)
 
 
+def inliers_at(field: LikelihoodField, points, directions, pose) -> int:
+    """How many of ``points`` lie within 2σ_hit of the field's surface with the robot at
+    ``pose`` (the score :func:`refine` counts, without refining)."""
+    points = np.ascontiguousarray(points, float).reshape(-1, 2)
+    directions = np.ascontiguousarray(directions, float).reshape(-1, 2)
+    x = np.asarray(pose, float)
+    out = _normal_equations(field.signed_distance, field.origin[0], field.origin[1],
+                            field.resolution, points, directions, x[0], x[1], x[2],
+                            field.sigma, field.z_hit, field.z_rand / field.max_range,
+                            2.0 * field.sigma)
+    return int(out[7])
+
+
 #: The variance of a direction the match says nothing about [m², rad²]: a 100 m σ.
 UNCONSTRAINED = 1e4
 #: A direction is flat when the window's surface spreads along it at least this share of a

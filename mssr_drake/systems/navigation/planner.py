@@ -234,7 +234,7 @@ class GlobalPlanner(LeafSystem):
                              "(a local minimum of the potential field)")
                 return None
             return "no progress (a local minimum of the potential field)"
-        occupied = int(grid.occupied().sum())
+        occupied = grid.occupied_count()
         if occupied != s.map_occupied:
             s.map_occupied = occupied
             if not path_free_on_grid(grid, self._driven_path(s, pose),
@@ -363,7 +363,7 @@ class GlobalPlanner(LeafSystem):
                 s.reference[2] = math.atan2(self.goal[1] - pose[1], self.goal[0] - pose[0])
         if s.status == WAITING and now >= self.plan_time - 1e-9:
             grid = self._map.Eval(context)
-            s.map_occupied = int(grid.occupied().sum())
+            s.map_occupied = grid.occupied_count()
             plan = self._plan(grid, s.memory[:, :2], pose)
             if plan is None:
                 s.status, s.message = FAILED, "no path from the start to the goal on the map"
