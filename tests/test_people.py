@@ -2,6 +2,7 @@
 the walkers system, what the sensors see of them, the map forgetting them, the run's counts
 and the bad input (docs/people.md)."""
 
+import dataclasses as dc
 import math
 
 import numpy as np
@@ -110,6 +111,42 @@ def test_walkers_walk_on_the_floor_plan_at_their_speed_and_are_reproduced_from_t
     np.testing.assert_array_equal(track, again)
     _, other = _walk(params, seed=1)
     assert not np.allclose(track, other)
+
+
+def test_people_who_give_way_keep_their_margin_from_the_robot_and_walk_round_it():
+    # a route straight through the robot standing between its two waypoints, in the
+    # lab's open floor (nothing within 1.7 m of the robot)
+    robot = (0.0, 1.5, 0.0)
+    route = PersonRoute(waypoints=[Point2d(-1.6, 1.5), Point2d(1.6, 1.5)])
+    params = PeopleParams(count=6, routes=[route], speed_min=1.4, speed_max=1.4)
+    keep = 0.3 + params.radius + params.robot_margin
+    _, track = _walk(params, seconds=30.0, robot=robot)
+    gap = np.hypot(track[:, :, 0] - robot[0], track[:, :, 1] - robot[1])
+    assert gap.min() >= keep - 0.005        # (the output moved on between updates)
+    x = track[:, -1, 0]
+    assert x.max() > 1.4 and x[x.argmax():].min() < -1.4      # round it, there and back
+    # without giving way, the route walks into it
+    _, blind = _walk(dc.replace(params, give_way=False), seconds=30.0, robot=robot)
+    assert np.hypot(blind[:, -1, 0] - robot[0], blind[:, -1, 1] - robot[1]).min() < keep - 0.2
+
+
+@given(seed=st.integers(0, 10_000))
+@settings(max_examples=60, deadline=None)
+def test_keep_clear_never_steps_inside_and_steps_out(seed):
+    rng = np.random.default_rng(seed)
+    p = rng.uniform(-2, 2, (20, 2))
+    v = rng.uniform(-1.5, 1.5, (20, 2))
+    speeds = rng.uniform(0.5, 1.4, 20)
+    robot, keep, dt = rng.uniform(-0.5, 0.5, 2), 0.85, 0.05
+    out = pm.keep_clear_of(p, v, robot, keep, dt, speeds)
+    before = np.hypot(*(p - robot).T)
+    after = np.hypot(*(p + dt * out - robot).T)
+    outside = before >= keep
+    assert np.all(after[outside] >= keep - 1e-9)
+    assert np.all(after[~outside] > before[~outside])
+    np.testing.assert_array_equal(out[outside & (after >= keep) & (np.hypot(
+        *(p + dt * v - robot).T) >= keep)], v[outside & (after >= keep) & (np.hypot(
+            *(p + dt * v - robot).T) >= keep)])
 
 
 def test_a_person_on_a_route_walks_its_waypoints_in_turn_and_pauses_there():

@@ -20,6 +20,11 @@ WALK_RESOLUTION = 0.1
 MIN_WALK = 3.0
 #: Draws of a random point before a walker gives up for this time (and stands).
 DRAWS = 50
+#: A walker that has come no nearer the point it heads for by STALL_PROGRESS [m] in STALL_S
+#: [s] (held in a corner by the social force, or by the robot) gives that walk up and takes
+#: its next one.
+STALL_S = 4.0
+STALL_PROGRESS = 0.2
 
 
 @dc.dataclass
@@ -27,7 +32,8 @@ class WalkersState(CheapCopy):
     """Each person's position and velocity (k, 2), its path (m, 2) and the leg it walks
     (the index of the path's point it heads for), when its pause ends, its preferred speed,
     its route (−1: a random walker) and the route's waypoint it last stood at; the random
-    stream that draws the walks; and when the state was last moved."""
+    stream that draws the walks; when the state was last moved; and each walker's nearest
+    approach yet to the point it heads for, and when (its stall check)."""
 
     position: np.ndarray
     velocity: np.ndarray
@@ -39,6 +45,8 @@ class WalkersState(CheapCopy):
     route_pos: np.ndarray
     rng: np.random.Generator
     time: float = 0.0
+    nearest: np.ndarray = None
+    nearest_time: np.ndarray = None
 
 
 @dc.dataclass(frozen=True)
@@ -173,7 +181,8 @@ class Walkers(LeafSystem):
         state = WalkersState(position=position, velocity=np.zeros((k, 2)), paths=[None] * k,
                              leg=np.zeros(k, np.int64), pause_until=np.zeros(k), speed=speed,
                              route_index=route_index.astype(np.int64),
-                             route_pos=np.zeros(k, np.int64), rng=rng)
+                             route_pos=np.zeros(k, np.int64), rng=rng,
+                             nearest=np.full(k, np.inf), nearest_time=np.zeros(k))
         for n in range(k):
             self._next_walk(state, n, 0.0)
         return state
@@ -227,6 +236,17 @@ class Walkers(LeafSystem):
                 # at the walk's end: a pause, then the next walk
                 s.pause_until[n] = now + self._pause(s)
                 self._next_walk(s, n, now)
+                s.nearest[n], s.nearest_time[n] = math.inf, now
+                continue
+            # (the way left along the path: a path may lead away from its end first)
+            to_goal = math.hypot(*(path[s.leg[n]] - s.position[n])) + float(
+                np.hypot(*np.diff(path[s.leg[n]:], axis=0).T).sum())
+            if to_goal < s.nearest[n] - STALL_PROGRESS:
+                s.nearest[n], s.nearest_time[n] = to_goal, now
+            elif now - s.nearest_time[n] > STALL_S:
+                # held where it stands: that walk given up, the next one taken
+                self._next_walk(s, n, now)
+                s.nearest[n], s.nearest_time[n] = math.inf, now
                 continue
             target = path[s.leg[n]]
             offset = target - s.position[n]
@@ -245,13 +265,21 @@ class Walkers(LeafSystem):
         paused = now < s.pause_until
         v = pm.cap_speed(s.velocity + dt * a, s.speed)
         v[paused] = 0.0
+        if p.give_way:
+            v = pm.cap_speed(pm.keep_clear_of(s.position, v, robot[:2],
+                                              self.robot_radius + p.radius + p.robot_margin,
+                                              dt, s.speed), s.speed)
         moved = s.position + dt * v
-        # a step into a wall is taken along the wall (each axis alone), or not at all
+        # a step into a wall is taken along the wall (each axis alone: not nearer the robot
+        # than it keeps), or not at all
+        keep = self.robot_radius + p.radius + p.robot_margin if p.give_way else 0.0
         ok = self.plan.walkable(moved)
         for n in np.flatnonzero(~ok):
+            here = math.hypot(*(s.position[n] - robot[:2]))
             for step in ((v[n, 0], 0.0), (0.0, v[n, 1])):
                 trial = s.position[n] + dt * np.array(step)
-                if self.plan.walkable(trial[None])[0]:
+                if self.plan.walkable(trial[None])[0] and \
+                        math.hypot(*(trial - robot[:2])) >= min(keep, here):
                     moved[n], v[n] = trial, step
                     break
             else:

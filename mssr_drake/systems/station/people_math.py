@@ -87,6 +87,39 @@ def social_force(positions, velocities, desired, radii, others, other_radii, *,
     return a + np.sum(push[..., None] * unit, axis=1)
 
 
+def keep_clear_of(positions, velocities, robot_xy, keep: float, dt: float,
+                  speeds) -> np.ndarray:
+    """``velocities`` (n, 2) of people who give way, so that none steps nearer the robot at
+    ``robot_xy`` than ``keep`` [m] (centre to centre): the part of a step towards the robot
+    that would take a person inside ``keep`` is turned along the robot's side (it walks round
+    the robot), and a
+    person the robot came nearer than that steps back, straight away from it, at its own
+    ``speeds`` (n,) (the social force alone lets a hurried walker brush past the robot's
+    side)."""
+    p = np.asarray(positions, float).reshape(-1, 2)
+    v = np.array(velocities, float).reshape(-1, 2)
+    d = p - np.asarray(robot_xy, float)[:2]
+    dist = np.hypot(d[:, 0], d[:, 1])
+    unit = np.divide(d, dist[:, None], out=np.zeros_like(d), where=dist[:, None] > 1e-9)
+    radial = np.sum(v * unit, axis=1)
+    after = p + dt * v - np.asarray(robot_xy, float)[:2]
+    entering = (dist >= keep) & (np.hypot(after[:, 0], after[:, 1]) < keep) & (radial < 0)
+    # round the robot: the step's part towards it turned along its side — the way the step
+    # already leans, or (head on) to the walker's right, as people keep right
+    e = np.flatnonzero(entering)
+    tangential = v[e] - radial[e, None] * unit[e]
+    lean = np.hypot(tangential[:, 0], tangential[:, 1])
+    right = np.column_stack([-unit[e, 1], unit[e, 0]])
+    along = np.where(lean[:, None] > 1e-3 * np.abs(radial[e, None]),
+                     np.divide(tangential, lean[:, None], out=np.zeros_like(tangential),
+                               where=lean[:, None] > 0), right)
+    v[e] = tangential - radial[e, None] * along
+    inside = dist < keep
+    tangential = v[inside] - np.sum(v[inside] * unit[inside], axis=1)[:, None] * unit[inside]
+    v[inside] = tangential + np.asarray(speeds, float)[inside, None] * unit[inside]
+    return v
+
+
 def cap_speed(velocities, preferred) -> np.ndarray:
     """``velocities`` (n, 2) with each speed at most MAX_SPEED_FACTOR × its ``preferred``."""
     v = np.asarray(velocities, float)
