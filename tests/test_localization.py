@@ -173,6 +173,25 @@ def test_the_localization_study_counts_what_the_truth_says(building, tmp_path):
     assert main(["montecarlo", "localization", "--world", str(world), "--runs", "1",
                  "--out", str(tmp_path / "no_map")]) == 2
     assert main(["montecarlo", "ekf", "--kidnap", "--out", str(tmp_path / "ekf")]) == 2
+    assert main(["montecarlo", "navigation", "--map", str(known_map), "--runs", "1",
+                 "--out", str(tmp_path / "no_world")]) == 2
+
+
+def test_the_navigation_study_on_the_map_draws_odometry_errors_and_judges_by_the_truth(
+        building, tmp_path):
+    world, known_map = building
+    out = tmp_path / "study"
+    code = main(["montecarlo", "navigation", "--world", str(world), "--map", str(known_map),
+                 "--runs", "1", "--workers", "1", "--out", str(out), "--quiet"])
+    summary = json.loads((out / "summary.json").read_text())
+    assert code in (0, 1) and summary["succeeded"] == 1
+    assert str(known_map) in (out / "scenario.yaml").read_text()     # localized on it
+    rows = (out / "samples.csv").read_text().splitlines()
+    header, row = rows[0].split(","), rows[1].split(",")
+    errors = [float(row[header.index(k)]) for k in ("right_wheel_radius_error",
+                                                     "left_wheel_radius_error",
+                                                     "wheel_base_error")]
+    assert all(0 < abs(e) <= 0.02 for e in errors)
 
 
 def test_a_stale_building_changes_a_share_of_the_maps_boxes_and_no_more(building):

@@ -39,8 +39,9 @@ def add_parser(commands) -> None:
                                  "space (a path existing on its true geometry) instead of "
                                  "random corridors")
     montecarlo.add_argument("--map", type=Path, default=None, metavar="MAP.yaml",
-                            help="localization: the building's map (map_server YAML) the robot "
-                                 "localizes on, the world (--world) being the building itself")
+                            help="localization, and navigation with --world: the building's "
+                                 "map (map_server YAML) the robot localizes on, the world "
+                                 "(--world) being the building itself")
     montecarlo.add_argument("--global", dest="global_localization", action="store_true",
                             help="localization: the robot is not told where it starts")
     montecarlo.add_argument("--kidnap", action="store_true",
@@ -114,9 +115,14 @@ def _cmd_montecarlo(args) -> int:
                                  scenario_text=args.overrides)
         if study.name == "localization":
             _localization_study_scenario(scenario, args)
-        elif args.map is not None or args.global_localization or args.kidnap:
-            raise UsageError(f"mssr montecarlo {study.name}: --map, --global and --kidnap are "
-                             "for the localization study")
+        elif args.global_localization or args.kidnap:
+            raise UsageError(f"mssr montecarlo {study.name}: --global and --kidnap are for the "
+                             "localization study")
+        elif args.map is not None and (study.name != "navigation" or args.world is None):
+            raise UsageError(f"mssr montecarlo {study.name}: --map is for the localization "
+                             "study, and the navigation study's --world (its building's map)")
+        elif args.map is not None:
+            _navigation_on_map_scenario(scenario, args)
         elif args.world is not None:
             if study.name != "navigation":
                 raise UsageError(f"mssr montecarlo {study.name}: --world is for the "
@@ -194,6 +200,21 @@ def _write_study_scenario(out, scenario) -> None:
 
     body = "".join("  " + line + "\n" for line in scenario_to_text(scenario).splitlines())
     write_bytes_atomic(out / "scenario.yaml", ("study:\n" + body).encode())
+
+
+def _navigation_on_map_scenario(scenario, args) -> None:
+    """The navigation study in a building localized on its map: random pairs of the world
+    (--world), the robot tracking from its start on the map (--map)."""
+    from mssr_drake.experiments.navigation import check_known_map, fit_map_to_known_map
+    from mssr_drake.world import resolve_world_path
+
+    resolve_world_path(str(args.world))              # (a missing world: one line, now)
+    scenario.world = str(args.world)
+    scenario.localization.map = str(args.map)
+    scenario.localization.mode = "tracking"
+    scenario.navigation.study_pairs = True
+    check_known_map(scenario)
+    fit_map_to_known_map(scenario)
 
 
 def _localization_study_scenario(scenario, args) -> None:

@@ -170,24 +170,54 @@ def random_pair(world, grid, rng, *, robot_radius: float, robot_height: float):
 
 
 def _pair_sample(s, rng):
-    """One navigation run between a random pair in ``s.world`` (``navigation.study_pairs``)."""
+    """One navigation run between a random pair in ``s.world`` (``navigation.study_pairs``),
+    the robot's odometry off by systematic errors (:func:`draw_odometry_errors`), localized
+    on the building's map where the scenario has one (``localization.map``)."""
     from mssr_drake.experiments.navigation import run_navigation
     from mssr_drake.scenario import Pose2d
-    from mssr_drake.systems.navigation.builder import initial_grid
-    from mssr_drake.world import load_robot_geometry, load_world, resolve_world_path
 
-    geometry = load_robot_geometry()
-    world = load_world(resolve_world_path(s.world))
-    start, goal, shortest = random_pair(
-        world, initial_grid(s), rng,
-        robot_radius=geometry.footprint_radius + s.navigation.inflation_margin,
-        robot_height=geometry.height)
+    e = draw_odometry_errors(s, rng)
+    start, goal, shortest = _random_pair_on_map(s, rng)
     s.initial_pose = Pose2d(float(start[0]), float(start[1]), math.degrees(start[2]))
     s.goal_pose = Pose2d(float(goal[0]), float(goal[1]), math.degrees(goal[2]))
     return run_navigation(s)["metrics"], shortest, {
         "start_x": s.initial_pose.x, "start_y": s.initial_pose.y,
         "goal_x": s.goal_pose.x, "goal_y": s.goal_pose.y,
-        "straight_m": float(np.hypot(goal[0] - start[0], goal[1] - start[1]))}
+        "straight_m": float(np.hypot(goal[0] - start[0], goal[1] - start[1])),
+        "right_wheel_radius_error": e.right_wheel_radius_error,
+        "left_wheel_radius_error": e.left_wheel_radius_error,
+        "wheel_base_error": e.wheel_base_error}
+
+
+def draw_odometry_errors(s, rng):
+    """Each wheel's radius and the wheel base of ``s`` off by a uniform draw within
+    ±ODOMETRY_ERROR_BOUND, and the EKF told that range (its encoders' settings returned)."""
+    e = s.sensors.encoders
+    bound = ODOMETRY_ERROR_BOUND
+    e.right_wheel_radius_error, e.left_wheel_radius_error, e.wheel_base_error = (
+        float(v) for v in rng.uniform(-bound, bound, 3))
+    s.ekf.wheel_radius_error_std = s.ekf.wheel_base_error_std = bound / math.sqrt(3)
+    return e
+
+
+def _random_pair_on_map(s, rng):
+    """A random start/goal pair in ``s.world`` (:func:`random_pair`), and where the scenario
+    has a known map, neither on a wall of the map: (start, goal, the true shortest path)."""
+    from mssr_drake.systems.navigation.builder import initial_grid
+    from mssr_drake.world import load_robot_geometry, load_world, resolve_world_path
+
+    geometry = load_robot_geometry()
+    world = load_world(resolve_world_path(s.world))
+    grid = initial_grid(s)
+    radius = geometry.footprint_radius + s.navigation.inflation_margin
+    known = read_known_map(s.localization.map) if s.localization.map is not None else None
+    for _ in range(PAIR_ATTEMPTS):          # free in the building, and not a wall on its map
+        start, goal, shortest = random_pair(world, grid, rng, robot_radius=radius,
+                                            robot_height=geometry.height)
+        if known is None or not np.any(
+                cells_at(known, np.array([start[:2], goal[:2]])) == OCCUPIED):
+            break
+    return start, goal, shortest
 
 
 def navigation_study(scenario, seed):
@@ -296,21 +326,12 @@ def localization_study(scenario, seed):
     from mssr_drake.world import load_robot_geometry, load_world, resolve_world_path
 
     s, rng = _seeded(scenario, seed)
-    e = s.sensors.encoders
-    bound = ODOMETRY_ERROR_BOUND
-    e.right_wheel_radius_error, e.left_wheel_radius_error, e.wheel_base_error = (
-        float(v) for v in rng.uniform(-bound, bound, 3))
-    s.ekf.wheel_radius_error_std = s.ekf.wheel_base_error_std = bound / math.sqrt(3)
+    e = draw_odometry_errors(s, rng)
+    start, goal, shortest = _random_pair_on_map(s, rng)
     geometry = load_robot_geometry()
     world = load_world(resolve_world_path(s.world))
     grid = initial_grid(s)
     radius = geometry.footprint_radius + s.navigation.inflation_margin
-    known = read_known_map(s.localization.map)
-    for _ in range(PAIR_ATTEMPTS):          # free in the building, and not a wall on its map
-        start, goal, shortest = random_pair(world, grid, rng, robot_radius=radius,
-                                            robot_height=geometry.height)
-        if not np.any(cells_at(known, np.array([start[:2], goal[:2]])) == OCCUPIED):
-            break
     s.initial_pose = Pose2d(float(start[0]), float(start[1]), math.degrees(start[2]))
     s.goal_pose = Pose2d(float(goal[0]), float(goal[1]), math.degrees(goal[2]))
     kidnap = None
