@@ -67,16 +67,33 @@ def test_each_beam_meets_the_person_where_it_was_at_the_beams_time():
 
 
 def test_the_social_force_takes_up_the_desired_velocity_and_pushes_people_apart():
-    a = pm.social_force([[0.0, 0.0]], [[0.0, 0.0]], [[1.0, 0.0]], [0.25], np.zeros((0, 2)), [])
+    a = pm.social_force([[0.0, 0.0]], [[0.0, 0.0]], [[1.0, 0.0]])
     np.testing.assert_allclose(a, [[1.0 / pm.RELAXATION_TIME, 0.0]])
-    # two people face to face, 1 m apart, standing: each is pushed away from the other
-    a = pm.social_force([[0.0, 0.0], [1.0, 0.0]], np.zeros((2, 2)), np.zeros((2, 2)),
-                        [0.25, 0.25], np.zeros((0, 2)), [])
-    push = pm.REPULSION * math.exp((0.5 - 1.0) / pm.REPULSION_RANGE)
-    np.testing.assert_allclose(a, [[-push, 0.0], [push, 0.0]])
-    # the robot too, where people give way to it
-    a = pm.social_force([[0.0, 0.0]], [[0.0, 0.0]], [[0.0, 0.0]], [0.25], [[0.0, 1.0]], [0.3])
-    assert a[0, 1] < 0 and a[0, 0] == 0
+    # two people face to face, 1 m apart, standing: each pushed away from the other by
+    # factor·exp(−d/B), B = γ (D is e alone), along the line (θ = 0: no turn)
+    a = pm.social_force([[0.0, 0.0], [1.0, 0.0]], np.zeros((2, 2)), np.zeros((2, 2)))
+    push = pm.INTERACTION_FACTOR * math.exp(-1.0 / pm.INTERACTION_GAMMA)
+    np.testing.assert_allclose(a, [[-push, 0.0], [push, 0.0]], atol=1e-12)
+    # two walking towards each other, a little to one side: each turns away to its side
+    # (Moussaïd et al. 2009: the side step that the plain repulsion lacks)
+    v = [[1.0, 0.0], [-1.0, 0.0]]
+    a = pm.social_force([[0.0, 0.0], [2.0, 0.1]], v, v)
+    assert a[0, 1] < 0 < a[1, 1] and a[0, 0] < 0 < a[1, 0]
+    # by the worked formula for the first: D = λ(v_j − v_i) + e
+    e = np.array([-2.0, -0.1]) / math.hypot(2.0, 0.1)
+    D = pm.INTERACTION_LAMBDA * np.array([-2.0, 0.0]) + e
+    tt, B = D / np.linalg.norm(D), pm.INTERACTION_GAMMA * np.linalg.norm(D)
+    th = math.remainder(math.atan2(tt[1], tt[0]) - math.atan2(e[1], e[0]), 2 * math.pi)
+    d = math.hypot(2.0, 0.1)
+    f = math.exp(-d / B) * (math.exp(-(pm.INTERACTION_N_PRIME * B * th) ** 2) * tt
+                            - np.sign(th) * math.exp(-(pm.INTERACTION_N * B * th) ** 2)
+                            * np.array([-tt[1], tt[0]]))
+    np.testing.assert_allclose(a[0], pm.INTERACTION_FACTOR * f, rtol=1e-12)
+    # the robot too, where people give way to it: reached its offset nearer
+    a = pm.social_force([[0.0, 0.0]], [[0.0, 0.0]], [[0.0, 0.0]], [[0.0, 1.0]], [[0.0, 0.0]],
+                        [0.5])
+    np.testing.assert_allclose(a, [[0.0, -pm.INTERACTION_FACTOR
+                                     * math.exp(-0.5 / pm.INTERACTION_GAMMA)]], atol=1e-12)
 
 
 def _walk(params, seconds=20.0, seed=0, robot=(0.0, 0.0, 0.0)):
@@ -124,7 +141,8 @@ def test_people_who_give_way_keep_their_margin_from_the_robot_and_walk_round_it(
     gap = np.hypot(track[:, :, 0] - robot[0], track[:, :, 1] - robot[1])
     assert gap.min() >= keep - 0.005        # (the output moved on between updates)
     x = track[:, -1, 0]
-    assert x.max() > 1.4 and x[x.argmax():].min() < -1.4      # round it, there and back
+    there = int(np.argmax(x > 1.4))
+    assert x[there] > 1.4 and (x[there:] < -1.4).any()       # round it, there and back
     # without giving way, the route walks into it
     _, blind = _walk(dc.replace(params, give_way=False), seconds=30.0, robot=robot)
     assert np.hypot(blind[:, -1, 0] - robot[0], blind[:, -1, 1] - robot[1]).min() < keep - 0.2

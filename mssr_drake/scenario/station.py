@@ -192,8 +192,9 @@ class PeopleParams:
     """People walking in the simulated building (docs/people.md): ``count`` of them between
     random free points of the world's floor plan, and one more per ``routes`` entry along
     its waypoints; each an upright cylinder, at its own preferred speed, pausing at its
-    points, giving way to each other by the social force (Helbing & Molnár 1995) and to the
-    robot too unless ``give_way`` is false (the worst case: they walk into it)."""
+    points, giving way to each other by the social force (Helbing & Molnár 1995, with
+    Moussaïd et al. 2009's interaction, as PySocialForce) and to the robot too unless
+    ``give_way`` is false (the worst case: they walk into it)."""
 
     count: int = dc.field(default=0, metadata=within(0, MAX_PEOPLE, "people"))
     routes: list[PersonRoute] = dc.field(default_factory=list)
@@ -208,8 +209,8 @@ class PeopleParams:
     # At each of its points a person stands this long, uniform in [pause_min, pause_max].
     pause_min: float = dc.field(default=1.0, metadata=within(0.0, 3600.0, "s"))
     pause_max: float = dc.field(default=4.0, metadata=within(0.0, 3600.0, "s"))
-    # Whether people give way to the robot (the social force's repulsion from it too), and
-    # how much more room [m] they leave it than each other (a machine's, not a person's).
+    # Whether people give way to the robot (the social force from it too, and never a step
+    # nearer than robot_margin [m] beyond its footprint circle and their radius).
     give_way: bool = True
     robot_margin: float = dc.field(default=0.3, metadata=within(0.0, 10.0, "m"))
     # No one starts nearer the robot's start than this [m] (a random walker's draw).

@@ -47,6 +47,7 @@ class WalkersState(CheapCopy):
     time: float = 0.0
     nearest: np.ndarray = None
     nearest_time: np.ndarray = None
+    robot_xy: np.ndarray = None
 
 
 @dc.dataclass(frozen=True)
@@ -258,10 +259,15 @@ class Walkers(LeafSystem):
                 distance = math.hypot(*offset)
             if distance > 1e-9:
                 desired[n] = s.speed[n] * offset / distance
+        # the robot, where people give way to it: as a person whose edge is the robot's
+        # footprint circle and the margin, moving as it moved since the last update
+        robot_velocity = ((robot[:2] - s.robot_xy) / dt if s.robot_xy is not None and dt > 0
+                          else np.zeros(2))
+        s.robot_xy = np.array(robot[:2], float)
         others = robot[None, :2] if p.give_way else np.zeros((0, 2))
-        radii = np.full(self.count, p.radius)
-        a = pm.social_force(s.position, s.velocity, desired, radii, others,
-                            np.full(len(others), self.robot_radius + p.robot_margin))
+        a = pm.social_force(s.position, s.velocity, desired, others,
+                            np.repeat(robot_velocity[None], len(others), axis=0),
+                            np.full(len(others), self.robot_radius + p.robot_margin - p.radius))
         paused = now < s.pause_until
         v = pm.cap_speed(s.velocity + dt * a, s.speed)
         v[paused] = 0.0

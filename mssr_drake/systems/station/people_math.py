@@ -4,11 +4,15 @@
 Each person is an upright cylinder (``PeopleParams.radius``, ``height``) that walks a path
 on the world's floor plan from one point to the next — random free points of the world, or
 the waypoints it was given — at its own preferred speed, pausing at each. Where people meet
-(and meet the robot, unless they do not give way) they steer by the social force model:
-Helbing & Molnár, "Social force model for pedestrian dynamics", Phys. Rev. E 51 (1995),
-with the exponential repulsion and the constants of PySocialForce's defaults (τ = 0.5 s, a
-person's repulsion 2.1 m/s² over σ = 0.3 m) that IR-SIM's crowds and the crowd-navigation
-benchmarks use.
+(and meet the robot, unless they do not give way) they steer by the social force model
+(Helbing & Molnár, "Social force model for pedestrian dynamics", Phys. Rev. E 51, 1995): each
+takes up its desired velocity over a relaxation time, and is pushed by the others with the
+interaction force of Moussaïd et al., "Experimental study of the behavioural mechanisms
+underlying self-organization in human crowds", Proc. R. Soc. B 276 (2009) — the one
+PySocialForce (the crowd-navigation benchmarks' walkers) uses by default, with its constants:
+a repulsion along the interaction direction and a turn to its side, so that two people meeting
+head on step aside rather than stop. ``benchmarks/check_social_force.py`` checks it against
+PySocialForce's own ``SocialForce``.
 
 The casting is analytic: a beam meets a person's side where its plan-view line crosses the
 circle, within the cylinder's height (or the top disc), each beam against each person at
@@ -24,13 +28,15 @@ from mssr_drake.grid_search import astar, dilate, smooth_path
 #: The social force's relaxation time τ [s]: how fast a person takes up its desired
 #: velocity (Helbing & Molnár 1995; PySocialForce's ``tau``).
 RELAXATION_TIME = 0.5
-#: The repulsion between two people (and a person and the robot): A·exp((r_ij − d_ij)/B)
-#: along the line between them, A [m/s²] and B [m] (PySocialForce's ped_repulsive_force
-#: v0 = 2.1, sigma = 0.3).
-REPULSION = 2.1
-REPULSION_RANGE = 0.3
-#: Others farther than this [m] exert no force (exp(−10) of the contact force).
-INTERACTION_RANGE = 3.0
+#: Moussaïd et al. (2009)'s interaction, PySocialForce's ``social_force`` defaults: the
+#: factor [m/s²], λ (the weight of the velocity difference in the interaction direction
+#: D = λ(v_j − v_i) + e_ji), γ (B = γ‖D‖ [m]), n and n′ (the angular widths of the turning
+#: and of the slowing down).
+INTERACTION_FACTOR = 5.1
+INTERACTION_LAMBDA = 2.0
+INTERACTION_GAMMA = 0.35
+INTERACTION_N = 2.0
+INTERACTION_N_PRIME = 3.0
 #: A person's speed is capped at this factor of its preferred speed (Helbing & Molnár's
 #: v_max = 1.3 v⁰).
 MAX_SPEED_FACTOR = 1.3
@@ -67,24 +73,49 @@ def plan_walk(free: np.ndarray, origin, resolution: float, start_xy, goal_xy):
     return xy
 
 
-def social_force(positions, velocities, desired, radii, others, other_radii, *,
-                 relaxation=RELAXATION_TIME, strength=REPULSION, reach=REPULSION_RANGE):
+def social_force(positions, velocities, desired, others=None, other_velocities=None,
+                 other_offsets=None, *, relaxation=RELAXATION_TIME):
     """Each person's acceleration (n, 2) [m/s²]: towards its ``desired`` velocity (n, 2)
-    over the relaxation time, and away from every other person and from ``others`` (m, 2)
-    (the robot, where people give way to it) by the exponential repulsion."""
+    over the relaxation time, and Moussaïd et al. (2009)'s interaction with every other
+    person and with ``others`` (m, 2) moving at ``other_velocities`` (the robot, where people
+    give way to it), each of those reached ``other_offsets`` (m,) [m] nearer than its centre
+    (the robot's size and margin beyond a person's).
+
+    For person i and another j at distance d, e from j to i, the interaction direction is
+    t = D/‖D‖ with D = λ(v_j − v_i) + e, B = γ‖D‖, θ the angle from e to t (wrapped; the
+    source leaves the difference of two atan2 unwrapped), and the force
+    factor·exp(−d/B)·[exp(−(n′Bθ)²)·t − sign(θ)·exp(−(nBθ)²)·t⊥], t⊥ t turned left."""
     p = np.asarray(positions, float).reshape(-1, 2)
-    a = (np.asarray(desired, float) - np.asarray(velocities, float)) / relaxation
-    q = np.vstack([p, np.asarray(others, float).reshape(-1, 2)])
-    r = np.concatenate([np.asarray(radii, float), np.asarray(other_radii, float)])
-    d = p[:, None, :] - q[None, :, :]                      # from each other to each person
-    dist = np.hypot(d[..., 0], d[..., 1])
+    v = np.asarray(velocities, float).reshape(-1, 2)
     n = len(p)
-    self_pair = np.zeros(dist.shape, bool)
-    self_pair[np.arange(n), np.arange(n)] = True
-    near = (dist < INTERACTION_RANGE) & ~self_pair & (dist > 1e-9)
-    push = np.where(near, strength * np.exp((r[:n, None] + r[None, :] - dist) / reach), 0.0)
-    unit = np.divide(d, dist[..., None], out=np.zeros_like(d), where=dist[..., None] > 1e-9)
-    return a + np.sum(push[..., None] * unit, axis=1)
+    a = (np.asarray(desired, float).reshape(-1, 2) - v) / relaxation
+    q_others = np.zeros((0, 2)) if others is None else np.asarray(others, float).reshape(-1, 2)
+    vq_others = (np.zeros_like(q_others) if other_velocities is None
+                 else np.asarray(other_velocities, float).reshape(-1, 2))
+    offsets = np.concatenate([np.zeros(n), np.zeros(len(q_others)) if other_offsets is None
+                              else np.asarray(other_offsets, float).reshape(-1)])
+    q = np.vstack([p, q_others])
+    vq = np.vstack([v, vq_others])
+    diff = p[:, None, :] - q[None, :, :]                   # from each other to each person
+    length = np.hypot(diff[..., 0], diff[..., 1])
+    pair = length > 1e-9
+    pair[np.arange(n), np.arange(n)] = False
+    e = np.divide(diff, length[..., None], out=np.zeros_like(diff), where=pair[..., None])
+    D = INTERACTION_LAMBDA * (vq[None, :, :] - v[:, None, :]) + e
+    norm = np.hypot(D[..., 0], D[..., 1])
+    pair &= norm > 1e-12
+    t = np.divide(D, norm[..., None], out=np.zeros_like(D), where=pair[..., None])
+    B = INTERACTION_GAMMA * norm
+    theta = np.arctan2(t[..., 1], t[..., 0]) - np.arctan2(e[..., 1], e[..., 0])
+    theta = (theta + math.pi) % (2 * math.pi) - math.pi
+    d = np.maximum(length - offsets[None, :], 0.0)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        base = np.where(pair, -d / np.where(pair, B, 1.0), -np.inf)
+        slow = np.exp(base - np.square(INTERACTION_N_PRIME * B * theta))
+        turn = -np.sign(theta) * np.exp(base - np.square(INTERACTION_N * B * theta))
+    left = np.stack([-t[..., 1], t[..., 0]], axis=-1)
+    force = slow[..., None] * t + turn[..., None] * left
+    return a + INTERACTION_FACTOR * np.sum(np.where(pair[..., None], force, 0.0), axis=1)
 
 
 def keep_clear_of(positions, velocities, robot_xy, keep: float, dt: float,
