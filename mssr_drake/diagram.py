@@ -129,7 +129,8 @@ def AddClosedLoop(builder: DiagramBuilder, scenario: Scenario, *, hardware: bool
             from mssr_drake.world import load_world, resolve_world_path
 
             world = load_world(resolve_world_path(scenario.world))
-        AddLiveView(builder, meshcat, station=station, navigation=navigation, world=world)
+        AddLiveView(builder, meshcat, station=station, navigation=navigation, world=world,
+                    people=scenario.people)
     loggers = {}
     for name in list(LOGGED_SIGNALS) + list(extra_logs):
         system = station if station.HasOutputPort(name) else navigation

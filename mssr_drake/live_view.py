@@ -61,18 +61,24 @@ class LiveView(LeafSystem):
         - point_cloud (optional)
         - navigation_map (optional)
         - plan (optional)
+        - people (optional)
 
     ``pose`` is what the robot is drawn at (the true pose in simulation, the estimate on
     the robot); a connected ``pose_estimate`` is drawn as a second path. The world's
     primitives are drawn once, at the start. A periodic publish (every ``period``) moves
     the robot, extends the paths, and redraws the points (coloured by height, those in
     the height band red), the map's occupied cells and the plan when a new message came.
+    With ``people`` ((how many, radius, height) of those walking in the simulated world),
+    its ``people`` port takes their (x, y, vx, vy) and each is drawn as its cylinder.
     """
 
     def __init__(self, meshcat, *, world=None, period: float = PUBLISH_PERIOD,
-                 max_points: int = 200_000):
+                 max_points: int = 200_000, people=None):
         super().__init__()
         self.meshcat, self.world, self.max_points = meshcat, world, max_points
+        self.people = people
+        self._people = (self.DeclareVectorInputPort("people", 4 * people[0])
+                        if people is not None else None)
         self._pose = self.DeclareVectorInputPort("pose", 3)
         self._estimate = self.DeclareVectorInputPort("pose_estimate", 3)
         self._cloud = self.DeclareAbstractInputPort("point_cloud", AbstractValue.Make(PointCloud()))
@@ -99,6 +105,13 @@ class LiveView(LeafSystem):
             centre, span = (lo + hi) / 2, float(np.max(hi - lo))
             self.meshcat.SetCameraPose([centre[0], lo[1] - 0.1 * span, 0.55 * span],
                                        [centre[0], centre[1], 0.0])
+        if self.people is not None:
+            from pydrake.geometry import Cylinder, Rgba
+
+            for j in range(self.people[0]):
+                self.meshcat.SetObject(f"/mssr/people/{j}",
+                                       Cylinder(self.people[1], self.people[2]),
+                                       Rgba(0.85, 0.55, 0.2, 0.9))
         self._path, self._estimates, self._last = [], [], {}
         self._draw(context)
 
@@ -135,6 +148,13 @@ class LiveView(LeafSystem):
         plan = self._changed(self._plan, context)
         if plan is not None and len(plan.plan.points):
             self._line("/mssr/plan", plan.plan.points, (1.0, 0.6, 0.0, 1.0), 0.06)
+        if self._people is not None and self._people.HasValue(context):
+            from pydrake.math import RigidTransform
+
+            states = np.asarray(self._people.Eval(context)).reshape(-1, 4)
+            for j, (x, y, _, _) in enumerate(states):
+                self.meshcat.SetTransform(f"/mssr/people/{j}",
+                                          RigidTransform([x, y, self.people[2] / 2]))
 
     def _line(self, path, xy, rgba, z):
         from pydrake.geometry import Rgba
@@ -181,11 +201,17 @@ class LiveView(LeafSystem):
             self._set_cloud(path, xyz, grid.resolution, rgba)
 
 
-def AddLiveView(builder, meshcat, *, station, navigation, world=None) -> LiveView:
+def AddLiveView(builder, meshcat, *, station, navigation, world=None,
+                people=None) -> LiveView:
     """Adds a :class:`LiveView` to ``builder`` and connects what the loop has: the true pose
     (simulation) or the estimate (hardware) as the robot's, the estimate, the point cloud,
-    the map and the plan."""
-    view = builder.AddNamedSystem("live_view", LiveView(meshcat, world=world))
+    the map and the plan, and the people walking in a simulated world (``people``: the
+    scenario's :class:`~mssr_drake.scenario.PeopleParams`)."""
+    walking = None
+    if people is not None and station.HasOutputPort("people.state"):
+        walking = (station.GetOutputPort("people.state").size() // 4, people.radius,
+                   people.height)
+    view = builder.AddNamedSystem("live_view", LiveView(meshcat, world=world, people=walking))
     estimate = (navigation.GetOutputPort("pose_estimate")
                 if navigation.HasOutputPort("pose_estimate") else None)
     if station.HasOutputPort("ground_truth.pose"):            # simulated: the truth, and
@@ -199,4 +225,6 @@ def AddLiveView(builder, meshcat, *, station, navigation, world=None) -> LiveVie
     for port in ("point_cloud", "navigation_map", "plan"):
         if navigation.HasOutputPort(port):
             builder.Connect(navigation.GetOutputPort(port), view.GetInputPort(port))
+    if walking is not None:
+        builder.Connect(station.GetOutputPort("people.state"), view.GetInputPort("people"))
     return view

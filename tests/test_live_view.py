@@ -45,6 +45,44 @@ def test_the_live_view_draws_the_robot_the_points_the_map_and_the_plan():
     assert make_simulator(scenario, plain).get_target_realtime_rate() == 0.0
 
 
+def test_the_live_view_draws_the_people_walking_where_they_are():
+    import numpy as np
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from mssr_drake.live_view import LiveView
+
+    class Recorder:                  # the Meshcat calls the view makes, for the people's
+        def __init__(self):
+            self.objects, self.transforms = {}, {}
+
+        def Delete(self, path=""):
+            pass
+
+        def SetObject(self, path, shape, rgba=None):
+            self.objects[path] = shape
+
+        def SetTransform(self, path, X):
+            self.transforms[path] = X.translation()
+
+        def SetLine(self, *args):
+            pass
+
+    meshcat = Recorder()
+    builder = DiagramBuilder()
+    view = builder.AddSystem(LiveView(meshcat, people=(2, 0.25, 1.7)))
+    pose = builder.AddSystem(ConstantVectorSource(np.zeros(3)))
+    people = builder.AddSystem(ConstantVectorSource(np.array([1.0, 2.0, 0.5, 0.0,
+                                                              -3.0, 4.0, 0.0, 1.0])))
+    builder.Connect(pose.get_output_port(), view.get_pose_input_port())
+    builder.Connect(people.get_output_port(), view.GetInputPort("people"))
+    Simulator(builder.Build()).AdvanceTo(0.3)
+    assert meshcat.objects["/mssr/people/1"].radius() == 0.25
+    np.testing.assert_allclose(meshcat.transforms["/mssr/people/0"], [1.0, 2.0, 0.85])
+    np.testing.assert_allclose(meshcat.transforms["/mssr/people/1"], [-3.0, 4.0, 0.85])
+
+
 def test_the_command_prints_the_address_and_refuses_a_bad_port(tmp_path, capsys):
     import socket
 
