@@ -518,6 +518,10 @@ class PlannerState(CheapCopy):
     explore_since: float = math.nan
     relocalizations: int = 0
     no_path_since: float = math.nan     # a replan found no path since (NaN: it found one)
+    # how many times the robot stood waiting for a way (a replan found none, within the
+    # patience), and how long in all [s] (the current wait not yet counted)
+    waits: int = 0
+    waited_s: float = 0.0
     replan_due: bool = False            # relocalized: a new plan at the next update
 
     def remaining_path(self, pose) -> np.ndarray:

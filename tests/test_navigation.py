@@ -586,6 +586,36 @@ def test_a_robot_the_stop_zone_holds_turns_to_face_its_reference_then_replans():
     assert planner._held_by_stop_zone(state, context, np.array([0.0, -2.9, 0.0]), 9.0) is None
 
 
+def test_a_way_blocked_is_waited_for_within_the_patience_and_the_waits_counted():
+    """No path round what was sensed: with a patience, the robot stands and tries again
+    (a wait counted) until a way opens (its time added) or the patience runs out (a
+    failure, that wait's time added too)."""
+    from mssr_drake.messages import FAILED, FOLLOWING, OccupancyGrid, PlannerState
+    from mssr_drake.systems.navigation.planner import GlobalPlanner
+
+    planner = GlobalPlanner(goal_pose=[2.0, 3.2, 0.0], period=0.1, plan_time=0.0,
+                            robot_radius=0.3, margin=0.1, waypoint_tolerance=0.2,
+                            replan_period=1.0, patience=5.0)
+    open_grid = OccupancyGrid.empty((0.0, 0.0), 0.05, 4.0, 4.0, 1)
+    walled = open_grid.copy()
+    wall = np.zeros(walled.shape, int)
+    wall[40:42, :] = 1                                     # across the room at y = 2 m
+    walled.set_counts(hits=wall)
+    pose = np.array([2.0, 0.8, math.pi / 2])
+    s = PlannerState(status=FOLLOWING)
+    nothing = np.zeros((0, 2))
+    planner._replan(s, walled, pose, 0.0, "test", nothing)
+    assert s.status == FOLLOWING and s.waits == 1 and "standing" in s.message
+    planner._replan(s, walled, pose, 3.0, "test", nothing)
+    assert s.waits == 1 and s.waited_s == 0.0
+    planner._replan(s, open_grid, pose, 4.0, "test", nothing)        # the way opened
+    assert s.status == FOLLOWING and s.waited_s == 4.0 and len(s.plan.points)
+    planner._replan(s, walled, pose, 10.0, "test", nothing)
+    assert s.waits == 2 and s.status == FOLLOWING
+    planner._replan(s, walled, pose, 16.0, "test", nothing)          # past the patience
+    assert s.status == FAILED and s.waited_s == 10.0
+
+
 def test_the_turn_guard_keeps_the_corners_off_what_a_turn_sweeps():
     """A post 5 cm ahead of the front face, left of the axis (within the corners' circle):
     turning right (clockwise) sweeps the front-left corner across it within the time to

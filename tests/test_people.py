@@ -308,8 +308,10 @@ def test_the_studies_carry_the_people_figures_of_a_run():
     from mssr_drake.experiments.studies import people_figures
 
     assert people_figures({"collisions": 0}) == {}
-    m = {"people": {"count": 8, "closest_approach_m": 0.4, "contacts_by_people": 1}}
-    assert people_figures(m) == {"people": 8, "closest_person_m": 0.4, "contacts_by_people": 1}
+    m = {"people": {"count": 8, "closest_approach_m": 0.4, "contacts_by_people": 1, "waits": 2,
+                    "waited_s": 7.5}}
+    assert people_figures(m) == {"people": 8, "closest_person_m": 0.4, "contacts_by_people": 1,
+                                 "waits": 2, "waited_s": 7.5}
 
 
 def test_a_person_in_front_of_a_landmark_hides_it_from_the_camera():

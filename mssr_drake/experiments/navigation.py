@@ -237,6 +237,10 @@ def run_navigation(scenario: Scenario, *, label: str = "navigate", kidnap=None,
         "planned_length_m": (float(plan.first_plan_length)
                              if math.isfinite(plan.first_plan_length) else None),
         "replans": int(plan.replans),
+        # the times the robot stood waiting for a blocked way, and how long in all [s]
+        "waits": int(plan.waits),
+        "waited_s": float(plan.waited_s + (context.get_time() - plan.no_path_since
+                                           if math.isfinite(plan.no_path_since) else 0.0)),
         "first_plan": [[round(float(x), 3), round(float(y), 3)] for x, y in plan.first_plan_points],
         "final_position_error_m": final_error,
         "final_heading_error_deg": final_heading_error,
@@ -271,6 +275,7 @@ def run_navigation(scenario: Scenario, *, label: str = "navigate", kidnap=None,
                                              run["people"], s.people.radius)
         people = people_metrics(t, truth, run["people_clearance"], s)
         metrics["collisions"] += people.pop("collisions_with_people")
+        people["waits"], people["waited_s"] = metrics["waits"], metrics["waited_s"]
         metrics["people"] = people
     localization = localization_metrics(run)
     if localization:

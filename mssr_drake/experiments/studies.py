@@ -288,7 +288,8 @@ def people_figures(m: dict) -> dict:
     if not people:
         return {}
     return {"people": people["count"], "closest_person_m": people["closest_approach_m"],
-            "contacts_by_people": people["contacts_by_people"]}
+            "contacts_by_people": people["contacts_by_people"], "waits": people["waits"],
+            "waited_s": people["waited_s"]}
 
 
 # ---------------------------------------------------------------------------
@@ -525,6 +526,7 @@ def localization_report(out, records: list[dict], summary: dict) -> list:
     if "people" in ok[0]:
         pooled["closest_person_m"] = float(min(r["closest_person_m"] for r in ok))
         pooled["contacts_by_people"] = int(sum(r["contacts_by_people"] for r in ok))
+        pooled["waits"] = int(sum(r.get("waits", 0) for r in ok))
     # the matches' covariance right (the EKF study's rule: 90% of the NEES in their two-sided
     # 95% band, the matches of a run being correlated)
     inside = pooled["match_nees_inside95"]

@@ -288,6 +288,7 @@ class GlobalPlanner(LeafSystem):
                 # a while (``patience``) before it gives up.
                 if not math.isfinite(s.no_path_since):
                     s.no_path_since = now
+                    s.waits += 1
                 if now - s.no_path_since < wait:
                     s.reference, s.turning = pose.copy(), False
                     s.message = f"no path ({why}): standing, trying again"
@@ -295,7 +296,12 @@ class GlobalPlanner(LeafSystem):
             s.status = FAILED
             s.message = f"no path to the goal ({why})"
             s.reference = pose.copy()
+            if math.isfinite(s.no_path_since):
+                s.waited_s += now - s.no_path_since
+                s.no_path_since = math.nan
         else:
+            if math.isfinite(s.no_path_since):
+                s.waited_s += now - s.no_path_since
             s.no_path_since = math.nan
             s.plan, s.index = plan, 0
             s.reference = self._first_reference(s, pose)
@@ -340,7 +346,9 @@ class GlobalPlanner(LeafSystem):
             # (on the next updates, patiently: the map may still hold what was drawn at the
             # wrong pose until the projector starts it again)
             s.replan_due, s.last_replan = True, -math.inf
-            s.no_path_since = math.nan          # (the patience starts again from here)
+            if math.isfinite(s.no_path_since):  # (the patience starts again from here)
+                s.waited_s += now - s.no_path_since
+            s.no_path_since = math.nan
         elif s.status == WAITING:
             s.reference = pose.copy()
 
