@@ -310,8 +310,9 @@ def test_the_studies_carry_the_people_figures_of_a_run():
     assert people_figures({"collisions": 0}) == {}
     m = {"people": {"count": 8, "closest_approach_m": 0.4, "contacts_by_people": 1, "waits": 2,
                     "waited_s": 7.5}}
+    m["people"]["closest_moving_m"] = 0.5
     assert people_figures(m) == {"people": 8, "closest_person_m": 0.4, "contacts_by_people": 1,
-                                 "waits": 2, "waited_s": 7.5}
+                                 "closest_moving_person_m": 0.5, "waits": 2, "waited_s": 7.5}
 
 
 def test_a_person_in_front_of_a_landmark_hides_it_from_the_camera():

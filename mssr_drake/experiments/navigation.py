@@ -270,10 +270,17 @@ def run_navigation(scenario: Scenario, *, label: str = "navigate", kidnap=None,
         from mssr_drake.systems.station.people_math import clearances
 
         # each person's (x, y) at the logged times, and the robot's gap to the nearest one
-        run["people"] = series["people.state"].reshape(len(t), -1, 4)[:, :, :2]
-        run["people_clearance"] = clearances(truth[:, :2], load_robot_geometry().footprint_radius,
-                                             run["people"], s.people.radius)
+        states = series["people.state"].reshape(len(t), -1, 4)
+        run["people"] = states[:, :, :2]
+        footprint = load_robot_geometry().footprint_radius
+        run["people_clearance"] = clearances(truth[:, :2], footprint, run["people"],
+                                             s.people.radius)
+        moving = np.hypot(states[:, :, 2], states[:, :, 3]) > PERSON_MOVING
+        moving_gap = clearances(truth[:, :2], footprint,
+                                np.where(moving[..., None], run["people"], np.inf),
+                                s.people.radius)
         people = people_metrics(t, truth, run["people_clearance"], s)
+        people["closest_moving_m"] = float(moving_gap.min()) if len(moving_gap) else math.inf
         metrics["collisions"] += people.pop("collisions_with_people")
         people["waits"], people["waited_s"] = metrics["waits"], metrics["waited_s"]
         metrics["people"] = people
@@ -285,6 +292,8 @@ def run_navigation(scenario: Scenario, *, label: str = "navigate", kidnap=None,
 
 #: The robot counts as at rest below this speed [m/s] when a person walks into it.
 AT_REST_SPEED = 0.02
+#: A person counts as moving above this speed [m/s] (``closest_moving_m``).
+PERSON_MOVING = 0.05
 
 
 def people_metrics(t, truth, gap, s: Scenario) -> dict:

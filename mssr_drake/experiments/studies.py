@@ -182,7 +182,8 @@ def _pair_sample(s, rng):
     s.goal_pose = Pose2d(float(goal[0]), float(goal[1]), math.degrees(goal[2]))
     return run_navigation(s)["metrics"], shortest, {
         "start_x": s.initial_pose.x, "start_y": s.initial_pose.y,
-        "goal_x": s.goal_pose.x, "goal_y": s.goal_pose.y,
+        "start_theta_deg": s.initial_pose.theta_deg,
+        "goal_x": s.goal_pose.x, "goal_y": s.goal_pose.y, "goal_theta_deg": s.goal_pose.theta_deg,
         "straight_m": float(np.hypot(goal[0] - start[0], goal[1] - start[1])),
         "right_wheel_radius_error": e.right_wheel_radius_error,
         "left_wheel_radius_error": e.left_wheel_radius_error,
@@ -288,6 +289,7 @@ def people_figures(m: dict) -> dict:
     if not people:
         return {}
     return {"people": people["count"], "closest_person_m": people["closest_approach_m"],
+            "closest_moving_person_m": people.get("closest_moving_m", math.nan),
             "contacts_by_people": people["contacts_by_people"], "waits": people["waits"],
             "waited_s": people["waited_s"]}
 
@@ -363,7 +365,8 @@ def localization_study(scenario, seed):
         "final_position_error_m": m["final_position_error_m"], "time_s": m["time_s"],
         "path_length_m": m["path_length_m"], "shortest_path_m": shortest,
         "start_x": s.initial_pose.x, "start_y": s.initial_pose.y,
-        "goal_x": s.goal_pose.x, "goal_y": s.goal_pose.y,
+        "start_theta_deg": s.initial_pose.theta_deg,
+        "goal_x": s.goal_pose.x, "goal_y": s.goal_pose.y, "goal_theta_deg": s.goal_pose.theta_deg,
         "right_wheel_radius_error": e.right_wheel_radius_error,
         "left_wheel_radius_error": e.left_wheel_radius_error,
         "wheel_base_error": e.wheel_base_error, **people_figures(m)})
@@ -525,6 +528,8 @@ def localization_report(out, records: list[dict], summary: dict) -> list:
     }
     if "people" in ok[0]:
         pooled["closest_person_m"] = float(min(r["closest_person_m"] for r in ok))
+        pooled["closest_moving_person_m"] = float(min(r.get("closest_moving_person_m", math.inf)
+                                                      for r in ok))
         pooled["contacts_by_people"] = int(sum(r["contacts_by_people"] for r in ok))
         pooled["waits"] = int(sum(r.get("waits", 0) for r in ok))
     # the matches' covariance right (the EKF study's rule: 90% of the NEES in their two-sided
