@@ -25,6 +25,8 @@ DRAWS = 50
 #: its next one.
 STALL_S = 4.0
 STALL_PROGRESS = 0.2
+#: The ways out a walker cornered by the robot tries, besides along the wall [rad].
+ESCAPES = np.radians(np.arange(0.0, 360.0, 22.5))
 
 
 @dc.dataclass
@@ -281,8 +283,20 @@ class Walkers(LeafSystem):
         keep = self.robot_radius + p.radius + p.robot_margin if p.give_way else 0.0
         ok = self.plan.walkable(moved)
         for n in np.flatnonzero(~ok):
-            here = math.hypot(*(s.position[n] - robot[:2]))
-            for step in ((v[n, 0], 0.0), (0.0, v[n, 1])):
+            away = s.position[n] - robot[:2]
+            here = math.hypot(*away)
+            steps = [(v[n, 0], 0.0), (0.0, v[n, 1])]
+            if p.give_way and here < keep + s.speed[n] * dt and here > 1e-9:
+                # near the robot and against a wall: along the wall, round the robot's
+                # side (the way the step leans first), rather than stand in its way; in a
+                # corner, whichever way out of it takes it farthest from the robot
+                side = np.array([-away[1], away[0]]) / here * s.speed[n]
+                lean = 1.0 if float(side @ v[n]) >= 0 else -1.0
+                out = s.speed[n] * np.column_stack([np.cos(ESCAPES), np.sin(ESCAPES)])
+                farther = np.hypot(*(s.position[n] + dt * out - robot[:2]).T)
+                steps = ([tuple(lean * side), tuple(-lean * side)] + steps
+                         + [tuple(out[k]) for k in np.argsort(-farther)])
+            for step in steps:
                 trial = s.position[n] + dt * np.array(step)
                 if self.plan.walkable(trial[None])[0] and \
                         math.hypot(*(trial - robot[:2])) >= min(keep, here):
