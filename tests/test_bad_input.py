@@ -98,6 +98,9 @@ CORPUS = [
     (["montecarlo", "noise", "--runs", "0", "--out", "{out}"], 2),
     (["montecarlo", "noise", "--workers", "0", "--out", "{out}"], 2),
     (["montecarlo", "nosuchstudy", "--out", "{out}"], 2),
+    # a world too small for a start and a goal 5 m apart: refused before any sample
+    (["montecarlo", "navigation", "--world", "{data}/tiny_room.sdf", "--runs", "2",
+      "--out", "{out}"], 2),
     (MC + ["--rerun", "-5"], 2),
     (MC + ["--dask", "notanaddress"], 2),
     (["experiment", "fig99", "--out", "{out}"], 2),

@@ -144,6 +144,10 @@ def _cmd_montecarlo(args) -> int:
             from mssr_drake.experiments.navigation import with_people
 
             with_people(scenario, args.people)
+        if scenario.navigation.study_pairs:
+            from mssr_drake.experiments.studies import check_room_for_pairs
+
+            check_room_for_pairs(scenario)           # (a world too small: one line, now)
         runs, seed = args.runs, args.seed
         _prepare_out(args.out, args.overwrite)
     start = time.perf_counter()

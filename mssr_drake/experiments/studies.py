@@ -141,19 +141,10 @@ def random_pair(world, grid, rng, *, robot_radius: float, robot_height: float):
     """(start pose, goal pose, the true shortest path's length) of a random pair in the
     free space of ``world`` on ``grid``'s cells (see :data:`PAIR_CLEARANCE`), headings
     uniform; ScenarioError when no pair with a path is found."""
-    from mssr_drake.experiments.random_worlds import true_obstacle_grid, true_shortest_path
+    from mssr_drake.experiments.random_worlds import true_shortest_path
     from mssr_drake.scenario import ScenarioError
-    from mssr_drake.systems.navigation.planner_math import dilate
 
-    occupied = true_obstacle_grid(world, grid, robot_height)
-    room = dilate(occupied, (robot_radius + PAIR_CLEARANCE) / grid.resolution + 0.5)
-    lo, hi = world.xy_bounds()
-    xs, ys = grid.cell_centres()
-    inside = (xs[None, :] > lo[0]) & (xs[None, :] < hi[0]) \
-        & (ys[:, None] > lo[1]) & (ys[:, None] < hi[1])
-    free = np.argwhere(~room & inside)
-    if len(free) < 2:
-        raise ScenarioError("montecarlo navigation --world: no free space to draw poses in")
+    occupied, free, xs, ys = _pair_room(world, grid, robot_radius, robot_height)
     for _ in range(PAIR_ATTEMPTS):
         (i, j), (k, m) = free[rng.choice(len(free), 2, replace=False)]
         start, goal = np.array([xs[j], ys[i]]), np.array([xs[m], ys[k]])
@@ -167,6 +158,45 @@ def random_pair(world, grid, rng, *, robot_radius: float, robot_height: float):
             return np.array([*start, headings[0]]), goal_pose, shortest
     raise ScenarioError(f"montecarlo navigation --world: no start/goal pair {PAIR_DISTANCE:g} m "
                         f"apart with a path between in {PAIR_ATTEMPTS} draws")
+
+
+def _pair_room(world, grid, robot_radius: float, robot_height: float):
+    """The world's true obstacles on ``grid`` and the cells (i, j) where a pose may be drawn
+    (:data:`PAIR_CLEARANCE`), with the cells' centres: (occupied, free, xs, ys)."""
+    from mssr_drake.experiments.random_worlds import true_obstacle_grid
+    from mssr_drake.scenario import ScenarioError
+    from mssr_drake.systems.navigation.planner_math import dilate
+
+    occupied = true_obstacle_grid(world, grid, robot_height)
+    room = dilate(occupied, (robot_radius + PAIR_CLEARANCE) / grid.resolution + 0.5)
+    lo, hi = world.xy_bounds()
+    xs, ys = grid.cell_centres()
+    inside = (xs[None, :] > lo[0]) & (xs[None, :] < hi[0]) \
+        & (ys[:, None] > lo[1]) & (ys[:, None] < hi[1])
+    free = np.argwhere(~room & inside)
+    if len(free) < 2:
+        raise ScenarioError("montecarlo navigation --world: no free space to draw poses in")
+    return occupied, free, xs, ys
+
+
+def check_room_for_pairs(s) -> None:
+    """Refuses, before a study starts, a world whose free space (where a pose may be drawn)
+    spans less than PAIR_DISTANCE: no sample could draw a pair in it."""
+    from mssr_drake.scenario import ScenarioError
+    from mssr_drake.systems.navigation.builder import initial_grid
+    from mssr_drake.world import load_robot_geometry, load_world, resolve_world_path
+
+    geometry = load_robot_geometry()
+    world = load_world(resolve_world_path(s.world))
+    _, free, xs, ys = _pair_room(world, initial_grid(s),
+                                 geometry.footprint_radius + s.navigation.inflation_margin,
+                                 geometry.height)
+    x, y = xs[free[:, 1]], ys[free[:, 0]]
+    span = math.hypot(x.max() - x.min(), y.max() - y.min())
+    if span < PAIR_DISTANCE:
+        raise ScenarioError(f"montecarlo --world {s.world}: its free space spans {span:.1f} m, "
+                            f"less than the {PAIR_DISTANCE:g} m a start and a goal are drawn "
+                            "apart (a larger world, or mssr navigate in this one)")
 
 
 def _pair_sample(s, rng):
