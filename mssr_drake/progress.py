@@ -125,6 +125,17 @@ class ProgressBar:
             return                     # the whole way's line is already in the log
         self._draw("\r" if self.tty else "", "\n", final=True)
 
+    def discard(self) -> None:
+        """Ends the bar of something that failed, whose error is the line to read: on a
+        terminal its line is erased (the error takes its place); in a log nothing more is
+        written."""
+        if self._closed:
+            return
+        self._closed = True
+        if self.tty and self._last is not None:
+            self.stream.write("\r\033[K")
+            self.stream.flush()
+
     def _draw(self, before: str, after: str, final: bool = False) -> None:
         if self.note_fn is not None:
             self.note = self.note_fn()

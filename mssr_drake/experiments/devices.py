@@ -33,7 +33,10 @@ def _read_until(poll, count: int, timeout: float, *, label: str = "probe"):
             time.sleep(0.005)
     finally:
         if bar is not None:
-            bar.close("" if len(rows) >= count else f"timed out after {timeout:g} s")
+            if len(rows) >= count:
+                bar.close("")
+            else:
+                bar.discard()         # (the probe's error, one line, says it timed out)
     return rows[:count]
 
 
@@ -72,7 +75,9 @@ def probe(device: str, port: str, *, count: int = 10, out: Path | None = None,
         summary["files"] = ["probe.csv"] if n else []
         write_json(out / "summary.json", summary)
     if n < count:
-        raise ProbeError(f"{device} on {port}: {n} of {count} readings in {timeout:g} s")
+        why = extra.get("not_the_device")
+        raise ProbeError(f"{device} on {port}: {n} of {count} readings in {timeout:g} s"
+                         + (f": {why}" if why else ""))
     return summary
 
 

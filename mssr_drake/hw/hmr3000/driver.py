@@ -136,11 +136,25 @@ class Hmr3000Driver:
 # --- mssr hw probe
 
 def _probe(link, now) -> ProbeSession:
+    """The readings the hardware station would use (the same checks as
+    :class:`~mssr_drake.hw.hmr3000.system.Hmr3000Compass`): an alarm's or a tuning's
+    reading, and one no compass can give, are counted, not reported as readings."""
     driver = Hmr3000Driver(link)
-    return ProbeSession(
-        poll=lambda: [{"t": now(), "heading_deg": r.heading_deg, "pitch_deg": r.pitch_deg,
-                       "roll_deg": r.roll_deg, "alarm": float(r.alarm)} for r in driver.poll()],
-        summary=driver.counters)
+    dropped = {"alarms": 0, "implausible": 0}
+
+    def poll():
+        rows = []
+        for r in driver.poll():
+            if r.unusable:
+                dropped["alarms"] += 1
+            elif not r.plausible():
+                dropped["implausible"] += 1
+            else:
+                rows.append({"t": now(), "heading_deg": r.heading_deg, "pitch_deg": r.pitch_deg,
+                             "roll_deg": r.roll_deg, "warning": float(r.warning)})
+        return rows
+
+    return ProbeSession(poll=poll, summary=lambda: {**driver.counters(), **dropped})
 
 
 PROBE = DeviceProbe("compass", baud=lambda hw: hw.compass_baud, open=_probe)

@@ -48,6 +48,11 @@ class Srf08RingDriver:
     0xFF: no ranger there, or one still ranging) [SRF, I2C]. A range read as 0xFFFF is a
     ranger still ranging (it does not answer on I²C, the bus reads 0xFF), counted in
     ``busy``, not a range.
+
+    A port that sends back what it is sent (a loopback, or a wire to the wrong device) would
+    have its echo read as ranges: a step's answers that begin with the step's own bytes are
+    that echo, dropped and counted in ``echoes`` (no answer of the adapter begins with its
+    command byte 0x55 [I2C]: an acknowledge is 0 or 1, a range's high byte at most 0x2B).
     """
 
     def __init__(self, link, *, addresses=DEFAULT_ADDRESSES, gain: int = DEFAULT_GAIN,
@@ -70,7 +75,8 @@ class Srf08RingDriver:
         self.absent = set()
         self.revisions = [None] * len(self.addresses)
         self.sent_at = float("nan")        # the link clock's time of the last transfers
-        self.waited = self.timeouts = self.busy = self.startups = 0
+        self.waited = self.timeouts = self.busy = self.startups = self.echoes = 0
+        self.sent = b""                    # the last step's bytes, until its answers came
         self._startup = self._starting = False
         self._link_watch = LinkWatch()     # the start-up is due again on a new link
 
@@ -102,7 +108,7 @@ class Srf08RingDriver:
         expected.append(("w", k))
         self.fired, self.next = k, (k + 1) % len(self.addresses)
         if self.link.write(out):
-            self.pending = expected
+            self.pending, self.sent = expected, out
             self.sent_at = self.link.write_time
 
     def _send_startup(self) -> None:
@@ -112,7 +118,7 @@ class Srf08RingDriver:
             expected += [("g", k), ("v", k)]
         self.fired = None
         if self.link.write(out):
-            self.pending = expected
+            self.pending, self.sent = expected, out
             self.sent_at = self.link.write_time
             self._starting = False
             self.startups += 1
@@ -122,6 +128,18 @@ class Srf08RingDriver:
         ranger whose start the adapter did not acknowledge (0x00: no ranger answers)."""
         self.buffer += self.link.read_available()
         out = []
+        if self.sent and self.pending:
+            head = bytes(self.buffer[:len(self.sent)])
+            if not self.sent.startswith(head):
+                self.sent = b""              # (an answer: not the echo)
+            elif len(head) == len(self.sent):
+                del self.buffer[:len(self.sent)]
+                self.echoes += 1             # the port sent the step back: not answers
+                self.sent = b""
+                self.pending.clear()
+                return out
+            else:
+                return out                   # (the echo's rest, or the answers, to come)
         while self.pending:
             kind, k = self.pending[0]
             size = 2 if kind == "r" else 1
@@ -163,6 +181,10 @@ def _probe(link, now) -> ProbeSession:
         return [{"t": now(), "ranger": k, "range_m": r} for k, r in driver.poll()]
 
     return ProbeSession(poll=poll, summary=lambda: {
+        **({"not_the_device": "the port sends back what it is sent (a loopback, or a wire to "
+                              "another device), not the USB-I2C adapter's answers"}
+           if driver.echoes else {}),
+        "echoes": driver.echoes,
         "addresses": [f"0x{a:02X}" for a in driver.addresses],
         "revisions": {f"0x{a:02X}": r for a, r in zip(driver.addresses, driver.revisions)},
         "busy": driver.busy, "missing": {f"0x{a:02X}": n for a, n in zip(

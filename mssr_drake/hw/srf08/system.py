@@ -66,6 +66,7 @@ class Srf08Ring(LeafSystem):
         d = self.driver
         return {"implausible": self.implausible, "waited": d.waited, "timeouts": d.timeouts,
                 "busy": getattr(d, "busy", 0), "startups": getattr(d, "startups", 0),
+                "echoes": getattr(d, "echoes", 0),
                 "revisions": {f"0x{a:02X}": r for a, r in zip(d.addresses,
                                                                getattr(d, "revisions", []))},
                 "missing": {f"0x{a:02X}": n for a, n in zip(self.driver.addresses,
