@@ -42,6 +42,25 @@ def test_start_up_finds_the_rate_sets_the_variant_raises_the_rate_and_streams(po
         assert s.unit == lms.UNIT_MM and np.all(s.flags() == 3)
 
 
+def test_an_lms200_of_the_older_firmware_with_a_32_byte_configuration_is_set_up():
+    """Its 74h configuration is 32 bytes, not 34: read at its length, written back at it
+    (as several open drivers write 32 bytes to an LMS 200)."""
+    with Lms2xxEmulator(scan_words=_words, type_string="LMS200;30106", unit=lms.UNIT_CM,
+                        config_length=32) as device:
+        device.baud = 9600
+        link = SerialLink(device.path, baudrate=9600, timeout=0.02)
+        driver = lms.Lms2xxDriver(link, variant=(180, 100), baud=38400)
+        driver.start()
+        assert len(driver.config) == 32 and device.config == driver.config
+        assert device.eeprom_writes == 1 and device.config[6] == lms.UNIT_MM   # (cm -> mm)
+        scans = _poll(driver, 0.6)
+        driver.stop()
+        link.close()
+    assert scans and scans[0].unit == lms.UNIT_MM
+    with pytest.raises(lms.LmsProtocolError, match="32 or 34"):
+        lms.configured(bytes(33), unit=lms.UNIT_MM, measuring_mode=0)
+
+
 def test_garbage_on_the_line_costs_no_scan_after_it():
     with Lms2xxEmulator(scan_words=_words) as device:
         link = SerialLink(device.path, baudrate=9600, timeout=0.02)

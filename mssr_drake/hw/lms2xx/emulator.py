@@ -203,7 +203,8 @@ class Lms2xxEmulator(PtyDevice):
     def __init__(self, *, scan_words=None, scan_reflectivity=None,
                  type_string: str = "LMS211;30106",
                  version: str = "V02.10 ", scanner_address: int = 0, unit: int | None = None,
-                 reset_s: float = 0.3, mode_change_s: float = 0.02, status: int = 0x10):
+                 reset_s: float = 0.3, mode_change_s: float = 0.02, status: int = 0x10,
+                 config_length: int = lms.CONFIG_LENGTH):
         super().__init__()
         if not 0 <= scanner_address <= 0x7F:
             raise ValueError(f"LMS emulator: address {scanner_address} (0 to 127)")
@@ -213,7 +214,9 @@ class Lms2xxEmulator(PtyDevice):
         # T6-9: cm is the factory unit of an LMS211/221/291, mm of an LMS200/220
         config[6] = unit if unit is not None else (
             lms.UNIT_CM if type_string[:6] in ("LMS211", "LMS221", "LMS291") else lms.UNIT_MM)
-        self.config = bytes(config)
+        if config_length not in lms.CONFIG_LENGTHS:
+            raise ValueError(f"LMS emulator: a configuration of {config_length} bytes (32, 34)")
+        self.config = bytes(config[:config_length])   # (an older firmware's: 32 bytes)
         self.status_byte = status
         self.reset_s, self.mode_change_s = reset_s, mode_change_s
         self.scan_words = scan_words or (lambda n: np.full(n, 2000, np.uint16))
@@ -534,7 +537,7 @@ class Lms2xxEmulator(PtyDevice):
         return True
 
     def _write_config(self, data: bytes) -> bool:
-        if self.mode != lms.MODE_INSTALLATION or len(data) != lms.CONFIG_LENGTH:
+        if self.mode != lms.MODE_INSTALLATION or len(data) != len(self.config):
             return False                     # only in installation mode [SICK T7-124]
         valid = data[5] in MEASURING_BITS and data[6] in (lms.UNIT_CM, lms.UNIT_MM) \
             and 1 <= data[9] <= 125

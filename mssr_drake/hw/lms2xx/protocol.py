@@ -660,15 +660,19 @@ def decode_status(telegram: Telegram) -> ScannerStatus:
                          address=d[119], unit=d[121])
 
 
-#: The 77h/F4h configuration's length [SICK T7-122].
+#: The 77h/F4h configuration's length [SICK T7-122]; an LMS 200 of an older firmware gives
+#: (and takes) 32 bytes, the same fields without the last two (several open drivers write 32
+#: bytes to an LMS 200): the scanner's own length is read and written back.
 CONFIG_LENGTH = 34
+CONFIG_LENGTHS = (32, 34)
 
 
 def configured(config: bytes, *, unit: int, measuring_mode: int) -> bytes:
-    """``config`` (74h's 34 bytes) with the unit (offset 6) and measuring mode (offset 5)
-    set, everything else as it was [SICK T7-122]."""
-    if len(config) != CONFIG_LENGTH:
-        raise LmsProtocolError(f"LMS: a configuration of {len(config)} bytes (34)")
+    """``config`` (74h's 34 bytes, or an older firmware's 32) with the unit (offset 6) and
+    measuring mode (offset 5) set, everything else as it was, of the same length
+    [SICK T7-122]."""
+    if len(config) not in CONFIG_LENGTHS:
+        raise LmsProtocolError(f"LMS: a configuration of {len(config)} bytes (32 or 34)")
     out = bytearray(config)
     out[5], out[6] = measuring_mode, unit
     return bytes(out)
