@@ -73,7 +73,9 @@ def test_a_recorded_run_replays_to_the_same_estimates(recorded, tmp_path):
     import json
 
     from mssr_drake.cli import main
-    assert main(["hw", "replay", str(tmp_path / "run.rec"), "--out", str(tmp_path / "cli")]) == 0
+    # (its exit status the run's own: 1, the 4 s run did not reach its goal, as hw run said)
+    assert not live["reached_goal"]
+    assert main(["hw", "replay", str(tmp_path / "run.rec"), "--out", str(tmp_path / "cli")]) == 1
     summary = json.loads((tmp_path / "cli" / "summary.json").read_text())
     assert summary["final_estimate"] == [float(v) for v in live["estimates"][-1]]
     assert summary["figures"] == ["trajectory.png"]

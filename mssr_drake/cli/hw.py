@@ -111,7 +111,7 @@ def _cmd_hw_replay(args) -> int:
         raise UsageError(str(e)) from None
     summary.pop("estimates")
     _report(args, summary, [_hardware_line(summary)])
-    return 0
+    return 0 if summary["reached_goal"] else 1      # (the run's own verdict, as hw run's)
 
 
 def _hardware_line(summary: dict) -> str:
