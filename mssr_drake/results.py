@@ -171,7 +171,14 @@ class ResultFolder:
                                     f"{e.strerror}") from None
         if not os.access(out, os.W_OK | os.X_OK):
             raise ResultFolderError(f"{option} {out}: the folder is not writable")
-        self._mark()
+        try:
+            self._mark()
+        except OSError as e:              # (a full disk: nothing of the run, no folder)
+            with contextlib.suppress(OSError):
+                (out / INCOMPLETE).unlink(missing_ok=True)
+            self.close(completed=False)
+            raise ResultFolderError(f"{option} {out}: cannot write in the folder: "
+                                    f"{e.strerror or e}") from None
         return out
 
     def resume(self, *, option: str = "--resume") -> Path:

@@ -135,3 +135,20 @@ def test_overwrite_replaces_the_old_runs_files_and_keeps_the_users(tmp_path):
     assert not (out / ".mssr-previous").exists() and not (out / INCOMPLETE).exists()
     manifest = json.loads((out / ".mssr-manifest").read_text())["files"]
     assert "summary.json" in manifest and "notes.txt" not in manifest
+
+
+def test_a_full_disk_leaves_no_folder_and_says_so_in_one_line(tmp_path, capsys, monkeypatch):
+    import errno
+
+    from mssr_drake import results
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(results, "write_json", full)
+    out = tmp_path / "run"
+    code = main(["navigate", "--world", "lab", "--goal=1,1,0", "--set", "simulation_duration: 0.3",
+                 "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "No space left on device" in err[0], err
+    assert str(out) in err[0] and not out.exists()
