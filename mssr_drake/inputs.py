@@ -67,13 +67,26 @@ def regular_file(path, *, what: str, max_bytes: int) -> Path:
     return path
 
 
+#: A bounded read takes a file in pieces of this size [bytes].
+READ_PIECE = 1 << 20
+
+
 def read_bytes(path, *, what: str, max_bytes: int) -> bytes:
     """The bytes of a regular file of at most ``max_bytes`` (:func:`regular_file`); a file
     that grew past the bound while read is refused too."""
     path = regular_file(path, what=what, max_bytes=max_bytes)
     try:
         with open(path, "rb") as f:
-            data = f.read(max_bytes + 1)
+            # (in pieces: f.read(max_bytes + 1) would take the bound's memory at once, 4 GiB
+            # for a recording of a few kB)
+            parts, size = [], 0
+            while size <= max_bytes:
+                part = f.read(min(READ_PIECE, max_bytes + 1 - size))
+                if not part:
+                    break
+                parts.append(part)
+                size += len(part)
+            data = b"".join(parts)
     except OSError as e:
         raise InputError(f"{what} {path}: cannot read: {e.strerror}") from None
     if len(data) > max_bytes:

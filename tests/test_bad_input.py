@@ -170,11 +170,41 @@ def test_the_corpus_is_large():
     assert len(CORPUS) >= 60
 
 
+#: The address space a command of this file may take beyond what the test process holds
+#: already [bytes]: a bomb that gets past its bound fails its test (a MemoryError), not the
+#: machine (24 GiB), and every honest case here needs far less.
+ADDRESS_SPACE_HEADROOM = 3 << 30
+
+
+@contextlib.contextmanager
+def _address_space_cap(headroom: int = ADDRESS_SPACE_HEADROOM):
+    """RLIMIT_AS's soft limit at the process's present size + ``headroom`` (Linux), put back
+    after."""
+    import resource
+
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    try:
+        with open("/proc/self/status") as f:
+            size = next(int(line.split()[1]) * 1024 for line in f if line.startswith("VmSize:"))
+    except (OSError, StopIteration):
+        yield                                  # (no /proc: no cap)
+        return
+    cap = size + headroom
+    if hard != resource.RLIM_INFINITY:
+        cap = min(cap, hard)
+    resource.setrlimit(resource.RLIMIT_AS, (cap, hard))
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_AS, (soft, hard))
+
+
 @pytest.mark.parametrize("argv,expected", CORPUS, ids=[" ".join(a)[:70] for a, _ in CORPUS])
 def test_a_mistake_gets_one_line(argv, expected, tmp_path):
     args = materialize(argv, tmp_path)
     err = io.StringIO()
-    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()), \
+            _address_space_cap():
         try:
             code = main(args)
         except SystemExit as e:            # argparse's refusals
@@ -196,8 +226,9 @@ BOMB = ("a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
 
 
 def _one_line(argv, *, seconds=60):
-    """main(argv) under an alarm (a read that blocks fails the test, not the suite): its
-    exit status and its stderr's lines."""
+    """main(argv) under an alarm (a read that blocks fails the test, not the suite) and an
+    address-space cap (a bomb fails it, not the machine): its exit status and its stderr's
+    lines."""
     import signal
 
     def late(*_):
@@ -207,7 +238,8 @@ def _one_line(argv, *, seconds=60):
     signal.alarm(seconds)
     err = io.StringIO()
     try:
-        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()), \
+                _address_space_cap():
             try:
                 code = main(argv)
             except SystemExit as e:
@@ -432,3 +464,20 @@ def test_a_world_that_is_not_utf8_is_refused_in_one_line(tmp_path):
                       b"</box></geometry></collision></link></model></world></sdf>\n")
     code, lines = _one_line(["navigate", "--world", str(world), "--out", str(tmp_path / "o")])
     assert code == 2 and len(lines) == 1 and "not UTF-8" in lines[0], lines
+
+
+def test_an_sdf_include_that_is_not_a_model_is_refused_in_one_line(tmp_path):
+    """SDFormat's <include> of a world, or of a light (which the scanner cannot see and
+    Drake leaves out), is refused with one line — not silently dropped."""
+    (tmp_path / "lamp.sdf").write_text(
+        '<?xml version="1.0"?><sdf version="1.7"><light type="point" name="lamp">'
+        '<pose>0 0 2 0 0 0</pose></light></sdf>')
+    (tmp_path / "world.sdf").write_text((DATA / "tiny_room.sdf").read_text())
+    for included, says in (("lamp.sdf", "warns"), ("world.sdf", "cannot parse")):
+        path = tmp_path / f"includes_{included}"
+        path.write_text(f'<?xml version="1.0"?><sdf version="1.7"><world name="w"><include>'
+                        f'<uri>file://{tmp_path / included}</uri></include></world></sdf>')
+        code, lines = _one_line(["navigate", "--world", str(path), "--goal=1,1,0",
+                                 "--out", str(tmp_path / "out")])
+        assert code == 2 and len(lines) == 1 and says in lines[0], lines
+        assert not (tmp_path / "out").exists()
