@@ -392,6 +392,8 @@ def distributions_figure(records: list[dict], *, title: str, settings=()):
         fig, ax = plt.subplots()
         ax.text(0.5, 0.5, "no sample succeeded" if all(r["error"] for r in records)
                 else "no metric to draw", ha="center")
+        ax.set_axis_off()
+        fig.suptitle(title)
         return fig
     columns = min(3, len(panels))
     rows = math.ceil(len(panels) / columns)
@@ -423,6 +425,7 @@ def distributions_figure(records: list[dict], *, title: str, settings=()):
             ax.set_title(f"{metric.replace('_', ' ')} ({count} samples)", fontsize=9)
         # (after the boxes: boxplot sets its own ticks, 1 … n, over any given before)
         ax.set_xticks(range(len(names)), names, rotation=20, ha="right", fontsize=7)
+        ax.set_xlabel("configuration", fontsize=8)
         ax.grid(True, alpha=0.3)
     for ax in list(axes.flat)[len(panels):]:
         ax.set_visible(False)

@@ -575,6 +575,7 @@ def localization_report(out, records: list[dict], summary: dict) -> list:
                       f"{100 * pooled['position_p95_m']:.2f} cm over {n} runs")
     axes[1].hist(h, bins=50, color="tab:orange")
     axes[1].set_xlabel("heading error while tracking [deg]")
+    axes[1].set_ylabel("samples (1 per second of each run)")
     axes[1].set_title(f"RMS {pooled['heading_rms_deg']:.2f}°")
     fig.suptitle("mssr montecarlo localization: the estimate against the truth")
     return [save_figure(fig, out / "errors.png")]
