@@ -601,11 +601,13 @@ def test_a_way_blocked_is_waited_for_within_the_patience_and_the_waits_counted()
     wall = np.zeros(walled.shape, int)
     wall[40:42, :] = 1                                     # across the room at y = 2 m
     walled.set_counts(hits=wall)
-    pose = np.array([2.0, 0.8, math.pi / 2])
+    pose = np.array([2.0, 0.8, 0.0])
     s = PlannerState(status=FOLLOWING)
     nothing = np.zeros((0, 2))
     planner._replan(s, walled, pose, 0.0, "test", nothing)
     assert s.status == FOLLOWING and s.waits == 1 and "standing" in s.message
+    # it stands where it is, turned to face the way it meant to go (the goal, no plan yet)
+    assert s.turning and np.allclose(s.reference, [2.0, 0.8, math.pi / 2])
     planner._replan(s, walled, pose, 3.0, "test", nothing)
     assert s.waits == 1 and s.waited_s == 0.0
     planner._replan(s, open_grid, pose, 4.0, "test", nothing)        # the way opened

@@ -41,6 +41,8 @@ from mssr_drake.systems.navigation.planner_math import (
 )
 from mssr_drake.systems.ports import eval_optional
 
+#: Waiting for a blocked way, the robot faces the way's first corner at least this far [m].
+WAY_AHEAD = 0.5
 #: A robot turning in place to face its first reference pose goes on to it within this.
 TURNED = math.radians(20.0)
 #: The stop zone holding the robot this long [s] (the reference still ahead of it, farther
@@ -290,8 +292,13 @@ class GlobalPlanner(LeafSystem):
                     s.no_path_since = now
                     s.waits += 1
                 if now - s.no_path_since < wait:
-                    s.reference, s.turning = pose.copy(), False
-                    s.message = f"no path ({why}): standing, trying again"
+                    # standing where it is, facing the way it meant to go: the scanner sees
+                    # what blocks it go (a scan's side beams barely rise with the nod, and
+                    # would not see the way clear again at the height it was blocked at)
+                    bearing = self._bearing_of_the_way(s, pose)
+                    s.reference = np.array([pose[0], pose[1], bearing])
+                    s.turning = True
+                    s.message = f"no path ({why}): standing, facing the way, trying again"
                     return
             s.status = FAILED
             s.message = f"no path to the goal ({why})"
@@ -306,6 +313,16 @@ class GlobalPlanner(LeafSystem):
             s.plan, s.index = plan, 0
             s.reference = self._first_reference(s, pose)
             s.message = f"replanned: {why}{how}"
+
+    def _bearing_of_the_way(self, s: PlannerState, pose) -> float:
+        """The bearing from ``pose`` of the way it meant to go: the last plan's first corner
+        at least WAY_AHEAD from it (the goal without a plan)."""
+        rest = s.remaining_path(pose)[1:] if s.status == FOLLOWING else np.zeros((0, 2))
+        far = rest[np.hypot(*(rest - pose[:2]).T) >= WAY_AHEAD] if len(rest) else rest
+        target = far[0] if len(far) else self.goal[:2]
+        if math.hypot(target[0] - pose[0], target[1] - pose[1]) < 1e-6:
+            return float(pose[2])
+        return math.atan2(target[1] - pose[1], target[0] - pose[0])
 
     def _look_for_pose(self, s: PlannerState, status: LocalizationStatus, pose, now) -> None:
         """The localizer has no pose: turn in place; turned all round, move to where it sees
@@ -382,8 +399,9 @@ class GlobalPlanner(LeafSystem):
                 s.reference = self._first_reference(s, pose)
         elif s.status == FOLLOWING:
             last = len(s.plan.waypoints) - 1
-            if s.turning and abs(wrap_angle(s.reference[2] - pose[2], FLOAT)) < TURNED:
-                s.turning = False            # faced: on to the reference pose
+            if s.turning and abs(wrap_angle(s.reference[2] - pose[2], FLOAT)) < TURNED \
+                    and not math.isfinite(s.no_path_since):
+                s.turning = False            # faced: on to the reference pose (not waiting)
                 s.reference = s.plan.waypoints[s.index].copy()
             if not s.turning and s.index < last \
                     and math.hypot(*(pose[:2] - s.plan.waypoints[s.index, :2])) < self.tolerance:
