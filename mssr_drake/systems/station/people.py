@@ -62,6 +62,12 @@ class FloorPlan:
     resolution: float
     cells: np.ndarray
 
+    def centre_of(self, xy) -> np.ndarray:
+        """The centre of the cell a point (2,) lies in."""
+        xy = np.asarray(xy, float)
+        return self.origin + (np.floor((xy - self.origin) / self.resolution) + 0.5) \
+            * self.resolution
+
     def walkable(self, xy) -> np.ndarray:
         """Whether each of the points (n, 2) lies on a free cell."""
         xy = np.atleast_2d(np.asarray(xy, float))
@@ -296,15 +302,35 @@ class Walkers(LeafSystem):
                 farther = np.hypot(*(s.position[n] + dt * out - robot[:2]).T)
                 steps = ([tuple(lean * side), tuple(-lean * side)] + steps
                          + [tuple(out[k]) for k in np.argsort(-farther)])
-            for step in steps:
+            # (last: back to the middle of its cell)
+            centre = self.plan.centre_of(s.position[n]) - s.position[n]
+            gap = math.hypot(*centre)
+            if gap > 1e-9:
+                steps.append(tuple(centre / max(dt, gap / s.speed[n])))
+            for k, step in enumerate(steps):
                 trial = s.position[n] + dt * np.array(step)
                 if self.plan.walkable(trial[None])[0] and \
                         math.hypot(*(trial - robot[:2])) >= min(keep, here):
                     moved[n], v[n] = trial, step
                     break
             else:
+                k = len(steps)
                 moved[n], v[n] = s.position[n], 0.0
+            if k >= len(steps) - (gap > 1e-9):
+                # held against a corner of the walls (the social forces pushed it off its
+                # path's line, or it cut a corner of it): its path to the same point made
+                # anew from where it stands
+                self._replan_walk(s, n, moved[n])
         s.position, s.velocity = moved, v
+
+    def _replan_walk(self, s: WalkersState, n: int, here) -> None:
+        path = s.paths[n]
+        if path is None or not len(path):
+            return
+        again = pm.plan_walk(self.plan.free, self.plan.origin, self.plan.resolution, here,
+                             path[-1])
+        if again is not None:
+            s.paths[n], s.leg[n] = again, 1 if len(again) > 1 else 0
 
     def _calc_people(self, context, output):
         s = self.get_state(context)
