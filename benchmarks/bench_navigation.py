@@ -191,7 +191,7 @@ def building(folder: Path, people: int = 0, irsim_too: bool = True) -> dict:
                         f"  sample_time: 0.02\n  offset: {list(BUILDING_ORIGIN)}\n"
                         f"  collision_mode: 'stop'\n  control_mode: 'auto'\n"
                         f"  obstacle_map: '{folder / 'plan.png'}'\n  mdownsample: 1\n"
-                        f"\nrobot:{robot}")
+                        f"\nrobot:{robot}" + irsim_walkers(people, image.shape))
         env = ir.make(str(path), display=False, disable_all_plot=True, log_level="ERROR")
         steps = int(round(BUILDING_IRSIM_S / 0.02))
         start = time.perf_counter()
@@ -200,6 +200,25 @@ def building(folder: Path, people: int = 0, irsim_too: bool = True) -> dict:
         row["irsim"] = (steps * 0.02, time.perf_counter() - start)
         env.end(0)
     return row
+
+
+def irsim_walkers(count: int, shape) -> str:
+    """IR-SIM's moving obstacles for ``count`` people: circles of a person's radius that
+    wander between random points of the map's bounds at up to 1 m/s, each avoiding the
+    others by RVO (its reciprocal velocity obstacles; IR-SIM has no social force) — its own
+    kind of walker, for its speed beside ours."""
+    if not count:
+        return ""
+    rows, cols = shape
+    lo = [BUILDING_ORIGIN[0] + 0.5, BUILDING_ORIGIN[1] + 0.5, -3.14]
+    hi = [BUILDING_ORIGIN[0] + cols * BUILDING_RESOLUTION - 0.5,
+          BUILDING_ORIGIN[1] + rows * BUILDING_RESOLUTION - 0.5, 3.14]
+    return (f"\nobstacle:\n  - number: {count}\n"
+            f"    distribution: {{name: 'random', range_low: {lo}, range_high: {hi}}}\n"
+            f"    kinematics: {{name: 'omni'}}\n    shape: {{name: 'circle', radius: 0.25}}\n"
+            f"    vel_min: [-1.0, -1.0]\n    vel_max: [1.0, 1.0]\n"
+            f"    behavior: {{name: 'rvo', wander: True, range_low: {lo}, range_high: {hi}, "
+            f"vxmax: 1.0, vymax: 1.0, factor: 1.0}}\n")
 
 
 def _child(tree: Path, repeat: int) -> tuple[float, float]:
@@ -305,15 +324,21 @@ def print_people(count: int) -> None:
     rows = {}
     for n in (0, count):
         with tempfile.TemporaryDirectory() as folder:
-            rows[n] = building(Path(folder), people=n, irsim_too=False)
+            rows[n] = building(Path(folder), people=n)
     rate = {n: r["sim_s"] / r["wall_s"] for n, r in rows.items()}
+    peer = {n: r["irsim"][0] / r["irsim"][1] for n, r in rows.items() if r["irsim"]}
     for n, r in rows.items():
-        print(f"building, {n} people: {'reached' if r['reached'] else 'NOT reached'} in "
-              f"{r['sim_s']:.1f} s simulated, {r['wall_s']:.1f} s wall: {rate[n]:.2f} "
-              "sim-s/wall-s")
+        line = (f"building, {n} people: {'reached' if r['reached'] else 'NOT reached'} in "
+                f"{r['sim_s']:.1f} s simulated, {r['wall_s']:.1f} s wall: {rate[n]:.2f} "
+                "sim-s/wall-s")
+        if n in peer:
+            line += (f"; IR-SIM with {n} moving obstacles (RVO): {peer[n]:.2f} sim-s/wall-s, "
+                     f"ours/IR-SIM {rate[n] / peer[n]:.2f}")
+        print(line)
     ratio = rate[count] / rate[0]
     print(f"with {count} people / without: {ratio:.2f} (floor >= 0.8: "
-          f"{'met' if ratio >= 0.8 else 'NOT met'})")
+          f"{'met' if ratio >= 0.8 else 'NOT met'})"
+          + (f"; IR-SIM's own: {peer[count] / peer[0]:.2f}" if len(peer) == 2 else ""))
 
 
 if __name__ == "__main__":
