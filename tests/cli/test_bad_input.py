@@ -10,7 +10,7 @@ import pytest
 
 from mssr_drake.cli import main
 
-DATA = Path(__file__).resolve().parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"
 
 SIM = ["simulate", "--out", "{out}"]
 MAP = ["map", "--world", "lab", "--pose", "1,1,0", "--out", "{out}"]

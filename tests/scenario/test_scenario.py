@@ -332,6 +332,6 @@ def _documented_rows():
 
 
 def test_the_configuration_page_documents_every_bound():
-    text = (Path(__file__).resolve().parents[1] / "docs" / "configuration.md").read_text()
+    text = (Path(__file__).resolve().parents[2] / "docs" / "configuration.md").read_text()
     missing = [row for row in _documented_rows() if row not in text]
     assert not missing, "docs/configuration.md's bounds table wants:\n" + "\n".join(missing)
