@@ -1,3 +1,5 @@
+import math
+
 import numpy as np
 import pytest
 
@@ -96,3 +98,20 @@ def test_results_do_not_depend_on_the_log_period(log_period):
     assert log.t[-1] == pytest.approx(log.end_time)          # the final state is logged
     assert log.time_to_goal == pytest.approx(14.88)           # the update that decided
     np.testing.assert_allclose(log.pose()[-1], [2.0, 1.99504, np.pi / 2], atol=2e-4)
+
+
+def test_the_route_clock_follows_the_plans():
+    from mssr_drake.diagram import RouteClock
+
+    scenario = load_scenario(scenario_name="navigate")   # continuous scanner, sweep from 3 s
+    clock = RouteClock(scenario)
+    sweep_end = scenario.scanner.sweep_start_time + scenario.scanner.sweep_duration
+    assert clock.deadline == sweep_end + 20.0
+    assert not clock.update(10.0, 0, math.nan)     # no plan yet
+    assert not clock.update(13.0, 0, 10.0)         # a 10 m plan at 13 s: 3 · 10 / 0.5 + 20
+    assert clock.deadline == pytest.approx(13.0 + 60.0 + 20.0)
+    clock.update(20.0, 1, 2.0)                     # a short replan: the limit stays
+    assert clock.deadline == pytest.approx(93.0)
+    clock.update(60.0, 2, 12.0)                    # a long detour: more time
+    assert clock.deadline == pytest.approx(60.0 + 72.0 + 20.0)
+    assert clock.update(152.5, 2, 12.0) and clock.expired

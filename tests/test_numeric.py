@@ -86,3 +86,37 @@ def test_the_namespace_is_the_widest_the_values_need():
     assert namespace(np.array([Variable("x")]), _ad(1.0)) is SYMBOLIC
     with pytest.raises(TypeError):
         namespace("a string")
+
+
+def test_beam_poses_interpolated_in_the_pose_samples():
+    """Headings interpolate the short way across ±π; times outside the samples hold the ends."""
+    from mssr_drake.numeric import interpolate_poses
+
+    times = np.array([0.0, 0.005, 0.010])
+    poses = np.array([[0.0, 0.0, 3.10], [0.01, 0.0, -3.13], [0.02, 0.0, -3.08]])
+    out = interpolate_poses(np.array([-1.0, 0.0025, 0.0075, 1.0]), times, poses)
+    np.testing.assert_allclose(out[:, 0], [0.0, 0.005, 0.015, 0.02])
+    expected = [3.10, 3.10 + (2 * np.pi - 6.23) / 2, 3.10 + (2 * np.pi - 6.23) + 0.025,
+                3.10 + (2 * np.pi - 6.23) + 0.05]
+    np.testing.assert_allclose(np.remainder(out[:, 2] - np.array(expected) + np.pi, 2 * np.pi)
+                               - np.pi, 0.0, atol=1e-12)
+
+
+def test_one_pose_interpolated_at_a_float_time_is_the_one_in_an_array_of_times():
+    """One implementation for both: a float time gives exactly what the same time gives in
+    an array; between two samples the heading moves the short way from the earlier."""
+    from mssr_drake.numeric import interpolate_poses
+
+    rng = np.random.default_rng(5)
+    times = np.cumsum(rng.uniform(0.01, 0.05, 12))
+    poses = np.column_stack([rng.normal(size=12), rng.normal(size=12),
+                             np.cumsum(rng.uniform(-1.5, 1.5, 12)) + 3.0])  # across ±π
+    ts = np.concatenate([rng.uniform(times[0] - 0.1, times[-1] + 0.1, 200), times])
+    batch = interpolate_poses(ts, times, poses)
+    for t, expected in zip(ts, batch):
+        got = interpolate_poses(float(t), times, poses)
+        np.testing.assert_array_equal(got, expected)
+        k = int(np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2))
+        turn = math.remainder(poses[k + 1, 2] - poses[k, 2], 2 * math.pi)
+        u = min(max((t - times[k]) / (times[k + 1] - times[k]), 0.0), 1.0)
+        assert got[2] == pytest.approx(poses[k, 2] + u * turn, abs=1e-12)

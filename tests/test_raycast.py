@@ -17,6 +17,7 @@ from mssr_drake.raycast import (
     surface_normals,
 )
 from mssr_drake.world import WorldError, load_world
+from primitives import box, primitives
 
 
 def _rz(yaw):
@@ -228,3 +229,10 @@ def test_empty_world_and_bad_files_are_refused(tmp_path):
     bad.write_text("<sdf><world>")
     with pytest.raises(WorldError, match="cannot parse"):
         load_world(bad)
+
+
+def test_surface_normals_of_a_box():
+    prims = primitives(box([0, 0, 0], [1, 2, 3]))
+    n = surface_normals(prims, [0, 0, -1], np.array([[1.0, 0.5, 0.2], [0.2, -2.0, 1.0],
+                                                     [9, 9, 9]]))
+    np.testing.assert_allclose(n, [[1, 0, 0], [0, -1, 0], [0, 0, 0]], atol=1e-12)

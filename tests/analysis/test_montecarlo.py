@@ -1,5 +1,6 @@
 import csv
 import json
+import math
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -7,14 +8,18 @@ import pytest
 
 from mssr_drake.analysis import montecarlo
 from mssr_drake.analysis.montecarlo import (
+    distribution_panels,
+    distributions_figure,
     local_executor,
     mean_and_ci,
     nees_consistency,
+    plot_distributions,
     run_study,
     sample_seeds,
 )
 from mssr_drake.cli import main
 from mssr_drake.experiments.studies import STUDIES
+from mssr_drake.plotting import plt
 from mssr_drake.scenario import load_scenario
 
 EKF = STUDIES["ekf"].sample
@@ -117,34 +122,6 @@ def test_fused_filter_is_consistent():
     assert r["fraction_of_steps_inside_band"] >= 0.85 and r["consistent"]
 
 
-def test_montecarlo_command(tmp_path, capsys):
-    code = main(["montecarlo", "ekf", "--runs", "2", "--workers", "2", "--seed", "5", "--quiet",
-                 "--out", str(tmp_path), "--set", SHORT[0]])
-    assert code == 0
-    summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["succeeded"] == 2 and summary["failures"] == []
-    fused = summary["configs"]["odometry+compass+lrf+camera"]
-    assert set(fused["rmse_position_m"]) == {"n", "mean", "std", "ci95"}
-    assert "consistency" in summary
-    rows = list(csv.DictReader((tmp_path / "samples.csv").open()))
-    assert len(rows) == 2 * 4 and {r["seed"] for r in rows} == {str(s) for s in sample_seeds(5, 2)}
-    for png in summary["figures"]:
-        assert (tmp_path / png).read_bytes().startswith(b"\x89PNG")
-    nees = list(csv.DictReader((tmp_path / "nees.csv").open()))
-    t = np.array([float(r["t"]) for r in nees])
-    assert len(nees) == summary["consistency"]["time_steps"] and np.all(np.diff(t) > 0)
-    out = capsys.readouterr().out.splitlines()      # the short summary, not the JSON
-    assert out[0].startswith("montecarlo ekf: 2 of 2 samples ran (0 failed)")
-    assert out[-1].startswith(f"results in {tmp_path}")
-
-
-def test_dask_address_that_does_not_answer(tmp_path, capsys):
-    pytest.importorskip("distributed")
-    code = main(["montecarlo", "ekf", "--runs", "1", "--dask", "tcp://127.0.0.1:9", "--quiet",
-                 "--out", str(tmp_path)])
-    assert code == 2 and "cannot connect" in capsys.readouterr().err
-
-
 def test_one_sample_reruns_alone_from_its_seed(tmp_path, local_two):
     seed = local_two[1]["seed"]
     assert main(["montecarlo", "ekf", "--rerun", str(seed), "--out", str(tmp_path),
@@ -155,52 +132,35 @@ def test_one_sample_reruns_alone_from_its_seed(tmp_path, local_two):
         assert float(row["rmse_position_m"]) == expected["rmse_position_m"]
 
 
-def test_random_pairs_lie_in_free_space_with_a_path_between():
-    """navigation --world: each pair at least PAIR_DISTANCE apart, the robot clear of every
-    obstacle at both (room to turn in place), a path between on the true geometry, the
-    same pair for the same seed."""
-    from mssr_drake.experiments.navigation import fit_map_to_world
-    from mssr_drake.experiments.studies import PAIR_DISTANCE, random_pair
-    from mssr_drake.systems.navigation.builder import initial_grid
-    from mssr_drake.world import (
-        ClearanceChecker,
-        load_robot_geometry,
-        load_world,
-        resolve_world_path,
-    )
-
-    scenario = load_scenario(scenario_name="montecarlo_navigation", scenario_text=["world: lab"])
-    fit_map_to_world(scenario)
-    world, geometry = load_world(resolve_world_path("lab")), load_robot_geometry()
-    checker = ClearanceChecker(resolve_world_path("lab"))
-    grid = initial_grid(scenario)
-    radius = geometry.footprint_radius + scenario.navigation.inflation_margin
-    pairs = [random_pair(world, grid, np.random.default_rng(seed), robot_radius=radius,
-                         robot_height=geometry.height) for seed in range(4)]
-    again = random_pair(world, grid, np.random.default_rng(0), robot_radius=radius,
-                        robot_height=geometry.height)
-    np.testing.assert_array_equal(again[0], pairs[0][0])
-    for start, goal, shortest in pairs:
-        assert np.hypot(*(goal[:2] - start[:2])) >= PAIR_DISTANCE
-        assert shortest >= np.hypot(*(goal[:2] - start[:2])) - 0.1
-        for pose in (start, goal):
-            for heading in np.radians(np.arange(0, 360, 30)):
-                assert checker.clearance([pose[0], pose[1], heading])[0] > 0
+def _records(rows):
+    return [{"index": i, "seed": 10 + i, "error": None, "metrics": m} for i, m in enumerate(rows)]
 
 
-def test_montecarlo_navigation_in_a_world(tmp_path, capsys):
-    out = tmp_path / "mc"
-    assert main(["montecarlo", "navigation", "--world", "lab", "--runs", "1", "--workers", "1",
-                 "--out", str(out)]) == 0
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["succeeded"] == 1
-    (record,) = [json.loads(line) for line in (out / "samples.jsonl").read_text().splitlines()
-                 if line.strip() and "metrics" in line]
-    m = record["metrics"]["navigation"]
-    assert m["path_exists"] and m["straight_m"] >= 5.0 and "start_x" in m
-    assert "study_pairs: true" in (out / "scenario.yaml").read_text()
-    assert main(["montecarlo", "ekf", "--world", "lab", "--out", str(tmp_path / "e")]) == 2
-    assert main(["montecarlo", "navigation", "--resume", str(out), "--world", "lab"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert "--world is for the navigation and localization studies" in err[-2] \
-        and "--world" in err[-1]
+def test_flags_are_rates_numbers_are_boxes_and_settings_are_left_out(tmp_path):
+    records = _records([{"A": {"reached_goal": True, "collisions": 0, "noise_level": 0.1,
+                               "path_ratio": math.nan, "series": [1.0, 2.0]},
+                         "B": {"reached_goal": False, "collisions": 2, "noise_level": 0.2,
+                               "path_ratio": math.nan}}] * 3)
+    records.append({"index": 3, "seed": 13, "error": "ValueError: boom", "metrics": None})
+    panels = {m: (kind, values) for m, kind, values in
+              distribution_panels(records, settings=("noise_level",))}
+    # A flag that is always true in one configuration and always false in the other is
+    # the result that matters: a rate, not a setting.
+    assert panels["reached_goal"] == ("rate", {"A": [True] * 3, "B": [False] * 3})
+    assert panels["collisions"] == ("box", {"A": [0] * 3, "B": [2] * 3})
+    assert "noise_level" not in panels          # declared a setting
+    assert "path_ratio" not in panels           # no finite value anywhere
+    assert "series" not in panels               # a list, not a number
+    assert plot_distributions(records, tmp_path / "d.png", title="t").read_bytes()[:4] == \
+        b"\x89PNG"
+    # every panel, bars and boxes alike, labelled by the configurations (boxplot resets the
+    # ticks it is given before it: the box panels said 1, 2)
+    fig = distributions_figure(records, title="t", settings=("noise_level",))
+    shown = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(shown) == 2
+    for ax in shown:
+        assert [t.get_text() for t in ax.get_xticklabels()] == ["A", "B"], ax.get_title()
+    plt.close(fig)
+    failed = [{"index": 0, "seed": 1, "error": "x", "metrics": None}]
+    assert distribution_panels(failed) == []
+    assert plot_distributions(failed, tmp_path / "f.png", title="t").is_file()

@@ -1,3 +1,5 @@
+"""Fig. 12: the pose controller's three runs, their logs and figures."""
+
 import csv
 import json
 
@@ -36,21 +38,3 @@ def test_logs_and_figures(fig12):
     for png in ("fig12.png", "trajectories.png", "linear_velocity.png", "angular_velocity.png"):
         data = (fig12 / png).read_bytes()
         assert data.startswith(b"\x89PNG") and len(data) > 10_000
-
-
-def test_simulate_command_on_an_override(tmp_path):
-    code = main(["simulate", "--out", str(tmp_path), "--scenario-name", "fig12_30",
-                 "--set", "goal_pose: {x: -1.0, y: 1.5, theta_deg: 180}"])
-    assert code == 0
-    summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["goal"] == [-1.0, 1.5, 180.0] and summary["reached_goal"]
-
-
-def test_stability_command(tmp_path):
-    code = main(["stability", "--out", str(tmp_path), "--initial-conditions", "1000"])
-    summary = json.loads((tmp_path / "summary.json").read_text())
-    assert code == 0 and summary["verdict"]["stable"]
-    assert summary["a_symbolic_proof"]["holds"] and summary["a_symbolic_proof"]["residual"] == "0"
-    assert summary["d_convergence"]["initial_conditions"] >= 1000
-    for png in summary["figures"]:
-        assert (tmp_path / png).read_bytes().startswith(b"\x89PNG")

@@ -335,3 +335,8 @@ def test_the_configuration_page_documents_every_bound():
     text = (Path(__file__).resolve().parents[2] / "docs" / "configuration.md").read_text()
     missing = [row for row in _documented_rows() if row not in text]
     assert not missing, "docs/configuration.md's bounds table wants:\n" + "\n".join(missing)
+
+
+def test_navigation_scenario_loads_with_its_keys():
+    s = load_scenario(scenario_name="navigate")
+    assert s.navigation.enabled and s.navigation.d_0 == 0.7 and s.navigation.k_att == 10

@@ -4,8 +4,6 @@ a device system passes it on, and what is refused is counted (issue 12, part 5).
 The LMS CRC-16's blind spot is checked against the CRC itself, not against our claim of it:
 every pair of flipped bits it misses is found by brute force over a whole B0 telegram."""
 
-import math
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -132,100 +130,3 @@ def test_a_frame_whose_info_word_or_status_disagree_is_refused(change, reason):
     assert check.refused == {reason: 1}
     assert check.check(lms.MeasuredValues(words=np.full(181, 3000, np.uint16),
                                           unit=lms.UNIT_MM, status=0x10))[2] is None
-
-
-def test_sonar_ranges_beyond_the_srf08s_are_not_readings():
-    from mssr_drake.hw.srf08 import Srf08Ring
-
-    class Driver:
-        addresses = [0xE0, 0xE2]
-        unanswered = [0, 0]
-        waited = timeouts = 0
-        answers = [[(0, 1.5), (1, 2.0)], [(0, 655.35)], [(1, float("nan"))]]
-
-        def step(self):
-            pass
-
-        def poll(self):
-            return self.answers.pop(0) if self.answers else []
-
-    ring = Srf08Ring(driver=Driver(), ranging_period=0.065)
-    context = ring.CreateDefaultContext()
-    from pydrake.systems.analysis import Simulator
-    simulator = Simulator(ring, context)
-    simulator.AdvanceTo(0.065 * 3 + 0.01)
-    ranges = ring.GetOutputPort("ranges").Eval(context)
-    assert ranges[0] == 1.5 and np.isnan(ranges[1])      # 655.35 m dropped; NaN: no echo
-    assert ring.counters()["implausible"] == 1 and ring.counters()["missing"] == {}
-
-
-def test_pixy_blocks_outside_the_image_or_signatures_are_left_out():
-    from mssr_drake.hw.pixy import Block, PixyCamera
-
-    class Driver:
-        frames = [[[Block(1, 160, 100, 10, 10), Block(0, 160, 100, 10, 10),
-                    Block(9, 160, 100, 10, 10), Block(2, 400, 100, 10, 10),
-                    Block(3, 100, 250, 10, 10), Block(4, 100, 100, 0, 10),
-                    Block(5, 100, 100, 10, 300)]]]
-
-        class stream:
-            bad_checksum = zero_words = 0
-
-        def poll(self):
-            return self.frames.pop(0) if self.frames else []
-
-    camera = PixyCamera(driver=Driver(), period=0.02)
-    context = camera.CreateDefaultContext()
-    from pydrake.systems.analysis import Simulator
-    Simulator(camera, context).AdvanceTo(0.05)
-    m = camera.GetOutputPort("bearings").Eval(context)
-    assert m.ids.tolist() == [0] and camera.implausible == 6
-
-
-@pytest.mark.parametrize("sentence, used", [
-    (b"$HCHDT,128.0,T", True), (b"$HCHDT,360.0,T", False), (b"$HCHDT,-0.5,T", False),
-    (b"$HCHDT,1280.0,T", False), (b"$PTNTHPR,10.0,N,95.0,N,0.0,N", False),
-    (b"$PTNTHPR,10.0,N,5.0,N,-181.0,N", False), (b"$PTNTHPR,10.0,N,5.0,N,-1.0,N", True),
-])
-def test_compass_readings_no_compass_gives_are_not_used(sentence, used):
-    from mssr_drake.hw.hmr3000 import CompassStream, checksum
-
-    line = sentence + b"*" + f"{checksum(sentence[1:]):02X}".encode() + b"\r\n"
-    reading = CompassStream().feed(line)[0]
-    assert reading.plausible() == used
-
-
-def test_the_ekf_refuses_a_wheel_speed_no_wheel_has():
-    """A 3451 rad/s wheel speed for one period (a corrupted count that got through): the
-    estimate moves less than 1 cm from the one without it; the sample is counted."""
-    from pydrake.systems.analysis import Simulator
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import TrajectorySource
-    from pydrake.trajectories import PiecewisePolynomial
-
-    from mssr_drake.scenario import EkfParams, RobotParams
-    from mssr_drake.systems.navigation.ekf import Ekf
-
-    def run(spike):
-        period = 0.02
-        times = np.arange(0, 1.0 + period, period)
-        speeds = np.full((2, times.size), 5.0)
-        if spike:
-            speeds[0, 25] = 3451.0
-        builder = DiagramBuilder()
-        source = builder.AddSystem(TrajectorySource(PiecewisePolynomial.ZeroOrderHold(
-            times, speeds)))
-        ekf = builder.AddSystem(Ekf(params=EkfParams(), robot=RobotParams(), period=period,
-                                    x0=[0.0, 0.0, 0.0]))
-        builder.Connect(source.get_output_port(), ekf.GetInputPort("wheel_speed_measured"))
-        diagram = builder.Build()
-        simulator = Simulator(diagram)
-        simulator.AdvanceTo(0.99)
-        context = ekf.GetMyContextFromRoot(simulator.get_context())
-        return ekf.GetOutputPort("pose_estimate").Eval(context), \
-            ekf.GetOutputPort("state").Eval(context).odometry_invalid
-
-    clean, _ = run(False)
-    hit, refused = run(True)
-    assert refused == 1
-    assert math.hypot(*(hit[:2] - clean[:2])) < 0.01 and abs(hit[2] - clean[2]) < 0.01

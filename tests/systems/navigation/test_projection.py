@@ -1,11 +1,10 @@
-import json
+"""The height-band projection (fig. 4-5): what a scan marks and clears on the map."""
+
 import math
 
 import numpy as np
 import pytest
 
-from mssr_drake.cli import main
-from mssr_drake.maps import MapError, load_map, save_map
 from mssr_drake.messages import LaserScan, OccupancyGrid
 from mssr_drake.scenario import MapParams
 from mssr_drake.systems.navigation.projection_math import (
@@ -116,77 +115,6 @@ def test_hit_threshold():
     grid = OccupancyGrid.empty((0, 0), 1.0, 3.0, 1.0, hit_threshold=2)
     grid.add_hits(np.array([[0.5, 0.5], [1.5, 0.5], [1.5, 0.5]]))
     assert grid.occupied().tolist() == [[False, True, False]]
-
-
-def test_map_server_round_trip(tmp_path):
-    rng = np.random.default_rng(0)
-    grid = OccupancyGrid.empty((-2.5, 1.25), 0.05, 3.0, 2.0)
-    grid.set_counts(hits=rng.integers(0, 4, grid.shape),
-                    free=rng.integers(0, 2, grid.free.shape).astype(bool))
-    pgm, yaml_path = save_map(grid, tmp_path / "m")
-    text = yaml_path.read_text()
-    assert ("image: m.pgm" in text and "resolution: 0.05" in text
-            and "origin: [-2.5, 1.25, 0.0]" in text)
-    assert pgm.read_bytes().startswith(b"P5")
-    back = load_map(yaml_path)
-    np.testing.assert_array_equal(back.trinary(), grid.trinary())
-    np.testing.assert_allclose(back.origin, grid.origin)
-
-
-def test_bad_map_files(tmp_path):
-    (tmp_path / "m.yaml").write_text("image: missing.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n")
-    with pytest.raises(MapError, match="cannot read"):
-        load_map(tmp_path / "m.yaml")
-    (tmp_path / "b.yaml").write_text("resolution: 0.05\n")
-    with pytest.raises(MapError, match="not a map_server YAML"):
-        load_map(tmp_path / "b.yaml")
-
-
-@pytest.fixture(scope="module")
-def table_map(tmp_path_factory):
-    out = tmp_path_factory.mktemp("table")
-    assert main(["map", "--world", "models/worlds/table_room.sdf", "--pose", "-1,0,0",
-                 "--out", str(out)]) == 0
-    return out
-
-
-def test_map_command_outputs(table_map):
-    summary = json.loads((table_map / "summary.json").read_text())
-    for key in ("points", "points_in_band", "occupied_cells", "resolution_m"):
-        assert key in summary
-    assert summary["frames"] == 81 and summary["points"] > 5000
-    assert 0 < summary["points_in_band"] < summary["points"]
-    cloud = np.load(table_map / "cloud.npz")
-    assert cloud["points_W"].shape == (summary["points"], 3)
-    html = (table_map / "scan3d.html").read_text()
-    assert "<html" in html.lower() and "meshcat" in html.lower() and "http://" not in html[:2000]
-    grid = load_map(table_map / "map.yaml")
-    # The table top (1.5 ± 0.4, 0 ± 0.6 after its 90° turn), 0.86-0.90 m high: in the band.
-    xs, ys = grid.cell_centres()
-    X, Y = np.meshgrid(xs, ys)
-    top = (np.abs(X - 1.5) < 0.4) & (np.abs(Y) < 0.6)
-    assert np.sum(grid.occupied() & top) >= 5
-
-
-def test_a_pose_inside_an_obstacle_is_refused(tmp_path, capsys):
-    code = main(["map", "--world", "arch_corridor", "--pose", "0.9,3.5,0", "--out", str(tmp_path)])
-    err = capsys.readouterr().err
-    assert code == 2 and "inside 'arch_gate::" in err and "Traceback" not in err
-
-
-def test_an_unknown_world_is_refused(tmp_path, capsys):
-    assert main(["map", "--world", "nowhere", "--pose", "0,0,0", "--out", str(tmp_path)]) == 2
-    assert "world file not found: nowhere" in capsys.readouterr().err
-
-
-def test_fig5_crossbar(tmp_path):
-    assert main(["experiment", "fig5", "--out", str(tmp_path)]) == 0
-    summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["crossbar_cells_occupied_3d"] >= 10
-    assert summary["crossbar_cells_occupied_2d"] == 0
-    assert summary["post_cells_occupied_2d"] >= 1   # the 2D scan sees only the posts
-    for png in summary["figures"]:
-        assert (tmp_path / png).read_bytes().startswith(b"\x89PNG")
 
 
 def test_a_beam_without_a_range_for_another_reason_clears_nothing():

@@ -1,0 +1,62 @@
+"""The potential field (eq. 13-16) and where a sonar's range lies."""
+
+import math
+
+import numpy as np
+import pytest
+
+from mssr_drake.scenario import NavigationParams, RobotParams
+from mssr_drake.systems.navigation.potential_field_math import (
+    potential_field_command,
+    sonar_point_W,
+)
+
+
+def test_attraction_alone_is_eq_13_14_saturated():
+    p = NavigationParams()
+    robot = RobotParams()
+    cmd = potential_field_command([0, 0, 0], [0.03, 0.0], np.zeros((0, 2)), p, robot, 0.3)
+    assert not cmd["active"] and cmd["v"] == pytest.approx(10 * 0.03) and cmd["omega"] == 0
+    cmd = potential_field_command([0, 0, 0], [0.0, 5.0], np.zeros((0, 2)), p, robot, 0.3)
+    assert cmd["omega"] == robot.max_angular_speed     # −k_att (0 − 90°), saturated
+    assert cmd["v"] == pytest.approx(0.0, abs=1e-12)   # turned 90° away: cos(error) = 0
+
+
+def test_repulsion_steers_60_degrees_away_from_the_obstacle_side():
+    p = NavigationParams()
+    robot = RobotParams(max_angular_speed=100.0)
+    body = 0.3
+    # Goal straight ahead; an obstacle 0.5 m from the body, 20° to the right.
+    obstacle = np.array([[0.8 * math.cos(-0.35), 0.8 * math.sin(-0.35)]])
+    cmd = potential_field_command([0, 0, 0], [5.0, 0.0], obstacle, p, robot, body)
+    assert cmd["active"] and cmd["distance"] == pytest.approx(0.5)
+    assert cmd["omega"] == pytest.approx(10 * math.radians(60))    # θ_obs = θ_g + 60° (left)
+    left = obstacle * [1, -1]
+    cmd = potential_field_command([0, 0, 0], [5.0, 0.0], left, p, robot, body)
+    assert cmd["omega"] == pytest.approx(-10 * math.radians(60))
+    # Eq. 15 slows the robot only once V_rep comes near V_att (eq. 13 is unbounded).
+    near = np.array([[0.3 + 0.12, 0.0]])
+    cmd = potential_field_command([0, 0, 0], [1.0, 0.0], near, p, robot, body)
+    v_rep = 0.5 * 10 * (1 / 0.12 - 1 / 0.7) / 0.12**2
+    assert v_rep > 10 * 1.0 and cmd["v"] == 0.0
+    # Beyond the goal: not in the way; at the goal (atan2 of nothing): nothing to avoid.
+    assert not potential_field_command([0, 0, 0], [0.3, 0.0], obstacle, p, robot, body)["active"]
+    assert not potential_field_command([0, 0, 0], [0.0, 0.0], obstacle, p, robot, body)["active"]
+    # Behind the robot (outside ±60°): no repulsion.
+    behind = np.array([[-0.5, 0.0]])
+    assert not potential_field_command([0, 0, 0], [5.0, 0.0], behind, p, robot, body)["active"]
+    # Turned 60° right of the goal, an edge between (left of the heading, right of the
+    # goal direction): the side is the goal direction's, so the field turns it left, away
+    # — the heading's side would hold it at -60°, into the edge (a building's desk corner).
+    edge = np.column_stack([np.linspace(0.3, 1.0, 8), np.full(8, -0.4)])
+    cmd = potential_field_command([0, 0, math.radians(-60)], [3.0, 0.0], edge, p, robot, body)
+    assert cmd["active"] and cmd["omega"] == pytest.approx(10 * math.radians(120))
+
+
+def test_sonar_points_along_the_axis():
+    pt = sonar_point_W(1.0, (1.0, 2.0, math.pi / 2), (0.2, 0.0), 0.0)
+    np.testing.assert_allclose(pt, [1.0, 2.0 + 0.2 + 1.0], atol=1e-12)
+    side = sonar_point_W(0.5, (0.0, 0.0, 0.0), (0.0, 0.1), math.pi / 2)   # a left ranger
+    np.testing.assert_allclose(side, [0.0, 0.6], atol=1e-12)
+    assert all(math.isnan(v) for v in sonar_point_W(math.nan, (1.0, 2.0, 0.0), (0.2, 0.0), 0.0))
+    assert all(math.isnan(v) for v in sonar_point_W(1.0, (math.nan, 2.0, 0.0), (0.2, 0.0), 0.0))

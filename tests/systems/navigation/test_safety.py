@@ -1,0 +1,108 @@
+"""The safety arbiter and its math: free distance ahead and along an arc, the turn
+guard, the twist limits, backing out when pinned."""
+
+import math
+
+import numpy as np
+import pytest
+
+from mssr_drake.scenario import NavigationParams, RobotParams
+from mssr_drake.systems.navigation.safety_math import free_distance_ahead, limit_twist
+
+
+def test_free_distance_ahead_and_limits():
+    pts = np.array([[1.0, 0.1], [0.8, 0.6], [-1.0, 0.0]])
+    assert free_distance_ahead([0, 0, 0], pts, half_width=0.3, front=0.3) == pytest.approx(0.7)
+    assert free_distance_ahead([0, 0, math.pi], pts, half_width=0.3, front=0.3) == \
+        pytest.approx(0.7)
+    beside = np.array([[0.05, 0.1]])     # within the body's length: not ahead of its front
+    assert free_distance_ahead([0, 0, 0], beside, half_width=0.3, front=0.3) == math.inf
+    p = NavigationParams(max_linear_acceleration=0.5, max_angular_acceleration=2.0)
+    v, w = limit_twist(5.0, -5.0, (0.0, 0.0), 0.02, p, RobotParams())
+    assert v == pytest.approx(0.01) and w == pytest.approx(-0.04)
+
+
+def test_the_turn_guard_keeps_the_corners_off_what_a_turn_sweeps():
+    """A post 5 cm ahead of the front face, left of the axis (within the corners' circle):
+    turning right (clockwise) sweeps the front-left corner across it within the time to
+    stop, turning left does not; beside a wall 2 cm
+    off the side, either turn swings a corner into it; driving straight along it sweeps
+    nothing; a point the body is already nearer than the margin to, and leaves, is no bar."""
+    from mssr_drake.systems.navigation.safety_math import body_distances, turn_sweeps_into
+
+    body = dict(front=0.28, rear=-0.25, half_width=0.22)
+    assert body_distances(np.array([[0.0, 0.0], [0.38, 0.0], [0.0, -0.3]]), **body) == \
+        pytest.approx([-0.22, 0.10, 0.08])
+    post = np.array([[0.345 * math.cos(0.3), 0.345 * math.sin(0.3)]])        # 5 cm ahead
+    guard = dict(horizon=0.4, margin=0.01, **body)
+    assert turn_sweeps_into([0, 0, 0], post, 0.0, -1.5, **guard)              # clockwise
+    assert not turn_sweeps_into([0, 0, 0], post, 0.0, 1.5, **guard)
+    wall = np.column_stack([np.linspace(-1, 1, 201), np.full(201, 0.24)])
+    assert turn_sweeps_into([0, 0, 0], wall, 0.0, 1.5, **guard)
+    assert turn_sweeps_into([0, 0, 0], wall, 0.0, -1.5, **guard)
+    assert not turn_sweeps_into([0, 0, 0], wall, 0.3, 0.0, **guard)
+    # the same, the robot elsewhere and turned: the guard works in the world frame
+    pose = [2.0, -1.0, 0.7]
+    c, s = math.cos(0.7), math.sin(0.7)
+    post_W = np.array([[2.0 + c * post[0, 0] - s * post[0, 1],
+                        -1.0 + s * post[0, 0] + c * post[0, 1]]])
+    assert turn_sweeps_into(pose, post_W, 0.0, -1.5, **guard)
+    assert not turn_sweeps_into(pose, post_W, 0.0, 1.5, **guard)
+    touching = np.array([[0.2, 0.225]])      # 5 mm off the left side, near its front corner
+    assert not turn_sweeps_into([0, 0, 0], touching, 0.0, -1.5, **guard)   # turning away
+    assert turn_sweeps_into([0, 0, 0], touching, 0.0, 1.5, **guard)        # into it
+
+
+def test_a_pinned_robot_backs_out_the_way_it_came():
+    """A wall 5 cm ahead of the front (the stop zone) and one 2 cm off the left side (the turn
+    barred both ways): after PIN_TIME the arbiter backs the robot out BACKUP_DISTANCE, slowly,
+    and then lets the command through again."""
+    from pydrake.systems.analysis import Simulator
+
+    from mssr_drake.messages import FieldStatus
+    from mssr_drake.systems.navigation.safety import (
+        BACKUP_DISTANCE,
+        BACKUP_SPEED,
+        PIN_TIME,
+        SafetyArbiter,
+    )
+    from mssr_drake.world import load_robot_geometry
+
+    geometry = load_robot_geometry()
+    arbiter = SafetyArbiter(params=NavigationParams(), robot=RobotParams(), geometry=geometry,
+                            period=0.02)
+    context = arbiter.CreateDefaultContext()
+    arbiter.GetInputPort("controller_twist").FixValue(context, [0.3, 0.8])
+    arbiter.GetInputPort("field_twist").FixValue(context, [0.0, 0.0])
+    arbiter.GetInputPort("field_status").FixValue(
+        context, list(FieldStatus(0.0, math.inf, 0.0, math.nan, math.nan)))
+    arbiter.GetInputPort("pose").FixValue(context, [0.0, 0.0, 0.0])
+    ys = np.linspace(-0.6, 0.6, 121)
+    xs = np.linspace(-0.6, 0.6, 121)
+    walls = np.vstack([np.column_stack([np.full(121, geometry.front + 0.05), ys]),
+                       np.column_stack([xs, np.full(121, geometry.half_width + 0.02)])])
+    arbiter.GetInputPort("obstacles").FixValue(context, walls)
+    simulator = Simulator(arbiter, context)
+    twist = arbiter.GetOutputPort("twist_command")
+    simulator.AdvanceTo(PIN_TIME - 0.1)
+    assert twist.Eval(context).tolist() == [0.0, 0.0]            # held: no way on, no turn
+    simulator.AdvanceTo(PIN_TIME + 0.5)
+    assert twist.Eval(context)[0] == pytest.approx(-BACKUP_SPEED) and twist.Eval(context)[1] == 0
+    simulator.AdvanceTo(PIN_TIME + BACKUP_DISTANCE / BACKUP_SPEED + 0.2)
+    assert twist.Eval(context)[0] >= 0.0                          # backed out: done
+
+
+def test_the_free_distance_follows_the_arc_the_robot_turns_on():
+    from mssr_drake.systems.navigation.safety_math import free_distance_along_arc
+
+    wall = np.column_stack([np.linspace(0.0, 3.0, 301), np.full(301, 1.0)])   # y = 1, left
+    body = dict(half_width=0.22, front=0.278)
+    assert free_distance_ahead([0, 0, 0], wall, **body) == math.inf   # not straight ahead
+    left = free_distance_along_arc([0, 0, 0], wall, curvature=1.0, **body)
+    # a 1 m turn to the left meets the wall (level with the turn's centre) after a quarter
+    # turn, less the body's front
+    assert left == pytest.approx(math.pi / 2 - 0.278)
+    assert free_distance_along_arc([0, 0, 0], wall, curvature=-1.0, **body) == math.inf
+    ahead = np.array([[2.0, 0.0]])
+    assert free_distance_along_arc([0, 0, 0], ahead, curvature=1e-4, **body) == \
+        pytest.approx(2.0 - 0.278)
