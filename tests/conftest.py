@@ -1,3 +1,14 @@
+"""What every test folder shares: the hypothesis profile, and fixtures of the package's
+inputs (the default scenario, the robot's geometry, the shipped worlds).
+
+tests/ mirrors mssr_drake/ (tests/hw/pixy/ tests mssr_drake/hw/pixy/, ...), without
+__init__.py files: pytest puts each test file's folder, and this one, on sys.path, so a
+test file's basename must be unique in the whole tree (pytest refuses a second one), and
+the helpers the folders share live here beside this file (polling.py, primitives.py,
+children.py). Fixtures of one folder are in its own conftest.py (tests/hw/,
+tests/experiments/)."""
+
+import functools
 import os
 
 import pytest
@@ -14,3 +25,20 @@ def scenario():
     from mssr_drake.scenario import load_scenario
 
     return load_scenario()
+
+
+@pytest.fixture(scope="session")
+def robot_geometry():
+    """The MSSR's geometry (models/mssr.sdf), read once."""
+    from mssr_drake.world import load_robot_geometry
+
+    return load_robot_geometry()
+
+
+@pytest.fixture(scope="session")
+def shipped_world():
+    """``shipped_world(name)``: a shipped world (``lab``, ``arch_corridor``, ...), read once a
+    session; the tests only read it."""
+    from mssr_drake.world import load_world, resolve_world_path
+
+    return functools.cache(lambda name: load_world(resolve_world_path(name)))

@@ -4,16 +4,15 @@ import numpy as np
 
 from mssr_drake.plotting import draw_unmapped_obstacles, plt, primitive_z_range
 from mssr_drake.raycast import BOX, CYLINDER, Primitives
-from mssr_drake.world import load_world, resolve_world_path
 
 
-def test_obstacles_below_or_above_the_band_are_drawn_as_not_in_the_map():
+def test_obstacles_below_or_above_the_band_are_drawn_as_not_in_the_map(shipped_world):
     fig, ax = plt.subplots()
-    world = load_world(resolve_world_path("arch_corridor_obstacle"))
+    world = shipped_world("arch_corridor_obstacle")
     assert draw_unmapped_obstacles(ax, world, (0.8, 1.2)) == 1          # the crate
     labels = [p.get_label() for p in ax.patches]
     assert "below the band (under 0.8 m): not in the map" in labels
-    world = load_world(resolve_world_path("arch_corridor"))
+    world = shipped_world("arch_corridor")
     assert draw_unmapped_obstacles(ax, world, (0.3, 0.5)) >= 1          # the crossbar
     assert any(label.startswith("above the band") for label in
                (p.get_label() for p in ax.patches))

@@ -10,13 +10,8 @@ import time
 
 import pytest
 
+from children import as_from_a_terminal
 from mssr_drake.cli import INCOMPLETE, main
-
-
-def as_from_a_terminal():
-    """In the child: Ctrl-C as a terminal delivers it (a shell's background job, as a CI runner
-    may start this suite, has SIGINT ignored, and Python then keeps it ignored)."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def test_a_folder_with_another_run_is_refused_unless_overwrite(tmp_path, capsys):

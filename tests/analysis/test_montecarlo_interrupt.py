@@ -13,16 +13,11 @@ import time
 
 import pytest
 
+from children import as_from_a_terminal
 from mssr_drake.analysis.montecarlo import RecordLog, StudyInterrupted, run_study
 from mssr_drake.cli import INCOMPLETE, main
 from mssr_drake.experiments.studies import STUDIES
 from mssr_drake.scenario import load_scenario
-
-
-def as_from_a_terminal():
-    """In the child: Ctrl-C as a terminal delivers it (a shell's background job, as a CI runner
-    may start this suite, has SIGINT ignored, and Python then keeps it ignored)."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 SHORT = "simulation_duration: 8.0"          # (a shorter run per sample: the test's time)
 STUDY = ["montecarlo", "noise", "--runs", "4", "--seed", "3", "--quiet", "--set", SHORT]

@@ -4,13 +4,11 @@ import json
 
 import pytest
 
-from mssr_drake.cli import main
-
 
 @pytest.fixture(scope="module")
-def fig11(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fig11")
-    assert main(["experiment", "fig11", "--out", str(out)]) == 0
+def fig11(experiment):
+    out, code = experiment("fig11")
+    assert code == 0
     return out
 
 

@@ -5,13 +5,11 @@ import json
 
 import pytest
 
-from mssr_drake.cli import main
-
 
 @pytest.fixture(scope="module")
-def fig12(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fig12")
-    assert main(["experiment", "fig12", "--out", str(out)]) == 0
+def fig12(experiment):
+    out, code = experiment("fig12")
+    assert code == 0
     return out
 
 

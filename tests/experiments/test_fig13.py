@@ -5,14 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from mssr_drake.cli import main
-
 
 @pytest.fixture(scope="module")
-def fig13(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fig13")
-    code = main(["experiment", "fig13", "--out", str(out)])
-    return out, code
+def fig13(experiment):
+    return experiment("fig13")
 
 
 def test_fig13_runs(fig13):

@@ -2,14 +2,13 @@
 
 import json
 
-from mssr_drake.cli import main
 
-
-def test_fig5_crossbar(tmp_path):
-    assert main(["experiment", "fig5", "--out", str(tmp_path)]) == 0
-    summary = json.loads((tmp_path / "summary.json").read_text())
+def test_fig5_crossbar(experiment):
+    out, code = experiment("fig5")
+    assert code == 0
+    summary = json.loads((out / "summary.json").read_text())
     assert summary["crossbar_cells_occupied_3d"] >= 10
     assert summary["crossbar_cells_occupied_2d"] == 0
     assert summary["post_cells_occupied_2d"] >= 1   # the 2D scan sees only the posts
     for png in summary["figures"]:
-        assert (tmp_path / png).read_bytes().startswith(b"\x89PNG")
+        assert (out / png).read_bytes().startswith(b"\x89PNG")

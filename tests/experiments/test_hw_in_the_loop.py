@@ -9,6 +9,7 @@ from mssr_drake.hw.emulators.robot import EmulatedRobot
 from mssr_drake.hw.station import stop
 from mssr_drake.messages import REACHED, PlannerStatus, SafetyStatus
 from mssr_drake.scenario import load_scenario
+from polling import advance_until, poll_until
 
 SCENARIO = [
     "world: arch_corridor",        # a short run in it: 2 m up the corridor, before the gate
@@ -217,10 +218,15 @@ def test_a_scanner_that_stops_stops_the_robot():
         simulator = make_simulator(scenario, loop, realtime=True)
         try:
             simulator.AdvanceTo(3.0)
+            advance_until(simulator, lambda root: any(abs(r) > 0 for r in robot.base.rpm))
             assert any(abs(r) > 0 for r in robot.base.rpm)          # driving
             robot.lms.streaming = False                             # the scanner goes quiet
-            simulator.AdvanceTo(5.5)   # 0.5 s watchdog + 1 s ramp at 0.5 m/s² (+ margin)
+            # 0.5 s watchdog + 1 s ramp at 0.5 m/s² (+ margin), then until it stood
+            simulator.AdvanceTo(simulator.get_context().get_time() + 2.5)
             context = navigation.GetMyContextFromRoot(simulator.get_context())
+            status = navigation.GetOutputPort("safety_status")
+            advance_until(simulator, lambda root: SafetyStatus(*status.Eval(context)).watchdog
+                          == 1.0 and robot.base.rpm == [0.0, 0.0])
             safety = SafetyStatus(*navigation.GetOutputPort("safety_status").Eval(context))
             assert safety.watchdog == 1.0
             assert robot.base.rpm == [0.0, 0.0]
@@ -256,8 +262,7 @@ def test_killing_the_control_process_stops_the_base_and_leaves_a_readable_record
         os.kill(child.pid, signal.SIGKILL)
         killed = time.monotonic()
         child.wait()
-        while not robot.base.stopped_by_watchdog and time.monotonic() < killed + 2:
-            time.sleep(0.01)
+        poll_until(lambda: robot.base.stopped_by_watchdog)
         assert robot.base.stopped_by_watchdog and robot.base.rpm == [0.0, 0.0]
         assert robot.base.stop_time - killed < 0.2 + 0.05          # the 200 ms watchdog
     records = read_recording(tmp_path / "run.rec")

@@ -24,3 +24,18 @@ class FakeLink:
 def fake_link():
     """Makes a :class:`FakeLink`: ``fake_link(ok=False)``."""
     return FakeLink
+
+
+@pytest.fixture
+def started():
+    """``started(emulator)``: starts an emulated device (its pty and its thread) and
+    returns it; every one started is closed after the test."""
+    running = []
+
+    def start(device):
+        running.append(device)
+        return device.start()
+
+    yield start
+    for device in reversed(running):
+        device.close()

@@ -1,7 +1,6 @@
 """The hardware station on the six device emulators, over pseudo-terminals, in real time."""
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -10,7 +9,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from mssr_drake.diagram import MakeStation
-from mssr_drake.hw import pixy
+from mssr_drake.hw import pixy, srf08
 from mssr_drake.hw.hmr3000.emulator import Hmr3000Emulator
 from mssr_drake.hw.lms2xx.emulator import Lms2xxEmulator
 from mssr_drake.hw.maestro.emulator import MaestroEmulator
@@ -20,21 +19,18 @@ from mssr_drake.hw.srf08.emulator import Srf08Emulator
 from mssr_drake.hw.station import stop
 from mssr_drake.scenario import load_scenario
 from mssr_drake.systems.navigation.builder import MakeNavigation
+from polling import advance_until, poll_until
 
 
 @pytest.fixture
-def devices():
+def devices(started):
     emulators = {"lms": Lms2xxEmulator(), "tilt": MaestroEmulator(), "base": RoboteqEmulator(),
                  "compass": Hmr3000Emulator(heading_deg=lambda: 0.0, rate_hz=20.0),
                  "sonar": Srf08Emulator(range_m=lambda a: 1.5),
                  "camera": PixyEmulator(blocks=lambda: [pixy.Block(2, 160, 100, 10, 10),
                                                         pixy.ColourCodeBlock(0o12, 60, 90, 20,
                                                                              8, 15)])}
-    for e in emulators.values():
-        e.start()
-    yield emulators
-    for e in emulators.values():
-        e.close()
+    return {name: started(e) for name, e in emulators.items()}
 
 
 def _scenario(devices, **extra):
@@ -65,9 +61,15 @@ def test_the_hardware_station_has_the_simulated_ports_and_data_flows(devices):
     simulator.AdvanceTo(0.8)
     c = station.GetMyContextFromRoot(simulator.get_context())
     out = lambda name: station.GetOutputPort(name).Eval(c)  # noqa: E731
+    # every device has spoken (polled: their emulators' threads run late on a loaded machine)
+    advance_until(simulator, lambda root: out("scanner.scan").frame >= 3
+                  and out("compass.heading").seq >= 0 and len(out("camera.bearings").ids) == 2
+                  and np.isfinite(out("sonar.ranges")).any()
+                  and out("base.pose_measured")[0] > 0.1 and devices["tilt"].target)
     speeds = []
-    for k in range(41, 51):            # 0.82 … 1.0 s: one speed per control period
-        simulator.AdvanceTo(0.02 * k)
+    t0 = simulator.get_context().get_time()
+    for k in range(1, 11):             # 0.2 s more: one speed per control period
+        simulator.AdvanceTo(t0 + 0.02 * k)
         speeds.append(out("base.wheel_speed_measured").copy())
     assert out("scanner.scan").frame >= 3
     assert out("compass.heading").values[0, 0] == pytest.approx(math.pi / 2)   # north
@@ -75,8 +77,13 @@ def test_the_hardware_station_has_the_simulated_ports_and_data_flows(devices):
     assert np.nanmax(out("sonar.ranges")) == pytest.approx(1.5)
     sonar = station.GetSubsystemByName("sonar").counters()
     # the range register the scenario's 6 m asks (36 ms of ranging): read 65 ms after its
-    # firing, no ranger is still ranging (at 255, 65 ms, a read could find it so)
-    assert sonar["busy"] == 0 and sonar["startups"] == 1
+    # firing, no ranger is still ranging (at 255, 65 ms, a read could find it so). Checked on
+    # the rangers' registers: a count of busy reads depends on the simulator keeping pace,
+    # and after a stall a real-time simulator catches up, its reads closer than 65 ms.
+    register = srf08.range_register_for(scenario.sensors.sonar.max_range)
+    assert 0.065 * (register + 1) / 256 < 0.040           # its ranging: 65 ms at 255 [SRF]
+    assert {s.range_register for s in devices["sonar"].sonars.values()} == {register}
+    assert sonar["startups"] == 1
     assert set(sonar["revisions"].values()) == {10}
     assert devices["sonar"].host_stopbits() == 2       # the USB-I2C adapter's 8N2
     assert devices["compass"].host_stopbits() == 1
@@ -88,16 +95,17 @@ def test_the_hardware_station_has_the_simulated_ports_and_data_flows(devices):
         assert out(f"{name}.age")[0] < 0.3, name
     assert devices["tilt"].target                                  # the mount was commanded
     stop(station)                         # every way out sends the base zero at once
-    time.sleep(0.1)
+    poll_until(lambda: devices["base"].rpm == [0.0, 0.0])
     assert devices["base"].rpm == [0.0, 0.0]
 
 
 @pytest.mark.parametrize("number, obeyed", [(13, True), (12, False)])
-def test_the_tilt_speaks_the_pololu_protocol_to_its_device_number(devices, number, obeyed):
+def test_the_tilt_speaks_the_pololu_protocol_to_its_device_number(devices, started, number,
+                                                                  obeyed):
     """hardware.tilt_device_number: the Pololu protocol, which only the Maestro with that
     number obeys (this one is 13)."""
     devices["tilt"].close()
-    devices["tilt"] = MaestroEmulator(device_number=13).start()
+    devices["tilt"] = started(MaestroEmulator(device_number=13))
     scenario = _scenario(devices)
     scenario.hardware.tilt_device_number = number
     station = MakeStation(scenario, hardware=True)
@@ -107,6 +115,8 @@ def test_the_tilt_speaks_the_pololu_protocol_to_its_device_number(devices, numbe
     builder.Connect(command.get_output_port(), station.GetInputPort("base.wheel_speed_command"))
     simulator = Simulator(builder.Build())
     simulator.set_target_realtime_rate(1.0)
-    simulator.AdvanceTo(0.5)
+    # until the Maestro took a target, or the driver gave up on its answers (polled)
+    tilt = station.GetSubsystemByName("tilt")
+    advance_until(simulator, lambda root: devices["tilt"].target or tilt.driver.unanswered > 0)
     assert bool(devices["tilt"].target) == obeyed
     stop(station)

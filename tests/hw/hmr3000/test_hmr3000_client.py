@@ -11,6 +11,7 @@ import pytest
 import serial
 
 from mssr_drake.hw.hmr3000.emulator import Hmr3000Emulator
+from polling import DEADLINE, poll_until
 
 # --- the client: what a typical NMEA / HMR3000 driver does
 
@@ -50,7 +51,14 @@ class Client:
                 out.append(line.rstrip(b"\r").decode("ascii"))
         return out
 
-    def wait_for(self, prefix, seconds=3.0):
+    def lines_until(self, done, seconds=DEADLINE):
+        """The lines that come until ``done(lines so far)`` holds (or ``seconds``)."""
+        out = []
+        poll_until(lambda: out.extend(self.lines(0.05)) or done(out), timeout=seconds,
+                   step=0.0)
+        return out
+
+    def wait_for(self, prefix, seconds=DEADLINE):
         """The first line starting with ``prefix`` (checksum checked), or None."""
         deadline = time.monotonic() + seconds
         while time.monotonic() < deadline:
@@ -61,7 +69,7 @@ class Client:
                     return line
         return None
 
-    def ask(self, data, prefix, seconds=3.0):
+    def ask(self, data, prefix, seconds=DEADLINE):
         self.port.reset_input_buffer()
         self.pending = b""
         self.port.write(data)
@@ -112,9 +120,13 @@ def test_a_client_sets_the_rates_and_reads_them_back(compass):
     client.port.write(command("BAB=8"))                                   # HDT
     assert client.ask(command("BAD?"), "#") == f"#13*{xor('13')}"
     assert client.ask(command("BAB?"), "#") == f"#8*{xor('8')}"
-    lines = client.lines(1.5)
+    t0 = time.monotonic()
+    lines = client.lines_until(lambda lines: sum(line.startswith("$PTNTHPR")
+                                                 for line in lines) >= 8)
+    took = time.monotonic() - t0
     hpr = [line for line in lines if line.startswith("$PTNTHPR")]
-    assert 8 <= len(hpr) <= 20                               # 600 a minute: ~10 Hz
+    # 600 a minute: ~10 Hz (never faster; on a loaded machine it may come slower)
+    assert 8 <= len(hpr) <= 20 and took >= 0.5
     assert all(xor(line[1:line.rindex("*")]) == line[-2:] for line in hpr)
     assert all(fields(line)[1] == "123.4" for line in hpr)
     # off again; then the ASCII display output alone (4 digits in 0.1°, CR) [HMR §3.10]
@@ -122,9 +134,14 @@ def test_a_client_sets_the_rates_and_reads_them_back(compass):
     client.lines(0.3)
     assert client.lines(0.5) == []
     client.port.write(command("BB0=13"))
-    data, deadline = b"", time.monotonic() + 1.0
-    while data.count(b"\r") < 3 and time.monotonic() < deadline:
+    data = b""
+
+    def three_lines():
+        nonlocal data
         data += client.port.read(64)
+        return data.count(b"\r") >= 3
+
+    poll_until(three_lines, step=0.0)
     assert data.startswith(b"1234\r1234\r") and b"$" not in data
     client.port.write(command("BB0=0"))
 

@@ -6,6 +6,7 @@ import time
 from mssr_drake.hw.hmr3000 import Hmr3000Driver
 from mssr_drake.hw.hmr3000.emulator import Hmr3000Emulator
 from mssr_drake.hw.link import SerialLink
+from polling import collect_until, poll_until
 
 
 def test_compass_silent_then_back():
@@ -13,19 +14,15 @@ def test_compass_silent_then_back():
         link = SerialLink(device.path, baudrate=19200)
         driver = Hmr3000Driver(link)
         driver.poll()                          # opens the port
-        time.sleep(0.2)
-        assert driver.poll()
+        assert poll_until(driver.poll, clock=link.clock)
         device.silent = True
         time.sleep(0.3)
         driver.poll()
         time.sleep(0.2)
         assert driver.poll() == []
         device.silent = False
-        deadline, back = time.monotonic() + 1.0, []
-        while not back and time.monotonic() < deadline:
-            back = driver.poll()
-            time.sleep(0.01)
-        assert back and back[-1].heading_deg == 20.0                  # within 1 s
+        back = poll_until(driver.poll, clock=link.clock)
+        assert back and back[-1].heading_deg == 20.0                  # (at 20 Hz)
         link.close()
 
 
@@ -34,11 +31,8 @@ def test_compass_with_byte_errors_counts_bad_sentences():
         device.byte_error_rate = 0.02
         link = SerialLink(device.path, baudrate=19200)
         driver = Hmr3000Driver(link)
-        readings = []
-        deadline = time.monotonic() + 1.0
-        while time.monotonic() < deadline:
-            readings += driver.poll()
-            time.sleep(0.01)
+        readings = collect_until(driver.poll, lambda r: len(r) >= 20 and driver.stream.errors > 0,
+                                 clock=link.clock)
         link.close()
     assert readings and all(r.heading_deg == 33.3 for r in readings)
     assert driver.stream.errors > 0

@@ -1,7 +1,6 @@
 """The HMR3000 compass LeafSystem against its emulator over a pseudo-terminal."""
 
 import math
-import time
 
 import pytest
 from pydrake.systems.analysis import Simulator
@@ -10,12 +9,17 @@ from mssr_drake.hw import hmr3000
 from mssr_drake.hw.hmr3000 import Hmr3000Compass, Hmr3000Driver
 from mssr_drake.hw.hmr3000.emulator import Hmr3000Emulator
 from mssr_drake.hw.link import SerialLink
+from polling import advance_until, collect_until
 
 
-def _run(system, seconds):
+def _run(system, seconds=0.0, until=None):
+    """A real-time simulator of ``system`` advanced ``seconds``, then on until
+    ``until(context)`` holds (polled: the compass's sentences come on its own clock)."""
     simulator = Simulator(system)
     simulator.set_target_realtime_rate(1.0)
     simulator.AdvanceTo(seconds)
+    if until is not None:
+        advance_until(simulator, until)
     return simulator
 
 
@@ -23,7 +27,8 @@ def test_the_compass_system_latches_theta_and_its_age():
     with Hmr3000Emulator(heading_deg=lambda: 30.0, rate_hz=20.0) as device:
         link = SerialLink(device.path, baudrate=19200)
         compass = Hmr3000Compass(driver=Hmr3000Driver(link))
-        simulator = _run(compass, 0.5)
+        heading = compass.GetOutputPort("heading")
+        simulator = _run(compass, until=lambda context: heading.Eval(context).seq >= 3)
         context = simulator.get_context()
         m = compass.GetOutputPort("heading").Eval(context)
         assert m.seq >= 3
@@ -31,7 +36,7 @@ def test_the_compass_system_latches_theta_and_its_age():
         assert compass.GetOutputPort("age").Eval(context)[0] < 0.2
         # Silent: the age grows (what a watchdog reads).
         device.silent = True
-        simulator.AdvanceTo(1.0)
+        simulator.AdvanceTo(context.get_time() + 0.5)
         assert compass.GetOutputPort("age").Eval(context)[0] > 0.3
         link.close()
 
@@ -41,7 +46,7 @@ def test_alarmed_readings_are_counted_not_used():
         device.magnetic_status = "P"          # a magnetic high alarm: the heading is null
         link = SerialLink(device.path, baudrate=19200)
         compass = Hmr3000Compass(driver=Hmr3000Driver(link))
-        _run(compass, 0.4)
+        _run(compass, until=lambda context: compass.alarms >= 2)
         assert compass.alarms >= 2
         link.close()
 
@@ -50,28 +55,21 @@ def test_a_port_that_fails_is_reopened():
     with Hmr3000Emulator(heading_deg=lambda: 45.0, rate_hz=20.0) as device:
         link = SerialLink(device.path, baudrate=19200, reconnect_period=0.1)
         driver = Hmr3000Driver(link)
-        deadline = time.monotonic() + 0.3
-        while time.monotonic() < deadline:
-            driver.poll()
+        collect_until(driver.poll, lambda r: len(r) >= 1, clock=link.clock)
         before = driver.readings
         link.port.close()                  # as if unplugged: the next read fails
-        deadline = time.monotonic() + 0.6
-        while time.monotonic() < deadline:
-            driver.poll()
-            time.sleep(0.01)
+        collect_until(driver.poll, lambda r: link.failures >= 1 and driver.readings > before,
+                      clock=link.clock)
         assert link.failures >= 1 and driver.readings > before
         link.close()
 
 
-def _poll_until(driver, condition, seconds=3.0):
-    """Polls every 10 ms until ``condition(readings so far)`` (or the deadline)."""
-    readings, deadline = [], time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        readings += driver.poll()
-        if condition(readings):
-            break
-        time.sleep(0.01)
-    return readings
+def _poll_until(driver, condition, seconds=None):
+    """Polls every 10 ms until ``condition(readings so far)`` (or ``seconds``, by default
+    the shared deadline)."""
+    if seconds is None:
+        return collect_until(driver.poll, condition)
+    return collect_until(driver.poll, condition, timeout=seconds)
 
 
 def test_the_driver_sets_up_a_factory_fresh_compass():
@@ -119,8 +117,7 @@ def test_a_compass_that_keeps_another_rate_is_written_a_few_times_only():
         link = SerialLink(device.path, baudrate=19200)
         driver = Hmr3000Driver(link)
         driver.RECONFIGURE_PERIOD = 0.2
-        readings = _poll_until(driver, lambda r: driver.configurations >= 3 and len(r) >= 3,
-                               seconds=8.0)
+        readings = _poll_until(driver, lambda r: driver.configurations >= 3 and len(r) >= 3)
         _poll_until(driver, lambda r: False, seconds=1.0)
         assert driver.configurations == driver.MAX_SETS and not driver.rate_verified
         assert driver.wrong_rates >= 2 and readings
@@ -138,7 +135,7 @@ def test_a_compass_that_will_not_stream_is_queried():
         assert len(readings) >= 5 and all(r.heading_deg == 200.0 for r in readings)
         assert driver.queries >= 5 and not driver.configured
         assert device.answered >= 5 and device.sent == 0
-        _poll_until(driver, lambda r: driver.configurations >= 2, seconds=3.0)
+        _poll_until(driver, lambda r: driver.configurations >= 2)
         assert driver.configurations >= 2                # tried again, a second later
         link.close()
 
@@ -165,7 +162,9 @@ def test_warnings_are_used_and_counted():
         device.magnetic_status = "O"                     # a high warning keeps the values
         link = SerialLink(device.path, baudrate=19200)
         compass = Hmr3000Compass(driver=Hmr3000Driver(link))
-        simulator = _run(compass, 0.5)
+        heading = compass.GetOutputPort("heading")
+        simulator = _run(compass, until=lambda context: heading.Eval(context).seq >= 2
+                         and compass.counters()["warnings"] >= 2)
         m = compass.GetOutputPort("heading").Eval(simulator.get_context())
         assert m.seq >= 2 and m.values[0, 0] == pytest.approx(math.radians(80.0))
         counters = compass.counters()

@@ -14,6 +14,7 @@ import pytest
 import serial
 
 from mssr_drake.hw.lms2xx.emulator import Lms2xxEmulator
+from polling import DEADLINE
 
 ACK, NAK = 0x06, 0x15
 #: The reply codes a stream sends unasked (B0, B6, B7, BE, BF, F5).
@@ -44,7 +45,7 @@ class Client:
     def baud(self, rate: int) -> None:
         self.port.baudrate = rate
 
-    def read_item(self, timeout: float = 2.0):
+    def read_item(self, timeout: float = DEADLINE):
         """The next lone ACK/NAK byte (an int) or whole reply telegram (bytes), or None."""
         deadline = time.monotonic() + timeout
         while True:
@@ -68,7 +69,7 @@ class Client:
                 return None
             self.pending += self.port.read(4096)
 
-    def request(self, body: bytes, address: int = 0, timeout: float = 3.0,
+    def request(self, body: bytes, address: int = 0, timeout: float = DEADLINE,
                 reply: int | None = None) -> bytes:
         """Sends a request; expects ACK, then returns the reply telegram (streamed B0
         telegrams meanwhile are skipped, as drivers do; ``reply``: the first telegram
@@ -142,7 +143,7 @@ def test_a_stock_start_up_sequence(scanner):
 
     assert c.request(b"\x20\x24")[5] == 0x00                                # stream
     scans = []
-    deadline = time.monotonic() + 3.0
+    deadline = time.monotonic() + DEADLINE
     while len(scans) < 3 and time.monotonic() < deadline:
         item = c.read_item(0.5)
         if isinstance(item, bytes) and item[4] == 0xB0:
@@ -188,7 +189,7 @@ def test_reset_answers_91_then_the_power_on_telegram_at_9600(scanner):
     c.baud(19200)
     assert c.request(b"\x10") == bytes.fromhex("0280020091107930")
     c.baud(9600)                                                            # back at 9600
-    power_on = c.read_item(5.0)
+    power_on = c.read_item()
     assert isinstance(power_on, bytes) and power_on[4] == 0x90
     assert power_on[5:-3] == b"LMS211;30106;V02.10 "
     status = c.request(b"\x31")
@@ -221,7 +222,7 @@ def check_frame(frame: bytes, command: int, data_bytes: int) -> bytes:
     return frame[5:-3]
 
 
-def stream_frames(c: Client, command: int, count: int, timeout: float = 3.0) -> list:
+def stream_frames(c: Client, command: int, count: int, timeout: float = DEADLINE) -> list:
     frames, deadline = [], time.monotonic() + timeout
     while len(frames) < count and time.monotonic() < deadline:
         item = c.read_item(0.5)

@@ -1,13 +1,13 @@
 """Faults on the LMS line: byte errors and truncated frames. No crash, errors counted,
 resynchronised at the next good frame."""
 
-import time
 
 import numpy as np
 
 from mssr_drake.hw import lms2xx as lms
 from mssr_drake.hw.link import SerialLink
 from mssr_drake.hw.lms2xx.emulator import Lms2xxEmulator
+from polling import collect_until
 
 
 def _words(n):
@@ -22,11 +22,10 @@ def test_lms_stream_survives_byte_errors_and_truncation():
         device.byte_error_rate = 1e-3          # ~0.3 errors per 372-byte scan
         device.truncate_probability = 0.1
         sent_before = device.sent_scans
-        scans = []
-        deadline = time.monotonic() + 1.5
-        while time.monotonic() < deadline:
-            scans += driver.poll()
-            time.sleep(0.01)
+        c = driver.stream.counters
+        scans = collect_until(driver.poll, lambda s: len(s) >= 10 and device.corrupted_bytes > 0
+                              and device.truncated > 0 and c.bad_crc + c.bytes_skipped > 0,
+                              clock=link.clock)
         sent = device.sent_scans - sent_before
         link.close()
     assert device.corrupted_bytes > 0 and device.truncated > 0

@@ -17,13 +17,11 @@ PARAMS = LaserScannerParams(field_of_view_deg=180.0)
 
 
 @pytest.fixture(scope="module")
-def real_frames():
+def real_frames(shipped_world, robot_geometry):
     from mssr_drake.systems.station.scanner_math import sample_frames
-    from mssr_drake.world import load_robot_geometry, load_world, resolve_world_path
 
-    geometry = load_robot_geometry()
     rng = np.random.default_rng(0)
-    return {w: sample_frames(load_world(resolve_world_path(w)), PARAMS, geometry, 54, rng)
+    return {w: sample_frames(shipped_world(w), PARAMS, robot_geometry, 54, rng)
             for w in ("lab", "arch_corridor", "table_room")}
 
 

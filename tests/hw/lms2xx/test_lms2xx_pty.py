@@ -9,19 +9,17 @@ import pytest
 from mssr_drake.hw import lms2xx as lms
 from mssr_drake.hw.link import SerialLink
 from mssr_drake.hw.lms2xx.emulator import Lms2xxEmulator
+from polling import DEADLINE, advance_until, collect_until
 
 
 def _words(n):
     return (np.arange(n, dtype=np.uint16) * 7 + 500) | (np.uint16(3) << 13)
 
 
-def _poll(driver, seconds):
-    scans = []
-    deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        scans += driver.poll()
-        time.sleep(0.01)
-    return scans
+def _poll(driver, until=lambda scans: len(scans) >= 1):
+    """The scans the driver reads until ``until(scans so far)`` (polled, on the link's
+    clock: at least one by default)."""
+    return collect_until(driver.poll, until, clock=driver.link.clock)
 
 
 @pytest.mark.parametrize("power_on_baud", [9600, 38400, 500000])
@@ -33,7 +31,7 @@ def test_start_up_finds_the_rate_sets_the_variant_raises_the_rate_and_streams(po
         driver.start()
         assert device.baud == 38400 and device.variant == (100, 50) and device.streaming
         assert driver.type_string.startswith("LMS211")
-        scans = _poll(driver, 0.6)
+        scans = _poll(driver, lambda scans: len(scans) >= 3)
         driver.stop()
         link.close()
     assert len(scans) >= 3                              # ~10 scans/s at 38400 baud
@@ -47,12 +45,13 @@ def test_garbage_on_the_line_costs_no_scan_after_it():
         link = SerialLink(device.path, baudrate=9600, timeout=0.02)
         driver = lms.Lms2xxDriver(link, variant=(180, 100), baud=38400)
         driver.start()
-        _poll(driver, 0.3)
+        _poll(driver)
         before = driver.scans
         rng = np.random.default_rng(1)
         device.garbage = bytes([0x02, 0x80, 0xFF, 0x03]) + rng.integers(0, 256, 300,
                                                                         dtype=np.uint8).tobytes()
-        scans = _poll(driver, 0.5)
+        scans = _poll(driver, lambda scans: scans and driver.scans > before
+                      and driver.stream.counters.bytes_skipped >= 300)
         link.close()
     assert driver.scans > before and scans
     assert all(np.array_equal(s.words, _words(181)) for s in scans)
@@ -92,7 +91,8 @@ def test_the_scanner_system_makes_laser_scans_like_the_simulated_one():
 
     params = LaserScannerParams(field_of_view_deg=180.0, mode="sweep", sweep_start_time=0.0)
     with _streaming_scanner(params) as (device, driver, scanner, simulator):
-        simulator.AdvanceTo(0.6)
+        advance_until(simulator, lambda context: scanner.GetOutputPort("scan").Eval(
+            context).frame >= 3)
         context = simulator.get_context()
         scan = scanner.GetOutputPort("scan").Eval(context)
         assert scan.frame >= 3 and scan.sweep_frame
@@ -110,15 +110,15 @@ def test_a_power_cycle_at_the_kept_rate_is_seen_and_the_driver_starts_again():
         link = SerialLink(device.path, baudrate=9600, timeout=0.02)
         driver = lms.Lms2xxDriver(link, variant=(180, 100), baud=38400)
         driver.start()
-        _poll(driver, 0.3)
+        _poll(driver)
         device.power_on_baud = 0x01  # 66 01: the rate set is kept over a power cycle
         device.power_on()            # values on request, and 0x90 sent at 38400
-        _poll(driver, 0.2)
+        _poll(driver, lambda scans: driver.power_on_seen >= 1)
         assert driver.power_on_seen == 1 and driver.needs_restart
         driver.start()               # found again at once, and streaming
         assert device.streaming and device.baud == 38400 and not driver.needs_restart
         assert driver.config_writes == device.eeprom_writes == 1    # the EEPROM kept it
-        assert _poll(driver, 0.4)
+        assert _poll(driver)
         link.close()
 
 
@@ -152,17 +152,14 @@ def test_a_scanner_back_at_9600_baud_is_started_again_by_the_scanner_system():
         simulator.AdvanceTo(0.5)
         device.power_on()
         assert device.baud == 9600 and not device.streaming
-        deadline = time.monotonic() + 20
-        while not (device.streaming and device.baud == 38400) and time.monotonic() < deadline:
-            simulator.AdvanceTo(simulator.get_context().get_time() + 0.2)
+        advance_until(simulator, lambda context: device.streaming and device.baud == 38400,
+                      step=0.2)
         assert device.streaming and device.baud == 38400, "not started again"
         # and its frames come again (polled: on a loaded machine the first one after the
         # start-up took more than a fixed half second)
         frame = scanner.GetOutputPort("scan").Eval(simulator.get_context()).frame
-        deadline = time.monotonic() + 10
-        while scanner.GetOutputPort("scan").Eval(simulator.get_context()).frame <= frame \
-                and time.monotonic() < deadline:
-            simulator.AdvanceTo(simulator.get_context().get_time() + 0.1)
+        advance_until(simulator, lambda context: scanner.GetOutputPort("scan").Eval(
+            context).frame > frame, step=0.1)
         assert scanner.GetOutputPort("scan").Eval(simulator.get_context()).frame > frame
         assert driver.power_on_seen == 0             # (its 0x90 never read as one)
 
@@ -191,7 +188,8 @@ def test_a_start_up_mid_run_replays_read_for_read(tmp_path):
                                 baud=19200)  # … after 19200 times out: a wait replayed
         live.start()
         live_polls = []
-        for _ in range(30):
+        deadline = time.monotonic() + DEADLINE     # 30 polls, and on until a scan came
+        while len(live_polls) < 30 or (not any(live_polls) and time.monotonic() < deadline):
             live_polls.append([s.words.tolist() for s in live.poll()])
             time.sleep(0.01)
         link.close()
@@ -201,5 +199,5 @@ def test_a_start_up_mid_run_replays_read_for_read(tmp_path):
     replay.start()
     assert (replay.type_string, replay.config, replay.status) == \
         (live.type_string, live.config, live.status)
-    assert [[s.words.tolist() for s in replay.poll()] for _ in range(30)] == live_polls
+    assert [[s.words.tolist() for s in replay.poll()] for _ in live_polls] == live_polls
     assert sum(map(len, live_polls)) >= 1

@@ -17,6 +17,7 @@ import pytest
 import serial
 
 from mssr_drake.hw.maestro.emulator import MaestroEmulator
+from polling import poll_until
 
 
 def client_crc7(message: bytes) -> int:
@@ -108,30 +109,20 @@ class StockMaestroClient:
         return reply == b"\x00"
 
 
-def wait_until(condition, timeout: float = 5.0, step: float = 0.005) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if condition():
-            return True
-        time.sleep(step)
-    return condition()
-
-
 @pytest.fixture
-def emulated():
+def emulated(started):
     """``emulated(**options)``: a started emulator and a stock client on it."""
     opened = []
 
     def make(client_device=0x0C, client_crc=False, **options):
-        device = MaestroEmulator(**options).start()
+        device = started(MaestroEmulator(**options))
         client = StockMaestroClient(device.path, client_device, crc=client_crc)
-        opened.append((device, client))
+        opened.append(client)
         return device, client
 
     yield make
-    for device, client in opened:
+    for client in opened:
         client.close()
-        device.close()
 
 
 # --- the stock client
@@ -159,7 +150,7 @@ def test_a_speed_limit_moves_the_servo_at_that_speed(emulated):
     m.setTarget(1, 5400)                               # 1000 -> 1350 µs: 1 s
     assert m.getMovingState() and m.isMoving(1)
     assert 4000 <= m.getPosition(1) < 5400
-    assert wait_until(lambda: not m.isMoving(1))
+    assert poll_until(lambda: not m.isMoving(1))
     assert time.monotonic() - sent >= 0.999
     assert not m.getMovingState()
     assert device.speed[1] == 14
@@ -274,8 +265,8 @@ def test_targets_are_held_within_the_channel_limits(emulated):
 def test_the_serial_timeout_homes_the_servos(emulated):
     device, m = emulated(start_us=1500, serial_timeout_s=0.2)
     m.setTarget(0, 7000)
-    assert wait_until(lambda: device.errors & (1 << 5))
-    assert wait_until(lambda: device.position.get(0) == 6000)
+    assert poll_until(lambda: device.errors & (1 << 5))
+    assert poll_until(lambda: device.position.get(0) == 6000)
     assert m.getErrors() & (1 << 5)
 
 
@@ -345,10 +336,10 @@ def test_worked_set_speed(emulated):
     device, m = emulated(client_device=None)
     m.setSpeed(5, 140)
     assert m.sent[-1] == bytes.fromhex("87 05 0C 01")
-    assert wait_until(lambda: device.speed[5] == 140)
+    assert poll_until(lambda: device.speed[5] == 140)
     raw, _ = emulated()
     _exchange(raw, bytes.fromhex("87 05 0C 01"), 0)                # the row's bytes as they stand
-    assert wait_until(lambda: raw.speed[5] == 140)
+    assert poll_until(lambda: raw.speed[5] == 140)
 
 
 def test_worked_set_multiple_targets(emulated):

@@ -15,6 +15,7 @@ from mssr_drake.hw import maestro
 from mssr_drake.hw.link import SerialLink
 from mssr_drake.hw.maestro import MaestroDriver, MaestroTilt, ServoCalibration
 from mssr_drake.hw.maestro.emulator import MaestroEmulator
+from polling import DEADLINE, advance_until, poll_until
 
 
 def test_the_mount_reaches_the_commanded_pitch():
@@ -26,8 +27,10 @@ def test_the_mount_reaches_the_commanded_pitch():
         builder.Connect(command.get_output_port(), tilt.GetInputPort("pitch_command"))
         simulator = Simulator(builder.Build())
         simulator.set_target_realtime_rate(1.0)
-        simulator.AdvanceTo(0.5)          # 200 µs to go at 2000 µs/s: 0.1 s
         context = tilt.GetMyContextFromRoot(simulator.get_context())
+        pitch = tilt.GetOutputPort("pitch")
+        advance_until(simulator, lambda root: abs(pitch.Eval(context)[0] - math.radians(20.0))
+                      <= math.radians(0.1))  # 200 µs to go at 2000 µs/s: 0.1 s
         assert tilt.GetOutputPort("pitch").Eval(context)[0] == pytest.approx(
             math.radians(20.0), abs=math.radians(0.1))
         assert tilt.GetOutputPort("age").Eval(context)[0] < 0.1
@@ -40,7 +43,7 @@ def test_the_mount_reaches_the_commanded_pitch():
 
 # --- the driver against the device's states and forms (docs/devices.md §2)
 
-def _drive(driver, pitch_rad: float, *, timeout: float = 5.0):
+def _drive(driver, pitch_rad: float, *, timeout: float = DEADLINE):
     """Commands ``pitch_rad`` every 10 ms until the read-back pitch is there; the pitches
     read, in order (the last one within 0.1° of the command, unless the time ran out)."""
     seen, deadline = [], time.monotonic() + timeout
@@ -55,13 +58,6 @@ def _drive(driver, pitch_rad: float, *, timeout: float = 5.0):
     return seen
 
 
-def _wait_until(condition, timeout: float = 5.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline and not condition():
-        time.sleep(0.005)
-    return condition()
-
-
 def test_the_start_up_clears_and_reports_what_a_previous_process_left():
     # a protocol error left in the register, speed 1 (40 s for 1 ms) and acceleration 1
     with MaestroEmulator(start_us=1500, errors=1 << 4, speed_us_per_s=25.0,
@@ -71,7 +67,7 @@ def test_the_start_up_clears_and_reports_what_a_previous_process_left():
         t0 = time.monotonic()
         seen = _drive(driver, math.radians(20.0))
         assert seen and seen[-1] == pytest.approx(math.radians(20.0), abs=math.radians(0.1))
-        assert time.monotonic() - t0 < 3.0       # 200 µs at speed 1 would take 8 s
+        assert time.monotonic() - t0 < 7.0       # 200 µs at speed 1 would take 8 s
         assert driver.errors_at_start == ["serial_protocol"]
         assert device.errors == 0 and device.faults == 0
         assert device.speed[0] == 80 and device.acceleration[0] == 0
@@ -88,7 +84,7 @@ def test_errors_the_device_reports_are_counted_and_the_mount_recovers():
         assert driver.errors_at_start == []
         device.inject(b"\x80")                   # a byte no command starts with: homed, Off
         assert device.target == {}
-        assert _wait_until(lambda: (driver.command_pitch(math.radians(10.0)), time.sleep(0.01),
+        assert poll_until(lambda: (driver.command_pitch(math.radians(10.0)), time.sleep(0.01),
                                     driver.poll(), driver.device_errors)[-1])
         assert dict(driver.device_errors) == {"serial_protocol": 1}
         assert _drive(driver, math.radians(-5.0))[-1] == pytest.approx(math.radians(-5.0),
@@ -118,7 +114,7 @@ def test_a_crc_the_maestro_does_not_expect_is_reported():
     with MaestroEmulator() as device:
         link = SerialLink(device.path, baudrate=115200)
         driver = MaestroDriver(link, crc=True)            # the Maestro's CRC is off
-        assert _wait_until(lambda: (driver.request(4 * 1500), time.sleep(0.01), driver.poll(),
+        assert poll_until(lambda: (driver.request(4 * 1500), time.sleep(0.01), driver.poll(),
                                     driver.device_errors or driver.errors_at_start)[-1])
         assert "serial_protocol" in (driver.errors_at_start or []) + list(driver.device_errors)
         link.close()

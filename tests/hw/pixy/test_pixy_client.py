@@ -26,6 +26,7 @@ import serial
 from mssr_drake.hw.pixy import Block, ColourCodeBlock
 from mssr_drake.hw.pixy.emulator import PixyEmulator
 from pixy_worked import FORUM, ROW1, ROW2, ROW4, WORKED, ZEROS
+from polling import DEADLINE, poll_until
 
 # --- the client (docs/devices.md §6; the maker's library's logic, PXY-lib)
 
@@ -162,7 +163,7 @@ def _as_dict(b: Block) -> dict:
             "height": b.height, "angle": getattr(b, "angle", 0)}
 
 
-def _frames_until(client, predicate, seconds=5.0):
+def _frames_until(client, predicate, seconds=DEADLINE):
     """get_blocks until ``predicate(result)`` holds (the first frame read may be cut)."""
     deadline = time.monotonic() + seconds
     seen = []
@@ -269,9 +270,7 @@ def test_servo_brightness_and_led_commands_are_taken_and_frames_go_on():
         client.set_brightness(80)
         client.set_led(255, 0, 16)
         client.set_servos(0, 250)
-        deadline = time.monotonic() + 5.0
-        while len(device.commands) < 4 and time.monotonic() < deadline:
-            time.sleep(0.01)
+        poll_until(lambda: len(device.commands) >= 4)
         assert device.commands == [("servos", 500, 1000), ("brightness", 80),
                                    ("led", 255, 0, 16), ("servos", 0, 250)]
         assert device.servos == (0, 250) and device.brightness == 80
@@ -306,7 +305,7 @@ def test_the_emulator_sends_the_worked_frames(data, blocks, checksum):
     scene = [Block(*b) if len(b) == 5 else ColourCodeBlock(*b) for b in blocks]
     with PixyEmulator(blocks=lambda: scene) as device:
         port = _open(device)
-        raw, deadline = b"", time.monotonic() + 5.0
+        raw, deadline = b"", time.monotonic() + DEADLINE
         while raw.count(data + b"\x00\x00") < 2 and time.monotonic() < deadline:
             raw += port.read(64)
         assert raw.count(data + b"\x00\x00") >= 2          # frame after frame, whole

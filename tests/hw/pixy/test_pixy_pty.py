@@ -24,19 +24,34 @@ from mssr_drake.hw.pixy import (
 )
 from mssr_drake.hw.pixy.emulator import PixyEmulator
 from pixy_worked import FORUM, ROW1, ROW2, ROW4, ZEROS
+from polling import advance_until
 
 BLOCKS = [Block(1, 100, 90, 12, 10), Block(3, 250, 95, 8, 8)]
 
 
+def _camera(device, baud=19200, **options):
+    """A PixyCamera on the emulated ``device`` in a real-time simulator: (link, camera,
+    simulator)."""
+    link = SerialLink(device.path, baudrate=baud)
+    camera = PixyCamera(driver=PixyDriver(link), **options)
+    simulator = Simulator(camera)
+    simulator.set_target_realtime_rate(1.0)
+    return link, camera, simulator
+
+
+def _bearings_once(simulator, camera, condition=lambda m: m.seq >= 3):
+    """The bearings once ``condition(bearings)`` holds (polled on the camera's frames: at
+    least three by default)."""
+    bearings = camera.GetOutputPort("bearings")
+    advance_until(simulator, lambda context: condition(bearings.Eval(context)))
+    return bearings.Eval(simulator.get_context())
+
+
 def test_the_camera_gives_bearings_with_landmark_ids():
     with PixyEmulator(blocks=lambda: BLOCKS) as device:
-        link = SerialLink(device.path, baudrate=19200)
-        camera = PixyCamera(driver=PixyDriver(link))
-        simulator = Simulator(camera)
-        simulator.set_target_realtime_rate(1.0)
-        simulator.AdvanceTo(0.3)
+        link, camera, simulator = _camera(device)
+        m = _bearings_once(simulator, camera)
         context = simulator.get_context()
-        m = camera.GetOutputPort("bearings").Eval(context)
         assert m.seq >= 3 and list(m.ids) == [0, 2]
         np.testing.assert_allclose(m.values[:, 0], [bearing_from_x(100), bearing_from_x(250)])
         assert m.values[0, 0] > 0 > m.values[1, 0]          # left of centre, right of it
@@ -48,12 +63,8 @@ def test_nothing_in_view_is_an_empty_reading_and_a_silent_camera_none():
     """Zero words alone (the camera there, nothing in view): an empty reading, as the
     simulated camera's; a camera that sends nothing at all: no reading."""
     with PixyEmulator(blocks=lambda: []) as device:
-        link = SerialLink(device.path, baudrate=19200)
-        camera = PixyCamera(driver=PixyDriver(link))
-        simulator = Simulator(camera)
-        simulator.set_target_realtime_rate(1.0)
-        simulator.AdvanceTo(0.2)
-        m = camera.GetOutputPort("bearings").Eval(simulator.get_context())
+        link, camera, simulator = _camera(device)
+        m = _bearings_once(simulator, camera, lambda m: m.seq >= 0)
         assert m.seq >= 0 and len(m.values) == 0 and len(m.ids) == 0
         link.close()
     with PixyEmulator(blocks=lambda: [], zero_words=False) as device:
@@ -72,15 +83,12 @@ def test_landmarks_leaving_the_view_are_not_held():
     last ones held (the camera says "nothing" with zero words)."""
     shown = {"blocks": BLOCKS}
     with PixyEmulator(blocks=lambda: shown["blocks"]) as device:
-        link = SerialLink(device.path, baudrate=19200)
-        camera = PixyCamera(driver=PixyDriver(link))
-        simulator = Simulator(camera)
-        simulator.set_target_realtime_rate(1.0)
-        simulator.AdvanceTo(0.2)
-        assert list(camera.GetOutputPort("bearings").Eval(simulator.get_context()).ids) == [0, 2]
+        link, camera, simulator = _camera(device)
+        assert list(_bearings_once(simulator, camera, lambda m: m.seq >= 1).ids) == [0, 2]
         shown["blocks"] = []
-        simulator.AdvanceTo(0.4)
-        assert len(camera.GetOutputPort("bearings").Eval(simulator.get_context()).ids) == 0
+        seq = camera.GetOutputPort("bearings").Eval(simulator.get_context()).seq
+        m = _bearings_once(simulator, camera, lambda m: m.seq >= seq + 10 or not len(m.ids))
+        assert len(m.ids) == 0
         link.close()
 
 
@@ -90,23 +98,15 @@ def test_colour_coded_landmarks_are_told_by_their_code():
     and counted under its code, not lost silently."""
     code = colour_code(1, 2)
     with PixyEmulator(blocks=lambda: BLOCKS, colour_code_of_landmark={2: code}) as device:
-        link = SerialLink(device.path, baudrate=19200)
-        camera = PixyCamera(driver=PixyDriver(link), landmark_of_colour_code={code: 2})
-        simulator = Simulator(camera)
-        simulator.set_target_realtime_rate(1.0)
-        simulator.AdvanceTo(0.3)
-        m = camera.GetOutputPort("bearings").Eval(simulator.get_context())
+        link, camera, simulator = _camera(device, landmark_of_colour_code={code: 2})
+        m = _bearings_once(simulator, camera)
         assert list(m.ids) == [0, 2]
         np.testing.assert_allclose(m.values[:, 0], [bearing_from_x(100), bearing_from_x(250)])
         assert camera.counters()["unmapped"] == {} and camera.implausible == 0
         link.close()
     with PixyEmulator(blocks=lambda: BLOCKS, colour_code_of_landmark={2: code}) as device:
-        link = SerialLink(device.path, baudrate=19200)
-        camera = PixyCamera(driver=PixyDriver(link))
-        simulator = Simulator(camera)
-        simulator.set_target_realtime_rate(1.0)
-        simulator.AdvanceTo(0.3)
-        m = camera.GetOutputPort("bearings").Eval(simulator.get_context())
+        link, camera, simulator = _camera(device)
+        m = _bearings_once(simulator, camera)
         assert list(m.ids) == [0]
         assert 1 <= camera.counters()["unmapped"]["12"] <= m.seq + 1
         link.close()
@@ -118,12 +118,8 @@ def test_at_19200_baud_the_camera_reads_what_the_line_carries():
     six = [Block(k, 20 * k, 50, 6, 6) for k in range(1, 7)]
     for baud, rows in ((19200, (2, 3)), (115200, (6,))):
         with PixyEmulator(blocks=lambda: six, baudrate=baud) as device:
-            link = SerialLink(device.path, baudrate=baud)
-            camera = PixyCamera(driver=PixyDriver(link))
-            simulator = Simulator(camera)
-            simulator.set_target_realtime_rate(1.0)
-            simulator.AdvanceTo(0.3)
-            m = camera.GetOutputPort("bearings").Eval(simulator.get_context())
+            link, camera, simulator = _camera(device, baud)
+            m = _bearings_once(simulator, camera)
             assert m.seq >= 3 and len(m.ids) in rows
             assert list(m.ids) == list(range(len(m.ids)))
             assert camera.counters()["bad_checksums"] == 0

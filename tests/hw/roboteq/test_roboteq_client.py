@@ -15,11 +15,12 @@ import pytest
 import serial
 
 from mssr_drake.hw.roboteq.emulator import RoboteqEmulator
+from polling import DEADLINE
 
 CR = b"\r"
 
 
-def _read_until(port, done, timeout=5.0) -> bytes:
+def _read_until(port, done, timeout=DEADLINE) -> bytes:
     """Reads until ``done(bytes so far)`` (or ``timeout``): polls, no fixed waits."""
     data = b""
     deadline = time.monotonic() + timeout
@@ -184,7 +185,7 @@ def test_the_watchdog_stops_the_motors_and_the_next_command_resumes(controller):
     last_command = time.monotonic()                          # (before the controller took it)
     assert client.plus_minus("!S 2 -200") == "+"
     speeds = [200, -200]
-    deadline = last_command + 3.0
+    deadline = last_command + DEADLINE
     while speeds != [0, 0] and time.monotonic() < deadline:
         speeds = client.values("S")                          # queries do not feed it
     assert speeds == [0, 0] and device.stopped_by_watchdog
@@ -238,7 +239,7 @@ def test_the_counters_wrap_as_signed_32_bit(controller):
     assert client.plus_minus("!S 2 -1000") == "+"            # 17 000 counts a second
     first = client.values("C")
     counts = first
-    deadline = time.monotonic() + 3.0
+    deadline = time.monotonic() + DEADLINE
     while (counts[0] > 0 or counts[1] < 0) and time.monotonic() < deadline:
         counts = client.values("C")
         client.plus_minus("!S 1 1000")

@@ -15,6 +15,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 from mssr_drake.hw.link import SerialLink
 from mssr_drake.hw.roboteq import RoboteqBase, RoboteqDriver
 from mssr_drake.hw.roboteq.emulator import RoboteqEmulator
+from polling import poll_until
 
 
 def test_commands_drive_the_wheels_and_the_counts_give_their_speed():
@@ -45,9 +46,7 @@ def test_commands_drive_the_wheels_and_the_counts_give_their_speed():
         # Commands stop coming (the control process gone): the base stops by itself.
         stopped_at = time.monotonic()
         link.close()
-        deadline = stopped_at + 1.0
-        while time.monotonic() < deadline and not device.stopped_by_watchdog:
-            time.sleep(0.01)
+        poll_until(lambda: device.stopped_by_watchdog, clock=link.clock)
         assert device.stopped_by_watchdog and device.rpm == [0.0, 0.0]
         assert device.stop_time - stopped_at < 0.2 + 0.1
 
@@ -57,26 +56,19 @@ def test_stop_sends_zero_at_once():
         link = SerialLink(device.path, baudrate=115200)
         driver = RoboteqDriver(link)
         driver.command(10.0, 10.0)
-        time.sleep(0.1)
-        assert device.rpm[0] > 0
+        assert poll_until(lambda: device.rpm[0] > 0, clock=link.clock)
         RoboteqBase(driver=driver).stop()
-        time.sleep(0.1)
+        poll_until(lambda: device.rpm == [0.0, 0.0], clock=link.clock)
         assert device.rpm == [0.0, 0.0] and not device.stopped_by_watchdog
         link.close()
 
 
 # --- start-up from the controller's power-on state and from what a previous process left
 
-def _wait(condition, timeout=5.0, step=None):
-    """Polls ``condition`` (calling ``step`` first each time) until it holds or ``timeout``."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if step is not None:
-            step()
-        if condition():
-            return True
-        time.sleep(0.01)
-    return condition()
+def _wait(condition, step=None):
+    """Polls ``condition`` (calling ``step`` first each time) until it holds (or the
+    shared deadline)."""
+    return poll_until(lambda: (step is not None and step(), condition())[-1])
 
 
 def _driving(driver, right=0.0, left=0.0):
@@ -119,7 +111,7 @@ def test_start_up_stops_what_a_previous_process_left_running():
         assert driver.echo_off is True
         link.close()
         # nothing commands the motors now: the armed watchdog fires within 200 ms
-        assert _wait(lambda: device.stopped_by_watchdog, timeout=2.0)
+        assert _wait(lambda: device.stopped_by_watchdog)
 
 
 def test_a_controller_reset_behind_the_drivers_back_is_set_up_again():

@@ -10,6 +10,7 @@ from mssr_drake.hw import srf08
 from mssr_drake.hw.link import SerialLink
 from mssr_drake.hw.srf08 import DEFAULT_ADDRESSES, Srf08Ring, Srf08RingDriver
 from mssr_drake.hw.srf08.emulator import Srf08Emulator
+from polling import advance_until, collect_until, poll_until
 
 RANGES = {a: 0.5 + 0.25 * i for i, a in enumerate(DEFAULT_ADDRESSES)}
 
@@ -21,7 +22,9 @@ def test_the_ring_reads_every_ranger_in_turn():
         ring = Srf08Ring(driver=Srf08RingDriver(link), ranging_period=0.04)
         simulator = Simulator(ring)
         simulator.set_target_realtime_rate(1.0)
-        simulator.AdvanceTo(0.5)                      # 12 steps: every ranger read twice
+        times = ring.GetOutputPort("times")           # every ranger read twice
+        advance_until(simulator, lambda context: np.all(np.isfinite(times.Eval(context)))
+                      and device.rangings >= 10)
         context = simulator.get_context()
         ranges = ring.GetOutputPort("ranges").Eval(context)
         times = ring.GetOutputPort("times").Eval(context)
@@ -36,8 +39,6 @@ def test_a_missing_ranger_reads_nan_and_is_counted():
     driver reports that ranger missing (its reads, the bus's 0xFF, are not ranges), counts
     it, and reads the others right. Step by step, each step's answers awaited (the ring's
     own pacing is the test above); then the ring's outputs for such a driver."""
-    import time
-
     present = DEFAULT_ADDRESSES[:4]                   # 0xE8 is not fitted
     with Srf08Emulator(range_m=lambda a: RANGES[a], ranging_time=0.0,
                        present=present) as device:
@@ -46,11 +47,8 @@ def test_a_missing_ranger_reads_nan_and_is_counted():
         seen = {}
         for _ in range(12):
             driver.step()
-            deadline = time.monotonic() + 1.0
-            while driver.pending and time.monotonic() < deadline:
-                for k, r in driver.poll():
-                    seen.setdefault(k, []).append(r)
-                time.sleep(0.005)
+            for k, r in collect_until(driver.poll, lambda got: not driver.pending, step=0.005):
+                seen.setdefault(k, []).append(r)
             assert not driver.pending
         link.close()
     for k, address in enumerate(present):
@@ -129,12 +127,15 @@ def test_a_late_answer_is_waited_for_not_taken_for_the_next_rangers():
         ring = Srf08Ring(driver=Srf08RingDriver(link), ranging_period=0.04)
         simulator = Simulator(ring)
         simulator.set_target_realtime_rate(1.0)
-        simulator.AdvanceTo(1.5)
+        times = ring.GetOutputPort("times")
+        advance_until(simulator, lambda context: np.all(np.isfinite(times.Eval(context)))
+                      and ring.counters()["waited"] > 0)
         ranges = ring.GetOutputPort("ranges").Eval(simulator.get_context())
         np.testing.assert_allclose(ranges, [RANGES[a] for a in DEFAULT_ADDRESSES], atol=0.005)
         assert ring.counters()["waited"] > 0
         device.send = lambda data: None         # the adapter goes silent
-        simulator.AdvanceTo(1.5 + 3 * ANSWER_TIMEOUT)
+        simulator.AdvanceTo(simulator.get_context().get_time() + 3 * ANSWER_TIMEOUT)
+        advance_until(simulator, lambda context: ring.counters()["timeouts"] >= 1)
         assert ring.counters()["timeouts"] >= 1
         stop.set()
         worker.join()
@@ -142,16 +143,11 @@ def test_a_late_answer_is_waited_for_not_taken_for_the_next_rangers():
 
 
 def _step_until_answered(driver, steps):
-    """``steps`` steps, each one's answers awaited (up to 1 s); what poll() gave."""
-    import time
-
+    """``steps`` steps, each one's answers awaited; what poll() gave."""
     seen = []
     for _ in range(steps):
         driver.step()
-        deadline = time.monotonic() + 1.0
-        while driver.pending and time.monotonic() < deadline:
-            seen += driver.poll()
-            time.sleep(0.005)
+        seen += collect_until(driver.poll, lambda got: not driver.pending, step=0.005)
         assert not driver.pending
     return seen
 
@@ -201,10 +197,7 @@ def test_the_start_up_is_redone_after_the_link_returns():
         link.port.close()                                 # unplugged: the next read fails
         import time
 
-        deadline = time.monotonic() + 2.0
-        while link.failures == 0 and time.monotonic() < deadline:
-            driver.poll()
-            time.sleep(0.01)
+        poll_until(lambda: (driver.poll(), link.failures)[-1], clock=link.clock)
         time.sleep(0.1)
         _step_until_answered(driver, 2)
         assert link.failures >= 1 and driver.startups == 2
