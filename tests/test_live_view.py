@@ -89,3 +89,27 @@ def test_the_live_view_on_the_hardware_station():
         finally:
             stop(loop.station)
         assert meshcat.HasPath("/mssr/robot") and meshcat.HasPath("/mssr/world")
+
+
+def test_the_view_alone_draws_the_world_once_and_the_robot_where_its_pose_says(shipped_world):
+    """The LiveView in a diagram of its own, its pose from a source: the world and the
+    robot drawn, its driven path growing; what is not connected is not drawn."""
+    import numpy as np
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from mssr_drake.live_view import LiveView
+
+    with live_meshcat() as meshcat:
+        builder = DiagramBuilder()
+        view = builder.AddSystem(LiveView(meshcat, world=shipped_world("lab"), period=0.1))
+        pose = builder.AddSystem(ConstantVectorSource([1.0, 2.0, 0.5]))
+        builder.Connect(pose.get_output_port(), view.get_pose_input_port())
+        simulator = Simulator(builder.Build())
+        simulator.AdvanceTo(0.35)
+        assert meshcat.HasPath("/mssr/world") and meshcat.HasPath("/mssr/robot")
+        assert meshcat.HasPath("/mssr/driven_path")
+        assert len(view._path) >= 3 and np.allclose(view._path[-1], [1.0, 2.0])
+        for path in ("/mssr/estimated_path", "/mssr/points", "/mssr/plan"):
+            assert not meshcat.HasPath(path), path

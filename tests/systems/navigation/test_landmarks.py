@@ -102,3 +102,33 @@ def test_reflector_clusters_of_a_tilted_scanner():
     # a·π/4 of a beam anywhere across the post would say 2.991 m).
     assert values[0, 0] == pytest.approx(3.0, abs=2e-3)
     assert values[0, 1] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_the_detector_reads_each_new_frame_once(robot_geometry):
+    """The LaserLandmarkDetector alone, a frame of a post 3 m ahead fed to it: one landmark
+    (r, ψ) measured, with the frame's number and time; the same frame again is no new
+    reading."""
+    from pydrake.systems.analysis import Simulator
+
+    from mssr_drake.messages import LaserScan
+    from mssr_drake.scenario import LaserLandmarkParams
+    from mssr_drake.systems.navigation.landmarks import LaserLandmarkDetector
+
+    angles, ranges, reflector = _post_frame(np.array([3.0, 0.0]))
+    scan = LaserScan(frame=4, time=0.25, sweep_frame=False, angles=angles,
+                     beam_times=np.full(181, 0.25), pitch=np.zeros(181),
+                     words=np.round(ranges * 1000).astype(np.uint16), ranges=ranges,
+                     reflector=reflector)
+    detector = LaserLandmarkDetector(params=LaserLandmarkParams(), period=0.1)
+    context = detector.CreateDefaultContext()
+    landmarks = detector.GetOutputPort("landmarks")
+    assert landmarks.Eval(context).seq == -1
+    detector.GetInputPort("scan").FixValue(context, scan)
+    simulator = Simulator(detector, context)
+    simulator.AdvanceTo(0.05)
+    m = landmarks.Eval(context)
+    assert m.seq == 0 and m.source_frame == 4 and m.time == 0.25
+    assert m.values.shape == (1, 2) and m.ids.tolist() == [-1]
+    np.testing.assert_allclose(m.values[0], [3.0, 0.0], atol=0.01)
+    simulator.AdvanceTo(0.35)
+    assert landmarks.Eval(context).seq == 0                  # the same frame: not again

@@ -60,3 +60,60 @@ def test_sonar_points_along_the_axis():
     np.testing.assert_allclose(side, [0.0, 0.6], atol=1e-12)
     assert all(math.isnan(v) for v in sonar_point_W(math.nan, (1.0, 2.0, 0.0), (0.2, 0.0), 0.0))
     assert all(math.isnan(v) for v in sonar_point_W(1.0, (math.nan, 2.0, 0.0), (0.2, 0.0), 0.0))
+
+
+def _field_after(robot_geometry, sonar_ranges, sonar_times, seconds=0.05):
+    """The PotentialField alone at the origin facing +x, its goal 5 m ahead, no laser frame,
+    the ring's echoes from sources: (its twist, status, obstacles) after ``seconds``."""
+    from pydrake.common.value import AbstractValue
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantValueSource, ConstantVectorSource
+
+    from mssr_drake.messages import FieldStatus, LaserScan
+    from mssr_drake.systems.navigation.potential_field import PotentialField
+
+    builder = DiagramBuilder()
+    field = builder.AddSystem(PotentialField(params=NavigationParams(), robot=RobotParams(),
+                                             geometry=robot_geometry, period=0.02))
+    for port, value in (("pose", [0.0, 0.0, 0.0]), ("reference_pose", [5.0, 0.0, 0.0]),
+                        ("sonar_ranges", sonar_ranges), ("sonar_times", sonar_times)):
+        source = builder.AddSystem(ConstantVectorSource(list(value)))
+        builder.Connect(source.get_output_port(), field.GetInputPort(port))
+    scan = builder.AddSystem(ConstantValueSource(AbstractValue.Make(LaserScan())))
+    builder.Connect(scan.get_output_port(), field.GetInputPort("scan"))
+    simulator = Simulator(builder.Build())
+    simulator.AdvanceTo(seconds)
+    context = field.GetMyContextFromRoot(simulator.get_context())
+    return (field.GetOutputPort("twist").Eval(context).tolist(),
+            FieldStatus(*field.GetOutputPort("status").Eval(context)),
+            field.GetOutputPort("obstacles").Eval(context))
+
+
+def test_the_field_system_is_the_attraction_alone_with_nothing_in_view(robot_geometry):
+    n = len(robot_geometry.sonars)
+    twist, status, obstacles = _field_after(robot_geometry, np.full(n, np.nan),
+                                            np.full(n, np.nan))
+    expected = potential_field_command([0, 0, 0], [5.0, 0.0], np.zeros((0, 2)),
+                                       NavigationParams(), RobotParams(),
+                                       robot_geometry.footprint_radius)
+    assert twist == pytest.approx([expected["v"], expected["omega"]])
+    assert status.active == 0.0 and len(obstacles) == 0 and math.isnan(status.sonar_time)
+
+
+def test_a_sonar_echo_ahead_is_an_obstacle_on_its_axis_and_the_field_turns_away(
+        robot_geometry):
+    """The front ranger's echo at 0.5 m: an obstacle 0.75 m ahead of the base's centre, on
+    its axis, within d₀ of the body: the field is active; the other rangers' echoes
+    (beyond sonar_obstacle_range, or none) are no obstacles."""
+    names = list(robot_geometry.sonars)
+    ranges = np.full(len(names), np.nan)
+    ranges[names.index("sonar_front")] = 0.5
+    ranges[names.index("sonar_left")] = 4.0                     # beyond 1.5 m: the laser's
+    times = np.zeros(len(names))
+    twist, status, obstacles = _field_after(robot_geometry, ranges, times)
+    front_x = robot_geometry.sonars["sonar_front"][0][0]
+    np.testing.assert_allclose(obstacles, [[front_x + 0.5, 0.0]], atol=1e-9)
+    assert status.active == 1.0 and status.sonar_time == 0.0
+    assert status.distance == pytest.approx(front_x + 0.5 - robot_geometry.footprint_radius)
+    assert twist[1] != 0.0                                       # it steers round it

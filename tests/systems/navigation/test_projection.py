@@ -126,3 +126,43 @@ def test_a_beam_without_a_range_for_another_reason_clears_nothing():
         integrate_frame(grid, _scan([np.nan], 5.0, words=[word]), np.zeros((1, 3)), geometry,
                         MapParams(), max_range=8.0)
         assert (grid.free.sum() > 0) == clears, hex(word)
+
+
+def test_the_projector_takes_in_each_new_frame_once_and_not_while_lost(robot_geometry):
+    """The HeightBandProjector alone, its scan and pose from sources: the in-band return of a
+    sweep frame lands in its map and its cloud, once; with a localization status that is
+    not tracking, nothing is drawn."""
+    from pydrake.common.value import AbstractValue
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantValueSource, ConstantVectorSource
+
+    from mssr_drake.messages import LOST, TRACKING, LocalizationStatus
+    from mssr_drake.systems.navigation.projection import HeightBandProjector
+
+    scan = _scan([3.0 / math.cos(math.radians(10))], 10.0)          # in the band at 3 m
+    for state, drawn in ((None, True), (TRACKING, True), (LOST, False)):
+        builder = DiagramBuilder()
+        grid = OccupancyGrid.empty((-1, -1), 0.05, 6.0, 2.0, hit_threshold=1)
+        projector = builder.AddSystem(HeightBandProjector(
+            geometry=robot_geometry, params=MapParams(hit_threshold=1), grid=grid,
+            period=0.1, max_range=8.0))
+        frames = builder.AddSystem(ConstantValueSource(AbstractValue.Make(scan)))
+        pose = builder.AddSystem(ConstantVectorSource([0.0, 0.0, 0.0]))
+        builder.Connect(frames.get_output_port(), projector.GetInputPort("scan"))
+        builder.Connect(pose.get_output_port(), projector.GetInputPort("pose"))
+        if state is not None:
+            status = LocalizationStatus(*([0.0] * len(LocalizationStatus._fields)))
+            status = builder.AddSystem(ConstantVectorSource(list(status._replace(state=state))))
+            builder.Connect(status.get_output_port(),
+                            projector.GetInputPort("localization_status"))
+        simulator = Simulator(builder.Build())
+        simulator.AdvanceTo(0.35)                          # four updates, one frame
+        context = projector.GetMyContextFromRoot(simulator.get_context())
+        cloud = projector.GetOutputPort("point_cloud").Eval(context)
+        grid = projector.GetOutputPort("occupancy_grid").Eval(context)
+        assert len(cloud.points_W) == (1 if drawn else 0), state
+        assert grid.occupied().sum() == (1 if drawn else 0), state
+        if drawn:
+            assert cloud.points_W[0, 0] == pytest.approx(3.0 + robot_geometry.p_BP[0]
+                                                         + robot_geometry.p_PL[0], abs=0.05)

@@ -70,3 +70,63 @@ def test_magnetic_zone_deflects_the_compass():
     reading = compass.GetOutputPort("heading").Eval(context)
     assert reading.seq == 2
     assert reading.values[0, 0] == pytest.approx(0.5 + math.radians(12))
+
+
+# --- each sensor system alone, its inputs from sources
+
+
+def test_the_pose_sensor_adds_the_bounded_error_of_its_uniform_samples():
+    """u = 1 is the bound itself, u = 0 minus it, u = ½ no error (eq. 21)."""
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from mssr_drake.scenario import PoseSensorParams
+    from mssr_drake.systems.station.sensors import BoundedNoisePoseSensor
+
+    builder = DiagramBuilder()
+    sensor = builder.AddSystem(BoundedNoisePoseSensor(params=PoseSensorParams(
+        noise_bound_position=0.1, noise_bound_heading=0.05)))
+    pose = builder.AddSystem(ConstantVectorSource([1.0, 2.0, 0.5]))
+    uniform = builder.AddSystem(ConstantVectorSource([1.0, 0.0, 0.5]))
+    builder.Connect(pose.get_output_port(), sensor.GetInputPort("pose"))
+    builder.Connect(uniform.get_output_port(), sensor.GetInputPort("uniform_noise"))
+    diagram = builder.Build()
+    context = sensor.GetMyContextFromRoot(diagram.CreateDefaultContext())
+    np.testing.assert_allclose(sensor.GetOutputPort("pose_measured").Eval(context),
+                               [1.1, 1.9, 0.5], atol=1e-12)
+
+
+def test_the_camera_gives_the_bearing_of_each_landmark_it_sees(shipped_world, robot_geometry):
+    """In the lab, turned to face west from (1, 3): landmark 0 in view, 10° to the right, its
+    bearing read back from the pixel it falls on; a detection draw above the probability
+    and it is not seen."""
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from mssr_drake.scenario import CameraParams
+    from mssr_drake.systems.station.sensors import BlobCamera
+    from mssr_drake.systems.station.sensors_math import landmarks_in_view
+
+    world, params, pose = shipped_world("lab"), CameraParams(), [1.0, 3.0, math.pi]
+    ((index, phi),) = landmarks_in_view(world, np.array(pose), robot_geometry.camera_offset,
+                                        params)
+    for draw, seen in ((0.0, True), (1.0, False)):
+        builder = DiagramBuilder()
+        camera = builder.AddSystem(BlobCamera(params=params, world=world,
+                                              camera_offset=robot_geometry.camera_offset))
+        source = builder.AddSystem(ConstantVectorSource(pose))
+        builder.Connect(source.get_output_port(), camera.GetInputPort("pose"))
+        detection = builder.AddSystem(ConstantVectorSource(np.full(len(world.landmarks), draw)))
+        builder.Connect(detection.get_output_port(), camera.GetInputPort("detection"))
+        simulator = Simulator(builder.Build())
+        simulator.AdvanceTo(1.5 / params.rate_hz)         # (updates at 0 and one period)
+        m = camera.GetOutputPort("bearings").Eval(
+            camera.GetMyContextFromRoot(simulator.get_context()))
+        assert m.seq == 1 and m.time == pytest.approx(1.0 / params.rate_hz)
+        if seen:
+            assert m.ids.tolist() == [index] and phi == pytest.approx(math.radians(-10.2),
+                                                                      abs=0.01)
+            # a whole pixel of the 320: the bearing within half of one's angle
+            assert m.values[0, 0] == pytest.approx(phi, abs=0.5 / camera.focal_px)
+        else:
+            assert m.ids.tolist() == [] and m.values.shape == (0, 1)

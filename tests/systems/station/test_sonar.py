@@ -31,3 +31,38 @@ def test_sonar_does_not_range_the_ground():
                     box([0, 0, -0.05], [10, 10, 0.05]), box([3, 0, 0.5], [0.1, 0.1, 0.5]))
     seen = obstacles_for_sonar(ground)
     assert len(seen) == 1 and seen.p_WG[0, 0] == 3
+
+
+def test_the_ring_fires_its_rangers_in_turn_and_ranges_a_wall_ahead(robot_geometry):
+    """A wall 1.95 m ahead of the base's centre: each ranging period one ranger, in the
+    robot's order; the front one ranges it from its own place (0.25 m ahead), the side
+    ones see nothing (no uniform draws, no noise: the rays' own echoes only)."""
+    import types
+
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from mssr_drake.systems.station.sonar import SonarRing
+
+    params = SonarParams(noise_std=0.0)
+    world = types.SimpleNamespace(primitives=primitives(box([2.0, 0.0, 1.0], [0.05, 3.0, 1.0])))
+    builder = DiagramBuilder()
+    ring = builder.AddSystem(SonarRing(world=world, sonars=robot_geometry.sonars, params=params))
+    pose = builder.AddSystem(ConstantVectorSource([0.0, 0.0, 0.0]))
+    builder.Connect(pose.get_output_port(), ring.GetInputPort("base_pose"))
+    simulator = Simulator(builder.Build())
+    context = ring.GetMyContextFromRoot(simulator.get_context())
+    names, n = ring.names, len(ring.names)
+    simulator.AdvanceTo(1.5 * params.ranging_period)       # (the update at its period done)
+    times = ring.GetOutputPort("times").Eval(context)
+    assert times[0] == pytest.approx(params.ranging_period) and np.isnan(times[1:]).all()
+    simulator.AdvanceTo((n + 0.5) * params.ranging_period)
+    ranges = ring.GetOutputPort("ranges").Eval(context)
+    times = ring.GetOutputPort("times").Eval(context)
+    np.testing.assert_allclose(times, params.ranging_period * np.arange(1, n + 1))
+    front = names.index("sonar_front")
+    assert ranges[front] == pytest.approx(1.95 - robot_geometry.sonars["sonar_front"][0][0],
+                                          abs=0.011)
+    for side in ("sonar_left", "sonar_right"):
+        assert np.isnan(ranges[names.index(side)]), side
