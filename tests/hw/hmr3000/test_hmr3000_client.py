@@ -3,7 +3,7 @@ docs/devices.md §4 (not from our driver, which it does not import), speaking NM
 ``#`` commands over the emulator's pty at 19200 8N1, against a factory-fresh compass; and
 the worked lines of docs/devices.md §4, byte for byte: the client's own checksum and lines
 against the row's text, and the emulator's lines. (Our codec against the same lines:
-tests/test_hw_hmr3000_pty.py.)"""
+tests/hw/hmr3000/test_hmr3000_pty.py.)"""
 
 import time
 

@@ -173,7 +173,7 @@ def test_warnings_are_used_and_counted():
 
 
 # --- docs/devices.md §4, "Worked lines", byte for byte: our codec (moved from
-# test_hw_hmr3000_client.py, whose client checks the same lines with its own checksum, and the
+# test_hmr3000_client.py, whose client checks the same lines with its own checksum, and the
 # emulator's)
 
 

@@ -274,7 +274,7 @@ def test_value_formats_refuse_any_other_bytes_with_a_typed_error(command, data):
 
 
 # Worked telegrams of the new requests and replies (CRCs computed by the independent
-# client CRC of tests/test_hw_lms2xx_client.py; the parameters as sicktoolbox sends them:
+# client CRC of tests/hw/lms2xx/test_lms2xx_client.py; the parameters as sicktoolbox sends them:
 # its sub-range example, 180°/0.5° beams 1 … 22 for 0° … 10.5°).
 WORKED_VALUE_REQUESTS = [
     (lms.set_mode(0x26, b"\x05"), "02 00 03 00 20 26 05 79 3E"),

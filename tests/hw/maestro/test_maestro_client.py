@@ -7,8 +7,8 @@ with ``device=None``), setTarget, setSpeed, setAccel, getPosition, isMoving,
 getMovingState, goHome, getErrors, and the script commands, with the CRC-7 byte when the
 Maestro's CRC is on. Then one byte-level test per worked row of docs/devices.md §2: the client's own
 bytes against the row's hex, and the emulator's answer to that hex. (Our codec's bytes
-against the same rows: tests/test_hw_maestro_pty.py; its packing and framing properties:
-tests/test_hw_codecs.py.)
+against the same rows: tests/hw/maestro/test_maestro_pty.py; its packing and framing properties:
+tests/hw/maestro/test_maestro_protocol.py.)
 """
 
 import time

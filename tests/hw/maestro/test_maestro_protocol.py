@@ -38,7 +38,7 @@ def test_maestro_random_bytes_never_raise(data):
     assert all(c[0] in ("target", "position?") for c in out)
 
 
-# Maestro: properties of the packing and the framing (moved from test_hw_maestro_client.py)
+# Maestro: properties of the packing and the framing (moved from test_maestro_client.py)
 
 
 @given(st.integers(0, 0x3FFF))

@@ -230,7 +230,7 @@ def test_any_pitch_on_any_calibration_is_a_target_within_the_range(centre, per_d
 
 
 # --- docs/devices.md §2, "Worked bytes", row by row: our codec's bytes (moved from
-# test_hw_maestro_client.py, whose client checks the same rows with its own bytes against the
+# test_maestro_client.py, whose client checks the same rows with its own bytes against the
 # emulator)
 
 

@@ -1,6 +1,6 @@
 """The worked Pixy frames (docs/devices.md §6, "Worked frames"), byte for byte, for the tests
-of our codec (test_hw_pixy_pty.py) and of the client written from the reference
-(test_hw_pixy_client.py): data only, so neither reads the other's code."""
+of our codec (test_pixy_pty.py) and of the client written from the reference
+(test_pixy_client.py): data only, so neither reads the other's code."""
 
 ROW1 = bytes.fromhex("55 AA 55 AA 23 01 01 00 A0 00 64 00 14 00 0A 00")
 ROW2 = bytes.fromhex("55 AA CE 00 02 00 28 00 96 00 08 00 06 00")

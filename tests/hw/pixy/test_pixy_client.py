@@ -8,7 +8,7 @@ checksum fails) and sends ``setServos`` / ``setBrightness`` / ``setLED`` as it d
 runs against the emulator over its pty, and against the worked frames of docs/devices.md §6
 byte for byte, with its own block encoder (§6's block table) checked against the same hex; the
 emulator is checked to send those frames. Our codec against the same bytes, and its round
-trips: tests/test_hw_pixy_pty.py.
+trips: tests/hw/pixy/test_pixy_pty.py.
 
 What the camera sees is given to the emulator as ``Block`` / ``ColourCodeBlock`` (the
 emulator's input type, imported for that alone): nothing of our codec makes or reads a byte
@@ -280,8 +280,8 @@ def test_servo_brightness_and_led_commands_are_taken_and_frames_go_on():
         port.close()
 
 
-# --- docs/devices.md §6, "Worked frames", byte for byte (tests/pixy_worked.py): the client's
-# encoder, the client, the emulator
+# --- docs/devices.md §6, "Worked frames", byte for byte (pixy_worked.py, beside this file):
+# the client's encoder, the client, the emulator
 
 def _block(signature, x, y, width, height, angle=0) -> dict:
     return {"signature": signature, "x": x, "y": y, "width": width, "height": height,

@@ -164,7 +164,7 @@ def test_a_map_the_camera_cannot_meet_is_refused(kwargs):
         PixyCamera(driver=ScriptedDriver([]), **kwargs)
 
 
-# --- docs/devices.md §6, "Worked frames", byte for byte: our codec (test_hw_pixy_client.py's
+# --- docs/devices.md §6, "Worked frames", byte for byte: our codec (test_pixy_client.py's
 # client reads the same bytes and checks the emulator sends them)
 
 WORKED = [(data, [pixy.Block(*b) if len(b) == 5 else pixy.ColourCodeBlock(*b) for b in blocks],
@@ -226,7 +226,7 @@ def test_a_block_cut_short_costs_only_itself():
 def test_bytes_out_of_step_resynchronise_by_one_byte():
     """A byte lost or added puts the reader a byte off: it reads the sync as 0x55AA and
     drops one byte. The maker's client loses that frame and reads the next; ours reads
-    both and counts it (the maker's: test_hw_pixy_client.py)."""
+    both and counts it (the maker's: test_pixy_client.py)."""
     stream = pixy.PixyStream()
     frames = stream.feed(ZEROS + b"\xAA" + ROW1 + ZEROS + b"\x07" + ROW4 + ZEROS)
     assert frames == [[pixy.Block(1, 160, 100, 20, 10)],
@@ -259,7 +259,7 @@ def test_colour_code_plausibility(block, plausible):
     assert block.plausible() is plausible
 
 
-# --- round trips of our codec (moved from test_hw_pixy_client.py)
+# --- round trips of our codec (moved from test_pixy_client.py)
 
 normal_blocks = st.builds(pixy.Block, st.integers(1, 7), st.integers(0, 319),
                           st.integers(0, 199), st.integers(1, 320), st.integers(1, 200))

@@ -3,7 +3,7 @@ written from docs/devices.md §5 (not from our driver, which it does not import)
 USB-I2C Python code does it — pyserial at 19200 8N2, one command in one write, wait for
 the answer (0.5 s) — over the emulator's pty; and the worked bytes of docs/devices.md §5: the
 client's own requests against the row's hex, and the emulator's answers to that hex. (Our
-codec against the same rows: tests/test_hw_srf08_pty.py.)
+codec against the same rows: tests/hw/srf08/test_srf08_pty.py.)
 
 Timing: a ranging's length is checked from below (it cannot end before its time), and the
 busy window is made wide (``ranging_time``) where a check must fall inside it, so the

@@ -213,7 +213,7 @@ def test_the_range_register_sets_the_plausibility_limit():
 
 
 # --- docs/devices.md §5, "Worked bytes", byte for byte: our codec (moved from
-# test_hw_srf08_client.py, whose client sends the same bytes to the emulator)
+# test_srf08_client.py, whose client sends the same bytes to the emulator)
 
 
 def test_the_codec_makes_the_worked_bytes_of_devices_md():
