@@ -16,9 +16,11 @@ def _words(n):
     return (np.arange(n, dtype=np.uint16) * 7 + 500) | (np.uint16(3) << 13)
 
 
-def _poll(driver, until=lambda scans: len(scans) >= 1):
-    """The scans the driver reads until ``until(scans so far)`` (polled, on the link's
-    clock: at least one by default)."""
+def _poll(driver, until=None):
+    """The scans the driver reads until ``until(scans so far)`` holds (polled, on the link's
+    clock): by default, or given seconds (a fixed window, as this took once), until one came."""
+    if until is None or isinstance(until, (int, float)):
+        until = lambda scans: len(scans) >= 1  # noqa: E731
     return collect_until(driver.poll, until, clock=driver.link.clock)
 
 

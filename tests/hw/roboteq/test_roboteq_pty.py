@@ -15,7 +15,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 from mssr_drake.hw.link import SerialLink
 from mssr_drake.hw.roboteq import RoboteqBase, RoboteqDriver
 from mssr_drake.hw.roboteq.emulator import RoboteqEmulator
-from polling import poll_until
+from polling import DEADLINE, poll_until
 
 
 def test_commands_drive_the_wheels_and_the_counts_give_their_speed():
@@ -65,10 +65,9 @@ def test_stop_sends_zero_at_once():
 
 # --- start-up from the controller's power-on state and from what a previous process left
 
-def _wait(condition, step=None):
-    """Polls ``condition`` (calling ``step`` first each time) until it holds (or the
-    shared deadline)."""
-    return poll_until(lambda: (step is not None and step(), condition())[-1])
+def _wait(condition, timeout=DEADLINE, step=None):
+    """Polls ``condition`` (calling ``step`` first each time) until it holds or ``timeout``."""
+    return poll_until(lambda: (step is not None and step(), condition())[-1], timeout=timeout)
 
 
 def _driving(driver, right=0.0, left=0.0):
