@@ -1,0 +1,382 @@
+"""The global planner and its math: dilation, A*, smoothing, waypoints, plans on a grid."""
+
+import heapq
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mssr_drake.messages import OccupancyGrid
+from mssr_drake.scenario import RobotParams
+from mssr_drake.systems.navigation.planner_math import (
+    astar,
+    dilate,
+    inflate,
+    path_waypoints,
+    plan_on_grid,
+    points_near_path,
+    smooth_path,
+)
+
+# --- the planner's math
+
+
+def test_dilate_is_a_disk():
+    mask = np.zeros((21, 21), bool)
+    mask[10, 10] = True
+    grown = dilate(mask, 3.0)
+    i, j = np.nonzero(grown)
+    assert grown.sum() == 29 and np.max(np.hypot(i - 10, j - 10)) <= 3.0
+
+
+def test_astar_finds_the_shortest_way_round_a_wall():
+    blocked = np.zeros((30, 30), bool)
+    blocked[15, 0:25] = True             # a wall with a gap at the right end
+    cost = np.ones(blocked.shape)
+    path = astar(blocked, cost, (5, 5), (25, 5))
+    assert path[0] == (5, 5) and path[-1] == (25, 5)
+    assert all(not blocked[c] for c in path)
+    assert any(j >= 25 for i, j in path if i == 15)    # through the gap
+    steps = np.diff(np.array(path), axis=0)
+    assert np.all(np.max(np.abs(steps), axis=1) == 1)  # 8-connected
+    blocked[15, :] = True
+    assert astar(blocked, cost, (5, 5), (25, 5)) is None
+
+
+def test_no_diagonal_through_a_blocked_corner():
+    blocked = np.zeros((3, 3), bool)
+    blocked[0, 1] = blocked[1, 0] = True
+    assert astar(blocked, np.ones((3, 3)), (0, 0), (1, 1)) is None
+
+
+# The planner's A* as it was written in Python, before it was compiled: the reference the
+# compiled one must reproduce path for path (ties broken alike).
+SQRT2 = math.sqrt(2.0)
+REFERENCE_MOVES = [(-1, -1, SQRT2), (-1, 0, 1.0), (-1, 1, SQRT2), (0, -1, 1.0), (0, 1, 1.0),
+          (1, -1, SQRT2), (1, 0, 1.0), (1, 1, SQRT2)]
+
+
+def reference_astar(blocked: np.ndarray, cost: np.ndarray,
+                    start, goal) -> list[tuple[int, int]] | None:
+    """The cheapest 8-connected path of cells from ``start`` to ``goal`` (row, column), the
+    step cost being its length times the mean of the two cells' costs; None if there is
+    none. Diagonal steps may not cut a blocked corner."""
+    ny, nx = blocked.shape
+    (si, sj), (gi, gj) = (int(start[0]), int(start[1])), (int(goal[0]), int(goal[1]))
+    for name, (i, j) in (("start", (si, sj)), ("goal", (gi, gj))):
+        if not (0 <= i < ny and 0 <= j < nx):
+            raise ValueError(name)
+    if blocked[si, sj] or blocked[gi, gj]:
+        return None
+    # Flat cell indices k = i·nx + j (heap ties then break as (i, j) would), a one-cell
+    # blocked border so that no move needs a bounds check, and lists, not dicts.
+    W = nx + 2
+    free = [False] * (W * (ny + 2))
+    cost_l = [0.0] * (W * (ny + 2))
+    for i, (row_b, row_c) in enumerate(zip(blocked.tolist(), cost.tolist())):
+        k0 = (i + 1) * W + 1
+        free[k0:k0 + nx] = [not b for b in row_b]
+        cost_l[k0:k0 + nx] = row_c
+    g = [math.inf] * len(free)
+    parent = [-1] * len(free)
+    closed = bytearray(len(free))
+    moves = [(di * W + dj, di * W, dj, step) for di, dj, step in REFERENCE_MOVES]
+    start_k, goal_k = (si + 1) * W + sj + 1, (gi + 1) * W + gj + 1
+    c2 = SQRT2 - 2
+
+    def h(k):
+        di, dj = abs(k // W - gi - 1), abs(k % W - gj - 1)
+        return (di + dj) + c2 * (di if di < dj else dj)
+
+    g[start_k] = 0.0
+    heap = [(h(start_k), 0.0, start_k)]
+    pop, push = heapq.heappop, heapq.heappush
+    while heap:
+        _, gc, k = pop(heap)
+        if closed[k]:
+            continue
+        if k == goal_k:
+            path = [k]
+            while parent[path[-1]] >= 0:
+                path.append(parent[path[-1]])
+            return [(q // W - 1, q % W - 1) for q in reversed(path)]
+        closed[k] = 1
+        ck = cost_l[k]
+        for dk, dk_i, dk_j, step in moves:
+            m = k + dk
+            if not free[m] or closed[m]:
+                continue
+            if dk_i and dk_j and not (free[k + dk_j] and free[k + dk_i]):
+                continue
+            ng = gc + step * 0.5 * (ck + cost_l[m])
+            if ng < g[m]:
+                g[m] = ng
+                parent[m] = k
+                push(heap, (ng + h(m), ng, m))
+    return None
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), density=st.floats(0.0, 0.45))
+def test_the_compiled_astar_finds_the_reference_path(seed, density):
+    rng = np.random.default_rng(seed)
+    ny, nx = rng.integers(2, 40, 2)
+    blocked = rng.random((ny, nx)) < density
+    cost = 1.0 + 4.0 * (rng.random((ny, nx)) < 0.3)
+    start = tuple(int(v) for v in rng.integers(0, (ny, nx)))
+    goal = tuple(int(v) for v in rng.integers(0, (ny, nx)))
+    assert astar(blocked, cost, start, goal) == reference_astar(blocked, cost, start, goal)
+
+
+def reference_dilate(mask, radius_cells):
+    """The disk dilation as array shifts (one per offset): the compiled one's reference."""
+    from mssr_drake.systems.navigation.planner_math import disk_offsets
+
+    out = mask.copy()
+    ny, nx = mask.shape
+    for di, dj in disk_offsets(radius_cells):
+        if abs(di) >= ny or abs(dj) >= nx:        # (off the map whatever it marks)
+            continue
+        src = mask[max(0, -di):ny - max(0, di), max(0, -dj):nx - max(0, dj)]
+        out[max(0, di):ny - max(0, -di), max(0, dj):nx - max(0, -dj)] |= src
+    return out
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), radius=st.floats(0.0, 6.0))
+def test_the_compiled_dilation_is_the_reference_one(seed, radius):
+    rng = np.random.default_rng(seed)
+    mask = rng.random(tuple(rng.integers(1, 30, 2))) < 0.05
+    np.testing.assert_array_equal(dilate(mask, radius), reference_dilate(mask, radius))
+
+
+def test_smoothing_keeps_the_corners_only():
+    blocked = np.zeros((30, 30), bool)
+    blocked[10:20, 10:20] = True
+    path = astar(blocked, np.ones(blocked.shape), (5, 15), (25, 15))
+    corners = smooth_path(blocked, path)
+    assert corners[0] == (5, 15) and corners[-1] == (25, 15) and 3 <= len(corners) <= 4
+    assert len(corners) < len(path)
+
+
+def test_waypoints_head_along_their_segments_and_end_at_the_goal():
+    wps = path_waypoints(np.array([[0, 0], [1, 0], [1, 2]]), [1.0, 2.0, 0.5])
+    np.testing.assert_allclose(wps, [[1, 0, 0], [1, 2, 0.5]])
+
+
+def test_a_goal_whose_arc_is_blocked_is_approached_along_the_path_and_turned_onto():
+    points = np.array([[0.0, 0.0], [0.0, -3.0]])
+    goal = [0.0, -3.0, 2.3]
+    wps = path_waypoints(points, goal, arc_free=lambda pose, goal: False)
+    np.testing.assert_allclose(wps, [[0.0, -3.0, -math.pi / 2], goal])
+    kept = path_waypoints(points, goal, arc_free=lambda pose, goal: True)
+    np.testing.assert_allclose(kept, [goal])
+    # a goal headed along the last leg needs no approach pose, whatever the arc
+    np.testing.assert_allclose(path_waypoints(points, [0.0, -3.0, -math.pi / 2],
+                                              arc_free=lambda pose, goal: False),
+                               [[0.0, -3.0, -math.pi / 2]])
+
+
+def test_the_controllers_arc_ends_at_the_goal_and_swings_wide_onto_a_turned_heading():
+    from mssr_drake.scenario import LyapunovControllerParams
+    from mssr_drake.systems.navigation.lyapunov_math import lyapunov_path
+
+    controller, robot = LyapunovControllerParams(), RobotParams()
+    arc = lyapunov_path((0.0, 0.0, math.pi / 2), (0.0, 3.0, 0.0), controller, robot)
+    assert np.hypot(*(arc[-1] - (0.0, 3.0))) < 2 * controller.position_tolerance
+    assert arc[:, 0].min() < -0.5               # out to the left, to come in headed +x
+    straight = lyapunov_path((0.0, 0.0, math.pi / 2), (0.0, 3.0, math.pi / 2), controller, robot)
+    assert np.abs(straight[:, 0]).max() < 1e-6
+
+
+def test_a_goal_facing_back_up_a_corridor_is_turned_onto_at_its_end():
+    """In a 1.2 m corridor the controller's arc onto a goal headed back up it would hit the
+    walls: the plan drives down the corridor to the goal and turns there. In the open, the
+    arc is kept."""
+    from mssr_drake.scenario import LyapunovControllerParams
+
+    g = OccupancyGrid.empty((0.0, 0.0), 0.05, 6.0, 6.0)
+    xs, _ = g.cell_centres()
+    hits = np.zeros(g.shape)
+    hits[:, np.abs(xs - 3.0 + 0.6) < 0.03] = 5
+    hits[:, np.abs(xs - 3.0 - 0.6) < 0.03] = 5
+    g.set_counts(hits=hits)
+    args = dict(robot_radius=0.3, margin=0.1, controller=LyapunovControllerParams(),
+                robot=RobotParams())
+    plan = plan_on_grid(g, np.zeros((0, 2)), (3.0, 5.5), (3.0, 1.0, math.pi / 2), **args)
+    np.testing.assert_allclose(plan.waypoints[-2], [3.0, 1.0, -math.pi / 2], atol=1e-9)
+    np.testing.assert_allclose(plan.waypoints[-1], [3.0, 1.0, math.pi / 2])
+    open_room = OccupancyGrid.empty((0.0, 0.0), 0.05, 6.0, 6.0)
+    plan = plan_on_grid(open_room, np.zeros((0, 2)), (3.0, 5.5), (3.0, 3.0, 0.0), **args)
+    np.testing.assert_allclose(plan.waypoints, [[3.0, 3.0, 0.0]])
+
+
+def _room_grid(gap: bool):
+    """A 6 m × 6 m room with a wall across at y = 3 (a 1.2 m gap at x ∈ [4.2, 5.4] or none)."""
+    g = OccupancyGrid.empty((0.0, 0.0), 0.05, 6.0, 6.0)
+    xs, ys = g.cell_centres()
+    row = int(3.0 / 0.05)
+    hits = np.zeros(g.shape)
+    hits[row, :] = 5
+    if gap:
+        hits[row, (xs > 4.2) & (xs < 5.4)] = 0
+    g.set_counts(hits=hits)
+    return g
+
+
+def test_plan_on_grid_goes_through_the_gap_and_clears_the_inflated_wall():
+    plan = plan_on_grid(_room_grid(True), np.zeros((0, 2)), (1.0, 1.0), (1.0, 5.0, 0.0),
+                        robot_radius=0.35, margin=0.2)
+    assert plan is not None
+    np.testing.assert_allclose(plan.points[0], [1, 1])
+    np.testing.assert_allclose(plan.points[-1], [1, 5])
+    crossing = [p for p in plan.points if abs(p[1] - 3.0) < 0.5]
+    assert crossing and all(4.2 + 0.3 <= p[0] <= 5.4 - 0.3 for p in crossing)
+    assert plan.length > 2 * math.hypot(4.55 - 1.0, 2.0) - 1e-9   # at least via the gap
+    assert plan_on_grid(_room_grid(False), np.zeros((0, 2)), (1.0, 1.0), (1.0, 5.0, 0.0),
+                        robot_radius=0.35, margin=0.2) is None
+    # A sensed obstacle in the gap closes it too.
+    assert plan_on_grid(_room_grid(True), np.array([[4.8, 3.0]]), (1.0, 1.0), (1.0, 5.0, 0.0),
+                        robot_radius=0.35, margin=0.2) is None
+
+
+def test_points_near_path():
+    path = np.array([[0.0, 0.0], [2.0, 0.0]])
+    assert points_near_path(path, np.array([[1.0, 0.2]]), 0.3)
+    assert not points_near_path(path, np.array([[1.0, 0.4], [2.5, 0.0]]), 0.3)
+
+
+def test_inflate_blocks_the_radius_and_costs_the_margin():
+    obstacles = np.zeros((41, 41), bool)
+    obstacles[20, 20] = True
+    blocked, cost = inflate(obstacles, 0.05, 0.3, 0.2)
+    assert blocked[20, 26] and not blocked[20, 28]
+    assert cost[20, 30] > 1 and cost[20, 40] == 1
+
+
+def test_a_start_inside_the_inflated_ring_leaves_it_without_going_deeper():
+    """The robot stands 0.25 m from a wall's end (inside its 0.35 m ring); the goal lies
+    round the end, the other side: the way out goes no nearer the wall than it stands (a
+    straight cut round the corner would pass it within a cell), then round."""
+    g = OccupancyGrid.empty((0.0, 0.0), 0.05, 6.0, 6.0)
+    xs, ys = g.cell_centres()
+    row = int(3.0 / 0.05)
+    hits = np.zeros(g.shape)
+    hits[row, xs < 3.0] = 5                                  # a wall from x = 0 to 3 at y = 3
+    g.set_counts(hits=hits)
+    start, goal = (3.0 + 0.25, 3.1), (1.0, 2.0, 0.0)
+    plan = plan_on_grid(g, np.zeros((0, 2)), start, goal, robot_radius=0.35, margin=0.2,
+                        clear_start_radius=0.55)
+    assert plan is not None
+    wall = np.column_stack([xs[xs < 3.0], np.full((xs < 3.0).sum(), ys[row])])
+    along = np.concatenate([np.linspace(a, b, 50) for a, b in zip(plan.points[:-1],
+                                                                    plan.points[1:])])
+    gaps = np.min(np.hypot(*(along[:, None, :] - wall[None]).transpose(2, 0, 1)), axis=1)
+    start_gap = gaps[0]
+    assert np.all(gaps >= start_gap - 0.05)                  # never deeper than it stood
+
+
+def test_a_door_narrower_than_the_footprint_circle_is_passed_straight_through():
+    """A door 0.7 m wide on the map (a 0.9 m door as the laser draws its jambs): closed to
+    the MSSR's footprint circle (0.32 m + 0.05, and half a cell) but open to its half width
+    (0.22 m + 0.05), at a cost: the plan goes through it, through the middle."""
+    g = OccupancyGrid.empty((0.0, 0.0), 0.05, 6.0, 6.0)
+    xs, ys = g.cell_centres()
+    row = int(3.0 / 0.05)
+    hits = np.zeros(g.shape)
+    hits[row, :] = 5
+    hits[row, (xs > 2.65) & (xs < 3.35)] = 0                  # the door, x in [2.65, 3.35]
+    g.set_counts(hits=hits)
+    args = dict(robot_radius=0.37, margin=0.3)
+    assert plan_on_grid(g, np.zeros((0, 2)), (1.0, 1.0), (1.0, 5.0, 0.0), **args) is None
+    plan = plan_on_grid(g, np.zeros((0, 2)), (1.0, 1.0), (1.0, 5.0, 0.0), lethal_radius=0.27,
+                        **args)
+    assert plan is not None
+    along = np.concatenate([np.linspace(a, b, 200) for a, b in zip(plan.points[:-1],
+                                                                     plan.points[1:])])
+    crossing = along[np.abs(along[:, 1] - 3.0) < 0.05]
+    assert len(crossing) and np.all(np.abs(crossing[:, 0] - 3.0) < 0.08)   # near the middle
+
+
+def test_a_plan_that_starts_behind_the_robot_is_faced_first():
+    """The first reference pose of a new plan behind the robot (a replan after a detour):
+    it turns in place to face it, rather than the controller backing into it blind."""
+    from mssr_drake.messages import Plan, PlannerState
+    from mssr_drake.systems.navigation.planner import GlobalPlanner
+
+    planner = GlobalPlanner(goal_pose=[0.0, 0.0, 0.0], period=0.1, plan_time=0.0,
+                            robot_radius=0.37, margin=0.3, waypoint_tolerance=0.2,
+                            replan_period=1.0)
+    state = PlannerState()
+    state.plan = Plan(points=np.array([[0.0, 0.0], [-2.0, 0.5]]),
+                      waypoints=np.array([[-2.0, 0.5, math.pi]]), length=2.06)
+    reference = planner._first_reference(state, np.array([0.0, 0.0, 0.0]))
+    assert state.turning
+    np.testing.assert_allclose(reference, [0.0, 0.0, math.atan2(0.5, -2.0)])
+    ahead = planner._first_reference(state, np.array([0.0, 0.0, 2.9]))
+    assert not state.turning and np.allclose(ahead, [-2.0, 0.5, math.pi])
+
+
+def test_a_robot_the_stop_zone_holds_turns_to_face_its_reference_then_replans():
+    """The controller ran the robot up to a wall on its way (an arc, the field's swerve):
+    held by the stop zone for stop_recovery_time, it turns in place to face its reference;
+    held facing it, it replans. Short of that, or at its reference, nothing changes."""
+    from mssr_drake.messages import FOLLOWING, Plan, PlannerState, SafetyStatus
+    from mssr_drake.systems.navigation.planner import GlobalPlanner
+
+    planner = GlobalPlanner(goal_pose=[0.0, -3.0, 0.0], period=0.1, plan_time=0.0,
+                            robot_radius=0.37, margin=0.3, waypoint_tolerance=0.2,
+                            replan_period=1.0, stop_recovery_time=2.0)
+    context = planner.CreateDefaultContext()
+    port = planner.GetInputPort("safety_status")
+    state = PlannerState(status=FOLLOWING, reference=np.array([0.0, -3.0, 0.0]))
+    state.plan = Plan(points=np.array([[0.0, 0.0], [0.0, -3.0]]),
+                      waypoints=np.array([[0.0, -3.0, 0.0]]), length=3.0)
+    facing_wall = np.array([0.3, 0.0, 0.0])      # the reference is 90° to its right
+    port.FixValue(context, list(SafetyStatus(0.0, 0.0, 0.0, 1.0)))
+    assert planner._held_by_stop_zone(state, context, facing_wall, 0.0) is None
+    port.FixValue(context, list(SafetyStatus(0.0, 1.0, 0.0, 0.05)))
+    assert planner._held_by_stop_zone(state, context, facing_wall, 1.0) is None
+    assert planner._held_by_stop_zone(state, context, facing_wall, 2.9) is None
+    assert not state.turning
+    assert planner._held_by_stop_zone(state, context, facing_wall, 3.0) is None
+    assert state.turning
+    np.testing.assert_allclose(state.reference, [0.3, 0.0, math.atan2(-3.0, -0.3)])
+    state.turning, state.reference = False, np.array([0.0, -3.0, 0.0])
+    facing_it = np.array([0.0, 0.0, -math.pi / 2])
+    assert planner._held_by_stop_zone(state, context, facing_it, 4.0) is None
+    assert "stop zone" in planner._held_by_stop_zone(state, context, facing_it, 6.0)
+    assert planner._held_by_stop_zone(state, context, np.array([0.0, -2.9, 0.0]), 9.0) is None
+def test_a_way_blocked_is_waited_for_within_the_patience_and_the_waits_counted():
+    """No path round what was sensed: with a patience, the robot stands and tries again
+    (a wait counted) until a way opens (its time added) or the patience runs out (a
+    failure, that wait's time added too)."""
+    from mssr_drake.messages import FAILED, FOLLOWING, OccupancyGrid, PlannerState
+    from mssr_drake.systems.navigation.planner import GlobalPlanner
+
+    planner = GlobalPlanner(goal_pose=[2.0, 3.2, 0.0], period=0.1, plan_time=0.0,
+                            robot_radius=0.3, margin=0.1, waypoint_tolerance=0.2,
+                            replan_period=1.0, patience=5.0)
+    open_grid = OccupancyGrid.empty((0.0, 0.0), 0.05, 4.0, 4.0, 1)
+    walled = open_grid.copy()
+    wall = np.zeros(walled.shape, int)
+    wall[40:42, :] = 1                                     # across the room at y = 2 m
+    walled.set_counts(hits=wall)
+    pose = np.array([2.0, 0.8, 0.0])
+    s = PlannerState(status=FOLLOWING)
+    nothing = np.zeros((0, 2))
+    planner._replan(s, walled, pose, 0.0, "test", nothing)
+    assert s.status == FOLLOWING and s.waits == 1 and "standing" in s.message
+    # it stands where it is, turned to face the way it meant to go (the goal, no plan yet)
+    assert s.turning and np.allclose(s.reference, [2.0, 0.8, math.pi / 2])
+    planner._replan(s, walled, pose, 3.0, "test", nothing)
+    assert s.waits == 1 and s.waited_s == 0.0
+    planner._replan(s, open_grid, pose, 4.0, "test", nothing)        # the way opened
+    assert s.status == FOLLOWING and s.waited_s == 4.0 and len(s.plan.points)
+    planner._replan(s, walled, pose, 10.0, "test", nothing)
+    assert s.waits == 2 and s.status == FOLLOWING
+    planner._replan(s, walled, pose, 16.0, "test", nothing)          # past the patience
+    assert s.status == FAILED and s.waited_s == 10.0
+
+
