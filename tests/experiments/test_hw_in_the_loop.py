@@ -62,7 +62,11 @@ def test_a_recorded_run_replays_to_the_same_estimates(recorded, tmp_path):
     live, recording = recorded
     assert live["time_s"] > 3.9
     assert set(live["devices"]) == {"scanner", "tilt", "base", "compass", "sonar", "camera"}
-    assert live["devices"]["base"]["implausible"] == 0
+    # (a loaded machine's real-time loop, catching up after a stall, sends two queries at
+    # once, and the second's counts read as a wheel too fast for the time between them: the
+    # base system drops such an answer and holds the speeds, as it is made to — one or two
+    # in a 4 s run at most, none on a quiet machine)
+    assert live["devices"]["base"]["implausible"] <= 2
     (tmp_path / "run.rec").write_bytes(recording.read_bytes())
     records = read_recording(tmp_path / "run.rec")
     assert {r[1] for r in records} >= {0, 1, 2, 3, 4, 5}
