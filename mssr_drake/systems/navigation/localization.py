@@ -129,8 +129,8 @@ class MapLocalizer(LeafSystem):
     takes in each new frame once. ``wants_match``: the EKF's rule for the matches it uses
     (:meth:`~mssr_drake.systems.navigation.ekf.Ekf.wants_map_match`, called with the EKF's
     state and the last match's covariance): a frame whose match it would not take — too near
-    the last one it took — is not matched, only scored at the estimate for the lost check
-    (None: every frame is matched).
+    the last one it took — and that fits the map at the estimate is not matched (None: every
+    frame is matched).
     """
 
     def __init__(self, *, field: lm.LikelihoodField, params: LocalizationParams,
@@ -237,13 +237,15 @@ class MapLocalizer(LeafSystem):
         points, directions = points[keep], directions[keep]
         if self.wants_match is not None and s.match.seq >= 0 \
                 and not self.wants_match(ekf, s.match.covariance):
-            # A match the EKF would not take: the frame scored at the estimate, for the lost
-            # check only.
+            # A match the EKF would not take: the frame scored at the estimate. Where it fits,
+            # that is all (for the lost check); where it does not (people in the way, a robot
+            # carried off), it is matched as every frame was, and judged on the match.
             score = lm.inliers_at(self.field, points, directions, x_then[:3]) / len(points)
-            s.score, s.points, s.match_time = score, len(points), float(scan.time)
-            self._count(s, self._fits(s, score))
-            self._check_lost(s, now, x_then)
-            return
+            if self._fits(s, score):
+                s.score, s.points, s.match_time = score, len(points), float(scan.time)
+                self._count(s, True)
+                self._check_lost(s, now, x_then)
+                return
         match = self.match_near(points, directions, x_then[:3], P_then[:3, :3])
         s.score, s.points, s.match_time = match.score, match.points, float(scan.time)
         fits = self._fits(s, match.score)
