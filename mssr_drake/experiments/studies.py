@@ -183,14 +183,8 @@ def check_room_for_pairs(s) -> None:
     """Refuses, before a study starts, a world whose free space (where a pose may be drawn)
     spans less than PAIR_DISTANCE: no sample could draw a pair in it."""
     from mssr_drake.scenario import ScenarioError
-    from mssr_drake.systems.navigation.builder import initial_grid
-    from mssr_drake.world import load_robot_geometry, load_world, resolve_world_path
 
-    geometry = load_robot_geometry()
-    world = load_world(resolve_world_path(s.world))
-    _, free, xs, ys = _pair_room(world, initial_grid(s),
-                                 geometry.footprint_radius + s.navigation.inflation_margin,
-                                 geometry.height)
+    _, free, xs, ys = _pair_room(*_pair_place(s))
     x, y = xs[free[:, 1]], ys[free[:, 0]]
     span = math.hypot(x.max() - x.min(), y.max() - y.min())
     if span < PAIR_DISTANCE:
@@ -204,17 +198,38 @@ def _pair_sample(s, rng):
     the robot's odometry off by systematic errors (:func:`draw_odometry_errors`), localized
     on the building's map where the scenario has one (``localization.map``)."""
     from mssr_drake.experiments.navigation import run_navigation
+
+    shortest, drawn = _draw_sample(s, rng, _pair_place(s))
+    start, goal = s.initial_pose, s.goal_pose
+    drawn["straight_m"] = float(np.hypot(goal.x - start.x, goal.y - start.y))
+    return run_navigation(s)["metrics"], shortest, drawn
+
+
+def _pair_place(s):
+    """Where ``s``'s pairs are drawn: (its world, its grid, the robot's radius with the
+    inflation margin, the robot's height)."""
+    from mssr_drake.systems.navigation.builder import initial_grid
+    from mssr_drake.world import load_robot_geometry, load_world, resolve_world_path
+
+    geometry = load_robot_geometry()
+    return (load_world(resolve_world_path(s.world)), initial_grid(s),
+            geometry.footprint_radius + s.navigation.inflation_margin, geometry.height)
+
+
+def _draw_sample(s, rng, place):
+    """A sample's draws into ``s``: its odometry errors (:func:`draw_odometry_errors`), then
+    its start and goal (:func:`_random_pair_on_map` in ``place``); (the true shortest path,
+    the sample's fields for its record: the pair's poses and the errors)."""
     from mssr_drake.scenario import Pose2d
 
     e = draw_odometry_errors(s, rng)
-    start, goal, shortest = _random_pair_on_map(s, rng)
+    start, goal, shortest = _random_pair_on_map(s, rng, place)
     s.initial_pose = Pose2d(float(start[0]), float(start[1]), math.degrees(start[2]))
     s.goal_pose = Pose2d(float(goal[0]), float(goal[1]), math.degrees(goal[2]))
-    return run_navigation(s)["metrics"], shortest, {
+    return shortest, {
         "start_x": s.initial_pose.x, "start_y": s.initial_pose.y,
         "start_theta_deg": s.initial_pose.theta_deg,
         "goal_x": s.goal_pose.x, "goal_y": s.goal_pose.y, "goal_theta_deg": s.goal_pose.theta_deg,
-        "straight_m": float(np.hypot(goal[0] - start[0], goal[1] - start[1])),
         "right_wheel_radius_error": e.right_wheel_radius_error,
         "left_wheel_radius_error": e.left_wheel_radius_error,
         "wheel_base_error": e.wheel_base_error}
@@ -231,20 +246,15 @@ def draw_odometry_errors(s, rng):
     return e
 
 
-def _random_pair_on_map(s, rng):
-    """A random start/goal pair in ``s.world`` (:func:`random_pair`), and where the scenario
-    has a known map, neither on a wall of the map: (start, goal, the true shortest path)."""
-    from mssr_drake.systems.navigation.builder import initial_grid
-    from mssr_drake.world import load_robot_geometry, load_world, resolve_world_path
-
-    geometry = load_robot_geometry()
-    world = load_world(resolve_world_path(s.world))
-    grid = initial_grid(s)
-    radius = geometry.footprint_radius + s.navigation.inflation_margin
+def _random_pair_on_map(s, rng, place):
+    """A random start/goal pair in ``place`` (:func:`_pair_place`; :func:`random_pair`), and
+    where the scenario has a known map, neither on a wall of the map: (start, goal, the true
+    shortest path)."""
+    world, grid, radius, height = place
     known = read_known_map(s.localization.map) if s.localization.map is not None else None
     for _ in range(PAIR_ATTEMPTS):          # free in the building, and not a wall on its map
         start, goal, shortest = random_pair(world, grid, rng, robot_radius=radius,
-                                            robot_height=geometry.height)
+                                            robot_height=height)
         if known is None or not np.any(
                 cells_at(known, np.array([start[:2], goal[:2]])) == OCCUPIED):
             break
@@ -352,24 +362,15 @@ def localization_study(scenario, seed):
     the way; the localizer's figures against the truth."""
     from mssr_drake.experiments.navigation import run_navigation
     from mssr_drake.experiments.random_worlds import true_obstacle_grid
-    from mssr_drake.scenario import Pose2d
-    from mssr_drake.systems.navigation.builder import initial_grid
     from mssr_drake.systems.navigation.planner_math import dilate
     from mssr_drake.systems.station.builder import scanner_systematic_bias
-    from mssr_drake.world import load_robot_geometry, load_world, resolve_world_path
 
     s, rng = _seeded(scenario, seed)
-    e = draw_odometry_errors(s, rng)
-    start, goal, shortest = _random_pair_on_map(s, rng)
-    geometry = load_robot_geometry()
-    world = load_world(resolve_world_path(s.world))
-    grid = initial_grid(s)
-    radius = geometry.footprint_radius + s.navigation.inflation_margin
-    s.initial_pose = Pose2d(float(start[0]), float(start[1]), math.degrees(start[2]))
-    s.goal_pose = Pose2d(float(goal[0]), float(goal[1]), math.degrees(goal[2]))
+    world, grid, radius, height = place = _pair_place(s)
+    shortest, drawn = _draw_sample(s, rng, place)
     kidnap = None
     if s.localization.study_kidnap:
-        occupied = true_obstacle_grid(world, grid, geometry.height)
+        occupied = true_obstacle_grid(world, grid, height)
         room = ~dilate(occupied, (radius + 0.15) / grid.resolution + 0.5)
         xs, ys = grid.cell_centres()
         cells = np.argwhere(room)
@@ -393,13 +394,8 @@ def localization_study(scenario, seed):
         "global": s.localization.mode == "global", "kidnap": s.localization.study_kidnap,
         "reached_goal": bool(m["reached_goal"]), "collisions": m["collisions"],
         "final_position_error_m": m["final_position_error_m"], "time_s": m["time_s"],
-        "path_length_m": m["path_length_m"], "shortest_path_m": shortest,
-        "start_x": s.initial_pose.x, "start_y": s.initial_pose.y,
-        "start_theta_deg": s.initial_pose.theta_deg,
-        "goal_x": s.goal_pose.x, "goal_y": s.goal_pose.y, "goal_theta_deg": s.goal_pose.theta_deg,
-        "right_wheel_radius_error": e.right_wheel_radius_error,
-        "left_wheel_radius_error": e.left_wheel_radius_error,
-        "wheel_base_error": e.wheel_base_error, **people_figures(m)})
+        "path_length_m": m["path_length_m"], "shortest_path_m": shortest, **drawn,
+        **people_figures(m)})
     return {"localization": out}
 
 
