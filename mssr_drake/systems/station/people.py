@@ -279,49 +279,47 @@ class Walkers(LeafSystem):
         paused = now < s.pause_until
         v = pm.cap_speed(s.velocity + dt * a, s.speed)
         v[paused] = 0.0
-        if p.give_way:
-            v = pm.cap_speed(pm.keep_clear_of(s.position, v, robot[:2],
-                                              self.robot_radius + p.radius + p.robot_margin,
-                                              dt, s.speed), s.speed)
-        moved = s.position + dt * v
-        # a step into a wall is taken along the wall (each axis alone: not nearer the robot
-        # than it keeps), or not at all
+        # (centre to centre: the robot's footprint circle, the person's radius, the margin)
         keep = self.robot_radius + p.radius + p.robot_margin if p.give_way else 0.0
-        ok = self.plan.walkable(moved)
-        for n in np.flatnonzero(~ok):
-            away = s.position[n] - robot[:2]
-            here = math.hypot(*away)
-            steps = [(v[n, 0], 0.0), (0.0, v[n, 1])]
-            if p.give_way and here < keep + s.speed[n] * dt and here > 1e-9:
-                # near the robot and against a wall: along the wall, round the robot's
-                # side (the way the step leans first), rather than stand in its way; in a
-                # corner, whichever way out of it takes it farthest from the robot
-                side = np.array([-away[1], away[0]]) / here * s.speed[n]
-                lean = 1.0 if float(side @ v[n]) >= 0 else -1.0
-                out = s.speed[n] * np.column_stack([np.cos(ESCAPES), np.sin(ESCAPES)])
-                farther = np.hypot(*(s.position[n] + dt * out - robot[:2]).T)
-                steps = ([tuple(lean * side), tuple(-lean * side)] + steps
-                         + [tuple(out[k]) for k in np.argsort(-farther)])
-            # (last: back to the middle of its cell)
-            centre = self.plan.centre_of(s.position[n]) - s.position[n]
-            gap = math.hypot(*centre)
-            if gap > 1e-9:
-                steps.append(tuple(centre / max(dt, gap / s.speed[n])))
-            for k, step in enumerate(steps):
-                trial = s.position[n] + dt * np.array(step)
-                if self.plan.walkable(trial[None])[0] and \
-                        math.hypot(*(trial - robot[:2])) >= min(keep, here):
-                    moved[n], v[n] = trial, step
-                    break
-            else:
-                k = len(steps)
-                moved[n], v[n] = s.position[n], 0.0
-            if k >= len(steps) - (gap > 1e-9):
+        if p.give_way:
+            v = pm.cap_speed(pm.keep_clear_of(s.position, v, robot[:2], keep, dt, s.speed),
+                             s.speed)
+        moved = s.position + dt * v
+        for n in np.flatnonzero(~self.plan.walkable(moved)):
+            moved[n], v[n], held = self._round_the_walls(s, n, v[n], robot, keep, dt)
+            if held:
                 # held against a corner of the walls (the social forces pushed it off its
                 # path's line, or it cut a corner of it): its path to the same point made
                 # anew from where it stands
                 self._replan_walk(s, n, moved[n])
         s.position, s.velocity = moved, v
+
+    def _round_the_walls(self, s: WalkersState, n: int, v, robot, keep: float, dt: float):
+        """Walker ``n``'s step when ``v`` would take it into a wall: along the wall (each axis
+        alone), and near the robot round its side first (the way the step leans) or, in a
+        corner, whichever way out takes it farthest from the robot; else back to the middle
+        of its cell; never nearer the robot than it keeps (``keep``). (position, velocity,
+        whether it is held: no step but the one back to its cell's middle, or none.)"""
+        here_xy = s.position[n]
+        away = here_xy - robot[:2]
+        here = math.hypot(*away)
+        steps = [(v[0], 0.0), (0.0, v[1])]
+        if keep > 0 and 1e-9 < here < keep + s.speed[n] * dt:
+            side = np.array([-away[1], away[0]]) / here * s.speed[n]
+            lean = 1.0 if float(side @ v) >= 0 else -1.0
+            out = s.speed[n] * np.column_stack([np.cos(ESCAPES), np.sin(ESCAPES)])
+            farther = np.hypot(*(here_xy + dt * out - robot[:2]).T)
+            steps = ([tuple(lean * side), tuple(-lean * side)] + steps
+                     + [tuple(out[k]) for k in np.argsort(-farther)])
+        centre = self.plan.centre_of(here_xy) - here_xy
+        gap = math.hypot(*centre)
+        back = tuple(centre / max(dt, gap / s.speed[n])) if gap > 1e-9 else None
+        for step in steps + ([back] if back is not None else []):
+            trial = here_xy + dt * np.array(step)
+            if self.plan.walkable(trial[None])[0] and \
+                    math.hypot(*(trial - robot[:2])) >= min(keep, here):
+                return trial, step, step is back
+        return here_xy.copy(), 0.0, True
 
     def _replan_walk(self, s: WalkersState, n: int, here) -> None:
         path = s.paths[n]
