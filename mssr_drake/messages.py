@@ -300,22 +300,15 @@ class OccupancyGrid(CheapCopy):
             marks = self.return_tiles.get(key)
             if not self.clear_moved or marks is None:
                 continue
+            # the samples in cells the frame did not return from
+            fresh = (np.ones(len(r), bool) if keep is None else
+                     ~np.isin((key[0] * TILE + r) * self.shape[1] + key[1] * TILE + c, keep))
             if key in self.crossed_tiles:
-                passed = np.ones(len(r), bool)
-                if keep is not None:
-                    passed = ~np.isin((key[0] * TILE + r) * self.shape[1] + key[1] * TILE + c,
-                                      keep)
-                self._writable(self.crossed_tiles, key, None)[r[passed], c[passed]] = True
-            crossed = marks[k, r, c] > 0
+                self._writable(self.crossed_tiles, key, None)[r[fresh], c[fresh]] = True
+            crossed = fresh & (marks[k, r, c] > 0)
             if not crossed.any():
                 continue
             k, r, c = k[crossed], r[crossed], c[crossed]
-            if keep is not None:
-                flat = (key[0] * TILE + r) * self.shape[1] + key[1] * TILE + c
-                fresh = ~np.isin(flat, keep)
-                k, r, c = k[fresh], r[fresh], c[fresh]
-            if not len(k):
-                continue
             # each (layer, cell) once, however many samples crossed it
             unique = np.unique((k * TILE + r) * TILE + c)
             k, r, c = unique // (TILE * TILE), (unique // TILE) % TILE, unique % TILE
