@@ -886,6 +886,13 @@ def _global_pose(field, thetas, k, a, b) -> np.ndarray:
                      math.atan2(math.sin(thetas[k]), math.cos(thetas[k]))])
 
 
+def _exclusion(field, n_theta: int, exclude: float, exclude_angle: float) -> tuple[int, int]:
+    """A neighbourhood of ``exclude`` [m] and ``exclude_angle`` [rad] in the branch and
+    bound's cells and heading steps."""
+    return (int(math.ceil(exclude / field.resolution)),
+            int(math.ceil(exclude_angle / (2 * math.pi / n_theta))))
+
+
 def match_global(search: GlobalSearch, points, *, theta_step: float | None = None,
                  exclude: float = 1.0, exclude_angle: float = math.radians(30.0),
                  min_score: float = -math.inf, rays=None) -> GlobalMatch:
@@ -906,8 +913,7 @@ def match_global(search: GlobalSearch, points, *, theta_step: float | None = Non
         nothing = np.full(3, np.nan)
         return GlobalMatch(nothing, -math.inf, nothing, -math.inf)
     first = pose_of(k, a, b)
-    cells = int(math.ceil(exclude / field.resolution))
-    turns = int(math.ceil(exclude_angle / (2 * math.pi / n_theta)))
+    cells, turns = _exclusion(field, n_theta, exclude, exclude_angle)
     second, k2, a2, b2 = _branch_and_bound(*args, min_score, k, a, b, cells, turns, n_theta)
     return GlobalMatch(pose=first, score=float(best),
                        second_pose=pose_of(k2, a2, b2) if k2 >= 0 else np.full(3, np.nan),
@@ -929,8 +935,7 @@ def better_elsewhere(search: GlobalSearch, points, pose, *, min_score: float,
     a = int(math.floor((pose[0] - field.origin[0]) / res))
     b = int(math.floor((pose[1] - field.origin[1]) / res))
     k = int(round(float(pose[2]) % (2 * math.pi) / (2 * math.pi / n_theta))) % n_theta
-    cells = int(math.ceil(exclude / res))
-    turns = int(math.ceil(exclude_angle / (2 * math.pi / n_theta)))
+    cells, turns = _exclusion(field, n_theta, exclude, exclude_angle)
     score, k2, a2, b2 = _branch_and_bound(*args, min_score, k, a, b, cells, turns, n_theta)
     if k2 < 0:
         return None
