@@ -517,6 +517,17 @@ class PlannerState(CheapCopy):
     waited_s: float = 0.0
     replan_due: bool = False            # relocalized: a new plan at the next update
 
+    def end_wait(self, now: float) -> None:
+        """Ends a wait for a blocked way, where one is on: its time goes to ``waited_s``."""
+        if math.isfinite(self.no_path_since):
+            self.waited_s += now - self.no_path_since
+        self.no_path_since = math.nan
+
+    def waited_by(self, now: float) -> float:
+        """The time waited for blocked ways by ``now`` [s], a wait still on counted to it."""
+        on = now - self.no_path_since if math.isfinite(self.no_path_since) else 0.0
+        return self.waited_s + on
+
     def remaining_path(self, pose) -> np.ndarray:
         """The path still to drive while following: the pose, then the corners after the
         current reference's predecessor (empty otherwise)."""

@@ -239,8 +239,7 @@ def run_navigation(scenario: Scenario, *, label: str = "navigate", kidnap=None,
         "replans": int(plan.replans),
         # the times the robot stood waiting for a blocked way, and how long in all [s]
         "waits": int(plan.waits),
-        "waited_s": float(plan.waited_s + (context.get_time() - plan.no_path_since
-                                           if math.isfinite(plan.no_path_since) else 0.0)),
+        "waited_s": float(plan.waited_by(context.get_time())),
         "first_plan": [[round(float(x), 3), round(float(y), 3)] for x, y in plan.first_plan_points],
         "final_position_error_m": final_error,
         "final_heading_error_deg": final_heading_error,

@@ -292,9 +292,10 @@ class GlobalPlanner(LeafSystem):
                     s.no_path_since = now
                     s.waits += 1
                 if now - s.no_path_since < wait:
-                    # standing where it is, facing the way it meant to go: the scanner sees
-                    # what blocks it go (a scan's side beams barely rise with the nod, and
-                    # would not see the way clear again at the height it was blocked at)
+                    # standing where it is, facing the way it meant to go, so that the
+                    # scanner sees whether what blocks it has gone (a scan's side beams barely
+                    # rise with the nod: they would not see the way clear again at the height
+                    # it was blocked at)
                     bearing = self._bearing_of_the_way(s, pose)
                     s.reference = np.array([pose[0], pose[1], bearing])
                     s.turning = True
@@ -303,13 +304,9 @@ class GlobalPlanner(LeafSystem):
             s.status = FAILED
             s.message = f"no path to the goal ({why})"
             s.reference = pose.copy()
-            if math.isfinite(s.no_path_since):
-                s.waited_s += now - s.no_path_since
-                s.no_path_since = math.nan
+            s.end_wait(now)
         else:
-            if math.isfinite(s.no_path_since):
-                s.waited_s += now - s.no_path_since
-            s.no_path_since = math.nan
+            s.end_wait(now)
             s.plan, s.index = plan, 0
             s.reference = self._first_reference(s, pose)
             s.message = f"replanned: {why}{how}"
@@ -363,9 +360,7 @@ class GlobalPlanner(LeafSystem):
             # (on the next updates, patiently: the map may still hold what was drawn at the
             # wrong pose until the projector starts it again)
             s.replan_due, s.last_replan = True, -math.inf
-            if math.isfinite(s.no_path_since):  # (the patience starts again from here)
-                s.waited_s += now - s.no_path_since
-            s.no_path_since = math.nan
+            s.end_wait(now)                     # (the patience starts again from here)
         elif s.status == WAITING:
             s.reference = pose.copy()
 
