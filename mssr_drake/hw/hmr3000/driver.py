@@ -14,6 +14,7 @@ from mssr_drake.hw.hmr3000.protocol import (
     rate_index,
     rate_query,
     set_rate_command,
+    usable_readings,
 )
 from mssr_drake.hw.link import LinkWatch
 from mssr_drake.hw.probe import DeviceProbe, ProbeSession
@@ -143,16 +144,11 @@ def _probe(link, now) -> ProbeSession:
     dropped = {"alarms": 0, "implausible": 0}
 
     def poll():
-        rows = []
-        for r in driver.poll():
-            if r.unusable:
-                dropped["alarms"] += 1
-            elif not r.plausible():
-                dropped["implausible"] += 1
-            else:
-                rows.append({"t": now(), "heading_deg": r.heading_deg, "pitch_deg": r.pitch_deg,
-                             "roll_deg": r.roll_deg, "warning": float(r.warning)})
-        return rows
+        readings, alarms, implausible = usable_readings(driver.poll())
+        dropped["alarms"] += alarms
+        dropped["implausible"] += implausible
+        return [{"t": now(), "heading_deg": r.heading_deg, "pitch_deg": r.pitch_deg,
+                 "roll_deg": r.roll_deg, "warning": float(r.warning)} for r in readings]
 
     return ProbeSession(poll=poll, summary=lambda: {**driver.counters(), **dropped})
 

@@ -171,6 +171,15 @@ class CompassReading:
         return any(s in ALARMS + TUNING for s in self.status)
 
 
+def usable_readings(readings) -> tuple[list, int, int]:
+    """The readings a heading may be taken from (neither an alarm's nor a tuning's, and
+    plausible), and how many were an alarm's or a tuning's and how many implausible — the
+    hardware station's checks, and ``mssr hw probe``'s."""
+    usable = [r for r in readings if not r.unusable]
+    plausible = [r for r in usable if r.plausible()]
+    return plausible, len(readings) - len(usable), len(usable) - len(plausible)
+
+
 def heading_text(heading_deg: float) -> str:
     """A heading as the HMR3000 prints it: to 0.1°, rounded first and then reduced to
     [0, 360), so 359.96° prints ``0.0``, never ``360.0`` (docs/devices.md)."""

@@ -6,7 +6,7 @@ import numpy as np
 
 from mssr_drake.hw.device_system import MeasurementDevice
 from mssr_drake.hw.hmr3000.driver import Hmr3000Driver
-from mssr_drake.hw.hmr3000.protocol import compass_heading_to_theta
+from mssr_drake.hw.hmr3000.protocol import compass_heading_to_theta, usable_readings
 
 
 class Hmr3000Compass(MeasurementDevice):
@@ -42,11 +42,9 @@ class Hmr3000Compass(MeasurementDevice):
                 "implausible": self.implausible, **self.driver.counters()}
 
     def read(self, context):
-        readings = self.driver.poll()
-        usable = [r for r in readings if not r.unusable]
-        plausible = [r for r in usable if r.plausible()]
-        self.alarms += len(readings) - len(usable)
-        self.implausible += len(usable) - len(plausible)
+        plausible, alarms, implausible = usable_readings(self.driver.poll())
+        self.alarms += alarms
+        self.implausible += implausible
         self.warnings += sum(r.warning for r in plausible)
         if not plausible:
             return None
