@@ -564,14 +564,17 @@ class PlannerStatus(NamedTuple):
 
 class FieldStatus(NamedTuple):
     """The potential field's ``status``: active (an obstacle within d₀ in view), the body's
-    distance to the nearest obstacle in view [m], local_minimum (no progress), and the
-    times of the last laser frame and the last sonar echo [s]."""
+    distance to the nearest obstacle in view [m], local_minimum (no progress), the
+    times of the last laser frame and the last sonar echo [s], and when something moving
+    comes within ``give_way_margin`` of the footprint if the robot stands [s] (inf: nothing
+    does)."""
 
     active: float
     distance: float
     local_minimum: float
     laser_time: float
     sonar_time: float
+    approach_time: float = math.inf
 
 
 #: The localizer's states (the first entry of ``localization_status``): tracking on the map,
@@ -605,9 +608,11 @@ class LocalizationStatus(NamedTuple):
 
 class SafetyStatus(NamedTuple):
     """The safety arbiter's ``safety_status``: the command's source (0 controller, 1
-    potential field), stop_zone on, watchdog tripped, the free distance ahead [m]."""
+    potential field), stop_zone on, watchdog tripped, the free distance ahead [m], and
+    giving way (standing for something moving that comes at the robot)."""
 
     source: float
     stop_zone: float
     watchdog: float
     free_distance: float
+    give_way: float = 0.0

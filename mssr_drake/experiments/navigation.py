@@ -278,7 +278,7 @@ def run_navigation(scenario: Scenario, *, label: str = "navigate", kidnap=None,
         moving_gap = clearances(truth[:, :2], footprint,
                                 np.where(moving[..., None], run["people"], np.inf),
                                 s.people.radius)
-        people = people_metrics(t, truth, run["people_clearance"], s)
+        people = people_metrics(t, truth, run["people"], run["people_clearance"], s)
         people["closest_moving_m"] = float(moving_gap.min()) if len(moving_gap) else math.inf
         metrics["collisions"] += people.pop("collisions_with_people")
         people["waits"], people["waited_s"] = metrics["waits"], metrics["waited_s"]
@@ -289,29 +289,42 @@ def run_navigation(scenario: Scenario, *, label: str = "navigate", kidnap=None,
     return run
 
 
-#: The robot counts as at rest below this speed [m/s] when a person walks into it.
+#: The robot counts as moving into a person above this speed toward it [m/s].
 AT_REST_SPEED = 0.02
 #: A person counts as moving above this speed [m/s] (``closest_moving_m``).
 PERSON_MOVING = 0.05
 
 
-def people_metrics(t, truth, gap, s: Scenario) -> dict:
-    """The run against the people walking in it, from ``gap`` (the robot's footprint circle
-    to the nearest person at each time): how many, the closest approach, and the contacts
-    in two kinds — the robot moving into a person (``collisions_with_people``, counted with
-    the walls') and a person walking into the robot at rest (``contacts_by_people``)."""
-    speed = np.zeros(len(t))
+def people_metrics(t, truth, people_xy, gap, s: Scenario) -> dict:
+    """The run against the people walking in it, from ``people_xy`` (T, k, 2) and ``gap``
+    (the robot's footprint circle to the nearest person at each time): how many, the
+    closest approach, and the contacts in two kinds — the robot moving into a person (its
+    velocity toward the person's centre above AT_REST_SPEED as the contact begins:
+    ``collisions_with_people``, counted with the walls') and a person walking into the
+    robot at rest, or into its side or back as it drives on (``contacts_by_people``; of
+    them, ``contacts_while_moving`` those of a robot not at rest)."""
+    truth = np.asarray(truth, float)
+    velocity = np.zeros((len(t), 2))
     if len(t) > 1:
-        speed[1:] = np.hypot(*np.diff(truth[:, :2], axis=0).T) / np.maximum(np.diff(t), 1e-9)
+        velocity[1:] = np.diff(truth[:, :2], axis=0) / np.maximum(np.diff(t), 1e-9)[:, None]
     touching = gap < 0
     starts = np.flatnonzero(touching & ~np.concatenate([[False], touching[:-1]]))
-    moving = speed[starts] > AT_REST_SPEED
+    toward = np.zeros(len(starts))
+    if len(starts):
+        offsets = np.asarray(people_xy, float)[starts] - truth[starts, None, :2]
+        nearest = np.argmin(np.hypot(offsets[..., 0], offsets[..., 1]), axis=1)
+        u = offsets[np.arange(len(starts)), nearest]
+        u /= np.maximum(np.hypot(u[:, 0], u[:, 1]), 1e-9)[:, None]
+        toward = np.einsum("ij,ij->i", velocity[starts], u)
+    into = toward > AT_REST_SPEED
+    moving = np.hypot(velocity[starts, 0], velocity[starts, 1]) > AT_REST_SPEED
     k = int(np.argmin(gap)) if len(gap) else 0
     return {"count": s.people.count + len(s.people.routes), "give_way": bool(s.people.give_way),
             "closest_approach_m": float(gap[k]) if len(gap) else math.inf,
             "closest_approach_time_s": float(t[k]) if len(gap) else math.nan,
-            "collisions_with_people": int(np.count_nonzero(moving)),
-            "contacts_by_people": int(np.count_nonzero(~moving))}
+            "collisions_with_people": int(np.count_nonzero(into)),
+            "contacts_by_people": int(np.count_nonzero(~into)),
+            "contacts_while_moving": int(np.count_nonzero(~into & moving))}
 
 
 def _refuse_a_map_that_does_not_fit(s: Scenario, loop, nav_context) -> None:
@@ -368,7 +381,8 @@ def write_navigation_run(run: dict, out: Path, *, name: str, replay: bool = True
         "v": twist[:, 0], "omega": twist[:, 1], "clearance": run["clearance"],
         "planner_status": PlannerStatus(*series["planner_status"].T).code,
         "field_active": field.active, "obstacle_distance": np.minimum(field.distance, 1e6),
-        "stop_zone": safety.stop_zone, "watchdog": safety.watchdog}
+        "stop_zone": safety.stop_zone, "watchdog": safety.watchdog,
+        "give_way": safety.give_way}
     if "localization_status" in series:
         # the localizer's state (0 tracking, 1 global, 2 ambiguous, 3 lost) and the last
         # frame's match score

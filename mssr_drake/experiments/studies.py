@@ -330,7 +330,8 @@ def people_figures(m: dict) -> dict:
         return {}
     return {"people": people["count"], "closest_person_m": people["closest_approach_m"],
             "closest_moving_person_m": people.get("closest_moving_m", math.nan),
-            "contacts_by_people": people["contacts_by_people"], "waits": people["waits"],
+            "contacts_by_people": people["contacts_by_people"],
+            "contacts_while_moving": people.get("contacts_while_moving", 0), "waits": people["waits"],
             "waited_s": people["waited_s"]}
 
 
@@ -557,6 +558,7 @@ def localization_report(out, records: list[dict], summary: dict) -> list:
         pooled["closest_moving_person_m"] = float(min(r.get("closest_moving_person_m", math.inf)
                                                       for r in ok))
         pooled["contacts_by_people"] = int(sum(r["contacts_by_people"] for r in ok))
+        pooled["contacts_while_moving"] = int(sum(r.get("contacts_while_moving", 0) for r in ok))
         pooled["waits"] = int(sum(r.get("waits", 0) for r in ok))
     # the matches' covariance right (the EKF study's rule: 90% of the NEES in their two-sided
     # 95% band, the matches of a run being correlated)

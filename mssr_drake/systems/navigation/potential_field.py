@@ -15,10 +15,12 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from mssr_drake.copying import CheapCopy, freeze
 from mssr_drake.messages import FieldStatus, LaserScan
-from mssr_drake.numeric import interpolate_poses
+from mssr_drake.numeric import interpolate_poses, wrap_angle
 from mssr_drake.scenario import NavigationParams, RobotParams
 from mssr_drake.systems.navigation.planner_math import distances_to_path
 from mssr_drake.systems.navigation.potential_field_math import (
+    approach_time,
+    point_velocities,
     potential_field_command,
     sonar_point_W,
 )
@@ -26,11 +28,23 @@ from mssr_drake.systems.navigation.projection_math import points_from_scan
 from mssr_drake.systems.ports import eval_optional
 
 
+#: Each laser point's velocity is found from the frame this long before [s] (a person at
+#: 1.4 m/s has moved 0.4 m; the laser's noise is 0.03 m/s of it), for the points within
+#: APPROACH_RANGE [m] of the robot, a point counting as moving at MOVING_SPEED [m/s] and
+#: no faster than MAX_MOVING_SPEED (a runner's: a farther nearest point is another
+#: surface).
+APPROACH_BASELINE, APPROACH_RANGE = 0.3, 4.0
+MOVING_SPEED, MAX_MOVING_SPEED = 0.3, 2.0
+#: Only the points this far [rad] inside the earlier frame's field of view are followed.
+APPROACH_FOV_MARGIN = math.radians(10.0)
+
+
 @dc.dataclass
 class FieldState(CheapCopy):
     laser_points: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 2)))
     laser_frame: int = -1
     laser_time: float = math.nan
+    laser_point_times: np.ndarray = dc.field(default_factory=lambda: np.zeros(0))
     sonar_points: np.ndarray = dc.field(default_factory=lambda: np.full((0, 2), np.nan))
     sonar_times: np.ndarray = dc.field(default_factory=lambda: np.zeros(0))
     # rows (t, x, y, θ) of the pose estimate over the last 0.5 s (one array: Drake
@@ -46,6 +60,13 @@ class FieldState(CheapCopy):
     # every obstacle point not older than obstacle_memory, and the laser's alone.
     obstacles_now: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 2)))
     laser_now: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 2)))
+    # The laser's recent frames near the robot: (frame time, points, each point's time),
+    # the earliest first; when something moving comes at the robot [s] (inf: nothing
+    # does), as of the frame approach_frame.
+    recent: tuple = ()
+    approach_time: float = math.inf
+    approach_frame: int = -1
+    laser_half_fov: float = math.pi / 2
 
     def obstacles(self, now: float, memory: float) -> np.ndarray:
         fresh = np.isfinite(self.sonar_times) & (now - self.sonar_times <= memory)
@@ -142,12 +163,47 @@ class PotentialField(LeafSystem):
         last_sonar = np.nanmax(s.sonar_times) if np.isfinite(s.sonar_times).any() else math.nan
         out.SetFromVector(FieldStatus(active=float(s.active), distance=s.distance,
                                       local_minimum=float(s.local_minimum),
-                                      laser_time=s.laser_time, sonar_time=last_sonar))
+                                      laser_time=s.laser_time, sonar_time=last_sonar,
+                                      approach_time=s.approach_time))
 
     def _pose_at(self, s: FieldState, times, pose_now):
         if len(s.history) < 2:
             return np.broadcast_to(pose_now, np.shape(times) + (3,))
         return interpolate_poses(times, s.history[:, 0], s.history[:, 1:])
+
+    def _watch_approach(self, s: FieldState, now, pose) -> None:
+        """``s.approach_time``: when something moving — a person — comes within
+        ``give_way_margin`` of the footprint's circle, were the robot to stand: each point
+        of the laser's new frame moving as :func:`point_velocities` finds from the frame of
+        about APPROACH_BASELINE before (the laser's alone: a sonar echo is placed on its
+        beam's axis, up to its half-angle off, and would seem to move). Kept with the frame
+        while it is fresh."""
+        if now - s.laser_time > self.params.obstacle_memory:
+            s.approach_time = math.inf
+        if self.params.give_way_time <= 0 or s.laser_frame == s.approach_frame:
+            return
+        s.approach_frame = s.laser_frame
+        recent = tuple(r for r in s.recent if s.laser_time - r[0] <= 2 * APPROACH_BASELINE)
+        then = [r for r in recent if s.laser_time - r[0] >= APPROACH_BASELINE]
+        rel = s.laser_points - pose[:2]
+        near = np.einsum("ij,ij->i", rel, rel) <= APPROACH_RANGE ** 2
+        points, times = s.laser_points[near], s.laser_point_times[near]
+        s.approach_time = math.inf
+        if then and len(points):
+            _, points_then, times_then, pose_then = then[-1]
+            # only where the earlier frame looked (turning, the laser sweeps new surfaces
+            # into view, their nearest earlier points another surface's)
+            seen = np.abs(wrap_angle(np.arctan2(points[:, 1] - pose_then[1],
+                                                points[:, 0] - pose_then[0]) - pose_then[2])) \
+                <= s.laser_half_fov - APPROACH_FOV_MARGIN
+            velocities = point_velocities(points[seen], times[seen], points_then, times_then,
+                                          max_speed=MAX_MOVING_SPEED,
+                                          min_interval=APPROACH_BASELINE / 2)
+            s.approach_time = approach_time(points[seen], velocities, pose,
+                                            self.body_radius + self.params.give_way_margin,
+                                            min_speed=MOVING_SPEED)
+        freeze(points, times)
+        s.recent = recent + ((s.laser_time, points, times, tuple(pose.tolist())),)
 
     def _update(self, context, state):
         # Drake hands the update a copy of the current state: it is changed in place.
@@ -164,6 +220,10 @@ class PotentialField(LeafSystem):
             keep = np.all(np.isfinite(points), axis=1) & (points[:, 2] >= self.z_min) \
                 & (points[:, 2] <= self.z_max)
             s.laser_points, s.laser_frame, s.laser_time = points[keep, :2], scan.frame, scan.time
+            s.laser_point_times = np.broadcast_to(np.asarray(scan.beam_times, float),
+                                                  len(points))[keep]
+            if len(scan.angles):        # the field of view (LMS angles: 90° ahead)
+                s.laser_half_fov = float(np.max(np.abs(np.asarray(scan.angles) - math.pi / 2)))
         times = np.asarray(self._sonar_times.Eval(context), float)
         new = np.isfinite(times) & ~(times == s.sonar_times)
         if new.any():
@@ -182,10 +242,11 @@ class PotentialField(LeafSystem):
         s.obstacles_now = obstacles
         s.laser_now = (s.laser_points if now - s.laser_time <= self.params.obstacle_memory
                        else np.zeros((0, 2)))
+        self._watch_approach(s, now, pose)
         # Each update makes its arrays anew, never changes them: frozen, Drake's copies of
         # the state share them.
-        freeze(s.obstacles_now, s.laser_now, s.laser_points, s.history, s.sonar_points,
-               s.sonar_times)
+        freeze(s.obstacles_now, s.laser_now, s.laser_points, s.laser_point_times, s.history,
+               s.sonar_points, s.sonar_times)
         plan = (eval_optional(self._plan, context)
                 if self.params.field_path_margin >= 0 and len(obstacles) else None)
         if plan is not None:

@@ -87,3 +87,70 @@ def sonar_point_W(r: float, pose, position_B, yaw_B: float) -> tuple[float, floa
     px, py = position_B[0], position_B[1]
     yaw = theta + yaw_B
     return x + c * px - s * py + r * math.cos(yaw), y + s * px + c * py + r * math.sin(yaw)
+
+
+def point_velocities(points_W, times, points_then, times_then, *, max_speed: float,
+                     min_interval: float, neighbour_span: float = 0.25) -> np.ndarray:
+    """Each laser point's velocity [m/s] (n, 2), from the nearest points of an earlier
+    frame of the same scene (scene flow by nearest neighbour, normal to the surface: a
+    wall's points, sampled elsewhere along it as the robot drives, stand still; a person's
+    have moved). The surface there is the line through the two nearest earlier points
+    (along it, no motion can be seen). NaN where those lie farther than ``neighbour_span``
+    [m] apart (a surface sampled too sparsely to tell: a wall seen at a grazing angle), are
+    less than ``min_interval`` [s] older, or farther than ``max_speed`` × the interval (a
+    surface the earlier frame did not see). ``times``, ``times_then``: each point's [s]."""
+    points_W = np.asarray(points_W, float).reshape(-1, 2)
+    points_then = np.asarray(points_then, float).reshape(-1, 2)
+    velocities = np.full(points_W.shape, np.nan)
+    if not len(points_W) or not len(points_then):
+        return velocities
+    offsets = points_W[:, None, :] - points_then[None, :, :]
+    d2 = np.einsum("ijk,ijk->ij", offsets, offsets)
+    rows = np.arange(len(points_W))
+    if len(points_then) < 2:
+        return velocities
+    two = np.argpartition(d2, 1, axis=1)[:, :2]
+    swap = d2[rows, two[:, 1]] < d2[rows, two[:, 0]]
+    two[swap] = two[swap][:, ::-1]
+    j, k = two[:, 0], two[:, 1]
+    interval = np.asarray(times, float) - np.asarray(times_then, float)[j]
+    tangent = points_then[k] - points_then[j]
+    span = np.hypot(tangent[:, 0], tangent[:, 1])
+    ok = (interval >= min_interval) & (d2[rows, j] <= (max_speed * interval) ** 2) \
+        & (span > 1e-9) & (span <= neighbour_span)
+    tangent /= np.maximum(span, 1e-9)[:, None]
+    moved = offsets[rows, j]
+    moved = moved - np.einsum("ij,ij->i", moved, tangent)[:, None] * tangent
+    velocities[ok] = moved[ok] / interval[ok, None]
+    return velocities
+
+
+def time_to_reach(points_W, velocities, centre, radius: float) -> np.ndarray:
+    """When [s] each point, going on at its velocity, comes within ``radius`` of ``centre``
+    (0: within it now and not moving away; inf: it passes by, moves away or has no
+    velocity)."""
+    rel = np.asarray(points_W, float).reshape(-1, 2) - np.asarray(centre, float)[:2]
+    u = np.asarray(velocities, float).reshape(-1, 2)
+    # |rel + u t| = radius: a t² + 2 b t + c = 0
+    a = np.einsum("ij,ij->i", u, u)
+    b = np.einsum("ij,ij->i", rel, u)
+    c = np.einsum("ij,ij->i", rel, rel) - radius * radius
+    disc = b * b - a * c
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = (-b - np.sqrt(disc)) / a
+    t = np.where((disc >= 0) & (a > 0) & (t >= 0), t, np.inf)
+    return np.where(c <= 0, np.where(b < 0, 0.0, np.inf), np.where(np.isnan(t), np.inf, t))
+
+
+def approach_time(points_W, velocities, centre, radius: float, *, min_speed: float,
+                  min_points: int = 2) -> float:
+    """When [s] something moving comes within ``radius`` of ``centre`` (the robot at rest):
+    the ``min_points``-th earliest :func:`time_to_reach` of the points moving faster than
+    ``min_speed`` [m/s] (a lone point's noise does not stop the robot); inf if none."""
+    u = np.asarray(velocities, float).reshape(-1, 2)
+    moving = np.isfinite(u).all(axis=1) & (np.einsum("ij,ij->i", u, u) > min_speed ** 2)
+    if np.count_nonzero(moving) < min_points:
+        return math.inf
+    t = time_to_reach(np.asarray(points_W, float).reshape(-1, 2)[moving], u[moving], centre,
+                      radius)
+    return float(np.partition(t, min_points - 1)[min_points - 1])

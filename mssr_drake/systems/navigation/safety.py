@@ -12,6 +12,11 @@ interpretations).
   ``TURN_MARGIN`` of a sensed point (and nearer than they are), over the time it
   takes to stop turning; held by the stop zone with the turn barred for
   ``PIN_TIME``, the robot backs out ``BACKUP_DISTANCE`` along the way it came;
+- giving way: the robot stands while the potential field sees something moving that
+  would come within ``give_way_margin`` of it within ``give_way_time`` beyond its time to
+  stop (a person walking at it: the stop zone sees only what the robot drives at), and
+  ``GIVE_WAY_HOLD`` after; standing, it goes on only once nothing would come within
+  ``give_way_time`` beyond its time to stop from full speed;
 - a watchdog: a pose estimate or sensor that stopped coming (its latest older
   than ``watchdog_timeout``) ramps the speed to zero at the deceleration limit
   (and holds it there until it comes again).
@@ -42,6 +47,8 @@ TURN_MARGIN = 0.01
 #: Held by the stop zone with the turn barred this long [s], the robot backs out
 #: BACKUP_DISTANCE [m] at BACKUP_SPEED [m/s].
 PIN_TIME, BACKUP_DISTANCE, BACKUP_SPEED = 1.0, 0.15, 0.05
+#: Giving way, the robot stands this long [s] after the last sight of what came at it.
+GIVE_WAY_HOLD = 0.5
 from mssr_drake.systems.ports import eval_optional
 
 
@@ -102,6 +109,8 @@ class SafetyArbiter(LeafSystem):
                                                free_distance=np.inf)]))
         # (the time the robot was first found pinned, NaN: it is not; how far it has backed out)
         self._pin = self.DeclareDiscreteState(np.array([np.nan, 0.0]))
+        # (giving way until this time [s])
+        self._give_way = self.DeclareDiscreteState(np.array([np.nan]))
         ticket = {self.discrete_state_ticket(self._state)}
         self.DeclareVectorOutputPort("twist_command", BasicVector(2), lambda c, o: o.SetFromVector(
             c.get_discrete_state(self._state).value()[0:2]), prerequisites_of_calc=ticket)
@@ -128,6 +137,21 @@ class SafetyArbiter(LeafSystem):
             return False
         t = estimate_time[0].item()
         return math.isfinite(t) and now - t > timeout
+
+    def _gives_way(self, context, status: FieldStatus, v_now: float, discrete_state) -> bool:
+        """Whether the robot stands for something coming at it (and the hold's end kept)."""
+        if self.params.give_way_time <= 0:
+            return False
+        now = context.get_time()
+        until = context.get_discrete_state(self._give_way).value()[0].item()
+        # the time to stop from the speed now; standing already, from the full speed it
+        # would be at again (else it would stop, go, and stop again as the person comes)
+        speed = self.robot.max_linear_speed if now < until else abs(v_now)
+        if status.approach_time <= self.params.give_way_time \
+                + speed / self.params.max_linear_acceleration:
+            until = now + GIVE_WAY_HOLD
+            discrete_state.get_mutable_vector(self._give_way).SetFromVector([until])
+        return now < until
 
     def _update(self, context, discrete_state):
         # Python floats throughout (numpy scalars are slow in scalar arithmetic).
@@ -172,8 +196,9 @@ class SafetyArbiter(LeafSystem):
         else:
             pinned_since = math.nan
         discrete_state.get_mutable_vector(self._pin).SetFromVector([pinned_since, reversed_m])
+        give_way = self._gives_way(context, status, previous[0], discrete_state)
         stale = self._stale(context, status)
-        if stale:
+        if stale or give_way:
             v, omega = 0.0, 0.0
         v, omega = limit_twist(v, omega, previous, self.period, self.params, self.robot)
         # the wheel-speed limit, the controller's own: one factor for both wheels (the
@@ -181,4 +206,5 @@ class SafetyArbiter(LeafSystem):
         wR, wL, v, omega = wheel_speed_command(v, omega, self.robot, FLOAT)
         discrete_state.get_mutable_vector(self._state).SetFromVector(
             [v, omega, wR, wL, *SafetyStatus(source=float(field_active), stop_zone=float(stop_zone),
-                                             watchdog=float(stale), free_distance=min(free, 1e6))])
+                                             watchdog=float(stale), free_distance=min(free, 1e6),
+                                             give_way=float(give_way))])

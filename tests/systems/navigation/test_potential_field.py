@@ -117,3 +117,61 @@ def test_a_sonar_echo_ahead_is_an_obstacle_on_its_axis_and_the_field_turns_away(
     assert status.active == 1.0 and status.sonar_time == 0.0
     assert status.distance == pytest.approx(front_x + 0.5 - robot_geometry.footprint_radius)
     assert twist[1] != 0.0                                       # it steers round it
+
+
+def test_a_walls_points_stand_still_and_a_persons_move():
+    """Scene flow by nearest neighbour, normal to the surface: a wall sampled afresh 0.3 s
+    later (other points of it, with noise) stands still within the noise; a person's arc, 0.4 m nearer, moves at
+    the person's speed toward the robot; the same echo kept (no newer time) has none."""
+    from mssr_drake.systems.navigation.potential_field_math import point_velocities
+
+    rng = np.random.default_rng(3)
+    wall_then = np.column_stack([np.full(60, 2.0), np.linspace(-1.5, 1.5, 60)])
+    wall_now = np.column_stack([np.full(60, 2.0), np.linspace(-1.5, 1.5, 60) + 0.02])
+    wall_now += rng.normal(0, 0.005, wall_now.shape)
+    v = point_velocities(wall_now, np.full(60, 0.3), wall_then, np.zeros(60),
+                         max_speed=3.0, min_interval=0.15)
+    assert np.all(np.hypot(*v.T) < 0.15)
+    # seen at a grazing angle, 0.2 m apart, each point 0.1 m along from the last frame's:
+    # along the wall no motion is seen (the nearest points' own would be 0.33 m/s); 0.4 m
+    # apart, too sparse to tell
+    grazing_then = np.column_stack([np.full(10, 0.5), np.arange(10) * 0.2])
+    v = point_velocities(grazing_then + (0.0, 0.1), np.full(10, 0.3), grazing_then,
+                         np.zeros(10), max_speed=3.0, min_interval=0.15)
+    np.testing.assert_allclose(v, 0.0, atol=1e-12)
+    v = point_velocities(2 * grazing_then + (0.0, 0.2), np.full(10, 0.3), 2 * grazing_then,
+                         np.zeros(10), max_speed=3.0, min_interval=0.15)
+    assert np.isnan(v).all()
+    a = np.linspace(-1.0, 1.0, 15) + math.pi            # the arc of a circle facing the robot
+    person_then = np.column_stack([3.0 + 0.25 * np.cos(a), 0.25 * np.sin(a)])
+    person_now = person_then - (0.4, 0.0)
+    v = point_velocities(person_now, np.full(15, 0.3), person_then, np.zeros(15),
+                         max_speed=3.0, min_interval=0.15)
+    assert np.all(v[:, 0] < -0.8) and v[7, 0] == pytest.approx(-0.4 / 0.3, rel=0.01)
+    v = point_velocities(person_now, np.zeros(15), person_now, np.zeros(15), max_speed=3.0,
+                         min_interval=0.15)
+    assert np.isnan(v).all()                             # the same echoes: nothing to tell
+    far = point_velocities(person_now + (5.0, 0.0), np.full(15, 0.3), person_then, np.zeros(15),
+                           max_speed=3.0, min_interval=0.15)
+    assert np.isnan(far).all()                           # too far for a walk: another surface
+
+
+def test_what_comes_at_the_robot_and_what_passes_by():
+    from mssr_drake.systems.navigation.potential_field_math import approach_time, time_to_reach
+
+    centre, radius = (0.0, 0.0), 0.5
+    points = np.array([[3.0, 0.0], [3.0, 0.1], [3.0, 2.0], [0.3, 0.0], [0.3, 0.0]])
+    velocities = np.array([[-1.0, 0.0], [-1.0, 0.0], [-1.0, 0.0], [1.0, 0.0], [-1.0, 0.0]])
+    t = time_to_reach(points, velocities, centre, radius)
+    assert t[0] == pytest.approx(2.5) and t[1] == pytest.approx(3.0 - math.sqrt(0.24))
+    assert t[2] == math.inf                     # passes 2 m to the side
+    assert t[3] == math.inf and t[4] == 0.0     # within: leaving, or coming on
+    # two points moving at it: it comes in 2.5 s (the second earliest); a lone point, or
+    # points slower than min_speed, do not count
+    assert approach_time(points[:3], velocities[:3], centre, radius,
+                         min_speed=0.3) == pytest.approx(3.0 - math.sqrt(0.24))
+    assert approach_time(points[:1], velocities[:1], centre, radius, min_speed=0.3) == math.inf
+    assert approach_time(points[:2], 0.2 * velocities[:2], centre, radius,
+                         min_speed=0.3) == math.inf
+    assert approach_time(points[:2], np.full((2, 2), np.nan), centre, radius,
+                         min_speed=0.3) == math.inf

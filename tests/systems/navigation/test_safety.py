@@ -106,3 +106,41 @@ def test_the_free_distance_follows_the_arc_the_robot_turns_on():
     ahead = np.array([[2.0, 0.0]])
     assert free_distance_along_arc([0, 0, 0], ahead, curvature=1e-4, **body) == \
         pytest.approx(2.0 - 0.278)
+
+
+def test_the_robot_stands_for_what_comes_at_it_and_goes_on_after():
+    """Something moving would reach the robot in 1.5 s (less than give_way_time beyond the
+    1 s the robot takes to stop from 0.5 m/s): the arbiter brings it to a stand and holds it,
+    the wheels too, and GIVE_WAY_HOLD after the approach ends lets the command through."""
+    from pydrake.systems.analysis import Simulator
+
+    from mssr_drake.messages import FieldStatus, SafetyStatus
+    from mssr_drake.systems.navigation.safety import GIVE_WAY_HOLD, SafetyArbiter
+    from mssr_drake.world import load_robot_geometry
+
+    params = NavigationParams()
+    arbiter = SafetyArbiter(params=params, robot=RobotParams(), geometry=load_robot_geometry(),
+                            period=0.02)
+    context = arbiter.CreateDefaultContext()
+    arbiter.GetInputPort("controller_twist").FixValue(context, [0.5, 0.0])
+    arbiter.GetInputPort("field_twist").FixValue(context, [0.0, 0.0])
+    status = arbiter.GetInputPort("field_status")
+    status.FixValue(context, list(FieldStatus(0.0, math.inf, 0.0, math.nan, math.nan)))
+    arbiter.GetInputPort("pose").FixValue(context, [0.0, 0.0, 0.0])
+    arbiter.GetInputPort("obstacles").FixValue(context, np.zeros((0, 2)))
+    simulator = Simulator(arbiter, context)
+    twist = arbiter.GetOutputPort("twist_command")
+    simulator.AdvanceTo(1.5)
+    assert twist.Eval(context)[0] == pytest.approx(0.5)
+    status.FixValue(context, list(FieldStatus(0.0, math.inf, 0.0, math.nan, math.nan, 1.5)))
+    simulator.AdvanceTo(1.6)
+    assert 0 < twist.Eval(context)[0] < 0.5                   # braking, at the deceleration
+    simulator.AdvanceTo(2.7)
+    assert twist.Eval(context).tolist() == [0.0, 0.0]
+    assert arbiter.GetOutputPort("wheel_speed_command").Eval(context).tolist() == [0.0, 0.0]
+    assert SafetyStatus(*arbiter.GetOutputPort("safety_status").Eval(context)).give_way == 1.0
+    status.FixValue(context, list(FieldStatus(0.0, math.inf, 0.0, math.nan, math.nan, 5.0)))
+    simulator.AdvanceTo(2.7 + GIVE_WAY_HOLD - 0.1)
+    assert twist.Eval(context).tolist() == [0.0, 0.0]         # held a little after
+    simulator.AdvanceTo(2.7 + GIVE_WAY_HOLD + 0.2)
+    assert twist.Eval(context)[0] > 0.0                       # then on its way again

@@ -264,10 +264,12 @@ def test_the_run_counts_contacts_in_two_kinds_and_the_closest_approach():
     person[:, 0] = 5.0
     person[20:25, 0] = truth[20:25, 0] + r - 0.05   # it drives into a person (moving)
     person[70:75, 0] = truth[70:75, 0] + r - 0.02   # a person walks into it at rest
+    person[30:33, 0] = truth[30:33, 0] - r + 0.03   # and one into its back as it drives on
     gap = pm.clearances(truth[:, :2], load_robot_geometry().footprint_radius,
                         person[:, None, :2], s.people.radius)
-    m = people_metrics(t, truth, gap, s)
-    assert m["collisions_with_people"] == 1 and m["contacts_by_people"] == 1
+    m = people_metrics(t, truth, person[:, None, :2], gap, s)
+    assert m["collisions_with_people"] == 1 and m["contacts_by_people"] == 2
+    assert m["contacts_while_moving"] == 1
     assert m["closest_approach_m"] == pytest.approx(-0.05)
     assert m["count"] == 1
 
