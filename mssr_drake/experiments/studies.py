@@ -323,16 +323,17 @@ def _navigation_metrics(m: dict, shortest, extra=None) -> dict:
 
 def people_figures(m: dict) -> dict:
     """A run's figures among people (none without them): the closest approach to a person
-    and the contacts by people (a person walking into the robot at rest; the robot moving
-    into one is in ``collisions``)."""
+    and the contacts by people (a person walking into the robot at rest, or into its side
+    or back as it drives: ``contacts_while_moving``; the robot moving into one is in
+    ``collisions``)."""
     people = m.get("people")
     if not people:
         return {}
     return {"people": people["count"], "closest_person_m": people["closest_approach_m"],
             "closest_moving_person_m": people.get("closest_moving_m", math.nan),
             "contacts_by_people": people["contacts_by_people"],
-            "contacts_while_moving": people.get("contacts_while_moving", 0), "waits": people["waits"],
-            "waited_s": people["waited_s"]}
+            "contacts_while_moving": people.get("contacts_while_moving", 0),
+            "waits": people["waits"], "waited_s": people["waited_s"]}
 
 
 # ---------------------------------------------------------------------------

@@ -27,7 +27,6 @@ from mssr_drake.systems.navigation.potential_field_math import (
 from mssr_drake.systems.navigation.projection_math import points_from_scan
 from mssr_drake.systems.ports import eval_optional
 
-
 #: Each laser point's velocity is found from the frame this long before [s] (a person at
 #: 1.4 m/s has moved 0.4 m; the laser's noise is 0.03 m/s of it), for the points within
 #: APPROACH_RANGE [m] of the robot, a point counting as moving at MOVING_SPEED [m/s] and

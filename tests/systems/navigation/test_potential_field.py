@@ -121,8 +121,9 @@ def test_a_sonar_echo_ahead_is_an_obstacle_on_its_axis_and_the_field_turns_away(
 
 def test_a_walls_points_stand_still_and_a_persons_move():
     """Scene flow by nearest neighbour, normal to the surface: a wall sampled afresh 0.3 s
-    later (other points of it, with noise) stands still within the noise; a person's arc, 0.4 m nearer, moves at
-    the person's speed toward the robot; the same echo kept (no newer time) has none."""
+    later (other points of it, with noise) stands still within the noise; a person's arc,
+    0.4 m nearer, moves at the person's speed toward the robot; the same echo kept (no
+    newer time) has none."""
     from mssr_drake.systems.navigation.potential_field_math import point_velocities
 
     rng = np.random.default_rng(3)
