@@ -96,6 +96,12 @@ RELOCALIZED_BOUND = (0.15, 3.0)
 #: at least ``accept_fraction``); the typical score follows the fitting frames at this rate.
 TYPICAL_SHARE = 0.75
 TYPICAL_RATE = 0.05
+#: A frame that does not fit is judged again on the returns the map explains, less its
+#: short ones (:func:`~localization_math.short_returns`: people in front of the walls),
+#: when these are at most this share of its points: people may block a third of the beams;
+#: a robot carried elsewhere, its returns placed from the wrong pose, has more, or returns
+#: through walls.
+MAX_SHORT_SHARE = 0.4
 #: The estimate is set to a match that the EKF refuses only for a correction this small (a
 #: drift) [m, deg]: a larger one is a robot moved, and the map is searched again.
 LOCAL_RESET_M = 0.15
@@ -142,6 +148,8 @@ class MapLocalizer(LeafSystem):
         self.field, self.params, self.geometry = field, params, geometry
         self.max_range, self.noise_floor = max_range, max(range_noise_std, 1e-3)
         self.band = (params.height_band_min, params.height_band_max)
+        (ox, oy, _), _ = geometry.laser_rays_in_base(np.zeros(1), np.full(1, math.pi / 2))
+        self.sensor_B = (float(ox[0]), float(oy[0]))      # the laser, on the robot (x, y)
         self.search = lm.GlobalSearch(field)
         self.pf_table = field.scores_for(params.particle_sigma_hit)
         self.pf_packed = pf.pack_field(self.pf_table, field.normals)
@@ -241,16 +249,16 @@ class MapLocalizer(LeafSystem):
             # that is all (for the lost check); where it does not (people in the way, a robot
             # carried off), it is matched as every frame was, and judged on the match.
             score = lm.inliers_at(self.field, points, directions, x_then[:3]) / len(points)
-            if self._fits(s, score):
+            if self._fits_among_people(s, score, points, directions, x_then[:3]):
                 s.score, s.points, s.match_time = score, len(points), float(scan.time)
                 self._count(s, True)
                 self._check_lost(s, now, x_then)
                 return
         match = self.match_near(points, directions, x_then[:3], P_then[:3, :3])
         s.score, s.points, s.match_time = match.score, match.points, float(scan.time)
-        fits = self._fits(s, match.score)
+        fits = self._fits_among_people(s, match.score, points, directions, match.pose)
         self._count(s, fits)
-        if fits:
+        if fits and self._fits(s, match.score):     # (the typical score: of a clear view)
             s.typical_score = (match.score if not math.isfinite(s.typical_score) else
                                s.typical_score + TYPICAL_RATE * (match.score - s.typical_score))
             s.match = dc.replace(match, seq=s.match.seq + 1, time=float(scan.time),
@@ -281,6 +289,18 @@ class MapLocalizer(LeafSystem):
         score below 1; a robot carried elsewhere finds the walls of a similar room at best)."""
         typical = s.typical_score if math.isfinite(s.typical_score) else score
         return score >= max(self.params.accept_fraction, TYPICAL_SHARE * typical)
+
+    def _fits_among_people(self, s, score: float, points, directions, pose) -> bool:
+        """:meth:`_fits`, or, failing, fits on the returns left when the short ones are
+        taken out (at most MAX_SHORT_SHARE of them): a frame half of whose beams people
+        stop short of the walls fits where the rest lie on them."""
+        if self._fits(s, score):
+            return True
+        short = np.count_nonzero(lm.short_returns(self.field, points, directions, pose,
+                                                  self.sensor_B))
+        if short == 0 or short > MAX_SHORT_SHARE * len(points):
+            return False
+        return self._fits(s, score * len(points) / (len(points) - short))
 
     @staticmethod
     def _count(s, fits: bool) -> None:

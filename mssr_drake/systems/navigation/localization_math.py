@@ -584,6 +584,45 @@ def inliers_at(field: LikelihoodField, points, directions, pose) -> int:
     return int(out[7])
 
 
+@njit(cache=True)
+def _short_returns(sd, ox, oy, res, points, rays, sensor, x, y, th, inlier, out):
+    c, s = math.cos(th), math.sin(th)
+    sx, sy = x + c * sensor[0] - s * sensor[1], y + s * sensor[0] + c * sensor[1]
+    for p in range(points.shape[0]):
+        px = x + c * points[p, 0] - s * points[p, 1]
+        py = y + s * points[p, 0] + c * points[p, 1]
+        d, _, _, on_map = _bilinear(sd, ox, oy, res, px, py)
+        out[p] = False
+        if d <= inlier or not on_map:
+            continue                       # on a wall (the map explains it), or off the map
+        ux = c * rays[p, 0] - s * rays[p, 1]
+        uy = s * rays[p, 0] + c * rays[p, 1]
+        r = (px - sx) * ux + (py - sy) * uy           # its range along the beam
+        t = 0.0
+        for _ in range(256):                          # sphere tracing, the sensor outward
+            d, _, _, on_map = _bilinear(sd, ox, oy, res, sx + t * ux, sy + t * uy)
+            if d <= inlier or t >= r - inlier or not on_map:
+                break
+            t += max(d - inlier, 0.5 * res)
+        out[p] = t >= r - inlier
+
+
+def short_returns(field: LikelihoodField, points, directions, pose, sensor_B) -> np.ndarray:
+    """Which of ``points`` (robot frame, with the robot at ``pose``) are short returns: off
+    the map's walls, their beam's way from the sensor (at ``sensor_B`` (x, y) on the robot)
+    free on the map up to them — something the map does not hold in front of what it does,
+    as a person (AMCL's beam model: z_short). A return whose beam crossed a wall to reach it
+    is not one: the robot is not where the pose says."""
+    points = np.ascontiguousarray(points, float).reshape(-1, 2)
+    rays = np.ascontiguousarray(unit_rays(directions))
+    out = np.zeros(len(points), bool)
+    x = np.asarray(pose, float)
+    _short_returns(field.signed_distance, field.origin[0], field.origin[1], field.resolution,
+                   points, rays, np.asarray(sensor_B, float)[:2].copy(), x[0], x[1], x[2],
+                   2.0 * field.sigma, out)
+    return out
+
+
 #: The variance of a direction the match says nothing about [m², rad²]: a 100 m σ.
 UNCONSTRAINED = 1e4
 #: A direction is flat when the window's surface spreads along it at least this share of a

@@ -449,3 +449,29 @@ def test_a_flat_direction_is_the_surfaces_not_the_fits_eigenvector():
     assert along_axis @ info @ along_axis < 1e-3             # (it was 3: 1.8 σ a metre)
     # the heading and x are still measured as the fit says
     assert math.sqrt(cov[2, 2]) < 1e-3 and math.sqrt(cov[0, 0]) < 1e-2
+
+
+def test_a_person_in_front_of_a_wall_is_a_short_return_and_a_return_through_one_is_not():
+    """The room's walls cast from (4.5, 1): the returns on them are not short; the same beams
+    stopped halfway (people in front of the walls) are; returns placed 1 m beyond the walls
+    (a pose that is wrong: their beams cross a wall) are not."""
+    occ, free, origin = _room()
+    field = _field(occ, free, origin)
+    pose = np.array([4.5, 1.0, 0.3])
+    ranges = cast_on_grid(occ, origin, pose, ANGLES)
+    points, rays = scan_points(ranges, ANGLES)
+    sensor = (0.0, 0.0)
+    assert not lm.short_returns(field, points, rays, pose, sensor).any()
+    halfway, rays_h = scan_points(0.5 * ranges, ANGLES)
+    short = lm.short_returns(field, halfway, rays_h, pose, sensor)
+    # (but those that stop near the pillar, within 2σ of its face)
+    near_pillar = field.distance_at(halfway @ np.array([[math.cos(0.3), math.sin(0.3)],
+                                                        [-math.sin(0.3), math.cos(0.3)]])
+                                    + pose[:2]) <= 2 * field.sigma
+    assert short[~near_pillar].all() and short.mean() > 0.9
+    beyond, rays_b = scan_points(ranges + 1.0, ANGLES)
+    assert not lm.short_returns(field, beyond, rays_b, pose, sensor).any()
+    # with the sensor 0.2 m ahead of the base, the points' own beams from there
+    ahead = np.array([0.2, 0.0])
+    short = lm.short_returns(field, halfway + ahead, rays_h, pose, ahead)
+    assert short[~near_pillar].all()
