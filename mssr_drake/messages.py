@@ -318,6 +318,52 @@ class OccupancyGrid(CheapCopy):
             np.maximum(hits, 0, out=hits)
             marks[k, r, c] = 0
 
+    def mark_passed(self, xy, *, returns=None) -> None:
+        """With ``moved_decay``: the cells at (x, y) (n, 2) that a beam passed by, at any
+        height a person stands in (out of the band too), without the frame returning from
+        them (``returns``: its returns' (x, y)), for :meth:`forget_stale`. A person seen at
+        band heights that the beams from where the robot now stands cross below or above
+        the band: it is not there, or they would have met it."""
+        if not (self.clear_moved and self.moved_decay > 0) or not self.crossed_tiles:
+            return
+        row, col, inside = self.cell_of(xy)
+        row, col = row[inside], col[inside]
+        if returns is not None and len(returns):
+            kr, kc, kin = self.cell_of(returns)
+            fresh = ~np.isin(row * self.shape[1] + col, kr[kin] * self.shape[1] + kc[kin])
+            row, col = row[fresh], col[fresh]
+        for key, r, c, _ in self._groups(row, col):
+            if key in self.crossed_tiles:
+                self._writable(self.crossed_tiles, key, None)[r, c] = True
+
+    def forget_around(self, xy, radius: float) -> None:
+        """With ``clear_moved``: forgets the returns with heights (the sensors'; a known map's
+        have none) of the cells within ``radius`` [m] of (x, y) — Nav2's clearing of the
+        costmap round the robot, for a way it has long waited for: what blocked it, gone,
+        may lie where no beam can pass it again from where the robot stands. What is still
+        there is seen again."""
+        if not self.clear_moved or not self.return_tiles:
+            return
+        cx, cy = float(xy[0]), float(xy[1])
+        local = (np.arange(TILE) + 0.5) * self.resolution
+        for key in list(self.return_tiles):
+            ti, tj = key
+            xc = self.origin[0] + tj * TILE * self.resolution + local - cx
+            yc = self.origin[1] + ti * TILE * self.resolution + local - cy
+            inside = yc[:, None] ** 2 + xc[None, :] ** 2 <= radius * radius
+            if not self.return_tiles[key][:, inside].any():
+                continue
+            self._start_write()
+            marks = self._writable(self.return_tiles, key, None)
+            hits = self._writable(self.hit_tiles, key, None)
+            hits[inside] = np.maximum(hits[inside] - marks[:, inside].sum(axis=0, dtype=np.int32),
+                                      0)
+            marks[:, inside] = 0
+            if key in self.last_return_tiles:
+                self._writable(self.last_return_tiles, key, None)[inside] = np.nan
+            if key in self.crossed_tiles:
+                self._writable(self.crossed_tiles, key, None)[inside] = False
+
     def forget_stale(self, now: float) -> None:
         """With ``clear_moved`` and ``moved_decay``: forgets the returns (those with heights,
         :meth:`add_hits`) of the cells that beams have crossed since and that had none for
@@ -516,6 +562,10 @@ class PlannerState(CheapCopy):
     waits: int = 0
     waited_s: float = 0.0
     replan_due: bool = False            # relocalized: a new plan at the next update
+    # the map's clearings round the robot asked for (one per long wait: the projector
+    # forgets what the sensors drew there), and the wait the last one was for
+    clearings: int = 0
+    cleared_wait: int = 0
 
     def end_wait(self, now: float) -> None:
         """Ends a wait for a blocked way, where one is on: its time goes to ``waited_s``."""

@@ -332,7 +332,7 @@ def people_figures(m: dict) -> dict:
     return {"people": people["count"], "closest_person_m": people["closest_approach_m"],
             "closest_moving_person_m": people.get("closest_moving_m", math.nan),
             "contacts_by_people": people["contacts_by_people"],
-            "contacts_while_moving": people.get("contacts_while_moving", 0),
+            "contacts_while_moving": people["contacts_while_moving"],
             "waits": people["waits"], "waited_s": people["waited_s"]}
 
 

@@ -320,6 +320,7 @@ def _AddMapNavigation(builder: DiagramBuilder, scenario: Scenario, inputs: _Inpu
     builder.Connect(planner.GetOutputPort("reference_pose"), controller.get_goal_pose_input_port())
     builder.Connect(planner.GetOutputPort("reference_pose"), field.GetInputPort("reference_pose"))
     builder.Connect(planner.GetOutputPort("plan"), field.GetInputPort("plan"))
+    builder.Connect(planner.GetOutputPort("plan"), projector.GetInputPort("planner"))
     inputs.connect("scanner.scan", field.GetInputPort("scan"))
     inputs.connect("sonar.ranges", field.GetInputPort("sonar_ranges"))
     inputs.connect("sonar.times", field.GetInputPort("sonar_times"))

@@ -292,6 +292,11 @@ class GlobalPlanner(LeafSystem):
                     s.no_path_since = now
                     s.waits += 1
                 if now - s.no_path_since < wait:
+                    if now - s.no_path_since >= wait / 2 and s.cleared_wait != s.waits:
+                        # half the patience gone: the map is cleared round the robot (the
+                        # projector forgets what the sensors drew there), once a wait
+                        s.clearings += 1
+                        s.cleared_wait = s.waits
                     # standing where it is, facing the way it meant to go, so that the
                     # scanner sees whether what blocks it has gone (a scan's side beams barely
                     # rise with the nod: they would not see the way clear again at the height

@@ -30,8 +30,14 @@ class _ProjectorState(CheapCopy):
     # rows (t, x, y, θ) of the pose at the last three updates (frozen: Drake's copies of
     # the state share it)
     history: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 4)))
-    # the localizer's relocalizations seen (a relocalization starts the map again)
+    # the localizer's relocalizations seen (a relocalization starts the map again), and the
+    # planner's clearings (each forgets what the sensors drew round the robot)
     relocalizations: int = 0
+    clearings: int = 0
+
+
+#: A clearing the planner asks for forgets the sensors' returns this near the robot [m].
+CLEAR_RADIUS = 3.0
 
 
 class HeightBandProjector(LeafSystem):
@@ -44,6 +50,7 @@ class HeightBandProjector(LeafSystem):
         - scan
         - pose
         - localization_status (optional)
+        - planner (optional)
         output_ports:
         - occupancy_grid
         - point_cloud
@@ -58,6 +65,10 @@ class HeightBandProjector(LeafSystem):
       are none), and each relocalization starts the map again from ``grid`` (the known map:
       what was drawn before it may have been drawn at a wrong pose, as Nav2 clears its
       costmaps).
+    - ``planner``: the planner's :class:`~mssr_drake.messages.PlannerState`, where there is
+      one: each clearing it asks for (``clearings``: a way waited for long) forgets the
+      sensors' returns within CLEAR_RADIUS of the robot
+      (:meth:`~mssr_drake.messages.OccupancyGrid.forget_around`).
     - ``occupancy_grid``: the :class:`OccupancyGrid` so far (abstract).
     - ``point_cloud``: the :class:`PointCloud` so far (abstract).
 
@@ -72,6 +83,7 @@ class HeightBandProjector(LeafSystem):
         self._pose = self.DeclareVectorInputPort("pose", 3)
         self._localization = self.DeclareVectorInputPort(
             "localization_status", len(LocalizationStatus._fields))
+        self._planner = self.DeclareAbstractInputPort("planner", Value(object()))
         self._initial = grid.copy().frozen()
         # The map and the cloud are frozen: Drake's copies of the state share them, and
         # the outputs hand them out as they are (copy one to change it).
@@ -110,6 +122,12 @@ class HeightBandProjector(LeafSystem):
                 new = dc.replace(new, grid=self._initial,
                                  relocalizations=int(status.relocalizations))
             wanted = wanted and int(status.state) == TRACKING
+        planner = eval_optional(self._planner, context)
+        if planner is not None and planner.clearings != old.clearings \
+                and np.all(np.isfinite(pose)):
+            grid = new.grid.copy()
+            grid.forget_around(pose[:2], CLEAR_RADIUS)
+            new = dc.replace(new, grid=grid.frozen(), clearings=planner.clearings)
         if scan.frame > old.last_frame and scan.frame >= 0 and wanted:
             if not np.all(np.isfinite(pose)):
                 raise SignalError(f"HeightBandProjector: pose is not finite at t = {t}: {pose}")

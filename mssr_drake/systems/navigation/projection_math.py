@@ -43,14 +43,27 @@ def in_band(points, params: MapParams) -> np.ndarray:
         return (z > params.height_band_min) & (z < params.height_band_max)
 
 
+#: A beam that crosses a cell's column below this height [m] (a standing person's, and
+#: more) without returning from it has passed by what stood there
+#: (:meth:`~mssr_drake.messages.OccupancyGrid.mark_passed`).
+PASSING_HEIGHT = 2.0
+
+
 def band_segments(origins, directions, lengths, params: MapParams):
     """The part [t_in, t_out] of each ray, up to ``lengths``, inside the height band."""
+    return height_segments(origins, directions, lengths, params.height_band_min,
+                           params.height_band_max)
+
+
+def height_segments(origins, directions, lengths, low: float, high: float):
+    """The part [t_in, t_out] of each ray, up to ``lengths``, between heights ``low`` and
+    ``high``."""
     oz, dz = origins[:, 2], directions[:, 2]
     with np.errstate(divide="ignore", invalid="ignore"):
-        t_lo = (params.height_band_min - oz) / dz
-        t_hi = (params.height_band_max - oz) / dz
+        t_lo = (low - oz) / dz
+        t_hi = (high - oz) / dz
     flat = np.abs(dz) < 1e-12
-    inside_flat = (oz > params.height_band_min) & (oz < params.height_band_max)
+    inside_flat = (oz > low) & (oz < high)
     t_in = np.where(flat, np.where(inside_flat, 0.0, np.inf), np.minimum(t_lo, t_hi))
     t_out = np.where(flat, np.where(inside_flat, np.inf, -np.inf), np.maximum(t_lo, t_hi))
     t_in = np.maximum(t_in, 0.0)
@@ -85,6 +98,22 @@ def clear_along(grid: OccupancyGrid, origins, directions, t_in, t_out, *,
     grid.add_free(np.column_stack([x, y]), z, returns=returns)
 
 
+def horizontal_samples(origins, directions, t_in, t_out, step: float) -> np.ndarray:
+    """Points (x, y) along each segment [t_in, t_out] of the rays, ``step`` [m] apart
+    horizontally (its ends included)."""
+    horizontal = np.hypot(directions[:, 0], directions[:, 1])
+    span = np.where(t_out > t_in, t_out - t_in, 0.0)
+    n = np.where(span > 0, np.ceil(span * horizontal / step).astype(np.int64) + 1, 0)
+    total = int(n.sum())
+    if total == 0:
+        return np.zeros((0, 2))
+    dt = span / np.maximum(n - 1, 1)
+    k = np.arange(total) - np.repeat(np.cumsum(n) - n, n)
+    t = np.repeat(t_in, n) + k * np.repeat(dt, n)
+    return np.column_stack([np.repeat(origins[:, 0], n) + t * np.repeat(directions[:, 0], n),
+                            np.repeat(origins[:, 1], n) + t * np.repeat(directions[:, 1], n)])
+
+
 def integrate_frame(grid: OccupancyGrid, scan: LaserScan, poses, geometry: RobotGeometry,
                     params: MapParams, *, max_range: float):
     """Adds one frame to ``grid``; returns its world points (A, 3) and their in-band flags."""
@@ -103,5 +132,10 @@ def integrate_frame(grid: OccupancyGrid, scan: LaserScan, poses, geometry: Robot
                    np.where(no_echo & params.clear_on_no_echo, max_range, 0.0))
     t_in, t_out = band_segments(origins, directions, end, params)
     clear_along(grid, origins, directions, t_in, t_out, returns=points[band, :2])
+    if grid.clear_moved and grid.moved_decay > 0:
+        t_in, t_out = height_segments(origins, directions, end, 0.0, PASSING_HEIGHT)
+        returns = points[np.all(np.isfinite(points), axis=1), :2]
+        grid.mark_passed(horizontal_samples(origins, directions, t_in, t_out,
+                                            grid.resolution), returns=returns)
     grid.forget_stale(float(scan.time))
     return points, band

@@ -311,10 +311,11 @@ def test_the_studies_carry_the_people_figures_of_a_run():
 
     assert people_figures({"collisions": 0}) == {}
     m = {"people": {"count": 8, "closest_approach_m": 0.4, "contacts_by_people": 1, "waits": 2,
-                    "waited_s": 7.5}}
+                    "waited_s": 7.5, "contacts_while_moving": 1}}
     m["people"]["closest_moving_m"] = 0.5
     assert people_figures(m) == {"people": 8, "closest_person_m": 0.4, "contacts_by_people": 1,
-                                 "closest_moving_person_m": 0.5, "waits": 2, "waited_s": 7.5}
+                                 "closest_moving_person_m": 0.5, "waits": 2, "waited_s": 7.5,
+                                 "contacts_while_moving": 1}
 
 
 def test_a_person_in_front_of_a_landmark_hides_it_from_the_camera():
@@ -335,3 +336,42 @@ def test_a_person_in_front_of_a_landmark_hides_it_from_the_camera():
     aside = np.array([[landmark[0] + 1.5, 2.0]])
     assert 0 in [j for j, _ in landmarks_in_view(world, pose, offset, s.sensors.camera,
                                                  (aside, 0.25, 1.7))]
+
+
+def test_a_beam_that_passes_a_persons_cell_out_of_the_band_lets_it_be_forgotten():
+    """A person seen at band height, then passed only below the band (a scan pitched down,
+    from nearer): the band is never crossed there, but the beams passed by — after the
+    decay it is forgotten; a cell the same frame returned from is not passed."""
+    from mssr_drake.systems.navigation.projection_math import (
+        height_segments,
+        horizontal_samples,
+    )
+
+    g = OccupancyGrid.empty((0.0, 0.0), 0.1, 1.0, 1.0, 1, band=(0.8, 1.2), layer_height=0.1,
+                            max_unseen_gap=0.0, clear_moved=True, moved_decay=5.0)
+    g.add_hits([[0.55, 0.55], [0.25, 0.55]], [1.15, 1.15], t=0.0)
+    # a ray from (0.05, 0.55, 0.5) along +x, falling 0.1 per metre: below the band all along
+    origins = np.array([[0.05, 0.55, 0.5]])
+    directions = np.array([[1.0, 0.0, -0.1]]) / math.hypot(1.0, 0.1)
+    band_in, band_out = height_segments(origins, directions, np.array([0.9]), 0.8, 1.2)
+    assert not band_out > band_in                          # (the band: never crossed)
+    t_in, t_out = height_segments(origins, directions, np.array([0.9]), 0.0, 2.0)
+    g.mark_passed(horizontal_samples(origins, directions, t_in, t_out, g.resolution),
+                  returns=[[0.25, 0.55]])
+    g.forget_stale(5.0)
+    assert not g.occupied()[5, 5]                          # passed by: forgotten
+    assert g.occupied()[5, 2]                              # returned from: kept
+
+
+def test_a_clearing_forgets_the_sensors_returns_round_the_robot_but_not_the_known_map():
+    g = OccupancyGrid.empty((0.0, 0.0), 0.1, 10.0, 10.0, 1, band=(0.8, 1.2), layer_height=0.1,
+                            max_unseen_gap=0.0, clear_moved=True, moved_decay=5.0)
+    g.add_hits([[1.05, 1.05]])                              # the known map's (no height)
+    g.add_hits([[1.55, 1.05], [1.55, 1.05], [8.05, 8.05]], [1.15, 1.15, 1.15], t=0.0)
+    g.add_hits([[1.05, 1.05]], [0.95], t=0.0)               # and a sensed return on it
+    g.forget_around((1.0, 1.0), 3.0)
+    assert g.hits[10, 15] == 0 and g.hits[10, 10] == 1     # the sensors' gone, the map kept
+    assert g.occupied()[80, 80]                             # beyond the radius: kept
+    frozen = g.frozen()
+    with pytest.raises(ValueError, match="frozen"):
+        frozen.forget_around((8.0, 8.0), 1.0)
