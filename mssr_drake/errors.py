@@ -14,3 +14,7 @@ class MssrError(Exception):
 class SignalError(MssrError, ValueError):
     """A signal a system cannot use (a pose or a command that is not finite), with the
     system, the port and the time."""
+
+
+class MissingExtraError(MssrError, ImportError):
+    """A feature whose optional dependencies are not installed, with the extra to install."""

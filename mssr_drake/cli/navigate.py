@@ -28,6 +28,9 @@ def add_parser(commands) -> None:
                           help="the goal pose (default: the scenario's)")
     _add_people(navigate)
     _add_map_options(navigate)
+    navigate.add_argument("--bag", action="store_true",
+                          help="also write the run as a rosbag2 bag, OUT/run/ (MCAP: "
+                               "OUT/run/run.mcap; docs/rosbag.md; needs the ros extra)")
     _add_out(navigate)
     _add_meshcat(navigate)
     from mssr_drake.experiments.navigation import DEFAULT_NAVIGATION_SCENARIO
@@ -45,7 +48,7 @@ def _cmd_navigate(args) -> int:
                            map=args.map, localize=args.localize,
                            scenario_file=args.scenario_file,
                            scenario_name=args.scenario_name or DEFAULT_NAVIGATION_SCENARIO,
-                           overrides=args.overrides, people=args.people)
+                           overrides=args.overrides, people=args.people, bag=args.bag)
     lines = [f"navigate in {summary['world']} from {_pose_text(summary['start'])} to "
              f"{_pose_text(summary['goal'])}: " + _navigation_line(summary)]
     located = localization_line(summary.get("localization", {}))

@@ -161,17 +161,22 @@ def collision_events(clearance: np.ndarray) -> int:
 
 
 def run_navigation(scenario: Scenario, *, label: str = "navigate", kidnap=None,
-                   log_matches: bool = False) -> dict:
+                   log_matches: bool = False, bag: bool = False) -> dict:
     """Simulates one navigation run; returns its logs, final plan, map and metrics
     (``label`` names it on the progress bar). ``kidnap`` = (t, pose): at time t the robot is
     carried to ``pose`` (x, y, θ) without being told (its wheels do not turn). With
     ``log_matches``, the run keeps every map match the localizer made (``matches``). (``pose``
-    may be a function of the true pose then.)"""
+    may be a function of the true pose then.) With ``bag``, it keeps what a rosbag2 bag of
+    it needs (``bag``: :func:`~mssr_drake.experiments.bag.add_bag_loggers`' records)."""
     checker = check_navigation_scenario(scenario)
     s = copy.deepcopy(scenario)
     s.navigation.enabled = True
     builder = DiagramBuilder()
-    station, navigation, loggers = AddClosedLoop(builder, s, extra_logs=NAVIGATION_LOGS)
+    from mssr_drake.experiments.bag import BAG_LOGS, add_bag_loggers
+
+    station, navigation, loggers = AddClosedLoop(
+        builder, s, extra_logs=NAVIGATION_LOGS + (BAG_LOGS if bag else ()))
+    bag_loggers = add_bag_loggers(builder, station, navigation, s) if bag else None
     matches = None
     if log_matches and navigation.HasOutputPort("map_match"):
         matches = builder.AddNamedSystem("match_logger", MatchLogger(
@@ -265,6 +270,9 @@ def run_navigation(scenario: Scenario, *, label: str = "navigate", kidnap=None,
            "grid": grid, "metrics": metrics, "scenario": s, "ekf_state": ekf_state,
            "kidnapped_at": kidnapped_at,
            "matches": matches.records if matches is not None else None}
+    if bag_loggers is not None:
+        run["bag"] = {name: logger.records for name, logger in bag_loggers.items()}
+        run["point_cloud"] = loop.navigation.GetOutputPort("point_cloud").Eval(nav_context)
     if "people.state" in series:
         from mssr_drake.systems.station.people_math import clearances
 
@@ -410,7 +418,14 @@ def write_navigation_run(run: dict, out: Path, *, name: str, replay: bool = True
                           planned_xy=run["plan"].first_plan_points,
                           height=1.1, people=people)
         files.append("replay.html")
-    return {"name": name, **run["metrics"], "files": files}
+    row = {"name": name, **run["metrics"], "files": files}
+    if "bag" in run:
+        from mssr_drake.experiments.bag import write_navigation_bag
+
+        row["bag"] = {"folder": "run", "messages": write_navigation_bag(
+            run, out / "run", run["scenario"])}
+        files.append("run/run.mcap")
+    return row
 
 
 def draw_people(ax, people, radius: float) -> None:
@@ -535,12 +550,14 @@ def with_people(scenario: Scenario, count: int) -> None:
 
 
 def run_navigate(out, *, world=None, start=None, goal=None, map=None, localize=None,
-                 scenario_file=None, scenario_name=None, overrides=(), people=None) -> dict:
+                 scenario_file=None, scenario_name=None, overrides=(), people=None,
+                 bag: bool = False) -> dict:
     """``mssr navigate``: one run into ``out`` (log.csv, trajectory.png, replay.html,
     summary.json); returns the summary. ``world``: an SDF path or a shipped world's name;
     ``start``, ``goal``: (x [m], y [m], θ [deg]), or the command line's "x,y,theta_deg";
     ``map``: a map_server YAML of the building, ``localize``: "tracking" (told the start) or
-    "global"; ``people``: that many people walking in the world (:func:`with_people`); the
+    "global"; ``people``: that many people walking in the world (:func:`with_people`);
+    ``bag``: the run as a rosbag2 bag too, ``out``/run/ (docs/rosbag.md); the
     scenario as :func:`~mssr_drake.scenario.load_scenario` takes it. A bad value raises
     :class:`~mssr_drake.scenario.ScenarioError` before anything is written."""
     out = Path(out)
@@ -548,7 +565,11 @@ def run_navigate(out, *, world=None, start=None, goal=None, map=None, localize=N
                                    localize=localize, scenario_file=scenario_file,
                                    scenario_name=scenario_name, overrides=overrides)
     with_people(scenario, people)
-    run = run_navigation(scenario)      # (a bad start or goal: a ScenarioError, no files)
+    if bag:
+        from mssr_drake.rosbag import require_rosbags
+
+        require_rosbags()
+    run = run_navigation(scenario, bag=bag)  # (a bad start or goal: a ScenarioError, no files)
     row = write_navigation_run(run, out, name="navigate")
     summary = {"command": "navigate", "world": str(scenario.world),
                "start": _pose_dict(scenario.initial_pose), "goal": _pose_dict(scenario.goal_pose),
