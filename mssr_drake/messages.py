@@ -328,7 +328,12 @@ class OccupancyGrid(CheapCopy):
             return
         row, col, inside = self.cell_of(xy)
         row, col = row[inside], col[inside]
-        if returns is not None and len(returns):
+        # (only the tiles that hold returns to forget: a frame's samples are mostly elsewhere)
+        wide = self.shape[1] // TILE + 1
+        tiles = np.array([ti * wide + tj for ti, tj in self.crossed_tiles])
+        mine = np.isin((row // TILE) * wide + col // TILE, tiles)
+        row, col = row[mine], col[mine]
+        if returns is not None and len(returns) and len(row):
             kr, kc, kin = self.cell_of(returns)
             fresh = ~np.isin(row * self.shape[1] + col, kr[kin] * self.shape[1] + kc[kin])
             row, col = row[fresh], col[fresh]

@@ -96,12 +96,12 @@ RELOCALIZED_BOUND = (0.15, 3.0)
 #: at least ``accept_fraction``); the typical score follows the fitting frames at this rate.
 TYPICAL_SHARE = 0.75
 TYPICAL_RATE = 0.05
-#: A frame that does not fit is judged again on the returns the map explains, less its
-#: short ones (:func:`~localization_math.short_returns`: people in front of the walls),
-#: when these are at most this share of its points: people may block a third of the beams;
-#: a robot carried elsewhere, its returns placed from the wrong pose, has more, or returns
-#: through walls.
-MAX_SHORT_SHARE = 0.4
+#: A frame that does not fit is judged again on its returns less the short ones
+#: (:func:`~localization_math.short_returns`: people in front of the walls), when these
+#: are at most this share of its points and the rest are ``min_points`` at least: people
+#: crowding round a robot that stands block half its beams. A robot carried elsewhere, its
+#: returns placed from the wrong pose, has returns through walls, which count against it.
+MAX_SHORT_SHARE = 0.7
 #: The estimate is set to a match that the EKF refuses only for a correction this small (a
 #: drift) [m, deg]: a larger one is a robot moved, and the map is searched again.
 LOCAL_RESET_M = 0.15
@@ -298,7 +298,8 @@ class MapLocalizer(LeafSystem):
             return True
         short = np.count_nonzero(lm.short_returns(self.field, points, directions, pose,
                                                   self.sensor_B))
-        if short == 0 or short > MAX_SHORT_SHARE * len(points):
+        if short == 0 or short > MAX_SHORT_SHARE * len(points) \
+                or len(points) - short < self.params.min_points:
             return False
         return self._fits(s, score * len(points) / (len(points) - short))
 
