@@ -29,10 +29,10 @@ this table)::
     0  foundation     errors, numeric, copying, results, resources, progress, inputs
     1  models         scenario, scenario.*, messages, kinematics, lms, raycast,
                       raycast_grid, world, maps, map_world, plotting, viz,
-                      grid_search
+                      grid_search, rosbag
     2  systems        systems, systems.*
     3  hardware       hw, hw.*
-    4  diagram        diagram, live_view
+    4  diagram        diagram, live_view, diagram_svg
     5  analysis       analysis, analysis.*
     6  applications   experiments, experiments.*
     7  command line   cli, cli.*

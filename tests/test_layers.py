@@ -29,10 +29,10 @@ LAYERS = [
                     "inputs"]),
     ("models", ["scenario", "scenario.*", "messages", "kinematics", "lms", "raycast",
                 "raycast_grid", "world", "maps", "map_world", "plotting", "viz",
-                "grid_search"]),
+                "grid_search", "rosbag"]),
     ("systems", ["systems", "systems.*"]),
     ("hardware", ["hw", "hw.*"]),
-    ("diagram", ["diagram", "live_view"]),
+    ("diagram", ["diagram", "live_view", "diagram_svg"]),
     ("analysis", ["analysis", "analysis.*"]),
     ("applications", ["experiments", "experiments.*"]),
     ("command line", ["cli", "cli.*", ""]),  # "": the package itself (its API)

@@ -106,6 +106,11 @@ def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
                                 for code, name in LOCALIZATION_NAMES.items()},
             "final_state": (LOCALIZATION_NAMES[int(status.state[-1])] if len(t) else None)}
     figures = []
+    from mssr_drake.diagram_svg import diagram_svg
+
+    (out / "diagram.svg").write_text(diagram_svg(loop.diagram,
+                                                 title=f"mssr {summary['command']}"))
+    summary["diagram"] = "diagram.svg"
     if len(t):
         write_csv(out / "log.csv", columns)
         grid = (loop.navigation.GetOutputPort("navigation_map").Eval(

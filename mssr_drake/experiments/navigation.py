@@ -24,6 +24,7 @@ import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 
 from mssr_drake.diagram import AddClosedLoop, ClosedLoop, advance, make_simulator
+from mssr_drake.diagram_svg import diagram_svg
 from mssr_drake.experiments.map_localization import MatchLogger, localization_metrics
 from mssr_drake.lms import frame_period
 from mssr_drake.maps import FREE, OCCUPIED, cells_at, read_known_map
@@ -184,6 +185,7 @@ def run_navigation(scenario: Scenario, *, label: str = "navigate", kidnap=None,
         builder.Connect(navigation.GetOutputPort("map_match"), matches.get_input_port())
     diagram = builder.Build()
     loop = ClosedLoop(diagram=diagram, station=station, navigation=navigation, loggers=loggers)
+    drawing = diagram_svg(diagram, title=f"mssr {label}")
     simulator = make_simulator(s, loop)
     clock = loop.route_clock
     limit = None if clock is None else (lambda: clock.deadline)
@@ -269,7 +271,8 @@ def run_navigation(scenario: Scenario, *, label: str = "navigate", kidnap=None,
     run = {"t": t, "truth": truth, "series": series, "clearance": clearance, "plan": plan,
            "grid": grid, "metrics": metrics, "scenario": s, "ekf_state": ekf_state,
            "kidnapped_at": kidnapped_at,
-           "matches": matches.records if matches is not None else None}
+           "matches": matches.records if matches is not None else None,
+           "diagram_svg": drawing}
     if bag_loggers is not None:
         run["bag"] = {name: logger.records for name, logger in bag_loggers.items()}
         run["point_cloud"] = loop.navigation.GetOutputPort("point_cloud").Eval(nav_context)
@@ -418,6 +421,9 @@ def write_navigation_run(run: dict, out: Path, *, name: str, replay: bool = True
                           planned_xy=run["plan"].first_plan_points,
                           height=1.1, people=people)
         files.append("replay.html")
+    if run.get("diagram_svg"):
+        (out / "diagram.svg").write_text(run["diagram_svg"])
+        files.append("diagram.svg")
     row = {"name": name, **run["metrics"], "files": files}
     if "bag" in run:
         from mssr_drake.experiments.bag import write_navigation_bag
