@@ -6,7 +6,8 @@ saves, so that each command's figures are checked by the tests that run it.
 - each panel with data names both axes, or shares the axis with a panel that names it (a
   colour bar, or a panel switched off, is none);
 - no legend entry is empty or matplotlib's private ``_child``; none is repeated on a panel;
-- no text reads ``None``, ``nan`` or an unformatted ``{…}``.
+- no text reads ``None``, ``nan`` or an unformatted ``{…}``;
+- the suptitle overlaps no panel, its plot or its title (a tall grid's top row under it).
 """
 
 import re
@@ -63,4 +64,24 @@ def problems(fig) -> list[str]:
     for t in texts:
         if LEAKED.search(t or ""):
             out.append(f"a text reads {t!r}")
+    out += _suptitle_overlaps(fig)
+    return out
+
+
+def _suptitle_overlaps(fig) -> list[str]:
+    title = getattr(fig, "_suptitle", None)
+    if title is None or not title.get_text().strip():
+        return []
+    renderer = fig.canvas.get_renderer()
+    box = title.get_window_extent(renderer)
+    out = []
+    for ax in fig.axes:
+        if not ax.get_visible():
+            continue
+        parts = [ax.get_window_extent(renderer)]
+        if ax.title.get_text().strip():
+            parts.append(ax.title.get_window_extent(renderer))
+        if any(box.overlaps(part) for part in parts):
+            out.append(f"the suptitle {title.get_text()!r} overlaps the panel "
+                       f"{ax.title.get_text() or ax.get_label()!r}")
     return out

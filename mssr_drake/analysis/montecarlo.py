@@ -430,7 +430,8 @@ def distributions_figure(records: list[dict], *, title: str, settings=()):
     for ax in list(axes.flat)[len(panels):]:
         ax.set_visible(False)
     fig.suptitle(title)
-    fig.tight_layout()
+    # (the panels below the title: tight_layout alone lets a tall grid's top row under it)
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.45 / fig.get_figheight()))
     return fig
 
 
