@@ -146,11 +146,11 @@ class NavigationParams:
     # No forward motion while an obstacle is within stop_distance [m] ahead of the
     # body (in its width); also slower, so that it can stop within the rest.
     stop_distance: float = dc.field(default=0.1, metadata=_length(1e-3, 100.0))
-    # Giving way: the robot stands while something moving (a person; its points' velocities
-    # from the laser's and the sonar's sets of 0.3 s before) would come within
-    # give_way_margin [m] of the footprint's circle, were the robot to stand, in less than
-    # give_way_time [s] beyond the time the robot takes to stop (v / the deceleration);
-    # and GIVE_WAY_HOLD after. Nav2's collision monitor stops for what is in its polygon;
+    # Giving way: the robot stands while something moving (a person; its laser points'
+    # velocities from the frame of 0.12 s before) would come within give_way_margin [m] of
+    # the footprint's circle — the robot standing, or driving on as it does — in less than
+    # give_way_time [s] beyond the time the robot takes to stop (v / the deceleration); and
+    # GIVE_WAY_HOLD after. Nav2's collision monitor stops for what is in its polygon;
     # this stops for what is coming into it. 0: never.
     give_way_time: float = dc.field(default=1.0, metadata=within(0.0, 60.0, "s"))
     give_way_margin: float = dc.field(default=0.15, metadata=_length(0.0, 10.0))

@@ -27,12 +27,13 @@ from mssr_drake.systems.navigation.potential_field_math import (
 from mssr_drake.systems.navigation.projection_math import points_from_scan
 from mssr_drake.systems.ports import eval_optional
 
-#: Each laser point's velocity is found from the frame this long before [s] (a person at
-#: 1.4 m/s has moved 0.4 m; the laser's noise is 0.03 m/s of it), for the points within
-#: APPROACH_RANGE [m] of the robot, a point counting as moving at MOVING_SPEED [m/s] and
-#: no faster than MAX_MOVING_SPEED (a runner's: a farther nearest point is another
-#: surface).
-APPROACH_BASELINE, APPROACH_RANGE = 0.3, 4.0
+#: Each laser point's velocity is found from the frame at least this long before [s] (the
+#: last but one at the nod's 8 Hz: a person at 1.4 m/s has moved 0.17 m, less than its
+#: radius, so that its front's nearest earlier points are its front's; the laser's noise is
+#: 0.1 m/s of it), for the points within APPROACH_RANGE [m] of the robot and below
+#: APPROACH_TOP [m], a point counting as moving at MOVING_SPEED [m/s] and no faster than
+#: MAX_MOVING_SPEED (a runner's: a farther nearest point is another surface).
+APPROACH_BASELINE, APPROACH_RANGE, APPROACH_TOP = 0.12, 4.0, 2.0
 MOVING_SPEED, MAX_MOVING_SPEED = 0.3, 2.0
 #: Only the points this far [rad] inside the earlier frame's field of view are followed.
 APPROACH_FOV_MARGIN = math.radians(10.0)
@@ -43,7 +44,9 @@ class FieldState(CheapCopy):
     laser_points: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 2)))
     laser_frame: int = -1
     laser_time: float = math.nan
-    laser_point_times: np.ndarray = dc.field(default_factory=lambda: np.zeros(0))
+    # the frame's returns below APPROACH_TOP (x, y) and their times, for what moves
+    moving_points: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 2)))
+    moving_times: np.ndarray = dc.field(default_factory=lambda: np.zeros(0))
     sonar_points: np.ndarray = dc.field(default_factory=lambda: np.full((0, 2), np.nan))
     sonar_times: np.ndarray = dc.field(default_factory=lambda: np.zeros(0))
     # rows (t, x, y, θ) of the pose estimate over the last 0.5 s (one array: Drake
@@ -170,9 +173,20 @@ class PotentialField(LeafSystem):
             return np.broadcast_to(pose_now, np.shape(times) + (3,))
         return interpolate_poses(times, s.history[:, 0], s.history[:, 1:])
 
+    @staticmethod
+    def _velocity(s: FieldState) -> np.ndarray:
+        """The robot's velocity (x, y) [m/s], from the estimate over the last 0.2 s or so."""
+        h = s.history
+        if len(h) < 2:
+            return np.zeros(2)
+        k = max(0, int(np.searchsorted(h[:, 0], h[-1, 0] - 0.2)) - 1)
+        dt = h[-1, 0] - h[k, 0]
+        return (h[-1, 1:3] - h[k, 1:3]) / dt if dt > 0 else np.zeros(2)
+
     def _watch_approach(self, s: FieldState, now, pose) -> None:
         """``s.approach_time``: when something moving — a person — comes within
-        ``give_way_margin`` of the footprint's circle, were the robot to stand: each point
+        ``give_way_margin`` of the footprint's circle, were the robot to stand or to drive
+        on as it does (:func:`approach_time`): each point
         of the laser's new frame moving as :func:`point_velocities` finds from the frame of
         about APPROACH_BASELINE before (the laser's alone: a sonar echo is placed on its
         beam's axis, up to its half-angle off, and would seem to move). Kept with the frame
@@ -184,9 +198,9 @@ class PotentialField(LeafSystem):
         s.approach_frame = s.laser_frame
         recent = tuple(r for r in s.recent if s.laser_time - r[0] <= 2 * APPROACH_BASELINE)
         then = [r for r in recent if s.laser_time - r[0] >= APPROACH_BASELINE]
-        rel = s.laser_points - pose[:2]
+        rel = s.moving_points - pose[:2]
         near = np.einsum("ij,ij->i", rel, rel) <= APPROACH_RANGE ** 2
-        points, times = s.laser_points[near], s.laser_point_times[near]
+        points, times = s.moving_points[near], s.moving_times[near]
         s.approach_time = math.inf
         if then and len(points):
             _, points_then, times_then, pose_then = then[-1]
@@ -197,10 +211,11 @@ class PotentialField(LeafSystem):
                 <= s.laser_half_fov - APPROACH_FOV_MARGIN
             velocities = point_velocities(points[seen], times[seen], points_then, times_then,
                                           max_speed=MAX_MOVING_SPEED,
-                                          min_interval=APPROACH_BASELINE / 2)
+                                          min_interval=APPROACH_BASELINE / 2, about=pose[:2])
             s.approach_time = approach_time(points[seen], velocities, pose,
                                             self.body_radius + self.params.give_way_margin,
-                                            min_speed=MOVING_SPEED)
+                                            min_speed=MOVING_SPEED,
+                                            robot_velocity=self._velocity(s))
         freeze(points, times)
         s.recent = recent + ((s.laser_time, points, times, tuple(pose.tolist())),)
 
@@ -219,8 +234,13 @@ class PotentialField(LeafSystem):
             keep = np.all(np.isfinite(points), axis=1) & (points[:, 2] >= self.z_min) \
                 & (points[:, 2] <= self.z_max)
             s.laser_points, s.laser_frame, s.laser_time = points[keep, :2], scan.frame, scan.time
-            s.laser_point_times = np.broadcast_to(np.asarray(scan.beam_times, float),
-                                                  len(points))[keep]
+            # (what moves is followed up to a standing person's height: a nodding scan's
+            # far beams pass over the obstacles' band)
+            tall = np.all(np.isfinite(points), axis=1) & (points[:, 2] >= self.z_min) \
+                & (points[:, 2] <= APPROACH_TOP)
+            s.moving_points = points[tall, :2]
+            s.moving_times = np.broadcast_to(np.asarray(scan.beam_times, float),
+                                             len(points))[tall]
             if len(scan.angles):        # the field of view (LMS angles: 90° ahead)
                 s.laser_half_fov = float(np.max(np.abs(np.asarray(scan.angles) - math.pi / 2)))
         times = np.asarray(self._sonar_times.Eval(context), float)
@@ -244,8 +264,8 @@ class PotentialField(LeafSystem):
         self._watch_approach(s, now, pose)
         # Each update makes its arrays anew, never changes them: frozen, Drake's copies of
         # the state share them.
-        freeze(s.obstacles_now, s.laser_now, s.laser_points, s.laser_point_times, s.history,
-               s.sonar_points, s.sonar_times)
+        freeze(s.obstacles_now, s.laser_now, s.laser_points, s.moving_points, s.moving_times,
+               s.history, s.sonar_points, s.sonar_times)
         plan = (eval_optional(self._plan, context)
                 if self.params.field_path_margin >= 0 and len(obstacles) else None)
         if plan is not None:

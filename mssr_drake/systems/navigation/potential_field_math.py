@@ -90,7 +90,8 @@ def sonar_point_W(r: float, pose, position_B, yaw_B: float) -> tuple[float, floa
 
 
 def point_velocities(points_W, times, points_then, times_then, *, max_speed: float,
-                     min_interval: float, neighbour_span: float = 0.25) -> np.ndarray:
+                     min_interval: float, neighbour_span: float = 0.25,
+                     about=None) -> np.ndarray:
     """Each laser point's velocity [m/s] (n, 2), from the nearest points of an earlier
     frame of the same scene (scene flow by nearest neighbour, normal to the surface: a
     wall's points, sampled elsewhere along it as the robot drives, stand still; a person's
@@ -98,7 +99,12 @@ def point_velocities(points_W, times, points_then, times_then, *, max_speed: flo
     (along it, no motion can be seen). NaN where those lie farther than ``neighbour_span``
     [m] apart (a surface sampled too sparsely to tell: a wall seen at a grazing angle), are
     less than ``min_interval`` [s] older, or farther than ``max_speed`` × the interval (a
-    surface the earlier frame did not see). ``times``, ``times_then``: each point's [s]."""
+    surface the earlier frame did not see). ``times``, ``times_then``: each point's [s].
+
+    ``about`` (x, y): the frames' common motion is taken out first — the small turn about
+    that point and shift that best explain every point's motion (a trimmed least-squares
+    fit: most of what a laser sees stands still, and the pose that placed the two frames
+    is off by a little, most of all while the robot turns)."""
     points_W = np.asarray(points_W, float).reshape(-1, 2)
     points_then = np.asarray(points_then, float).reshape(-1, 2)
     velocities = np.full(points_W.shape, np.nan)
@@ -121,8 +127,35 @@ def point_velocities(points_W, times, points_then, times_then, *, max_speed: flo
     tangent /= np.maximum(span, 1e-9)[:, None]
     moved = offsets[rows, j]
     moved = moved - np.einsum("ij,ij->i", moved, tangent)[:, None] * tangent
+    if about is not None and np.count_nonzero(ok) >= COMMON_MOTION_MIN_POINTS:
+        normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
+        rigid = _common_motion(points_W[ok], normal[ok], np.einsum("ij,ij->i", moved,
+                                                                   normal)[ok], about)
+        rel = points_W - np.asarray(about, float)[:2]
+        common = rigid[:2] + rigid[2] * np.column_stack([-rel[:, 1], rel[:, 0]])
+        moved = moved - np.einsum("ij,ij->i", common, normal)[:, None] * normal
     velocities[ok] = moved[ok] / interval[ok, None]
     return velocities
+
+
+#: The frames' common motion is fitted where at least this many points have a flow; it is
+#: fitted again on the COMMON_MOTION_KEEP share that it explains best (a person's points
+#: are the rest).
+COMMON_MOTION_MIN_POINTS, COMMON_MOTION_KEEP = 12, 0.7
+
+
+def _common_motion(points, normals, flows, about) -> np.ndarray:
+    """(dx, dy, dθ): the shift and the small turn about ``about`` whose normal components
+    best match ``flows`` (each point's displacement along its surface's ``normals``)."""
+    rel = points - np.asarray(about, float)[:2]
+    A = np.column_stack([normals, normals[:, 1] * rel[:, 0] - normals[:, 0] * rel[:, 1]])
+    keep = np.ones(len(flows), bool)
+    x = np.zeros(3)
+    for _ in range(2):
+        x, *_ = np.linalg.lstsq(A[keep], flows[keep], rcond=None)
+        residual = np.abs(A @ x - flows)
+        keep = residual <= np.quantile(residual, COMMON_MOTION_KEEP)
+    return x
 
 
 def time_to_reach(points_W, velocities, centre, radius: float) -> np.ndarray:
@@ -143,14 +176,18 @@ def time_to_reach(points_W, velocities, centre, radius: float) -> np.ndarray:
 
 
 def approach_time(points_W, velocities, centre, radius: float, *, min_speed: float,
-                  min_points: int = 2) -> float:
-    """When [s] something moving comes within ``radius`` of ``centre`` (the robot at rest):
-    the ``min_points``-th earliest :func:`time_to_reach` of the points moving faster than
-    ``min_speed`` [m/s] (a lone point's noise does not stop the robot); inf if none."""
+                  min_points: int = 2, robot_velocity=(0.0, 0.0)) -> float:
+    """When [s] something moving comes within ``radius`` of ``centre``: the robot standing,
+    or going on at ``robot_velocity`` (x, y) [m/s], whichever is sooner — the
+    ``min_points``-th earliest :func:`time_to_reach` of the points moving faster than
+    ``min_speed`` [m/s] (a lone point's noise does not stop the robot); inf if none. (A
+    person who would pass a robot at rest may not pass one that drives on into its way.)"""
     u = np.asarray(velocities, float).reshape(-1, 2)
     moving = np.isfinite(u).all(axis=1) & (np.einsum("ij,ij->i", u, u) > min_speed ** 2)
     if np.count_nonzero(moving) < min_points:
         return math.inf
-    t = time_to_reach(np.asarray(points_W, float).reshape(-1, 2)[moving], u[moving], centre,
-                      radius)
+    points = np.asarray(points_W, float).reshape(-1, 2)[moving]
+    t = np.minimum(time_to_reach(points, u[moving], centre, radius),
+                   time_to_reach(points, u[moving] - np.asarray(robot_velocity, float)[:2],
+                                 centre, radius))
     return float(np.partition(t, min_points - 1)[min_points - 1])

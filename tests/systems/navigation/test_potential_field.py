@@ -176,3 +176,44 @@ def test_what_comes_at_the_robot_and_what_passes_by():
                          min_speed=0.3) == math.inf
     assert approach_time(points[:2], np.full((2, 2), np.nan), centre, radius,
                          min_speed=0.3) == math.inf
+
+
+def test_a_person_who_would_pass_a_standing_robot_meets_one_that_drives_on():
+    from mssr_drake.systems.navigation.potential_field_math import approach_time
+
+    # two points of a person 3 m ahead and 1 m to the left, walking at 1 m/s across: at
+    # rest the robot is passed 1 m off (more than 0.5 m); driving on at 0.5 m/s, it meets
+    # the person's way
+    points = np.array([[3.0, 1.0], [3.0, 1.05]])
+    velocities = np.array([[-1.0, 0.0], [-1.0, 0.0]])
+    assert approach_time(points, velocities, (0.0, 0.0), 0.5, min_speed=0.3) == math.inf
+    assert approach_time(points, velocities, (0.0, 0.0), 0.5, min_speed=0.3,
+                         robot_velocity=(0.0, 0.5)) < 3.0
+
+
+def test_the_frames_common_motion_is_taken_out_and_a_person_still_moves():
+    """The second frame placed 1° off about the robot (a pose a little late in a turn): a
+    room's walls 3 m off seem to move 0.4 m/s; with the common motion taken out they stand
+    still (but at their corners), and a person's arc in the room still moves at its own
+    speed."""
+    from mssr_drake.systems.navigation.potential_field_math import point_velocities
+
+    s = np.linspace(-3.0, 3.0, 121)
+    walls = np.vstack([np.column_stack([np.full(121, 3.0), s]),
+                       np.column_stack([s, np.full(121, 3.0)]),
+                       np.column_stack([s, np.full(121, -3.0)])])
+    a = np.linspace(-1.0, 1.0, 15) + math.pi
+    person = np.column_stack([2.0 + 0.25 * np.cos(a), 0.25 * np.sin(a)])
+    turn = math.radians(1.0)
+    R = np.array([[math.cos(turn), -math.sin(turn)], [math.sin(turn), math.cos(turn)]])
+    then = np.vstack([walls, person])
+    now = np.vstack([walls, person - (0.15, 0.0)]) @ R.T
+    times_now, times_then = np.full(len(now), 0.12), np.zeros(len(then))
+    kw = dict(max_speed=3.0, min_interval=0.06)
+    raw = point_velocities(now, times_now, then, times_then, **kw)
+    assert np.nanmax(np.hypot(*raw[:len(walls)].T)) > 0.35
+    fixed = point_velocities(now, times_now, then, times_then, about=(0.0, 0.0), **kw)
+    # (but at the room's corners, where the nearest earlier points lie on two walls)
+    assert np.nanpercentile(np.hypot(*fixed[:len(walls)].T), 98) < 0.05
+    front = fixed[len(walls) + 7]
+    assert front[0] == pytest.approx(-0.15 / 0.12, rel=0.05)
