@@ -288,15 +288,7 @@ class GlobalPlanner(LeafSystem):
                 # robot did not have (it was carried off, and the localizer has yet to notice);
                 # among people, one may stand in the way: the robot stands and tries again for
                 # a while (``patience``) before it gives up.
-                if not math.isfinite(s.no_path_since):
-                    s.no_path_since = now
-                    s.waits += 1
-                if now - s.no_path_since < wait:
-                    if now - s.no_path_since >= wait / 2 and s.cleared_wait != s.waits:
-                        # half the patience gone: the map is cleared round the robot (the
-                        # projector forgets what the sensors drew there), once a wait
-                        s.clearings += 1
-                        s.cleared_wait = s.waits
+                if self._still_waiting(s, now, wait):
                     # standing where it is, facing the way it meant to go, so that the
                     # scanner sees whether what blocks it has gone (a scan's side beams barely
                     # rise with the nod: they would not see the way clear again at the height
@@ -315,6 +307,22 @@ class GlobalPlanner(LeafSystem):
             s.plan, s.index = plan, 0
             s.reference = self._first_reference(s, pose)
             s.message = f"replanned: {why}{how}"
+
+    @staticmethod
+    def _still_waiting(s: PlannerState, now: float, patience: float) -> bool:
+        """A way found blocked at ``now``: whether to stand and try again (within
+        ``patience`` [s] of the first try that found none). Half the patience gone, the map
+        is cleared round the robot (the projector forgets what the sensors drew there), once
+        a wait."""
+        if not math.isfinite(s.no_path_since):
+            s.no_path_since = now
+            s.waits += 1
+        if now - s.no_path_since >= patience:
+            return False
+        if now - s.no_path_since >= patience / 2 and s.cleared_wait != s.waits:
+            s.clearings += 1
+            s.cleared_wait = s.waits
+        return True
 
     def _bearing_of_the_way(self, s: PlannerState, pose) -> float:
         """The bearing from ``pose`` of the way it meant to go: the last plan's first corner
@@ -386,14 +394,22 @@ class GlobalPlanner(LeafSystem):
             s.reference = pose.copy()
             if self.face_goal and math.hypot(*(self.goal[:2] - pose[:2])) > 1e-6:
                 s.reference[2] = math.atan2(self.goal[1] - pose[1], self.goal[0] - pose[0])
-        if s.status == WAITING and now >= self.plan_time - 1e-9:
+        if s.status == WAITING and now >= self.plan_time - 1e-9 \
+                and now - s.last_replan >= self.replan_period:
             grid = self._map.Eval(context)
             s.map_occupied = grid.occupied_count()
             plan = self._plan(grid, s.memory[:, :2], pose)
-            if plan is None:
+            if plan is None and self.patience > 0 and self._still_waiting(s, now, self.patience):
+                # (people seen round the start in its sweep may block every way: stood for,
+                # as a blocked way is, and tried again every replan_period)
+                s.last_replan = now
+                s.message = "no path from the start yet: standing, trying again"
+            elif plan is None:
                 s.status, s.message = FAILED, "no path from the start to the goal on the map"
                 s.reference = pose.copy()
+                s.end_wait(now)
             else:
+                s.end_wait(now)
                 s.status, s.plan, s.index = FOLLOWING, plan, 0
                 s.first_plan_length, s.first_plan_points = plan.length, plan.points.copy()
                 s.reference = self._first_reference(s, pose)

@@ -378,5 +378,62 @@ def test_a_way_blocked_is_waited_for_within_the_patience_and_the_waits_counted()
     assert s.waits == 2 and s.status == FOLLOWING
     planner._replan(s, walled, pose, 16.0, "test", nothing)          # past the patience
     assert s.status == FAILED and s.waited_s == 10.0
+    # halfway through a wait the map is cleared round the robot, once a wait (the second
+    # was not tried again before its patience ran out)
+    assert s.clearings == 1
 
 
+def test_a_start_with_every_way_blocked_is_stood_at_within_the_patience():
+    """The first plan finds no way (people round the start in its sweep): with a patience
+    the robot stands and tries again every replan_period, the map cleared round it halfway,
+    and plans once a way opens; without one, the run fails at once."""
+    from pydrake.systems.analysis import Simulator
+
+    from mssr_drake.messages import (
+        FAILED,
+        FOLLOWING,
+        WAITING,
+        ControllerStatus,
+        FieldStatus,
+        OccupancyGrid,
+    )
+    from mssr_drake.systems.navigation.planner import GlobalPlanner
+
+    grid = OccupancyGrid.empty((0.0, 0.0), 0.05, 4.0, 4.0, 1)
+    wall = np.zeros(grid.shape, int)
+    wall[40:42, :] = 1
+    walled = grid.copy()
+    walled.set_counts(hits=wall)
+
+    def planner_on(patience, grid_now):
+        planner = GlobalPlanner(goal_pose=[2.0, 3.2, 0.0], period=0.1, plan_time=0.0,
+                                robot_radius=0.3, margin=0.1, waypoint_tolerance=0.2,
+                                replan_period=1.0, patience=patience)
+        context = planner.CreateDefaultContext()
+        planner.GetInputPort("navigation_map").FixValue(context, grid_now)
+        planner.GetInputPort("pose").FixValue(context, [2.0, 0.8, 0.0])
+        planner.GetInputPort("obstacles").FixValue(context, np.zeros((0, 2)))
+        planner.GetInputPort("field_status").FixValue(
+            context, list(FieldStatus(0.0, math.inf, 0.0, math.nan, math.nan)))
+        planner.GetInputPort("controller_status").FixValue(
+            context, list(ControllerStatus(0.0, 0.0, math.nan, 0.0)))
+        return planner, context, Simulator(planner, context)
+
+    def state(planner, context):
+        return planner.GetOutputPort("plan").Eval(context)
+
+    planner, context, simulator = planner_on(5.0, walled)
+    simulator.AdvanceTo(3.5)
+    s = state(planner, context)
+    assert s.status == WAITING and s.waits == 1 and "standing" in s.message
+    assert s.clearings == 1                                   # (a try after 2.5 s: halfway)
+    planner.GetInputPort("navigation_map").FixValue(context, grid)    # the way opens
+    simulator.AdvanceTo(4.9)
+    s = state(planner, context)
+    assert s.status == FOLLOWING and s.waited_s >= 3.0
+    planner, context, simulator = planner_on(0.0, walled)
+    simulator.AdvanceTo(0.5)
+    assert state(planner, context).status == FAILED           # no patience: at once
+    planner, context, simulator = planner_on(5.0, walled)
+    simulator.AdvanceTo(6.0)
+    assert state(planner, context).status == FAILED           # past the patience
