@@ -10,8 +10,8 @@ wheel odometry's pose, ``map`` → ``odom`` what the estimate corrects it by), `
 ``laser`` (the LMS's optical centre, tilted by the mount's pitch at each frame), and
 ``base_link`` → ``sonar_*`` (static); the truth of a simulation is ``map`` →
 ``base_link_truth``. The laser's beams (LMS angles, 90° ahead) are a LaserScan's angles less
-90°, counter-clockwise about the optical frame's z; a beam without an echo is +inf
-(REP 117).
+90°, counter-clockwise about the optical frame's z, stamped at the first beam; a beam without
+an echo is +inf, one the LMS reports an error for NaN (REP 117).
 """
 
 import math
@@ -78,18 +78,29 @@ def ros_occupancy(grid) -> np.ndarray:
     return data.reshape(-1)
 
 
-def laser_scan_fields(scan, *, range_min: float, range_max: float) -> dict:
-    """A LaserScan frame's nav fields (angles less 90°, +inf without an echo)."""
+def laser_scan_fields(scan, *, range_min: float, range_max: float, scan_time: float) -> dict:
+    """A LaserScan frame's fields: its angles less 90°, its first beam's time the stamp's
+    (``stamp``), the beams' interval; REP 117's ranges: +inf where the LMS saw no echo (or
+    one beyond its maximum), NaN where it reports an error (dazzle, a measurement it could
+    not make); ``scan_time`` [s]: the time from one frame to the next."""
+    from mssr_drake.lms import ABOVE_MAXIMUM, NO_ECHO, RANGE_MASK
+
     angles = np.asarray(scan.angles, float) - math.pi / 2
     times = np.asarray(scan.beam_times, float)
     ranges = np.asarray(scan.ranges, float)
-    ranges = np.where(np.isfinite(ranges), ranges, np.inf).astype(np.float32)
+    words = np.asarray(scan.words)
+    no_echo = ~np.isfinite(ranges)
+    if len(words) == len(ranges):
+        no_echo &= np.isin(words & RANGE_MASK, (NO_ECHO, ABOVE_MAXIMUM))
+    ranges = np.where(np.isfinite(ranges), ranges, np.where(no_echo, np.inf, np.nan))
     step = float(angles[1] - angles[0]) if len(angles) > 1 else 0.0
     dt = float((times[-1] - times[0]) / (len(times) - 1)) if len(times) > 1 else 0.0
-    return dict(angle_min=float(angles[0]) if len(angles) else 0.0,
+    return dict(stamp=float(times[0]) if len(times) else float(scan.time),
+                angle_min=float(angles[0]) if len(angles) else 0.0,
                 angle_max=float(angles[-1]) if len(angles) else 0.0,
-                angle_increment=step, time_increment=dt, scan_time=float(dt * len(times)),
-                range_min=float(range_min), range_max=float(range_max), ranges=ranges,
+                angle_increment=step, time_increment=dt, scan_time=float(scan_time),
+                range_min=float(range_min), range_max=float(range_max),
+                ranges=ranges.astype(np.float32),
                 intensities=np.asarray(scan.reflector, np.float32)
                 if len(scan.reflector) == len(ranges) else np.zeros(0, np.float32))
 

@@ -166,13 +166,15 @@ def _wheel_twist(bag, wheels, robot):
 
 
 def _write_scans(bag, scans, geometry, scenario) -> None:
+    period = frame_period(scenario.scanner)
     for _, scan in scans:
-        t = float(scan.time)
+        fields = laser_scan_fields(scan, range_min=0.0, range_max=scenario.scanner.max_range,
+                                   scan_time=period)
+        t = fields.pop("stamp")
         pitch = float(np.mean(scan.pitch)) if len(scan.pitch) else 0.0
         R, p = geometry.laser_pose_in_base([pitch])
         bag.write("/tf", t, bag.message("tf2_msgs/msg/TFMessage", transforms=[
             bag.transform(t, "base_link", "laser", p[0], matrix_quaternion(R[0]))]))
-        fields = laser_scan_fields(scan, range_min=0.0, range_max=scenario.scanner.max_range)
         bag.write("/scan", t, bag.message("sensor_msgs/msg/LaserScan",
                                           header=bag.header(t, "laser"), **fields))
 

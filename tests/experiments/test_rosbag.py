@@ -10,6 +10,7 @@ from collections import defaultdict
 import numpy as np
 import pytest
 
+from mssr_drake.lms import frame_period
 from mssr_drake.scenario import load_scenario
 
 
@@ -92,14 +93,20 @@ def test_a_scan_is_its_lms_frame(bag_run):
     messages = _messages(out / "run" / "run.mcap")
     _, scan = run["bag"]["scans"][40]
     _, ns, msg = messages["/scan"][40]
-    assert ns == round(scan.time * 1e9) and msg.header.frame_id == "laser"
+    assert ns == round(scan.beam_times[0] * 1e9) and msg.header.frame_id == "laser"
     assert msg.angle_min == pytest.approx(scan.angles[0] - math.pi / 2, abs=1e-6)
     assert msg.angle_increment == pytest.approx(scan.angles[1] - scan.angles[0], abs=1e-6)
     ranges = np.asarray(msg.ranges, float)
     expected = np.asarray(scan.ranges, float)
     np.testing.assert_allclose(ranges[np.isfinite(expected)], expected[np.isfinite(expected)],
                                rtol=1e-6)
-    assert np.isinf(ranges[~np.isfinite(expected)]).all()      # no echo: +inf (REP 117)
+    # no echo: +inf, an error NaN (REP 117)
+    from mssr_drake.lms import ABOVE_MAXIMUM, NO_ECHO, RANGE_MASK
+
+    none = ~np.isfinite(expected)
+    echo_less = none & np.isin(np.asarray(scan.words) & RANGE_MASK, (NO_ECHO, ABOVE_MAXIMUM))
+    assert np.isposinf(ranges[echo_less]).all() and np.isnan(ranges[none & ~echo_less]).all()
+    assert msg.scan_time == pytest.approx(frame_period(run["scenario"].scanner))
     # the laser's tilt at that frame in /tf
     tilts = [tr for _, t_ns, m in messages["/tf"] if t_ns == ns for tr in m.transforms
              if tr.child_frame_id == "laser"]

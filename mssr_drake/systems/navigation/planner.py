@@ -228,7 +228,10 @@ class GlobalPlanner(LeafSystem):
         rest = s.remaining_path(pose)
         if points_near_path(rest, sensed, self.block_distance):
             return "an obstacle sensed on the path"
-        if FieldStatus(*self._field_status.Eval(context)).local_minimum > 0.5:
+        safety = eval_optional(self._safety_status, context)
+        giving_way = safety is not None and SafetyStatus(*safety.tolist()).give_way > 0.5
+        if FieldStatus(*self._field_status.Eval(context)).local_minimum > 0.5 \
+                and not giving_way:            # (standing for a person is no local minimum)
             s.stalls += 1
             if s.stalls > self.max_stalls:
                 s.status, s.reference = FAILED, pose.copy()

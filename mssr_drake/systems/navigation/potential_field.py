@@ -173,15 +173,18 @@ class PotentialField(LeafSystem):
             return np.broadcast_to(pose_now, np.shape(times) + (3,))
         return interpolate_poses(times, s.history[:, 0], s.history[:, 1:])
 
-    @staticmethod
-    def _velocity(s: FieldState) -> np.ndarray:
-        """The robot's velocity (x, y) [m/s], from the estimate over the last 0.2 s or so."""
+    def _ways_on(self, s: FieldState, pose) -> list:
+        """The robot's velocities (x, y) [m/s] to judge what moves by, besides standing: as
+        it goes now (the estimate over the last 0.2 s or so), and at full speed ahead (as it
+        would go on, standing now: else it would stop behind a slower walker, go, close in
+        and stop again)."""
+        ahead = self.robot.max_linear_speed * np.array([math.cos(pose[2]), math.sin(pose[2])])
         h = s.history
         if len(h) < 2:
-            return np.zeros(2)
+            return [ahead]
         k = max(0, int(np.searchsorted(h[:, 0], h[-1, 0] - 0.2)) - 1)
         dt = h[-1, 0] - h[k, 0]
-        return (h[-1, 1:3] - h[k, 1:3]) / dt if dt > 0 else np.zeros(2)
+        return [ahead] + ([(h[-1, 1:3] - h[k, 1:3]) / dt] if dt > 0 else [])
 
     def _watch_approach(self, s: FieldState, now, pose) -> None:
         """``s.approach_time``: when something moving — a person — comes within
@@ -215,7 +218,7 @@ class PotentialField(LeafSystem):
             s.approach_time = approach_time(points[seen], velocities, pose,
                                             self.body_radius + self.params.give_way_margin,
                                             min_speed=MOVING_SPEED,
-                                            robot_velocity=self._velocity(s))
+                                            robot_velocities=self._ways_on(s, pose))
         freeze(points, times)
         s.recent = recent + ((s.laser_time, points, times, tuple(pose.tolist())),)
 

@@ -101,10 +101,12 @@ def point_velocities(points_W, times, points_then, times_then, *, max_speed: flo
     less than ``min_interval`` [s] older, or farther than ``max_speed`` × the interval (a
     surface the earlier frame did not see). ``times``, ``times_then``: each point's [s].
 
-    ``about`` (x, y): the frames' common motion is taken out first — the small turn about
-    that point and shift that best explain every point's motion (a trimmed least-squares
-    fit: most of what a laser sees stands still, and the pose that placed the two frames
-    is off by a little, most of all while the robot turns)."""
+    ``about`` (x, y): the frames' common turn about that point is taken out first — the
+    small turn that best explains every point's motion (a robust fit, Cauchy-weighted: most
+    of what a laser sees stands still, and the pose that placed the two frames is off by a
+    little while the robot turns, more the farther a point). A turn only: a shift would be
+    fitted, along a corridor, on a person walking down it alone (the walls say nothing
+    along their length), and a robot's shift between two frames is off by millimetres."""
     points_W = np.asarray(points_W, float).reshape(-1, 2)
     points_then = np.asarray(points_then, float).reshape(-1, 2)
     velocities = np.full(points_W.shape, np.nan)
@@ -129,33 +131,31 @@ def point_velocities(points_W, times, points_then, times_then, *, max_speed: flo
     moved = moved - np.einsum("ij,ij->i", moved, tangent)[:, None] * tangent
     if about is not None and np.count_nonzero(ok) >= COMMON_MOTION_MIN_POINTS:
         normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
-        rigid = _common_motion(points_W[ok], normal[ok], np.einsum("ij,ij->i", moved,
-                                                                   normal)[ok], about)
         rel = points_W - np.asarray(about, float)[:2]
-        common = rigid[:2] + rigid[2] * np.column_stack([-rel[:, 1], rel[:, 0]])
-        moved = moved - np.einsum("ij,ij->i", common, normal)[:, None] * normal
+        lever = normal[:, 1] * rel[:, 0] - normal[:, 0] * rel[:, 1]   # n · (dθ ẑ × r) / dθ
+        turn = _common_turn(lever[ok], np.einsum("ij,ij->i", moved, normal)[ok])
+        moved = moved - (turn * lever)[:, None] * normal
     velocities[ok] = moved[ok] / interval[ok, None]
     return velocities
 
 
-#: The frames' common motion is fitted where at least this many points have a flow; it is
-#: fitted again on the COMMON_MOTION_KEEP share that it explains best (a person's points
-#: are the rest).
-COMMON_MOTION_MIN_POINTS, COMMON_MOTION_KEEP = 12, 0.7
+#: The frames' common turn is fitted where at least this many points have a flow, with
+#: Cauchy weights of scale COMMON_TURN_SCALE [m] (a person's 5 cm and more weigh little), a
+#: prior of COMMON_TURN_PRIOR points' worth of no turn (alone in a hall, a person walking
+#: across is not taken for a turn), and no more than COMMON_TURN_MAX [rad].
+COMMON_MOTION_MIN_POINTS, COMMON_TURN_SCALE = 12, 0.02
+COMMON_TURN_PRIOR, COMMON_TURN_MAX = 10.0, 0.05
 
 
-def _common_motion(points, normals, flows, about) -> np.ndarray:
-    """(dx, dy, dθ): the shift and the small turn about ``about`` whose normal components
-    best match ``flows`` (each point's displacement along its surface's ``normals``)."""
-    rel = points - np.asarray(about, float)[:2]
-    A = np.column_stack([normals, normals[:, 1] * rel[:, 0] - normals[:, 0] * rel[:, 1]])
-    keep = np.ones(len(flows), bool)
-    x = np.zeros(3)
-    for _ in range(2):
-        x, *_ = np.linalg.lstsq(A[keep], flows[keep], rcond=None)
-        residual = np.abs(A @ x - flows)
-        keep = residual <= np.quantile(residual, COMMON_MOTION_KEEP)
-    return x
+def _common_turn(lever, flows) -> float:
+    """The small turn dθ [rad] whose normal motion ``lever`` · dθ best matches ``flows``
+    (each point's displacement along its surface's normal), robustly."""
+    prior = COMMON_TURN_PRIOR * float(np.median(lever * lever))
+    turn = 0.0
+    for _ in range(4):                                  # iteratively reweighted
+        w = 1.0 / (1.0 + ((lever * turn - flows) / COMMON_TURN_SCALE) ** 2)
+        turn = float(np.sum(w * lever * flows) / (np.sum(w * lever * lever) + prior))
+    return min(max(turn, -COMMON_TURN_MAX), COMMON_TURN_MAX)
 
 
 def time_to_reach(points_W, velocities, centre, radius: float) -> np.ndarray:
@@ -176,9 +176,9 @@ def time_to_reach(points_W, velocities, centre, radius: float) -> np.ndarray:
 
 
 def approach_time(points_W, velocities, centre, radius: float, *, min_speed: float,
-                  min_points: int = 2, robot_velocity=(0.0, 0.0)) -> float:
+                  min_points: int = 2, robot_velocities=()) -> float:
     """When [s] something moving comes within ``radius`` of ``centre``: the robot standing,
-    or going on at ``robot_velocity`` (x, y) [m/s], whichever is sooner — the
+    or going on at any of ``robot_velocities`` (each (x, y) [m/s]), whichever is sooner — the
     ``min_points``-th earliest :func:`time_to_reach` of the points moving faster than
     ``min_speed`` [m/s] (a lone point's noise does not stop the robot); inf if none. (A
     person who would pass a robot at rest may not pass one that drives on into its way.)"""
@@ -187,7 +187,9 @@ def approach_time(points_W, velocities, centre, radius: float, *, min_speed: flo
     if np.count_nonzero(moving) < min_points:
         return math.inf
     points = np.asarray(points_W, float).reshape(-1, 2)[moving]
-    t = np.minimum(time_to_reach(points, u[moving], centre, radius),
-                   time_to_reach(points, u[moving] - np.asarray(robot_velocity, float)[:2],
-                                 centre, radius))
+    t = time_to_reach(points, u[moving], centre, radius)
+    for robot_velocity in robot_velocities:
+        t = np.minimum(t, time_to_reach(points, u[moving] - np.asarray(robot_velocity,
+                                                                      float)[:2],
+                                        centre, radius))
     return float(np.partition(t, min_points - 1)[min_points - 1])

@@ -68,7 +68,8 @@ class HeightBandProjector(LeafSystem):
     - ``planner``: the planner's :class:`~mssr_drake.messages.PlannerState`, where there is
       one: each clearing it asks for (``clearings``: a way waited for long) forgets the
       sensors' returns within CLEAR_RADIUS of the robot
-      (:meth:`~mssr_drake.messages.OccupancyGrid.forget_around`).
+      (:meth:`~mssr_drake.messages.OccupancyGrid.forget_around`) — with ``moved_decay``
+      only, whose nodding scanner looks again (a single sweep's table tops would be lost).
     - ``occupancy_grid``: the :class:`OccupancyGrid` so far (abstract).
     - ``point_cloud``: the :class:`PointCloud` so far (abstract).
 
@@ -123,11 +124,13 @@ class HeightBandProjector(LeafSystem):
                                  relocalizations=int(status.relocalizations))
             wanted = wanted and int(status.state) == TRACKING
         planner = eval_optional(self._planner, context)
-        if planner is not None and planner.clearings != old.clearings \
+        if planner is not None and planner.clearings > old.clearings \
                 and np.all(np.isfinite(pose)):
-            grid = new.grid.copy()
-            grid.forget_around(pose[:2], CLEAR_RADIUS)
-            new = dc.replace(new, grid=grid.frozen(), clearings=planner.clearings)
+            new = dc.replace(new, clearings=planner.clearings)
+            if new.grid.moved_decay > 0:      # (a scanner that nods: it will look again)
+                grid = new.grid.copy()
+                grid.forget_around(pose[:2], CLEAR_RADIUS)
+                new = dc.replace(new, grid=grid.frozen())
         if scan.frame > old.last_frame and scan.frame >= 0 and wanted:
             if not np.all(np.isfinite(pose)):
                 raise SignalError(f"HeightBandProjector: pose is not finite at t = {t}: {pose}")

@@ -147,7 +147,9 @@ class SafetyArbiter(LeafSystem):
         # the time to stop from the speed now; standing already, from the full speed it
         # would be at again (else it would stop, go, and stop again as the person comes)
         speed = self.robot.max_linear_speed if now < until else abs(v_now)
-        if status.approach_time <= self.params.give_way_time \
+        # (the approach as of the field's last laser frame, aged to now)
+        age = now - status.laser_time if math.isfinite(status.laser_time) else 0.0
+        if status.approach_time - max(age, 0.0) <= self.params.give_way_time \
                 + speed / self.params.max_linear_acceleration:
             until = now + GIVE_WAY_HOLD
             discrete_state.get_mutable_vector(self._give_way).SetFromVector([until])
@@ -180,8 +182,11 @@ class SafetyArbiter(LeafSystem):
             margin=TURN_MARGIN)
         if barred:
             omega = 0.0         # the turn would sweep a corner into what the sensors see
+        give_way = self._gives_way(context, status, previous[0], discrete_state)
         pinned_since, reversed_m = context.get_discrete_state(self._pin).value().tolist()
-        if reversed_m > 0.0 or (barred and stop_zone and v <= 0.0):
+        if give_way:
+            pass                # (standing for what comes: the back-out waits too)
+        elif reversed_m > 0.0 or (barred and stop_zone and v <= 0.0):
             # Pinned: held ahead, the turn barred. After PIN_TIME, back out along the way it
             # came, BACKUP_DISTANCE at BACKUP_SPEED (as Nav2's back-up recovery): nothing
             # senses behind the robot, but it has just driven through there.
@@ -196,7 +201,6 @@ class SafetyArbiter(LeafSystem):
         else:
             pinned_since = math.nan
         discrete_state.get_mutable_vector(self._pin).SetFromVector([pinned_since, reversed_m])
-        give_way = self._gives_way(context, status, previous[0], discrete_state)
         stale = self._stale(context, status)
         if stale or give_way:
             v, omega = 0.0, 0.0

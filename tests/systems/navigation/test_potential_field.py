@@ -188,12 +188,12 @@ def test_a_person_who_would_pass_a_standing_robot_meets_one_that_drives_on():
     velocities = np.array([[-1.0, 0.0], [-1.0, 0.0]])
     assert approach_time(points, velocities, (0.0, 0.0), 0.5, min_speed=0.3) == math.inf
     assert approach_time(points, velocities, (0.0, 0.0), 0.5, min_speed=0.3,
-                         robot_velocity=(0.0, 0.5)) < 3.0
+                         robot_velocities=[(0.0, 0.5)]) < 3.0
 
 
-def test_the_frames_common_motion_is_taken_out_and_a_person_still_moves():
+def test_the_frames_common_turn_is_taken_out_and_a_person_still_moves():
     """The second frame placed 1° off about the robot (a pose a little late in a turn): a
-    room's walls 3 m off seem to move 0.4 m/s; with the common motion taken out they stand
+    room's walls 3 m off seem to move 0.4 m/s; with the common turn taken out they stand
     still (but at their corners), and a person's arc in the room still moves at its own
     speed."""
     from mssr_drake.systems.navigation.potential_field_math import point_velocities
@@ -217,3 +217,34 @@ def test_the_frames_common_motion_is_taken_out_and_a_person_still_moves():
     assert np.nanpercentile(np.hypot(*fixed[:len(walls)].T), 98) < 0.05
     front = fixed[len(walls) + 7]
     assert front[0] == pytest.approx(-0.15 / 0.12, rel=0.05)
+
+
+def test_a_person_walking_down_a_corridor_at_the_robot_is_not_taken_for_common_motion():
+    """Walls at y = ±1 say nothing along the corridor: a person 2.5 m ahead walking at the
+    robot at 1 m/s, the laser's noise on every point, keeps its speed with the common turn
+    taken out, and comes at the robot as it does without."""
+    from mssr_drake.systems.navigation.potential_field_math import (
+        approach_time,
+        point_velocities,
+    )
+
+    rng = np.random.default_rng(5)
+    x = np.arange(-1.0, 4.0, 0.04)
+    walls = np.vstack([np.column_stack([x, np.full(len(x), 1.0)]),
+                       np.column_stack([x, np.full(len(x), -1.0)])])
+    a = np.linspace(-1.0, 1.0, 15) + math.pi
+    arc = np.column_stack([0.25 * np.cos(a), 0.25 * np.sin(a)])
+    times, fronts = [], []
+    for k in range(20):
+        then = np.vstack([walls, arc + (2.5, 0.0)]) + rng.normal(0, 0.005, (len(walls) + 15, 2))
+        now = np.vstack([walls, arc + (2.5 - 0.12, 0.0)]) \
+            + rng.normal(0, 0.005, (len(walls) + 15, 2))
+        kw = dict(max_speed=2.0, min_interval=0.06)
+        v = point_velocities(now, np.full(len(now), 0.12), then, np.zeros(len(then)),
+                             about=(0.0, 0.0), **kw)
+        plain = point_velocities(now, np.full(len(now), 0.12), then, np.zeros(len(then)), **kw)
+        np.testing.assert_allclose(v[len(walls):], plain[len(walls):], atol=0.05)
+        times.append(approach_time(now, v, (0.0, 0.0), 0.47, min_speed=0.3))
+        fronts.append(np.nanmedian(v[len(walls) + 5:len(walls) + 10, 0]))   # the arc's middle
+    assert np.median(fronts) == pytest.approx(-1.0, abs=0.1)
+    assert np.median(times) == pytest.approx((2.38 - 0.25 - 0.47) / 1.0, abs=0.2)
