@@ -176,12 +176,13 @@ def time_to_reach(points_W, velocities, centre, radius: float) -> np.ndarray:
 
 
 def approach_time(points_W, velocities, centre, radius: float, *, min_speed: float,
-                  min_points: int = 2, robot_velocities=()) -> float:
+                  min_points: int = 3, robot_velocities=()) -> float:
     """When [s] something moving comes within ``radius`` of ``centre``: the robot standing,
     or going on at any of ``robot_velocities`` (each (x, y) [m/s]), whichever is sooner — the
     ``min_points``-th earliest :func:`time_to_reach` of the points moving faster than
-    ``min_speed`` [m/s] (a lone point's noise does not stop the robot); inf if none. (A
-    person who would pass a robot at rest may not pass one that drives on into its way.)"""
+    ``min_speed`` [m/s] (a lone point or two, an edge seen askew in a turn, do not stop the
+    robot: a person 4 m off is 7 beams at 1°); inf if none. (A person who would pass a robot
+    at rest may not pass one that drives on into its way.)"""
     u = np.asarray(velocities, float).reshape(-1, 2)
     moving = np.isfinite(u).all(axis=1) & (np.einsum("ij,ij->i", u, u) > min_speed ** 2)
     if np.count_nonzero(moving) < min_points:

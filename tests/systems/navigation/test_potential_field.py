@@ -167,15 +167,18 @@ def test_what_comes_at_the_robot_and_what_passes_by():
     assert t[0] == pytest.approx(2.5) and t[1] == pytest.approx(3.0 - math.sqrt(0.24))
     assert t[2] == math.inf                     # passes 2 m to the side
     assert t[3] == math.inf and t[4] == 0.0     # within: leaving, or coming on
-    # two points moving at it: it comes in 2.5 s (the second earliest); a lone point, or
-    # points slower than min_speed, do not count
-    assert approach_time(points[:3], velocities[:3], centre, radius,
-                         min_speed=0.3) == pytest.approx(3.0 - math.sqrt(0.24))
-    assert approach_time(points[:1], velocities[:1], centre, radius, min_speed=0.3) == math.inf
-    assert approach_time(points[:2], 0.2 * velocities[:2], centre, radius,
-                         min_speed=0.3) == math.inf
-    assert approach_time(points[:2], np.full((2, 2), np.nan), centre, radius,
-                         min_speed=0.3) == math.inf
+    # points moving at it: it comes in 2.5 s (the second earliest, with min_points=2); a
+    # lone point, or points slower than min_speed, do not count
+    assert approach_time(points[:3], velocities[:3], centre, radius, min_speed=0.3,
+                         min_points=2) == pytest.approx(3.0 - math.sqrt(0.24))
+    assert approach_time(points[:2], velocities[:2], centre, radius,
+                         min_speed=0.3) == math.inf               # (by default three)
+    assert approach_time(points[:1], velocities[:1], centre, radius, min_speed=0.3,
+                         min_points=1) == pytest.approx(2.5)
+    assert approach_time(points[:2], 0.2 * velocities[:2], centre, radius, min_speed=0.3,
+                         min_points=2) == math.inf
+    assert approach_time(points[:2], np.full((2, 2), np.nan), centre, radius, min_speed=0.3,
+                         min_points=2) == math.inf
 
 
 def test_a_person_who_would_pass_a_standing_robot_meets_one_that_drives_on():
@@ -184,8 +187,8 @@ def test_a_person_who_would_pass_a_standing_robot_meets_one_that_drives_on():
     # two points of a person 3 m ahead and 1 m to the left, walking at 1 m/s across: at
     # rest the robot is passed 1 m off (more than 0.5 m); driving on at 0.5 m/s, it meets
     # the person's way
-    points = np.array([[3.0, 1.0], [3.0, 1.05]])
-    velocities = np.array([[-1.0, 0.0], [-1.0, 0.0]])
+    points = np.array([[3.0, 1.0], [3.0, 1.05], [3.0, 1.1]])
+    velocities = np.array([[-1.0, 0.0], [-1.0, 0.0], [-1.0, 0.0]])
     assert approach_time(points, velocities, (0.0, 0.0), 0.5, min_speed=0.3) == math.inf
     assert approach_time(points, velocities, (0.0, 0.0), 0.5, min_speed=0.3,
                          robot_velocities=[(0.0, 0.5)]) < 3.0
