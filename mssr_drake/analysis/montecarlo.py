@@ -429,9 +429,10 @@ def distributions_figure(records: list[dict], *, title: str, settings=()):
         ax.grid(True, alpha=0.3)
     for ax in list(axes.flat)[len(panels):]:
         ax.set_visible(False)
-    fig.suptitle(title)
+    text = fig.suptitle(title)
     # (the panels below the title: tight_layout alone lets a tall grid's top row under it)
-    fig.tight_layout(rect=(0, 0, 1, 1 - 0.45 / fig.get_figheight()))
+    below = text.get_window_extent(fig.canvas.get_renderer()).y0 / fig.bbox.height
+    fig.tight_layout(rect=(0, 0, 1, below - 0.08 / fig.get_figheight()))
     return fig
 
 
