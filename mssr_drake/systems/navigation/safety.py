@@ -17,6 +17,7 @@ interpretations).
   stop (a person walking at it: the stop zone sees only what the robot drives at), and
   ``GIVE_WAY_HOLD`` after; standing, it goes on only once nothing would come within
   ``give_way_time`` beyond its time to stop from full speed;
+- no faster than ``BACKUP_SPEED`` backwards: nothing senses behind the robot;
 - a watchdog: a pose estimate or sensor that stopped coming (its latest older
   than ``watchdog_timeout``) ramps the speed to zero at the deceleration limit
   (and holds it there until it comes again).
@@ -163,6 +164,9 @@ class SafetyArbiter(LeafSystem):
         v, omega = (self._field if field_active else self._controller).Eval(context).tolist()
         if not (math.isfinite(v) and math.isfinite(omega)):
             v, omega = 0.0, 0.0
+        # Nothing senses behind the robot: it backs no faster than BACKUP_SPEED (a pose
+        # controller swinging onto its reference backed a robot into a wall at 0.44 m/s).
+        v = max(v, -BACKUP_SPEED)
         pose = self._pose.Eval(context).tolist()
         obstacles = self._obstacles.Eval(context)
         free = free_distance_ahead(pose, obstacles, half_width=self.half_width, front=self.front)

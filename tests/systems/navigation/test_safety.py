@@ -144,3 +144,25 @@ def test_the_robot_stands_for_what_comes_at_it_and_goes_on_after():
     assert twist.Eval(context).tolist() == [0.0, 0.0]         # held a little after
     simulator.AdvanceTo(2.7 + GIVE_WAY_HOLD + 0.2)
     assert twist.Eval(context)[0] > 0.0                       # then on its way again
+
+
+def test_the_robot_backs_no_faster_than_the_back_out():
+    """Nothing senses behind the robot: a controller's reverse is cut to BACKUP_SPEED."""
+    from pydrake.systems.analysis import Simulator
+
+    from mssr_drake.messages import FieldStatus
+    from mssr_drake.systems.navigation.safety import BACKUP_SPEED, SafetyArbiter
+    from mssr_drake.world import load_robot_geometry
+
+    arbiter = SafetyArbiter(params=NavigationParams(), robot=RobotParams(),
+                            geometry=load_robot_geometry(), period=0.02)
+    context = arbiter.CreateDefaultContext()
+    arbiter.GetInputPort("controller_twist").FixValue(context, [-0.4, 0.0])
+    arbiter.GetInputPort("field_twist").FixValue(context, [0.0, 0.0])
+    arbiter.GetInputPort("field_status").FixValue(
+        context, list(FieldStatus(0.0, math.inf, 0.0, math.nan, math.nan)))
+    arbiter.GetInputPort("pose").FixValue(context, [0.0, 0.0, 0.0])
+    arbiter.GetInputPort("obstacles").FixValue(context, np.zeros((0, 2)))
+    Simulator(arbiter, context).AdvanceTo(2.0)
+    assert arbiter.GetOutputPort("twist_command").Eval(context)[0] == pytest.approx(
+        -BACKUP_SPEED)
