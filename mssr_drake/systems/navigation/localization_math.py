@@ -655,7 +655,8 @@ def match_covariance(refined: Refined, surface_cov, *, correlation: float,
     for k in range(3):
         v = V[:, k]
         along = float(v @ surface_cov @ v)
-        fit = 1.0 / lam[k] if lam[k] > 0 else math.inf
+        # (an information so small that its inverse overflows measures nothing either)
+        fit = 1.0 / lam[k] if lam[k] > 1e-300 else math.inf
         chosen = min(fit, along)
         if uniform is not None and along >= FLAT_SHARE * float(v @ uniform @ v) \
                 and chosen >= 0.25 * along:
