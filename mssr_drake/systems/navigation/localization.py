@@ -102,6 +102,8 @@ TYPICAL_RATE = 0.05
 #: crowding round a robot that stands block half its beams. A robot carried elsewhere, its
 #: returns placed from the wrong pose, has returns through walls, which count against it.
 MAX_SHORT_SHARE = 0.7
+#: ... and the rest then fit at least this share of the run's typical score (a clear view's).
+RESCUED_SHARE = 0.9
 #: The estimate is set to a match that the EKF refuses only for a correction this small (a
 #: drift) [m, deg]: a larger one is a robot moved, and the map is searched again.
 LOCAL_RESET_M = 0.15
@@ -301,7 +303,10 @@ class MapLocalizer(LeafSystem):
         if short == 0 or short > MAX_SHORT_SHARE * len(points) \
                 or len(points) - short < self.params.min_points:
             return False
-        return self._fits(s, score * len(points) / (len(points) - short))
+        rest = score * len(points) / (len(points) - short)
+        # (the rest as well as a clear view's: a robot carried off fits partly by chance)
+        typical = s.typical_score if math.isfinite(s.typical_score) else rest
+        return self._fits(s, rest) and rest >= RESCUED_SHARE * typical
 
     @staticmethod
     def _count(s, fits: bool) -> None:
