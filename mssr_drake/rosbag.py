@@ -119,19 +119,18 @@ class BagWriter:
     ``counts``: the messages written per topic."""
 
     def __init__(self, folder):
-        try:
-            from rosbags.interfaces import (
-                Qos,
-                QosDurability,
-                QosHistory,
-                QosLiveliness,
-                QosReliability,
-                QosTime,
-            )
-            from rosbags.rosbag2 import StoragePlugin, Writer
-            from rosbags.typesys import Stores, get_typestore
-        except ImportError:
-            raise MissingExtraError("--bag needs rosbags: pip install 'mssr-drake[ros]'") from None
+        require_rosbags()
+        from rosbags.interfaces import (
+            Qos,
+            QosDurability,
+            QosHistory,
+            QosLiveliness,
+            QosReliability,
+            QosTime,
+        )
+        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.typesys import Stores, get_typestore
+
         self.folder = Path(folder)
         self.types = get_typestore(Stores.ROS2_HUMBLE)
         never = QosTime(sec=0, nsec=0)
