@@ -185,7 +185,9 @@ class BagWriter:
             connection = self._connections[topic] = self._writer.add_connection(
                 topic, typename, typestore=self.types,
                 offered_qos_profiles=[self._qos(topic in LATCHED)])
-        self._writer.write(connection, nanoseconds(t),
+        # (the log time is unsigned: the first LMS frame's first beams are timed before the
+        # simulation's 0, as the stamp of its header says — a negative ROS time is legal)
+        self._writer.write(connection, max(nanoseconds(t), 0),
                            self.types.serialize_cdr(message, typename))
         self.counts[topic] = self.counts.get(topic, 0) + 1
 

@@ -64,6 +64,12 @@ def _add_map_options(parser):
                              "--map")
 
 
+def _add_bag(parser, what: str = "the run") -> None:
+    parser.add_argument("--bag", action="store_true",
+                        help=f"also write {what} as a rosbag2 bag, OUT/run/ (MCAP: "
+                             "OUT/run/run.mcap; docs/rosbag.md; needs the ros extra)")
+
+
 def _add_meshcat(parser):
     parser.add_argument("--meshcat", action="store_true",
                         help="watch the run live in Meshcat (a browser, on 127.0.0.1 only; its "

@@ -3,6 +3,7 @@ short summary (the pose-control and navigation lines serve ``mssr simulate`` and
 navigate`` too)."""
 
 from mssr_drake.cli.common import (
+    _add_bag,
     _add_meshcat,
     _add_out,
     _add_scenario_options,
@@ -30,6 +31,8 @@ def add_parser(commands) -> None:
         _add_out(figure)
         if live:
             _add_meshcat(figure)
+        if name == "fig13":
+            _add_bag(figure, "each run")
         _add_scenario_options(figure, with_name=False)
         figure.set_defaults(run=run)
 
@@ -116,7 +119,8 @@ def _cmd_fig13(args) -> int:
     from mssr_drake.experiments.navigation import run_fig13
 
     _prepare_out(args.out, args.overwrite)
-    summary = run_fig13(args.out, scenario_file=args.scenario_file, overrides=args.overrides)
+    summary = run_fig13(args.out, scenario_file=args.scenario_file, overrides=args.overrides,
+                        bag=args.bag)
     runs = {r["name"]: r for r in summary["runs"]}
     ok = all(runs[n]["reached_goal"] and runs[n]["collisions"] == 0
              for n in ("arch", "arch+obstacle"))

@@ -5,6 +5,7 @@ import time
 
 from mssr_drake.cli.common import (
     UsageError,
+    _add_bag,
     _add_map_options,
     _add_meshcat,
     _add_out,
@@ -38,12 +39,14 @@ def add_parser(commands) -> None:
     run.add_argument("--record", default=None, metavar="FILE",
                      help="keep every port's bytes in FILE (append-only; mssr hw replay)")
     _add_map_options(run)
+    _add_bag(run)
     _add_out(run)
     _add_meshcat(run)
     _add_scenario_options(run)
     run.set_defaults(run=_cmd_hw_run)
     replay = hw_commands.add_parser("replay", help="a recorded run through the same diagram")
     replay.add_argument("recording", help="the FILE of mssr hw run --record")
+    _add_bag(replay, "the replayed run")
     _add_out(replay)
     replay.set_defaults(run=_cmd_hw_replay)
     emulate = hw_commands.add_parser(
@@ -92,7 +95,7 @@ def _cmd_hw_run(args) -> int:
         fit_map_to_known_map(scenario)
     _prepare_out(args.out, args.overwrite)
     try:
-        summary = run_hardware(scenario, args.out, record=args.record)
+        summary = run_hardware(scenario, args.out, record=args.record, bag=args.bag)
     except RecordError as e:
         raise UsageError(str(e)) from None
     summary.pop("estimates")
@@ -106,7 +109,7 @@ def _cmd_hw_replay(args) -> int:
 
     _prepare_out(args.out, args.overwrite)
     try:
-        summary = replay_recording(args.recording, args.out)
+        summary = replay_recording(args.recording, args.out, bag=args.bag)
     except (RecordError, OSError) as e:
         raise UsageError(str(e)) from None
     summary.pop("estimates")

@@ -3,6 +3,7 @@
 from pathlib import Path
 
 from mssr_drake.cli.common import (
+    _add_bag,
     _add_meshcat,
     _add_out,
     _add_scenario_options,
@@ -19,6 +20,7 @@ def add_parser(commands) -> None:
                          help="an SDF world (a path, or a name in models/worlds/)")
     mapping.add_argument("--pose", type=_pose, required=True, metavar="x,y,theta_deg",
                          help="where the robot stands: x [m], y [m], heading [deg]")
+    _add_bag(mapping, "the sweep")
     _add_out(mapping)
     _add_meshcat(mapping)
     _add_scenario_options(mapping)
@@ -31,7 +33,7 @@ def _cmd_map(args) -> int:
     _prepare_out(args.out, args.overwrite)
     summary = run_map(args.out, world=args.world, pose_deg=args.pose,
                       scenario_file=args.scenario_file, scenario_name=args.scenario_name,
-                      overrides=args.overrides)
+                      overrides=args.overrides, bag=args.bag)
     _report(args, summary, [
         f"map of {Path(summary['world']).name} from {_pose_text(summary['pose'])}: "
         f"{summary['points']} points from {summary['frames']} frames, "

@@ -3,6 +3,7 @@
 import sys
 
 from mssr_drake.cli.common import (
+    _add_bag,
     _add_map_options,
     _add_meshcat,
     _add_out,
@@ -28,9 +29,7 @@ def add_parser(commands) -> None:
                           help="the goal pose (default: the scenario's)")
     _add_people(navigate)
     _add_map_options(navigate)
-    navigate.add_argument("--bag", action="store_true",
-                          help="also write the run as a rosbag2 bag, OUT/run/ (MCAP: "
-                               "OUT/run/run.mcap; docs/rosbag.md; needs the ros extra)")
+    _add_bag(navigate)
     _add_out(navigate)
     _add_meshcat(navigate)
     from mssr_drake.experiments.navigation import DEFAULT_NAVIGATION_SCENARIO

@@ -1,13 +1,14 @@
-"""A navigation run as a rosbag2 bag (``mssr navigate --bag``; docs/rosbag.md): the loggers
-the run needs for it, and the bag written from their records and the run's logs
-(:mod:`mssr_drake.rosbag`)."""
+"""A run as a rosbag2 bag (``--bag`` on ``mssr navigate``, ``map``, ``experiment fig13``,
+``hw run`` and ``hw replay``; docs/rosbag.md): the loggers a run needs for it, and the bag
+written from their records and the run's logs (:mod:`mssr_drake.rosbag`)."""
 
 import math
 
 import numpy as np
 from pydrake.common.value import Value
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
+from mssr_drake.diagram import AddClosedLoop, ClosedLoop
 from mssr_drake.kinematics import odometry_arc, wheel_speeds_to_twist
 from mssr_drake.lms import frame_period
 from mssr_drake.rosbag import (
@@ -72,18 +73,53 @@ def add_bag_loggers(builder, station, navigation, scenario) -> dict:
     add("maps", navigation, "navigation_map", object(), period=MAP_PERIOD,
         key=lambda grid: grid.occupied_count())
     add("plans", navigation, "plan", object(), period=0.1,
-        key=lambda state: (state.replans, len(state.plan.points)),
+        key=lambda state: ((state.replans, len(state.plan.points)) if len(state.plan.points)
+                           else None),           # (none before the first plan)
         keep=lambda state: np.array(state.plan.points, float))
     return loggers
 
 
-def write_navigation_bag(run: dict, folder, scenario) -> dict:
+def MakeBaggedLoop(scenario, *, extra_logs=(), **kwargs) -> tuple[ClosedLoop, dict]:
+    """The closed loop of :func:`~mssr_drake.diagram.MakeClosedLoop` (``kwargs`` are its) with
+    the logs and loggers a bag needs; returns (the loop, the bag's loggers by name)."""
+    builder = DiagramBuilder()
+    station, navigation, loggers = AddClosedLoop(
+        builder, scenario, extra_logs=tuple(extra_logs) + BAG_LOGS, **kwargs)
+    bag_loggers = add_bag_loggers(builder, station, navigation, scenario)
+    diagram = builder.Build()
+    diagram.set_name("mssr_closed_loop")
+    return ClosedLoop(diagram=diagram, station=station, navigation=navigation, loggers=loggers,
+                      hardware=kwargs.get("hardware", False)), bag_loggers
+
+
+def bag_record(loop: ClosedLoop, context, bag_loggers: dict) -> dict:
+    """What :func:`write_bag` needs of a loop of :func:`MakeBaggedLoop` that has run to
+    ``context``: the logs' times ``t`` and ``series``, the ``truth`` (None on the hardware
+    station), the loggers' records (``bag``), the map and the point cloud at the end. (The logs
+    as they are: the bag's samples are log.csv's.)"""
+    series = {name: logger.FindLog(context).data().T.copy()
+              for name, logger in loop.loggers.items()}
+    t = loop.loggers["twist_command"].FindLog(context).sample_times().copy()
+    nav_context = loop.navigation.GetMyContextFromRoot(context)
+
+    def output(name):
+        return (loop.navigation.GetOutputPort(name).Eval(nav_context)
+                if loop.navigation.HasOutputPort(name) else None)
+
+    return {"t": t, "series": series, "truth": series.get("ground_truth.pose"),
+            "bag": {name: logger.records for name, logger in bag_loggers.items()},
+            "grid": output("navigation_map"), "point_cloud": output("point_cloud")}
+
+
+def write_bag(run: dict, folder, scenario) -> dict:
     """The run as a bag in ``folder`` (a rosbag2 folder: ``<folder>/<name>.mcap`` and
-    ``metadata.yaml``); returns the messages written per topic."""
+    ``metadata.yaml``); returns the messages written per topic. ``run``: the logs ``t``,
+    ``series`` and ``truth`` (or None: no /ground_truth), the loggers' records ``bag``, the
+    final ``grid`` and ``point_cloud`` (:func:`bag_record`, or a navigation run's)."""
     records = run["bag"]
     t, truth, series = run["t"], run["truth"], run["series"]
     geometry = load_robot_geometry()
-    estimate = series.get("pose_estimate", truth)
+    estimate = series.get("pose_estimate", series.get("base.pose_measured", truth))
     # the wheel odometry from the start (REP 105's odom frame: where the robot started)
     wheels = series["base.wheel_speed_measured"]
     odom = wheel_odometry(t, wheels, scenario.robot)
@@ -96,26 +132,31 @@ def write_navigation_bag(run: dict, folder, scenario) -> dict:
             tk = float(t[k])
             odom_k = tuple(odom[k].tolist())
             map_to_odom = compose(tuple(estimate[k].tolist()), inverse(odom_k))
-            bag.write("/tf", tk, bag.message("tf2_msgs/msg/TFMessage", transforms=[
+            transforms = [
                 bag.transform(tk, "map", "odom", (*map_to_odom[:2], 0.0),
                               yaw_quaternion(map_to_odom[2])),
                 bag.transform(tk, "odom", "base_link", (*odom_k[:2], 0.0),
-                              yaw_quaternion(odom_k[2])),
-                bag.transform(tk, "map", "base_link_truth", (*truth[k, :2], 0.0),
-                              yaw_quaternion(float(truth[k, 2])))]))
+                              yaw_quaternion(odom_k[2]))]
+            if truth is not None:
+                transforms.append(bag.transform(tk, "map", "base_link_truth",
+                                                (*truth[k, :2], 0.0),
+                                                yaw_quaternion(float(truth[k, 2]))))
+            bag.write("/tf", tk, bag.message("tf2_msgs/msg/TFMessage", transforms=transforms))
             v, w = (float(x) for x in twist[k])
             velocity = bag.message("geometry_msgs/msg/Twist", linear=bag.vector3(v),
                                    angular=bag.vector3(z=w))
             bag.write("/cmd_vel", tk, velocity)
             bag.write("/odom", tk, _odometry(bag, tk, "odom", "base_link", odom_k,
                                              _wheel_twist(bag, wheels[k], scenario.robot)))
-            bag.write("/ground_truth", tk, _odometry(bag, tk, "map", "base_link_truth",
-                                                     tuple(truth[k].tolist()), None))
+            if truth is not None:
+                bag.write("/ground_truth", tk, _odometry(bag, tk, "map", "base_link_truth",
+                                                         tuple(truth[k].tolist()), None))
         _write_scans(bag, records.get("scans", []), geometry, scenario)
         _write_sonar(bag, t, series, geometry, scenario)
         for tk, m in records.get("compass", []):
             _write_heading(bag, float(m.time), m, scenario)
-        for tk, grid in records.get("maps", []) + [(float(t[-1]), run["grid"])]:
+        final = [(float(t[-1]), run["grid"])] if run["grid"] is not None and len(t) else []
+        for tk, grid in records.get("maps", []) + final:
             _write_map(bag, float(tk), grid)
         for tk, points in records.get("plans", []):
             poses = [bag.message("geometry_msgs/msg/PoseStamped", header=bag.header(tk, "map"),
@@ -124,7 +165,7 @@ def write_navigation_bag(run: dict, folder, scenario) -> dict:
             bag.write("/plan", tk, bag.message("nav_msgs/msg/Path",
                                                header=bag.header(tk, "map"), poses=poses))
         cloud = run.get("point_cloud")
-        if cloud is not None and len(cloud.points_W):
+        if cloud is not None and len(cloud.points_W):   # (a fixed scanner's run has none)
             sweep_end = max((float(s.time) for _, s in records.get("scans", []) if s.sweep_frame),
                             default=float(t[0]))
             _write_cloud(bag, sweep_end, np.asarray(cloud.points_W, np.float32))

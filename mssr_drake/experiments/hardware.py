@@ -30,20 +30,27 @@ HARDWARE_LOGS = ("pose_estimate", "localization_status")
 
 
 def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
-                 realtime: bool = True) -> dict:
+                 realtime: bool = True, bag: bool = False) -> dict:
     """Runs ``scenario``'s navigation on the hardware station (or on ``replay``'s records)
     until the goal, no path, or ``simulation_duration``; every way out sends the base a
-    zero command. Writes log.csv and summary.json into ``out``."""
+    zero command. Writes log.csv, trajectory.png, diagram.svg and summary.json into ``out``
+    (``bag``: the run as a rosbag2 bag too, ``out``/run/; docs/rosbag.md)."""
+    from mssr_drake.experiments.bag import MakeBaggedLoop, bag_record, write_bag
     from mssr_drake.hw.record import SCENARIO, SCENARIO_DEVICE, Recorder
     from mssr_drake.hw.station import device_counters, stop
 
     out = Path(out)
+    if bag:
+        from mssr_drake.rosbag import require_rosbags
+
+        require_rosbags()               # (before a device is opened)
     recorder = None
     if record is not None:
         recorder = Recorder(record)
         recorder.record(SCENARIO_DEVICE, SCENARIO, scenario_to_text(scenario).encode())
-    loop = build_closed_loop(scenario, hardware=True, recorder=recorder, replay=replay,
-                             extra_logs=HARDWARE_LOGS)
+    kwargs = dict(hardware=True, recorder=recorder, replay=replay, extra_logs=HARDWARE_LOGS)
+    loop, bag_loggers = (MakeBaggedLoop(scenario, **kwargs) if bag else
+                         (build_closed_loop(scenario, **kwargs), None))
     simulator = make_simulator(scenario, loop, realtime=realtime and replay is None)
     ended = "the run's duration"
 
@@ -120,6 +127,9 @@ def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
                                          title=f"mssr {summary['command']}: "
                                                f"{summary['ended']}, {t[-1]:.1f} s"))
     summary["figures"] = [p.name for p in figures]
+    if bag and len(t):
+        summary["bag"] = {"folder": "run", "messages": write_bag(
+            bag_record(loop, context, bag_loggers), out / "run", scenario)}
     write_json(out / "summary.json", summary)
     if stopped is not None and replay is not None:
         # a replay stopped half-way is not the recording's run: its files are written, and
@@ -169,14 +179,15 @@ def _device_ages(station):
     return note
 
 
-def replay_recording(path, out) -> dict:
-    """Plays ``path`` back through the diagram of the scenario it was recorded with."""
+def replay_recording(path, out, *, bag: bool = False) -> dict:
+    """Plays ``path`` back through the diagram of the scenario it was recorded with (``bag``:
+    the replayed run as a rosbag2 bag too, ``out``/run/)."""
     from mssr_drake.hw.record import read_recording, recorded_scenario
 
     records = read_recording(path)
     scenario = scenario_from_text(recorded_scenario(records),
                                   where=f"{path}: the recorded scenario")
-    return run_hardware(scenario, out, replay=records, realtime=False)
+    return run_hardware(scenario, out, replay=records, realtime=False, bag=bag)
 
 
 __all__ = ["run_hardware", "replay_recording"]

@@ -10,10 +10,12 @@ import copy
 import math
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
 from mssr_drake.diagram import advance, build_closed_loop, make_simulator
+from mssr_drake.diagram_svg import diagram_svg
 from mssr_drake.lms import frame_period
 from mssr_drake.maps import save_map
 from mssr_drake.messages import OccupancyGrid, PointCloud
@@ -71,18 +73,35 @@ def check_pose(world: World, pose_deg, world_path) -> None:
             f"'{name}'{link}: its {part.split('::')[-1]} overlaps it by {100 * depth:.0f} cm")
 
 
-def run_sweep(scenario: Scenario, *, label: str = "3D sweep"):
-    """Simulates ``scenario`` (a mapping scenario); returns (grid, cloud, wall seconds)
-    (``label`` names it on the progress bar)."""
+class Sweep(NamedTuple):
+    """A stationary sweep's result (:func:`run_sweep`)."""
+
+    grid: OccupancyGrid
+    cloud: PointCloud
+    #: How long it took [s, wall clock].
+    wall_s: float
+    #: The diagram it ran, drawn (diagram.svg).
+    diagram_svg: str
+    #: With ``bag``: what :func:`~mssr_drake.experiments.bag.write_bag` writes; else None.
+    bag: dict | None = None
+
+
+def run_sweep(scenario: Scenario, *, label: str = "3D sweep", bag: bool = False) -> Sweep:
+    """Simulates ``scenario`` (a mapping scenario) (``label`` names it on the progress bar,
+    ``bag``: keep what a rosbag2 bag of it needs)."""
+    from mssr_drake.experiments.bag import MakeBaggedLoop, bag_record
+
     start = time.perf_counter()
-    loop = build_closed_loop(scenario)
+    loop, bag_loggers = MakeBaggedLoop(scenario) if bag else (build_closed_loop(scenario), None)
+    drawing = diagram_svg(loop.diagram, title=f"mssr {label}")
     simulator = make_simulator(scenario, loop)
     advance(simulator, scenario.simulation_duration, label=label)
     context = simulator.get_context()
     nav_context = loop.navigation.GetMyContextFromRoot(context)
     grid = loop.navigation.GetOutputPort("navigation_map").Eval(nav_context)
     cloud = loop.navigation.GetOutputPort("point_cloud").Eval(nav_context)
-    return grid, cloud, time.perf_counter() - start
+    record = bag_record(loop, context, bag_loggers) if bag else None
+    return Sweep(grid, cloud, time.perf_counter() - start, drawing, record)
 
 
 def write_cloud(path: Path, cloud: PointCloud) -> Path:
@@ -123,9 +142,14 @@ def map_summary(scenario: Scenario, grid: OccupancyGrid, cloud: PointCloud, wall
 
 
 def run_map(out: str | Path, *, world: str, pose_deg, scenario_file=None, scenario_name=None,
-            overrides=()) -> dict:
-    """`mssr map`: one stationary sweep from ``pose_deg``; map, cloud, replay, summary."""
+            overrides=(), bag: bool = False) -> dict:
+    """`mssr map`: one stationary sweep from ``pose_deg``; map, cloud, replay, diagram,
+    summary (``bag``: the sweep as a rosbag2 bag too, ``out``/run/; docs/rosbag.md)."""
     out = Path(out)
+    if bag:
+        from mssr_drake.rosbag import require_rosbags
+
+        require_rosbags()
     world_path = resolve_world_path(world)
     base = load_scenario(filename=scenario_file, scenario_name=scenario_name,
                          scenario_text=list(overrides))
@@ -138,7 +162,8 @@ def run_map(out: str | Path, *, world: str, pose_deg, scenario_file=None, scenar
         raise ScenarioError("map.width and map.height need map.origin_x and map.origin_y "
                             "(without them the map covers the world's bounds)")
     scenario = mapping_scenario(base, world_path, pose_deg)
-    grid, cloud, wall = run_sweep(scenario, label="map: 3D sweep")
+    sweep = run_sweep(scenario, label="map: 3D sweep", bag=bag)
+    grid, cloud = sweep.grid, sweep.cloud
     save_map(grid, out / "map")
     pose = scenario.initial_pose.to_vector()
     save_map_png(grid, out / "map.png", title=f"{world_path.stem}: navigation map "
@@ -148,8 +173,16 @@ def run_map(out: str | Path, *, world: str, pose_deg, scenario_file=None, scenar
     write_cloud(out / "cloud.npz", cloud)
     sweep_replay_html(world_model, cloud, pose, out / "scan3d.html",
                       band=(scenario.map.height_band_min, scenario.map.height_band_max))
-    summary = map_summary(scenario, grid, cloud, wall)
-    summary["files"] = ["map.pgm", "map.yaml", "map.png", "cloud.npz", "scan3d.html"]
+    (out / "diagram.svg").write_text(sweep.diagram_svg)
+    summary = map_summary(scenario, grid, cloud, sweep.wall_s)
+    summary["files"] = ["map.pgm", "map.yaml", "map.png", "cloud.npz", "scan3d.html",
+                        "diagram.svg"]
+    if bag:
+        from mssr_drake.experiments.bag import write_bag
+
+        summary["bag"] = {"folder": "run", "messages": write_bag(sweep.bag, out / "run",
+                                                                 scenario)}
+        summary["files"].append("run/run.mcap")
     write_json(out / "summary.json", summary)
     return summary
 
@@ -257,7 +290,8 @@ def run_fig5(out: str | Path, *, scenario_file=None, overrides=()) -> dict:
     world = load_world(world_path)
     base = load_scenario(filename=scenario_file, scenario_text=list(overrides))
     scenario_3d = mapping_scenario(base, world_path, FIG5_POSE)
-    grid_3d, cloud_3d, wall_3d = run_sweep(scenario_3d, label="fig5 3D sweep")
+    sweep_3d = run_sweep(scenario_3d, label="fig5 3D sweep")
+    grid_3d, cloud_3d = sweep_3d.grid, sweep_3d.cloud
 
     scenario_2d = copy.deepcopy(scenario_3d)
     scenario_2d.scanner.mode = "fixed"
@@ -268,7 +302,8 @@ def run_fig5(out: str | Path, *, scenario_file=None, overrides=()) -> dict:
     scenario_2d.map.layer_height = SCAN_2D_BAND[1] - SCAN_2D_BAND[0]   # the scan's one plane
     scenario_2d.map.max_unseen_gap = scenario_2d.map.layer_height
     scenario_2d.simulation_duration = 1.5 * frame_period(scenario_2d.scanner)
-    grid_2d, cloud_2d, wall_2d = run_sweep(scenario_2d, label="fig5 2D scan")
+    sweep_2d = run_sweep(scenario_2d, label="fig5 2D scan")
+    grid_2d, cloud_2d = sweep_2d.grid, sweep_2d.cloud
 
     band = (scenario_3d.map.height_band_min, scenario_3d.map.height_band_max)
     figures = [
@@ -297,6 +332,7 @@ def run_fig5(out: str | Path, *, scenario_file=None, overrides=()) -> dict:
     save_map(grid_2d, out / "map_2d")
     write_cloud(out / "cloud.npz", cloud_3d)
     sweep_replay_html(world, cloud_3d, pose, out / "scan3d.html", band=band)
+    (out / "diagram.svg").write_text(sweep_3d.diagram_svg)      # (the 2D scan's is the same)
     summary = {
         "experiment": "fig5",
         "world": str(world_path),
@@ -306,9 +342,10 @@ def run_fig5(out: str | Path, *, scenario_file=None, overrides=()) -> dict:
         "crossbar_cells_occupied_2d": int(np.sum(cross & grid_2d.occupied())),
         "post_cells_occupied_2d": int(np.sum(_dilate(_primitive_cells(grid_2d, world, "post"), 1)
                                              & grid_2d.occupied())),
-        "map_3d": map_summary(scenario_3d, grid_3d, cloud_3d, wall_3d),
-        "map_2d": map_summary(scenario_2d, grid_2d, cloud_2d, wall_2d),
+        "map_3d": map_summary(scenario_3d, grid_3d, cloud_3d, sweep_3d.wall_s),
+        "map_2d": map_summary(scenario_2d, grid_2d, cloud_2d, sweep_2d.wall_s),
         "figures": [p.name for p in figures],
+        "diagram": "diagram.svg",
     }
     summary["map_2d"]["height_band_m"] = list(SCAN_2D_BAND)
     write_json(out / "summary.json", summary)

@@ -426,9 +426,9 @@ def write_navigation_run(run: dict, out: Path, *, name: str, replay: bool = True
         files.append("diagram.svg")
     row = {"name": name, **run["metrics"], "files": files}
     if "bag" in run:
-        from mssr_drake.experiments.bag import write_navigation_bag
+        from mssr_drake.experiments.bag import write_bag
 
-        row["bag"] = {"folder": "run", "messages": write_navigation_bag(
+        row["bag"] = {"folder": "run", "messages": write_bag(
             run, out / "run", run["scenario"])}
         files.append("run/run.mcap")
     return row
@@ -626,14 +626,19 @@ def _pose_dict(pose) -> dict:
     return {"x": pose.x, "y": pose.y, "theta_deg": pose.theta_deg}
 
 
-def run_fig13(out, *, scenario_file=None, overrides=()) -> dict:
-    """Fig. 13–14: the three runs into ``out``/<run>/ and fig13.png, summary.json."""
+def run_fig13(out, *, scenario_file=None, overrides=(), bag: bool = False) -> dict:
+    """Fig. 13–14: the three runs into ``out``/<run>/ and fig13.png, summary.json (``bag``:
+    each run as a rosbag2 bag too, ``out``/<run>/run/; docs/rosbag.md)."""
     out = Path(out)
+    if bag:
+        from mssr_drake.rosbag import require_rosbags
+
+        require_rosbags()
     runs, rows = [], []
     for name, scenario_name in FIG13_RUNS.items():
         scenario = load_scenario(filename=scenario_file, scenario_name=scenario_name,
                                  scenario_text=list(overrides))
-        run = run_navigation(scenario, label=f"fig13 {name}")
+        run = run_navigation(scenario, label=f"fig13 {name}", bag=bag)
         folder = name.replace("+", "_")
         row = write_navigation_run(run, out / folder, name=name, replay=name == "arch+obstacle",
                                    title=f"Fig. 13, {name}: {FIG13_MAPS[name]}")

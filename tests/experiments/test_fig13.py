@@ -8,7 +8,7 @@ import pytest
 
 @pytest.fixture(scope="module")
 def fig13(experiment):
-    return experiment("fig13")
+    return experiment("fig13", "--bag")
 
 
 def test_fig13_runs(fig13):
@@ -38,3 +38,24 @@ def test_fig13_runs(fig13):
     assert (out / "fig13.png").read_bytes().startswith(b"\x89PNG")
     html = (out / "arch_obstacle" / "replay.html").read_text()
     assert "<html" in html.lower() and "meshcat" in html.lower()
+
+
+def test_fig13_bags_each_run(fig13):
+    """``--bag``: each run as a rosbag2 bag in its folder, read back with another library
+    than the one that wrote it: the summary's counts, a log sample a message."""
+    from bag_reader import read_bag
+    from mssr_drake.rosbag import TOPICS
+
+    out, _ = fig13
+    summary = json.loads((out / "summary.json").read_text())
+    for row in summary["runs"]:
+        folder = out / row["name"].replace("+", "_")
+        assert f"{folder.name}/run/run.mcap" in row["files"]
+        messages = read_bag(folder / "run" / "run.mcap")
+        assert set(messages) == set(TOPICS), row["name"]
+        assert {t: len(m) for t, m in messages.items()} == row["bag"]["messages"]
+        log = np.genfromtxt(folder / "log.csv", delimiter=",", names=True)
+        assert len(messages["/cmd_vel"]) == len(log)
+        end = messages["/ground_truth"][-1][2].pose.pose.position
+        assert (end.x, end.y) == pytest.approx((log["x"][-1], log["y"][-1]), abs=1e-6)
+        assert len(messages["/plan"]) == row["replans"] + 1

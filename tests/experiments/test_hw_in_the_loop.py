@@ -49,7 +49,8 @@ def recorded(tmp_path_factory):
     with EmulatedRobot(load_scenario(scenario_text=short)) as robot:
         ports = "hardware: {" + ", ".join(f"{k}: '{v}'" for k, v in robot.ports().items()) + "}"
         live = run_hardware(load_scenario(scenario_text=short + [ports]), tmp_path / "live",
-                            record=tmp_path / "run.rec")
+                            record=tmp_path / "run.rec", bag=True)
+    live["out"] = tmp_path / "live"
     return live, tmp_path / "run.rec"
 
 
@@ -80,15 +81,41 @@ def test_a_recorded_run_replays_to_the_same_estimates(recorded, tmp_path):
     from mssr_drake.cli import main
     # (its exit status the run's own: 1, the 4 s run did not reach its goal, as hw run said)
     assert not live["reached_goal"]
-    assert main(["hw", "replay", str(tmp_path / "run.rec"), "--out", str(tmp_path / "cli")]) == 1
+    assert main(["hw", "replay", str(tmp_path / "run.rec"), "--bag",
+                 "--out", str(tmp_path / "cli")]) == 1
     summary = json.loads((tmp_path / "cli" / "summary.json").read_text())
     assert summary["final_estimate"] == [float(v) for v in live["estimates"][-1]]
     assert summary["figures"] == ["trajectory.png"]
     assert (tmp_path / "cli" / "trajectory.png").read_bytes()[:4] == b"\x89PNG"
+    _check_hardware_bag(tmp_path / "cli", summary)
+    _check_hardware_bag(live["out"], live)                # hw run --bag, live
     # A killed run leaves a readable file: a torn last record is left out.
     data = (tmp_path / "run.rec").read_bytes()
     (tmp_path / "torn.rec").write_bytes(data[:-3])
     assert len(read_recording(tmp_path / "torn.rec")) == len(records) - 1
+
+
+def _check_hardware_bag(out, summary) -> None:
+    """``hw replay --bag``: the replayed run as a bag (read with another library than the
+    writer's) — the devices' topics, no truth (a robot has none), the log's samples."""
+    from bag_reader import estimate_at, read_bag, stamp
+    from mssr_drake.rosbag import TOPICS
+
+    messages = read_bag(out / "run" / "run.mcap")
+    # (a fixed scanner makes no 3D sweep: no /points; nothing knows the true pose)
+    assert set(messages) == set(TOPICS) - {"/ground_truth", "/points"}
+    assert {t: len(m) for t, m in messages.items()} == summary["bag"]["messages"]
+    log = np.genfromtxt(out / "log.csv", delimiter=",", names=True)
+    assert len(messages["/cmd_vel"]) == len(messages["/odom"]) == len(log)
+    np.testing.assert_allclose([stamp(m) for _, _, m in messages["/odom"]], log["t"], atol=1e-6)
+    np.testing.assert_allclose([(m.linear.x, m.angular.z) for _, _, m in messages["/cmd_vel"]],
+                               np.column_stack([log["v"], log["omega"]]), atol=1e-6)
+    k = len(log) - 1
+    np.testing.assert_allclose(estimate_at(messages, messages["/odom"][k][1]),
+                               (log["x"][k], log["y"][k]), atol=1e-6)
+    assert len(messages["/scan"]) > 20 and len(messages["/sonar"]) > 10
+    assert not any(tr.child_frame_id == "base_link_truth"
+                   for _, _, m in messages["/tf"] for tr in m.transforms)
 
 
 @pytest.mark.parametrize("stop, code", [("int", 130), ("term", 143)])

@@ -3,13 +3,14 @@ with another library, Foxglove's mcap and mcap-ros2-support: the topics, their R
 the counts, the stamps, and the values against the run's log and LMS frames."""
 
 import csv
+import json
 import math
 import sys
-from collections import defaultdict
 
 import numpy as np
 import pytest
 
+from bag_reader import estimate_at, read_bag, stamp
 from mssr_drake.lms import frame_period
 from mssr_drake.scenario import load_scenario
 
@@ -26,24 +27,12 @@ def bag_run(tmp_path_factory):
     return run, out, row
 
 
-def _messages(path):
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
-
-    by_topic = defaultdict(list)
-    with open(path, "rb") as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        for schema, channel, message, decoded in reader.iter_decoded_messages():
-            by_topic[channel.topic].append((schema.name, message.log_time, decoded))
-    return by_topic
-
-
 def test_the_bag_holds_every_topic_with_its_ros_type_and_count(bag_run):
     from mssr_drake.rosbag import TOPICS
 
     run, out, row = bag_run
     assert (out / "run" / "metadata.yaml").is_file()
-    messages = _messages(out / "run" / "run.mcap")
+    messages = read_bag(out / "run" / "run.mcap")
     assert set(messages) == set(TOPICS)
     for topic, rows in messages.items():
         assert {name for name, _, _ in rows} == {TOPICS[topic]}, topic
@@ -58,12 +47,12 @@ def test_the_bag_holds_every_topic_with_its_ros_type_and_count(bag_run):
 
 def test_the_stamps_and_values_are_the_logs(bag_run):
     run, out, _ = bag_run
-    messages = _messages(out / "run" / "run.mcap")
+    messages = read_bag(out / "run" / "run.mcap")
     with open(out / "log.csv") as f:
         log = list(csv.DictReader(f))
     t = np.array([float(r["t"]) for r in log])
     odom = messages["/ground_truth"]
-    stamps = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for _, _, m in odom])
+    stamps = np.array([stamp(m) for _, _, m in odom])
     np.testing.assert_allclose(stamps, t, atol=1e-9)
     np.testing.assert_allclose([ns * 1e-9 for _, ns, _ in odom], t, atol=1e-9)
     xy = np.array([(m.pose.pose.position.x, m.pose.pose.position.y) for _, _, m in odom])
@@ -73,24 +62,14 @@ def test_the_stamps_and_values_are_the_logs(bag_run):
                                atol=1e-6)
     # map -> odom -> base_link is the estimate
     k = len(log) // 2
-    tf = {(tr.header.frame_id, tr.child_frame_id): tr
-          for _, ns, m in messages["/tf"] if ns == odom[k][1] for tr in m.transforms}
-
-    def planar(tr):
-        q = tr.transform.rotation
-        return (tr.transform.translation.x, tr.transform.translation.y,
-                2 * math.atan2(q.z, q.w))
-
-    a, b = planar(tf[("map", "odom")]), planar(tf[("odom", "base_link")])
-    c, s = math.cos(a[2]), math.sin(a[2])
-    pose = (a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1])
-    np.testing.assert_allclose(pose, (float(log[k]["x_estimate"]), float(log[k]["y_estimate"])),
+    np.testing.assert_allclose(estimate_at(messages, odom[k][1]),
+                               (float(log[k]["x_estimate"]), float(log[k]["y_estimate"])),
                                atol=1e-6)
 
 
 def test_a_scan_is_its_lms_frame(bag_run):
     run, out, _ = bag_run
-    messages = _messages(out / "run" / "run.mcap")
+    messages = read_bag(out / "run" / "run.mcap")
     _, scan = run["bag"]["scans"][40]
     _, ns, msg = messages["/scan"][40]
     assert ns == round(scan.beam_times[0] * 1e9) and msg.header.frame_id == "laser"
@@ -115,12 +94,62 @@ def test_a_scan_is_its_lms_frame(bag_run):
     assert 2 * math.asin(abs(q.y)) == pytest.approx(abs(pitch), abs=1e-6)
 
 
-def test_a_bag_without_rosbags_is_one_line(monkeypatch, tmp_path):
+def test_a_map_sweep_is_a_bag_of_its_frames_cloud_and_map(tmp_path):
+    """``mssr map --bag``: the standing robot's sweep — every LMS frame, the cloud, the map
+    as it grew and as it was saved; no plan (nothing navigates)."""
+    from mssr_drake.cli import main
+    from mssr_drake.maps import FREE, OCCUPIED, read_known_map
+    from mssr_drake.rosbag import TOPICS
+
+    out = tmp_path / "map"
+    assert main(["map", "--world", "arch_corridor", "--pose", "0,0,90", "--bag", "--quiet",
+                 "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert "run/run.mcap" in summary["files"] and "diagram.svg" in summary["files"]
+    messages = read_bag(out / "run" / "run.mcap")
+    assert set(messages) == set(TOPICS) - {"/plan"}
+    assert {topic: len(rows) for topic, rows in messages.items()} == summary["bag"]["messages"]
+    assert len(messages["/scan"]) >= summary["frames"]
+    assert messages["/points"][0][2].width == summary["points"]
+    truth = np.array([(m.pose.pose.position.x, m.pose.pose.position.y)
+                      for _, _, m in messages["/ground_truth"]])
+    np.testing.assert_allclose(truth, np.zeros_like(truth), atol=1e-9)     # it stood still
+    # the last /map is the saved map.pgm: 100 where it is occupied, 0 free, -1 unknown
+    last = messages["/map"][-1][2]
+    saved = read_known_map(out / "map.yaml")       # (its rows from the bottom, as /map's)
+    grid = np.asarray(last.data, np.int8).reshape(last.info.height, last.info.width)
+    assert grid.shape == saved.cells.shape
+    np.testing.assert_array_equal(grid == 100, saved.cells == OCCUPIED)
+    np.testing.assert_array_equal(grid == 0, saved.cells == FREE)
+    assert int(np.sum(grid == 100)) == summary["occupied_cells"]
+    assert all(ns >= 0 for rows in messages.values() for _, ns, _ in rows)
+
+
+@pytest.mark.parametrize("command", [
+    ["navigate"], ["map", "--world", "arch_corridor", "--pose", "0,0,90"],
+    ["experiment", "fig13"], ["hw", "run"], ["hw", "replay", "RECORDING"]])
+def test_a_bag_without_rosbags_is_one_line(monkeypatch, tmp_path, capsys, command):
+    """Every ``--bag`` without the ros extra: one line, exit 2, before anything runs (no
+    device opened, no folder left)."""
+    from mssr_drake.cli import main
     from mssr_drake.errors import MissingExtraError
     from mssr_drake.experiments.navigation import run_navigate
 
     monkeypatch.setitem(sys.modules, "rosbags", None)
     monkeypatch.setitem(sys.modules, "rosbags.rosbag2", None)
-    with pytest.raises(MissingExtraError, match=r"pip install 'mssr-drake\[ros\]'"):
-        run_navigate(tmp_path / "out", bag=True)
+    if command == ["navigate"]:
+        with pytest.raises(MissingExtraError, match=r"pip install 'mssr-drake\[ros\]'"):
+            run_navigate(tmp_path / "api", bag=True)
+        assert not (tmp_path / "api").exists()
+    if "RECORDING" in command:
+        from mssr_drake.hw.record import SCENARIO, SCENARIO_DEVICE, Recorder
+        from mssr_drake.scenario import scenario_to_text
+
+        recorder = Recorder(tmp_path / "run.rec")
+        recorder.record(SCENARIO_DEVICE, SCENARIO, scenario_to_text(load_scenario()).encode())
+        recorder.close()
+        command = [str(tmp_path / "run.rec") if c == "RECORDING" else c for c in command]
+    assert main([*command, "--bag", "--quiet", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["mssr: error: --bag needs rosbags: pip install 'mssr-drake[ros]'"]
     assert not (tmp_path / "out").exists()
