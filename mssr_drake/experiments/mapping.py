@@ -21,16 +21,15 @@ from mssr_drake.maps import save_map
 from mssr_drake.messages import OccupancyGrid, PointCloud
 from mssr_drake.plotting import draw_pose, plt, save_map_png
 from mssr_drake.results import save_figure, write_bytes_atomic, write_json
-from mssr_drake.scenario import Scenario, ScenarioError, check_map_size, load_scenario
+from mssr_drake.scenario import Scenario, ScenarioError, load_scenario
 from mssr_drake.viz import sweep_replay_html
 from mssr_drake.world import World, load_world, resolve_world_path, robot_collisions
 
 
-def mapping_scenario(scenario: Scenario, world: str, pose_deg, *, margin: float = 1.0) -> Scenario:
+def mapping_scenario(scenario: Scenario, world: str, pose_deg) -> Scenario:
     """``scenario`` made into one stationary sweep in ``world`` from ``pose_deg`` (x, y, θ°).
 
-    The grid covers the world's bounds (plus ``margin``) unless the scenario
-    fixes its origin.
+    The grid covers the world's bounds (plus 1 m) unless the scenario fixes its origin.
     """
     s = copy.deepcopy(scenario)
     s.world = str(world)
@@ -44,11 +43,9 @@ def mapping_scenario(scenario: Scenario, world: str, pose_deg, *, margin: float 
         s.simulation_duration = s.scanner.sweep_start_time + s.scanner.sweep_duration \
             + 1.5 * frame_period(s.scanner)
     if s.map.origin_x is None or s.map.origin_y is None:
-        lo, hi = load_world(resolve_world_path(world)).xy_bounds(margin)
-        s.map.origin_x, s.map.origin_y = float(lo[0]), float(lo[1])
-        s.map.width, s.map.height = float(hi[0] - lo[0]), float(hi[1] - lo[1])
-        check_map_size(s.map, where=f"the map of {Path(str(world)).name} (its bounds + "
-                                    f"{margin:g} m)")
+        from mssr_drake.experiments.navigation import fit_map_to_world
+
+        fit_map_to_world(s)
     return s
 
 

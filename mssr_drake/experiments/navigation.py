@@ -45,7 +45,6 @@ from mssr_drake.results import save_figure, write_csv, write_json
 from mssr_drake.scenario import (
     Scenario,
     ScenarioError,
-    check_map_size,
     load_scenario,
     validate_scenario,
 )
@@ -588,20 +587,23 @@ def run_navigate(out, *, world=None, start=None, goal=None, map=None, localize=N
 def fit_map_to_known_map(scenario: Scenario) -> None:
     """The navigation map of ``scenario`` made to cover its known map (``localization.map``),
     at the navigation map's own resolution."""
-    corners = read_known_map(scenario.localization.map).world_corners()
-    lo, hi = corners.min(axis=0), corners.max(axis=0)
-    scenario.map.origin_x, scenario.map.origin_y = float(lo[0]), float(lo[1])
-    scenario.map.width, scenario.map.height = float(hi[0] - lo[0]), float(hi[1] - lo[1])
-    check_map_size(scenario.map, where=f"the navigation map of {scenario.localization.map}")
+    _fit_map(scenario, "known_map")
 
 
 def fit_map_to_world(scenario: Scenario) -> None:
     """The map of ``scenario`` made to cover its world's bounds plus 1 m (``--world``)."""
-    lo, hi = load_world(resolve_world_path(scenario.world)).xy_bounds(1.0)
-    scenario.map.origin_x, scenario.map.origin_y = float(lo[0]), float(lo[1])
-    scenario.map.width, scenario.map.height = float(hi[0] - lo[0]), float(hi[1] - lo[1])
-    check_map_size(scenario.map, where=f"the map of {Path(scenario.world).name} (its "
-                                       "bounds + 1 m)")
+    _fit_map(scenario, "world")
+
+
+def _fit_map(scenario: Scenario, extent: str) -> None:
+    """The map's origin and size set to where ``map.extent: extent`` puts it (checked now,
+    before a run, and in summary.json as numbers)."""
+    from mssr_drake.systems.navigation.builder import map_extent
+
+    scenario.map.origin_x = scenario.map.origin_y = None
+    scenario.map.extent = extent
+    (scenario.map.origin_x, scenario.map.origin_y, scenario.map.width,
+     scenario.map.height) = map_extent(scenario)
 
 
 def _pose_argument(pose, name: str) -> tuple[float, float, float]:

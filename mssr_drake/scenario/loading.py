@@ -181,6 +181,11 @@ def _check_rules(s: Scenario, where: str) -> None:
     _ordered(where, "map", "height_band_min", "height_band_max", s.map)
     if (s.map.origin_x is None) != (s.map.origin_y is None):
         raise ScenarioError(f"{where}: map.origin_x and map.origin_y go together")
+    if s.map.origin_x is None and s.map.extent == "known_map" and s.localization.map is None:
+        raise ScenarioError(f"{where}: map.extent known_map needs localization.map (the "
+                            "building's map_server YAML)")
+    if s.map.origin_x is None and s.map.extent == "world" and s.world is None:
+        raise ScenarioError(f"{where}: map.extent world needs a world")
     check_map_size(s.map, where=where)
     # --- the hardware: refused before a port is opened
     hw = s.hardware

@@ -351,6 +351,8 @@ class LocalizationParams:
 
 
 MAP_FRAMES = ("sweep", "all")
+#: Where the navigation map lies without an origin (``map.extent``).
+MAP_EXTENTS = ("auto", "start", "world", "known_map")
 
 
 @dc.dataclass
@@ -370,6 +372,11 @@ class MapParams:
                                       metadata=_length(-POSITION_LIMIT, POSITION_LIMIT))
     origin_y: float | None = dc.field(default=None,
                                       metadata=_length(-POSITION_LIMIT, POSITION_LIMIT))
+    # Where the grid lies when origin_x and origin_y are None: "start", width × height centred
+    # on the robot's start (the paper's); "known_map", over localization.map (Nav2's static
+    # layer); "world", over the world's bounds and 1 m round them (a simulation's: a robot is
+    # not told its world's bounds); "auto", the known map where there is one, else the start.
+    extent: str = dc.field(default="auto", metadata=one_of(MAP_EXTENTS))
     # A cell is occupied once this many in-band returns fell in it (against noise).
     hit_threshold: int = dc.field(default=2, metadata=within(1, 1_000_000, "returns"))
     # Free space is kept per layer of the band this thick [m]; a cell is free only

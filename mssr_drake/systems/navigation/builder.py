@@ -76,16 +76,48 @@ CONTROLLER = "lyapunov_controller"
 PROJECTOR = "height_band_projector"
 
 
+#: ``map.extent: world``: the margin round the world's bounds [m].
+WORLD_MARGIN = 1.0
+
+
+def map_extent(scenario: Scenario) -> tuple[float, float, float, float]:
+    """(x0, y0, width, height) [m] of the navigation map: at ``map.origin_x, origin_y`` where
+    they are set, else where ``map.extent`` puts it (refused, as a ScenarioError, where that
+    makes more than 10⁸ cells)."""
+    from mssr_drake.scenario import check_map_size
+
+    m = scenario.map
+    if m.origin_x is not None and m.origin_y is not None:
+        return float(m.origin_x), float(m.origin_y), float(m.width), float(m.height)
+    extent = m.extent
+    if extent == "auto":
+        extent = "known_map" if scenario.localization.map is not None else "start"
+    if extent == "start":
+        return (scenario.initial_pose.x - m.width / 2, scenario.initial_pose.y - m.height / 2,
+                float(m.width), float(m.height))
+    if extent == "known_map":
+        corners = read_known_map(scenario.localization.map).world_corners()
+        lo, hi = corners.min(axis=0), corners.max(axis=0)
+        where = f"the navigation map of {scenario.localization.map}"
+    else:
+        lo, hi = load_world(resolve_world_path(scenario.world)).xy_bounds(WORLD_MARGIN)
+        where = (f"the map of {Path(str(scenario.world)).name} (its bounds + "
+                 f"{WORLD_MARGIN:g} m)")
+    x0, y0, width, height = (float(lo[0]), float(lo[1]), float(hi[0] - lo[0]),
+                             float(hi[1] - lo[1]))
+    check_map_size(dc.replace(m, width=width, height=height), where=where)
+    return x0, y0, width, height
+
+
 def initial_grid(scenario: Scenario) -> OccupancyGrid:
-    """The grid of ``scenario.map`` before the laser has seen anything: at its origin, or
-    centred on the start; empty, or with a known map (``localization.map``) its static layer
-    (Nav2's word): the known map's occupied cells occupied (``hit_threshold`` returns each,
+    """The grid of ``scenario.map`` before the laser has seen anything: where
+    :func:`map_extent` puts it; empty, or with a known map (``localization.map``) its static
+    layer (Nav2's word): the known map's occupied cells occupied (``hit_threshold`` returns each,
     which the laser's can only add to), its free cells free in every layer of the band, its
     unknown ones unknown, each cell as the known map has it at the cell's centre."""
     m = scenario.map
-    x0 = m.origin_x if m.origin_x is not None else scenario.initial_pose.x - m.width / 2
-    y0 = m.origin_y if m.origin_y is not None else scenario.initial_pose.y - m.height / 2
-    grid = OccupancyGrid.empty((x0, y0), m.resolution, m.width, m.height, m.hit_threshold,
+    x0, y0, width, height = map_extent(scenario)
+    grid = OccupancyGrid.empty((x0, y0), m.resolution, width, height, m.hit_threshold,
                                band=(m.height_band_min, m.height_band_max),
                                layer_height=m.layer_height, max_unseen_gap=m.max_unseen_gap,
                                clear_moved=m.clear_moved, moved_decay=m.moved_decay)

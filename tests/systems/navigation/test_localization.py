@@ -78,6 +78,42 @@ def test_with_the_map_the_first_plan_is_the_real_route(tracked, building):
     assert abs(with_map["planned_length_m"] - with_map["path_length_m"]) < 2.0
 
 
+def test_a_diagram_built_by_hand_maps_the_building_it_is_given(building):
+    """``MakeClosedLoop`` of a scenario that names the building's map (no command to fit the
+    map): the navigation map covers the known map (``map.extent: auto``), or with ``extent:
+    world`` the world's bounds and 1 m round them; with neither, the paper's 20 m round the
+    start; ``known_map`` without a map is one line."""
+    import mssr_drake as mssr
+    from mssr_drake.maps import read_known_map
+    from mssr_drake.scenario import ScenarioError
+    from mssr_drake.world import load_world
+
+    world, known_map = building
+
+    def grid_of(*text):
+        s = mssr.load_scenario(scenario_name="navigate", scenario_text=[
+            f"world: '{world}'", "initial_pose: {x: -2.2, y: -3.0, theta_deg: 0.0}", *text])
+        loop = mssr.MakeClosedLoop(s)
+        context = loop.diagram.CreateDefaultContext()
+        grid = loop.navigation.GetOutputPort("navigation_map").Eval(
+            loop.navigation.GetMyContextFromRoot(context))
+        return grid.origin, np.array(grid.shape[::-1]) * grid.resolution   # (x0, y0), (w, h)
+
+    corners = read_known_map(known_map).world_corners()
+    origin, size = grid_of(f"localization: {{map: '{known_map}'}}")
+    np.testing.assert_allclose(origin, corners.min(axis=0), atol=1e-9)
+    np.testing.assert_allclose(size, corners.max(axis=0) - corners.min(axis=0), atol=0.05)
+    lo, hi = load_world(world).xy_bounds(1.0)
+    origin, size = grid_of("map: {extent: world}")
+    np.testing.assert_allclose(origin, lo, atol=1e-9)
+    np.testing.assert_allclose(size, np.asarray(hi) - lo, atol=0.05)
+    origin, size = grid_of()
+    np.testing.assert_allclose(origin, (-2.2 - 10.0, -3.0 - 10.0), atol=1e-9)
+    np.testing.assert_allclose(size, (20.0, 20.0), atol=1e-9)
+    with pytest.raises(ScenarioError, match="map.extent known_map needs localization.map"):
+        mssr.load_scenario(scenario_text=["map: {extent: known_map}"])
+
+
 def test_not_told_where_it_starts_the_robot_finds_itself_without_driving(building, tmp_path):
     code, summary = _navigate(tmp_path / "global", building, "--localize", "global")
     assert code == 0 and summary["reached_goal"]
