@@ -40,13 +40,13 @@ def add_parser(commands) -> None:
 
 def _cmd_navigate(args) -> int:
     from mssr_drake.experiments.map_localization import localization_line
-    from mssr_drake.experiments.navigation import DEFAULT_NAVIGATION_SCENARIO, run_navigate
+    from mssr_drake.experiments.navigation import run_navigate
 
     _prepare_out(args.out, args.overwrite)
     summary = run_navigate(args.out, world=args.world, start=args.start, goal=args.goal,
                            map=args.map, localize=args.localize,
                            scenario_file=args.scenario_file,
-                           scenario_name=args.scenario_name or DEFAULT_NAVIGATION_SCENARIO,
+                           scenario_name=args.scenario_name,
                            overrides=args.overrides, people=args.people, bag=args.bag)
     lines = [f"navigate in {summary['world']} from {_pose_text(summary['start'])} to "
              f"{_pose_text(summary['goal'])}: " + _navigation_line(summary)]

@@ -563,12 +563,14 @@ def run_navigate(out, *, world=None, start=None, goal=None, map=None, localize=N
     ``map``: a map_server YAML of the building, ``localize``: "tracking" (told the start) or
     "global"; ``people``: that many people walking in the world (:func:`with_people`);
     ``bag``: the run as a rosbag2 bag too, ``out``/run/ (docs/rosbag.md); the
-    scenario as :func:`~mssr_drake.scenario.load_scenario` takes it. A bad value raises
+    scenario as :func:`~mssr_drake.scenario.load_scenario` takes it (``scenario_name``
+    default: the command's, "navigate"). A bad value raises
     :class:`~mssr_drake.scenario.ScenarioError` before anything is written."""
     out = Path(out)
     scenario = navigation_scenario(world=world, start=start, goal=goal, map=map,
                                    localize=localize, scenario_file=scenario_file,
-                                   scenario_name=scenario_name, overrides=overrides)
+                                   scenario_name=scenario_name or DEFAULT_NAVIGATION_SCENARIO,
+                                   overrides=overrides)
     with_people(scenario, people)
     if bag:
         from mssr_drake.rosbag import require_rosbags
