@@ -47,6 +47,11 @@ def write_bytes_atomic(path: str | Path, data: bytes) -> Path:
     return Path(path)
 
 
+def write_text_atomic(path: str | Path, text: str) -> Path:
+    """Writes ``text`` (UTF-8) as :func:`write_bytes_atomic` writes bytes."""
+    return write_bytes_atomic(path, text.encode())
+
+
 def _jsonable(value):
     if isinstance(value, dict):
         return {str(k): _jsonable(v) for k, v in value.items()}

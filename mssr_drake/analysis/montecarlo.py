@@ -470,10 +470,11 @@ def nees_consistency(records: list[dict], config: str, *, dim: int = 3) -> dict 
 
 def write_study(out: Path, study_name: str, records: list[dict], *, runs: int, seed: int,
                 backend: str, workers, wall_s: float, report=None, settings=(),
-                interrupted: bool = False) -> dict:
+                interrupted: bool = False, diagram_svg: str | None = None) -> dict:
     """samples.csv, summary.json and distributions.png of a finished study; ``report(out,
     records, summary)``, if given, adds the study's own figures (their paths) and keys;
-    ``settings`` are metrics that set a configuration (left out of the figure). An
+    ``settings`` are metrics that set a configuration (left out of the figure);
+    ``diagram_svg``: a sample's diagram drawn, written as diagram.svg. An
     ``interrupted`` study's files hold the samples that finished (``"interrupted": true``;
     ``succeeded`` counts those that ran without an error)."""
     out.mkdir(parents=True, exist_ok=True)
@@ -492,5 +493,8 @@ def write_study(out: Path, study_name: str, records: list[dict], *, runs: int, s
     if report is not None:
         figures += report(out, records, summary)
     summary["figures"] = [p.name for p in figures]
+    if diagram_svg is not None:
+        write_bytes_atomic(out / "diagram.svg", diagram_svg.encode())
+        summary["diagram"] = "diagram.svg"
     write_json(out / "summary.json", summary)
     return summary

@@ -443,7 +443,9 @@ def run_stability_analysis(scenario: Scenario, out: str | Path, *,
 def _stability_analysis(scenario: Scenario, out: Path, initial_conditions: int, seed: int,
                         stage) -> dict:
     from mssr_drake.analysis import stability_plots
-    from mssr_drake.results import write_json
+    from mssr_drake.diagram import MakeClosedLoop
+    from mssr_drake.diagram_svg import diagram_svg
+    from mssr_drake.results import write_json, write_text_atomic
 
     stage("a symbolic proof")
     proof = symbolic_lyapunov_residual("corrected")
@@ -495,6 +497,9 @@ def _stability_analysis(scenario: Scenario, out: Path, initial_conditions: int, 
         stability_plots.plot_printed_law_vdot(gains, out / "printed_law_vdot.png"),
     ]
     summary["figures"] = [p.name for p in figures]
+    write_text_atomic(out / "diagram.svg", diagram_svg(
+        MakeClosedLoop(scenario).diagram, title="mssr stability: the closed loop it analyses"))
+    summary["diagram"] = "diagram.svg"
     write_json(out / "summary.json", summary)
     stage(None)
     return summary

@@ -154,16 +154,18 @@ def _cmd_montecarlo(args) -> int:
     if args.rerun is not None:
         records = [run_sample(study.sample, scenario_to_text(scenario), 0, args.rerun)]
         _write_study_scenario(args.out, scenario)
+        drawing = study.draw(scenario)
         summary = write_study(args.out, study.name, records, runs=1, seed=seed,
                               backend=f"this process, sample seed {args.rerun}", workers=1,
                               wall_s=time.perf_counter() - start, report=study.report,
-                              settings=study.settings)
+                              settings=study.settings, diagram_svg=drawing)
         _report(args, summary, _study_lines(summary))
         return 0 if summary["succeeded"] == 1 else 1
     client = (dask_client(args.dask, security_file=args.dask_security,
                           insecure=args.dask_insecure)
               if args.dask else None)                           # (a bad address: no files)
     _write_study_scenario(args.out, scenario)        # first: what a resume needs
+    drawing = study.draw(scenario)                   # (a sample's diagram, before it runs)
     log = RecordLog(args.out, study=study.name, runs=runs, seed=seed)
     stopped = None
     try:
@@ -187,7 +189,7 @@ def _cmd_montecarlo(args) -> int:
     summary = write_study(args.out, study.name, records, runs=runs, seed=seed,
                           backend=backend, workers=workers, wall_s=time.perf_counter() - start,
                           report=study.report, settings=study.settings,
-                          interrupted=stopped is not None)
+                          interrupted=stopped is not None, diagram_svg=drawing)
     if stopped is not None:
         print(f"mssr: {len(records)} of {runs} samples done; resume with "
               f"mssr montecarlo {study.name} --resume {args.out}", file=sys.stderr)

@@ -22,7 +22,7 @@ from mssr_drake.messages import (
     LocalizationStatus,
     PlannerStatus,
 )
-from mssr_drake.results import write_csv, write_json
+from mssr_drake.results import write_csv, write_json, write_text_atomic
 from mssr_drake.scenario import Scenario, scenario_from_text, scenario_to_text
 
 #: What a hardware run logs beside the closed loop's own signals.
@@ -115,7 +115,7 @@ def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
     figures = []
     from mssr_drake.diagram_svg import diagram_svg
 
-    (out / "diagram.svg").write_text(diagram_svg(loop.diagram,
+    write_text_atomic(out / "diagram.svg", diagram_svg(loop.diagram,
                                                  title=f"mssr {summary['command']}"))
     summary["diagram"] = "diagram.svg"
     if len(t):

@@ -13,10 +13,11 @@ from pathlib import Path
 import numpy as np
 
 from mssr_drake.diagram import advance, build_closed_loop, make_simulator
+from mssr_drake.diagram_svg import diagram_svg
 from mssr_drake.numeric import rmse, wrap_angle
 from mssr_drake.plotting import plt
 from mssr_drake.raycast import BOX, CYLINDER, SPHERE
-from mssr_drake.results import save_figure, write_csv, write_json
+from mssr_drake.results import save_figure, write_csv, write_json, write_text_atomic
 from mssr_drake.scenario import EkfParams, Scenario, load_scenario
 from mssr_drake.world import World, load_world, resolve_world_path
 
@@ -47,18 +48,26 @@ def ekf_valid_times(t, period):
     return np.where(n >= 0, n * period, np.nan)
 
 
-def run_localization(scenario: Scenario, *, log_covariance: bool = False,
-                     label: str = "localization"):
-    """Runs ``scenario`` with every configuration; returns the logs as a dict: ``t``, ``truth``
-    (N, 3), ``estimates`` {name: (N, 3)}, ``states``, and with ``log_covariance`` the
-    driving filter's ``nees`` at every logged estimate (against the truth at its time)."""
+def localization_loop(scenario: Scenario, *, log_covariance: bool = False):
+    """(the scenario with the driving configuration's EKF, the closed loop with every other
+    configuration's EKF beside it and their loggers) of :func:`run_localization`."""
     scenario = copy.deepcopy(scenario)
     scenario.ekf = configuration(scenario.ekf, DRIVING)
     extra = {name: configuration(scenario.ekf, name) for name in CONFIGURATIONS if name != DRIVING}
     logs = ["pose_estimate"] + [f"ekf.{name}.pose_estimate" for name in extra] + ["waypoint_index"]
     if log_covariance:
         logs.append("ekf.covariance")
-    loop = build_closed_loop(scenario, extra_ekfs=extra, extra_logs=logs)
+    return scenario, build_closed_loop(scenario, extra_ekfs=extra, extra_logs=logs)
+
+
+def run_localization(scenario: Scenario, *, log_covariance: bool = False,
+                     label: str = "localization"):
+    """Runs ``scenario`` with every configuration; returns the logs as a dict: ``t``, ``truth``
+    (N, 3), ``estimates`` {name: (N, 3)}, ``states``, ``diagram_svg`` (the loop drawn), and
+    with ``log_covariance`` the driving filter's ``nees`` at every logged estimate (against
+    the truth at its time)."""
+    scenario, loop = localization_loop(scenario, log_covariance=log_covariance)
+    drawing = diagram_svg(loop.diagram, title=f"mssr {label}")
     simulator = make_simulator(scenario, loop)
     advance(simulator, scenario.simulation_duration, label=label)
     context = simulator.get_context()
@@ -75,7 +84,8 @@ def run_localization(scenario: Scenario, *, log_covariance: bool = False,
         for name in CONFIGURATIONS}
     status = loop.navigation.GetOutputPort("controller_status").Eval(nav_context)
     result = {"t": t, "truth": truth, "estimates": estimates, "states": states,
-              "reached_goal": bool(status[0] > 0.5), "end_time": context.get_time()}
+              "reached_goal": bool(status[0] > 0.5), "end_time": context.get_time(),
+              "diagram_svg": drawing}
     if log_covariance:
         period = 1.0 / scenario.sensors.encoders.rate_hz
         P = loop.loggers["ekf.covariance"].FindLog(context).data().T.reshape(-1, 3, 3)
@@ -245,6 +255,8 @@ def run_fig11(out: str | Path, *, scenario_file=None, overrides=()) -> dict:
         "systematic_errors": systematic_errors(scenario, run["states"][DRIVING]),
         "warnings": warnings,
         "figures": [p.name for p in figures],
+        "diagram": "diagram.svg",
     }
+    write_text_atomic(out / "diagram.svg", run["diagram_svg"])
     write_json(out / "summary.json", summary)
     return summary

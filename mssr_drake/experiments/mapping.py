@@ -20,7 +20,7 @@ from mssr_drake.lms import frame_period
 from mssr_drake.maps import save_map
 from mssr_drake.messages import OccupancyGrid, PointCloud
 from mssr_drake.plotting import draw_pose, plt, save_map_png
-from mssr_drake.results import save_figure, write_bytes_atomic, write_json
+from mssr_drake.results import save_figure, write_bytes_atomic, write_json, write_text_atomic
 from mssr_drake.scenario import Scenario, ScenarioError, load_scenario
 from mssr_drake.viz import sweep_replay_html
 from mssr_drake.world import World, load_world, resolve_world_path, robot_collisions
@@ -170,7 +170,7 @@ def run_map(out: str | Path, *, world: str, pose_deg, scenario_file=None, scenar
     write_cloud(out / "cloud.npz", cloud)
     sweep_replay_html(world_model, cloud, pose, out / "scan3d.html",
                       band=(scenario.map.height_band_min, scenario.map.height_band_max))
-    (out / "diagram.svg").write_text(sweep.diagram_svg)
+    write_text_atomic(out / "diagram.svg", sweep.diagram_svg)
     summary = map_summary(scenario, grid, cloud, sweep.wall_s)
     summary["files"] = ["map.pgm", "map.yaml", "map.png", "cloud.npz", "scan3d.html",
                         "diagram.svg"]
@@ -329,7 +329,7 @@ def run_fig5(out: str | Path, *, scenario_file=None, overrides=()) -> dict:
     save_map(grid_2d, out / "map_2d")
     write_cloud(out / "cloud.npz", cloud_3d)
     sweep_replay_html(world, cloud_3d, pose, out / "scan3d.html", band=band)
-    (out / "diagram.svg").write_text(sweep_3d.diagram_svg)      # (the 2D scan's is the same)
+    write_text_atomic(out / "diagram.svg", sweep_3d.diagram_svg)     # (the 2D scan's: the same)
     summary = {
         "experiment": "fig5",
         "world": str(world_path),

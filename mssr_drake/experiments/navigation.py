@@ -41,7 +41,7 @@ from mssr_drake.messages import (
 )
 from mssr_drake.numeric import path_length, wrap_angle
 from mssr_drake.plotting import draw_map, draw_pose, draw_unmapped_obstacles, plt
-from mssr_drake.results import save_figure, write_csv, write_json
+from mssr_drake.results import save_figure, write_csv, write_json, write_text_atomic
 from mssr_drake.scenario import (
     Scenario,
     ScenarioError,
@@ -421,7 +421,7 @@ def write_navigation_run(run: dict, out: Path, *, name: str, replay: bool = True
                           height=1.1, people=people)
         files.append("replay.html")
     if run.get("diagram_svg"):
-        (out / "diagram.svg").write_text(run["diagram_svg"])
+        write_text_atomic(out / "diagram.svg", run["diagram_svg"])
         files.append("diagram.svg")
     row = {"name": name, **run["metrics"], "files": files}
     if "bag" in run:

@@ -23,10 +23,11 @@ from mssr_drake.analysis.metrics import (
     lyapunov_tolerance,
 )
 from mssr_drake.diagram import LOGGED_SIGNALS, advance, build_closed_loop, make_simulator
+from mssr_drake.diagram_svg import diagram_svg
 from mssr_drake.messages import ControllerStatus
 from mssr_drake.numeric import path_length
 from mssr_drake.plotting import draw_pose, plt
-from mssr_drake.results import save_figure, write_csv, write_json
+from mssr_drake.results import save_figure, write_csv, write_json, write_text_atomic
 from mssr_drake.scenario import Scenario, ScenarioError, load_scenario
 from mssr_drake.systems.navigation.lyapunov_math import navigation_variables
 
@@ -49,6 +50,8 @@ class RunLog:
     # The time of the controller update that first found the goal reached
     # (and it stayed reached until the end), or None.
     time_to_goal: float | None = None
+    # The diagram that ran, drawn (diagram.svg), where the run was asked to draw it.
+    diagram_svg: str | None = None
 
     def __getitem__(self, name):
         return self.columns[name]
@@ -58,10 +61,11 @@ class RunLog:
 
 
 def simulate_pose_control(scenario: Scenario, *, goal=None, initial_pose=None,
-                          label: str = "pose control") -> RunLog:
+                          label: str = "pose control", draw: bool = False) -> RunLog:
     """Runs the closed loop until the goal is reached or the duration ends (``label``
-    names it on the progress bar)."""
+    names it on the progress bar; ``draw``: the log keeps the diagram drawn)."""
     loop = build_closed_loop(scenario, goal=goal)
+    drawing = diagram_svg(loop.diagram, title=f"mssr {label}") if draw else None
     simulator = make_simulator(scenario, loop, initial_pose)
     advance(simulator, scenario.simulation_duration, label=label)
     context = simulator.get_context()
@@ -84,7 +88,8 @@ def simulate_pose_control(scenario: Scenario, *, goal=None, initial_pose=None,
     status = ControllerStatus(*loop.diagram.GetOutputPort("controller_status").Eval(context))
     time_to_goal = (float(status.time_goal_reached)
                     if status.at_goal > 0.5 and np.isfinite(status.time_goal_reached) else None)
-    return RunLog(t=t.copy(), columns=columns, end_time=end_time, time_to_goal=time_to_goal)
+    return RunLog(t=t.copy(), columns=columns, end_time=end_time, time_to_goal=time_to_goal,
+                  diagram_svg=drawing)
 
 
 def summarize_run(scenario: Scenario, log: RunLog, *, name: str) -> dict:
@@ -130,14 +135,15 @@ def add_navigation_columns(scenario: Scenario, log: RunLog) -> None:
 
 
 def run_pose_control(scenario: Scenario, out: Path, *, name: str) -> tuple[dict, RunLog]:
-    """Simulates one run into ``out``: log.csv and summary.json.
+    """Simulates one run into ``out``: log.csv, diagram.svg and summary.json.
 
     The returned log carries the derived columns of log.csv (ρ, α, φ, V) too.
     """
-    log = simulate_pose_control(scenario, label=name)
+    log = simulate_pose_control(scenario, label=name, draw=True)
     summary = summarize_run(scenario, log, name=name)
     add_navigation_columns(scenario, log)
     write_csv(out / "log.csv", {"t": log.t, **log.columns})
+    write_text_atomic(out / "diagram.svg", log.diagram_svg)
     write_json(out / "summary.json", summary)
     return summary, log
 
@@ -218,8 +224,10 @@ def run_fig12(out: str | Path, *, scenario_file=None, overrides=()) -> dict:
         summary, log = run_pose_control(scenario, out / "runs" / name, name=name)
         runs.append((summary, log))
     figures = plot_pose_runs(runs, out, title="Fig. 12: Lyapunov pose control from (0, 0, 0)")
+    write_text_atomic(out / "diagram.svg", runs[0][1].diagram_svg)   # (the three runs' is one)
     summary = {
         "experiment": "fig12",
+        "diagram": "diagram.svg",
         "runs": [s for s, _ in runs],
         "all_reached_goal": all(s["reached_goal"] for s, _ in runs),
         "figures": [p.name for p in figures],

@@ -658,16 +658,43 @@ class Study:
     report: typing.Callable | None = None   # (out, records, summary) -> [figure paths]
     #: metrics that are a configuration's setting, not an outcome (no distribution to draw)
     settings: tuple = ()
+    #: (scenario) -> the Diagram a sample runs (its drawing is the study's diagram.svg);
+    #: None: the closed loop of the scenario as it is
+    loop: typing.Callable | None = None
+
+    def draw(self, scenario) -> str:
+        """The diagram a sample of this study runs, drawn (diagram.svg)."""
+        from mssr_drake.diagram import MakeClosedLoop
+        from mssr_drake.diagram_svg import diagram_svg
+
+        diagram = (self.loop(scenario) if self.loop is not None
+                   else MakeClosedLoop(scenario).diagram)
+        return diagram_svg(diagram, title=f"mssr montecarlo {self.name}: a sample's diagram")
+
+
+def _localization_diagram(scenario):
+    from mssr_drake.experiments.localization import localization_loop
+
+    return localization_loop(scenario, log_covariance=True)[1].diagram
+
+
+def _navigation_diagram(scenario):
+    from mssr_drake.diagram import MakeClosedLoop
+
+    s = copy.deepcopy(scenario)
+    s.navigation.enabled = True             # (as run_navigation runs it)
+    return MakeClosedLoop(s).diagram
 
 
 STUDIES = {s.name: s for s in (
     Study("ekf", ekf_study, "fig. 11's configurations under random noise and odometry errors",
-          ekf_report),
+          ekf_report, loop=_localization_diagram),
     Study("noise", noise_study, "the final error against the noise level", noise_report,
           settings=("noise_level",)),
-    Study("navigation", navigation_study, "random corridors, success and path length"),
+    Study("navigation", navigation_study, "random corridors, success and path length",
+          loop=_navigation_diagram),
     Study("localization", localization_study,
           "random routes on the building's map (--world, --map), ±2% odometry errors: the "
           "localizer against the truth (--global, --kidnap)", localization_report,
-          settings=("global", "kidnap")),
+          settings=("global", "kidnap"), loop=_navigation_diagram),
 )}

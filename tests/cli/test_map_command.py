@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 
+from drawings import check_diagram_svg
 from mssr_drake.cli import main
 from mssr_drake.maps import load_map
 
@@ -33,6 +34,7 @@ def test_map_command_outputs(table_map):
     X, Y = np.meshgrid(xs, ys)
     top = (np.abs(X - 1.5) < 0.4) & (np.abs(Y) < 0.6)
     assert np.sum(grid.occupied() & top) >= 5
+    check_diagram_svg(table_map, "height_band_projector", "scanner")
 
 
 def test_a_pose_inside_an_obstacle_is_refused(tmp_path, capsys):

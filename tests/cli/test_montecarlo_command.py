@@ -6,6 +6,7 @@ import json
 import numpy as np
 import pytest
 
+from drawings import check_diagram_svg
 from mssr_drake.analysis.montecarlo import (
     sample_seeds,
 )
@@ -27,6 +28,8 @@ def test_montecarlo_command(tmp_path, capsys):
     assert len(rows) == 2 * 4 and {r["seed"] for r in rows} == {str(s) for s in sample_seeds(5, 2)}
     for png in summary["figures"]:
         assert (tmp_path / png).read_bytes().startswith(b"\x89PNG")
+    names = check_diagram_svg(tmp_path, "ekf")          # a sample's: fig. 11's four EKFs
+    assert sum(name.startswith("ekf") for name in names) == 4
     nees = list(csv.DictReader((tmp_path / "nees.csv").open()))
     t = np.array([float(r["t"]) for r in nees])
     assert len(nees) == summary["consistency"]["time_steps"] and np.all(np.diff(t) > 0)

@@ -2,6 +2,7 @@
 
 import json
 
+from drawings import check_diagram_svg
 from mssr_drake.cli import main
 
 
@@ -11,3 +12,4 @@ def test_simulate_command_on_an_override(tmp_path):
     assert code == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["goal"] == [-1.0, 1.5, 180.0] and summary["reached_goal"]
+    check_diagram_svg(tmp_path, "dynamics", "motors")

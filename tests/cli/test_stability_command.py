@@ -2,6 +2,7 @@
 
 import json
 
+from drawings import check_diagram_svg
 from mssr_drake.cli import main
 
 
@@ -13,3 +14,5 @@ def test_stability_command(tmp_path):
     assert summary["d_convergence"]["initial_conditions"] >= 1000
     for png in summary["figures"]:
         assert (tmp_path / png).read_bytes().startswith(b"\x89PNG")
+    assert summary["diagram"] == "diagram.svg"
+    check_diagram_svg(tmp_path)

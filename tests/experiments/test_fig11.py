@@ -4,6 +4,8 @@ import json
 
 import pytest
 
+from drawings import check_diagram_svg
+
 
 @pytest.fixture(scope="module")
 def fig11(experiment):
@@ -28,6 +30,7 @@ def test_fig11_full_fusion_beats_odometry_by_far(fig11):
     assert summary["reached_goal"]
     header = (fig11 / "log.csv").read_text().splitlines()[0].split(",")
     assert header[:4] == ["t", "x", "y", "theta"] and "odometry_x" in header
+    check_diagram_svg(fig11, "ekf", "laser_landmarks")
 
 
 def test_fig11_fusion_learns_the_systematic_errors(fig11):

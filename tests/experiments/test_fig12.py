@@ -5,6 +5,8 @@ import json
 
 import pytest
 
+from drawings import check_diagram_svg
+
 
 @pytest.fixture(scope="module")
 def fig12(experiment):
@@ -36,3 +38,5 @@ def test_logs_and_figures(fig12):
     for png in ("fig12.png", "trajectories.png", "linear_velocity.png", "angular_velocity.png"):
         data = (fig12 / png).read_bytes()
         assert data.startswith(b"\x89PNG") and len(data) > 10_000
+    for folder in (fig12, *(fig12 / "runs" / n for n in ("fig12_30", "fig12_60", "fig12_90"))):
+        check_diagram_svg(folder)

@@ -2,6 +2,8 @@
 
 import json
 
+from drawings import check_diagram_svg
+
 
 def test_fig5_crossbar(experiment):
     out, code = experiment("fig5")
@@ -12,3 +14,4 @@ def test_fig5_crossbar(experiment):
     assert summary["post_cells_occupied_2d"] >= 1   # the 2D scan sees only the posts
     for png in summary["figures"]:
         assert (out / png).read_bytes().startswith(b"\x89PNG")
+    check_diagram_svg(out, "height_band_projector", "scanner")
