@@ -137,6 +137,7 @@ def AddClosedLoop(builder: DiagramBuilder, scenario: Scenario, *, hardware: bool
         if not system.HasOutputPort(name) or name in loggers:
             continue  # e.g. base.pose_measured when the EKF feeds the controller
         loggers[name] = LogVectorOutput(system.GetOutputPort(name), builder, scenario.log_period)
+        loggers[name].set_name(f"log {name}")      # (its box in diagram.svg says what it logs)
     return station, navigation, loggers
 
 
