@@ -330,8 +330,9 @@ class OccupancyGrid(CheapCopy):
         row, col = row[inside], col[inside]
         # (only the tiles that hold returns to forget: a frame's samples are mostly elsewhere)
         wide = self.shape[1] // TILE + 1
-        tiles = np.array([ti * wide + tj for ti, tj in self.crossed_tiles])
-        mine = np.isin((row // TILE) * wide + col // TILE, tiles)
+        held = np.zeros((self.shape[0] // TILE + 1) * wide, bool)
+        held[[ti * wide + tj for ti, tj in self.crossed_tiles]] = True
+        mine = held[(row // TILE) * wide + col // TILE]
         row, col = row[mine], col[mine]
         if returns is not None and len(returns) and len(row):
             kr, kc, kin = self.cell_of(returns)
@@ -498,13 +499,31 @@ class PointCloud(Shared):
         freeze(self.points_W, self.frame, self.in_band, self.reflector)
 
     def extended(self, points, frame, band, reflector) -> "PointCloud":
-        """A new cloud with these returns added; its arrays are frozen (read-only)."""
+        """A new cloud with these returns added; its arrays are frozen (read-only) views of
+        a buffer that grows by doubling: the newest cloud of a buffer extends it in place
+        (what the older clouds see does not change), any other starts a buffer of its own —
+        a run's frames cost their own points, not the whole cloud's each."""
         keep = np.all(np.isfinite(points), axis=1)
-        return PointCloud(points_W=np.concatenate([self.points_W, points[keep]]),
-                          frame=np.concatenate([self.frame, np.full(keep.sum(), frame)]),
-                          in_band=np.concatenate([self.in_band, band[keep]]),
-                          reflector=np.concatenate([self.reflector, reflector[keep]]),
-                          frames=self.frames + 1)
+        new = (points[keep], np.full(int(keep.sum()), frame), band[keep], reflector[keep])
+        n, m = len(self.frame), len(new[1])
+        buffer = self.__dict__.get("_buffer")
+        if buffer is None or buffer["used"] != n or len(buffer["arrays"][1]) < n + m:
+            old = (self.points_W, self.frame, self.in_band, self.reflector)
+            capacity = max(2 * (n + m), 1024)
+            arrays = tuple(np.empty((capacity,) + a.shape[1:], a.dtype) for a in old)
+            for a, b in zip(arrays, old):
+                a[:n] = b
+            buffer = {"arrays": arrays, "used": n}
+        arrays = buffer["arrays"]
+        for a, b in zip(arrays, new):
+            a[n:n + m] = b
+        buffer["used"] = n + m
+        cloud = PointCloud(*(a[:n + m] for a in arrays), frames=self.frames + 1)
+        object.__setattr__(cloud, "_buffer", buffer)
+        return cloud
+
+    def __getstate__(self):          # (a pickle holds the points, not the buffer's room)
+        return {k: v for k, v in self.__dict__.items() if k != "_buffer"}
 
 
 # ---------------------------------------------------------------------------

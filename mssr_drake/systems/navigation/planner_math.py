@@ -243,6 +243,41 @@ def _polyline_clear(occupied, cells, inside, offsets):
     return True
 
 
+@njit(cache=True)
+def _nearest_within(memory, new, spacing):
+    """For each ``new`` point, the index of the nearest ``memory`` point within ``spacing``
+    (the lowest index of equally near ones), or −1: the memory hashed into cells of side
+    ``spacing``, each new point's 3 × 3 cells searched — O(N + M log M), not O(N M)."""
+    m = memory.shape[0]
+    cx = np.floor(memory[:, 0] / spacing).astype(np.int64)
+    cy = np.floor(memory[:, 1] / spacing).astype(np.int64)
+    base = cy.max() - cy.min() + 3
+    keys = (cx - cx.min() + 1) * base + (cy - cy.min() + 1)
+    order = np.argsort(keys, kind="mergesort")           # (stable: lower indices first)
+    sorted_keys = keys[order]
+    out = np.full(new.shape[0], -1, np.int64)
+    for i in range(new.shape[0]):
+        x, y = new[i, 0], new[i, 1]
+        qx = int(math.floor(x / spacing)) - cx.min() + 1
+        qy = int(math.floor(y / spacing)) - cy.min() + 1
+        best, best_d = -1, math.inf
+        for ax in range(qx - 1, qx + 2):
+            for ay in range(qy - 1, qy + 2):
+                if ax < 0 or ay < 0 or ay >= base:
+                    continue
+                key = ax * base + ay
+                k = np.searchsorted(sorted_keys, key)
+                while k < m and sorted_keys[k] == key:
+                    j = order[k]
+                    d = math.hypot(x - memory[j, 0], y - memory[j, 1])
+                    if d < best_d or (d == best_d and j < best):
+                        best, best_d = j, d
+                    k += 1
+        if best_d <= spacing:
+            out[i] = best
+    return out
+
+
 def merge_points(memory: np.ndarray, new: np.ndarray, now: float, spacing: float) -> np.ndarray:
     """``memory`` (rows x, y, time last seen) with ``new`` points (x, y) seen at ``now``: those
     within ``spacing`` of a remembered one refresh its time, the others are added."""
@@ -250,9 +285,9 @@ def merge_points(memory: np.ndarray, new: np.ndarray, now: float, spacing: float
         return memory
     if not len(memory):
         return np.column_stack([new, np.full(len(new), now)])
-    d = np.hypot(*(new[:, None, :] - memory[None, :, :2]).transpose(2, 0, 1))
-    nearest = np.argmin(d, axis=1)
-    near = d[np.arange(len(new)), nearest] <= spacing
+    nearest = _nearest_within(np.ascontiguousarray(memory[:, :2], np.float64),
+                              np.ascontiguousarray(new, np.float64), float(spacing))
+    near = nearest >= 0
     memory = memory.copy()
     memory[nearest[near], 2] = now
     fresh = new[~near]

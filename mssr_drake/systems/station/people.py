@@ -2,6 +2,7 @@
 station casts against (the math: :mod:`mssr_drake.systems.station.people_math`).
 """
 
+import copy
 import dataclasses as dc
 import math
 
@@ -29,6 +30,50 @@ STALL_PROGRESS = 0.2
 ESCAPES = np.radians(np.arange(0.0, 360.0, 22.5))
 
 
+def _frozen(path: np.ndarray) -> np.ndarray:
+    """A walk's path as the state keeps it: never changed once made, so its copies share it
+    (:func:`mssr_drake.copying.freeze`)."""
+    path = np.array(path, float)           # (its own data: a frozen view would be copied)
+    path.flags.writeable = False
+    return path
+
+
+class RandomStream:
+    """A numpy Generator's stream (PCG64) kept in state as its bit generator's state: a copy
+    copies those few integers (copying a Generator costs 0.1 ms, and Drake copies the state
+    at every update); the Generator is made again only to draw (``integers``, ``uniform``),
+    and draws exactly what the Generator would have."""
+
+    def __init__(self, rng: np.random.Generator):
+        self.state = rng.bit_generator.state
+        self._rng = rng
+
+    def _generator(self) -> np.random.Generator:
+        if self._rng is None:
+            bits = np.random.PCG64(0)
+            bits.state = self.state
+            self._rng = np.random.Generator(bits)
+        return self._rng
+
+    def _draw(self, method, *args):
+        rng = self._generator()
+        value = getattr(rng, method)(*args)
+        self.state = rng.bit_generator.state
+        return value
+
+    def integers(self, *args):
+        return self._draw("integers", *args)
+
+    def uniform(self, *args):
+        return self._draw("uniform", *args)
+
+    def __deepcopy__(self, memo):
+        new = object.__new__(RandomStream)
+        new.state = copy.deepcopy(self.state)
+        new._rng = None
+        return new
+
+
 @dc.dataclass
 class WalkersState(CheapCopy):
     """Each person's position and velocity (k, 2), its path (m, 2) and the leg it walks
@@ -45,7 +90,7 @@ class WalkersState(CheapCopy):
     speed: np.ndarray
     route_index: np.ndarray
     route_pos: np.ndarray
-    rng: np.random.Generator
+    rng: RandomStream
     time: float = 0.0
     nearest: np.ndarray = None
     nearest_time: np.ndarray = None
@@ -190,7 +235,7 @@ class Walkers(LeafSystem):
         state = WalkersState(position=position, velocity=np.zeros((k, 2)), paths=[None] * k,
                              leg=np.zeros(k, np.int64), pause_until=np.zeros(k), speed=speed,
                              route_index=route_index.astype(np.int64),
-                             route_pos=np.zeros(k, np.int64), rng=rng,
+                             route_pos=np.zeros(k, np.int64), rng=RandomStream(rng),
                              nearest=np.full(k, np.inf), nearest_time=np.zeros(k))
         for n in range(k):
             self._next_walk(state, n, 0.0)
@@ -213,10 +258,10 @@ class Walkers(LeafSystem):
             path = pm.plan_walk(self.plan.free, self.plan.origin, self.plan.resolution, here,
                                 goal)
             if path is not None:
-                s.paths[n] = path
+                s.paths[n] = _frozen(path)
                 s.leg[n] = 1 if len(path) > 1 else 0
                 return
-        s.paths[n] = np.array([here])
+        s.paths[n] = _frozen(np.array([here]))
         s.leg[n] = 0
         s.pause_until[n] = now + self._pause(s)
 
@@ -328,7 +373,7 @@ class Walkers(LeafSystem):
         again = pm.plan_walk(self.plan.free, self.plan.origin, self.plan.resolution, here,
                              path[-1])
         if again is not None:
-            s.paths[n], s.leg[n] = again, 1 if len(again) > 1 else 0
+            s.paths[n], s.leg[n] = _frozen(again), 1 if len(again) > 1 else 0
 
     def _calc_people(self, context, output):
         s = self.get_state(context)
