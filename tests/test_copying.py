@@ -1,6 +1,7 @@
 """The cheap deep copies of the states Drake clones at every update."""
 
 import copy
+import pickle
 
 import numpy as np
 import pytest
@@ -130,3 +131,28 @@ def test_eval_optional_reads_a_port_or_says_it_has_no_value():
     root = diagram.CreateDefaultContext()
     with pytest.raises(RuntimeError, match="the sensor broke"):     # not taken for "no value"
         eval_optional(reader.port, reader.GetMyContextFromRoot(root))
+
+
+def test_a_cloud_extends_its_buffer_in_place_and_its_elders_see_what_they_saw():
+    """PointCloud.extended grows one buffer by doubling: each cloud is what the frames up to
+    it made, whatever was extended after it — from it, twice, or from an older one."""
+    rng = np.random.default_rng(3)
+    frames = [rng.normal(size=(int(rng.integers(0, 400)), 3)) for _ in range(30)]
+    for f in frames[::3]:
+        f[: len(f) // 4] = np.nan                       # returns that are no points
+    clouds = [PointCloud()]
+    for k, f in enumerate(frames):
+        clouds.append(clouds[-1].extended(f, k, f[:, 2] > 0, np.zeros(len(f), np.uint8)))
+    left = clouds[7].extended(np.ones((5, 3)), 100, np.ones(5, bool), np.zeros(5, np.uint8))
+    right = clouds[7].extended(np.zeros((2, 3)), 200, np.ones(2, bool), np.zeros(2, np.uint8))
+    for k, cloud in enumerate(clouds):
+        kept = [f[np.all(np.isfinite(f), axis=1)] for f in frames[:k]]
+        expected = np.concatenate(kept) if kept else np.zeros((0, 3))
+        np.testing.assert_array_equal(cloud.points_W, expected)
+        assert cloud.frames == k and not cloud.points_W.flags.writeable
+        assert copy.deepcopy(cloud) is cloud
+    assert list(left.frame[-5:]) == [100] * 5 and list(right.frame[-2:]) == [200] * 2
+    np.testing.assert_array_equal(left.points_W[:-5], clouds[7].points_W)
+    back = pickle.loads(pickle.dumps(clouds[-1]))
+    np.testing.assert_array_equal(back.points_W, clouds[-1].points_W)
+    assert len(pickle.dumps(clouds[1])) < 2 * clouds[1].points_W.nbytes + 4096  # no spare room

@@ -437,3 +437,33 @@ def test_a_start_with_every_way_blocked_is_stood_at_within_the_patience():
     planner, context, simulator = planner_on(5.0, walled)
     simulator.AdvanceTo(6.0)
     assert state(planner, context).status == FAILED           # past the patience
+
+
+def _merge_by_distance_matrix(memory, new, now, spacing):
+    """merge_points as it was written first: every new point against every remembered one."""
+    d = np.hypot(*(new[:, None, :] - memory[None, :, :2]).transpose(2, 0, 1))
+    nearest = np.argmin(d, axis=1)
+    near = d[np.arange(len(new)), nearest] <= spacing
+    memory = memory.copy()
+    memory[nearest[near], 2] = now
+    fresh = new[~near]
+    return np.vstack([memory, np.column_stack([fresh, np.full(len(fresh), now)])])
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 200), st.integers(1, 150),
+       st.sampled_from([0.025, 0.05, 0.1]), st.booleans())
+def test_merging_sensed_points_is_the_distance_matrix_s(seed, m, n, spacing, on_a_lattice):
+    """The memory's cell hash finds what the full distance matrix found: the nearest
+    remembered point within the spacing (the lowest index of equally near ones) — on a
+    lattice of half the spacing too, where ties and points exactly ``spacing`` away abound."""
+    from mssr_drake.systems.navigation.planner_math import merge_points
+
+    rng = np.random.default_rng(seed)
+    xy = rng.uniform(-3, 3, (m + n, 2))
+    if on_a_lattice:
+        xy = np.round(xy / (spacing / 2)) * (spacing / 2)
+    memory = np.column_stack([xy[:m], rng.uniform(0, 5, m)])
+    new = xy[m:]
+    np.testing.assert_array_equal(merge_points(memory, new, 9.0, spacing),
+                                  _merge_by_distance_matrix(memory, new, 9.0, spacing))

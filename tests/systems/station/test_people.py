@@ -375,3 +375,20 @@ def test_a_clearing_forgets_the_sensors_returns_round_the_robot_but_not_the_know
     frozen = g.frozen()
     with pytest.raises(ValueError, match="frozen"):
         frozen.forget_around((8.0, 8.0), 1.0)
+
+
+def test_the_walkers_random_stream_copies_as_a_generator_would_draw():
+    """The walkers' state keeps its Generator as the PCG64 state (a copy costs integers,
+    not a Generator): a copy draws what the original draws next, independently of it."""
+    import copy
+
+    from mssr_drake.systems.station.people import RandomStream
+
+    reference = np.random.default_rng(11)
+    stream = RandomStream(np.random.default_rng(11))
+    assert [stream.integers(50) for _ in range(5)] == [reference.integers(50) for _ in range(5)]
+    twin = copy.deepcopy(stream)
+    drawn = [stream.uniform(0.0, 2.0) for _ in range(4)]
+    assert [twin.uniform(0.0, 2.0) for _ in range(4)] == drawn       # the same stream
+    assert drawn == [reference.uniform(0.0, 2.0) for _ in range(4)]
+    assert copy.deepcopy(twin).integers(1000) == stream.integers(1000)
