@@ -430,6 +430,30 @@ class OccupancyGrid(CheapCopy):
             out = self._dense["occupied"] = freeze_array(self.hits >= self.hit_threshold)
         return out
 
+    def occupied_near(self, xy, radius: float) -> np.ndarray:
+        """The centres (n, 2) [m] of the occupied cells whose centres lie within ``radius``
+        [m] of (x, y): read from the tiles there (not the whole map)."""
+        x, y = float(xy[0]), float(xy[1])
+        r0, c0, _ = self.cell_of(np.array([x - radius, y - radius]))
+        r1, c1, _ = self.cell_of(np.array([x + radius, y + radius]))
+        r0, c0 = max(int(r0), 0), max(int(c0), 0)
+        r1, c1 = min(int(r1), self.shape[0] - 1), min(int(c1), self.shape[1] - 1)
+        found = []
+        for ti in range(r0 // TILE, r1 // TILE + 1) if r0 <= r1 else ():
+            for tj in range(c0 // TILE, c1 // TILE + 1) if c0 <= c1 else ():
+                tile = self.hit_tiles.get((ti, tj))
+                if tile is None:
+                    continue
+                rows, cols = np.nonzero(tile >= self.hit_threshold)
+                rows, cols = rows + ti * TILE, cols + tj * TILE
+                found.append(np.column_stack([
+                    self.origin[0] + (cols + 0.5) * self.resolution,
+                    self.origin[1] + (rows + 0.5) * self.resolution]))
+        if not found:
+            return np.zeros((0, 2))
+        centres = np.concatenate(found)
+        return centres[np.hypot(centres[:, 0] - x, centres[:, 1] - y) <= radius]
+
     def occupied_count(self) -> int:
         """How many cells :meth:`occupied` holds, counted per tile and kept for the tiles a
         write did not change (a frame changes a few tiles of a building's map)."""

@@ -361,11 +361,15 @@ def _AddMapNavigation(builder: DiagramBuilder, scenario: Scenario, inputs: _Inpu
     builder.Connect(field.GetOutputPort("twist"), safety.GetInputPort("field_twist"))
     builder.Connect(field.GetOutputPort("status"), safety.GetInputPort("field_status"))
     builder.Connect(field.GetOutputPort("obstacles"), safety.GetInputPort("obstacles"))
+    builder.Connect(projector.GetOutputPort("occupancy_grid"),
+                    safety.GetInputPort("navigation_map"))
     if ekf is not None:
         builder.Connect(ekf.GetOutputPort("estimate_time"), safety.GetInputPort("estimate_time"))
     if localizer is not None:
         builder.Connect(localizer.GetOutputPort("localization_status"),
                         planner.GetInputPort("localization_status"))
+        builder.Connect(localizer.GetOutputPort("localization_status"),
+                        safety.GetInputPort("localization_status"))
     builder.ExportOutput(safety.GetOutputPort("safety_status"), "safety_status")
     builder.ExportOutput(field.GetOutputPort("status"), "field_status")
     builder.ExportOutput(field.GetOutputPort("obstacles"), "obstacles")

@@ -10,7 +10,9 @@ interpretations).
   within what is left of its braking distance;
 - a turn guard: no turn that would sweep the body's corners to within
   ``TURN_MARGIN`` of a sensed point (and nearer than they are), over the time it
-  takes to stop turning; held by the stop zone with the turn barred for
+  takes to stop turning — nor of an occupied cell of the navigation map (half a cell's
+  diagonal more): a wall or a jamb beside or behind the body, where no sensor looks;
+  held by the stop zone with the turn barred for
   ``PIN_TIME``, the robot backs out ``BACKUP_DISTANCE`` along the way it came;
 - giving way: the robot stands while the potential field sees something moving that
   would come within ``give_way_margin`` of it within ``give_way_time`` beyond its time to
@@ -31,13 +33,15 @@ import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from mssr_drake.messages import FieldStatus, SafetyStatus
+from mssr_drake.messages import TRACKING, FieldStatus, LocalizationStatus, SafetyStatus
 from mssr_drake.numeric import FLOAT
 from mssr_drake.scenario import NavigationParams, RobotParams
 from mssr_drake.systems.navigation.lyapunov_math import wheel_speed_command
 from mssr_drake.systems.navigation.safety_math import (
+    body_distances,
     free_distance_ahead,
     free_distance_along_arc,
+    in_body_frame,
     limit_twist,
     turn_sweeps_into,
 )
@@ -66,6 +70,8 @@ class SafetyArbiter(LeafSystem):
         - pose
         - obstacles
         - estimate_time (optional)
+        - navigation_map (optional)
+        - localization_status (optional)
         output_ports:
         - wheel_speed_command
         - twist_command
@@ -77,6 +83,11 @@ class SafetyArbiter(LeafSystem):
     - ``pose``, ``obstacles``: the estimate and the sensed points, for the stop zone.
     - ``estimate_time``: the time the pose estimate is of (the EKF's), for the
       watchdog; left unconnected, only the sensors are watched.
+    - ``navigation_map``: the navigation map (an OccupancyGrid), for the turn guard: its
+      occupied cells round the body; left unconnected, the sensed points alone. Read only
+      where the pose is known: ``localization_status`` (the map localizer's) tracking, or
+      unconnected — and no cell inside the body (a body does not stand in a wall: the pose
+      or the map is off there).
     - ``wheel_speed_command`` (ω_R, ω_L), ``twist_command`` (v, ω): the command.
     - ``safety_status``: a :class:`~mssr_drake.messages.SafetyStatus` vector (source: 0
       controller, 1 potential field; stop zone on; watchdog tripped; free distance
@@ -104,6 +115,12 @@ class SafetyArbiter(LeafSystem):
         self._pose = self.DeclareVectorInputPort("pose", 3)
         self._obstacles = self.DeclareAbstractInputPort("obstacles", Value(np.zeros((0, 2))))
         self._estimate_time = self.DeclareVectorInputPort("estimate_time", 1)
+        self._map = self.DeclareAbstractInputPort("navigation_map", Value(object()))
+        self._localization = self.DeclareVectorInputPort("localization_status",
+                                                         len(LocalizationStatus._fields))
+        # (what the turn guard reads of the map: the cells within the body's circle and what
+        # one period's turn at full speed adds)
+        self.reach = math.hypot(max(geometry.front, -geometry.rear), geometry.half_width)
         # twist (2), wheels (2), status (SafetyStatus)
         self._state = self.DeclareDiscreteState(np.array(
             [0.0, 0.0, 0.0, 0.0, *SafetyStatus(source=0.0, stop_zone=0.0, watchdog=0.0,
@@ -138,6 +155,27 @@ class SafetyArbiter(LeafSystem):
             return False
         t = estimate_time[0].item()
         return math.isfinite(t) and now - t > timeout
+
+    def _turn_sweeps_into_the_map(self, context, pose, v: float, omega: float) -> bool:
+        """The turn guard on the navigation map's occupied cells round the body (the cells'
+        centres, the margin half a cell's diagonal more: the face lies within the cell)."""
+        grid = eval_optional(self._map, context)
+        if grid is None or not hasattr(grid, "occupied_near"):
+            return False
+        localization = eval_optional(self._localization, context)
+        if localization is not None and int(localization[0]) != TRACKING:
+            return False                 # (where it is not known, nor is what is beside it)
+        horizon = abs(omega) / self.params.max_angular_acceleration + self.period
+        reach = self.reach + abs(v) * horizon + TURN_MARGIN + grid.resolution
+        cells = grid.occupied_near(pose[:2], reach)
+        if not len(cells) or np.any(body_distances(
+                in_body_frame(pose, cells), front=self.front, rear=self.rear,
+                half_width=self.geometry_half_width) < 0.0):
+            return False
+        return turn_sweeps_into(
+            pose, cells, v, omega, horizon, front=self.front, rear=self.rear,
+            half_width=self.geometry_half_width,
+            margin=TURN_MARGIN + grid.resolution * math.sqrt(0.5))
 
     def _gives_way(self, context, status: FieldStatus, v_now: float, discrete_state) -> bool:
         """Whether the robot stands for something coming at it (and the hold's end kept)."""
@@ -184,8 +222,10 @@ class SafetyArbiter(LeafSystem):
             pose, obstacles, v, omega, abs(omega) / self.params.max_angular_acceleration
             + self.period, front=self.front, rear=self.rear, half_width=self.geometry_half_width,
             margin=TURN_MARGIN)
+        if omega != 0.0 and not barred:
+            barred = self._turn_sweeps_into_the_map(context, pose, v, omega)
         if barred:
-            omega = 0.0         # the turn would sweep a corner into what the sensors see
+            omega = 0.0         # the turn would sweep a corner into what is there
         give_way = self._gives_way(context, status, previous[0], discrete_state)
         pinned_since, reversed_m = context.get_discrete_state(self._pin).value().tolist()
         if give_way:

@@ -166,3 +166,48 @@ def test_the_robot_backs_no_faster_than_the_back_out():
     Simulator(arbiter, context).AdvanceTo(2.0)
     assert arbiter.GetOutputPort("twist_command").Eval(context)[0] == pytest.approx(
         -BACKUP_SPEED)
+
+
+@pytest.mark.parametrize("side", [+1, -1])
+def test_the_turn_guard_keeps_the_body_off_a_wall_of_the_map_no_sensor_sees(side):
+    """A wall beside the body that the sensors do not see now (the laser looks ahead, the
+    sonar's cones miss it) but the navigation map holds: a turn that would swing a corner
+    into it is not made; with the map unconnected it would be (the wall graze of a building
+    study's run); a wall well clear of the corners' circle bars nothing."""
+    from pydrake.systems.analysis import Simulator
+
+    from mssr_drake.messages import FieldStatus, OccupancyGrid
+    from mssr_drake.systems.navigation.safety import SafetyArbiter
+    from mssr_drake.world import load_robot_geometry
+
+    geometry = load_robot_geometry()
+    grid = OccupancyGrid.empty((-2.0, -2.0), 0.05, 4.0, 4.0, 1)
+    # the wall's face 6 cm off the body's side, along its whole length and behind it
+    xs = np.arange(-1.5, 1.5, 0.01)
+    y = side * (geometry.half_width + 0.06 + 0.025)        # its cells' centres
+    grid.add_hits(np.column_stack([xs, np.full(len(xs), y)]))
+
+    def turn(omega, with_map, grid=grid):
+        arbiter = SafetyArbiter(params=NavigationParams(), robot=RobotParams(),
+                                geometry=geometry, period=0.02)
+        context = arbiter.CreateDefaultContext()
+        arbiter.GetInputPort("controller_twist").FixValue(context, [0.05, omega])
+        arbiter.GetInputPort("field_twist").FixValue(context, [0.0, 0.0])
+        arbiter.GetInputPort("field_status").FixValue(
+            context, list(FieldStatus(0.0, math.inf, 0.0, math.nan, math.nan)))
+        arbiter.GetInputPort("pose").FixValue(context, [0.0, 0.0, 0.0])
+        arbiter.GetInputPort("obstacles").FixValue(context, np.zeros((0, 2)))
+        if with_map:
+            arbiter.GetInputPort("navigation_map").FixValue(context, grid)
+        Simulator(arbiter, context).AdvanceTo(0.5)
+        return float(arbiter.GetOutputPort("twist_command").Eval(context)[1])
+
+    toward = -side * 1.5          # turning away from the wall swings the rear corner at it
+    assert turn(toward, with_map=True) == 0.0
+    assert abs(turn(toward, with_map=False)) > 0.3
+    # (its front corner also swings out, into the wall, the other way: both are barred,
+    # as a sensed wall's 2 cm off would bar both)
+    assert turn(-toward, with_map=True) == 0.0
+    far = OccupancyGrid.empty((-2.0, -2.0), 0.05, 4.0, 4.0, 1)
+    far.add_hits(np.column_stack([xs, np.full(len(xs), side * 0.9)]))
+    assert abs(turn(toward, with_map=True, grid=far)) > 0.3
