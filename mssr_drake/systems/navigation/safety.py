@@ -13,7 +13,8 @@ interpretations).
   takes to stop turning — nor of an occupied cell of the navigation map (half a cell's
   diagonal more): a wall or a jamb beside or behind the body, where no sensor looks;
   held by the stop zone with the turn barred for
-  ``PIN_TIME``, the robot backs out ``BACKUP_DISTANCE`` along the way it came;
+  ``PIN_TIME``, the robot backs out ``BACKUP_DISTANCE`` along the way it came (not
+  within ``BACK_OUT_AFTER_GIVE_WAY`` of giving way: what came may be behind it now);
 - giving way: the robot stands while the potential field sees something moving that
   would come within ``give_way_margin`` of it within ``give_way_time`` beyond its time to
   stop (a person walking at it: the stop zone sees only what the robot drives at), and
@@ -54,6 +55,9 @@ TURN_MARGIN = 0.01
 PIN_TIME, BACKUP_DISTANCE, BACKUP_SPEED = 1.0, 0.15, 0.05
 #: Giving way, the robot stands this long [s] after the last sight of what came at it.
 GIVE_WAY_HOLD = 0.5
+#: A back-out waits this long [s] after the robot last gave way: what came at it may have
+#: walked round it, behind, where nothing looks (a walker from behind met a back-out).
+BACK_OUT_AFTER_GIVE_WAY = 2.0
 from mssr_drake.systems.ports import eval_optional
 
 
@@ -237,11 +241,15 @@ class SafetyArbiter(LeafSystem):
             now = context.get_time()
             if not math.isfinite(pinned_since):
                 pinned_since = now
-            if now - pinned_since >= PIN_TIME:
+            gave_way_until = context.get_discrete_state(self._give_way).value()[0].item()
+            if now - pinned_since >= PIN_TIME and not (
+                    now < gave_way_until + BACK_OUT_AFTER_GIVE_WAY):
                 v, omega = -BACKUP_SPEED, 0.0
                 reversed_m += BACKUP_SPEED * self.period
                 if reversed_m >= BACKUP_DISTANCE:      # backed out: free to try again
                     pinned_since, reversed_m = math.nan, 0.0
+            elif reversed_m > 0.0:
+                v, omega = 0.0, 0.0     # (a back-out begun, paused: it stands)
         else:
             pinned_since = math.nan
         discrete_state.get_mutable_vector(self._pin).SetFromVector([pinned_since, reversed_m])

@@ -211,3 +211,50 @@ def test_the_turn_guard_keeps_the_body_off_a_wall_of_the_map_no_sensor_sees(side
     far = OccupancyGrid.empty((-2.0, -2.0), 0.05, 4.0, 4.0, 1)
     far.add_hits(np.column_stack([xs, np.full(len(xs), side * 0.9)]))
     assert abs(turn(toward, with_map=True, grid=far)) > 0.3
+
+def test_a_back_out_waits_after_the_robot_gave_way():
+    """Pinned (a wall ahead, one beside) just after giving way to someone coming: the robot
+    does not back out until BACK_OUT_AFTER_GIVE_WAY has passed — what came at it may have
+    walked round it, behind, where nothing senses (a walker from behind met a back-out)."""
+    from pydrake.systems.analysis import Simulator
+
+    from mssr_drake.messages import FieldStatus
+    from mssr_drake.systems.navigation.safety import (
+        BACK_OUT_AFTER_GIVE_WAY,
+        BACKUP_SPEED,
+        GIVE_WAY_HOLD,
+        PIN_TIME,
+        SafetyArbiter,
+    )
+    from mssr_drake.world import load_robot_geometry
+
+    geometry = load_robot_geometry()
+    arbiter = SafetyArbiter(params=NavigationParams(), robot=RobotParams(), geometry=geometry,
+                            period=0.02)
+    context = arbiter.CreateDefaultContext()
+    arbiter.GetInputPort("controller_twist").FixValue(context, [0.3, 0.8])
+    arbiter.GetInputPort("field_twist").FixValue(context, [0.0, 0.0])
+    coming = FieldStatus(0.0, math.inf, 0.0, 0.0, math.nan, approach_time=0.3)
+    status = arbiter.GetInputPort("field_status")
+    status.FixValue(context, list(coming))
+    arbiter.GetInputPort("pose").FixValue(context, [0.0, 0.0, 0.0])
+    ys = np.linspace(-0.6, 0.6, 121)
+    walls = np.vstack([np.column_stack([np.full(121, geometry.front + 0.05), ys]),
+                       np.column_stack([ys, np.full(121, geometry.half_width + 0.02)])])
+    arbiter.GetInputPort("obstacles").FixValue(context, walls)
+    simulator = Simulator(arbiter, context)
+    twist = arbiter.GetOutputPort("twist_command")
+
+    def advance(until, approach):        # (each frame fresh: the watchdog stays quiet)
+        while context.get_time() < until - 1e-9:
+            status.FixValue(context, list(coming._replace(laser_time=context.get_time(),
+                                                          approach_time=approach)))
+            simulator.AdvanceTo(min(until, context.get_time() + 0.1))
+
+    advance(0.5, 0.3)                                            # giving way
+    assert arbiter.GetOutputPort("safety_status").Eval(context)[4] == 1.0
+    gone = 0.5
+    advance(gone + GIVE_WAY_HOLD + PIN_TIME + 0.2, math.inf)     # pinned past PIN_TIME
+    assert twist.Eval(context).tolist() == [0.0, 0.0]
+    advance(gone + GIVE_WAY_HOLD + BACK_OUT_AFTER_GIVE_WAY + 0.5, math.inf)
+    assert twist.Eval(context)[0] == pytest.approx(-BACKUP_SPEED)
