@@ -10,8 +10,9 @@ interpretations).
   within what is left of its braking distance;
 - a turn guard: no turn that would sweep the body's corners to within
   ``TURN_MARGIN`` of a sensed point (and nearer than they are), over the time it
-  takes to stop turning — nor of an occupied cell of the navigation map (half a cell's
-  diagonal more): a wall or a jamb beside or behind the body, where no sensor looks;
+  takes to stop turning — nor, localized on the building's map, of an occupied cell of the
+  navigation map (half a cell's diagonal more): a wall or a jamb beside or behind the body,
+  where no sensor looks;
   held by the stop zone with the turn barred for
   ``PIN_TIME``, the robot backs out ``BACKUP_DISTANCE`` along the way it came (not
   within ``BACK_OUT_AFTER_GIVE_WAY`` of giving way: what came may be behind it now);
@@ -89,9 +90,9 @@ class SafetyArbiter(LeafSystem):
       watchdog; left unconnected, only the sensors are watched.
     - ``navigation_map``: the navigation map (an OccupancyGrid), for the turn guard: its
       occupied cells round the body; left unconnected, the sensed points alone. Read only
-      where the pose is known: ``localization_status`` (the map localizer's) tracking, or
-      unconnected — and no cell inside the body (a body does not stand in a wall: the pose
-      or the map is off there).
+      where the pose is known on the building's map: ``localization_status`` (the map
+      localizer's) tracking — and no cell inside the body (a body does not stand in a wall:
+      the pose or the map is off there).
     - ``wheel_speed_command`` (ω_R, ω_L), ``twist_command`` (v, ω): the command.
     - ``safety_status``: a :class:`~mssr_drake.messages.SafetyStatus` vector (source: 0
       controller, 1 potential field; stop zone on; watchdog tripped; free distance
@@ -167,8 +168,11 @@ class SafetyArbiter(LeafSystem):
         if grid is None or not hasattr(grid, "occupied_near"):
             return False
         localization = eval_optional(self._localization, context)
-        if localization is not None and int(localization[0]) != TRACKING:
-            return False                 # (where it is not known, nor is what is beside it)
+        if localization is None or int(localization[0]) != TRACKING:
+            # (only on the building's map, tracking: where the pose is not known, nor is what
+            # is beside it; a map of the robot's own, drawn from a drifting estimate, barred
+            # turns in doors and slowed a building run by a third)
+            return False
         horizon = abs(omega) / self.params.max_angular_acceleration + self.period
         reach = self.reach + abs(v) * horizon + TURN_MARGIN + grid.resolution
         cells = grid.occupied_near(pose[:2], reach)

@@ -176,7 +176,13 @@ def test_the_turn_guard_keeps_the_body_off_a_wall_of_the_map_no_sensor_sees(side
     study's run); a wall well clear of the corners' circle bars nothing."""
     from pydrake.systems.analysis import Simulator
 
-    from mssr_drake.messages import FieldStatus, OccupancyGrid
+    from mssr_drake.messages import (
+        GLOBAL,
+        TRACKING,
+        FieldStatus,
+        LocalizationStatus,
+        OccupancyGrid,
+    )
     from mssr_drake.systems.navigation.safety import SafetyArbiter
     from mssr_drake.world import load_robot_geometry
 
@@ -187,7 +193,7 @@ def test_the_turn_guard_keeps_the_body_off_a_wall_of_the_map_no_sensor_sees(side
     y = side * (geometry.half_width + 0.06 + 0.025)        # its cells' centres
     grid.add_hits(np.column_stack([xs, np.full(len(xs), y)]))
 
-    def turn(omega, with_map, grid=grid):
+    def turn(omega, with_map, grid=grid, localized=TRACKING):
         arbiter = SafetyArbiter(params=NavigationParams(), robot=RobotParams(),
                                 geometry=geometry, period=0.02)
         context = arbiter.CreateDefaultContext()
@@ -199,6 +205,9 @@ def test_the_turn_guard_keeps_the_body_off_a_wall_of_the_map_no_sensor_sees(side
         arbiter.GetInputPort("obstacles").FixValue(context, np.zeros((0, 2)))
         if with_map:
             arbiter.GetInputPort("navigation_map").FixValue(context, grid)
+            arbiter.GetInputPort("localization_status").FixValue(
+                context, list(LocalizationStatus(*[0.0] * len(LocalizationStatus._fields))
+                              ._replace(state=float(localized))))
         Simulator(arbiter, context).AdvanceTo(0.5)
         return float(arbiter.GetOutputPort("twist_command").Eval(context)[1])
 
@@ -211,6 +220,9 @@ def test_the_turn_guard_keeps_the_body_off_a_wall_of_the_map_no_sensor_sees(side
     far = OccupancyGrid.empty((-2.0, -2.0), 0.05, 4.0, 4.0, 1)
     far.add_hits(np.column_stack([xs, np.full(len(xs), side * 0.9)]))
     assert abs(turn(toward, with_map=True, grid=far)) > 0.3
+    # not localized on the building's map (searching): the map round a pose not yet known
+    # is not read
+    assert abs(turn(toward, with_map=True, localized=GLOBAL)) > 0.3
 
 def test_a_back_out_waits_after_the_robot_gave_way():
     """Pinned (a wall ahead, one beside) just after giving way to someone coming: the robot
