@@ -53,6 +53,28 @@ def test_the_turn_guard_keeps_the_corners_off_what_a_turn_sweeps():
     assert turn_sweeps_into([0, 0, 0], touching, 0.0, 1.5, **guard)        # into it
 
 
+def _pinned(field_status):
+    """An arbiter (and its context) asked to drive on and turn (0.3 m/s, 0.8 rad/s) between
+    a wall 5 cm ahead of the front (the stop zone) and one 2 cm off the left side (the turn
+    barred both ways), the field's status ``field_status``."""
+    from mssr_drake.systems.navigation.safety import SafetyArbiter
+    from mssr_drake.world import load_robot_geometry
+
+    geometry = load_robot_geometry()
+    arbiter = SafetyArbiter(params=NavigationParams(), robot=RobotParams(), geometry=geometry,
+                            period=0.02)
+    context = arbiter.CreateDefaultContext()
+    arbiter.GetInputPort("controller_twist").FixValue(context, [0.3, 0.8])
+    arbiter.GetInputPort("field_twist").FixValue(context, [0.0, 0.0])
+    arbiter.GetInputPort("field_status").FixValue(context, list(field_status))
+    arbiter.GetInputPort("pose").FixValue(context, [0.0, 0.0, 0.0])
+    ys = np.linspace(-0.6, 0.6, 121)
+    walls = np.vstack([np.column_stack([np.full(121, geometry.front + 0.05), ys]),
+                       np.column_stack([ys, np.full(121, geometry.half_width + 0.02)])])
+    arbiter.GetInputPort("obstacles").FixValue(context, walls)
+    return arbiter, context
+
+
 def test_a_pinned_robot_backs_out_the_way_it_came():
     """A wall 5 cm ahead of the front (the stop zone) and one 2 cm off the left side (the turn
     barred both ways): after PIN_TIME the arbiter backs the robot out BACKUP_DISTANCE, slowly,
@@ -64,24 +86,9 @@ def test_a_pinned_robot_backs_out_the_way_it_came():
         BACKUP_DISTANCE,
         BACKUP_SPEED,
         PIN_TIME,
-        SafetyArbiter,
     )
-    from mssr_drake.world import load_robot_geometry
 
-    geometry = load_robot_geometry()
-    arbiter = SafetyArbiter(params=NavigationParams(), robot=RobotParams(), geometry=geometry,
-                            period=0.02)
-    context = arbiter.CreateDefaultContext()
-    arbiter.GetInputPort("controller_twist").FixValue(context, [0.3, 0.8])
-    arbiter.GetInputPort("field_twist").FixValue(context, [0.0, 0.0])
-    arbiter.GetInputPort("field_status").FixValue(
-        context, list(FieldStatus(0.0, math.inf, 0.0, math.nan, math.nan)))
-    arbiter.GetInputPort("pose").FixValue(context, [0.0, 0.0, 0.0])
-    ys = np.linspace(-0.6, 0.6, 121)
-    xs = np.linspace(-0.6, 0.6, 121)
-    walls = np.vstack([np.column_stack([np.full(121, geometry.front + 0.05), ys]),
-                       np.column_stack([xs, np.full(121, geometry.half_width + 0.02)])])
-    arbiter.GetInputPort("obstacles").FixValue(context, walls)
+    arbiter, context = _pinned(FieldStatus(0.0, math.inf, 0.0, math.nan, math.nan))
     simulator = Simulator(arbiter, context)
     twist = arbiter.GetOutputPort("twist_command")
     simulator.AdvanceTo(PIN_TIME - 0.1)
@@ -224,6 +231,7 @@ def test_the_turn_guard_keeps_the_body_off_a_wall_of_the_map_no_sensor_sees(side
     # is not read
     assert abs(turn(toward, with_map=True, localized=GLOBAL)) > 0.3
 
+
 def test_a_back_out_waits_after_the_robot_gave_way():
     """Pinned (a wall ahead, one beside) just after giving way to someone coming: the robot
     does not back out until BACK_OUT_AFTER_GIVE_WAY has passed — what came at it may have
@@ -236,24 +244,11 @@ def test_a_back_out_waits_after_the_robot_gave_way():
         BACKUP_SPEED,
         GIVE_WAY_HOLD,
         PIN_TIME,
-        SafetyArbiter,
     )
-    from mssr_drake.world import load_robot_geometry
 
-    geometry = load_robot_geometry()
-    arbiter = SafetyArbiter(params=NavigationParams(), robot=RobotParams(), geometry=geometry,
-                            period=0.02)
-    context = arbiter.CreateDefaultContext()
-    arbiter.GetInputPort("controller_twist").FixValue(context, [0.3, 0.8])
-    arbiter.GetInputPort("field_twist").FixValue(context, [0.0, 0.0])
     coming = FieldStatus(0.0, math.inf, 0.0, 0.0, math.nan, approach_time=0.3)
+    arbiter, context = _pinned(coming)
     status = arbiter.GetInputPort("field_status")
-    status.FixValue(context, list(coming))
-    arbiter.GetInputPort("pose").FixValue(context, [0.0, 0.0, 0.0])
-    ys = np.linspace(-0.6, 0.6, 121)
-    walls = np.vstack([np.column_stack([np.full(121, geometry.front + 0.05), ys]),
-                       np.column_stack([ys, np.full(121, geometry.half_width + 0.02)])])
-    arbiter.GetInputPort("obstacles").FixValue(context, walls)
     simulator = Simulator(arbiter, context)
     twist = arbiter.GetOutputPort("twist_command")
 
