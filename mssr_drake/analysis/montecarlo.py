@@ -32,7 +32,7 @@ import numpy as np
 from mssr_drake.errors import MssrError
 from mssr_drake.inputs import InputError, read_text, shortened
 from mssr_drake.progress import ProgressBar, progress_shown, raise_if_stop_requested
-from mssr_drake.results import save_figure, write_bytes_atomic, write_json
+from mssr_drake.results import save_figure, write_bytes_atomic, write_json, write_text_atomic
 from mssr_drake.scenario import scenario_from_text, scenario_to_text
 
 #: The most samples a study may have (--runs, and a resumed study's header): 10⁶ samples of
@@ -494,7 +494,7 @@ def write_study(out: Path, study_name: str, records: list[dict], *, runs: int, s
         figures += report(out, records, summary)
     summary["figures"] = [p.name for p in figures]
     if diagram_svg is not None:
-        write_bytes_atomic(out / "diagram.svg", diagram_svg.encode())
+        write_text_atomic(out / "diagram.svg", diagram_svg)
         summary["diagram"] = "diagram.svg"
     write_json(out / "summary.json", summary)
     return summary

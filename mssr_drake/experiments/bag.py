@@ -111,6 +111,18 @@ def bag_record(loop: ClosedLoop, context, bag_loggers: dict) -> dict:
             "grid": output("navigation_map"), "point_cloud": output("point_cloud")}
 
 
+#: A result folder's bag: ``<out>/run/`` (``metadata.yaml`` and ``run.mcap``).
+BAG_FOLDER = "run"
+
+
+def write_bag_folder(run: dict, out, scenario) -> dict:
+    """The run's bag in ``out``/run/ (:func:`write_bag`); the summary's ``bag`` entry: the
+    folder and the messages written per topic."""
+    from pathlib import Path
+
+    return {"folder": BAG_FOLDER, "messages": write_bag(run, Path(out) / BAG_FOLDER, scenario)}
+
+
 def write_bag(run: dict, folder, scenario) -> dict:
     """The run as a bag in ``folder`` (a rosbag2 folder: ``<folder>/<name>.mcap`` and
     ``metadata.yaml``); returns the messages written per topic. ``run``: the logs ``t``,

@@ -35,7 +35,7 @@ def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
     until the goal, no path, or ``simulation_duration``; every way out sends the base a
     zero command. Writes log.csv, trajectory.png, diagram.svg and summary.json into ``out``
     (``bag``: the run as a rosbag2 bag too, ``out``/run/; docs/rosbag.md)."""
-    from mssr_drake.experiments.bag import MakeBaggedLoop, bag_record, write_bag
+    from mssr_drake.experiments.bag import MakeBaggedLoop, bag_record, write_bag_folder
     from mssr_drake.hw.record import SCENARIO, SCENARIO_DEVICE, Recorder
     from mssr_drake.hw.station import device_counters, stop
 
@@ -128,8 +128,8 @@ def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
                                                f"{summary['ended']}, {t[-1]:.1f} s"))
     summary["figures"] = [p.name for p in figures]
     if bag and len(t):
-        summary["bag"] = {"folder": "run", "messages": write_bag(
-            bag_record(loop, context, bag_loggers), out / "run", scenario)}
+        summary["bag"] = write_bag_folder(bag_record(loop, context, bag_loggers), out,
+                                          scenario)
     write_json(out / "summary.json", summary)
     if stopped is not None and replay is not None:
         # a replay stopped half-way is not the recording's run: its files are written, and

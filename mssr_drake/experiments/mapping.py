@@ -175,11 +175,10 @@ def run_map(out: str | Path, *, world: str, pose_deg, scenario_file=None, scenar
     summary["files"] = ["map.pgm", "map.yaml", "map.png", "cloud.npz", "scan3d.html",
                         "diagram.svg"]
     if bag:
-        from mssr_drake.experiments.bag import write_bag
+        from mssr_drake.experiments.bag import write_bag_folder
 
-        summary["bag"] = {"folder": "run", "messages": write_bag(sweep.bag, out / "run",
-                                                                 scenario)}
-        summary["files"].append("run/run.mcap")
+        summary["bag"] = write_bag_folder(sweep.bag, out, scenario)
+        summary["files"].append(f"{summary['bag']['folder']}/run.mcap")
     write_json(out / "summary.json", summary)
     return summary
 

@@ -425,11 +425,10 @@ def write_navigation_run(run: dict, out: Path, *, name: str, replay: bool = True
         files.append("diagram.svg")
     row = {"name": name, **run["metrics"], "files": files}
     if "bag" in run:
-        from mssr_drake.experiments.bag import write_bag
+        from mssr_drake.experiments.bag import write_bag_folder
 
-        row["bag"] = {"folder": "run", "messages": write_bag(
-            run, out / "run", run["scenario"])}
-        files.append("run/run.mcap")
+        row["bag"] = write_bag_folder(run, out, run["scenario"])
+        files.append(f"{row['bag']['folder']}/run.mcap")
     return row
 
 

@@ -123,8 +123,8 @@ class SafetyArbiter(LeafSystem):
         self._map = self.DeclareAbstractInputPort("navigation_map", Value(object()))
         self._localization = self.DeclareVectorInputPort("localization_status",
                                                          len(LocalizationStatus._fields))
-        # (what the turn guard reads of the map: the cells within the body's circle and what
-        # one period's turn at full speed adds)
+        # (the body's circle: the turn guard reads the map's cells within it and what the
+        # turn's arc adds)
         self.reach = math.hypot(max(geometry.front, -geometry.rear), geometry.half_width)
         # twist (2), wheels (2), status (SafetyStatus)
         self._state = self.DeclareDiscreteState(np.array(
@@ -164,14 +164,14 @@ class SafetyArbiter(LeafSystem):
     def _turn_sweeps_into_the_map(self, context, pose, v: float, omega: float) -> bool:
         """The turn guard on the navigation map's occupied cells round the body (the cells'
         centres, the margin half a cell's diagonal more: the face lies within the cell)."""
-        grid = eval_optional(self._map, context)
-        if grid is None or not hasattr(grid, "occupied_near"):
-            return False
         localization = eval_optional(self._localization, context)
-        if localization is None or int(localization[0]) != TRACKING:
+        if localization is None or int(LocalizationStatus(*localization).state) != TRACKING:
             # (only on the building's map, tracking: where the pose is not known, nor is what
             # is beside it; a map of the robot's own, drawn from a drifting estimate, barred
             # turns in doors and slowed a building run by a third)
+            return False
+        grid = eval_optional(self._map, context)
+        if grid is None or not hasattr(grid, "occupied_near"):
             return False
         horizon = abs(omega) / self.params.max_angular_acceleration + self.period
         reach = self.reach + abs(v) * horizon + TURN_MARGIN + grid.resolution
