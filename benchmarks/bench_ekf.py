@@ -3,7 +3,7 @@
 The same model (eq. 2, 5–7 predict; compass and range-bearing landmark
 updates, Joseph form), the same inputs and measurements, side by side in one
 run. The two estimates must agree to 1e-9; the ratio of their times is
-printed (goal: ours no slower).
+printed (goal, issue 26: at most 0.4 of filterpy's time).
 
     pip install -r benchmarks/requirements.txt     # filterpy, for this script only
     python benchmarks/bench_ekf.py [--steps 20000] [--repeats 5]
@@ -125,7 +125,8 @@ def main():
           f"({'agree to 1e-9' if difference < 1e-9 else 'DO NOT agree to 1e-9'})")
     print(f"ours     {a * 1e6 / steps_with_updates:7.1f} µs per step  (median of {args.repeats})")
     print(f"filterpy {b * 1e6 / steps_with_updates:7.1f} µs per step")
-    print(f"ratio (ours / filterpy): {a / b:.2f}  (goal <= 1: {'met' if a <= b else 'NOT met'})")
+    print(f"ratio (ours / filterpy): {a / b:.2f}  (goal <= 0.4, issue 26: "
+          f"{'met' if a <= 0.4 * b else 'NOT met'})")
 
 
 if __name__ == "__main__":

@@ -663,9 +663,10 @@ class PlannerStatus(NamedTuple):
 class FieldStatus(NamedTuple):
     """The potential field's ``status``: active (an obstacle within d₀ in view), the body's
     distance to the nearest obstacle in view [m], local_minimum (no progress), the
-    times of the last laser frame and the last sonar echo [s], and when something moving
+    times of the last laser frame and the last sonar echo [s], when something moving
     comes within ``give_way_margin`` of the footprint if the robot stands [s] (inf: nothing
-    does)."""
+    does), and the gap [m] from the footprint's circle to a person standing ahead who was
+    seen moving in the last seconds (inf: none within ``social_distance``)."""
 
     active: float
     distance: float
@@ -673,6 +674,7 @@ class FieldStatus(NamedTuple):
     laser_time: float
     sonar_time: float
     approach_time: float = math.inf
+    person_gap: float = math.inf
 
 
 #: The localizer's states (the first entry of ``localization_status``): tracking on the map,

@@ -154,6 +154,12 @@ class NavigationParams:
     # this stops for what is coming into it. 0: never.
     give_way_time: float = dc.field(default=1.0, metadata=within(0.0, 60.0, "s"))
     give_way_margin: float = dc.field(default=0.15, metadata=_length(0.0, 10.0))
+    # A social distance: the robot does not drive on toward a person standing ahead within
+    # social_distance [m] of its footprint's circle who was seen moving in the last 5 s
+    # (potential_field.MOVER_MEMORY: a walker pauses up to 4 s and walks on — one who stood
+    # 25 cm off the robot's corner walked into it as it passed). It may turn; it goes on
+    # once the person has walked away or stood still that long. 0: never.
+    social_distance: float = dc.field(default=0.3, metadata=_length(0.0, 10.0))
     # A pose estimate or sensor older than this [s] ramps the speed to zero.
     watchdog_timeout: float = dc.field(default=0.5, metadata=_time())
     # The start's 3D scan: the robot stands while the scanner sweeps, then plans; before

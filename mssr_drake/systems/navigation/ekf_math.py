@@ -28,6 +28,7 @@ import math
 from statistics import NormalDist
 
 import numpy as np
+from numba import njit
 
 from mssr_drake.kinematics import odometry_arc
 from mssr_drake.numeric import ARRAY, FLOAT
@@ -132,53 +133,135 @@ def odometry_pose(pose, x, omega_R, omega_L, dt, R, L):
 def predict(x, P, omega_R, omega_L, dt, *, R, L, delta, q_floor=0.0, error_walk=0.0):
     """Eq. 5–7. ``q_floor`` [(rad/s)²] keeps Q positive when the wheels stand still;
     ``error_walk`` [1/√s] (a scalar, or one per odometry error) lets an augmented state's
-    odometry errors drift as a random walk."""
-    x_next, A, Q = process_model(x, omega_R, omega_L, dt, R=R, L=L, delta=delta,
-                                 q_floor=q_floor, error_walk=error_walk)
-    return x_next, propagate(P, A, Q)
+    odometry errors drift as a random walk. (One compiled step: :func:`process_model` and
+    :func:`propagate` together.)"""
+    x, n = _state(x, "predict")
+    x_next, P_next, _, _ = _predict_kernel(x, np.asarray(P, float), float(omega_R),
+                                           float(omega_L), dt, R, L, delta, q_floor,
+                                           *_walk(error_walk), True)
+    return x_next, P_next
 
 
 def propagate(P, A, Q):
     """Eq. 6: A P Aᵀ + Q, kept symmetric."""
-    P_next = A @ P @ A.T
-    P_next += Q
-    P_next += P_next.T
-    P_next *= 0.5
-    return P_next
+    return _propagate_kernel(np.asarray(P, float), np.asarray(A, float), np.asarray(Q, float))
 
 
 def process_model(x, omega_R, omega_L, dt, *, R, L, delta, q_floor=0.0, error_walk=0.0):
     """One predict step's parts (eq. 5–7, as :func:`predict`): x⁺ = f(x, u), A = ∂f/∂x and
     the process noise W Q Wᵀ (with the errors' random walk) as an n × n array."""
+    x, n = _state(x, "predict")
+    x_next, _, A, Q = _predict_kernel(x, np.zeros((0, 0)), float(omega_R), float(omega_L), dt,
+                                      R, L, delta, q_floor, *_walk(error_walk), False)
+    return x_next, A, Q
+
+
+def _state(x, who):
     x = np.asarray(x, float)
     n = len(x)
     if n not in (3, 6, STATE_SIZE):
-        raise ValueError(f"predict: a state of 3, 6 or {STATE_SIZE} entries, not {n}")
-    xs = x.tolist()
-    omega_R, omega_L = float(omega_R), float(omega_L)
-    pose, A3, W3 = _odometry_terms(xs, omega_R, omega_L, dt, R, L)
-    A = _transition(xs, A3)
-    # Q = diag(q) (eq. 7); W has rows only for the pose, so W Q Wᵀ is the pose block's
-    qR, qL = delta * omega_R * omega_R + q_floor, delta * omega_L * omega_L + q_floor
-    # The process noise in one n × n matrix: W Q Wᵀ in the pose block, the errors' walk
-    # on their diagonal.
-    Q = [[0.0] * n for _ in range(n)]
-    for i in range(3):
-        Wi0, Wi1 = W3[i][0] * qR, W3[i][1] * qL
-        row = Q[i]
-        for j in range(3):
-            row[j] = Wi0 * W3[j][0] + Wi1 * W3[j][1]
+        raise ValueError(f"{who}: a state of 3, 6 or {STATE_SIZE} entries, not {n}")
+    return x, n
+
+
+def _walk(error_walk):
+    """The odometry errors' random walk as three floats (a scalar is the same for all)."""
+    if isinstance(error_walk, (int, float)):
+        return float(error_walk), float(error_walk), float(error_walk)
+    w = np.broadcast_to(np.asarray(error_walk, float), (3,)).tolist()
+    return w[0], w[1], w[2]
+
+
+_PI, _TWO_PI = math.pi, 2.0 * math.pi
+
+
+@njit(cache=True)
+def _wrap_kernel(angle):
+    """:func:`~mssr_drake.numeric.wrap_angle` compiled: π − ((π − angle) mod 2π)."""
+    return _PI - (_PI - angle) % _TWO_PI
+
+
+@njit(cache=True)
+def _predict_kernel(x, P, omega_R, omega_L, dt, R, L, delta, q_floor, walk_R, walk_L, walk_b,
+                    with_covariance):
+    """Eq. 2, 5–7 in one compiled step, term for term as :func:`_odometry_terms` (the same
+    floating-point operations in the same order): x⁺, P⁺ (if ``with_covariance``), A and the
+    process noise W Q Wᵀ with the errors' walk on their diagonal."""
+    n = x.shape[0]
+    e_R, e_L, e_b = (x[3], x[4], x[5]) if n >= 6 else (0.0, 0.0, 0.0)
+    R_R, R_L, L_b = R * (1 + e_R), R * (1 + e_L), L * (1 + e_b)
+    ds_R, ds_L = dt * R_R * omega_R, dt * R_L * omega_L
+    ds = (ds_R + ds_L) / 2
+    dth = (ds_R - ds_L) / L_b
+    mid = x[2] + dth / 2
+    c, s = math.cos(mid), math.sin(mid)
+    gR, hR, gL, hL = dt * R_R / 2, dt * R_R / L_b, dt * R_L / 2, -dt * R_L / L_b
+    k = ds / 2
+    W = np.empty((3, 2))
+    W[0, 0], W[0, 1] = gR * c - k * s * hR, gL * c - k * s * hL
+    W[1, 0], W[1, 1] = gR * s + k * c * hR, gL * s + k * c * hL
+    W[2, 0], W[2, 1] = hR, hL
+    A = np.eye(n)
+    A[0, 2], A[1, 2] = -ds * s, ds * c
     if n >= 6:
-        if isinstance(error_walk, (int, float)):
-            walk = (error_walk,) * 3
-        elif isinstance(error_walk, (tuple, list)):
-            walk = error_walk
-        else:
-            walk = np.broadcast_to(np.asarray(error_walk, float), (3,)).tolist()
-        for k in range(3):
-            Q[3 + k][3 + k] = walk[k] * walk[k] * dt
-    x_next = np.array([pose[0], pose[1], wrap(pose[2], FLOAT), *xs[3:]])
-    return x_next, A, np.array(Q)
+        fR, fL, hb = omega_R / (1 + e_R), omega_L / (1 + e_L), -dth / (1 + e_b)
+        for i in range(3):
+            A[i, 3], A[i, 4] = W[i, 0] * fR, W[i, 1] * fL
+        A[0, 5], A[1, 5], A[2, 5] = -k * s * hb, k * c * hb, hb
+    qR, qL = delta * omega_R * omega_R + q_floor, delta * omega_L * omega_L + q_floor
+    Q = np.zeros((n, n))
+    for i in range(3):
+        Wi0, Wi1 = W[i, 0] * qR, W[i, 1] * qL
+        for j in range(3):
+            Q[i, j] = Wi0 * W[j, 0] + Wi1 * W[j, 1]
+    if n >= 6:
+        Q[3, 3], Q[4, 4], Q[5, 5] = walk_R * walk_R * dt, walk_L * walk_L * dt, \
+            walk_b * walk_b * dt
+    x_next = x.copy()
+    x_next[0], x_next[1], x_next[2] = x[0] + ds * c, x[1] + ds * s, _wrap_kernel(x[2] + dth)
+    P_next = _propagate_kernel(P, A, Q) if with_covariance else P
+    return x_next, P_next, A, Q
+
+
+@njit(cache=True)
+def _propagate_kernel(P, A, Q):
+    n = P.shape[0]
+    M = _matmul_transposed(_matmul(A, P), A)
+    for i in range(n):
+        for j in range(n):
+            M[i, j] += Q[i, j]
+    out = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            out[i, j] = (M[i, j] + M[j, i]) * 0.5
+    return out
+
+
+@njit(cache=True)
+def _matmul(A, B):
+    """A B, by loops (the sizes here are 1–7: below what BLAS is for)."""
+    m, k, n = A.shape[0], A.shape[1], B.shape[1]
+    out = np.zeros((m, n))
+    for i in range(m):
+        for p in range(k):
+            a = A[i, p]
+            for j in range(n):
+                out[i, j] += a * B[p, j]
+    return out
+
+
+@njit(cache=True)
+def _matmul_transposed(A, B):
+    """A Bᵀ, by loops."""
+    m, k, n = A.shape[0], A.shape[1], B.shape[0]
+    out = np.zeros((m, n))
+    for i in range(m):
+        for j in range(n):
+            total = 0.0
+            for p in range(k):
+                total += A[i, p] * B[j, p]
+            out[i, j] = total
+    return out
 
 
 def pose_back(x, odometry_now, odometry_then):
@@ -283,18 +366,24 @@ def sensor_position(x, offset):
 
 def range_bearing(x, landmark, offset=(0.0, 0.0)):
     """(r, ψ) of a landmark from a sensor at ``offset`` on the base, and H = ∂(r, ψ)/∂x.
-    An augmented state's range bias b adds to r (the laser's systematic error)."""
-    p, dp = sensor_position(x, offset)
-    dx, dy = landmark[0] - p[0], landmark[1] - p[1]
+    An augmented state's range bias b adds to r (the laser's systematic error). (In Python
+    floats, :func:`sensor_position` inline: the landmark updates' hot path.)"""
+    n = len(x)
+    x0, x1, theta = float(x[0]), float(x[1]), float(x[2])
+    ox, oy = float(offset[0]), float(offset[1])
+    c, s = math.cos(theta), math.sin(theta)
+    dp0, dp1 = -ox * s - oy * c, ox * c - oy * s
+    dx = float(landmark[0]) - (x0 + ox * c - oy * s)
+    dy = float(landmark[1]) - (x1 + ox * s + oy * c)
     q = dx * dx + dy * dy
     r = math.sqrt(q)
-    psi = float(wrap(math.atan2(dy, dx) - x[2], FLOAT))
-    H = np.zeros((2, len(x)))
+    psi = wrap(math.atan2(dy, dx) - theta, FLOAT)
+    H = np.zeros((2, n))
     # d/dθ of (dx, dy) is −dp.
-    H[0, :3] = (-dx / r, -dy / r, -(dx * dp[0] + dy * dp[1]) / r)
-    H[1, :3] = (dy / q, -dx / q, (dy * dp[0] - dx * dp[1]) / q - 1.0)
-    if len(x) > RANGE_BIAS:
-        r += x[RANGE_BIAS]
+    H[0, :3] = (-dx / r, -dy / r, -(dx * dp0 + dy * dp1) / r)
+    H[1, :3] = (dy / q, -dx / q, (dy * dp0 - dx * dp1) / q - 1.0)
+    if n > RANGE_BIAS:
+        r += float(x[RANGE_BIAS])
         H[0, RANGE_BIAS] = 1.0
     return np.array([r, psi]), H
 
@@ -337,14 +426,88 @@ def joseph_update(x, P, nu, H, Rm, S=None):
 
 
 def gated_update(x, P, z, z_pred, H, Rm, angular, gate):
-    """One correction if its NIS is inside the gate. Returns (x, P, nis, accepted)."""
-    nu = innovation(z, z_pred, angular)
-    S = H @ P @ H.T + Rm
-    value = nis(nu, S)
-    if not value <= gate:  # also refuses NaN
+    """One correction if its NIS is inside the gate. Returns (x, P, nis, accepted).
+    (Compiled: the innovation, its NIS and eq. 8–10 in Joseph form in one step, as
+    :func:`innovation`, :func:`nis` and :func:`joseph_update` do them.)"""
+    x_new, P_new, value, accepted = _gated_update_kernel(
+        np.asarray(x, float), np.asarray(P, float), np.asarray(z, float).reshape(-1),
+        np.asarray(z_pred, float).reshape(-1), np.asarray(H, float), np.asarray(Rm, float),
+        np.asarray(angular, np.int64).reshape(-1), float(gate))
+    if not accepted:
         return x, P, value, False
-    x_new, P_new = joseph_update(x, P, nu, H, Rm, S)
     return x_new, P_new, value, True
+
+
+@njit(cache=True)
+def _solve_kernel(S, B):
+    """S⁻¹ B for a small square S, by Gaussian elimination with partial pivoting (LAPACK's
+    gesv, as np.linalg.solve; the innovations' covariances here are 1–3 wide)."""
+    m = S.shape[0]
+    M = S.copy()
+    X = B.copy()
+    for col in range(m):
+        pivot = col
+        for r in range(col + 1, m):
+            if abs(M[r, col]) > abs(M[pivot, col]):
+                pivot = r
+        if pivot != col:
+            for j in range(m):
+                M[col, j], M[pivot, j] = M[pivot, j], M[col, j]
+            for j in range(X.shape[1]):
+                X[col, j], X[pivot, j] = X[pivot, j], X[col, j]
+        for r in range(col + 1, m):
+            f = M[r, col] / M[col, col]
+            for j in range(col, m):
+                M[r, j] -= f * M[col, j]
+            for j in range(X.shape[1]):
+                X[r, j] -= f * X[col, j]
+    for col in range(m - 1, -1, -1):
+        for j in range(X.shape[1]):
+            total = X[col, j]
+            for k in range(col + 1, m):
+                total -= M[col, k] * X[k, j]
+            X[col, j] = total / M[col, col]
+    return X
+
+
+@njit(cache=True)
+def _gated_update_kernel(x, P, z, z_pred, H, Rm, angular, gate):
+    m, n = H.shape
+    nu = z - z_pred
+    for i in angular:
+        nu[i] = _wrap_kernel(nu[i])
+    HP = _matmul(H, P)
+    S = _matmul_transposed(HP, H)
+    for i in range(m):
+        for j in range(m):
+            S[i, j] += Rm[i, j]
+    # [S⁻¹ ν | S⁻¹ H P] in one elimination
+    B = np.empty((m, 1 + n))
+    B[:, 0] = nu
+    B[:, 1:] = HP
+    Y = _solve_kernel(S, B)
+    value = 0.0
+    for i in range(m):
+        value += nu[i] * Y[i, 0]
+    if not value <= gate:                       # also refuses NaN
+        return x, P, value, False
+    K = Y[:, 1:].T.copy()                       # P Hᵀ S⁻¹ (S and P symmetric)
+    x_new = x.copy()
+    for i in range(n):
+        for j in range(m):
+            x_new[i] += K[i, j] * nu[j]
+    x_new[2] = _wrap_kernel(x_new[2])
+    I_KH = -_matmul(K, H)
+    for i in range(n):
+        I_KH[i, i] += 1.0
+    P_new = _matmul_transposed(_matmul(I_KH, P), I_KH)
+    KR = _matmul(K, Rm)
+    P_new += _matmul_transposed(KR, K)
+    out = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            out[i, j] = 0.5 * (P_new[i, j] + P_new[j, i])
+    return x_new, out, value, True
 
 
 def associate(x, P, z, landmarks, model, Rm, angular, gate):

@@ -20,6 +20,7 @@ from mssr_drake.scenario import NavigationParams, RobotParams
 from mssr_drake.systems.navigation.planner_math import distances_to_path
 from mssr_drake.systems.navigation.potential_field_math import (
     approach_time,
+    person_gap,
     point_velocities,
     potential_field_command,
     sonar_point_W,
@@ -37,6 +38,12 @@ APPROACH_BASELINE, APPROACH_RANGE, APPROACH_TOP = 0.12, 4.0, 2.0
 MOVING_SPEED, MAX_MOVING_SPEED = 0.3, 2.0
 #: Only the points this far [rad] inside the earlier frame's field of view are followed.
 APPROACH_FOV_MARGIN = math.radians(10.0)
+#: Where something was seen moving (a frame's moving points, three at least) is kept
+#: MOVER_MEMORY [s] — longer than a walker's pause at its points (people.pause_max, 4 s) —
+#: and a point of a new frame within MOVER_CONFIRM [m] of one is taken for a person
+#: standing there (a walker moves 0.17 m between frames: its front stands near its
+#: last-seen one), for ``navigation.social_distance``.
+MOVER_MEMORY, MOVER_CONFIRM = 5.0, 0.15
 
 
 @dc.dataclass
@@ -68,6 +75,11 @@ class FieldState(CheapCopy):
     recent: tuple = ()
     approach_time: float = math.inf
     approach_frame: int = -1
+    # rows (frame time, x, y) of the points seen moving over the last MOVER_MEMORY (one
+    # frozen array); the gap to the nearest person standing ahead, seen moving there (inf:
+    # none)
+    movers: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 3)))
+    person_gap: float = math.inf
     laser_half_fov: float = math.pi / 2
 
     def obstacles(self, now: float, memory: float) -> np.ndarray:
@@ -166,7 +178,8 @@ class PotentialField(LeafSystem):
         out.SetFromVector(FieldStatus(active=float(s.active), distance=s.distance,
                                       local_minimum=float(s.local_minimum),
                                       laser_time=s.laser_time, sonar_time=last_sonar,
-                                      approach_time=s.approach_time))
+                                      approach_time=s.approach_time,
+                                      person_gap=s.person_gap))
 
     def _pose_at(self, s: FieldState, times, pose_now):
         if len(s.history) < 2:
@@ -195,8 +208,9 @@ class PotentialField(LeafSystem):
         beam's axis, up to its half-angle off, and would seem to move). Kept with the frame
         while it is fresh."""
         if now - s.laser_time > self.params.obstacle_memory:
-            s.approach_time = math.inf
-        if self.params.give_way_time <= 0 or s.laser_frame == s.approach_frame:
+            s.approach_time, s.person_gap = math.inf, math.inf
+        if (self.params.give_way_time <= 0 and self.params.social_distance <= 0) \
+                or s.laser_frame == s.approach_frame:
             return
         s.approach_frame = s.laser_frame
         recent = tuple(r for r in s.recent if s.laser_time - r[0] <= 2 * APPROACH_BASELINE)
@@ -215,12 +229,31 @@ class PotentialField(LeafSystem):
             velocities = point_velocities(points[seen], times[seen], points_then, times_then,
                                           max_speed=MAX_MOVING_SPEED,
                                           min_interval=APPROACH_BASELINE / 2, about=pose[:2])
-            s.approach_time = approach_time(points[seen], velocities, pose,
-                                            self.body_radius + self.params.give_way_margin,
-                                            min_speed=MOVING_SPEED,
-                                            robot_velocities=self._ways_on(s, pose))
+            if self.params.give_way_time > 0:
+                s.approach_time = approach_time(points[seen], velocities, pose,
+                                                self.body_radius + self.params.give_way_margin,
+                                                min_speed=MOVING_SPEED,
+                                                robot_velocities=self._ways_on(s, pose))
+            speed2 = np.einsum("ij,ij->i", velocities, velocities)
+            moving = points[seen][np.isfinite(speed2) & (speed2 > MOVING_SPEED ** 2)]
+            if len(moving) >= 3:
+                s.movers = np.vstack([s.movers, np.column_stack(
+                    [np.full(len(moving), s.laser_time), moving])])
+        self._watch_people(s, points, pose)
         freeze(points, times)
         s.recent = recent + ((s.laser_time, points, times, tuple(pose.tolist())),)
+
+    def _watch_people(self, s: FieldState, points, pose) -> None:
+        """``s.person_gap``: the gap to a person standing ahead within
+        ``social_distance`` of the footprint's circle, seen moving in the last MOVER_MEMORY
+        (:func:`person_gap`)."""
+        s.movers = s.movers[s.laser_time - s.movers[:, 0] <= MOVER_MEMORY]
+        freeze(s.movers)
+        s.person_gap = math.inf
+        if self.params.social_distance > 0 and len(s.movers):
+            s.person_gap = person_gap(points, s.movers[:, 1:], pose, self.body_radius,
+                                      confirm=MOVER_CONFIRM,
+                                      reach=self.params.social_distance)
 
     def _update(self, context, state):
         # Drake hands the update a copy of the current state: it is changed in place.

@@ -194,3 +194,28 @@ def approach_time(points_W, velocities, centre, radius: float, *, min_speed: flo
                                                                       float)[:2],
                                         centre, radius))
     return float(np.partition(t, min_points - 1)[min_points - 1])
+
+
+def person_gap(points_W, movers_W, pose, radius: float, *, confirm: float, reach: float,
+               min_points: int = 3) -> float:
+    """The gap [m] from the circle of ``radius`` round the robot at ``pose`` (x, y, θ) to a
+    person who was seen moving and stands by it now: the ``min_points``-th nearest of
+    ``points_W`` (this frame's) that lie within ``confirm`` of where something was seen
+    moving (``movers_W``, earlier frames' moving points: a person who stopped stands where
+    it was last seen walking) and ahead of the robot's centre (driving on, the robot would
+    come nearer); only the points within ``reach`` of the circle count. inf if fewer."""
+    points = np.asarray(points_W, float).reshape(-1, 2)
+    movers = np.asarray(movers_W, float).reshape(-1, 2)
+    if len(points) < min_points or not len(movers):
+        return math.inf
+    rel = points - np.asarray(pose[:2], float)
+    gap = np.hypot(rel[:, 0], rel[:, 1]) - radius
+    ahead = rel[:, 0] * math.cos(pose[2]) + rel[:, 1] * math.sin(pose[2]) > 0.0
+    near = ahead & (gap < reach)
+    if np.count_nonzero(near) < min_points:
+        return math.inf
+    offsets = points[near][:, None, :] - movers[None, :, :]
+    seen = np.einsum("ijk,ijk->ij", offsets, offsets).min(axis=1) <= confirm * confirm
+    if np.count_nonzero(seen) < min_points:
+        return math.inf
+    return float(np.partition(gap[near][seen], min_points - 1)[min_points - 1])

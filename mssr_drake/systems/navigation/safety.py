@@ -21,6 +21,10 @@ interpretations).
   stop (a person walking at it: the stop zone sees only what the robot drives at), and
   ``GIVE_WAY_HOLD`` after; standing, it goes on only once nothing would come within
   ``give_way_time`` beyond its time to stop from full speed;
+- a social distance: no driving on toward a person standing ahead within
+  ``social_distance`` of the footprint's circle who was seen moving in the last seconds (the
+  potential field's ``person_gap``): a walker who stops beside the robot may walk on into it;
+  turning is left to the turn guard, and the back-out waits as after giving way;
 - no faster than ``BACKUP_SPEED`` backwards: nothing senses behind the robot;
 - a watchdog: a pose estimate or sensor that stopped coming (its latest older
   than ``watchdog_timeout``) ramps the speed to zero at the deceleration limit
@@ -235,6 +239,14 @@ class SafetyArbiter(LeafSystem):
         if barred:
             omega = 0.0         # the turn would sweep a corner into what is there
         give_way = self._gives_way(context, status, previous[0], discrete_state)
+        if v > 0.0 and status.person_gap < self.params.social_distance:
+            v = 0.0             # a person who walked here stands by: it may walk on into it
+            keep_off = True
+            until = discrete_state.get_mutable_vector(self._give_way)
+            if not until.GetAtIndex(0) >= context.get_time():
+                until.SetAtIndex(0, context.get_time())   # (the back-out waits as after one)
+        else:
+            keep_off = False
         pinned_since, reversed_m = context.get_discrete_state(self._pin).value().tolist()
         if give_way:
             pass                # (standing for what comes: the back-out waits too)
@@ -267,4 +279,4 @@ class SafetyArbiter(LeafSystem):
         discrete_state.get_mutable_vector(self._state).SetFromVector(
             [v, omega, wR, wL, *SafetyStatus(source=float(field_active), stop_zone=float(stop_zone),
                                              watchdog=float(stale), free_distance=min(free, 1e6),
-                                             give_way=float(give_way))])
+                                             give_way=float(give_way or keep_off))])

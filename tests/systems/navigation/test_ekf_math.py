@@ -280,3 +280,36 @@ def test_the_delayed_measurements_covariance_is_the_estimates_error_covariance()
     P_old = A2 @ P_old @ A2.T + Q2
     P_old = _kalman(np.zeros(n), P_old, np.zeros(2), H0 @ np.linalg.inv(A2 @ A1), R0)[1]
     assert np.linalg.eigvals(np.linalg.solve(P_old, sampled)).real.max() > 2
+
+
+@given(st.sampled_from([3, 6, STATE_SIZE]), st.integers(1, 3), st.integers(0, 2 ** 32 - 1))
+def test_the_compiled_steps_are_the_plain_formulas(n, m, seed):
+    """predict and gated_update are compiled (numba): they are eq. 6 (A P Aᵀ + W Q Wᵀ, from
+    odometry_predict's A and W) and eq. 8–10 in Joseph form (joseph_update, numpy's own
+    products and solve) to a few ulps, and the NIS gate refuses as those would."""
+    from mssr_drake.systems.navigation.ekf_math import innovation, joseph_update, nis
+
+    rng = np.random.default_rng(seed)
+    x = np.concatenate([rng.normal(0, 3, 3), rng.normal(0, 0.01, n - 3)])
+    G = rng.normal(size=(n, n))
+    P = G @ G.T * 0.01 + 1e-4 * np.eye(n)
+    wR, wL = rng.uniform(-10, 10, 2)
+    x_next, P_next = predict(x, P, wR, wL, 0.02, R=0.08, L=0.4, delta=0.01, q_floor=1e-6)
+    moved, A, W = odometry_predict(x, wR, wL, 0.02, 0.08, 0.4)
+    Q = W @ np.diag([0.01 * wR ** 2 + 1e-6, 0.01 * wL ** 2 + 1e-6]) @ W.T
+    np.testing.assert_allclose(x_next[:2], moved[:2], rtol=1e-15, atol=1e-15)
+    assert x_next[2] == pytest.approx(wrap(moved[2]), abs=1e-15)
+    np.testing.assert_allclose(P_next, A @ P @ A.T + Q, rtol=1e-12, atol=1e-15)
+    H = rng.normal(size=(m, n))
+    Rm = np.diag(rng.uniform(0.01, 0.1, m))
+    z, z_pred = rng.normal(0, 3, m), rng.normal(0, 3, m)
+    nu = innovation(z, z_pred, [0])
+    S = H @ P @ H.T + Rm
+    expected = nis(nu, S)
+    x_new, P_new, value, ok = gated_update(x, P, z, z_pred, H, Rm, [0], 1e12)
+    x_ref, P_ref = joseph_update(x, P, nu, H, Rm, S)
+    assert ok and value == pytest.approx(expected, rel=1e-12)
+    np.testing.assert_allclose(x_new, x_ref, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(P_new, P_ref, rtol=1e-10, atol=1e-15)
+    _, P_kept, _, refused = gated_update(x, P, z, z_pred, H, Rm, [0], 0.5 * expected)
+    assert not refused and P_kept is P

@@ -251,3 +251,31 @@ def test_a_person_walking_down_a_corridor_at_the_robot_is_not_taken_for_common_m
         fronts.append(np.nanmedian(v[len(walls) + 5:len(walls) + 10, 0]))   # the arc's middle
     assert np.median(fronts) == pytest.approx(-1.0, abs=0.1)
     assert np.median(times) == pytest.approx((2.38 - 0.25 - 0.47) / 1.0, abs=0.2)
+
+
+def test_a_person_who_walked_up_and_stopped_beside_the_robot_is_kept_off():
+    """A person's arc 0.25 m off the footprint's circle, ahead and to the left, where it was
+    seen walking a frame before (0.15 m back along its way): its gap; not seen moving, or
+    moving elsewhere, it is no person; behind the robot's centre (driving on leaves it), or
+    beyond ``reach``, it does not count."""
+    from mssr_drake.systems.navigation.potential_field_math import person_gap
+
+    radius, pose = 0.4, (0.0, 0.0, 0.0)
+    centre = np.array([math.cos(0.6), math.sin(0.6)]) * (radius + 0.25 + 0.25)
+    a = np.linspace(-0.8, 0.8, 15) + 0.6 + math.pi       # its side facing the robot
+    arc = centre + 0.25 * np.column_stack([np.cos(a), np.sin(a)])
+    walked = arc - 0.15 * np.array([math.cos(2.0), math.sin(2.0)])
+    wall = np.column_stack([np.full(40, 2.0), np.linspace(-2, 2, 40)])
+    points = np.vstack([arc, wall])
+    gap = person_gap(points, walked, pose, radius, confirm=0.15, reach=0.3)
+    assert 0.25 <= gap < 0.27
+    assert person_gap(points, np.zeros((0, 2)), pose, radius, confirm=0.15,
+                      reach=0.3) == math.inf                      # never seen moving
+    assert person_gap(points, walked + (3.0, 0.0), pose, radius, confirm=0.15,
+                      reach=0.3) == math.inf                      # what moved is elsewhere
+    assert person_gap(points, walked, (0.0, 0.0, math.pi), radius, confirm=0.15,
+                      reach=0.3) == math.inf                      # behind: driving on leaves it
+    assert person_gap(points, walked, pose, radius, confirm=0.15,
+                      reach=0.2) == math.inf                      # beyond the social distance
+    assert person_gap(points[:2], walked, pose, radius, confirm=0.15,
+                      reach=0.3) == math.inf                      # two points are no person

@@ -265,3 +265,39 @@ def test_a_back_out_waits_after_the_robot_gave_way():
     assert twist.Eval(context).tolist() == [0.0, 0.0]
     advance(gone + GIVE_WAY_HOLD + BACK_OUT_AFTER_GIVE_WAY + 0.5, math.inf)
     assert twist.Eval(context)[0] == pytest.approx(-BACKUP_SPEED)
+
+
+@pytest.mark.parametrize("social_distance", [0.3, 0.0])
+def test_the_robot_does_not_drive_on_at_a_person_standing_by(social_distance):
+    """A person who walked up stands 0.2 m off the footprint ahead (the field's person_gap):
+    the robot comes to a stand and may turn, says it waits (give_way), and the back-out waits
+    as after giving way; the person gone (or social_distance 0), it drives on."""
+    from pydrake.systems.analysis import Simulator
+
+    from mssr_drake.messages import FieldStatus, SafetyStatus
+    from mssr_drake.systems.navigation.safety import SafetyArbiter
+    from mssr_drake.world import load_robot_geometry
+
+    arbiter = SafetyArbiter(params=NavigationParams(social_distance=social_distance),
+                            robot=RobotParams(), geometry=load_robot_geometry(), period=0.02)
+    context = arbiter.CreateDefaultContext()
+    arbiter.GetInputPort("controller_twist").FixValue(context, [0.3, 0.4])
+    arbiter.GetInputPort("field_twist").FixValue(context, [0.0, 0.0])
+    status = arbiter.GetInputPort("field_status")
+    standing = FieldStatus(0.0, math.inf, 0.0, math.nan, math.nan, person_gap=0.2)
+    status.FixValue(context, list(standing))
+    arbiter.GetInputPort("pose").FixValue(context, [0.0, 0.0, 0.0])
+    arbiter.GetInputPort("obstacles").FixValue(context, np.zeros((0, 2)))
+    simulator = Simulator(arbiter, context)
+    twist = arbiter.GetOutputPort("twist_command")
+    simulator.AdvanceTo(2.0)
+    v, omega = twist.Eval(context).tolist()
+    waits = SafetyStatus(*arbiter.GetOutputPort("safety_status").Eval(context)).give_way
+    if social_distance > 0:
+        assert v == 0.0 and omega == pytest.approx(0.4) and waits == 1.0
+        assert context.get_discrete_state(2).value()[0] == pytest.approx(2.0, abs=0.021)
+    else:
+        assert v == pytest.approx(0.3) and waits == 0.0
+    status.FixValue(context, list(standing._replace(person_gap=math.inf)))
+    simulator.AdvanceTo(4.0)
+    assert twist.Eval(context)[0] == pytest.approx(0.3)
