@@ -3,8 +3,9 @@
 In one run, on the same world (models/worlds/lab.sdf: 60 boxes, cylinders and
 spheres read from the SceneGraph) and the same rays:
 
-- ours: the scanner's own path (``cast_frames``: every beam at its own pitch,
-  a fan broad phase, exact tests), and the plain-fan path (``cast_fans``);
+- ours: the scanner's own path (``cast_frames``: every beam at its own pitch, walking
+  the world's grid, on every core for a whole sweep), and the plain-fan path
+  (``cast_fans``: a fan broad phase, exact tests);
 - Open3D's ``RaycastingScene`` (Embree) on the same primitives as triangle
   meshes (cylinders and spheres faceted), with its build time apart;
 - the projection of the sweep's frames into the height-band grid.
@@ -14,12 +15,14 @@ spheres read from the SceneGraph) and the same rays:
 
 Goals (issue 3): at least 2 M rays/s, and a full sweep plus projection in under 0.5 s; (issue
 14) in a building of thousands of boxes made by ``mssr world from-map``, at least 1.0x Open3D
-on one thread.
+on one thread; (issue 26) in the lab, the scanner's path at least 0.5x Open3D, both on every
+core.
 """
 
 import argparse
 import time
 
+import numba
 import numpy as np
 
 from mssr_drake.lms import beam_angles, beam_time_offsets, encode_ranges, frame_period, sweep_pitch
@@ -155,9 +158,10 @@ def main():
         row += f"{points / t_proj / 1e6:6.2f} Mpt/s {t_ours + t_proj:8.3f} s"
         print(row)
         if has_open3d:
-            print(f"{'':23s}  (Open3D scene build {build * 1000:.0f} ms, not counted; Open3D "
-                  "uses every core, ours one)")
-    print("goals: >= 2 M rays/s; a full sweep plus projection < 0.5 s")
+            print(f"{'':23s}  (Open3D scene build {build * 1000:.0f} ms, not counted; both "
+                  f"on every core: ours, the grid's walk on {numba.get_num_threads()} threads)")
+    print("goals: >= 2 M rays/s; a full sweep plus projection < 0.5 s; (issue 26) ours per-beam "
+          ">= 0.5x Open3D, both on every core")
     if has_open3d:
         building(args, geometry)
 
@@ -195,7 +199,8 @@ def building(args, geometry):
           f"{made['seconds']:.1f} s, load {load:.1f} s, grid {index * 1000:.0f} ms); "
           f"{args.repeats * 2 + 1} interleaved rounds")
     print(f"{'pose':>9s} {'rays':>6s} | {'ours':>7s} {'O3D 1 thread':>12s} {'ours/O3D':>8s} | "
-          f"{'O3D all cores':>13s} | {'agree<1cm':>9s} | {'scanner path':>12s}")
+          f"{'ours all cores':>14s} {'O3D all cores':>13s} | {'agree<1cm':>9s} | "
+          f"{'scanner path':>12s}")
     params = LaserScannerParams(field_of_view_deg=180.0, angular_resolution_deg=1.0,
                                 sweep_frames=81, sweep_duration=20.0, baud_rate=500000)
     angles, _, pitch = sweep(params)
@@ -210,7 +215,7 @@ def building(args, geometry):
         ratios, ours_t, o3d_t = [], [], []
         for _ in range(args.repeats * 2 + 1):
             a = time.perf_counter()
-            cast_rays(world.primitives, O, D, max_range=16.0)
+            cast_rays(world.primitives, O, D, max_range=16.0, parallel=False)
             b = time.perf_counter()
             result = scene.cast_rays(rays, nthreads=1)
             c = time.perf_counter()
@@ -218,6 +223,8 @@ def building(args, geometry):
             o3d_t.append(c - b)
             ratios.append((c - b) / (b - a))
         t_all, _, _ = best(lambda: scene.cast_rays(rays), args.repeats)
+        t_ours_all, _, _ = best(lambda: cast_rays(world.primitives, O, D, max_range=16.0,
+                                                  parallel=True), args.repeats)
         t_hit = result["t_hit"].numpy().astype(float)
         ours = np.where(ranges.ravel() <= 16.0, ranges.ravel(), np.inf)
         t_hit = np.where(t_hit <= 16.0, t_hit, np.inf)
@@ -226,7 +233,8 @@ def building(args, geometry):
                         & (~both | (np.abs(ours - t_hit) < 0.01)))
         n = O.shape[0]
         print(f"{name:>9s} {n:6d} | {n / min(ours_t) / 1e6:7.2f} {n / min(o3d_t) / 1e6:12.2f} "
-              f"{np.median(ratios):7.2f}x | {n / t_all / 1e6:13.2f} | {100 * agree:8.2f}% | "
+              f"{np.median(ratios):7.2f}x | {n / t_ours_all / 1e6:14.2f} {n / t_all / 1e6:13.2f} | "
+              f"{100 * agree:8.2f}% | "
               f"{n / t_path / 1e6:9.2f} M/s")
     print("           (M rays/s, best of the rounds; ours/O3D: the median of the rounds' "
           "ratios; goal >= 1.0x on one thread)")

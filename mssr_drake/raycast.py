@@ -3,9 +3,11 @@
 The primitives come from the SceneGraph (:mod:`mssr_drake.world` reads the
 inspector's shapes and poses); nothing here knows about SDF. Two entry points:
 
-- :func:`cast_rays`: any rays, every ray against every primitive (chunked); in a world
-  of :data:`GRID_MIN` primitives or more (a building), every ray walks a uniform grid
-  over them instead (:mod:`mssr_drake.raycast_grid`), testing only what it passes.
+- :func:`cast_rays`: any rays; each walks a uniform grid over the primitives
+  (:mod:`mssr_drake.raycast_grid`, compiled), testing only what it passes — in a building
+  of thousands as in a room of eight (the walk is 4–90× the dense cast's speed there
+  too, with the same results); ``dense=True`` casts every ray against every primitive
+  (chunked numpy), the reference the walk is tested against.
 - :func:`cast_fans`: rays in planar fans from one origin each — a laser
   scanner's frames. A broad phase culls, per (frame, primitive), the beams
   that cannot reach the primitive: a convex primitive meets the fan's plane
@@ -27,9 +29,6 @@ KIND_NAMES = {BOX: "Box", CYLINDER: "Cylinder", SPHERE: "Sphere", HALFSPACE: "Ha
 
 # Hits closer than this to the ray's origin are ignored (a ray leaving a surface).
 _T_MIN = 1e-9
-#: From this many primitives on, rays walk a grid over them (below, casting every pair
-#: densely is as fast, and needs no compiled code).
-GRID_MIN = 256
 
 # The unit cube's corners, scaled by a primitive's half extents.
 _CUBE = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
@@ -232,13 +231,18 @@ def _reduce_first_hit(ray_id, t, prim_index, n_rays, max_range):
     return ranges, hit
 
 
-def cast_rays(prims: Primitives, origins, directions, *, max_range=np.inf, chunk=200_000):
-    """Casts unit-direction rays against every primitive; returns (range, hit index).
+def cast_rays(prims: Primitives, origins, directions, *, max_range=np.inf, chunk=200_000,
+              dense=False, parallel=None):
+    """Casts unit-direction rays against the primitives; returns (range, hit index): per
+    ray the distance to the first hit within ``max_range`` (inf for none) and the
+    primitive's index (−1), the lowest index on a tie.
 
-    Dense: per kind of primitive, the rays are brought into every primitive's frame
+    Each ray walks the primitives' grid (:meth:`Primitives.grid`, built on first use), on
+    every core for a large batch (``parallel``: as
+    :meth:`~mssr_drake.raycast_grid.PrimitiveGrid.cast` takes it).
+    ``dense``: per kind of primitive, the rays are brought into every primitive's frame
     at once, (primitives × rays) arrays with no gathers, in chunks of about ``chunk``
-    pairs; a ray's first hit is the smallest distance over them (the lowest index on
-    a tie)."""
+    pairs; a ray's first hit is the smallest distance over them."""
     origins = np.atleast_2d(np.asarray(origins, float))
     directions = np.atleast_2d(np.asarray(directions, float))
     one_origin = origins.shape[0] == 1
@@ -249,8 +253,8 @@ def cast_rays(prims: Primitives, origins, directions, *, max_range=np.inf, chunk
     hit = np.full(n, -1, dtype=np.int64)
     if b == 0 or n == 0:
         return ranges, hit
-    if b >= GRID_MIN:
-        return prims.grid().cast(prims, origins, directions, max_range)
+    if not dense:
+        return prims.grid().cast(prims, origins, directions, max_range, parallel)
     rays_per_chunk = max(1, chunk // b)
     with np.errstate(divide="ignore", invalid="ignore"):      # 1/0 and 0·inf in the slabs
         for start in range(0, n, rays_per_chunk):

@@ -48,19 +48,21 @@ def _one(kind, R, p, half):
      [1 / math.sqrt(2), 0, -1 / math.sqrt(2)], math.sqrt(2)),
     (_one(HALFSPACE, np.eye(3), [0, 0, 0], [0, 0, 0]), [0, 0, 1], [1, 0, 0], math.inf),
 ])
-def test_analytic_ranges(prims, origin, direction, expected):
-    r, hit = cast_rays(prims, [origin], [direction])
+@pytest.mark.parametrize("dense", [False, True])
+def test_analytic_ranges(prims, origin, direction, expected, dense):
+    r, hit = cast_rays(prims, [origin], [direction], dense=dense)
     assert r[0] == pytest.approx(expected, rel=1e-12)
     assert hit[0] == (0 if math.isfinite(expected) else -1)
 
 
-def test_nearest_of_several_and_max_range():
+@pytest.mark.parametrize("dense", [False, True])
+def test_nearest_of_several_and_max_range(dense):
     prims = Primitives([BOX, SPHERE], [np.eye(3)] * 2, [[6, 0, 0], [3, 0, 0]],
                        [[1, 1, 1], [0.5] * 3])
-    r, hit = cast_rays(prims, [[0, 0, 0]] * 2, [[1, 0, 0], [-1, 0, 0]])
+    r, hit = cast_rays(prims, [[0, 0, 0]] * 2, [[1, 0, 0], [-1, 0, 0]], dense=dense)
     assert r[0] == pytest.approx(2.5) and hit[0] == 1
     assert np.isinf(r[1]) and hit[1] == -1
-    r, hit = cast_rays(prims, [[0, 0, 0]], [[1, 0, 0]], max_range=2.0)
+    r, hit = cast_rays(prims, [[0, 0, 0]], [[1, 0, 0]], max_range=2.0, dense=dense)
     assert np.isinf(r[0]) and hit[0] == -1
 
 
@@ -109,10 +111,11 @@ def test_dense_cast_equals_every_pair(seed, one_origin):
     origins = (rng.uniform(-3, 3, (1, 3)) if one_origin
                else rng.uniform(-3, 3, (300, 3)))
     origins[:, 2] = np.abs(origins[:, 2]) + 0.1
-    r, hit = cast_rays(prims, origins, directions, max_range=6.0, chunk=1000)  # chunked too
     rb, hb = _pairwise(prims, origins, directions, 6.0)
-    np.testing.assert_array_equal(hit, hb)
-    np.testing.assert_allclose(r, rb, rtol=1e-12)
+    for dense in (True, False):         # (the dense cast chunked; and the grid's walk)
+        r, hit = cast_rays(prims, origins, directions, max_range=6.0, chunk=1000, dense=dense)
+        np.testing.assert_array_equal(hit, hb)
+        np.testing.assert_allclose(r, rb, rtol=1e-9 if not dense else 1e-12)
     assert 0.2 < np.isfinite(r).mean() < 1.0
 
 
@@ -143,11 +146,13 @@ def test_the_grid_walk_equals_every_pair(seed, n, cell):
     np.testing.assert_array_equal(hit, hb)
     np.testing.assert_allclose(r, rb, rtol=1e-9)
     assert 0.3 < np.isfinite(r).mean() < 1.0
-    # and cast_rays takes this path by itself from GRID_MIN primitives on
-    from mssr_drake.raycast import GRID_MIN
-    if len(prims) >= GRID_MIN:
-        r2, h2 = cast_rays(prims, origins, directions, max_range=12.0)
-        np.testing.assert_array_equal(h2, hb)
+    # and cast_rays takes this path by itself (its own grid: the cell size it chooses)
+    r2, h2 = cast_rays(prims, origins, directions, max_range=12.0)
+    np.testing.assert_array_equal(h2, hb)
+    # on every core (Numba's threads, chunks of rays), the very same
+    r3, h3 = grid.cast(prims, origins, directions, 12.0, parallel=True)
+    np.testing.assert_array_equal(h3, hit)
+    np.testing.assert_array_equal(r3, r)
 
 
 def test_one_normal_equals_the_vectorised_ones():

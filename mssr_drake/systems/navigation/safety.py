@@ -13,8 +13,8 @@ interpretations).
   takes to stop turning — nor, localized on the building's map, of an occupied cell of the
   navigation map (half a cell's diagonal more): a wall or a jamb beside or behind the body,
   where no sensor looks;
-  held by the stop zone with the turn barred for
-  ``PIN_TIME``, the robot backs out ``BACKUP_DISTANCE`` along the way it came (not
+  with the turn barred and no way ahead (held by the stop zone, or asked to turn in place)
+  for ``PIN_TIME``, the robot backs out ``BACKUP_DISTANCE`` along the way it came (not
   within ``BACK_OUT_AFTER_GIVE_WAY`` of giving way: what came may be behind it now);
 - giving way: the robot stands while the potential field sees something moving that
   would come within ``give_way_margin`` of it within ``give_way_time`` beyond its time to
@@ -250,10 +250,12 @@ class SafetyArbiter(LeafSystem):
         pinned_since, reversed_m = context.get_discrete_state(self._pin).value().tolist()
         if give_way:
             pass                # (standing for what comes: the back-out waits too)
-        elif reversed_m > 0.0 or (barred and stop_zone and v <= 0.0):
-            # Pinned: held ahead, the turn barred. After PIN_TIME, back out along the way it
-            # came, BACKUP_DISTANCE at BACKUP_SPEED (as Nav2's back-up recovery): nothing
-            # senses behind the robot, but it has just driven through there.
+        elif reversed_m > 0.0 or (barred and v <= 0.0):
+            # Pinned: the turn barred and no way ahead (the stop zone, or a turn in place
+            # asked for beside a wall: it stood 86 s in a door, turning barred). After
+            # PIN_TIME, back out along the way it came, BACKUP_DISTANCE at BACKUP_SPEED (as
+            # Nav2's back-up recovery): nothing senses behind the robot, but it has just
+            # driven through there.
             now = context.get_time()
             if not math.isfinite(pinned_since):
                 pinned_since = now
