@@ -64,33 +64,64 @@ def run_sample(sample, scenario_text: str, index: int, seed: int) -> dict:
                 "traceback": traceback.format_exc(limit=5), "wall_s": time.perf_counter() - start}
 
 
-def _worker_ignores_sigint(parent: int | None = None):
+#: What a worker needs imported before its first sample (pydrake, the diagram, the studies):
+#: the fork server imports it once, and every worker forked from it starts with it.
+WORKER_PRELOAD = ("mssr_drake.experiments.studies",)
+
+
+def _start_method() -> str:
+    """Workers are forked from a fork server (a clean single-threaded process that imported
+    WORKER_PRELOAD once) where the platform has one (Linux, macOS), else spawned (each a
+    fresh interpreter that imports pydrake itself: 1–3 s each, a tenth of a short study)."""
+    return "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+
+
+def start_worker_server() -> None:
+    """Starts the fork server now, its imports (WORKER_PRELOAD) in the background, so that
+    they are done while the study's own set-up runs (the command calls this first); a later
+    :func:`local_executor` forks its workers from it at once. Idempotent; nothing on a
+    platform without fork servers."""
+    if _start_method() != "forkserver":
+        return
+    from multiprocessing import forkserver
+
+    # (__main__ as well, as a spawned worker would import it: a sample function of a script)
+    multiprocessing.set_forkserver_preload(["__main__", *WORKER_PRELOAD])
+    forkserver.ensure_running()
+
+
+def _worker_ignores_sigint():
     """Ctrl-C reaches the whole process group: the study's parent handles it (it stops the
     workers itself), so a worker does not die mid-sample on its own. A parent killed alone
-    (SIGKILL, SIGHUP: it cannot stop them) is noticed within half a second — the worker's
-    parent is then another process — and the worker exits (it ran on for minutes, and kept
-    the resource tracker with it). ``parent``: the study's process id, as the pool was made
-    (a worker still starting when its parent was killed already has another parent)."""
+    (SIGKILL, SIGHUP: it cannot stop them) is noticed at once — the end of the pipe the
+    worker was started through, which the parent holds (multiprocessing's parent
+    sentinel), closes — and the worker exits (it ran on for minutes, and kept the resource
+    tracker with it; forked from the fork server, it would keep that too)."""
     import signal
     import threading
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    parent = os.getppid() if parent is None else parent
+    parent = multiprocessing.parent_process()
 
     def watch_parent():
-        while os.getppid() == parent:
-            time.sleep(0.5)
+        parent.join()                   # (returns when the parent is gone)
         os._exit(1)
 
-    threading.Thread(target=watch_parent, name="mssr-parent-watch", daemon=True).start()
+    if parent is not None:
+        threading.Thread(target=watch_parent, name="mssr-parent-watch", daemon=True).start()
 
 
 def local_executor(workers: int) -> Executor:
-    """A process pool of ``workers`` processes (spawned: a clean interpreter each)."""
+    """A process pool of ``workers`` processes: forked from the fork server
+    (:func:`start_worker_server`, started here if it is not yet), or spawned where there is
+    none. Either kind exits when the study's process is gone (:func:`_worker_ignores_sigint`),
+    and the fork server when its workers and the study's process are."""
+    method = _start_method()
+    if method == "forkserver":
+        start_worker_server()
     return ProcessPoolExecutor(max_workers=workers,
-                               mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_worker_ignores_sigint,
-                               initargs=(os.getpid(),))
+                               mp_context=multiprocessing.get_context(method),
+                               initializer=_worker_ignores_sigint)
 
 
 class StudyInterrupted(KeyboardInterrupt):

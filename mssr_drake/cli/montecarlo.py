@@ -88,8 +88,12 @@ def _cmd_montecarlo(args) -> int:
         local_executor,
         run_sample,
         run_study,
+        start_worker_server,
         write_study,
     )
+
+    if args.dask is None and args.rerun is None:
+        start_worker_server()       # (its imports run while the study is set up here)
     from mssr_drake.experiments.studies import STUDIES
     from mssr_drake.scenario import load_scenario, scenario_to_text
 
