@@ -1,21 +1,38 @@
-"""The hardware diagram's control-period jitter on the emulators (median and p99).
+"""The hardware diagram's control-period jitter and lateness on the emulators.
 
 The navigation diagram on ``MakeStation(hardware=True)`` against the emulated robot
 (six device emulators over ptys), in real time; a probe system records the wall
-clock at each 50 Hz controller period; the jitter is how far each wall-clock
-interval is from 20 ms.
+clock at each 50 Hz controller period. The jitter is how far each wall-clock interval
+is from 20 ms; the lateness how far each period starts after its time on the schedule
+(the first period's wall clock + k × 20 ms): one period late or more is a period lost.
 
-    python benchmarks/bench_hw_jitter.py [--seconds 10]
+- ``--emulators process`` (the default): the emulated robot in a process of its own
+  (``mssr hw emulate robot``), as the real devices are outside the control process;
+  ``thread``: its threads in this process (they share its interpreter lock);
+- ``--priority auto`` (the default): the loop as ``mssr hw run --realtime-priority`` runs it
+  (:class:`mssr_drake.hw.realtime.RealTimeLoop`: the compiled kernels loaded before, the
+  set-up's garbage frozen, a 0.5 ms switch interval, a real-time priority where it may have
+  one); ``none``: as it ran before, none of it.
+
+    python benchmarks/bench_hw_jitter.py [--seconds 10] [--emulators process|thread]
+        [--priority auto|none]
+
+Goal (issue 26): over 10 minutes beside two busy processes, p99 lateness <= 2 ms and no
+period one period late.
 """
 
 import argparse
+import subprocess
+import sys
 import time
+from contextlib import nullcontext
 
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from mssr_drake.diagram import AddClosedLoop, ClosedLoop, make_simulator
 from mssr_drake.hw.emulators.robot import EmulatedRobot
+from mssr_drake.hw.realtime import RealTimeLoop
 from mssr_drake.hw.station import stop
 from mssr_drake.scenario import load_scenario
 
@@ -30,18 +47,52 @@ SCENARIO = ["world: arch_corridor", "initial_pose: {x: 0.0, y: 0.0, theta_deg: 9
 class WallClockProbe(LeafSystem):
     def __init__(self, period):
         LeafSystem.__init__(self)
-        self.stamps = []
-        self.DeclarePeriodicPublishEvent(period, 0.0,
-                                         lambda context: self.stamps.append(time.perf_counter()))
+        self.stamps, self.times = [], []
+        self.DeclarePeriodicPublishEvent(period, 0.0, self._stamp)
+
+    def _stamp(self, context):
+        self.stamps.append(time.perf_counter())
+        self.times.append(context.get_time())
+
+
+class _EmulatorProcess:
+    """``mssr hw emulate robot`` in a process of its own: its hardware keys, then stopped."""
+
+    def __enter__(self):
+        self.process = subprocess.Popen(
+            [sys.executable, "-m", "mssr_drake.cli", "hw", "emulate", "robot",
+             *[a for item in SCENARIO for a in ("--set", item)]],
+            stdout=subprocess.PIPE, text=True)
+        self.keys = self.process.stdout.readline().strip()
+        if not self.keys.startswith("hardware:"):
+            raise RuntimeError(f"mssr hw emulate robot printed {self.keys!r}")
+        return self
+
+    def __exit__(self, *exc):
+        self.process.terminate()
+        self.process.wait(10)
+
+
+class _EmulatorThreads:
+    def __enter__(self):
+        self.robot = EmulatedRobot(load_scenario(scenario_text=SCENARIO)).start()
+        self.keys = "hardware: {" + ", ".join(f"{k}: '{v}'" for k, v in
+                                              self.robot.ports().items()) + "}"
+        return self
+
+    def __exit__(self, *exc):
+        self.robot.close()
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--emulators", choices=["process", "thread"], default="process")
+    parser.add_argument("--priority", choices=["auto", "none"], default="auto")
     args = parser.parse_args()
-    with EmulatedRobot(load_scenario(scenario_text=SCENARIO)) as robot:
-        ports = "hardware: {" + ", ".join(f"{k}: '{v}'" for k, v in robot.ports().items()) + "}"
-        scenario = load_scenario(scenario_text=SCENARIO + [ports])
+    emulators = _EmulatorProcess() if args.emulators == "process" else _EmulatorThreads()
+    with emulators:
+        scenario = load_scenario(scenario_text=SCENARIO + [emulators.keys])
         builder = DiagramBuilder()
         station, navigation, loggers = AddClosedLoop(builder, scenario, hardware=True)
         period = scenario.controller.update_period
@@ -49,15 +100,34 @@ def main():
         loop = ClosedLoop(diagram=builder.Build(), station=station, navigation=navigation,
                           loggers=loggers, hardware=True)
         simulator = make_simulator(scenario, loop, realtime=True)
+        simulator.clear_monitor()     # (at the goal it stands, the loop running: --seconds)
+        # (as mssr hw run --realtime-priority runs, or as it ran before: none of it)
+        pacing = RealTimeLoop(priority=True) if args.priority == "auto" else nullcontext()
         try:
-            simulator.AdvanceTo(args.seconds)
+            with pacing:
+                simulator.ResetStatistics()       # (the real-time schedule starts now)
+                start = time.perf_counter()
+                simulator.AdvanceTo(args.seconds)
         finally:
             stop(station)
-    jitter = np.abs(np.diff(probe.stamps) - period) * 1e3
+        got = pacing.got if args.priority == "auto" else "none (asked)"
+    stamps = np.asarray(probe.stamps)
+    # (each period is due at the schedule's start + its simulated time; one stamped before
+    # the loop started, at the simulator's initialisation, is left out)
+    times = np.asarray(probe.times)
+    looped = stamps >= start
+    late = (stamps[looped] - (start + times[looped])) * 1e3
+    jitter = np.abs(np.diff(stamps[looped]) - period) * 1e3
     print(f"{len(jitter)} control periods of {1e3 * period:.0f} ms over {args.seconds:g} s "
-          f"(the navigation diagram on the six emulators, real time)")
+          f"(the navigation diagram on the six emulators, real time; emulators: "
+          f"{args.emulators}; priority: {got})")
     print(f"jitter: median {np.median(jitter):.2f} ms, p99 {np.percentile(jitter, 99):.2f} ms, "
           f"max {jitter.max():.2f} ms")
+    lost = int(np.count_nonzero(late >= 1e3 * period))
+    print(f"lateness: median {np.median(late):.2f} ms, p99 {np.percentile(late, 99):.2f} ms, "
+          f"(earliest {late.min():.2f}), "
+          f"max {late.max():.2f} ms; periods one period late or more: {lost} (goal: p99 <= 2 "
+          f"ms and none: {'met' if np.percentile(late, 99) <= 2 and not lost else 'NOT met'})")
 
 
 if __name__ == "__main__":

@@ -36,6 +36,10 @@ def add_parser(commands) -> None:
     probe.set_defaults(run=_cmd_hw_probe)
     run = hw_commands.add_parser(
         "run", help="the navigation diagram on the robot's serial devices, in real time")
+    run.add_argument("--realtime-priority", action="store_true",
+                     help="run the control loop at a real-time priority (SCHED_FIFO 20) where "
+                          "this user may have one (root, CAP_SYS_NICE or an rtprio limit), "
+                          "else nice -10, else as it is: summary.json's scheduling says which")
     run.add_argument("--record", default=None, metavar="FILE",
                      help="keep every port's bytes in FILE (append-only; mssr hw replay)")
     _add_map_options(run)
@@ -95,7 +99,8 @@ def _cmd_hw_run(args) -> int:
         fit_map_to_known_map(scenario)
     _prepare_out(args.out, args.overwrite)
     try:
-        summary = run_hardware(scenario, args.out, record=args.record, bag=args.bag)
+        summary = run_hardware(scenario, args.out, record=args.record, bag=args.bag,
+                               priority=args.realtime_priority)
     except RecordError as e:
         raise UsageError(str(e)) from None
     summary.pop("estimates")

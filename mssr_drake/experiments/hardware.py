@@ -6,6 +6,7 @@ simulations' own builder) on the hardware station, and end it by the same rule
 (:func:`mssr_drake.diagram.termination_monitor`).
 """
 
+import contextlib
 import math
 import signal
 import threading
@@ -14,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from mssr_drake.diagram import advance, build_closed_loop, make_simulator
+from mssr_drake.hw.realtime import RealTimeLoop
 from mssr_drake.messages import (
     FAILED,
     LOCALIZATION_NAMES,
@@ -30,11 +32,13 @@ HARDWARE_LOGS = ("pose_estimate", "localization_status")
 
 
 def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
-                 realtime: bool = True, bag: bool = False) -> dict:
+                 realtime: bool = True, bag: bool = False, priority: bool = False) -> dict:
     """Runs ``scenario``'s navigation on the hardware station (or on ``replay``'s records)
     until the goal, no path, or ``simulation_duration``; every way out sends the base a
     zero command. Writes log.csv, trajectory.png, diagram.svg and summary.json into ``out``
-    (``bag``: the run as a rosbag2 bag too, ``out``/run/; docs/rosbag.md)."""
+    (``bag``: the run as a rosbag2 bag too, ``out``/run/; docs/rosbag.md). A live run keeps
+    its period by :class:`~mssr_drake.hw.realtime.RealTimeLoop` (``priority``: at a real-time
+    priority, where the user may have one; summary.json's ``scheduling`` says what it got)."""
     from mssr_drake.experiments.bag import MakeBaggedLoop, bag_record, write_bag_folder
     from mssr_drake.hw.record import SCENARIO, SCENARIO_DEVICE, Recorder
     from mssr_drake.hw.station import device_counters, stop
@@ -51,8 +55,10 @@ def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
     kwargs = dict(hardware=True, recorder=recorder, replay=replay, extra_logs=HARDWARE_LOGS)
     loop, bag_loggers = (MakeBaggedLoop(scenario, **kwargs) if bag else
                          (build_closed_loop(scenario, **kwargs), None))
-    simulator = make_simulator(scenario, loop, realtime=realtime and replay is None)
+    live = realtime and replay is None
+    simulator = make_simulator(scenario, loop, realtime=live)
     ended = "the run's duration"
+    pacing = RealTimeLoop(priority=priority) if live else contextlib.nullcontext()
 
     def terminate(signum, frame):
         raise KeyboardInterrupt
@@ -65,11 +71,13 @@ def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
         previous = signal.signal(signal.SIGTERM, terminate)
     clock = loop.route_clock             # (the bar's whole way: the route's time, not 1800 s)
     try:
-        advance(simulator, scenario.simulation_duration,
-                label="hw replay" if replay is not None else "hw run",
-                unit="s replayed" if replay is not None else "s of real time",
-                note=_device_ages(loop.station),
-                limit=None if clock is None else (lambda: clock.deadline))
+        with pacing:
+            simulator.ResetStatistics()      # (the real-time schedule starts here)
+            advance(simulator, scenario.simulation_duration,
+                    label="hw replay" if replay is not None else "hw run",
+                    unit="s replayed" if replay is not None else "s of real time",
+                    note=_device_ages(loop.station),
+                    limit=None if clock is None else (lambda: clock.deadline))
     except KeyboardInterrupt as e:
         ended = "interrupted"
         stopped = e
@@ -96,6 +104,7 @@ def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
                "time_s": float(context.get_time()),
                "final_estimate": [float(v) for v in est[-1]] if len(est) else None,
                "recording": str(record) if record is not None else None,
+               "scheduling": pacing.got if live else "not in real time",
                "devices": device_counters(loop.station)}
     out.mkdir(parents=True, exist_ok=True)
     columns = {"t": t, "x": est[:, 0], "y": est[:, 1], "theta": est[:, 2],

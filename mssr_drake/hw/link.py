@@ -79,8 +79,10 @@ class SerialLink:
         if not self.open():
             return False
         try:
+            # (into the kernel's buffer, which sends it on: no flush — tcdrain waits for the
+            # other end, unbounded, and on a loaded machine held the control period 3 ms
+            # every time the sonar's ranging fell in it)
             self.port.write(data)
-            self.port.flush()
             return True
         except (serial.SerialException, OSError):
             self._fail()

@@ -427,7 +427,12 @@ class GlobalPlanner(LeafSystem):
                 s.index += 1
                 s.reference = s.plan.waypoints[s.index].copy()
                 s.stalls = 0
-            if s.index == last and \
+            # (at the goal: the controller at its reference, and that the last waypoint — not
+            # the pose it stands and turns at while it waits for a way: that at_goal is not
+            # the goal's; a run took the goal for reached 1.6 m short of it)
+            if s.index == last and not s.turning \
+                    and abs(s.reference[0] - s.plan.waypoints[last, 0]) < 1e-9 \
+                    and abs(s.reference[1] - s.plan.waypoints[last, 1]) < 1e-9 and \
                     ControllerStatus(*self._controller_status.Eval(context)).at_goal > 0.5:
                 s.status = REACHED
             held = (self._held_by_stop_zone(s, context, pose, now)

@@ -13,9 +13,10 @@ interpretations).
   takes to stop turning — nor, localized on the building's map, of an occupied cell of the
   navigation map (half a cell's diagonal more): a wall or a jamb beside or behind the body,
   where no sensor looks;
-  with the turn barred and no way ahead (held by the stop zone, or asked to turn in place)
-  for ``PIN_TIME``, the robot backs out ``BACKUP_DISTANCE`` along the way it came (not
-  within ``BACK_OUT_AFTER_GIVE_WAY`` of giving way: what came may be behind it now);
+  with the turn barred and no way ahead (held by the stop zone) for ``PIN_TIME``, the robot
+  backs out ``BACKUP_DISTANCE`` along the way it came — asked to turn in place with the way
+  ahead free, it edges that far ahead instead (not within ``BACK_OUT_AFTER_GIVE_WAY`` of
+  giving way: what came may be behind it now);
 - giving way: the robot stands while the potential field sees something moving that
   would come within ``give_way_margin`` of it within ``give_way_time`` beyond its time to
   stop (a person walking at it: the stop zone sees only what the robot drives at), and
@@ -134,8 +135,9 @@ class SafetyArbiter(LeafSystem):
         self._state = self.DeclareDiscreteState(np.array(
             [0.0, 0.0, 0.0, 0.0, *SafetyStatus(source=0.0, stop_zone=0.0, watchdog=0.0,
                                                free_distance=np.inf)]))
-        # (the time the robot was first found pinned, NaN: it is not; how far it has backed out)
-        self._pin = self.DeclareDiscreteState(np.array([np.nan, 0.0]))
+        # (the time the robot was first found pinned, NaN: it is not; how far it has moved
+        # out; which way: −1 back, +1 ahead)
+        self._pin = self.DeclareDiscreteState(np.array([np.nan, 0.0, -1.0]))
         # (giving way until this time [s])
         self._give_way = self.DeclareDiscreteState(np.array([np.nan]))
         ticket = {self.discrete_state_ticket(self._state)}
@@ -247,30 +249,37 @@ class SafetyArbiter(LeafSystem):
                 until.SetAtIndex(0, context.get_time())   # (the back-out waits as after one)
         else:
             keep_off = False
-        pinned_since, reversed_m = context.get_discrete_state(self._pin).value().tolist()
+        pinned_since, moved_m, way = context.get_discrete_state(self._pin).value().tolist()
         if give_way:
             pass                # (standing for what comes: the back-out waits too)
-        elif reversed_m > 0.0 or (barred and v <= 0.0):
-            # Pinned: the turn barred and no way ahead (the stop zone, or a turn in place
-            # asked for beside a wall: it stood 86 s in a door, turning barred). After
-            # PIN_TIME, back out along the way it came, BACKUP_DISTANCE at BACKUP_SPEED (as
-            # Nav2's back-up recovery): nothing senses behind the robot, but it has just
-            # driven through there.
+        elif moved_m > 0.0 or (barred and v <= 0.0):
+            # Pinned: the turn barred and no way ahead (held by the stop zone), or a turn in
+            # place asked for beside a wall (it stood 86 s in a door, turning barred). After
+            # PIN_TIME it moves BACKUP_DISTANCE at BACKUP_SPEED, then tries again: held by
+            # the stop zone, back along the way it came (as Nav2's back-up recovery: nothing
+            # senses behind the robot, but it has just driven through there); with the way
+            # ahead free, ahead, where the laser and the stop zone look (backing out of a
+            # turn in place met a walker from behind).
             now = context.get_time()
             if not math.isfinite(pinned_since):
                 pinned_since = now
             gave_way_until = context.get_discrete_state(self._give_way).value()[0].item()
-            if now - pinned_since >= PIN_TIME and not (
+            if moved_m == 0.0:
+                way = 1.0 if not stop_zone and free >= self.params.stop_distance \
+                    + BACKUP_DISTANCE else -1.0
+            if way > 0 and stop_zone:                 # (something came in ahead: stand)
+                v, omega, pinned_since, moved_m = 0.0, 0.0, math.nan, 0.0
+            elif now - pinned_since >= PIN_TIME and not (
                     now < gave_way_until + BACK_OUT_AFTER_GIVE_WAY):
-                v, omega = -BACKUP_SPEED, 0.0
-                reversed_m += BACKUP_SPEED * self.period
-                if reversed_m >= BACKUP_DISTANCE:      # backed out: free to try again
-                    pinned_since, reversed_m = math.nan, 0.0
-            elif reversed_m > 0.0:
-                v, omega = 0.0, 0.0     # (a back-out begun, paused: it stands)
+                v, omega = way * BACKUP_SPEED, 0.0
+                moved_m += BACKUP_SPEED * self.period
+                if moved_m >= BACKUP_DISTANCE:      # out: free to try again
+                    pinned_since, moved_m = math.nan, 0.0
+            elif moved_m > 0.0:
+                v, omega = 0.0, 0.0     # (a move begun, paused: it stands)
         else:
             pinned_since = math.nan
-        discrete_state.get_mutable_vector(self._pin).SetFromVector([pinned_since, reversed_m])
+        discrete_state.get_mutable_vector(self._pin).SetFromVector([pinned_since, moved_m, way])
         stale = self._stale(context, status)
         if stale or give_way:
             v, omega = 0.0, 0.0

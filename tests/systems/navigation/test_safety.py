@@ -303,25 +303,28 @@ def test_the_robot_does_not_drive_on_at_a_person_standing_by(social_distance):
     assert twist.Eval(context)[0] == pytest.approx(0.3)
 
 
-def test_a_turn_in_place_barred_beside_a_wall_backs_out():
+def test_a_turn_in_place_barred_beside_a_wall_edges_ahead():
     """Asked to turn in place (v 0) with a wall 2 cm off the left side and nothing ahead: the
-    turn is barred either way, the stop zone is off — the robot is pinned all the same, and
-    after PIN_TIME it backs out (it stood 86 s in a door, the turn barred, before)."""
+    turn is barred either way, the stop zone is off — the robot is pinned all the same (it
+    stood 86 s in a door, the turn barred), and after PIN_TIME it edges ahead, where the
+    laser looks (backing out met a walker from behind), BACKUP_DISTANCE, then tries again."""
     from pydrake.systems.analysis import Simulator
 
     from mssr_drake.messages import FieldStatus
-    from mssr_drake.systems.navigation.safety import BACKUP_SPEED, PIN_TIME
+    from mssr_drake.systems.navigation.safety import BACKUP_DISTANCE, BACKUP_SPEED, PIN_TIME
     from mssr_drake.world import load_robot_geometry
 
     arbiter, context = _pinned(FieldStatus(0.0, math.inf, 0.0, math.nan, math.nan))
-    half_width = load_robot_geometry().half_width
-    ys = np.linspace(-0.6, 0.6, 121)
+    geometry = load_robot_geometry()
+    xs = np.linspace(geometry.rear, geometry.front - 0.01, 60)      # the side wall, alongside
     arbiter.GetInputPort("obstacles").FixValue(
-        context, np.column_stack([ys, np.full(121, half_width + 0.02)]))   # the side wall only
+        context, np.column_stack([xs, np.full(60, geometry.half_width + 0.02)]))
     arbiter.GetInputPort("controller_twist").FixValue(context, [0.0, 0.8])
     simulator = Simulator(arbiter, context)
     twist = arbiter.GetOutputPort("twist_command")
     simulator.AdvanceTo(PIN_TIME - 0.1)
     assert twist.Eval(context).tolist() == [0.0, 0.0]
     simulator.AdvanceTo(PIN_TIME + 0.5)
-    assert twist.Eval(context)[0] == pytest.approx(-BACKUP_SPEED)
+    assert twist.Eval(context)[0] == pytest.approx(BACKUP_SPEED)
+    simulator.AdvanceTo(PIN_TIME + BACKUP_DISTANCE / BACKUP_SPEED + 0.5)
+    assert twist.Eval(context)[0] < BACKUP_SPEED            # out: standing, pinned again
