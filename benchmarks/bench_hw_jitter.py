@@ -10,7 +10,7 @@ is from 20 ms; the lateness how far each period starts after its time on the sch
   (``mssr hw emulate robot``), as the real devices are outside the control process;
   ``thread``: its threads in this process (they share its interpreter lock);
 - ``--priority auto`` (the default): the loop as ``mssr hw run --realtime-priority`` runs it
-  (:class:`mssr_drake.hw.realtime.RealTimeLoop`: the compiled kernels loaded before, the
+  (:class:`mssr_drake.realtime.RealTimeLoop`: the compiled kernels loaded before, the
   set-up's garbage frozen, a 0.5 ms switch interval, a real-time priority where it may have
   one); ``none``: as it ran before, none of it.
 
@@ -32,8 +32,8 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from mssr_drake.diagram import AddClosedLoop, ClosedLoop, make_simulator
 from mssr_drake.hw.emulators.robot import EmulatedRobot
-from mssr_drake.hw.realtime import RealTimeLoop
 from mssr_drake.hw.station import stop
+from mssr_drake.realtime import RealTimeLoop
 from mssr_drake.scenario import load_scenario
 
 SCENARIO = ["world: arch_corridor", "initial_pose: {x: 0.0, y: 0.0, theta_deg: 90.0}",

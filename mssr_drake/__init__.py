@@ -32,7 +32,7 @@ this table)::
                       grid_search, rosbag
     2  systems        systems, systems.*
     3  hardware       hw, hw.*
-    4  diagram        diagram, live_view, diagram_svg
+    4  diagram        diagram, live_view, diagram_svg, compiled, realtime
     5  analysis       analysis, analysis.*
     6  applications   experiments, experiments.*
     7  command line   cli, cli.*
@@ -46,7 +46,8 @@ this table)::
 - hardware: one package per device (its protocol, driver, LeafSystem and emulator), the
   hardware station, the emulated robot;
 - diagram: the station of a scenario (simulated or hardware) joined to its navigation,
-  and the live view in Meshcat that watches both;
+  the live view in Meshcat that watches both, and a live run's real-time pacing (its
+  compiled kernels loaded first);
 - analysis: the stability analysis, the batch closed loop, the Monte Carlo engine and
   its Dask trust policy, metrics;
 - applications: the paper's experiments and the Monte Carlo studies, and on the robot

@@ -188,13 +188,73 @@ def _cast(origins, directions, max_range, kind, aligned, R, p, half, unbounded, 
     ranges = np.full(n, math.inf)
     hit = np.full(n, -1, np.int64)
     stamp = np.full(kind.shape[0], -1, np.int64)
+    gx1, gy1 = x0 + nx * cell, y0 + ny * cell
+    inv_cell = 1.0 / cell
     for i in range(n):
-        _cast_one(i, origins, directions, max_range, kind, aligned, R, p, half, unbounded, x0,
-                  y0, z0, z1, cell, nx, ny, start, items, stamp, ranges, hit)
+        ox, oy, oz = origins[i, 0], origins[i, 1], origins[i, 2]
+        dx, dy, dz = directions[i, 0], directions[i, 1], directions[i, 2]
+        inv_x, inv_y, inv_z = 1.0 / dx, 1.0 / dy, 1.0 / dz
+        best, which = math.inf, -1
+        for b in unbounded:
+            t = _intersect(b, kind, aligned, R, p, half, ox, oy, oz, dx, dy, dz, inv_x, inv_y,
+                           inv_z)
+            if t <= max_range and (t < best or (t == best and b < which)):
+                best, which = t, b
+        # the ray's stretch inside the grid's box (products with 1 / d: no divisions)
+        t_in, t_out = 0.0, min(max_range, best)
+        for o, d, inv, lo, hi in ((ox, dx, inv_x, x0, gx1), (oy, dy, inv_y, y0, gy1),
+                                  (oz, dz, inv_z, z0, z1)):
+            if d == 0.0:
+                if o < lo or o > hi:
+                    t_in, t_out = 1.0, 0.0
+            else:
+                t1, t2 = (lo - o) * inv, (hi - o) * inv
+                if t1 > t2:
+                    t1, t2 = t2, t1
+                t_in, t_out = max(t_in, t1), min(t_out, t2)
+        if t_in <= t_out:
+            ix = min(max(int(math.floor((ox + t_in * dx - x0) * inv_cell)), 0), nx - 1)
+            iy = min(max(int(math.floor((oy + t_in * dy - y0) * inv_cell)), 0), ny - 1)
+            step_x = 1 if dx > 0 else -1
+            step_y = 1 if dy > 0 else -1
+            next_x = delta_x = next_y = delta_y = math.inf
+            if dx != 0.0:
+                next_x = (x0 + (ix + (1 if dx > 0 else 0)) * cell - ox) * inv_x
+                delta_x = cell * abs(inv_x)
+            if dy != 0.0:
+                next_y = (y0 + (iy + (1 if dy > 0 else 0)) * cell - oy) * inv_y
+                delta_y = cell * abs(inv_y)
+            while True:
+                c = iy * nx + ix
+                for k in range(start[c], start[c + 1]):
+                    b = items[k]
+                    if stamp[b] == i:
+                        continue
+                    stamp[b] = i
+                    t = _intersect(b, kind, aligned, R, p, half, ox, oy, oz, dx, dy, dz,
+                                   inv_x, inv_y, inv_z)
+                    if t <= max_range and (t < best or (t == best and b < which)):
+                        best, which = t, b
+                        t_out = min(t_out, t)
+                if min(next_x, next_y) > t_out:
+                    break
+                if next_x < next_y:
+                    ix += step_x
+                    next_x += delta_x
+                    if ix < 0 or ix >= nx:
+                        break
+                else:
+                    iy += step_y
+                    next_y += delta_y
+                    if iy < 0 or iy >= ny:
+                        break
+        if which >= 0:
+            ranges[i], hit[i] = best, which
     return ranges, hit
 
 
-#: Rays per task of the parallel walk (each task keeps its own marks of what it tested).
+#: Rays per task of the parallel walk (each task walks its rays as :func:`_cast` does, with
+#: its own marks of what it tested).
 PARALLEL_CHUNK = 512
 
 
@@ -208,76 +268,9 @@ def _cast_parallel(origins, directions, max_range, kind, aligned, R, p, half, un
     hit = np.full(n, -1, np.int64)
     chunks = (n + PARALLEL_CHUNK - 1) // PARALLEL_CHUNK
     for c in prange(chunks):
-        stamp = np.full(kind.shape[0], -1, np.int64)
-        for i in range(c * PARALLEL_CHUNK, min(n, (c + 1) * PARALLEL_CHUNK)):
-            _cast_one(i, origins, directions, max_range, kind, aligned, R, p, half, unbounded,
-                      x0, y0, z0, z1, cell, nx, ny, start, items, stamp, ranges, hit)
+        i0, i1 = c * PARALLEL_CHUNK, min(n, (c + 1) * PARALLEL_CHUNK)
+        r, h = _cast(origins[i0:i1], directions[i0:i1], max_range, kind, aligned, R, p, half,
+                     unbounded, x0, y0, z0, z1, cell, nx, ny, start, items)
+        ranges[i0:i1] = r
+        hit[i0:i1] = h
     return ranges, hit
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _cast_one(i, origins, directions, max_range, kind, aligned, R, p, half, unbounded, x0, y0,
-              z0, z1, cell, nx, ny, start, items, stamp, ranges, hit):
-    """Ray ``i``'s walk: its first hit into ``ranges[i]``, ``hit[i]`` (``stamp``: the
-    primitives it has tested, marked with ``i``)."""
-    gx1, gy1 = x0 + nx * cell, y0 + ny * cell
-    inv_cell = 1.0 / cell
-    ox, oy, oz = origins[i, 0], origins[i, 1], origins[i, 2]
-    dx, dy, dz = directions[i, 0], directions[i, 1], directions[i, 2]
-    inv_x, inv_y, inv_z = 1.0 / dx, 1.0 / dy, 1.0 / dz
-    best, which = math.inf, -1
-    for b in unbounded:
-        t = _intersect(b, kind, aligned, R, p, half, ox, oy, oz, dx, dy, dz, inv_x, inv_y,
-                       inv_z)
-        if t <= max_range and (t < best or (t == best and b < which)):
-            best, which = t, b
-    # the ray's stretch inside the grid's box (products with 1 / d: no divisions)
-    t_in, t_out = 0.0, min(max_range, best)
-    for o, d, inv, lo, hi in ((ox, dx, inv_x, x0, gx1), (oy, dy, inv_y, y0, gy1),
-                              (oz, dz, inv_z, z0, z1)):
-        if d == 0.0:
-            if o < lo or o > hi:
-                t_in, t_out = 1.0, 0.0
-        else:
-            t1, t2 = (lo - o) * inv, (hi - o) * inv
-            if t1 > t2:
-                t1, t2 = t2, t1
-            t_in, t_out = max(t_in, t1), min(t_out, t2)
-    if t_in <= t_out:
-        ix = min(max(int(math.floor((ox + t_in * dx - x0) * inv_cell)), 0), nx - 1)
-        iy = min(max(int(math.floor((oy + t_in * dy - y0) * inv_cell)), 0), ny - 1)
-        step_x = 1 if dx > 0 else -1
-        step_y = 1 if dy > 0 else -1
-        next_x = delta_x = next_y = delta_y = math.inf
-        if dx != 0.0:
-            next_x = (x0 + (ix + (1 if dx > 0 else 0)) * cell - ox) * inv_x
-            delta_x = cell * abs(inv_x)
-        if dy != 0.0:
-            next_y = (y0 + (iy + (1 if dy > 0 else 0)) * cell - oy) * inv_y
-            delta_y = cell * abs(inv_y)
-        while True:
-            c = iy * nx + ix
-            for k in range(start[c], start[c + 1]):
-                b = items[k]
-                if stamp[b] == i:
-                    continue
-                stamp[b] = i
-                t = _intersect(b, kind, aligned, R, p, half, ox, oy, oz, dx, dy, dz,
-                               inv_x, inv_y, inv_z)
-                if t <= max_range and (t < best or (t == best and b < which)):
-                    best, which = t, b
-                    t_out = min(t_out, t)
-            if min(next_x, next_y) > t_out:
-                break
-            if next_x < next_y:
-                ix += step_x
-                next_x += delta_x
-                if ix < 0 or ix >= nx:
-                    break
-            else:
-                iy += step_y
-                next_y += delta_y
-                if iy < 0 or iy >= ny:
-                    break
-    if which >= 0:
-        ranges[i], hit[i] = best, which

@@ -32,7 +32,7 @@ LAYERS = [
                 "grid_search", "rosbag"]),
     ("systems", ["systems", "systems.*"]),
     ("hardware", ["hw", "hw.*"]),
-    ("diagram", ["diagram", "live_view", "diagram_svg"]),
+    ("diagram", ["diagram", "live_view", "diagram_svg", "compiled", "realtime"]),
     ("analysis", ["analysis", "analysis.*"]),
     ("applications", ["experiments", "experiments.*"]),
     ("command line", ["cli", "cli.*", ""]),  # "": the package itself (its API)

@@ -64,9 +64,10 @@ def run_sample(sample, scenario_text: str, index: int, seed: int) -> dict:
                 "traceback": traceback.format_exc(limit=5), "wall_s": time.perf_counter() - start}
 
 
-#: What a worker needs imported before its first sample (pydrake, the diagram, the studies):
-#: the fork server imports it once, and every worker forked from it starts with it.
-WORKER_PRELOAD = ("mssr_drake.experiments.studies",)
+#: What a worker needs imported before its first sample (pydrake, the diagram, the studies,
+#: the compiled kernels: :mod:`mssr_drake.experiments.worker_start`): the fork server imports it
+#: once, and every worker forked from it starts with it.
+WORKER_PRELOAD = ("mssr_drake.experiments.worker_start",)
 
 
 def _start_method() -> str:

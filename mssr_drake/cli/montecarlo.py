@@ -5,6 +5,7 @@ sample rerunnable alone from its seed."""
 import os
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from mssr_drake.cli.common import (
@@ -169,7 +170,10 @@ def _cmd_montecarlo(args) -> int:
                           insecure=args.dask_insecure)
               if args.dask else None)                           # (a bad address: no files)
     _write_study_scenario(args.out, scenario)        # first: what a resume needs
-    drawing = study.draw(scenario)                   # (a sample's diagram, before it runs)
+    # (a sample's diagram, drawn while the samples run: the study's own set-up is what its
+    # workers wait for)
+    drawer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mssr-draw")
+    drawing = drawer.submit(study.draw, scenario)
     log = RecordLog(args.out, study=study.name, runs=runs, seed=seed)
     stopped = None
     try:
@@ -190,10 +194,11 @@ def _cmd_montecarlo(args) -> int:
         records, stopped = e.records, e.cause
     finally:
         log.close()
+        drawer.shutdown(wait=True)
     summary = write_study(args.out, study.name, records, runs=runs, seed=seed,
                           backend=backend, workers=workers, wall_s=time.perf_counter() - start,
                           report=study.report, settings=study.settings,
-                          interrupted=stopped is not None, diagram_svg=drawing)
+                          interrupted=stopped is not None, diagram_svg=drawing.result())
     if stopped is not None:
         print(f"mssr: {len(records)} of {runs} samples done; resume with "
               f"mssr montecarlo {study.name} --resume {args.out}", file=sys.stderr)

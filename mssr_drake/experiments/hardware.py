@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 
 from mssr_drake.diagram import advance, build_closed_loop, make_simulator
-from mssr_drake.hw.realtime import RealTimeLoop
 from mssr_drake.messages import (
     FAILED,
     LOCALIZATION_NAMES,
@@ -24,6 +23,7 @@ from mssr_drake.messages import (
     LocalizationStatus,
     PlannerStatus,
 )
+from mssr_drake.realtime import RealTimeLoop
 from mssr_drake.results import write_csv, write_json, write_text_atomic
 from mssr_drake.scenario import Scenario, scenario_from_text, scenario_to_text
 
@@ -37,7 +37,7 @@ def run_hardware(scenario: Scenario, out, *, record=None, replay=None,
     until the goal, no path, or ``simulation_duration``; every way out sends the base a
     zero command. Writes log.csv, trajectory.png, diagram.svg and summary.json into ``out``
     (``bag``: the run as a rosbag2 bag too, ``out``/run/; docs/rosbag.md). A live run keeps
-    its period by :class:`~mssr_drake.hw.realtime.RealTimeLoop` (``priority``: at a real-time
+    its period by :class:`~mssr_drake.realtime.RealTimeLoop` (``priority``: at a real-time
     priority, where the user may have one; summary.json's ``scheduling`` says what it got)."""
     from mssr_drake.experiments.bag import MakeBaggedLoop, bag_record, write_bag_folder
     from mssr_drake.hw.record import SCENARIO, SCENARIO_DEVICE, Recorder

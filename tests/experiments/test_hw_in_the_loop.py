@@ -62,6 +62,7 @@ def test_a_recorded_run_replays_to_the_same_estimates(recorded, tmp_path):
 
     live, recording = recorded
     assert live["time_s"] > 3.9
+    assert live["scheduling"] == "not asked"       # (no --realtime-priority)
     assert set(live["devices"]) == {"scanner", "tilt", "base", "compass", "sonar", "camera"}
     # (a loaded machine's real-time loop, catching up after a stall, sends two queries at
     # once, and the second's counts read as a wheel too fast for the time between them: the

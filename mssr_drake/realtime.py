@@ -15,6 +15,8 @@ import gc
 import os
 import sys
 
+from mssr_drake.compiled import warm_up as warm_up_compiled
+
 #: The real-time priority asked for (1–99; below the kernel's own threads at 50 and up).
 REALTIME_PRIORITY = 20
 #: The nice value tried where no real-time priority may be had.
@@ -84,31 +86,3 @@ def settle_memory() -> None:
     the diagram made (pydrake, numpy, the maps) — milliseconds, in whichever period it falls."""
     gc.collect()
     gc.freeze()
-
-
-def warm_up_compiled() -> None:
-    """Loads (or, on a fresh install, compiles) the compiled kernels the navigation diagram
-    calls in its loop — the EKF's step, the planner's search and its memory of points — with
-    tiny inputs of the very types it passes: the first call of each, in a period, took tens of
-    milliseconds (Numba loading its cache), two or three periods lost at the start. (The map
-    localizer's kernels load when its field is made, before the loop.)"""
-    import numpy as np
-
-    from mssr_drake.messages import OccupancyGrid
-    from mssr_drake.systems.navigation import ekf_math, planner_math
-
-    x = np.zeros(ekf_math.STATE_SIZE)
-    frozen = np.eye(len(x))
-    frozen.flags.writeable = False          # (the EKF's state is frozen: another signature)
-    for P in (np.eye(len(x)), frozen):
-        ekf_math.predict(x, P, 1.0, 1.0, 0.02, R=0.1, L=0.4, delta=0.01)
-        _, A, Q = ekf_math.process_model(x, 1.0, 1.0, 0.02, R=0.1, L=0.4, delta=0.01)
-        ekf_math.propagate(P, A, Q)
-    z_pred, H = ekf_math.heading(x)
-    ekf_math.gated_update(x, np.eye(len(x)), [0.0], z_pred, H, np.eye(1), [0], 1.0)
-    grid = OccupancyGrid.empty((0.0, 0.0), 0.1, 2.0, 2.0)
-    plan = planner_math.plan_on_grid(grid, np.array([[1.0, 1.5]]), (0.5, 0.5), (1.5, 1.5, 0.0),
-                                     robot_radius=0.2, margin=0.05)
-    if plan is not None:
-        planner_math.path_free_on_grid(grid, plan.points, robot_radius=0.2)
-    planner_math.merge_points(np.zeros((1, 3)), np.ones((2, 2)), 1.0, 0.05)

@@ -1,0 +1,40 @@
+"""The compiled (Numba) kernels the navigation diagram calls in its loop, loaded before it.
+
+Numba compiles a kernel on its first call (or loads it from its cache, ``cache=True``: tens of
+milliseconds each, and the first kernel of a process loads Numba's own registries): a
+real-time loop would lose periods to it, a Monte Carlo worker a part of its first sample.
+:func:`warm_up` calls each with tiny inputs of the very types the diagram passes, so that
+they are ready (the hardware run calls it before its loop; the studies' fork server before
+it forks the workers, which inherit them).
+"""
+
+def warm_up() -> None:
+    """Loads (or, on a fresh install, compiles) the compiled kernels the navigation diagram
+    calls in its loop — the EKF's step, the planner's search and its memory of points, the
+    ray caster's grid walk (the simulated sensors) — with
+    tiny inputs of the very types it passes: the first call of each, in a period, took tens of
+    milliseconds (Numba loading its cache), two or three periods lost at the start. (The map
+    localizer's kernels load when its field is made, before the loop.)"""
+    import numpy as np
+
+    from mssr_drake.messages import OccupancyGrid
+    from mssr_drake.raycast import BOX, Primitives, cast_rays
+    from mssr_drake.systems.navigation import ekf_math, planner_math
+
+    x = np.zeros(ekf_math.STATE_SIZE)
+    frozen = np.eye(len(x))
+    frozen.flags.writeable = False          # (the EKF's state is frozen: another signature)
+    for P in (np.eye(len(x)), frozen):
+        ekf_math.predict(x, P, 1.0, 1.0, 0.02, R=0.1, L=0.4, delta=0.01)
+        _, A, Q = ekf_math.process_model(x, 1.0, 1.0, 0.02, R=0.1, L=0.4, delta=0.01)
+        ekf_math.propagate(P, A, Q)
+    z_pred, H = ekf_math.heading(x)
+    ekf_math.gated_update(x, np.eye(len(x)), [0.0], z_pred, H, np.eye(1), [0], 1.0)
+    grid = OccupancyGrid.empty((0.0, 0.0), 0.1, 2.0, 2.0)
+    plan = planner_math.plan_on_grid(grid, np.array([[1.0, 1.5]]), (0.5, 0.5), (1.5, 1.5, 0.0),
+                                     robot_radius=0.2, margin=0.05)
+    if plan is not None:
+        planner_math.path_free_on_grid(grid, plan.points, robot_radius=0.2)
+    planner_math.merge_points(np.zeros((1, 3)), np.ones((2, 2)), 1.0, 0.05)
+    prims = Primitives([BOX], [np.eye(3)], [[2.0, 0.0, 0.0]], [[0.5, 0.5, 0.5]])
+    cast_rays(prims, [[0.0, 0.0, 0.0]], [[1.0, 0.0, 0.0]])      # (the world's grid walk)
