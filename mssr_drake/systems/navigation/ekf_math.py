@@ -252,16 +252,8 @@ def _matmul(A, B):
 
 @njit(cache=True)
 def _matmul_transposed(A, B):
-    """A Bᵀ, by loops."""
-    m, k, n = A.shape[0], A.shape[1], B.shape[0]
-    out = np.zeros((m, n))
-    for i in range(m):
-        for j in range(n):
-            total = 0.0
-            for p in range(k):
-                total += A[i, p] * B[j, p]
-            out[i, j] = total
-    return out
+    """A Bᵀ (by :func:`_matmul`'s loops: the same sums in the same order)."""
+    return _matmul(A, B.T)
 
 
 def pose_back(x, odometry_now, odometry_then):
