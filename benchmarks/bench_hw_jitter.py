@@ -3,8 +3,9 @@
 The navigation diagram on ``MakeStation(hardware=True)`` against the emulated robot
 (six device emulators over ptys), in real time; a probe system records the wall
 clock at each 50 Hz controller period. The jitter is how far each wall-clock interval
-is from 20 ms; the lateness how far each period starts after its time on the schedule
-(the first period's wall clock + k × 20 ms): one period late or more is a period lost.
+is from 20 ms; the lateness how far each period's stamp is after its time on Drake's own
+real-time schedule (the loop's start + its simulated time; negative: early): one period
+late or more is a period lost.
 
 - ``--emulators process`` (the default): the emulated robot in a process of its own
   (``mssr hw emulate robot``), as the real devices are outside the control process;

@@ -8,6 +8,7 @@ they are ready (the hardware run calls it before its loop; the studies' fork ser
 it forks the workers, which inherit them).
 """
 
+
 def warm_up() -> None:
     """Loads (or, on a fresh install, compiles) the compiled kernels the navigation diagram
     calls in its loop — the EKF's step, the planner's search and its memory of points, the

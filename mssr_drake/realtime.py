@@ -1,5 +1,6 @@
-"""The control process's scheduling on the real robot: a real-time priority where the user
-may grant it.
+"""A live run's real-time loop (:class:`RealTimeLoop`): its compiled kernels loaded first, the
+garbage collector and the interpreter's lock kept out of its periods, and a real-time
+priority where the user may grant it.
 
 The navigation diagram on the hardware station keeps a 50 Hz period against the wall clock
 (Drake's real-time pacing). On a busy machine the kernel's fair scheduler gives the control
@@ -31,14 +32,14 @@ def raise_priority(priority: int = REALTIME_PRIORITY) -> str:
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
             return f"SCHED_FIFO {priority}"
-        except (PermissionError, OSError):
+        except OSError:                      # (PermissionError: not granted)
             pass
     try:
         now = os.nice(0)
         if now > NICE:
             os.nice(NICE - now)
         return f"nice {os.nice(0)}"
-    except (PermissionError, OSError) as e:
+    except OSError as e:
         return f"none: {e.strerror or e}"
 
 

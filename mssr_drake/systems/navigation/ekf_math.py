@@ -135,7 +135,7 @@ def predict(x, P, omega_R, omega_L, dt, *, R, L, delta, q_floor=0.0, error_walk=
     ``error_walk`` [1/√s] (a scalar, or one per odometry error) lets an augmented state's
     odometry errors drift as a random walk. (One compiled step: :func:`process_model` and
     :func:`propagate` together.)"""
-    x, n = _state(x, "predict")
+    x = _checked_state(x, "predict")
     x_next, P_next, _, _ = _predict_kernel(x, np.asarray(P, float), float(omega_R),
                                            float(omega_L), dt, R, L, delta, q_floor,
                                            *_walk(error_walk), True)
@@ -150,18 +150,18 @@ def propagate(P, A, Q):
 def process_model(x, omega_R, omega_L, dt, *, R, L, delta, q_floor=0.0, error_walk=0.0):
     """One predict step's parts (eq. 5–7, as :func:`predict`): x⁺ = f(x, u), A = ∂f/∂x and
     the process noise W Q Wᵀ (with the errors' random walk) as an n × n array."""
-    x, n = _state(x, "predict")
+    x = _checked_state(x, "predict")
     x_next, _, A, Q = _predict_kernel(x, np.zeros((0, 0)), float(omega_R), float(omega_L), dt,
                                       R, L, delta, q_floor, *_walk(error_walk), False)
     return x_next, A, Q
 
 
-def _state(x, who):
+def _checked_state(x, who):
+    """``x`` as a float array, refused unless a pose (3) or an augmented state (6, 7)."""
     x = np.asarray(x, float)
-    n = len(x)
-    if n not in (3, 6, STATE_SIZE):
-        raise ValueError(f"{who}: a state of 3, 6 or {STATE_SIZE} entries, not {n}")
-    return x, n
+    if len(x) not in (3, 6, STATE_SIZE):
+        raise ValueError(f"{who}: a state of 3, 6 or {STATE_SIZE} entries, not {len(x)}")
+    return x
 
 
 def _walk(error_walk):

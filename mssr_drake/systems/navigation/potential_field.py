@@ -236,7 +236,7 @@ class PotentialField(LeafSystem):
                                                 robot_velocities=self._ways_on(s, pose))
             speed2 = np.einsum("ij,ij->i", velocities, velocities)
             moving = points[seen][np.isfinite(speed2) & (speed2 > MOVING_SPEED ** 2)]
-            if len(moving) >= 3:
+            if len(moving) >= 3 and self.params.social_distance > 0:
                 s.movers = np.vstack([s.movers, np.column_stack(
                     [np.full(len(moving), s.laser_time), moving])])
         self._watch_people(s, points, pose)
@@ -247,10 +247,12 @@ class PotentialField(LeafSystem):
         """``s.person_gap``: the gap to a person standing ahead within
         ``social_distance`` of the footprint's circle, seen moving in the last MOVER_MEMORY
         (:func:`person_gap`)."""
+        s.person_gap = math.inf
+        if self.params.social_distance <= 0:
+            return                  # (nothing remembered: no social distance kept)
         s.movers = s.movers[s.laser_time - s.movers[:, 0] <= MOVER_MEMORY]
         freeze(s.movers)
-        s.person_gap = math.inf
-        if self.params.social_distance > 0 and len(s.movers):
+        if len(s.movers):
             s.person_gap = person_gap(points, s.movers[:, 1:], pose, self.body_radius,
                                       confirm=MOVER_CONFIRM,
                                       reach=self.params.social_distance)
