@@ -45,6 +45,9 @@ from mssr_drake.hw.maestro.protocol import (
 )
 
 SPEED_UNIT_US_PER_S = 25.0            # (0.25 µs)/(10 ms) [MAE §5.e]
+#: An accelerating channel is moved in steps of at most this [s] (its braking is exact to
+#: within one).
+ACCEL_STEP_S = 0.002
 ACCELERATION_UNIT_US_PER_S2 = 312.5   # (0.25 µs)/(10 ms)/(80 ms) [MAE §5.e]
 SERIAL_MODES = ("usb_dual_port", "usb_chained", "uart")   # [MAE §5.a]
 
@@ -405,9 +408,18 @@ class MaestroEmulator(PtyDevice):
             v_max = 100.0 * self.speed[ch] if self.speed[ch] else math.inf   # ¼ µs / s
             if self.acceleration[ch]:
                 a = 1250.0 * self.acceleration[ch]                            # ¼ µs / s²
-                before = max(sign * self.velocity[ch], 0.0)
-                u = min(before + a * dt, v_max, math.sqrt(2 * a * distance))
-                step = 0.5 * (before + u) * dt          # (exact while the speed ramps)
+                u, step = max(sign * self.velocity[ch], 0.0), 0.0
+                # (in steps of at most ACCEL_STEP_S: the braking speed is the one for the
+                # distance left at each; over one long step — an emulator thread held up on a
+                # loaded machine — the servo kept its speed to the end and arrived early)
+                steps = max(1, math.ceil(dt / ACCEL_STEP_S))
+                h = dt / steps
+                for _ in range(steps):
+                    before = u
+                    u = min(before + a * h, v_max, math.sqrt(2 * a * max(distance - step, 0.0)))
+                    step += 0.5 * (before + u) * h      # (exact while the speed ramps)
+                    if step >= distance - 0.5:
+                        break
             else:
                 u = v_max
                 step = u * dt

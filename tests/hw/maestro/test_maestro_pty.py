@@ -275,3 +275,24 @@ def test_codec_worked_crc7():
     with MaestroEmulator(crc=True) as d, serial.Serial(d.path, timeout=2.0) as port:
         port.write(maestro.set_target(0, 6000, crc=True) + maestro.get_position(0, crc=True))
         assert port.read(2) == bytes.fromhex("70 17")
+
+
+@pytest.mark.parametrize("ticks", [1, 2, 45, 450])
+def test_an_accelerating_servo_takes_its_time_however_coarsely_it_is_ticked(ticks):
+    """A channel with an acceleration limit moves 4000 -> 6000 (¼ µs) at most as fast as the
+    limit allows (2·√(d/a) = 0.566 s), whether the emulator advances it in 450 ticks of 1 ms
+    or in one of 0.45 s (its thread held up on a loaded machine: it arrived early, and the
+    client's ramp test failed)."""
+    device = MaestroEmulator()
+    try:
+        ch, a = 2, 20
+        device.acceleration[ch], device.positions[ch], device.targets[ch] = a, 4000.0, 6000
+        device.velocity[ch] = 0.0
+        device._last = 0.0
+        for k in range(1, ticks + 1):
+            device._advance(0.45 * k / ticks)
+        assert device.positions[ch] < 6000               # not there at 0.45 s
+        device._advance(2 * math.sqrt(2000 / (1250.0 * a)) + 0.01)
+        assert device.positions[ch] == 6000               # there just after 0.566 s
+    finally:
+        device.close()
