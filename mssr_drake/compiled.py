@@ -21,6 +21,7 @@ def warm_up() -> None:
     from mssr_drake.messages import OccupancyGrid
     from mssr_drake.raycast import BOX, Primitives, cast_rays
     from mssr_drake.systems.navigation import ekf_math, planner_math
+    from mssr_drake.systems.station import people_math
 
     x = np.zeros(ekf_math.STATE_SIZE)
     frozen = np.eye(len(x))
@@ -39,3 +40,9 @@ def warm_up() -> None:
     planner_math.merge_points(np.zeros((1, 3)), np.ones((2, 2)), 1.0, 0.05)
     prims = Primitives([BOX], [np.eye(3)], [[2.0, 0.0, 0.0]], [[0.5, 0.5, 0.5]])
     cast_rays(prims, [[0.0, 0.0, 0.0]], [[1.0, 0.0, 0.0]])      # (the world's grid walk)
+    xy = np.array([[0.0, 0.0], [1.0, 0.0]])
+    people_math.social_force(xy, xy, xy, xy[:1], xy[:1], [0.1])
+    people_math.keep_clear_of(xy, xy, (0.5, 0.5), 0.5, 0.05, [1.0, 1.0])
+    rays = np.array([[1.0, 0.0, 0.0]])
+    people_math.cast_people([0.0, 0.0, 1.0], rays, xy, 0.25, 1.7)
+    people_math.cast_people([[0.0, 0.0, 1.0]], rays, xy[None], 0.25, 1.7)

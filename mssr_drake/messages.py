@@ -159,6 +159,9 @@ class OccupancyGrid(CheapCopy):
     _dense: dict = dc.field(default_factory=dict, repr=False, compare=False)
     # tile key -> its occupied cells' count, kept over copies while the tile is unchanged
     _occupied_counts: dict = dc.field(default_factory=dict, repr=False, compare=False)
+    # with moved_decay: tile key -> a time before which none of its crossed cells is stale
+    # (:meth:`forget_stale` passes it by until then)
+    _stale_from: dict = dc.field(default_factory=dict, repr=False, compare=False)
 
     @staticmethod
     def empty(origin, resolution, width, height, hit_threshold=2, *, band=(0.8, 1.2),
@@ -213,7 +216,8 @@ class OccupancyGrid(CheapCopy):
                                              for k, v in self.last_return_tiles.items()},
                           crossed_tiles={k: copy_value(v) for k, v in self.crossed_tiles.items()},
                           is_frozen=False, _dense=dict(self._dense),
-                          _occupied_counts=dict(self._occupied_counts))
+                          _occupied_counts=dict(self._occupied_counts),
+                          _stale_from=dict(self._stale_from))
 
     def frozen(self) -> "OccupancyGrid":
         """This grid, made read-only: its tiles frozen (copies of it share them), and a
@@ -304,7 +308,7 @@ class OccupancyGrid(CheapCopy):
             fresh = (np.ones(len(r), bool) if keep is None else
                      ~np.isin((key[0] * TILE + r) * self.shape[1] + key[1] * TILE + c, keep))
             if key in self.crossed_tiles:
-                self._writable(self.crossed_tiles, key, None)[r[fresh], c[fresh]] = True
+                self._cross(key, r[fresh], c[fresh])
             crossed = fresh & (marks[k, r, c] > 0)
             if not crossed.any():
                 continue
@@ -340,7 +344,16 @@ class OccupancyGrid(CheapCopy):
             row, col = row[fresh], col[fresh]
         for key, r, c, _ in self._groups(row, col):
             if key in self.crossed_tiles:
-                self._writable(self.crossed_tiles, key, None)[r, c] = True
+                self._cross(key, r, c)
+
+    def _cross(self, key, r, c) -> None:
+        """Tile ``key``'s cells (r, c) crossed by a beam since their last return: stale
+        from their last return's time and moved_decay on."""
+        self._writable(self.crossed_tiles, key, None)[r, c] = True
+        last = self.last_return_tiles[key][r, c]
+        if len(last) and not np.isnan(last).all():
+            self._stale_from[key] = min(self._stale_from.get(key, math.inf),
+                                        float(np.nanmin(last)) + self.moved_decay)
 
     def forget_around(self, xy, radius: float) -> None:
         """With ``clear_moved``: forgets the returns with heights (the sensors'; a known map's
@@ -380,9 +393,14 @@ class OccupancyGrid(CheapCopy):
         if not (self.clear_moved and self.moved_decay > 0):
             return
         for key, crossed in list(self.crossed_tiles.items()):
+            if self._stale_from.get(key, math.inf) > now:
+                continue                     # (none of its cells yet: not looked at)
             last = self.last_return_tiles[key]
             with np.errstate(invalid="ignore"):
                 stale = crossed & (now - last >= self.moved_decay)
+                later = last[crossed & ~stale]
+            self._stale_from[key] = (float(np.nanmin(later)) + self.moved_decay
+                                     if len(later) and not np.isnan(later).all() else math.inf)
             if not stale.any():
                 continue
             self._start_write()

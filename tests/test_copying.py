@@ -1,6 +1,7 @@
 """The cheap deep copies of the states Drake clones at every update."""
 
 import copy
+import math
 import pickle
 
 import numpy as np
@@ -156,3 +157,40 @@ def test_a_cloud_extends_its_buffer_in_place_and_its_elders_see_what_they_saw():
     back = pickle.loads(pickle.dumps(clouds[-1]))
     np.testing.assert_array_equal(back.points_W, clouds[-1].points_W)
     assert len(pickle.dumps(clouds[1])) < 2 * clouds[1].points_W.nbytes + 4096  # no spare room
+
+
+class _LookAtEveryTile(dict):
+    """A grid's ``_stale_from`` that says every tile may be stale now."""
+
+    def get(self, key, default=None):
+        return -math.inf
+
+
+def test_forgetting_passes_by_only_the_tiles_with_nothing_stale_yet():
+    """forget_stale skips a tile until its earliest crossed cell's decay is up (kept over
+    every write and copy): the same grid as one that looks at every tile each time."""
+    rng = np.random.default_rng(8)
+    kw = dict(band=(0.8, 1.2), layer_height=0.1, clear_moved=True, moved_decay=1.0)
+    fast = OccupancyGrid.empty((0, 0), 0.1, 20.0, 10.0, 2, **kw)
+    slow = OccupancyGrid.empty((0, 0), 0.1, 20.0, 10.0, 2, **kw)
+    for step in range(80):
+        t = 0.1 * step
+        xy = rng.uniform(0, [20, 10], (30, 2))
+        z = rng.uniform(0.8, 1.2, 30)
+        free = rng.uniform(0, [20, 10], (300, 2))
+        zf = rng.uniform(0.8, 1.2, 300)
+        passed = rng.uniform(0, [20, 10], (300, 2))
+        around = rng.uniform(0, [20, 10])
+        for g in (fast, slow):
+            g.add_hits(xy, z, t=t)
+            g.add_free(free, zf, returns=xy[:5])
+            g.mark_passed(passed, returns=xy[5:10])
+            if step % 17 == 0:
+                g.forget_around(around, 1.0)
+        slow._stale_from = _LookAtEveryTile()
+        for g in (fast, slow):
+            g.forget_stale(t)
+        np.testing.assert_array_equal(fast.hits, slow.hits)
+        if step % 10 == 0:
+            fast = fast.frozen().copy()                    # (kept over copies)
+    assert fast.hits.sum() > 0 and (fast.hits > 0).sum() < 3000

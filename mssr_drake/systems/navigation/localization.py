@@ -55,6 +55,12 @@ class LocalizerState(CheapCopy):
     rejected_seen: int = 0       # the EKF's refusals of the matches, when last looked at
     accepted_seen: int = 0
     refused_in_a_row: int = 0
+    # the last frames' corrections (the match in the estimate's frame: dx, dy, dθ), for the
+    # local reset: a drift is one correction, frame after frame
+    corrections: tuple = ()
+    # whether the last frame matched fitted the map at the estimate itself (its refused
+    # matches then the matcher's mistake, people in the way, not the estimate's)
+    fits_at_estimate: bool = True
     good_in_a_row: int = 0       # frames matched with a good score, in a row
     typical_score: float = math.nan    # the running mean of the scores of the frames that fit
     # the estimate set to a match once (the EKF refused good matches): not again until the
@@ -108,6 +114,11 @@ RESCUED_SHARE = 0.9
 #: drift) [m, deg]: a larger one is a robot moved, and the map is searched again.
 LOCAL_RESET_M = 0.15
 LOCAL_RESET_DEG = 5.0
+#: ... and only where the last frames' corrections agree within this [m, deg]: a drift is
+#: the same correction frame after frame; people standing where the map has a jamb or a
+#: wall's end pull the match a different way each frame (and fool it with a sharp peak).
+LOCAL_RESET_SPREAD_M = 0.05
+LOCAL_RESET_SPREAD_DEG = 2.0
 
 
 class MapLocalizer(LeafSystem):
@@ -252,6 +263,7 @@ class MapLocalizer(LeafSystem):
             # carried off), it is matched as every frame was, and judged on the match.
             score = lm.inliers_at(self.field, points, directions, x_then[:3]) / len(points)
             if self._fits_among_people(s, score, points, directions, x_then[:3]):
+                s.fits_at_estimate = True
                 s.score, s.points, s.match_time = score, len(points), float(scan.time)
                 self._count(s, True)
                 self._check_lost(s, now, x_then)
@@ -267,14 +279,22 @@ class MapLocalizer(LeafSystem):
                                  source_frame=scan.frame)
         refused = s.refused_in_a_row >= p.lost_frames // 2
         correction = _relative(x_then[:3], match.pose)
+        s.corrections = (s.corrections + (tuple(correction),))[-max(p.lost_frames // 2, 1):]
         small = (math.hypot(correction[0], correction[1]) <= LOCAL_RESET_M
                  and abs(correction[2]) <= math.radians(LOCAL_RESET_DEG)
                  # (and measured in every direction: along a corridor's axis the match says
                  # nothing, and the reset would take the estimate's own knowledge away)
                  and lm.constrained(match.covariance, position=RELOCALIZED_BOUND[0],
                                     heading=math.radians(RELOCALIZED_BOUND[1])))
+        if s.refused_in_a_row:
+            # (the EKF refuses the matches: is it the estimate, or the matcher, that is off?)
+            here = lm.inliers_at(self.field, points, directions, x_then[:3]) / len(points)
+            s.fits_at_estimate = self._fits_among_people(s, here, points, directions,
+                                                         x_then[:3])
+        else:
+            s.fits_at_estimate = True
         if refused and fits and small and s.good_in_a_row >= p.lost_frames // 2 \
-                and not s.reset_locally:
+                and self._one_correction(s) and not s.reset_locally:
             # The frames fit the map well, match after match, a little off the estimate, and
             # the EKF's gate refuses them: the estimate has drifted beyond its own covariance
             # (odometry worse than its model), not the robot off the map. The estimate is set
@@ -282,6 +302,7 @@ class MapLocalizer(LeafSystem):
             s.relocalization = dc.replace(s.match, seq=s.relocalization.seq + 1)
             s.reset_locally = True
             s.refused_in_a_row = 0
+            s.corrections = ()
             return
         self._check_lost(s, now, x_then)
 
@@ -308,6 +329,16 @@ class MapLocalizer(LeafSystem):
         typical = s.typical_score if math.isfinite(s.typical_score) else rest
         return self._fits(s, rest) and rest >= RESCUED_SHARE * typical
 
+    def _one_correction(self, s) -> bool:
+        """Whether the last frames' corrections (``lost_frames`` // 2 of them) are one
+        correction: a drift of the estimate, not a matcher pulled about by people."""
+        if len(s.corrections) < max(self.params.lost_frames // 2, 1):
+            return False
+        c = np.asarray(s.corrections)
+        return bool(np.hypot(*(c[:, :2] - c[-1, :2]).T).max() <= LOCAL_RESET_SPREAD_M
+                    and np.abs(np.angle(np.exp(1j * (c[:, 2] - c[-1, 2])))).max()
+                    <= math.radians(LOCAL_RESET_SPREAD_DEG))
+
     @staticmethod
     def _count(s, fits: bool) -> None:
         if fits:
@@ -321,7 +352,10 @@ class MapLocalizer(LeafSystem):
         p = self.params
         if s.refused_in_a_row == 0 and s.good_in_a_row >= p.lost_frames:
             s.reset_locally = False
-        if s.bad_frames >= p.lost_frames or s.refused_in_a_row >= p.lost_frames:
+        # (the EKF's refusals say it is lost only where the frame does not fit at the
+        # estimate either: where it does, the matches refused were the matcher fooled)
+        if s.bad_frames >= p.lost_frames or (s.refused_in_a_row >= p.lost_frames
+                                             and not s.fits_at_estimate):
             self._begin_search(s, LOST, now, x_then[:3])
 
     def _check_start(self, s, points, directions, pose, t_frame, now) -> None:
@@ -402,6 +436,7 @@ class MapLocalizer(LeafSystem):
         s.memory = np.zeros((0, 5))
         s.last_global_search = -math.inf
         s.bad_frames = s.refused_in_a_row = s.good_in_a_row = 0
+        s.corrections = ()
         freeze(s.particles, s.weights, s.memory)
 
     def _search(self, s, scan, points, directions, x_then, now):
@@ -573,6 +608,7 @@ class MapLocalizer(LeafSystem):
         s.explore = np.full(2, np.nan)
         freeze(s.particles, s.weights, s.memory, s.explore)
         s.bad_frames = s.refused_in_a_row = 0
+        s.corrections = ()
         self._set_mode(s, TRACKING, now)
         return "localized"
 

@@ -2,7 +2,6 @@
 station casts against (the math: :mod:`mssr_drake.systems.station.people_math`).
 """
 
-import copy
 import dataclasses as dc
 import math
 
@@ -31,11 +30,15 @@ ESCAPES = np.radians(np.arange(0.0, 360.0, 22.5))
 
 
 def _frozen(path: np.ndarray) -> np.ndarray:
-    """A walk's path as the state keeps it: never changed once made, so its copies share it
+    """A walk's path as the state keeps it, (m, 3): each point (x, y) and the length of the
+    path from it to the end [m]; never changed once made, so its copies share it
     (:func:`mssr_drake.copying.freeze`)."""
-    path = np.array(path, float)           # (its own data: a frozen view would be copied)
-    path.flags.writeable = False
-    return path
+    path = np.asarray(path, float).reshape(-1, 2)
+    left = np.zeros(len(path))
+    left[:-1] = np.cumsum(np.hypot(*np.diff(path, axis=0).T)[::-1])[::-1]
+    kept = np.column_stack([path, left])   # (its own data: a frozen view would be copied)
+    kept.flags.writeable = False
+    return kept
 
 
 class RandomStream:
@@ -69,14 +72,15 @@ class RandomStream:
 
     def __deepcopy__(self, memo):
         new = object.__new__(RandomStream)
-        new.state = copy.deepcopy(self.state)
+        new.state = self.state     # (never changed in place: a draw replaces it with a new one)
         new._rng = None
         return new
 
 
 @dc.dataclass
 class WalkersState(CheapCopy):
-    """Each person's position and velocity (k, 2), its path (m, 2) and the leg it walks
+    """Each person's position and velocity (k, 2), its path (m, 3: x, y and the way left
+    from there, :func:`_frozen`) and the leg it walks
     (the index of the path's point it heads for), when its pause ends, its preferred speed,
     its route (−1: a random walker) and the route's waypoint it last stood at; the random
     stream that draws the walks; when the state was last moved; and each walker's nearest
@@ -269,14 +273,13 @@ class Walkers(LeafSystem):
         return float(s.rng.uniform(self.params.pause_min, self.params.pause_max))
 
     def _update(self, context, state):
-        s = self.get_state(context)
-        s = s.__deepcopy__({})
+        # (the state to update is Drake's copy of the context's: changed in place)
+        s = state.get_mutable_abstract_state(int(self._state)).get_mutable_value()
         now = context.get_time()
         dt = now - s.time
         if dt > 0 and self.count:
             self._move(s, np.asarray(self._robot.Eval(context)), now, dt)
         s.time = now
-        state.get_mutable_abstract_state(int(self._state)).set_value(s)
 
     def _move(self, s: WalkersState, robot, now: float, dt: float) -> None:
         p = self.params
@@ -285,16 +288,17 @@ class Walkers(LeafSystem):
             if now < s.pause_until[n]:
                 continue
             path = s.paths[n]
-            if s.leg[n] >= len(path) or (s.leg[n] == len(path) - 1 and math.hypot(
-                    *(path[-1] - s.position[n])) < pm.ARRIVED):
+            leg = int(s.leg[n])
+            x, y = s.position[n]
+            if leg >= len(path) or (leg == len(path) - 1 and math.hypot(
+                    path[-1, 0] - x, path[-1, 1] - y) < pm.ARRIVED):
                 # at the walk's end: a pause, then the next walk
                 s.pause_until[n] = now + self._pause(s)
                 self._next_walk(s, n, now)
                 s.nearest[n], s.nearest_time[n] = math.inf, now
                 continue
             # (the way left along the path: a path may lead away from its end first)
-            to_goal = math.hypot(*(path[s.leg[n]] - s.position[n])) + float(
-                np.hypot(*np.diff(path[s.leg[n]:], axis=0).T).sum())
+            to_goal = math.hypot(path[leg, 0] - x, path[leg, 1] - y) + path[leg, 2]
             if to_goal < s.nearest[n] - STALL_PROGRESS:
                 s.nearest[n], s.nearest_time[n] = to_goal, now
             elif now - s.nearest_time[n] > STALL_S:
@@ -302,16 +306,15 @@ class Walkers(LeafSystem):
                 self._next_walk(s, n, now)
                 s.nearest[n], s.nearest_time[n] = math.inf, now
                 continue
-            target = path[s.leg[n]]
-            offset = target - s.position[n]
-            distance = math.hypot(*offset)
-            if distance < pm.WAYPOINT_REACHED and s.leg[n] < len(path) - 1:
-                s.leg[n] += 1
-                target = path[s.leg[n]]
-                offset = target - s.position[n]
-                distance = math.hypot(*offset)
+            dx, dy = path[leg, 0] - x, path[leg, 1] - y
+            distance = math.hypot(dx, dy)
+            if distance < pm.WAYPOINT_REACHED and leg < len(path) - 1:
+                leg += 1
+                s.leg[n] = leg
+                dx, dy = path[leg, 0] - x, path[leg, 1] - y
+                distance = math.hypot(dx, dy)
             if distance > 1e-9:
-                desired[n] = s.speed[n] * offset / distance
+                desired[n] = s.speed[n] * dx / distance, s.speed[n] * dy / distance
         # the robot, where people give way to it: as a person whose edge is the robot's
         # footprint circle and the margin, moving as it moved since the last update
         robot_velocity = ((robot[:2] - s.robot_xy) / dt if s.robot_xy is not None and dt > 0
@@ -371,7 +374,7 @@ class Walkers(LeafSystem):
         if path is None or not len(path):
             return
         again = pm.plan_walk(self.plan.free, self.plan.origin, self.plan.resolution, here,
-                             path[-1])
+                             path[-1, :2])
         if again is not None:
             s.paths[n], s.leg[n] = _frozen(again), 1 if len(again) > 1 else 0
 

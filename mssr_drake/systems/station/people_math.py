@@ -22,6 +22,7 @@ the beam's own time (a person at 1.4 m/s walks 2 cm in one LMS frame).
 import math
 
 import numpy as np
+from numba import njit
 
 from mssr_drake.grid_search import astar, dilate, smooth_path
 
@@ -85,37 +86,56 @@ def social_force(positions, velocities, desired, others=None, other_velocities=N
     t = D/‖D‖ with D = λ(v_j − v_i) + e, B = γ‖D‖, θ the angle from e to t (wrapped; the
     source leaves the difference of two atan2 unwrapped), and the force
     factor·exp(−d/B)·[exp(−(n′Bθ)²)·t − sign(θ)·exp(−(nBθ)²)·t⊥], t⊥ t turned left."""
-    p = np.asarray(positions, float).reshape(-1, 2)
-    v = np.asarray(velocities, float).reshape(-1, 2)
-    n = len(p)
-    a = (np.asarray(desired, float).reshape(-1, 2) - v) / relaxation
-    q_others = np.zeros((0, 2)) if others is None else np.asarray(others, float).reshape(-1, 2)
+    p = _points(positions)
+    v = _points(velocities)
+    q_others = np.zeros((0, 2)) if others is None else _points(others)
     vq_others = (np.zeros_like(q_others) if other_velocities is None
-                 else np.asarray(other_velocities, float).reshape(-1, 2))
-    offsets = np.concatenate([np.zeros(n), np.zeros(len(q_others)) if other_offsets is None
+                 else _points(other_velocities))
+    offsets = np.concatenate([np.zeros(len(p)), np.zeros(len(q_others)) if other_offsets is None
                               else np.asarray(other_offsets, float).reshape(-1)])
-    q = np.vstack([p, q_others])
-    vq = np.vstack([v, vq_others])
-    diff = p[:, None, :] - q[None, :, :]                   # from each other to each person
-    length = np.hypot(diff[..., 0], diff[..., 1])
-    pair = length > 1e-9
-    pair[np.arange(n), np.arange(n)] = False
-    e = np.divide(diff, length[..., None], out=np.zeros_like(diff), where=pair[..., None])
-    D = INTERACTION_LAMBDA * (vq[None, :, :] - v[:, None, :]) + e
-    norm = np.hypot(D[..., 0], D[..., 1])
-    pair &= norm > 1e-12
-    t = np.divide(D, norm[..., None], out=np.zeros_like(D), where=pair[..., None])
-    B = INTERACTION_GAMMA * norm
-    theta = np.arctan2(t[..., 1], t[..., 0]) - np.arctan2(e[..., 1], e[..., 0])
-    theta = (theta + math.pi) % (2 * math.pi) - math.pi
-    d = np.maximum(length - offsets[None, :], 0.0)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        base = np.where(pair, -d / np.where(pair, B, 1.0), -np.inf)
-        slow = np.exp(base - np.square(INTERACTION_N_PRIME * B * theta))
-        turn = -np.sign(theta) * np.exp(base - np.square(INTERACTION_N * B * theta))
-    left = np.stack([-t[..., 1], t[..., 0]], axis=-1)
-    force = slow[..., None] * t + turn[..., None] * left
-    return a + INTERACTION_FACTOR * np.sum(np.where(pair[..., None], force, 0.0), axis=1)
+    a = np.empty_like(p)
+    _social_force(p, v, _points(desired), np.vstack([p, q_others]), np.vstack([v, vq_others]),
+                  offsets, float(relaxation), a)
+    return a
+
+
+def _points(xy) -> np.ndarray:
+    return np.ascontiguousarray(np.asarray(xy, float).reshape(-1, 2))
+
+
+@njit(cache=True)
+def _social_force(p, v, desired, q, vq, offsets, relaxation, a):
+    n, m = p.shape[0], q.shape[0]
+    for i in range(n):
+        ax = (desired[i, 0] - v[i, 0]) / relaxation
+        ay = (desired[i, 1] - v[i, 1]) / relaxation
+        fx = fy = 0.0
+        for j in range(m):
+            if j == i:
+                continue
+            ex, ey = p[i, 0] - q[j, 0], p[i, 1] - q[j, 1]     # from the other to the person
+            length = math.hypot(ex, ey)
+            if length <= 1e-9:
+                continue
+            ex, ey = ex / length, ey / length
+            dx = INTERACTION_LAMBDA * (vq[j, 0] - v[i, 0]) + ex
+            dy = INTERACTION_LAMBDA * (vq[j, 1] - v[i, 1]) + ey
+            norm = math.hypot(dx, dy)
+            if norm <= 1e-12:
+                continue
+            tx, ty = dx / norm, dy / norm
+            B = INTERACTION_GAMMA * norm
+            theta = math.atan2(ty, tx) - math.atan2(ey, ex)
+            theta = (theta + math.pi) % (2 * math.pi) - math.pi
+            d = max(length - offsets[j], 0.0)
+            base = -d / B
+            slow = math.exp(base - (INTERACTION_N_PRIME * B * theta) ** 2)
+            sign = 1.0 if theta > 0 else (-1.0 if theta < 0 else 0.0)
+            turn = -sign * math.exp(base - (INTERACTION_N * B * theta) ** 2)
+            fx += slow * tx - turn * ty
+            fy += slow * ty + turn * tx
+        a[i, 0] = ax + INTERACTION_FACTOR * fx
+        a[i, 1] = ay + INTERACTION_FACTOR * fy
 
 
 def keep_clear_of(positions, velocities, robot_xy, keep: float, dt: float,
@@ -127,28 +147,36 @@ def keep_clear_of(positions, velocities, robot_xy, keep: float, dt: float,
     person the robot came nearer than that steps back, straight away from it, at its own
     ``speeds`` (n,) (the social force alone lets a hurried walker brush past the robot's
     side)."""
-    p = np.asarray(positions, float).reshape(-1, 2)
-    v = np.array(velocities, float).reshape(-1, 2)
-    d = p - np.asarray(robot_xy, float)[:2]
-    dist = np.hypot(d[:, 0], d[:, 1])
-    unit = np.divide(d, dist[:, None], out=np.zeros_like(d), where=dist[:, None] > 1e-9)
-    radial = np.sum(v * unit, axis=1)
-    after = p + dt * v - np.asarray(robot_xy, float)[:2]
-    entering = (dist >= keep) & (np.hypot(after[:, 0], after[:, 1]) < keep) & (radial < 0)
-    # round the robot: the step's part towards it turned along its side — the way the step
-    # already leans, or (head on) to the walker's right, as people keep right
-    e = np.flatnonzero(entering)
-    tangential = v[e] - radial[e, None] * unit[e]
-    lean = np.hypot(tangential[:, 0], tangential[:, 1])
-    right = np.column_stack([-unit[e, 1], unit[e, 0]])
-    along = np.where(lean[:, None] > 1e-3 * np.abs(radial[e, None]),
-                     np.divide(tangential, lean[:, None], out=np.zeros_like(tangential),
-                               where=lean[:, None] > 0), right)
-    v[e] = tangential - radial[e, None] * along
-    inside = dist < keep
-    tangential = v[inside] - np.sum(v[inside] * unit[inside], axis=1)[:, None] * unit[inside]
-    v[inside] = tangential + np.asarray(speeds, float)[inside, None] * unit[inside]
+    v = _points(velocities).copy()
+    robot = np.asarray(robot_xy, float)
+    _keep_clear_of(_points(positions), v, float(robot[0]), float(robot[1]), float(keep),
+                   float(dt), np.ascontiguousarray(np.broadcast_to(
+                       np.asarray(speeds, float), len(v))))
     return v
+
+
+@njit(cache=True)
+def _keep_clear_of(p, v, rx, ry, keep, dt, speeds):
+    for i in range(p.shape[0]):
+        dx, dy = p[i, 0] - rx, p[i, 1] - ry
+        dist = math.hypot(dx, dy)
+        ux, uy = (dx / dist, dy / dist) if dist > 1e-9 else (0.0, 0.0)
+        radial = v[i, 0] * ux + v[i, 1] * uy
+        after = math.hypot(p[i, 0] + dt * v[i, 0] - rx, p[i, 1] + dt * v[i, 1] - ry)
+        if dist >= keep and after < keep and radial < 0:
+            # round the robot: the step's part towards it turned along its side — the way
+            # the step already leans, or (head on) to the walker's right, as people keep right
+            tx, ty = v[i, 0] - radial * ux, v[i, 1] - radial * uy
+            lean = math.hypot(tx, ty)
+            if lean > 1e-3 * abs(radial):
+                ax, ay = (tx / lean, ty / lean) if lean > 0 else (0.0, 0.0)
+            else:
+                ax, ay = -uy, ux
+            v[i, 0], v[i, 1] = tx - radial * ax, ty - radial * ay
+        if dist < keep:
+            along = v[i, 0] * ux + v[i, 1] * uy
+            v[i, 0] = v[i, 0] - along * ux + speeds[i] * ux
+            v[i, 1] = v[i, 1] - along * uy + speeds[i] * uy
 
 
 def cap_speed(velocities, preferred) -> np.ndarray:
@@ -166,51 +194,59 @@ def cast_people(origins, directions, centres, radius: float, height: float):
     per ray (n, k, 2) (each ray's people where they were at its time), of ``radius`` and
     ``height``; inf where a ray meets none. Also each ray's person (−1: none) and the
     outward normal (n, 3) where it meets one."""
-    d = np.atleast_2d(np.asarray(directions, float))
-    o = np.broadcast_to(np.asarray(origins, float), d.shape)
+    d = np.ascontiguousarray(np.atleast_2d(np.asarray(directions, float)))
     n = len(d)
+    o = np.ascontiguousarray(np.broadcast_to(np.asarray(origins, float), d.shape))
     c = np.asarray(centres, float)
+    ranges, who, normal = np.full(n, np.inf), np.full(n, -1, np.int64), np.zeros((n, 3))
     if c.size == 0 or n == 0:
-        return np.full(n, np.inf), np.full(n, -1, np.int64), np.zeros((n, 3))
-    c = np.broadcast_to(c if c.ndim == 3 else c[None], (n, c.shape[-2], 2))
-    ox = o[:, 0:1] - c[..., 0]                  # (n, k): the origin from each axis
-    oy = o[:, 1:2] - c[..., 1]
-    dx, dy, dz = d[:, 0:1], d[:, 1:2], d[:, 2:3]
-    a = dx * dx + dy * dy
-    b = ox * dx + oy * dy
-    cc = ox * ox + oy * oy - radius * radius
-    with np.errstate(invalid="ignore", divide="ignore"):
-        disc = b * b - a * cc
-        root = np.sqrt(np.maximum(disc, 0.0))
-        t_in = (-b - root) / a
-        t_out = (-b + root) / a
-    inside = cc <= 0.0                           # the origin within a person's circle
-    t_side = np.where(inside, np.where(t_out > 0, 0.0, np.inf), t_in)
-    z = o[:, 2:3] + t_side * dz
-    side = (disc >= 0) & (a > 1e-18) & (t_side >= 0) & (z >= 0.0) & (z <= height) \
-        & ~inside
-    t = np.where(side, t_side, np.inf)
-    # the top disc, from above
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t_top = np.broadcast_to(np.where(dz < 0, (height - o[:, 2:3]) / dz, np.inf), t.shape)
-        tx, ty = ox + t_top * dx, oy + t_top * dy
-    top = (t_top > 0) & (tx * tx + ty * ty <= radius * radius) & (o[:, 2:3] > height)
-    t = np.where(top & (t_top < t), t_top, t)
-    k = np.argmin(t, axis=1)
-    rows = np.arange(n)
-    ranges = t[rows, k]
-    who = np.where(np.isfinite(ranges), k, -1)
-    normal = np.zeros((n, 3))
-    hit = np.isfinite(ranges)
-    on_top = hit & top[rows, k] & (t_top[rows, k] == ranges)
-    reach = np.where(hit, ranges, 0.0)
-    px, py = ox[rows, k] + reach * d[:, 0], oy[rows, k] + reach * d[:, 1]
-    norm = np.hypot(px, py)
-    side_hit = hit & ~on_top & (norm > 0)
-    normal[side_hit, 0] = px[side_hit] / norm[side_hit]
-    normal[side_hit, 1] = py[side_hit] / norm[side_hit]
-    normal[on_top, 2] = 1.0
+        return ranges, who, normal
+    per_ray = c.ndim == 3
+    c = np.ascontiguousarray(c if per_ray else c[None])
+    _cast_people(o, d, c, per_ray, float(radius), float(height), ranges, who, normal)
     return ranges, who, normal
+
+
+@njit(cache=True)
+def _cast_people(o, d, c, per_ray, radius, height, ranges, who, normal):
+    r2 = radius * radius
+    for i in range(d.shape[0]):
+        people = c[i] if per_ray else c[0]
+        dx, dy, dz = d[i, 0], d[i, 1], d[i, 2]
+        oz = o[i, 2]
+        a = dx * dx + dy * dy
+        t_top = (height - oz) / dz if dz < 0 else math.inf
+        best, best_k, best_top = math.inf, -1, False
+        for k in range(people.shape[0]):
+            ox, oy = o[i, 0] - people[k, 0], o[i, 1] - people[k, 1]
+            cc = ox * ox + oy * oy - r2
+            t = math.inf
+            if cc > 0.0 and a > 1e-18:                # (from within a person's circle: none)
+                b = ox * dx + oy * dy
+                disc = b * b - a * cc
+                if disc >= 0:
+                    t_side = (-b - math.sqrt(disc)) / a
+                    z = oz + t_side * dz
+                    if t_side >= 0 and z >= 0.0 and z <= height:
+                        t = t_side
+            on_top = False
+            if t_top > 0 and oz > height:             # the top disc, from above
+                tx, ty = ox + t_top * dx, oy + t_top * dy
+                if tx * tx + ty * ty <= r2 and t_top < t:
+                    t, on_top = t_top, True
+            if t < best:
+                best, best_k, best_top = t, k, on_top
+        if best_k < 0:
+            continue
+        ranges[i], who[i] = best, best_k
+        if best_top:
+            normal[i, 2] = 1.0
+        else:
+            px = o[i, 0] - people[best_k, 0] + best * dx
+            py = o[i, 1] - people[best_k, 1] + best * dy
+            norm = math.hypot(px, py)
+            if norm > 0:
+                normal[i, 0], normal[i, 1] = px / norm, py / norm
 
 
 def people_at(states, times, t_state: float) -> np.ndarray:

@@ -73,3 +73,58 @@ def test_told_where_it_starts_the_localizer_matches_each_frame_at_the_true_pose(
     np.testing.assert_allclose(m.pose[:2], truth[:2], atol=0.02)
     assert m.pose[2] == pytest.approx(truth[2], abs=math.radians(0.5))
     assert m.score > 0.8 and np.all(np.linalg.eigvalsh(m.covariance) > 0)
+
+
+def _tracking_room(robot_geometry, **params):
+    occ, free, origin = _room()
+    field = lm.likelihood_field(occ, free, origin, RES, sigma=0.05, z_hit=0.95, z_rand=0.05,
+                                max_range=8.0)
+    localizer = MapLocalizer(field=field, params=LocalizationParams(**params),
+                             geometry=robot_geometry, period=0.1, offset=0.05, max_range=8.0,
+                             range_noise_std=0.01)
+    return occ, origin, localizer
+
+
+def test_matches_refused_while_the_frames_fit_at_the_estimate_do_not_make_it_lost(
+        robot_geometry):
+    """People standing where the map has a jamb pull the matches off (seed 906654279 of the
+    localization study among 8 people: 45 cm, with a 1 cm σ) and the EKF's gate refuses them;
+    the frames still fit the map at the estimate: the estimate is not lost (it was, and the
+    search took 31 s). Where they do not fit there, it is."""
+    from mssr_drake.systems.navigation.ekf import CorrectionCounts
+
+    occ, origin, localizer = _tracking_room(robot_geometry)
+    truth = np.array([4.0, 1.5, 0.3])
+    for prior, losses in ((truth, 0), (truth + [0.0, 0.6, 0.0], 1)):
+        context = localizer.CreateDefaultContext()
+        simulator = Simulator(localizer, context)
+        for k in range(30):                                # 3 s of frames, each refused
+            t = 0.1 * k
+            localizer.GetInputPort("scan").FixValue(
+                context, _frame(occ, origin, truth, robot_geometry, k, t))
+            counts = {"map_match": CorrectionCounts(accepted=0, rejected=k)}
+            localizer.GetInputPort("ekf_state").FixValue(context, EkfState(
+                x=np.array([*prior, 0.0, 0.0, 0.0, 0.0]),
+                P=np.diag([1e-4, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4, 1e-6]), time_valid=t,
+                odometry=prior.copy(), counts=counts))
+            simulator.AdvanceTo(t + 0.1)
+        state = localizer.GetOutputPort("localizer_state").Eval(context)
+        assert state.losses == losses, prior
+        assert (state.mode == TRACKING) == (losses == 0)
+
+
+def test_a_drift_is_one_correction_frame_after_frame_people_pull_it_about(robot_geometry):
+    """The estimate is set to a refused match (a local reset) only where the last frames'
+    corrections agree: a drift. The seed's matches, pulled by people, did not."""
+    from mssr_drake.systems.navigation.localization import LocalizerState
+
+    _, _, localizer = _tracking_room(robot_geometry)
+    s = LocalizerState()
+    drift = [(0.0, -0.080 - 0.002 * k, 0.001) for k in range(4)]
+    s.corrections = tuple(drift)
+    assert localizer._one_correction(s)
+    s.corrections = tuple(drift[:3])                       # too few yet
+    assert not localizer._one_correction(s)
+    s.corrections = ((0.003, -0.440, 0.0), (0.012, -0.480, 0.0), (-0.005, -0.314, 0.0),
+                     (-0.003, -0.122, 0.0))
+    assert not localizer._one_correction(s)
