@@ -12,7 +12,8 @@ interpretations).
   ``TURN_MARGIN`` of a sensed point (and nearer than they are), over the time it
   takes to stop turning — nor, localized on the building's map, of an occupied cell of the
   navigation map (half a cell's diagonal more): a wall or a jamb beside or behind the body,
-  where no sensor looks;
+  where no sensor looks; such a turn is slowed (``TURN_SLOWDOWN``: a slower turn stops
+  sooner) until its sweep is clear, and not made if none is;
   with the turn barred and no way ahead (held by the stop zone) for ``PIN_TIME``, the robot
   backs out ``BACKUP_DISTANCE`` along the way it came — asked to turn in place with the way
   ahead free, it edges that far ahead instead (not within ``BACK_OUT_AFTER_GIVE_WAY`` of
@@ -56,6 +57,10 @@ from mssr_drake.systems.navigation.safety_math import (
 #: A turn that would bring the body nearer than this [m] to a sensed point (and nearer than
 #: it is) is not made: its corners sweep the footprint's circle, beyond the stop zone's strip.
 TURN_MARGIN = 0.01
+#: The turn guard tries the turn asked for at these shares of its rate, the first that
+#: stops clear of what is there taken (a robot 1 cm from clear of a wall with a fast turn's
+#: sweep barred stood there, turning barred, backing out and driving back in).
+TURN_SLOWDOWN = (1.0, 0.5, 0.25, 0.125, 0.0625)
 #: Held by the stop zone with the turn barred this long [s], the robot backs out
 #: BACKUP_DISTANCE [m] at BACKUP_SPEED [m/s].
 PIN_TIME, BACKUP_DISTANCE, BACKUP_SPEED = 1.0, 0.15, 0.05
@@ -232,12 +237,24 @@ class SafetyArbiter(LeafSystem):
             else:   # slow enough to stop within the free distance that is left
                 room = max(0.0, free - self.params.stop_distance)
                 v = min(v, math.sqrt(2 * self.params.max_linear_acceleration * room))
-        barred = omega != 0.0 and turn_sweeps_into(
-            pose, obstacles, v, omega, abs(omega) / self.params.max_angular_acceleration
-            + self.period, front=self.front, rear=self.rear, half_width=self.geometry_half_width,
-            margin=TURN_MARGIN)
-        if omega != 0.0 and not barred:
-            barred = self._turn_sweeps_into_the_map(context, pose, v, omega)
+        # The turn guard: a turn whose sweep until it could stop would bring a corner into
+        # what is there is slowed until it would not (a slower turn stops sooner: beside a
+        # wall the robot turns a few degrees at a time), and not made if none would do.
+        # (the sweep at the rate it turns now where that is faster the same way: it slows
+        # at the angular acceleration limit)
+        barred = False
+        for slower in TURN_SLOWDOWN if omega != 0.0 else ():
+            trial = omega * slower
+            sweep = (math.copysign(max(abs(trial), abs(previous[1])), trial)
+                     if trial * previous[1] > 0.0 else trial)
+            barred = turn_sweeps_into(
+                pose, obstacles, v, sweep, abs(sweep) / self.params.max_angular_acceleration
+                + self.period, front=self.front, rear=self.rear,
+                half_width=self.geometry_half_width, margin=TURN_MARGIN) \
+                or self._turn_sweeps_into_the_map(context, pose, v, sweep)
+            if not barred:
+                omega = trial
+                break
         if barred:
             omega = 0.0         # the turn would sweep a corner into what is there
         give_way = self._gives_way(context, status, previous[0], discrete_state)

@@ -55,8 +55,9 @@ def test_the_turn_guard_keeps_the_corners_off_what_a_turn_sweeps():
 
 def _pinned(field_status):
     """An arbiter (and its context) asked to drive on and turn (0.3 m/s, 0.8 rad/s) between
-    a wall 5 cm ahead of the front (the stop zone) and one 2 cm off the left side (the turn
-    barred both ways), the field's status ``field_status``."""
+    a wall 5 cm ahead of the front (the stop zone) and one 5 mm off the left side (within the
+    turn guard's margin: the turn barred both ways, however slow), the field's status
+    ``field_status``."""
     from mssr_drake.systems.navigation.safety import SafetyArbiter
     from mssr_drake.world import load_robot_geometry
 
@@ -70,13 +71,13 @@ def _pinned(field_status):
     arbiter.GetInputPort("pose").FixValue(context, [0.0, 0.0, 0.0])
     ys = np.linspace(-0.6, 0.6, 121)
     walls = np.vstack([np.column_stack([np.full(121, geometry.front + 0.05), ys]),
-                       np.column_stack([ys, np.full(121, geometry.half_width + 0.02)])])
+                       np.column_stack([ys, np.full(121, geometry.half_width + 0.005)])])
     arbiter.GetInputPort("obstacles").FixValue(context, walls)
     return arbiter, context
 
 
 def test_a_pinned_robot_backs_out_the_way_it_came():
-    """A wall 5 cm ahead of the front (the stop zone) and one 2 cm off the left side (the turn
+    """A wall 5 cm ahead of the front (the stop zone) and one 5 mm off the left side (the turn
     barred both ways): after PIN_TIME the arbiter backs the robot out BACKUP_DISTANCE, slowly,
     and then lets the command through again."""
     from pydrake.systems.analysis import Simulator
@@ -179,8 +180,13 @@ def test_the_robot_backs_no_faster_than_the_back_out():
 def test_the_turn_guard_keeps_the_body_off_a_wall_of_the_map_no_sensor_sees(side):
     """A wall beside the body that the sensors do not see now (the laser looks ahead, the
     sonar's cones miss it) but the navigation map holds: a turn that would swing a corner
-    into it is not made; with the map unconnected it would be (the wall graze of a building
-    study's run); a wall well clear of the corners' circle bars nothing."""
+    into it within its time to stop is slowed until it would not — driven, the robot turns
+    as far as it may, slower and slower, and its corners stay TURN_MARGIN off the wall's
+    face; with the map
+    unconnected it would turn at full rate (the wall graze of a building study's run); a
+    wall well clear of the corners' circle slows nothing. (Barred outright, a robot 1 cm from
+    clear of a wall for a fast turn's sweep stood there in a localization study, backing out
+    and driving back in, and failed.)"""
     from pydrake.systems.analysis import Simulator
 
     from mssr_drake.messages import (
@@ -190,46 +196,63 @@ def test_the_turn_guard_keeps_the_body_off_a_wall_of_the_map_no_sensor_sees(side
         LocalizationStatus,
         OccupancyGrid,
     )
-    from mssr_drake.systems.navigation.safety import SafetyArbiter
+    from mssr_drake.systems.navigation.safety import TURN_MARGIN, SafetyArbiter
+    from mssr_drake.systems.navigation.safety_math import body_distances, in_body_frame
     from mssr_drake.world import load_robot_geometry
 
     geometry = load_robot_geometry()
+    body = dict(front=geometry.front, rear=geometry.rear, half_width=geometry.half_width)
     grid = OccupancyGrid.empty((-2.0, -2.0), 0.05, 4.0, 4.0, 1)
-    # the wall's face 6 cm off the body's side, along its whole length and behind it
+    # the wall 6-8 cm off the body's side (its cells'), along its whole length and behind it
     xs = np.arange(-1.5, 1.5, 0.01)
-    y = side * (geometry.half_width + 0.06 + 0.025)        # its cells' centres
+    y = side * (geometry.half_width + 0.06 + 0.025)
     grid.add_hits(np.column_stack([xs, np.full(len(xs), y)]))
+    row, _, _ = grid.cell_of(np.array([[0.0, y]]))
+    face_y = grid.cell_centres()[1][row[0]] - side * grid.resolution / 2    # its cells' face
+    face = np.column_stack([xs, np.full(len(xs), face_y)])
 
-    def turn(omega, with_map, grid=grid, localized=TRACKING):
+    def turn(omega, with_map, grid=grid, localized=TRACKING, seconds=0.5):
+        """The arbiter's turn rate after ``seconds`` asked to turn at ``omega``, the robot
+        driven as it says (the least gap of its body to the wall's face on the way)."""
         arbiter = SafetyArbiter(params=NavigationParams(), robot=RobotParams(),
                                 geometry=geometry, period=0.02)
         context = arbiter.CreateDefaultContext()
-        arbiter.GetInputPort("controller_twist").FixValue(context, [0.05, omega])
+        arbiter.GetInputPort("controller_twist").FixValue(context, [0.0, omega])
         arbiter.GetInputPort("field_twist").FixValue(context, [0.0, 0.0])
         arbiter.GetInputPort("field_status").FixValue(
             context, list(FieldStatus(0.0, math.inf, 0.0, math.nan, math.nan)))
-        arbiter.GetInputPort("pose").FixValue(context, [0.0, 0.0, 0.0])
         arbiter.GetInputPort("obstacles").FixValue(context, np.zeros((0, 2)))
         if with_map:
             arbiter.GetInputPort("navigation_map").FixValue(context, grid)
             arbiter.GetInputPort("localization_status").FixValue(
                 context, list(LocalizationStatus(*[0.0] * len(LocalizationStatus._fields))
                               ._replace(state=float(localized))))
-        Simulator(arbiter, context).AdvanceTo(0.5)
-        return float(arbiter.GetOutputPort("twist_command").Eval(context)[1])
+        simulator = Simulator(arbiter, context)
+        twist = arbiter.GetOutputPort("twist_command")
+        pose, gap = np.zeros(3), math.inf
+        while context.get_time() < seconds - 1e-9:
+            arbiter.GetInputPort("pose").FixValue(context, pose)
+            simulator.AdvanceTo(context.get_time() + 0.02)
+            v, w = twist.Eval(context).tolist()
+            pose = pose + 0.02 * np.array([v * math.cos(pose[2]), v * math.sin(pose[2]), w])
+            gap = min(gap, float(body_distances(in_body_frame(pose, face), **body).min()))
+        return float(twist.Eval(context)[1]), gap, float(pose[2])
 
     toward = -side * 1.5          # turning away from the wall swings the rear corner at it
-    assert turn(toward, with_map=True) == 0.0
-    assert abs(turn(toward, with_map=False)) > 0.3
-    # (its front corner also swings out, into the wall, the other way: both are barred,
-    # as a sensed wall's 2 cm off would bar both)
-    assert turn(-toward, with_map=True) == 0.0
+    # (its front corner swings into it the other way; within PIN_TIME of its stop: pinned
+    # after it, it edges ahead where the laser looks, not simulated here)
+    for asked in (toward, -toward):
+        omega, gap, heading = turn(asked, with_map=True, seconds=1.5)
+        assert omega == 0.0 and gap >= TURN_MARGIN
+        assert heading * asked > 0.0 and abs(heading) > math.radians(10.0)   # as far as clear
+    assert abs(turn(toward, with_map=True, seconds=0.1)[0]) < abs(toward)    # slowed at once
+    assert turn(toward, with_map=False, seconds=1.0)[1] < 0.0   # (unguarded: into it)
     far = OccupancyGrid.empty((-2.0, -2.0), 0.05, 4.0, 4.0, 1)
     far.add_hits(np.column_stack([xs, np.full(len(xs), side * 0.9)]))
-    assert abs(turn(toward, with_map=True, grid=far)) > 0.3
+    assert turn(toward, with_map=True, grid=far)[0] == pytest.approx(toward)
     # not localized on the building's map (searching): the map round a pose not yet known
     # is not read
-    assert abs(turn(toward, with_map=True, localized=GLOBAL)) > 0.3
+    assert turn(toward, with_map=True, localized=GLOBAL)[0] == pytest.approx(toward)
 
 
 def test_a_back_out_waits_after_the_robot_gave_way():
@@ -304,7 +327,7 @@ def test_the_robot_does_not_drive_on_at_a_person_standing_by(social_distance):
 
 
 def test_a_turn_in_place_barred_beside_a_wall_edges_ahead():
-    """Asked to turn in place (v 0) with a wall 2 cm off the left side and nothing ahead: the
+    """Asked to turn in place (v 0) with a wall 5 mm off the left side and nothing ahead: the
     turn is barred either way, the stop zone is off — the robot is pinned all the same (it
     stood 86 s in a door, the turn barred), and after PIN_TIME it edges ahead, where the
     laser looks (backing out met a walker from behind), BACKUP_DISTANCE, then tries again."""
@@ -318,7 +341,7 @@ def test_a_turn_in_place_barred_beside_a_wall_edges_ahead():
     geometry = load_robot_geometry()
     xs = np.linspace(geometry.rear, geometry.front - 0.01, 60)      # the side wall, alongside
     arbiter.GetInputPort("obstacles").FixValue(
-        context, np.column_stack([xs, np.full(60, geometry.half_width + 0.02)]))
+        context, np.column_stack([xs, np.full(60, geometry.half_width + 0.005)]))
     arbiter.GetInputPort("controller_twist").FixValue(context, [0.0, 0.8])
     simulator = Simulator(arbiter, context)
     twist = arbiter.GetOutputPort("twist_command")
