@@ -159,8 +159,8 @@ class OccupancyGrid(CheapCopy):
     _dense: dict = dc.field(default_factory=dict, repr=False, compare=False)
     # tile key -> its occupied cells' count, kept over copies while the tile is unchanged
     _occupied_counts: dict = dc.field(default_factory=dict, repr=False, compare=False)
-    # with moved_decay: tile key -> a time before which none of its crossed cells is stale
-    # (:meth:`forget_stale` passes it by until then)
+    # with moved_decay: tile key -> a time no later than its crossed cells' last returns
+    # (:meth:`forget_stale` passes it by until moved_decay after it)
     _stale_from: dict = dc.field(default_factory=dict, repr=False, compare=False)
 
     @staticmethod
@@ -348,12 +348,12 @@ class OccupancyGrid(CheapCopy):
 
     def _cross(self, key, r, c) -> None:
         """Tile ``key``'s cells (r, c) crossed by a beam since their last return: stale
-        from their last return's time and moved_decay on."""
+        moved_decay after their last return."""
         self._writable(self.crossed_tiles, key, None)[r, c] = True
         last = self.last_return_tiles[key][r, c]
         if len(last) and not np.isnan(last).all():
             self._stale_from[key] = min(self._stale_from.get(key, math.inf),
-                                        float(np.nanmin(last)) + self.moved_decay)
+                                        float(np.nanmin(last)))
 
     def forget_around(self, xy, radius: float) -> None:
         """With ``clear_moved``: forgets the returns with heights (the sensors'; a known map's
@@ -393,13 +393,14 @@ class OccupancyGrid(CheapCopy):
         if not (self.clear_moved and self.moved_decay > 0):
             return
         for key, crossed in list(self.crossed_tiles.items()):
-            if self._stale_from.get(key, math.inf) > now:
-                continue                     # (none of its cells yet: not looked at)
+            if now - self._stale_from.get(key, math.inf) < self.moved_decay:
+                continue                     # (none of its cells yet: not looked at; the
+                # test as the cells' own, to the bit)
             last = self.last_return_tiles[key]
             with np.errstate(invalid="ignore"):
                 stale = crossed & (now - last >= self.moved_decay)
                 later = last[crossed & ~stale]
-            self._stale_from[key] = (float(np.nanmin(later)) + self.moved_decay
+            self._stale_from[key] = (float(np.nanmin(later))
                                      if len(later) and not np.isnan(later).all() else math.inf)
             if not stale.any():
                 continue

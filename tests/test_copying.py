@@ -163,7 +163,7 @@ class _LookAtEveryTile(dict):
     """A grid's ``_stale_from`` that says every tile may be stale now."""
 
     def get(self, key, default=None):
-        return -math.inf
+        return -math.inf           # (now - -inf: every tile's decay is up)
 
 
 def test_forgetting_passes_by_only_the_tiles_with_nothing_stale_yet():

@@ -119,6 +119,10 @@ LOCAL_RESET_DEG = 5.0
 #: wall's end pull the match a different way each frame (and fool it with a sharp peak).
 LOCAL_RESET_SPREAD_M = 0.05
 LOCAL_RESET_SPREAD_DEG = 2.0
+#: The EKF refusing this many times ``lost_frames`` matches in a row, the localizer is lost
+#: even where the frames fit at the estimate (people fooled the matcher for 23 frames in a
+#: study; an estimate 10-20 cm off along a corridor may fit its frames too).
+REFUSED_LOST = 5
 
 
 class MapLocalizer(LeafSystem):
@@ -264,6 +268,7 @@ class MapLocalizer(LeafSystem):
             score = lm.inliers_at(self.field, points, directions, x_then[:3]) / len(points)
             if self._fits_among_people(s, score, points, directions, x_then[:3]):
                 s.fits_at_estimate = True
+                s.corrections = ()         # (a drift's corrections are those in a row)
                 s.score, s.points, s.match_time = score, len(points), float(scan.time)
                 self._count(s, True)
                 self._check_lost(s, now, x_then)
@@ -353,9 +358,11 @@ class MapLocalizer(LeafSystem):
         if s.refused_in_a_row == 0 and s.good_in_a_row >= p.lost_frames:
             s.reset_locally = False
         # (the EKF's refusals say it is lost only where the frame does not fit at the
-        # estimate either: where it does, the matches refused were the matcher fooled)
-        if s.bad_frames >= p.lost_frames or (s.refused_in_a_row >= p.lost_frames
-                                             and not s.fits_at_estimate):
+        # estimate either: where it does, the matches refused were the matcher fooled — for
+        # REFUSED_LOST times as long at most: an estimate a little off can fit too)
+        refused = s.refused_in_a_row >= p.lost_frames and not s.fits_at_estimate
+        if s.bad_frames >= p.lost_frames or refused \
+                or s.refused_in_a_row >= REFUSED_LOST * p.lost_frames:
             self._begin_search(s, LOST, now, x_then[:3])
 
     def _check_start(self, s, points, directions, pose, t_frame, now) -> None:

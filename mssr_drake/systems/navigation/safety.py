@@ -172,7 +172,8 @@ class SafetyArbiter(LeafSystem):
         t = estimate_time[0].item()
         return math.isfinite(t) and now - t > timeout
 
-    def _turn_sweeps_into_the_map(self, context, pose, v: float, omega: float) -> bool:
+    def _turn_sweeps_into_the_map(self, context, pose, v: float, omega: float,
+                                  horizon: float) -> bool:
         """The turn guard on the navigation map's occupied cells round the body (the cells'
         centres, the margin half a cell's diagonal more: the face lies within the cell)."""
         localization = eval_optional(self._localization, context)
@@ -184,7 +185,6 @@ class SafetyArbiter(LeafSystem):
         grid = eval_optional(self._map, context)
         if grid is None or not hasattr(grid, "occupied_near"):
             return False
-        horizon = abs(omega) / self.params.max_angular_acceleration + self.period
         reach = self.reach + abs(v) * horizon + TURN_MARGIN + grid.resolution
         cells = grid.occupied_near(pose[:2], reach)
         if not len(cells) or np.any(body_distances(
@@ -242,16 +242,18 @@ class SafetyArbiter(LeafSystem):
         # wall the robot turns a few degrees at a time), and not made if none would do.
         # (the sweep at the rate it turns now where that is faster the same way: it slows
         # at the angular acceleration limit)
-        barred = False
+        barred, checked = False, None
         for slower in TURN_SLOWDOWN if omega != 0.0 else ():
             trial = omega * slower
             sweep = (math.copysign(max(abs(trial), abs(previous[1])), trial)
                      if trial * previous[1] > 0.0 else trial)
-            barred = turn_sweeps_into(
-                pose, obstacles, v, sweep, abs(sweep) / self.params.max_angular_acceleration
-                + self.period, front=self.front, rear=self.rear,
-                half_width=self.geometry_half_width, margin=TURN_MARGIN) \
-                or self._turn_sweeps_into_the_map(context, pose, v, sweep)
+            if sweep != checked:          # (turning faster now than asked: one check)
+                checked = sweep
+                horizon = abs(sweep) / self.params.max_angular_acceleration + self.period
+                barred = turn_sweeps_into(
+                    pose, obstacles, v, sweep, horizon, front=self.front, rear=self.rear,
+                    half_width=self.geometry_half_width, margin=TURN_MARGIN) \
+                    or self._turn_sweeps_into_the_map(context, pose, v, sweep, horizon)
             if not barred:
                 omega = trial
                 break

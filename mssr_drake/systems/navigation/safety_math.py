@@ -53,6 +53,10 @@ def body_distances(points_B, *, front: float, rear: float, half_width: float) ->
     return np.where((dx > 0) | (dy > 0), np.hypot(dx, dy), -inside)
 
 
+#: A point is nearer the body after a turn's sweep when its distance fell by this [m].
+NEARER = 1e-6
+
+
 def turn_sweeps_into(pose, obstacles_W, v: float, omega: float, horizon: float, *, front: float,
                      rear: float, half_width: float, margin: float, steps: int = 6) -> bool:
     """Whether driving (v, ω) for up to ``horizon`` [s] brings the body within ``margin`` of
@@ -77,7 +81,9 @@ def turn_sweeps_into(pose, obstacles_W, v: float, omega: float, horizon: float, 
     ct, st = np.cos(turned), np.sin(turned)
     px, py = points_B[None, :, 0] - dx, points_B[None, :, 1] - dy
     later = body_distances(np.stack([ct * px + st * py, -st * px + ct * py], axis=-1), **body)
-    return bool(np.any((later < margin) & (later < now[None] - 1e-4)))
+    # (nearer by a micrometre: a slow turn's look-ahead moves a corner a few hundredths of a
+    # millimetre, and a coarser tolerance let it creep in step by step)
+    return bool(np.any((later < margin) & (later < now[None] - NEARER)))
 
 
 def limit_twist(v, omega, previous, dt, params: NavigationParams, robot: RobotParams):

@@ -115,13 +115,13 @@ def _social_force(p, v, desired, q, vq, offsets, relaxation, a):
                 continue
             ex, ey = p[i, 0] - q[j, 0], p[i, 1] - q[j, 1]     # from the other to the person
             length = math.hypot(ex, ey)
-            if length <= 1e-9:
+            if not length > 1e-9:                          # (and NaN: no pair, as numpy's)
                 continue
             ex, ey = ex / length, ey / length
             dx = INTERACTION_LAMBDA * (vq[j, 0] - v[i, 0]) + ex
             dy = INTERACTION_LAMBDA * (vq[j, 1] - v[i, 1]) + ey
             norm = math.hypot(dx, dy)
-            if norm <= 1e-12:
+            if not norm > 1e-12:
                 continue
             tx, ty = dx / norm, dy / norm
             B = INTERACTION_GAMMA * norm
@@ -202,6 +202,8 @@ def cast_people(origins, directions, centres, radius: float, height: float):
     if c.size == 0 or n == 0:
         return ranges, who, normal
     per_ray = c.ndim == 3
+    if per_ray and c.shape[0] != n:
+        raise ValueError(f"cast_people: people per ray {c.shape} for {n} rays")
     c = np.ascontiguousarray(c if per_ray else c[None])
     _cast_people(o, d, c, per_ray, float(radius), float(height), ranges, who, normal)
     return ranges, who, normal

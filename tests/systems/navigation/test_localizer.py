@@ -95,7 +95,10 @@ def test_matches_refused_while_the_frames_fit_at_the_estimate_do_not_make_it_los
 
     occ, origin, localizer = _tracking_room(robot_geometry)
     truth = np.array([4.0, 1.5, 0.3])
-    for prior, losses in ((truth, 0), (truth + [0.0, 0.6, 0.0], 1)):
+    # (20 cm off: the match fits, at the truth, and the estimate does not — lost by the
+    # refusals; 60 cm off, the window misses the truth: lost by the frames' fit)
+    for prior, losses in ((truth, 0), (truth + [0.0, 0.2, 0.0], 1),
+                          (truth + [0.0, 0.6, 0.0], 1)):
         context = localizer.CreateDefaultContext()
         simulator = Simulator(localizer, context)
         for k in range(30):                                # 3 s of frames, each refused

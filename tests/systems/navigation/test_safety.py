@@ -245,7 +245,9 @@ def test_the_turn_guard_keeps_the_body_off_a_wall_of_the_map_no_sensor_sees(side
         omega, gap, heading = turn(asked, with_map=True, seconds=1.5)
         assert omega == 0.0 and gap >= TURN_MARGIN
         assert heading * asked > 0.0 and abs(heading) > math.radians(10.0)   # as far as clear
-    assert abs(turn(toward, with_map=True, seconds=0.1)[0]) < abs(toward)    # slowed at once
+    # slowed before the wall is near (the acceleration limit alone would have it at 1.2)
+    assert abs(turn(toward, with_map=True, seconds=0.4)[0]) < \
+        0.5 * abs(turn(toward, with_map=False, seconds=0.4)[0])
     assert turn(toward, with_map=False, seconds=1.0)[1] < 0.0   # (unguarded: into it)
     far = OccupancyGrid.empty((-2.0, -2.0), 0.05, 4.0, 4.0, 1)
     far.add_hits(np.column_stack([xs, np.full(len(xs), side * 0.9)]))
@@ -351,3 +353,40 @@ def test_a_turn_in_place_barred_beside_a_wall_edges_ahead():
     assert twist.Eval(context)[0] == pytest.approx(BACKUP_SPEED)
     simulator.AdvanceTo(PIN_TIME + BACKUP_DISTANCE / BACKUP_SPEED + 0.5)
     assert twist.Eval(context)[0] < BACKUP_SPEED            # out: standing, pinned again
+
+
+@pytest.mark.parametrize("asked", [0.1, 0.02, -0.1])
+def test_a_slow_turn_does_not_creep_into_a_wall_within_the_margin(asked):
+    """A wall 5 mm off the left side (within TURN_MARGIN), a slow turn asked for, the robot
+    driven as the arbiter says for 3 s: no corner comes nearer the wall than it was (each
+    slowed look-ahead moves a corner hundredths of a millimetre: a tolerance of 0.1 mm let
+    it creep 2 cm into the wall)."""
+    from pydrake.systems.analysis import Simulator
+
+    from mssr_drake.messages import FieldStatus
+    from mssr_drake.systems.navigation.safety import SafetyArbiter
+    from mssr_drake.systems.navigation.safety_math import body_distances, in_body_frame
+    from mssr_drake.world import load_robot_geometry
+
+    geometry = load_robot_geometry()
+    body = dict(front=geometry.front, rear=geometry.rear, half_width=geometry.half_width)
+    arbiter = SafetyArbiter(params=NavigationParams(), robot=RobotParams(), geometry=geometry,
+                            period=0.02)
+    context = arbiter.CreateDefaultContext()
+    arbiter.GetInputPort("controller_twist").FixValue(context, [0.0, asked])
+    arbiter.GetInputPort("field_twist").FixValue(context, [0.0, 0.0])
+    arbiter.GetInputPort("field_status").FixValue(
+        context, list(FieldStatus(0.0, math.inf, 0.0, math.nan, math.nan)))
+    wall = np.column_stack([np.linspace(-1.0, 1.0, 401),
+                            np.full(401, geometry.half_width + 0.005)])
+    arbiter.GetInputPort("obstacles").FixValue(context, wall)
+    simulator = Simulator(arbiter, context)
+    twist = arbiter.GetOutputPort("twist_command")
+    pose = np.zeros(3)
+    start = float(body_distances(in_body_frame(pose, wall), **body).min())
+    while context.get_time() < 3.0:
+        arbiter.GetInputPort("pose").FixValue(context, pose)
+        simulator.AdvanceTo(context.get_time() + 0.02)
+        v, w = twist.Eval(context).tolist()
+        pose = pose + 0.02 * np.array([v * math.cos(pose[2]), v * math.sin(pose[2]), w])
+        assert float(body_distances(in_body_frame(pose, wall), **body).min()) >= start - 1e-4
