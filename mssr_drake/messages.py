@@ -117,6 +117,11 @@ def freeze_array(a: np.ndarray) -> np.ndarray:
     return a
 
 
+def _earliest(times: np.ndarray) -> float:
+    """The earliest of ``times`` (NaN: no time), inf where there is none."""
+    return float(np.nanmin(times)) if len(times) and not np.isnan(times).all() else math.inf
+
+
 @dc.dataclass
 class OccupancyGrid(CheapCopy):
     """Hit and free counts on a regular grid; cell (i, j) is row i (y), column j (x).
@@ -350,10 +355,8 @@ class OccupancyGrid(CheapCopy):
         """Tile ``key``'s cells (r, c) crossed by a beam since their last return: stale
         moved_decay after their last return."""
         self._writable(self.crossed_tiles, key, None)[r, c] = True
-        last = self.last_return_tiles[key][r, c]
-        if len(last) and not np.isnan(last).all():
-            self._stale_from[key] = min(self._stale_from.get(key, math.inf),
-                                        float(np.nanmin(last)))
+        self._stale_from[key] = min(self._stale_from.get(key, math.inf),
+                                    _earliest(self.last_return_tiles[key][r, c]))
 
     def forget_around(self, xy, radius: float) -> None:
         """With ``clear_moved``: forgets the returns with heights (the sensors'; a known map's
@@ -400,8 +403,7 @@ class OccupancyGrid(CheapCopy):
             with np.errstate(invalid="ignore"):
                 stale = crossed & (now - last >= self.moved_decay)
                 later = last[crossed & ~stale]
-            self._stale_from[key] = (float(np.nanmin(later))
-                                     if len(later) and not np.isnan(later).all() else math.inf)
+            self._stale_from[key] = _earliest(later)
             if not stale.any():
                 continue
             self._start_write()

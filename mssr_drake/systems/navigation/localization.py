@@ -32,6 +32,7 @@ from mssr_drake.messages import (
     LocalizationStatus,
     PoseMeasurement,
 )
+from mssr_drake.numeric import wrap_angle
 from mssr_drake.scenario import LocalizationParams
 from mssr_drake.systems.navigation import localization_math as lm
 from mssr_drake.systems.navigation import particle_filter_math as pf
@@ -260,16 +261,17 @@ class MapLocalizer(LeafSystem):
                 return
         keep = lm.thin_points(len(points), p.max_points)
         points, directions = points[keep], directions[keep]
+        here = None                     # (the frame's score at the estimate, once a frame)
         if self.wants_match is not None and s.match.seq >= 0 \
                 and not self.wants_match(ekf, s.match.covariance):
             # A match the EKF would not take: the frame scored at the estimate. Where it fits,
             # that is all (for the lost check); where it does not (people in the way, a robot
             # carried off), it is matched as every frame was, and judged on the match.
-            score = lm.inliers_at(self.field, points, directions, x_then[:3]) / len(points)
-            if self._fits_among_people(s, score, points, directions, x_then[:3]):
+            here = self._score_at(points, directions, x_then[:3])
+            if self._fits_among_people(s, here, points, directions, x_then[:3]):
                 s.fits_at_estimate = True
                 s.corrections = ()         # (a drift's corrections are those in a row)
-                s.score, s.points, s.match_time = score, len(points), float(scan.time)
+                s.score, s.points, s.match_time = here, len(points), float(scan.time)
                 self._count(s, True)
                 self._check_lost(s, now, x_then)
                 return
@@ -284,7 +286,7 @@ class MapLocalizer(LeafSystem):
                                  source_frame=scan.frame)
         refused = s.refused_in_a_row >= p.lost_frames // 2
         correction = _relative(x_then[:3], match.pose)
-        s.corrections = (s.corrections + (tuple(correction),))[-max(p.lost_frames // 2, 1):]
+        s.corrections = (s.corrections + (tuple(correction),))[-self._drift_frames:]
         small = (math.hypot(correction[0], correction[1]) <= LOCAL_RESET_M
                  and abs(correction[2]) <= math.radians(LOCAL_RESET_DEG)
                  # (and measured in every direction: along a corridor's axis the match says
@@ -293,7 +295,8 @@ class MapLocalizer(LeafSystem):
                                     heading=math.radians(RELOCALIZED_BOUND[1])))
         if s.refused_in_a_row:
             # (the EKF refuses the matches: is it the estimate, or the matcher, that is off?)
-            here = lm.inliers_at(self.field, points, directions, x_then[:3]) / len(points)
+            if here is None:
+                here = self._score_at(points, directions, x_then[:3])
             s.fits_at_estimate = self._fits_among_people(s, here, points, directions,
                                                          x_then[:3])
         else:
@@ -334,14 +337,23 @@ class MapLocalizer(LeafSystem):
         typical = s.typical_score if math.isfinite(s.typical_score) else rest
         return self._fits(s, rest) and rest >= RESCUED_SHARE * typical
 
+    def _score_at(self, points, directions, pose) -> float:
+        """The frame's share of points on the map's walls with the robot at ``pose``."""
+        return lm.inliers_at(self.field, points, directions, pose) / len(points)
+
+    @property
+    def _drift_frames(self) -> int:
+        """How many frames' corrections in a row make a drift (``lost_frames`` // 2)."""
+        return max(self.params.lost_frames // 2, 1)
+
     def _one_correction(self, s) -> bool:
-        """Whether the last frames' corrections (``lost_frames`` // 2 of them) are one
+        """Whether the last frames' corrections (:attr:`_drift_frames` of them) are one
         correction: a drift of the estimate, not a matcher pulled about by people."""
-        if len(s.corrections) < max(self.params.lost_frames // 2, 1):
+        if len(s.corrections) < self._drift_frames:
             return False
         c = np.asarray(s.corrections)
         return bool(np.hypot(*(c[:, :2] - c[-1, :2]).T).max() <= LOCAL_RESET_SPREAD_M
-                    and np.abs(np.angle(np.exp(1j * (c[:, 2] - c[-1, 2])))).max()
+                    and np.abs(wrap_angle(c[:, 2] - c[-1, 2])).max()
                     <= math.radians(LOCAL_RESET_SPREAD_DEG))
 
     @staticmethod

@@ -122,6 +122,7 @@ class SafetyArbiter(LeafSystem):
         self.front = geometry.front
         # the turn guard: the body itself (its rectangle), kept TURN_MARGIN clear
         self.rear, self.geometry_half_width = geometry.rear, geometry.half_width
+        self.body = dict(front=self.front, rear=self.rear, half_width=self.geometry_half_width)
         self.watch_sensors = watch_sensors
         self._controller = self.DeclareVectorInputPort("controller_twist", 2)
         self._field = self.DeclareVectorInputPort("field_twist", 2)
@@ -172,29 +173,25 @@ class SafetyArbiter(LeafSystem):
         t = estimate_time[0].item()
         return math.isfinite(t) and now - t > timeout
 
-    def _turn_sweeps_into_the_map(self, context, pose, v: float, omega: float,
-                                  horizon: float) -> bool:
-        """The turn guard on the navigation map's occupied cells round the body (the cells'
-        centres, the margin half a cell's diagonal more: the face lies within the cell)."""
+    def _map_cells(self, context, pose, v: float, horizon: float):
+        """The turn guard's navigation-map cells: the occupied cells' centres round the body
+        that a turn's sweep over ``horizon`` may reach, and their margin (half a cell's
+        diagonal more: the face lies within the cell); None where the map bars nothing."""
         localization = eval_optional(self._localization, context)
         if localization is None or int(LocalizationStatus(*localization).state) != TRACKING:
             # (only on the building's map, tracking: where the pose is not known, nor is what
             # is beside it; a map of the robot's own, drawn from a drifting estimate, barred
             # turns in doors and slowed a building run by a third)
-            return False
+            return None
         grid = eval_optional(self._map, context)
         if grid is None or not hasattr(grid, "occupied_near"):
-            return False
+            return None
         reach = self.reach + abs(v) * horizon + TURN_MARGIN + grid.resolution
         cells = grid.occupied_near(pose[:2], reach)
-        if not len(cells) or np.any(body_distances(
-                in_body_frame(pose, cells), front=self.front, rear=self.rear,
-                half_width=self.geometry_half_width) < 0.0):
-            return False
-        return turn_sweeps_into(
-            pose, cells, v, omega, horizon, front=self.front, rear=self.rear,
-            half_width=self.geometry_half_width,
-            margin=TURN_MARGIN + grid.resolution * math.sqrt(0.5))
+        if not len(cells) or np.any(body_distances(in_body_frame(pose, cells), **self.body)
+                                    < 0.0):
+            return None
+        return cells, TURN_MARGIN + grid.resolution * math.sqrt(0.5)
 
     def _gives_way(self, context, status: FieldStatus, v_now: float, discrete_state) -> bool:
         """Whether the robot stands for something coming at it (and the hold's end kept)."""
@@ -242,7 +239,9 @@ class SafetyArbiter(LeafSystem):
         # wall the robot turns a few degrees at a time), and not made if none would do.
         # (the sweep at the rate it turns now where that is faster the same way: it slows
         # at the angular acceleration limit)
-        barred, checked = False, None
+        # (the map's cells read once, for the first trial's sweep, the longest)
+        barred, checked, map_cells, map_read = False, None, None, False
+        body = self.body
         for slower in TURN_SLOWDOWN if omega != 0.0 else ():
             trial = omega * slower
             sweep = (math.copysign(max(abs(trial), abs(previous[1])), trial)
@@ -250,10 +249,14 @@ class SafetyArbiter(LeafSystem):
             if sweep != checked:          # (turning faster now than asked: one check)
                 checked = sweep
                 horizon = abs(sweep) / self.params.max_angular_acceleration + self.period
-                barred = turn_sweeps_into(
-                    pose, obstacles, v, sweep, horizon, front=self.front, rear=self.rear,
-                    half_width=self.geometry_half_width, margin=TURN_MARGIN) \
-                    or self._turn_sweeps_into_the_map(context, pose, v, sweep, horizon)
+                barred = turn_sweeps_into(pose, obstacles, v, sweep, horizon, **body,
+                                          margin=TURN_MARGIN)
+                if not barred and not map_read:
+                    map_cells, map_read = self._map_cells(context, pose, v, horizon), True
+                if not barred and map_cells is not None:
+                    cells, margin = map_cells
+                    barred = turn_sweeps_into(pose, cells, v, sweep, horizon, **body,
+                                              margin=margin)
             if not barred:
                 omega = trial
                 break
