@@ -257,12 +257,28 @@ class OccupancyGrid(CheapCopy):
         self._start_write()
         ti, tj = row // TILE, col // TILE
         key = ti * (self.shape[1] // TILE + 1) + tj
-        order = np.argsort(key, kind="stable")
+        # (as 16-bit keys where the tiles are that few: numpy's stable sort of them is a
+        # radix sort, 25× its sort of 64-bit ones; the same order)
+        order = np.argsort(key.astype(np.uint16) if self._tile_count() <= 1 << 16 else key,
+                           kind="stable")
         bounds = np.flatnonzero(np.diff(key[order])) + 1
         for group in np.split(order, bounds):
             k = group[0]
             yield ((int(ti[k]), int(tj[k])), row[group] - ti[k] * TILE, col[group] - tj[k] * TILE,
                    None if layer is None else layer[group])
+
+    def _tile_count(self) -> int:
+        """How many tile keys :meth:`_groups` may make."""
+        return (self.shape[0] // TILE + 1) * (self.shape[1] // TILE + 1)
+
+    def _cells_marked(self, xy) -> np.ndarray:
+        """(ny · nx,) bool: the grid's cells that hold one of the points ``xy`` (n, 2), by
+        flat index (row · nx + column): a look-up for many samples' cells at once (a sort of
+        both, ``np.isin``, took 1 ms a frame)."""
+        row, col, inside = self.cell_of(xy)
+        marked = np.zeros(self.shape[0] * self.shape[1], bool)
+        marked[row[inside] * self.shape[1] + col[inside]] = True
+        return marked
 
     def add_hits(self, xy, z=None, *, t=None) -> None:
         """Counts one in-band return in the cell of each point (x, y), at height ``z`` (n,)
@@ -301,8 +317,7 @@ class OccupancyGrid(CheapCopy):
         shape = (self.layers, TILE, TILE)
         keep = None
         if self.clear_moved and returns is not None and len(returns):
-            kr, kc, kin = self.cell_of(returns)
-            keep = np.unique(kr[kin] * self.shape[1] + kc[kin])
+            keep = self._cells_marked(returns)
         for key, r, c, k in self._groups(row[inside], col[inside], layer):
             free = self._writable(self.free_tiles, key, lambda: np.zeros(shape, bool))
             free[k, r, c] = True
@@ -311,7 +326,7 @@ class OccupancyGrid(CheapCopy):
                 continue
             # the samples in cells the frame did not return from
             fresh = (np.ones(len(r), bool) if keep is None else
-                     ~np.isin((key[0] * TILE + r) * self.shape[1] + key[1] * TILE + c, keep))
+                     ~keep[(key[0] * TILE + r) * self.shape[1] + key[1] * TILE + c])
             if key in self.crossed_tiles:
                 self._cross(key, r[fresh], c[fresh])
             crossed = fresh & (marks[k, r, c] > 0)
@@ -344,8 +359,7 @@ class OccupancyGrid(CheapCopy):
         mine = held[(row // TILE) * wide + col // TILE]
         row, col = row[mine], col[mine]
         if returns is not None and len(returns) and len(row):
-            kr, kc, kin = self.cell_of(returns)
-            fresh = ~np.isin(row * self.shape[1] + col, kr[kin] * self.shape[1] + kc[kin])
+            fresh = ~self._cells_marked(returns)[row * self.shape[1] + col]
             row, col = row[fresh], col[fresh]
         for key, r, c, _ in self._groups(row, col):
             if key in self.crossed_tiles:

@@ -127,7 +127,8 @@ def integrate_frame(grid: OccupancyGrid, scan: LaserScan, poses, geometry: Robot
     # the host's check) clears nothing.
     no_echo = ~valid
     if len(scan.words) == len(scan.ranges):
-        no_echo &= np.isin(scan.words & RANGE_MASK, (NO_ECHO, ABOVE_MAXIMUM))
+        word = scan.words & RANGE_MASK
+        no_echo &= (word == NO_ECHO) | (word == ABOVE_MAXIMUM)
     end = np.where(valid, scan.ranges - grid.resolution,
                    np.where(no_echo & params.clear_on_no_echo, max_range, 0.0))
     t_in, t_out = band_segments(origins, directions, end, params)
