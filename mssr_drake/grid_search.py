@@ -50,6 +50,64 @@ def _dilate(mask, offsets):
     return out
 
 
+#: :func:`squared_distances` where no cell is marked (a parabola that is never the nearest).
+UNMARKED = 1e30
+
+
+def squared_distances(mask: np.ndarray) -> np.ndarray:
+    """(ny, nx) float: the squared distance [cells²] from each cell's centre to the nearest
+    marked cell's centre (an integer; :data:`UNMARKED` or more where none is) — the
+    exact Euclidean distance transform (Felzenszwalb and Huttenlocher's lower envelope,
+    compiled). ``squared_distances(mask) <= r * r + 1e-9`` is ``dilate(mask, r)`` to the cell,
+    for any r, from one pass over the map."""
+    return _squared_distances(np.ascontiguousarray(mask, bool))
+
+
+@njit(cache=True)
+def _squared_distances(mask):
+    ny, nx = mask.shape
+    big = UNMARKED
+    # down and up each column (row by row: the array's order): the squared distance to the
+    # nearest mark in the column
+    f = np.empty((ny, nx))
+    last = np.full(nx, -1, np.int64)
+    for i in range(ny):
+        for j in range(nx):
+            if mask[i, j]:
+                last[j] = i
+            f[i, j] = big if last[j] < 0 else float((i - last[j]) * (i - last[j]))
+    last[:] = -1
+    for i in range(ny - 1, -1, -1):
+        for j in range(nx):
+            if mask[i, j]:
+                last[j] = i
+            if last[j] >= 0:
+                d = float((last[j] - i) * (last[j] - i))
+                if d < f[i, j]:
+                    f[i, j] = d
+    out = np.empty((ny, nx))
+    v = np.empty(nx, np.int64)
+    z = np.empty(nx + 1)
+    for i in range(ny):             # along each row: the lower envelope of the parabolas
+        k = 0
+        v[0], z[0], z[1] = 0, -np.inf, np.inf
+        for q in range(1, nx):
+            while True:
+                p = v[k]
+                s = ((f[i, q] + q * q) - (f[i, p] + p * p)) / (2.0 * (q - p))
+                if s > z[k]:
+                    break
+                k -= 1
+            k += 1
+            v[k], z[k], z[k + 1] = q, s, np.inf
+        k = 0
+        for q in range(nx):
+            while z[k + 1] < q:
+                k += 1
+            out[i, q] = (q - v[k]) * (q - v[k]) + f[i, v[k]]
+    return out
+
+
 _MOVES = np.array([(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)],
                   np.int64)
 

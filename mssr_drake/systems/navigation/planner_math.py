@@ -24,6 +24,7 @@ from mssr_drake.grid_search import (  # noqa: F401  (the planner's names, re-exp
     disk_offsets,
     segment_free,
     smooth_path,
+    squared_distances,
 )
 from mssr_drake.messages import Plan
 from mssr_drake.numeric import FLOAT, path_length, wrap_angle
@@ -54,14 +55,35 @@ def inflate(obstacles: np.ndarray, resolution: float, robot_radius: float, margi
     cell is covered.
     """
     radius_cells = robot_radius / resolution + 0.5
-    circle = dilate(obstacles, radius_cells)
     lethal = blocking_radius(robot_radius, lethal_radius)
-    blocked = circle if lethal == robot_radius else dilate(obstacles, lethal / resolution + 0.5)
-    near = dilate(obstacles, radius_cells + margin / resolution) & ~circle
+    circle, blocked, near = grown(obstacles, (radius_cells, lethal / resolution + 0.5,
+                                              radius_cells + margin / resolution))
+    if lethal == robot_radius:
+        blocked = circle
+    near &= ~circle
     cost = np.ones(obstacles.shape)
     cost[near] += margin_cost
     cost[circle & ~blocked] += TIGHT_COST
     return blocked, cost
+
+
+#: Stamping a disk round each obstacle cell costs about this share of a pass over every cell
+#: of the map (measured: 1.3 ns an offset against 10 ns a cell): :func:`grown` takes the
+#: distance transform where the obstacles are denser than that over the disks' areas.
+STAMP_COST = 0.13
+
+
+def grown(obstacles: np.ndarray, radii) -> list[np.ndarray]:
+    """``obstacles`` grown by a disk of each of ``radii`` [cells] (:func:`dilate`'s masks, to
+    the cell): by stamping the disks where the obstacles are few (a map the robot is
+    drawing), else by thresholding one distance transform (:func:`squared_distances`: a
+    building's known map, its walls 5 % of the cells, grew in 40 ms, now 5)."""
+    obstacles = np.ascontiguousarray(obstacles, bool)
+    stamps = np.count_nonzero(obstacles) * sum(math.pi * r * r for r in radii)
+    if stamps * STAMP_COST <= obstacles.size:
+        return [dilate(obstacles, r) for r in radii]
+    d2 = squared_distances(obstacles)
+    return [d2 <= r * r + 1e-9 for r in radii]
 
 
 def path_waypoints(points_xy: np.ndarray, goal_pose, arc_free=None) -> np.ndarray:

@@ -151,6 +151,24 @@ def test_the_compiled_dilation_is_the_reference_one(seed, radius):
     np.testing.assert_array_equal(dilate(mask, radius), reference_dilate(mask, radius))
 
 
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), density=st.sampled_from([0.0, 0.002, 0.05, 0.4, 0.95]),
+       radii=st.lists(st.floats(0.0, 40.0), min_size=1, max_size=3))
+def test_the_distance_transform_grows_the_mask_as_the_dilation_does(seed, density, radii):
+    # (the planner's inflation takes either: stamped disks where the obstacles are few, the
+    # thresholded distance transform where they are many — the same cells)
+    from mssr_drake.grid_search import squared_distances
+    from mssr_drake.systems.navigation.planner_math import grown
+
+    rng = np.random.default_rng(seed)
+    mask = rng.random(tuple(rng.integers(1, 40, 2))) < density
+    d2 = squared_distances(mask)
+    for radius, either in zip(radii, grown(mask, radii)):
+        reference = reference_dilate(mask, radius)
+        np.testing.assert_array_equal(d2 <= radius * radius + 1e-9, reference)
+        np.testing.assert_array_equal(either, reference)
+
+
 def test_smoothing_keeps_the_corners_only():
     blocked = np.zeros((30, 30), bool)
     blocked[10:20, 10:20] = True
