@@ -14,6 +14,7 @@ and the whole navigation stack, so the ratio says what the whole stack costs.
     python benchmarks/bench_navigation.py [--repeat 3]
     python benchmarks/bench_navigation.py --against OTHER_CHECKOUT [--rounds 8] [--repeat 3]
     python benchmarks/bench_navigation.py --people 8      # the building with 8 people / without
+                                                          # (--repeat rounds, interleaved)
 
 ``--against`` is an A/B in one run: ours from this checkout and from another one (an
 older commit's worktree, say) in alternating fresh processes, one core each, the best
@@ -269,7 +270,7 @@ def main():
                              "run without them (issue 22)")
     args = parser.parse_args()
     if args.people:
-        print_people(args.people)
+        print_people(args.people, args.repeat)
         return
     if args.building_only:
         print_building()
@@ -318,26 +319,37 @@ def print_building():
               f"{'met' if rate >= peer else 'NOT met'})")
 
 
-def print_people(count: int) -> None:
-    """The building run with ``count`` people against the same run without, one core: the
-    ratio of their simulated seconds per wall second (issue 22's floor: within 20 %)."""
-    rows = {}
-    for n in (0, count):
-        with tempfile.TemporaryDirectory() as folder:
-            rows[n] = building(Path(folder), people=n)
-    rate = {n: r["sim_s"] / r["wall_s"] for n, r in rows.items()}
-    peer = {n: r["irsim"][0] / r["irsim"][1] for n, r in rows.items() if r["irsim"]}
-    for n, r in rows.items():
-        line = (f"building, {n} people: {'reached' if r['reached'] else 'NOT reached'} in "
-                f"{r['sim_s']:.1f} s simulated, {r['wall_s']:.1f} s wall: {rate[n]:.2f} "
-                "sim-s/wall-s")
+def print_people(count: int, rounds: int = 3) -> None:
+    """The building run with ``count`` people against the same run without, one core, in
+    ``rounds`` interleaved rounds (the order alternating; IR-SIM in the first): the ratio of
+    their simulated seconds per wall second, the median of the rounds' (issue 22's floor:
+    within 20 %) and that of the best runs. (The run without people takes a few seconds:
+    one round's ratio moved 0.75–0.94 with the machine's load.)"""
+    rows = {0: [], count: []}
+    for k in range(rounds):
+        for n in ((0, count) if k % 2 == 0 else (count, 0)):
+            with tempfile.TemporaryDirectory() as folder:
+                rows[n].append(building(Path(folder), people=n, irsim_too=k == 0))
+        rate = {n: r[-1]["sim_s"] / r[-1]["wall_s"] for n, r in rows.items()}
+        print(f"round {k + 1}: " + ", ".join(
+            f"{n} people {rate[n]:.2f} sim-s/wall-s ({r[-1]['sim_s']:.1f} s in "
+            f"{r[-1]['wall_s']:.1f} s, {'reached' if r[-1]['reached'] else 'NOT reached'})"
+            for n, r in rows.items()) + f": ratio {rate[count] / rate[0]:.3f}", flush=True)
+    ratios = [(b["sim_s"] / b["wall_s"]) / (a["sim_s"] / a["wall_s"])
+              for a, b in zip(rows[0], rows[count])]
+    best = {n: max(r["sim_s"] / r["wall_s"] for r in runs) for n, runs in rows.items()}
+    peer = {n: runs[0]["irsim"][0] / runs[0]["irsim"][1] for n, runs in rows.items()
+            if runs[0]["irsim"]}
+    for n in rows:
+        line = f"building, {n} people: best {best[n]:.2f} sim-s/wall-s"
         if n in peer:
             line += (f"; IR-SIM with {n} moving obstacles (RVO): {peer[n]:.2f} sim-s/wall-s, "
-                     f"ours/IR-SIM {rate[n] / peer[n]:.2f}")
+                     f"ours/IR-SIM {best[n] / peer[n]:.2f}")
         print(line)
-    ratio = rate[count] / rate[0]
-    print(f"with {count} people / without: {ratio:.2f} (floor >= 0.8: "
-          f"{'met' if ratio >= 0.8 else 'NOT met'})"
+    ratio = statistics.median(ratios)
+    print(f"with {count} people / without, {rounds} rounds: median {ratio:.2f} (range "
+          f"{min(ratios):.2f}–{max(ratios):.2f}; of the best runs {best[count] / best[0]:.2f}) "
+          f"(floor >= 0.8: {'met' if ratio >= 0.8 else 'NOT met'})"
           + (f"; IR-SIM's own: {peer[count] / peer[0]:.2f}" if len(peer) == 2 else ""))
 
 

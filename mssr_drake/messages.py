@@ -118,8 +118,12 @@ def freeze_array(a: np.ndarray) -> np.ndarray:
 
 
 def _earliest(times: np.ndarray) -> float:
-    """The earliest of ``times`` (NaN: no time), inf where there is none."""
-    return float(np.nanmin(times)) if len(times) and not np.isnan(times).all() else math.inf
+    """The earliest of ``times`` (NaN: no time), inf where there is none. (``fmin`` passes
+    NaN by, as ``nanmin`` does, at a tenth of its cost.)"""
+    if not len(times):
+        return math.inf
+    earliest = float(np.fmin.reduce(times, axis=None))
+    return math.inf if math.isnan(earliest) else earliest
 
 
 @dc.dataclass
@@ -334,7 +338,10 @@ class OccupancyGrid(CheapCopy):
                 continue
             k, r, c = k[crossed], r[crossed], c[crossed]
             # each (layer, cell) once, however many samples crossed it
-            unique = np.unique((k * TILE + r) * TILE + c)
+            # (in a mask of the tile's layers: np.unique's sort took 0.6 ms a frame)
+            once = np.zeros(self.layers * TILE * TILE, bool)
+            once[(k * TILE + r) * TILE + c] = True
+            unique = np.flatnonzero(once)
             k, r, c = unique // (TILE * TILE), (unique // TILE) % TILE, unique % TILE
             marks = self._writable(self.return_tiles, key, None)
             hits = self._writable(self.hit_tiles, key, None)
@@ -350,19 +357,25 @@ class OccupancyGrid(CheapCopy):
         the band: it is not there, or they would have met it."""
         if not (self.clear_moved and self.moved_decay > 0) or not self.crossed_tiles:
             return
+        # Each cell once, however many samples passed it (beams fan out from the scanner:
+        # most samples near it share cells), in a mask of the map; the frame's returns' cells
+        # taken out; then each tile that holds returns to forget and that the samples reach.
         row, col, inside = self.cell_of(xy)
-        row, col = row[inside], col[inside]
-        # (only the tiles that hold returns to forget: a frame's samples are mostly elsewhere)
-        wide = self.shape[1] // TILE + 1
-        held = np.zeros((self.shape[0] // TILE + 1) * wide, bool)
-        held[[ti * wide + tj for ti, tj in self.crossed_tiles]] = True
-        mine = held[(row // TILE) * wide + col // TILE]
-        row, col = row[mine], col[mine]
-        if returns is not None and len(returns) and len(row):
-            fresh = ~self._cells_marked(returns)[row * self.shape[1] + col]
-            row, col = row[fresh], col[fresh]
-        for key, r, c, _ in self._groups(row, col):
-            if key in self.crossed_tiles:
+        ny, nx = self.shape
+        passed = np.zeros(ny * nx, bool)
+        passed[row[inside] * nx + col[inside]] = True
+        if returns is not None and len(returns):
+            kr, kc, kin = self.cell_of(returns)
+            passed[kr[kin] * nx + kc[kin]] = False
+        wide = nx // TILE + 1
+        reached = np.zeros((ny // TILE + 1) * wide, bool)
+        reached[(row[inside] // TILE) * wide + col[inside] // TILE] = True
+        passed = passed.reshape(ny, nx)
+        for key in [key for key in self.crossed_tiles if reached[key[0] * wide + key[1]]]:
+            r0, c0 = key[0] * TILE, key[1] * TILE
+            r, c = np.nonzero(passed[r0:r0 + TILE, c0:c0 + TILE])
+            if len(r):
+                self._start_write()
                 self._cross(key, r, c)
 
     def _cross(self, key, r, c) -> None:

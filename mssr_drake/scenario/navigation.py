@@ -103,6 +103,11 @@ class NavigationParams:
     narrow_passages: bool = True
     # The next reference pose once within this distance of the current one [m].
     waypoint_tolerance: float = dc.field(default=0.2, metadata=_length(1e-3, 100.0))
+    # A corner whose next leg turns more than this off the robot's heading [deg] is turned
+    # in place first: the laser looks along the leg before the body moves across it (nothing
+    # senses behind the robot: an arc into a side door met a walker overtaking on that side).
+    # 180: never.
+    corner_turn_deg: float = dc.field(default=60.0, metadata=within(0.0, 180.0, "deg"))
     replan_period: float = dc.field(default=1.0, metadata=_period(1e4))
     # A replan that finds no way round what the sensors saw (a person standing in a door)
     # makes the robot stand and try again for this long [s] before the run fails (0: it

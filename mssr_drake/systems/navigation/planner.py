@@ -124,8 +124,10 @@ class GlobalPlanner(LeafSystem):
                  unknown_is_free: bool = True, block_distance: float | None = None,
                  face_goal: bool = True, recent_memory: float = 10.0, max_stalls: int = 5,
                  lethal_radius: float | None = None, controller=None, robot=None,
-                 stop_recovery_time: float = STOP_RECOVERY_TIME, patience: float = 0.0):
+                 stop_recovery_time: float = STOP_RECOVERY_TIME, patience: float = 0.0,
+                 corner_turn: float = math.pi):
         LeafSystem.__init__(self)
+        self.corner_turn = float(corner_turn)
         self.patience = float(patience)
         self.controller, self.robot = controller, robot
         self.stop_recovery_time = stop_recovery_time
@@ -182,14 +184,30 @@ class GlobalPlanner(LeafSystem):
 
     def _first_reference(self, s: PlannerState, pose) -> np.ndarray:
         """A new plan's first reference: its first pose, or, where that lies behind the
-        robot (beyond ±90° of its heading, farther than the waypoint tolerance), the robot's
-        own position facing it (``s.turning``) — the controller would back into it, and
-        nothing senses behind the robot."""
+        robot (beyond ±90° of its heading, farther than the waypoint tolerance) — or more than
+        ``corner_turn`` off it, as at a corner — the robot's own position facing it
+        (``s.turning``): the controller would back into it, and nothing senses behind the
+        robot."""
         w = s.plan.waypoints[0]
         bearing = math.atan2(w[1] - pose[1], w[0] - pose[0])
         s.turning = bool(math.hypot(w[0] - pose[0], w[1] - pose[1]) > self.tolerance
-                         and abs(wrap_angle(bearing - pose[2], FLOAT)) > math.pi / 2)
+                         and abs(wrap_angle(bearing - pose[2], FLOAT))
+                         > min(math.pi / 2, self.corner_turn))
         return np.array([pose[0], pose[1], bearing]) if s.turning else w.copy()
+
+    def _turn_at_corner(self, s: PlannerState, pose) -> None:
+        """At a corner, the next reference pose more than ``corner_turn`` off the robot's
+        heading (and farther than the waypoint tolerance): the robot turns in place to face
+        it first (``s.turning``), where the controller would sweep it round on an arc — the
+        laser looks along the next leg before the body moves across it (nothing senses behind
+        the robot: an arc into a side door met a walker overtaking on that side)."""
+        w = s.reference
+        bearing = math.atan2(w[1] - pose[1], w[0] - pose[0])
+        if math.hypot(w[0] - pose[0], w[1] - pose[1]) > self.tolerance \
+                and abs(wrap_angle(bearing - pose[2], FLOAT)) > self.corner_turn:
+            s.turning = True
+            s.reference = np.array([pose[0], pose[1], bearing])
+            s.message = "turning in place at a corner to face the next leg"
 
     def _plan(self, grid, obstacles, pose) -> Plan | None:
         return plan_on_grid(grid, obstacles, pose[:2], self.goal, robot_radius=self.robot_radius,
@@ -427,6 +445,7 @@ class GlobalPlanner(LeafSystem):
                 s.index += 1
                 s.reference = s.plan.waypoints[s.index].copy()
                 s.stalls = 0
+                self._turn_at_corner(s, pose)
             # (at the goal: the controller at its reference, and that the last waypoint — not
             # the pose it stands and turns at while it waits for a way: that at_goal is not
             # the goal's; a run took the goal for reached 1.6 m short of it)

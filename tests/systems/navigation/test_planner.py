@@ -336,6 +336,41 @@ def test_a_plan_that_starts_behind_the_robot_is_faced_first():
     assert not state.turning and np.allclose(ahead, [-2.0, 0.5, math.pi])
 
 
+def test_a_sharp_corner_is_turned_in_place_before_the_next_leg():
+    """At a corner whose next reference pose lies more than ``corner_turn`` off the robot's
+    heading (a side door off a corridor), the robot turns in place to face it first — the
+    laser looks along the leg before the body swings across it on the controller's arc
+    (a walker overtaking on that side, where nothing senses, met the arc); a gentler corner,
+    or the default (never), is left to the controller; a new plan's first pose too."""
+    from mssr_drake.messages import Plan, PlannerState
+    from mssr_drake.systems.navigation.planner import GlobalPlanner
+
+    def planner(corner_turn=None):
+        return GlobalPlanner(goal_pose=[0.0, 0.0, 0.0], period=0.1, plan_time=0.0,
+                             robot_radius=0.37, margin=0.3, waypoint_tolerance=0.2,
+                             replan_period=1.0,
+                             **({} if corner_turn is None else {"corner_turn": corner_turn}))
+
+    up_the_corridor = np.array([0.0, 0.0, math.pi / 2])
+    for corner_turn, door, turns in ((math.radians(60), [-1.0, 0.1, math.pi], True),
+                                     (math.radians(60), [-0.5, 1.0, 2.0], False),
+                                     (None, [-1.0, 0.1, math.pi], False)):
+        state = PlannerState(reference=np.array(door))
+        planner(corner_turn)._turn_at_corner(state, up_the_corridor)
+        assert state.turning == turns
+        np.testing.assert_allclose(state.reference, [0.0, 0.0, math.atan2(0.1, -1.0)] if turns
+                                   else door)
+    state = PlannerState(reference=np.array([0.0, 0.15, math.pi]))      # (within tolerance)
+    planner(math.radians(60))._turn_at_corner(state, np.zeros(3))
+    assert not state.turning
+    state.plan = Plan(points=np.array([[0.0, 0.0], [0.5, 1.5]]),
+                      waypoints=np.array([[0.5, 1.5, 1.25]]), length=1.58)   # 71.6° off
+    planner(math.radians(60))._first_reference(state, np.zeros(3))
+    assert state.turning
+    planner()._first_reference(state, np.zeros(3))
+    assert not state.turning
+
+
 def test_a_robot_the_stop_zone_holds_turns_to_face_its_reference_then_replans():
     """The controller ran the robot up to a wall on its way (an arc, the field's swerve):
     held by the stop zone for stop_recovery_time, it turns in place to face its reference;
