@@ -326,7 +326,7 @@ def print_people(count: int, rounds: int = 3) -> None:
     within 20 %) and that of the best runs. (The run without people takes a few seconds:
     one round's ratio moved 0.75–0.94 with the machine's load.)"""
     rows = {0: [], count: []}
-    for k in range(rounds):
+    for k in range(max(1, rounds)):
         for n in ((0, count) if k % 2 == 0 else (count, 0)):
             with tempfile.TemporaryDirectory() as folder:
                 rows[n].append(building(Path(folder), people=n, irsim_too=k == 0))

@@ -58,8 +58,9 @@ def squared_distances(mask: np.ndarray) -> np.ndarray:
     """(ny, nx) float: the squared distance [cells²] from each cell's centre to the nearest
     marked cell's centre (an integer; :data:`UNMARKED` or more where none is) — the
     exact Euclidean distance transform (Felzenszwalb and Huttenlocher's lower envelope,
-    compiled). ``squared_distances(mask) <= r * r + 1e-9`` is ``dilate(mask, r)`` to the cell,
-    for any r, from one pass over the map."""
+    compiled). ``squared_distances(mask) <= r * r + 1e-9`` is ``dilate(mask, r)`` to the cell
+    (but for a radius just short of a whole number, where :func:`disk_offsets` stops short:
+    :func:`~mssr_drake.systems.navigation.planner_math.grown`), from one pass over the map."""
     return _squared_distances(np.ascontiguousarray(mask, bool))
 
 

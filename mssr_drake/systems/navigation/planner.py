@@ -114,7 +114,10 @@ class GlobalPlanner(LeafSystem):
     within ``block_distance`` of the rest of the path, when the map changed
     under it, or on a local minimum; the obstacles sensed are remembered for the
     plans after. More than ``max_stalls`` local minima before the next reference
-    pose is reached is a failure (no progress), as is no path. Given the ``controller``'s
+    pose is reached is a failure (no progress), as is no path. At a corner whose next reference
+    pose lies more than ``corner_turn`` [rad] off the robot's heading (π: never), and at a new
+    plan's first pose as far off, the robot turns in place to face it first. Given the
+    ``controller``'s
     and the ``robot``'s parameters, a goal whose heading the controller's arc could not
     reach clear of the walls is driven to along the path and turned onto in place.
     """

@@ -56,10 +56,12 @@ def inflate(obstacles: np.ndarray, resolution: float, robot_radius: float, margi
     """
     radius_cells = robot_radius / resolution + 0.5
     lethal = blocking_radius(robot_radius, lethal_radius)
-    circle, blocked, near = grown(obstacles, (radius_cells, lethal / resolution + 0.5,
-                                              radius_cells + margin / resolution))
     if lethal == robot_radius:
+        circle, near = grown(obstacles, (radius_cells, radius_cells + margin / resolution))
         blocked = circle
+    else:
+        circle, blocked, near = grown(obstacles, (radius_cells, lethal / resolution + 0.5,
+                                                  radius_cells + margin / resolution))
     near &= ~circle
     cost = np.ones(obstacles.shape)
     cost[near] += margin_cost
@@ -77,13 +79,17 @@ def grown(obstacles: np.ndarray, radii) -> list[np.ndarray]:
     """``obstacles`` grown by a disk of each of ``radii`` [cells] (:func:`dilate`'s masks, to
     the cell): by stamping the disks where the obstacles are few (a map the robot is
     drawing), else by thresholding one distance transform (:func:`squared_distances`: a
-    building's known map, its walls 5 % of the cells, grew in 40 ms, now 5)."""
+    building's known map, its walls 5 % of the cells, grew in 40 ms, now 5). (A radius just
+    short of a whole number n is stamped either way: :func:`disk_offsets` stops at n − 1,
+    where its test's 1e-9 would let a threshold take n — 0.35 m at 10 cm and half a cell is
+    3.9999999999999996 cells.)"""
     obstacles = np.ascontiguousarray(obstacles, bool)
     stamps = np.count_nonzero(obstacles) * sum(math.pi * r * r for r in radii)
     if stamps * STAMP_COST <= obstacles.size:
         return [dilate(obstacles, r) for r in radii]
     d2 = squared_distances(obstacles)
-    return [d2 <= r * r + 1e-9 for r in radii]
+    return [dilate(obstacles, r) if (math.floor(r) + 1) ** 2 <= r * r + 1e-9
+            else d2 <= r * r + 1e-9 for r in radii]
 
 
 def path_waypoints(points_xy: np.ndarray, goal_pose, arc_free=None) -> np.ndarray:

@@ -165,8 +165,21 @@ def test_the_distance_transform_grows_the_mask_as_the_dilation_does(seed, densit
     d2 = squared_distances(mask)
     for radius, either in zip(radii, grown(mask, radii)):
         reference = reference_dilate(mask, radius)
-        np.testing.assert_array_equal(d2 <= radius * radius + 1e-9, reference)
+        if (math.floor(radius) + 1) ** 2 > radius * radius + 1e-9:    # (see the next test)
+            np.testing.assert_array_equal(d2 <= radius * radius + 1e-9, reference)
         np.testing.assert_array_equal(either, reference)
+
+
+def test_a_radius_just_short_of_a_whole_number_grows_as_the_dilation_does():
+    # (0.35 m at 10 cm plus half a cell is 3.9999999999999996 cells: the disk's offsets stop
+    # at 3, where the distance transform's threshold would take 4)
+    from mssr_drake.systems.navigation.planner_math import grown
+
+    rng = np.random.default_rng(5)
+    mask = rng.random((60, 60)) < 0.08      # (dense enough for the distance transform)
+    radii = [0.35 / 0.1 + 0.5, math.nextafter(3.0, 0.0), 0.15 / 0.1 + 0.5, 0.175 / 0.05 + 0.5]
+    for radius, either in zip(radii, grown(mask, radii)):
+        np.testing.assert_array_equal(either, reference_dilate(mask, radius))
 
 
 def test_smoothing_keeps_the_corners_only():
@@ -369,6 +382,60 @@ def test_a_sharp_corner_is_turned_in_place_before_the_next_leg():
     assert state.turning
     planner()._first_reference(state, np.zeros(3))
     assert not state.turning
+
+
+def test_the_planner_turns_in_place_at_a_sharp_corner_then_drives_the_next_leg():
+    """The planner's update at a corner (a side door off a corridor, 87° left): the next
+    reference pose is the robot's own position facing it; turned to within TURNED, the corner
+    itself. The navigation diagram's planner has the scenario's 60°."""
+    from mssr_drake.messages import (
+        FOLLOWING,
+        ControllerStatus,
+        FieldStatus,
+        OccupancyGrid,
+        Plan,
+        PlannerState,
+        SafetyStatus,
+    )
+    from mssr_drake.scenario import load_scenario
+    from mssr_drake.systems.navigation.builder import MakeNavigation
+    from mssr_drake.systems.navigation.planner import GlobalPlanner
+
+    planner = GlobalPlanner(goal_pose=[-2.0, 1.0, math.pi], period=0.1, plan_time=0.0,
+                            robot_radius=0.37, margin=0.3, waypoint_tolerance=0.2,
+                            replan_period=1.0, corner_turn=math.radians(60.0))
+    context = planner.CreateDefaultContext()
+    planner.GetInputPort("navigation_map").FixValue(
+        context, OccupancyGrid.empty((-3.0, -1.0), 0.05, 6.0, 4.0))
+    planner.GetInputPort("obstacles").FixValue(context, np.zeros((0, 2)))
+    planner.GetInputPort("field_status").FixValue(
+        context, list(FieldStatus(0.0, math.inf, 0.0, math.nan, math.nan)))
+    planner.GetInputPort("controller_status").FixValue(context, [0.0] * 4)
+    planner.GetInputPort("safety_status").FixValue(
+        context, list(SafetyStatus(0.0, 0.0, 0.0, 1.0)))
+    assert len(ControllerStatus._fields) == 4
+    waypoints = np.array([[0.0, 1.0, math.pi / 2], [-2.0, 1.0, math.pi]])
+    context.SetAbstractState(0, PlannerState(
+        status=FOLLOWING, plan=Plan(points=np.array([[0.0, 0.0], [0.0, 1.0], [-2.0, 1.0]]),
+                                    waypoints=waypoints, length=3.0),
+        reference=waypoints[0].copy(), last_replan=0.0))
+    pose = planner.GetInputPort("pose")
+
+    def update(at):
+        pose.FixValue(context, at)
+        planner._update(context, context.get_mutable_state())
+        return context.get_abstract_state(0).get_value()
+
+    s = update([0.0, 0.9, math.pi / 2])                   # at the corner, up the corridor
+    bearing = math.atan2(0.1, -2.0)
+    assert s.index == 1 and s.turning
+    np.testing.assert_allclose(s.reference, [0.0, 0.9, bearing])
+    s = update([0.0, 0.9, bearing - 0.5])                  # still turning
+    assert s.turning
+    s = update([0.0, 0.9, bearing - 0.2])                  # faced, within TURNED
+    assert not s.turning and np.allclose(s.reference, waypoints[1])
+    navigation = MakeNavigation(load_scenario(scenario_name="navigate"))
+    assert navigation.GetSubsystemByName("planner").corner_turn == math.radians(60.0)
 
 
 def test_a_robot_the_stop_zone_holds_turns_to_face_its_reference_then_replans():
