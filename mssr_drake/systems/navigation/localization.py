@@ -63,6 +63,9 @@ class LocalizerState(CheapCopy):
     # matches then the matcher's mistake, people in the way, not the estimate's)
     fits_at_estimate: bool = True
     good_in_a_row: int = 0       # frames matched with a good score, in a row
+    # the estimate (x, y, θ) at the last frame that fitted: a robot that has not moved from
+    # there since is not lost by frames that do not fit (STILL_M, STILL_DEG)
+    fit_pose: tuple = ()
     typical_score: float = math.nan    # the running mean of the scores of the frames that fit
     # the estimate set to a match once (the EKF refused good matches): not again until the
     # matches are taken again
@@ -124,6 +127,15 @@ LOCAL_RESET_SPREAD_DEG = 2.0
 #: even where the frames fit at the estimate (people fooled the matcher for 23 frames in a
 #: study; an estimate 10-20 cm off along a corridor may fit its frames too).
 REFUSED_LOST = 5
+#: A robot whose estimate has moved less than this [m, deg] since the last frame that fitted
+#: at the estimate is not lost by the frames that do not fit (nor by REFUSED_LOST refusals of
+#: matches that fit at the estimate too): its wheels have not moved, the world round it has.
+#: Frames that do not fit are not counted against it while it stands; moving, it is judged
+#: on them as before (a robot carried off is carried while it drives). A match that fits
+#: elsewhere and not at the estimate still makes it lost. (People crowding round a robot
+#: that stood waiting for a way, on the bench's building route, stopped most of its beams
+#: short: it took itself for lost and searched the map for minutes from the pose it had.)
+STILL_M, STILL_DEG = 0.05, 2.0
 
 
 class MapLocalizer(LeafSystem):
@@ -272,13 +284,14 @@ class MapLocalizer(LeafSystem):
                 s.fits_at_estimate = True
                 s.corrections = ()         # (a drift's corrections are those in a row)
                 s.score, s.points, s.match_time = here, len(points), float(scan.time)
-                self._count(s, True)
+                self._count(s, True, x_then, at_estimate=True)
                 self._check_lost(s, now, x_then)
                 return
         match = self.match_near(points, directions, x_then[:3], P_then[:3, :3])
         s.score, s.points, s.match_time = match.score, match.points, float(scan.time)
         fits = self._fits_among_people(s, match.score, points, directions, match.pose)
-        self._count(s, fits)
+        # (the frame fits at the estimate: its match fits, and the EKF takes the matches)
+        self._count(s, fits, x_then, at_estimate=fits and not s.refused_in_a_row)
         if fits and self._fits(s, match.score):     # (the typical score: of a clear view)
             s.typical_score = (match.score if not math.isfinite(s.typical_score) else
                                s.typical_score + TYPICAL_RATE * (match.score - s.typical_score))
@@ -357,12 +370,24 @@ class MapLocalizer(LeafSystem):
                     <= math.radians(LOCAL_RESET_SPREAD_DEG))
 
     @staticmethod
-    def _count(s, fits: bool) -> None:
+    def _still(s, x_then) -> bool:
+        """Whether the estimate has not moved (STILL_M, STILL_DEG) since the last frame that
+        fitted."""
+        if not s.fit_pose:
+            return False
+        x, y, theta = s.fit_pose
+        return (math.hypot(float(x_then[0]) - x, float(x_then[1]) - y) < STILL_M
+                and abs(wrap_angle(float(x_then[2]) - theta)) < math.radians(STILL_DEG))
+
+    def _count(self, s, fits: bool, x_then, *, at_estimate: bool) -> None:
+        if at_estimate:
+            s.fit_pose = tuple(float(v) for v in x_then[:3])
         if fits:
             s.bad_frames = 0
             s.good_in_a_row += 1
         else:
-            s.bad_frames += 1
+            if not self._still(s, x_then):      # (standing: the world changed, not the pose)
+                s.bad_frames += 1
             s.good_in_a_row = 0
 
     def _check_lost(self, s, now, x_then) -> None:
@@ -372,9 +397,12 @@ class MapLocalizer(LeafSystem):
         # (the EKF's refusals say it is lost only where the frame does not fit at the
         # estimate either: where it does, the matches refused were the matcher fooled — for
         # REFUSED_LOST times as long at most: an estimate a little off can fit too)
+        # (standing still since a frame fitted at the estimate, the frames that do not fit
+        # and the refusals of matches that fit there too are the world's change round it)
         refused = s.refused_in_a_row >= p.lost_frames and not s.fits_at_estimate
-        if s.bad_frames >= p.lost_frames or refused \
-                or s.refused_in_a_row >= REFUSED_LOST * p.lost_frames:
+        if refused or ((s.bad_frames >= p.lost_frames
+                        or s.refused_in_a_row >= REFUSED_LOST * p.lost_frames)
+                       and not self._still(s, x_then)):
             self._begin_search(s, LOST, now, x_then[:3])
 
     def _check_start(self, s, points, directions, pose, t_frame, now) -> None:
@@ -446,6 +474,7 @@ class MapLocalizer(LeafSystem):
         the free space."""
         p = self.params
         s.losses += mode == LOST and s.mode != LOST
+        s.fit_pose = ()
         self._set_mode(s, mode, now)
         s.particles = pf.sample_free_poses(self.field.free, self.field.origin,
                                            self.field.resolution, p.max_particles, s.rng)

@@ -131,3 +131,36 @@ def test_a_drift_is_one_correction_frame_after_frame_people_pull_it_about(robot_
     s.corrections = ((0.003, -0.440, 0.0), (0.012, -0.480, 0.0), (-0.005, -0.314, 0.0),
                      (-0.003, -0.122, 0.0))
     assert not localizer._one_correction(s)
+
+
+def test_a_robot_standing_among_people_who_block_its_beams_is_not_lost(robot_geometry):
+    """People crowding round a robot that stands and waits (the bench's building route among
+    8 people: 70 % of the beams and more stopped short, no rescue) make its frames stop
+    fitting; its wheels have not moved: it is not lost (it was, and searched the map for
+    minutes from the pose it had). The same frames while the estimate moves: lost."""
+    occ, origin, localizer = _tracking_room(robot_geometry)
+    rng = np.random.default_rng(3)
+    for step, losses in ((0.0, 0), (0.03, 1)):
+        context = localizer.CreateDefaultContext()
+        simulator = Simulator(localizer, context)
+        pose = np.array([3.0, 1.5, 0.3])
+        for k in range(50):
+            t = 0.1 * k
+            if k >= 10:                                    # people close in; it moves on or not
+                pose = pose + [step * math.cos(0.3), step * math.sin(0.3), 0.0]
+            scan = _frame(occ, origin, pose, robot_geometry, k, t)
+            if k >= 10:
+                crowd = rng.random(181) < 0.85             # beams stopped 0.4–0.6 m off
+                ranges = np.where(crowd, rng.uniform(0.4, 0.6, 181), scan.ranges)
+                scan = LaserScan(frame=k, time=t, angles=scan.angles, beam_times=scan.beam_times,
+                                 pitch=scan.pitch, words=np.round(np.nan_to_num(ranges) * 1000)
+                                 .astype(np.uint16), ranges=ranges, reflector=scan.reflector)
+            localizer.GetInputPort("scan").FixValue(context, scan)
+            localizer.GetInputPort("ekf_state").FixValue(context, EkfState(
+                x=np.array([*pose, 0.0, 0.0, 0.0, 0.0]),
+                P=np.diag([1e-4, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4, 1e-6]), time_valid=t,
+                odometry=pose.copy()))
+            simulator.AdvanceTo(t + 0.1)
+        state = localizer.GetOutputPort("localizer_state").Eval(context)
+        assert state.losses == losses, step
+        assert (state.mode == TRACKING) == (losses == 0)
