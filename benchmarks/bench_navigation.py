@@ -14,7 +14,8 @@ and the whole navigation stack, so the ratio says what the whole stack costs.
     python benchmarks/bench_navigation.py [--repeat 3]
     python benchmarks/bench_navigation.py --against OTHER_CHECKOUT [--rounds 8] [--repeat 3]
     python benchmarks/bench_navigation.py --people 8      # the building with 8 people / without
-                                                          # (--repeat rounds, interleaved)
+                                                          # (--repeat rounds, interleaved;
+                                                          # --map: localized on its map)
 
 ``--against`` is an A/B in one run: ours from this checkout and from another one (an
 older commit's worktree, say) in alternating fresh processes, one core each, the best
@@ -137,13 +138,15 @@ BUILDING_RESOLUTION = 0.05
 BUILDING_IRSIM_S = 20.0
 
 
-def building(folder: Path, people: int = 0, irsim_too: bool = True) -> dict:
+def building(folder: Path, people: int = 0, irsim_too: bool = True,
+             known_map: bool = False) -> dict:
     """Issue 14: ``mssr navigate`` across the building (the map made a world by
     ``from-map``; the map the scenario's covering it), ``AdvanceTo`` timed alone, against
     IR-SIM on the same map image (its ``obstacle_map``: a grid map) and the same start and
     goal, the robot and lidar as for the arch corridor, one core. ``people``: that many
     walking in it (``--people``, as :func:`~mssr_drake.experiments.navigation.with_people`
-    sets them)."""
+    sets them). ``known_map``: the robot localized on the building's map (``--map``), as a
+    user in their own building runs it, rather than drawing its own as it goes."""
     import resource
 
     from PIL import Image
@@ -151,7 +154,9 @@ def building(folder: Path, people: int = 0, irsim_too: bool = True) -> dict:
     from mssr_drake.diagram import build_closed_loop, make_simulator
     from mssr_drake.experiments.navigation import (
         NAVIGATION_LOGS,
+        check_known_map,
         check_navigation_scenario,
+        fit_map_to_known_map,
         fit_map_to_world,
         with_people,
     )
@@ -169,7 +174,12 @@ def building(folder: Path, people: int = 0, irsim_too: bool = True) -> dict:
     (scenario.initial_pose.x, scenario.initial_pose.y,
      scenario.initial_pose.theta_deg) = BUILDING_START
     scenario.goal_pose.x, scenario.goal_pose.y, scenario.goal_pose.theta_deg = BUILDING_GOAL
-    fit_map_to_world(scenario)
+    if known_map:
+        scenario.localization.map = str(folder / "plan.yaml")
+        check_known_map(scenario)
+        fit_map_to_known_map(scenario)
+    else:
+        fit_map_to_world(scenario)
     with_people(scenario, people or None)
     loop, simulator, wall = _timed_run(scenario, build_closed_loop, make_simulator,
                                        check_navigation_scenario, NAVIGATION_LOGS)
@@ -265,12 +275,14 @@ def main():
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--building-only", action="store_true",
                         help="only the building run (issue 14)")
+    parser.add_argument("--map", action="store_true",
+                        help="with --people: both runs localized on the building's map")
     parser.add_argument("--people", type=int, default=0, metavar="N",
                         help="the building run with N people walking in it against the same "
                              "run without them (issue 22)")
     args = parser.parse_args()
     if args.people:
-        print_people(args.people, args.repeat)
+        print_people(args.people, args.repeat, known_map=args.map)
         return
     if args.building_only:
         print_building()
@@ -319,17 +331,19 @@ def print_building():
               f"{'met' if rate >= peer else 'NOT met'})")
 
 
-def print_people(count: int, rounds: int = 3) -> None:
+def print_people(count: int, rounds: int = 3, known_map: bool = False) -> None:
     """The building run with ``count`` people against the same run without, one core, in
     ``rounds`` interleaved rounds (the order alternating; IR-SIM in the first): the ratio of
     their simulated seconds per wall second, the median of the rounds' (issue 22's floor:
     within 20 %) and that of the best runs. (The run without people takes a few seconds:
-    one round's ratio moved 0.75–0.94 with the machine's load.)"""
+    one round's ratio moved 0.75–0.94 with the machine's load.) ``known_map``: both runs
+    localized on the building's map (``--map``)."""
     rows = {0: [], count: []}
     for k in range(max(1, rounds)):
         for n in ((0, count) if k % 2 == 0 else (count, 0)):
             with tempfile.TemporaryDirectory() as folder:
-                rows[n].append(building(Path(folder), people=n, irsim_too=k == 0))
+                rows[n].append(building(Path(folder), people=n, irsim_too=k == 0,
+                                        known_map=known_map))
         rate = {n: r[-1]["sim_s"] / r[-1]["wall_s"] for n, r in rows.items()}
         print(f"round {k + 1}: " + ", ".join(
             f"{n} people {rate[n]:.2f} sim-s/wall-s ({r[-1]['sim_s']:.1f} s in "
@@ -347,7 +361,8 @@ def print_people(count: int, rounds: int = 3) -> None:
                      f"ours/IR-SIM {best[n] / peer[n]:.2f}")
         print(line)
     ratio = statistics.median(ratios)
-    print(f"with {count} people / without, {rounds} rounds: median {ratio:.2f} (range "
+    print(f"{'on the known map, ' if known_map else ''}"
+          f"with {count} people / without, {rounds} rounds: median {ratio:.2f} (range "
           f"{min(ratios):.2f}–{max(ratios):.2f}; of the best runs {best[count] / best[0]:.2f}) "
           f"(floor >= 0.8: {'met' if ratio >= 0.8 else 'NOT met'})"
           + (f"; IR-SIM's own: {peer[count] / peer[0]:.2f}" if len(peer) == 2 else ""))

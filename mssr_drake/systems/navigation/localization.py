@@ -66,6 +66,9 @@ class LocalizerState(CheapCopy):
     # the estimate (x, y, θ) at the last frame that fitted: a robot that has not moved from
     # there since is not lost by frames that do not fit (STILL_M, STILL_DEG)
     fit_pose: tuple = ()
+    # the last frame judged had more than MAX_SHORT_SHARE of its points short of the map's
+    # walls (people crowding round the robot), not through them
+    crowded: bool = False
     typical_score: float = math.nan    # the running mean of the scores of the frames that fit
     # the estimate set to a match once (the EKF refused good matches): not again until the
     # matches are taken again
@@ -128,8 +131,10 @@ LOCAL_RESET_SPREAD_DEG = 2.0
 #: study; an estimate 10-20 cm off along a corridor may fit its frames too).
 REFUSED_LOST = 5
 #: A robot whose estimate has moved less than this [m, deg] since the last frame that fitted
-#: at the estimate is not lost by the frames that do not fit (nor by REFUSED_LOST refusals of
-#: matches that fit at the estimate too): its wheels have not moved, the world round it has.
+#: at the estimate is not lost by the frames that do not fit with more than MAX_SHORT_SHARE of
+#: their points short of the walls (nor by REFUSED_LOST refusals of matches that fit at the
+#: estimate too): its wheels have not moved, people round it have. (A robot carried off while
+#: it stood has its returns through the walls: lost as before, within a second.)
 #: Frames that do not fit are not counted against it while it stands; moving, it is judged
 #: on them as before (a robot carried off is carried while it drives). A match that fits
 #: elsewhere and not at the estimate still makes it lost. (People crowding round a robot
@@ -338,10 +343,12 @@ class MapLocalizer(LeafSystem):
         """:meth:`_fits`, or, failing, fits on the returns left when the short ones are
         taken out (at most MAX_SHORT_SHARE of them): a frame half of whose beams people
         stop short of the walls fits where the rest lie on them."""
+        s.crowded = False
         if self._fits(s, score):
             return True
         short = np.count_nonzero(lm.short_returns(self.field, points, directions, pose,
                                                   self.sensor_B))
+        s.crowded = short > MAX_SHORT_SHARE * len(points)
         if short == 0 or short > MAX_SHORT_SHARE * len(points) \
                 or len(points) - short < self.params.min_points:
             return False
@@ -372,8 +379,10 @@ class MapLocalizer(LeafSystem):
     @staticmethod
     def _still(s, x_then) -> bool:
         """Whether the estimate has not moved (STILL_M, STILL_DEG) since the last frame that
-        fitted."""
-        if not s.fit_pose:
+        fitted at the estimate, and the last frame judged was crowded (most of its points
+        short of the walls: people round it, not a robot carried off, whose returns lie
+        through the walls)."""
+        if not s.fit_pose or not s.crowded:
             return False
         x, y, theta = s.fit_pose
         return (math.hypot(float(x_then[0]) - x, float(x_then[1]) - y) < STILL_M
