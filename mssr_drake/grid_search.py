@@ -113,11 +113,16 @@ _MOVES = np.array([(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0),
                   np.int64)
 
 
-def astar(blocked: np.ndarray, cost: np.ndarray, start, goal) -> list[tuple[int, int]] | None:
+def astar(blocked: np.ndarray, cost: np.ndarray, start, goal, *,
+          check_reachable: bool = False) -> list[tuple[int, int]] | None:
     """The cheapest 8-connected path of cells from ``start`` to ``goal`` (row, column), the
     step cost being its length times the mean of the two cells' costs; None if there is
     none. Diagonal steps may not cut a blocked corner. (Compiled: a building's map has
-    10⁶–10⁷ cells, and a search may visit most of them.)"""
+    10⁶–10⁷ cells, and a search may visit most of them.) ``check_reachable``: first whether
+    the goal can be reached at all, by a breadth-first flood from both ends at once that
+    stops as soon as either side's region is exhausted (a way a person blocks: the robot's
+    side is the room it stands in; the search would visit all of it, and the rest of the
+    building the goal's side holds, to find nothing) — for a caller that expects no path."""
     ny, nx = blocked.shape
     (si, sj), (gi, gj) = (int(start[0]), int(start[1])), (int(goal[0]), int(goal[1]))
     for name, (i, j) in (("start", (si, sj)), ("goal", (gi, gj))):
@@ -125,9 +130,57 @@ def astar(blocked: np.ndarray, cost: np.ndarray, start, goal) -> list[tuple[int,
             raise PlanningError(f"the {name} cell ({i}, {j}) is outside the map")
     if blocked[si, sj] or blocked[gi, gj]:
         return None
+    if check_reachable and not _reachable(np.ascontiguousarray(blocked, bool), si, sj, gi, gj,
+                                          _MOVES):
+        return None             # (the same answer, without the search of all the start reaches)
     path = _astar(np.ascontiguousarray(blocked, bool), np.ascontiguousarray(cost, float),
                   si, sj, gi, gj, _MOVES)
     return None if path.shape[0] == 0 else [(int(i), int(j)) for i, j in path]
+
+
+@njit(cache=True)
+def _reachable(blocked, si, sj, gi, gj, moves):
+    # Both ends flood the free cells one cell at a time in turn, with the search's moves (no
+    # blocked corner cut: a move is allowed both ways or neither); they meet, or the side
+    # that runs out first is a region the other end is not in.
+    ny, nx = blocked.shape
+    W = nx + 2
+    n = W * (ny + 2)
+    free = np.zeros(n, np.bool_)
+    for i in range(ny):
+        for j in range(nx):
+            free[(i + 1) * W + j + 1] = not blocked[i, j]
+    side = np.zeros(n, np.int8)
+    queues = np.empty((2, n), np.int64)
+    heads, tails = np.zeros(2, np.int64), np.ones(2, np.int64)
+    queues[0, 0], queues[1, 0] = (si + 1) * W + sj + 1, (gi + 1) * W + gj + 1
+    if queues[0, 0] == queues[1, 0]:
+        return True
+    side[queues[0, 0]], side[queues[1, 0]] = 1, 2
+    dk = np.empty(8, np.int64)
+    dk_i = np.empty(8, np.int64)
+    for m in range(8):
+        dk_i[m] = moves[m, 0] * W
+        dk[m] = dk_i[m] + moves[m, 1]
+    while True:
+        for a in range(2):
+            if heads[a] == tails[a]:
+                return False
+            k = queues[a, heads[a]]
+            heads[a] += 1
+            for m in range(8):
+                t = k + dk[m]
+                if not free[t]:
+                    continue
+                if moves[m, 0] != 0 and moves[m, 1] != 0 \
+                        and not (free[k + moves[m, 1]] and free[k + dk_i[m]]):
+                    continue
+                if side[t] == 0:
+                    side[t] = a + 1
+                    queues[a, tails[a]] = t
+                    tails[a] += 1
+                elif side[t] != a + 1:
+                    return True
 
 
 @njit(cache=True)

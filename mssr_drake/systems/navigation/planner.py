@@ -212,12 +212,13 @@ class GlobalPlanner(LeafSystem):
             s.reference = np.array([pose[0], pose[1], bearing])
             s.message = "turning in place at a corner to face the next leg"
 
-    def _plan(self, grid, obstacles, pose) -> Plan | None:
+    def _plan(self, grid, obstacles, pose, expect_blocked: bool = False) -> Plan | None:
         return plan_on_grid(grid, obstacles, pose[:2], self.goal, robot_radius=self.robot_radius,
                             lethal_radius=self.lethal_radius,
                             margin=self.margin, unknown_is_free=self.unknown_is_free,
                             clear_start_radius=self.robot_radius + self.margin,
-                            controller=self.controller, robot=self.robot)
+                            controller=self.controller, robot=self.robot,
+                            expect_blocked=expect_blocked)
 
     def _held_by_stop_zone(self, s: PlannerState, context, pose, now) -> str | None:
         """The stop zone's recovery. Held for ``stop_recovery_time`` with the reference
@@ -302,7 +303,8 @@ class GlobalPlanner(LeafSystem):
         recent = s.memory[s.memory[:, 2] >= now - self.recent_memory, :2]
         for points, how in ((s.memory[:, :2], ""), (recent, ", round the recent obstacles only"),
                             (sensed, ", round the obstacles in view only")):
-            plan = self._plan(grid, points, pose)
+            plan = self._plan(grid, points, pose,
+                              expect_blocked=math.isfinite(s.no_path_since))
             if plan is not None:
                 break
         if plan is None:
@@ -422,7 +424,8 @@ class GlobalPlanner(LeafSystem):
                 and now - s.last_replan >= self.replan_period:
             grid = self._map.Eval(context)
             s.map_occupied = grid.occupied_count()
-            plan = self._plan(grid, s.memory[:, :2], pose)
+            plan = self._plan(grid, s.memory[:, :2], pose,
+                              expect_blocked=math.isfinite(s.no_path_since))
             if plan is None and self.patience > 0 and self._still_waiting(s, now, self.patience):
                 # (people seen round the start in its sweep may block every way: stood for,
                 # as a blocked way is, and tried again every replan_period)

@@ -121,7 +121,7 @@ def plan_on_grid(grid, obstacles_W, start_xy, goal_pose, *, robot_radius: float,
                  unknown_is_free: bool = True, clear_start_radius: float = 0.0,
                  lethal_radius: float | None = None,
                  controller: LyapunovControllerParams | None = None,
-                 robot: RobotParams | None = None) -> Plan | None:
+                 robot: RobotParams | None = None, expect_blocked: bool = False) -> Plan | None:
     """Plans from ``start_xy`` to ``goal_pose`` on an :class:`OccupancyGrid` with the sensed
     obstacle points ``obstacles_W`` (n, 2) marked too. None when no path exists.
     ``lethal_radius``: see :func:`inflate` (narrow passages). With the ``controller`` and the
@@ -130,6 +130,8 @@ def plan_on_grid(grid, obstacles_W, start_xy, goal_pose, *, robot_radius: float,
 
     ``clear_start_radius`` frees the blocked cells around a blocked start (the robot may
     stand inside an inflated margin, it cannot stand inside an obstacle).
+    ``expect_blocked``: the caller expects no path (a way it found blocked): whether there is
+    one is asked first, cheaply (:func:`astar`'s ``check_reachable``; the same plan or None).
     """
     occupied = grid.occupied().copy()
     if not unknown_is_free:
@@ -151,7 +153,7 @@ def plan_on_grid(grid, obstacles_W, start_xy, goal_pose, *, robot_radius: float,
         blocked, cost, smoothing = _escape(
             occupied, blocked, cost, start, grid.resolution,
             blocking_radius(robot_radius, lethal_radius), clear_start_radius)
-    cells = astar(blocked, cost, start, goal)
+    cells = astar(blocked, cost, start, goal, check_reachable=expect_blocked)
     if cells is None:
         return None
     corners = smooth_path(smoothing, cells)

@@ -129,6 +129,26 @@ def test_the_compiled_astar_finds_the_reference_path(seed, density):
     assert astar(blocked, cost, start, goal) == reference_astar(blocked, cost, start, goal)
 
 
+@settings(max_examples=80, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), density=st.floats(0.0, 0.6))
+def test_asking_first_whether_the_goal_is_reachable_gives_the_same_answer(seed, density):
+    # (the flood from both ends, for a way expected blocked: a path where the search finds
+    # one — the same path — and None where it finds none; corners cut by neither)
+    rng = np.random.default_rng(seed)
+    ny, nx = rng.integers(1, 50, 2)
+    blocked = rng.random((ny, nx)) < density
+    if rng.random() < 0.5:                              # (a wall across, with or without a gap)
+        row = int(rng.integers(0, ny))
+        blocked[row, :] = True
+        if rng.random() < 0.5:
+            blocked[row, int(rng.integers(0, nx))] = False
+    cost = 1.0 + 4.0 * (rng.random((ny, nx)) < 0.3)
+    start = tuple(int(v) for v in rng.integers(0, (ny, nx)))
+    goal = tuple(int(v) for v in rng.integers(0, (ny, nx)))
+    assert astar(blocked, cost, start, goal, check_reachable=True) \
+        == astar(blocked, cost, start, goal)
+
+
 def reference_dilate(mask, radius_cells):
     """The disk dilation as array shifts (one per offset): the compiled one's reference."""
     from mssr_drake.systems.navigation.planner_math import disk_offsets
