@@ -117,15 +117,27 @@ def reference_astar(blocked: np.ndarray, cost: np.ndarray,
     return None
 
 
-@settings(max_examples=40, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), density=st.floats(0.0, 0.45))
-def test_the_compiled_astar_finds_the_reference_path(seed, density):
+def _random_search(seed, density, sizes, *, wall=False):
+    """A random map of (2 … ``sizes``) cells a side, a wall across it (with a gap or not) where
+    asked half the time, costs, a start and a goal: (blocked, cost, start, goal)."""
     rng = np.random.default_rng(seed)
-    ny, nx = rng.integers(2, 40, 2)
+    ny, nx = rng.integers(*sizes, 2)
     blocked = rng.random((ny, nx)) < density
+    if wall and rng.random() < 0.5:
+        row = int(rng.integers(0, ny))
+        blocked[row, :] = True
+        if rng.random() < 0.5:
+            blocked[row, int(rng.integers(0, nx))] = False
     cost = 1.0 + 4.0 * (rng.random((ny, nx)) < 0.3)
     start = tuple(int(v) for v in rng.integers(0, (ny, nx)))
     goal = tuple(int(v) for v in rng.integers(0, (ny, nx)))
+    return blocked, cost, start, goal
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), density=st.floats(0.0, 0.45))
+def test_the_compiled_astar_finds_the_reference_path(seed, density):
+    blocked, cost, start, goal = _random_search(seed, density, (2, 40))
     assert astar(blocked, cost, start, goal) == reference_astar(blocked, cost, start, goal)
 
 
@@ -134,17 +146,7 @@ def test_the_compiled_astar_finds_the_reference_path(seed, density):
 def test_asking_first_whether_the_goal_is_reachable_gives_the_same_answer(seed, density):
     # (the flood from both ends, for a way expected blocked: a path where the search finds
     # one — the same path — and None where it finds none; corners cut by neither)
-    rng = np.random.default_rng(seed)
-    ny, nx = rng.integers(1, 50, 2)
-    blocked = rng.random((ny, nx)) < density
-    if rng.random() < 0.5:                              # (a wall across, with or without a gap)
-        row = int(rng.integers(0, ny))
-        blocked[row, :] = True
-        if rng.random() < 0.5:
-            blocked[row, int(rng.integers(0, nx))] = False
-    cost = 1.0 + 4.0 * (rng.random((ny, nx)) < 0.3)
-    start = tuple(int(v) for v in rng.integers(0, (ny, nx)))
-    goal = tuple(int(v) for v in rng.integers(0, (ny, nx)))
+    blocked, cost, start, goal = _random_search(seed, density, (1, 50), wall=True)
     assert astar(blocked, cost, start, goal, check_reachable=True) \
         == astar(blocked, cost, start, goal)
 
