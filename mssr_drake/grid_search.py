@@ -139,17 +139,37 @@ def astar(blocked: np.ndarray, cost: np.ndarray, start, goal, *,
 
 
 @njit(cache=True)
+def _flat_padded(a, border):
+    # ``a`` (ny, nx) as flat indices k = i·W + j, W = nx + 2, with a one-cell ``border`` round
+    # it (no move needs a bounds check)
+    ny, nx = a.shape
+    W = nx + 2
+    out = np.full(W * (ny + 2), border)
+    for i in range(ny):
+        for j in range(nx):
+            out[(i + 1) * W + j + 1] = a[i, j]
+    return out
+
+
+@njit(cache=True)
+def _move_offsets(moves, W):
+    # each move's step in flat indices, and its row part alone
+    dk = np.empty(8, np.int64)
+    dk_i = np.empty(8, np.int64)
+    for m in range(8):
+        dk_i[m] = moves[m, 0] * W
+        dk[m] = dk_i[m] + moves[m, 1]
+    return dk, dk_i
+
+
+@njit(cache=True)
 def _reachable(blocked, si, sj, gi, gj, moves):
     # Both ends flood the free cells one cell at a time in turn, with the search's moves (no
     # blocked corner cut: a move is allowed both ways or neither); they meet, or the side
     # that runs out first is a region the other end is not in.
-    ny, nx = blocked.shape
-    W = nx + 2
-    n = W * (ny + 2)
-    free = np.zeros(n, np.bool_)
-    for i in range(ny):
-        for j in range(nx):
-            free[(i + 1) * W + j + 1] = not blocked[i, j]
+    W = blocked.shape[1] + 2
+    free = _flat_padded(~blocked, False)
+    n = free.shape[0]
     side = np.zeros(n, np.int8)
     queues = np.empty((2, n), np.int64)
     heads, tails = np.zeros(2, np.int64), np.ones(2, np.int64)
@@ -157,11 +177,7 @@ def _reachable(blocked, si, sj, gi, gj, moves):
     if queues[0, 0] == queues[1, 0]:
         return True
     side[queues[0, 0]], side[queues[1, 0]] = 1, 2
-    dk = np.empty(8, np.int64)
-    dk_i = np.empty(8, np.int64)
-    for m in range(8):
-        dk_i[m] = moves[m, 0] * W
-        dk[m] = dk_i[m] + moves[m, 1]
+    dk, dk_i = _move_offsets(moves, W)
     while True:
         for a in range(2):
             if heads[a] == tails[a]:
@@ -174,7 +190,7 @@ def _reachable(blocked, si, sj, gi, gj, moves):
                     continue
                 if moves[m, 0] != 0 and moves[m, 1] != 0 \
                         and not (free[k + moves[m, 1]] and free[k + dk_i[m]]):
-                    continue
+                    continue          # (as the search: a blocked corner not cut)
                 if side[t] == 0:
                     side[t] = a + 1
                     queues[a, tails[a]] = t
@@ -187,25 +203,16 @@ def _reachable(blocked, si, sj, gi, gj, moves):
 def _astar(blocked, cost, si, sj, gi, gj, moves):
     # Flat cell indices k = i·W + j over the map with a one-cell blocked border (no move
     # needs a bounds check); the heap's entries (f, g, k) break ties as (i, j) would.
-    ny, nx = blocked.shape
-    W = nx + 2
-    n = W * (ny + 2)
-    free = np.zeros(n, np.bool_)
-    cost_k = np.zeros(n)
-    for i in range(ny):
-        for j in range(nx):
-            k = (i + 1) * W + j + 1
-            free[k] = not blocked[i, j]
-            cost_k[k] = cost[i, j]
+    W = blocked.shape[1] + 2
+    free = _flat_padded(~blocked, False)
+    cost_k = _flat_padded(cost, 0.0)
+    n = free.shape[0]
     g = np.full(n, np.inf)
     parent = np.full(n, -1, np.int64)
     closed = np.zeros(n, np.bool_)
-    dk = np.empty(8, np.int64)
-    dk_i = np.empty(8, np.int64)
+    dk, dk_i = _move_offsets(moves, W)
     step = np.empty(8)
     for m in range(8):
-        dk_i[m] = moves[m, 0] * W
-        dk[m] = dk_i[m] + moves[m, 1]
         step[m] = math.sqrt(2.0) if moves[m, 0] != 0 and moves[m, 1] != 0 else 1.0
     start_k, goal_k = (si + 1) * W + sj + 1, (gi + 1) * W + gj + 1
     c2 = math.sqrt(2.0) - 2
