@@ -192,11 +192,19 @@ class GlobalPlanner(LeafSystem):
         (``s.turning``): the controller would back into it, and nothing senses behind the
         robot."""
         w = s.plan.waypoints[0]
-        bearing = math.atan2(w[1] - pose[1], w[0] - pose[0])
-        s.turning = bool(math.hypot(w[0] - pose[0], w[1] - pose[1]) > self.tolerance
-                         and abs(wrap_angle(bearing - pose[2], FLOAT))
-                         > min(math.pi / 2, self.corner_turn))
+        bearing = self._bearing_to_face(w, pose, min(math.pi / 2, self.corner_turn))
+        s.turning = bearing is not None
         return np.array([pose[0], pose[1], bearing]) if s.turning else w.copy()
+
+    def _bearing_to_face(self, w, pose, angle: float) -> float | None:
+        """The bearing of the reference pose ``w`` from the robot where it lies farther than
+        the waypoint tolerance and more than ``angle`` off the robot's heading (the robot
+        turns in place to face it first); None where it does not."""
+        bearing = math.atan2(w[1] - pose[1], w[0] - pose[0])
+        if math.hypot(w[0] - pose[0], w[1] - pose[1]) > self.tolerance \
+                and abs(wrap_angle(bearing - pose[2], FLOAT)) > angle:
+            return bearing
+        return None
 
     def _turn_at_corner(self, s: PlannerState, pose) -> None:
         """At a corner, the next reference pose more than ``corner_turn`` off the robot's
@@ -204,10 +212,8 @@ class GlobalPlanner(LeafSystem):
         it first (``s.turning``), where the controller would sweep it round on an arc — the
         laser looks along the next leg before the body moves across it (nothing senses behind
         the robot: an arc into a side door met a walker overtaking on that side)."""
-        w = s.reference
-        bearing = math.atan2(w[1] - pose[1], w[0] - pose[0])
-        if math.hypot(w[0] - pose[0], w[1] - pose[1]) > self.tolerance \
-                and abs(wrap_angle(bearing - pose[2], FLOAT)) > self.corner_turn:
+        bearing = self._bearing_to_face(s.reference, pose, self.corner_turn)
+        if bearing is not None:
             s.turning = True
             s.reference = np.array([pose[0], pose[1], bearing])
             s.message = "turning in place at a corner to face the next leg"
