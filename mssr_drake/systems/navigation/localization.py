@@ -131,15 +131,14 @@ LOCAL_RESET_SPREAD_DEG = 2.0
 #: study; an estimate 10-20 cm off along a corridor may fit its frames too).
 REFUSED_LOST = 5
 #: A robot whose estimate has moved less than this [m, deg] since the last frame that fitted
-#: at the estimate is not lost by the frames that do not fit with more than MAX_SHORT_SHARE of
-#: their points short of the walls (nor by REFUSED_LOST refusals of matches that fit at the
-#: estimate too): its wheels have not moved, people round it have. (A robot carried off while
-#: it stood has its returns through the walls: lost as before, within a second.)
-#: Frames that do not fit are not counted against it while it stands; moving, it is judged
-#: on them as before (a robot carried off is carried while it drives). A match that fits
-#: elsewhere and not at the estimate still makes it lost. (People crowding round a robot
-#: that stood waiting for a way, on the bench's building route, stopped most of its beams
-#: short: it took itself for lost and searched the map for minutes from the pose it had.)
+#: at the estimate is not lost by frames with more than MAX_SHORT_SHARE of their points short
+#: of the walls (they are not counted against it), nor by REFUSED_LOST refusals then: its
+#: wheels have not moved, people round it have (walkers crowding round a robot that stood
+#: waiting for a way, on the bench's building route, stopped most of its beams short: it took
+#: itself for lost and searched the map for minutes from the pose it had). A robot carried off
+#: while it stood has its returns through the walls, not short of them: lost as before;
+#: moving, a robot is judged on every frame; a match that fits elsewhere and not at the
+#: estimate makes it lost even standing.
 STILL_M, STILL_DEG = 0.05, 2.0
 
 
@@ -349,8 +348,7 @@ class MapLocalizer(LeafSystem):
         short = np.count_nonzero(lm.short_returns(self.field, points, directions, pose,
                                                   self.sensor_B))
         s.crowded = short > MAX_SHORT_SHARE * len(points)
-        if short == 0 or short > MAX_SHORT_SHARE * len(points) \
-                or len(points) - short < self.params.min_points:
+        if short == 0 or s.crowded or len(points) - short < self.params.min_points:
             return False
         rest = score * len(points) / (len(points) - short)
         # (the rest as well as a clear view's: a robot carried off fits partly by chance)
@@ -405,9 +403,8 @@ class MapLocalizer(LeafSystem):
             s.reset_locally = False
         # (the EKF's refusals say it is lost only where the frame does not fit at the
         # estimate either: where it does, the matches refused were the matcher fooled — for
-        # REFUSED_LOST times as long at most: an estimate a little off can fit too)
-        # (standing still since a frame fitted at the estimate, the frames that do not fit
-        # and the refusals of matches that fit there too are the world's change round it)
+        # REFUSED_LOST times as long at most: an estimate a little off can fit too; and a
+        # robot standing still among people is not lost by frames they crowd: STILL_M)
         refused = s.refused_in_a_row >= p.lost_frames and not s.fits_at_estimate
         if refused or ((s.bad_frames >= p.lost_frames
                         or s.refused_in_a_row >= REFUSED_LOST * p.lost_frames)
