@@ -154,32 +154,23 @@ def building(folder: Path, people: int = 0, irsim_too: bool = True,
     from mssr_drake.diagram import build_closed_loop, make_simulator
     from mssr_drake.experiments.navigation import (
         NAVIGATION_LOGS,
-        check_known_map,
         check_navigation_scenario,
-        fit_map_to_known_map,
-        fit_map_to_world,
+        navigation_scenario,
         with_people,
     )
     from mssr_drake.map_world import sample_floor_plan, world_from_map
     from mssr_drake.maps import save_image_map
     from mssr_drake.messages import REACHED
-    from mssr_drake.scenario import load_scenario
 
     image = sample_floor_plan(30.0, 50.0, BUILDING_RESOLUTION)
     save_image_map(image, folder / "plan", BUILDING_RESOLUTION, (*BUILDING_ORIGIN, 0.0))
     made = world_from_map(folder / "plan.yaml", folder / "world")
-    scenario = load_scenario(scenario_name="navigate",
-                             scenario_text=[f"world: {folder / 'world' / 'world.sdf'}",
-                                            "navigation: {narrow_passages: true}"])
-    (scenario.initial_pose.x, scenario.initial_pose.y,
-     scenario.initial_pose.theta_deg) = BUILDING_START
-    scenario.goal_pose.x, scenario.goal_pose.y, scenario.goal_pose.theta_deg = BUILDING_GOAL
-    if known_map:
-        scenario.localization.map = str(folder / "plan.yaml")
-        check_known_map(scenario)
-        fit_map_to_known_map(scenario)
-    else:
-        fit_map_to_world(scenario)
+    # (as `mssr navigate --world … --start … --goal … [--map plan.yaml]` makes it)
+    scenario = navigation_scenario(world=folder / "world" / "world.sdf", start=BUILDING_START,
+                                   goal=BUILDING_GOAL,
+                                   map=folder / "plan.yaml" if known_map else None,
+                                   scenario_name="navigate",
+                                   overrides=["navigation: {narrow_passages: true}"])
     with_people(scenario, people or None)
     loop, simulator, wall = _timed_run(scenario, build_closed_loop, make_simulator,
                                        check_navigation_scenario, NAVIGATION_LOGS)
