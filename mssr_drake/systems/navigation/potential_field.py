@@ -36,6 +36,11 @@ from mssr_drake.systems.ports import eval_optional
 #: MAX_MOVING_SPEED (a runner's: a farther nearest point is another surface).
 APPROACH_BASELINE, APPROACH_RANGE, APPROACH_TOP = 0.12, 4.0, 2.0
 MOVING_SPEED, MAX_MOVING_SPEED = 0.3, 2.0
+#: Each point's velocity is its neighbourhood's rigid motion within APPROACH_RIGID_RADIUS
+#: [m] (a person's shoulder width and more: the whole front it is a point of; a walker
+#: crossing the line of sight has little normal flow on its front, and was seen coming at
+#: the robot 1.2 m off instead of 2.6).
+APPROACH_RIGID_RADIUS = 0.3
 #: Only the points this far [rad] inside the earlier frame's field of view are followed.
 APPROACH_FOV_MARGIN = math.radians(10.0)
 #: Where something was seen moving (a frame's moving points, three at least) is kept
@@ -228,7 +233,8 @@ class PotentialField(LeafSystem):
                 <= s.laser_half_fov - APPROACH_FOV_MARGIN
             velocities = point_velocities(points[seen], times[seen], points_then, times_then,
                                           max_speed=MAX_MOVING_SPEED,
-                                          min_interval=APPROACH_BASELINE / 2, about=pose[:2])
+                                          min_interval=APPROACH_BASELINE / 2, about=pose[:2],
+                                          rigid_radius=APPROACH_RIGID_RADIUS)
             if self.params.give_way_time > 0:
                 s.approach_time = approach_time(points[seen], velocities, pose,
                                                 self.body_radius + self.params.give_way_margin,

@@ -91,12 +91,12 @@ def sonar_point_W(r: float, pose, position_B, yaw_B: float) -> tuple[float, floa
 
 def point_velocities(points_W, times, points_then, times_then, *, max_speed: float,
                      min_interval: float, neighbour_span: float = 0.25,
-                     about=None) -> np.ndarray:
+                     about=None, rigid_radius: float = 0.0) -> np.ndarray:
     """Each laser point's velocity [m/s] (n, 2), from the nearest points of an earlier
     frame of the same scene (scene flow by nearest neighbour, normal to the surface: a
     wall's points, sampled elsewhere along it as the robot drives, stand still; a person's
     have moved). The surface there is the line through the two nearest earlier points
-    (along it, no motion can be seen). NaN where those lie farther than ``neighbour_span``
+    (along it, no motion can be seen: the aperture problem). NaN where those lie farther than ``neighbour_span``
     [m] apart (a surface sampled too sparsely to tell: a wall seen at a grazing angle), are
     less than ``min_interval`` [s] older, or farther than ``max_speed`` × the interval (a
     surface the earlier frame did not see). ``times``, ``times_then``: each point's [s].
@@ -106,7 +106,13 @@ def point_velocities(points_W, times, points_then, times_then, *, max_speed: flo
     of what a laser sees stands still, and the pose that placed the two frames is off by a
     little while the robot turns, more the farther a point). A turn only: a shift would be
     fitted, along a corridor, on a person walking down it alone (the walls say nothing
-    along their length), and a robot's shift between two frames is off by millimetres."""
+    along their length), and a robot's shift between two frames is off by millimetres.
+
+    ``rigid_radius`` > 0 [m]: each point's whole velocity instead, the one translation that
+    best explains the normal flows of the points within that radius (:func:`rigid_motion`:
+    a person's front is curved, its normals span both directions, and a walker crossing the
+    line of sight is seen crossing it; a wall's are parallel, and it keeps its normal flow).
+    A point whose own flow could not be told gets its neighbours' motion."""
     points_W = np.asarray(points_W, float).reshape(-1, 2)
     points_then = np.asarray(points_then, float).reshape(-1, 2)
     velocities = np.full(points_W.shape, np.nan)
@@ -129,13 +135,49 @@ def point_velocities(points_W, times, points_then, times_then, *, max_speed: flo
     tangent /= np.maximum(span, 1e-9)[:, None]
     moved = offsets[rows, j]
     moved = moved - np.einsum("ij,ij->i", moved, tangent)[:, None] * tangent
+    normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
     if about is not None and np.count_nonzero(ok) >= COMMON_MOTION_MIN_POINTS:
-        normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
         rel = points_W - np.asarray(about, float)[:2]
         lever = normal[:, 1] * rel[:, 0] - normal[:, 0] * rel[:, 1]   # n · (dθ ẑ × r) / dθ
         turn = _common_turn(lever[ok], np.einsum("ij,ij->i", moved, normal)[ok])
         moved = moved - (turn * lever)[:, None] * normal
+    if rigid_radius > 0:
+        flow = np.einsum("ij,ij->i", moved, normal)
+        flow[ok] /= interval[ok]
+        return rigid_motion(points_W, normal, flow, ok, rigid_radius)
     velocities[ok] = moved[ok] / interval[ok, None]
+    return velocities
+
+
+#: The rigid motion round a point is fitted from no fewer than RIGID_MIN_POINTS normal flows,
+#: with a prior of RIGID_PRIOR points' worth of no motion (along a wall, where every normal
+#: is the same, the velocity stays the normal flow's, shrunk by a tenth at ten points).
+RIGID_MIN_POINTS, RIGID_PRIOR = 3, 1.0
+
+
+def rigid_motion(points_W, normals, flows, known, radius: float) -> np.ndarray:
+    """Each point's velocity (n, 2): the translation u that best explains the normal flows
+    ``flows`` (speeds along the unit ``normals``) of the ``known`` points within ``radius``
+    of it — Σ (n·u − f)² least, the aperture problem solved over a neighbourhood as
+    Lucas–Kanade solves it over an image's window — with a prior of RIGID_PRIOR points of no
+    motion; NaN with fewer than RIGID_MIN_POINTS of them."""
+    points_W = np.asarray(points_W, float).reshape(-1, 2)
+    velocities = np.full(points_W.shape, np.nan)
+    known = np.asarray(known, bool)
+    if not known.any():
+        return velocities
+    n, f, p = normals[known], flows[known], points_W[known]
+    rel = points_W[:, None, :] - p[None, :, :]
+    near = (np.einsum("ijk,ijk->ij", rel, rel) <= radius * radius).astype(float)
+    count = near.sum(axis=1)
+    # each neighbourhood's normal equations: (Σ n nᵀ + prior I) u = Σ n f
+    nn = near @ np.column_stack([n[:, 0] * n[:, 0], n[:, 0] * n[:, 1], n[:, 1] * n[:, 1]])
+    nf = near @ (n * f[:, None])
+    a, b, c = nn[:, 0] + RIGID_PRIOR, nn[:, 1], nn[:, 2] + RIGID_PRIOR
+    det = a * c - b * b
+    fit = count >= RIGID_MIN_POINTS
+    velocities[fit, 0] = (c * nf[:, 0] - b * nf[:, 1])[fit] / det[fit]
+    velocities[fit, 1] = (a * nf[:, 1] - b * nf[:, 0])[fit] / det[fit]
     return velocities
 
 

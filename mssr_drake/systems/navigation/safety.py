@@ -228,6 +228,11 @@ class SafetyArbiter(LeafSystem):
             free = min(free, free_distance_along_arc(pose, obstacles, half_width=self.half_width,
                                                      front=self.front, curvature=omega / v))
         stop_zone = free < self.params.stop_distance
+        # a person who walked here stands by (the field's person_gap): it may walk on into
+        # the robot — asked to drive on at it or not, the robot does not back out past it
+        # either (a back-out waits as after giving way)
+        person_by = status.person_gap < self.params.social_distance
+        asked_on = v > 0.0
         if v > 0:
             if stop_zone:
                 v = 0.0
@@ -263,18 +268,22 @@ class SafetyArbiter(LeafSystem):
         if barred:
             omega = 0.0         # the turn would sweep a corner into what is there
         give_way = self._gives_way(context, status, previous[0], discrete_state)
-        if v > 0.0 and status.person_gap < self.params.social_distance:
-            v = 0.0             # a person who walked here stands by: it may walk on into it
-            keep_off = True
+        keep_off = person_by and asked_on
+        if keep_off:
+            v = 0.0
+        if person_by:
             until = discrete_state.get_mutable_vector(self._give_way)
             if not until.GetAtIndex(0) >= context.get_time():
                 until.SetAtIndex(0, context.get_time())   # (the back-out waits as after one)
-        else:
-            keep_off = False
         pinned_since, moved_m, way = context.get_discrete_state(self._pin).value().tolist()
+        pinned = barred and v <= 0.0
         if give_way:
-            pass                # (standing for what comes: the back-out waits too)
-        elif moved_m > 0.0 or (barred and v <= 0.0):
+            # (standing for what comes: the back-out waits too; one begun, and no longer
+            # pinned, is given up — resumed later it backed into a walker from behind, the
+            # way it had chosen no longer the way out)
+            if not pinned:
+                pinned_since, moved_m = math.nan, 0.0
+        elif moved_m > 0.0 or pinned:
             # Pinned: the turn barred and no way ahead (held by the stop zone), or a turn in
             # place asked for beside a wall (it stood 86 s in a door, turning barred). After
             # PIN_TIME it moves BACKUP_DISTANCE at BACKUP_SPEED, then tries again: held by
@@ -299,6 +308,8 @@ class SafetyArbiter(LeafSystem):
                     pinned_since, moved_m = math.nan, 0.0
             elif moved_m > 0.0:
                 v, omega = 0.0, 0.0     # (a move begun, paused: it stands)
+                if not pinned:          # (… or, no longer pinned, gives it up)
+                    pinned_since, moved_m = math.nan, 0.0
         else:
             pinned_since = math.nan
         discrete_state.get_mutable_vector(self._pin).SetFromVector([pinned_since, moved_m, way])

@@ -157,6 +157,69 @@ def test_a_walls_points_stand_still_and_a_persons_move():
     assert np.isnan(far).all()                           # too far for a walk: another surface
 
 
+def test_a_walker_crossing_the_line_of_sight_is_seen_crossing_it():
+    """A person 3 m ahead and 1 m to the left walking across the robot's way at 1 m/s, a
+    corridor's walls beside, the laser's noise on every point: its front's normal flow alone
+    sees little of the walk (most of it is along the front); each neighbourhood's rigid
+    motion sees most of it at every point, and the walls still stand (issue 22: a crossing
+    walker was seen coming 1.2 m off instead of 2.6)."""
+    from mssr_drake.systems.navigation.potential_field_math import point_velocities
+
+    rng = np.random.default_rng(7)
+    x = np.arange(-1.0, 5.0, 0.04)
+    walls = np.vstack([np.column_stack([x, np.full(len(x), 2.0)]),
+                       np.column_stack([x, np.full(len(x), -2.0)])])
+
+    def front(centre):      # the arc of a 0.25 m cylinder that the robot at (0, 0) sees
+        a = np.linspace(-1.3, 1.3, 15) + math.atan2(centre[1], centre[0]) + math.pi
+        return np.column_stack([centre[0] + 0.25 * np.cos(a), centre[1] + 0.25 * np.sin(a)])
+
+    walk = np.array([0.0, -1.0])
+    then = np.vstack([walls, front((3.0, 1.0))])
+    now = np.vstack([walls, front(np.array([3.0, 1.0]) + 0.12 * walk)])
+    then, now = (p + rng.normal(0, 0.005, p.shape) for p in (then, now))
+    kw = dict(max_speed=2.0, min_interval=0.06, about=(0.0, 0.0))
+    normal = point_velocities(now, np.full(len(now), 0.12), then, np.zeros(len(then)), **kw)
+    rigid = point_velocities(now, np.full(len(now), 0.12), then, np.zeros(len(then)),
+                             rigid_radius=0.3, **kw)
+    person = slice(len(walls), None)
+    assert np.nanmedian(normal[person] @ walk) < 0.6
+    assert np.nanmedian(rigid[person] @ walk) > 0.7
+    assert np.all(rigid[person] @ walk > 0.4)
+    assert np.median(np.hypot(*(rigid[person] - walk).T)) < 0.3
+    assert np.nanmax(np.hypot(*rigid[:len(walls)].T)) < 0.15
+
+
+def test_rigid_motion_solves_the_aperture_problem_where_the_normals_allow():
+    """Normal flows of a translation u on points whose normals span the plane give u back
+    (but for the prior's shrink);
+    on a straight edge (one normal) only its normal part, shrunk by the prior; fewer than
+    RIGID_MIN_POINTS known neighbours, nothing."""
+    from mssr_drake.systems.navigation.potential_field_math import (
+        RIGID_MIN_POINTS,
+        RIGID_PRIOR,
+        rigid_motion,
+    )
+
+    u = np.array([0.3, -0.8])
+    a = np.linspace(0.0, math.pi, 12)
+    normals = np.column_stack([np.cos(a), np.sin(a)])
+    points = 0.25 * normals
+    v = rigid_motion(points, normals, normals @ u, np.ones(12, bool), 1.0)
+    a = normals.T @ normals                 # (the prior's shrink: a tenth or so here)
+    np.testing.assert_allclose(v, np.broadcast_to(np.linalg.solve(a + RIGID_PRIOR * np.eye(2),
+                                                                  a @ u), v.shape), atol=1e-12)
+    np.testing.assert_allclose(v, np.broadcast_to(u, v.shape), atol=0.15)
+    edge = np.tile([[0.0, 1.0]], (10, 1))
+    v = rigid_motion(np.column_stack([np.arange(10) * 0.02, np.zeros(10)]), edge, edge @ u,
+                     np.ones(10, bool), 1.0)
+    np.testing.assert_allclose(v, np.broadcast_to([0.0, u[1] * 10 / (10 + RIGID_PRIOR)],
+                                                  v.shape), atol=1e-12)
+    few = np.zeros(10, bool)
+    few[:RIGID_MIN_POINTS - 1] = True
+    assert np.isnan(rigid_motion(points[:10], normals[:10], normals[:10] @ u, few, 1.0)).all()
+
+
 def test_what_comes_at_the_robot_and_what_passes_by():
     from mssr_drake.systems.navigation.potential_field_math import approach_time, time_to_reach
 

@@ -292,6 +292,74 @@ def test_a_back_out_waits_after_the_robot_gave_way():
     assert twist.Eval(context)[0] == pytest.approx(-BACKUP_SPEED)
 
 
+def _advance_with(simulator, context, status, until, field):
+    """Advances to ``until`` with ``field`` (a FieldStatus) fresh at every step."""
+    while context.get_time() < until - 1e-9:
+        status.FixValue(context, list(field._replace(laser_time=context.get_time())))
+        simulator.AdvanceTo(min(until, context.get_time() + 0.1))
+
+
+def test_a_back_out_paused_by_giving_way_is_given_up_once_not_pinned():
+    """Backing out (pinned by a wall ahead and one beside), the robot gives way to someone
+    coming; the walls gone meanwhile (it is no longer pinned), it does not resume the back-out
+    once it may go on — it drives on as asked (a resumed back-out backed into a walker from
+    behind, seed 23012616 of the blind walkers' study)."""
+    from pydrake.systems.analysis import Simulator
+
+    from mssr_drake.messages import FieldStatus
+    from mssr_drake.systems.navigation.safety import (
+        BACK_OUT_AFTER_GIVE_WAY,
+        BACKUP_SPEED,
+        GIVE_WAY_HOLD,
+        PIN_TIME,
+    )
+
+    quiet = FieldStatus(0.0, math.inf, 0.0, math.nan, math.nan)
+    arbiter, context = _pinned(quiet)
+    status = arbiter.GetInputPort("field_status")
+    simulator = Simulator(arbiter, context)
+    twist = arbiter.GetOutputPort("twist_command")
+    _advance_with(simulator, context, status, PIN_TIME + 0.5, quiet)
+    assert twist.Eval(context)[0] == pytest.approx(-BACKUP_SPEED)       # backing out
+    came = context.get_time()
+    _advance_with(simulator, context, status, came + 0.3, quiet._replace(approach_time=0.3))
+    assert twist.Eval(context).tolist() == [0.0, 0.0]                  # giving way
+    arbiter.GetInputPort("obstacles").FixValue(context, np.zeros((0, 2)))
+    _advance_with(simulator, context, status,
+                  came + 0.3 + GIVE_WAY_HOLD + BACK_OUT_AFTER_GIVE_WAY + 1.0, quiet)
+    assert twist.Eval(context)[0] > 0.0
+
+
+def test_a_robot_pinned_by_a_person_standing_by_waits_for_them_to_walk_on():
+    """Pinned (the stop zone, the turn barred) with a person standing in the stop zone who
+    was seen walking there (the field's person_gap): the robot does not back out past
+    PIN_TIME — a walker stands a few seconds and walks on, and a back-out is blind — until
+    BACK_OUT_AFTER_GIVE_WAY after the person is no longer there."""
+    from pydrake.systems.analysis import Simulator
+
+    from mssr_drake.messages import FieldStatus
+    from mssr_drake.systems.navigation.safety import (
+        BACK_OUT_AFTER_GIVE_WAY,
+        BACKUP_SPEED,
+        PIN_TIME,
+    )
+
+    standing = FieldStatus(0.0, math.inf, 0.0, math.nan, math.nan, person_gap=0.04)
+    arbiter, context = _pinned(standing)
+    status = arbiter.GetInputPort("field_status")
+    simulator = Simulator(arbiter, context)
+    twist = arbiter.GetOutputPort("twist_command")
+    _advance_with(simulator, context, status, PIN_TIME + 2.0, standing)
+    assert twist.Eval(context).tolist() == [0.0, 0.0]
+    gone = context.get_time()
+    _advance_with(simulator, context, status, gone + BACK_OUT_AFTER_GIVE_WAY - 0.2,
+                  standing._replace(person_gap=math.inf))
+    assert twist.Eval(context).tolist() == [0.0, 0.0]
+    _advance_with(simulator, context, status, gone + BACK_OUT_AFTER_GIVE_WAY + 0.5,
+                  standing._replace(person_gap=math.inf))
+    assert twist.Eval(context)[0] == pytest.approx(-BACKUP_SPEED)
+
+
 @pytest.mark.parametrize("social_distance", [0.3, 0.0])
 def test_the_robot_does_not_drive_on_at_a_person_standing_by(social_distance):
     """A person who walked up stands 0.2 m off the footprint ahead (the field's person_gap):
