@@ -113,8 +113,26 @@ _MOVES = np.array([(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0),
                   np.int64)
 
 
+def cost_to_goal(blocked: np.ndarray, cost: np.ndarray, goal) -> np.ndarray:
+    """Each cell's cost of the cheapest path from it to ``goal`` (row, column) by
+    :func:`astar`'s moves and step costs (Dijkstra's search from the goal: a step costs the
+    same both ways), inf where none reaches it. On a map that only gains blocked cells and
+    cost from this one, the exact cost still to go is never less: :func:`astar`'s
+    ``heuristic``, with which it visits little more than the cells of its path."""
+    ny, nx = blocked.shape
+    gi, gj = int(goal[0]), int(goal[1])
+    if not (0 <= gi < ny and 0 <= gj < nx):
+        raise PlanningError(f"the goal cell ({gi}, {gj}) is outside the map")
+    out = np.full((ny, nx), np.inf)
+    if not blocked[gi, gj]:
+        flat = _cost_to_goal(np.ascontiguousarray(blocked, bool),
+                             np.ascontiguousarray(cost, float), gi, gj, _MOVES)
+        out[:] = flat.reshape(ny + 2, nx + 2)[1:-1, 1:-1]
+    return out
+
+
 def astar(blocked: np.ndarray, cost: np.ndarray, start, goal, *,
-          check_reachable: bool = False) -> list[tuple[int, int]] | None:
+          check_reachable: bool = False, heuristic=None) -> list[tuple[int, int]] | None:
     """The cheapest 8-connected path of cells from ``start`` to ``goal`` (row, column), the
     step cost being its length times the mean of the two cells' costs; None if there is
     none. Diagonal steps may not cut a blocked corner. (Compiled: a building's map has
@@ -122,7 +140,10 @@ def astar(blocked: np.ndarray, cost: np.ndarray, start, goal, *,
     the goal can be reached at all, by a breadth-first flood from both ends at once that
     stops as soon as either side's region is exhausted (a way a person blocks: the robot's
     side is the room it stands in; the search would visit all of it, and the rest of the
-    building the goal's side holds, to find nothing) — for a caller that expects no path."""
+    building the goal's side holds, to find nothing) — for a caller that expects no path.
+    ``heuristic``: :func:`cost_to_goal` for this goal on a map that this one only adds
+    blocked cells and cost to (a building's static walls); else the octile distance. (A cell
+    it cannot reach the goal from is not entered.)"""
     ny, nx = blocked.shape
     (si, sj), (gi, gj) = (int(start[0]), int(start[1])), (int(goal[0]), int(goal[1]))
     for name, (i, j) in (("start", (si, sj)), ("goal", (gi, gj))):
@@ -133,8 +154,10 @@ def astar(blocked: np.ndarray, cost: np.ndarray, start, goal, *,
     if check_reachable and not _reachable(np.ascontiguousarray(blocked, bool), si, sj, gi, gj,
                                           _MOVES):
         return None             # (the same answer, without the search of all the start reaches)
+    h = np.empty(0) if heuristic is None else _flat_padded(
+        np.ascontiguousarray(heuristic, float), np.inf)
     path = _astar(np.ascontiguousarray(blocked, bool), np.ascontiguousarray(cost, float),
-                  si, sj, gi, gj, _MOVES)
+                  si, sj, gi, gj, _MOVES, h)
     return None if path.shape[0] == 0 else [(int(i), int(j)) for i, j in path]
 
 
@@ -200,9 +223,45 @@ def _reachable(blocked, si, sj, gi, gj, moves):
 
 
 @njit(cache=True)
-def _astar(blocked, cost, si, sj, gi, gj, moves):
+def _cost_to_goal(blocked, cost, gi, gj, moves):
+    # Dijkstra's search from the goal over the flat padded map, as _astar's moves and costs
+    W = blocked.shape[1] + 2
+    free = _flat_padded(~blocked, False)
+    cost_k = _flat_padded(cost, 0.0)
+    g = np.full(free.shape[0], np.inf)
+    closed = np.zeros(free.shape[0], np.bool_)
+    dk, dk_i = _move_offsets(moves, W)
+    step = np.empty(8)
+    for m in range(8):
+        step[m] = math.sqrt(2.0) if moves[m, 0] != 0 and moves[m, 1] != 0 else 1.0
+    goal_k = (gi + 1) * W + gj + 1
+    g[goal_k] = 0.0
+    heap = [(0.0, goal_k)]
+    while len(heap):
+        gc, k = heapq.heappop(heap)
+        if closed[k]:
+            continue
+        closed[k] = True
+        ck = cost_k[k]
+        for m in range(8):
+            t = k + dk[m]
+            if not free[t] or closed[t]:
+                continue
+            if moves[m, 0] != 0 and moves[m, 1] != 0 \
+                    and not (free[k + moves[m, 1]] and free[k + dk_i[m]]):
+                continue
+            ng = gc + step[m] * 0.5 * (ck + cost_k[t])
+            if ng < g[t]:
+                g[t] = ng
+                heapq.heappush(heap, (ng, t))
+    return g
+
+
+@njit(cache=True)
+def _astar(blocked, cost, si, sj, gi, gj, moves, h):
     # Flat cell indices k = i·W + j over the map with a one-cell blocked border (no move
-    # needs a bounds check); the heap's entries (f, g, k) break ties as (i, j) would.
+    # needs a bounds check); the heap's entries (f, g, k) break ties as (i, j) would. ``h``:
+    # the heuristic over the same flat cells (empty: the octile distance).
     W = blocked.shape[1] + 2
     free = _flat_padded(~blocked, False)
     cost_k = _flat_padded(cost, 0.0)
@@ -216,9 +275,10 @@ def _astar(blocked, cost, si, sj, gi, gj, moves):
         step[m] = math.sqrt(2.0) if moves[m, 0] != 0 and moves[m, 1] != 0 else 1.0
     start_k, goal_k = (si + 1) * W + sj + 1, (gi + 1) * W + gj + 1
     c2 = math.sqrt(2.0) - 2
+    given = h.shape[0] > 0
     di, dj = abs(start_k // W - gi - 1), abs(start_k % W - gj - 1)
     g[start_k] = 0.0
-    heap = [((di + dj) + c2 * min(di, dj), 0.0, start_k)]
+    heap = [(h[start_k] if given else (di + dj) + c2 * min(di, dj), 0.0, start_k)]
     while len(heap):
         _, gc, k = heapq.heappop(heap)
         if closed[k]:
@@ -246,10 +306,16 @@ def _astar(blocked, cost, si, sj, gi, gj, moves):
                 continue
             ng = gc + step[m] * 0.5 * (ck + cost_k[t])
             if ng < g[t]:
+                if given:
+                    if h[t] == np.inf:
+                        continue            # (no way on from there)
+                    f = ng + h[t]
+                else:
+                    di, dj = abs(t // W - gi - 1), abs(t % W - gj - 1)
+                    f = ng + ((di + dj) + c2 * min(di, dj))
                 g[t] = ng
                 parent[t] = k
-                di, dj = abs(t // W - gi - 1), abs(t % W - gj - 1)
-                heapq.heappush(heap, (ng + ((di + dj) + c2 * min(di, dj)), ng, t))
+                heapq.heappush(heap, (f, ng, t))
     return np.empty((0, 2), np.int64)
 
 

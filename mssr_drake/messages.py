@@ -657,11 +657,22 @@ class PlannerState(CheapCopy):
     # patience), and how long in all [s] (the current wait not yet counted)
     waits: int = 0
     waited_s: float = 0.0
-    replan_due: bool = False            # relocalized: a new plan at the next update
+    replan_due: str = ""                # why a new plan is due at the next update ("": none)
     # the map's clearings round the robot asked for (one per long wait: the projector
     # forgets what the sensors drew there), and the wait the last one was for
     clearings: int = 0
     cleared_wait: int = 0
+    # the robot's own way here: its positions, each TRAIL_STEP from the one before, the last
+    # TRAIL_POINTS of them (one frozen array); where it has stood (within STAND_RADIUS) and
+    # since when, and the time it had waited for blocked ways by then; where it drives back
+    # to along its way to give room (NaN: it does not), and the standing it last did so
+    # from (its stood_since)
+    trail: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 2)))
+    stood_at: np.ndarray = dc.field(default_factory=lambda: np.full(2, np.nan))
+    stood_since: float = math.nan
+    waited_before: float = 0.0          # waited_by(stood_since): what it waited elsewhere
+    room: np.ndarray = dc.field(default_factory=lambda: np.full(2, np.nan))
+    gave_room_from: float = math.nan
 
     def end_wait(self, now: float) -> None:
         """Ends a wait for a blocked way, where one is on: its time goes to ``waited_s``."""

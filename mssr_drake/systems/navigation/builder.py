@@ -336,7 +336,9 @@ def _AddMapNavigation(builder: DiagramBuilder, scenario: Scenario, inputs: _Inpu
         lethal_radius=(geometry.half_width + nav.inflation_margin
                        if nav.narrow_passages else None),
         controller=scenario.controller, robot=scenario.robot, patience=nav.blocked_patience,
-        corner_turn=math.radians(nav.corner_turn_deg)))
+        corner_turn=math.radians(nav.corner_turn_deg),
+        static_grid=(projector.initial_grid if scenario.localization.map is not None
+                     else None)))
     field = builder.AddNamedSystem("potential_field", PotentialField(
         params=nav, robot=scenario.robot, geometry=geometry, period=nav.field_period,
         path_clearance=geometry.half_width if nav.narrow_passages else None))

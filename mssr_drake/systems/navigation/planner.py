@@ -34,6 +34,7 @@ from mssr_drake.numeric import FLOAT, wrap_angle
 from mssr_drake.systems.navigation.planner_math import (
     blocking_radius,
     controller_arc,
+    goal_field,
     merge_points,
     path_free_on_grid,
     plan_on_grid,
@@ -57,6 +58,18 @@ LOOK_STEP = math.radians(30.0)
 #: for at most EXPLORE_TIME [s], then turns again.
 LOOK_TURN = 2.0 * math.pi
 EXPLORE_TIME = 15.0
+#: A robot that has waited GIVE_ROOM_AFTER [s] in all for a blocked way where it stands
+#: (within STAND_RADIUS [m]) drives back GIVE_ROOM_M [m] along the way it came (turned to face
+#: it first: the laser looks), once from each place it stands at, then plans again: who
+#: blocks the way may be waiting for the robot to let them by (a walker in a door 0.7 m ahead
+#: kept its distance from the robot, and the robot waited for the door to clear until its
+#: patience ran out). The way is the robot's own last TRAIL_POINTS positions, TRAIL_STEP [m]
+#: apart.
+GIVE_ROOM_AFTER, GIVE_ROOM_M, STAND_RADIUS = 5.0, 1.0, 0.2
+TRAIL_STEP, TRAIL_POINTS = 0.1, 30
+#: A relocalization that moves the estimate farther than this [m] from where the robot stood
+#: (within STAND_RADIUS of its last pose) drops the trail (and the room being given).
+RELOCALIZED_JUMP = 0.5
 #: With a localizer, a replan that finds no path makes the robot stand and try again for this
 #: long [s] before the run fails.
 NO_PATH_PATIENCE = 5.0
@@ -128,8 +141,11 @@ class GlobalPlanner(LeafSystem):
                  face_goal: bool = True, recent_memory: float = 10.0, max_stalls: int = 5,
                  lethal_radius: float | None = None, controller=None, robot=None,
                  stop_recovery_time: float = STOP_RECOVERY_TIME, patience: float = 0.0,
-                 corner_turn: float = math.pi):
+                 corner_turn: float = math.pi, static_grid=None):
         LeafSystem.__init__(self)
+        # the map's static layer (a building's known map), whose cost to the goal bounds the
+        # search's (planner_math.goal_field; made at the first plan)
+        self.static_grid, self._goal_field = static_grid, None
         self.corner_turn = float(corner_turn)
         self.patience = float(patience)
         self.controller, self.robot = controller, robot
@@ -219,12 +235,17 @@ class GlobalPlanner(LeafSystem):
             s.message = "turning in place at a corner to face the next leg"
 
     def _plan(self, grid, obstacles, pose, expect_blocked: bool = False) -> Plan | None:
+        if self.static_grid is not None and self._goal_field is None:
+            # (made once, at the first plan: the goal and the static map do not change)
+            self._goal_field = goal_field(self.static_grid, self.goal,
+                                          robot_radius=self.robot_radius, margin=self.margin,
+                                          lethal_radius=self.lethal_radius) or False
         return plan_on_grid(grid, obstacles, pose[:2], self.goal, robot_radius=self.robot_radius,
                             lethal_radius=self.lethal_radius,
                             margin=self.margin, unknown_is_free=self.unknown_is_free,
                             clear_start_radius=self.robot_radius + self.margin,
                             controller=self.controller, robot=self.robot,
-                            expect_blocked=expect_blocked)
+                            expect_blocked=expect_blocked, field=self._goal_field or None)
 
     def _held_by_stop_zone(self, s: PlannerState, context, pose, now) -> str | None:
         """The stop zone's recovery. Held for ``stop_recovery_time`` with the reference
@@ -321,6 +342,8 @@ class GlobalPlanner(LeafSystem):
                 # among people, one may stand in the way: the robot stands and tries again for
                 # a while (``patience``) before it gives up.
                 if self._still_waiting(s, now, wait):
+                    if self._give_room(s, pose, now):
+                        return
                     # standing where it is, facing the way it meant to go, so that the
                     # scanner sees whether what blocks it has gone (a scan's side beams barely
                     # rise with the nod: they would not see the way clear again at the height
@@ -337,6 +360,9 @@ class GlobalPlanner(LeafSystem):
         else:
             s.end_wait(now)
             s.plan, s.index = plan, 0
+            if np.all(np.isfinite(s.room)):     # (the room given first: planned again there)
+                s.message = f"replanned: {why}{how}; giving room first"
+                return
             s.reference = self._first_reference(s, pose)
             s.message = f"replanned: {why}{how}"
 
@@ -355,6 +381,61 @@ class GlobalPlanner(LeafSystem):
             s.clearings += 1
             s.cleared_wait = s.waits
         return True
+
+    def _give_room(self, s: PlannerState, pose, now: float) -> bool:
+        """Whether the robot is giving room (or begins to: waited GIVE_ROOM_AFTER where it
+        stands, and not yet from here): it turns to face the point GIVE_ROOM_M back along its
+        trail, drives there, and plans again (:meth:`_follow_room`). False where it is not
+        (too early, done from here already, or no trail that long)."""
+        if np.all(np.isfinite(s.room)):
+            return True
+        if not s.waited_by(now) - s.waited_before >= GIVE_ROOM_AFTER \
+                or s.gave_room_from == s.stood_since:
+            return False
+        s.gave_room_from = s.stood_since
+        back = np.vstack([pose[:2], s.trail[::-1]])
+        along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(back, axis=0).T))])
+        if along[-1] < GIVE_ROOM_M:
+            return False
+        k = int(np.searchsorted(along, GIVE_ROOM_M))
+        s.room = back[k].copy()
+        s.trail = s.trail[:len(s.trail) - k + 1]    # (the way back is not the trail's)
+        bearing = math.atan2(s.room[1] - pose[1], s.room[0] - pose[0])
+        s.reference = np.array([pose[0], pose[1], bearing])
+        s.turning = True
+        s.message = "the way blocked: giving room, back along the way it came"
+        return True
+
+    def _follow_room(self, s: PlannerState, pose, now: float) -> None:
+        """Giving room: facing the room's point (turned in place to it first), on to it;
+        there, a new plan — and a new wait, its patience from the start, where it finds none
+        (a recovery made: as Nav2's behaviour tree tries its planner afresh after each)."""
+        offset = s.room - pose[:2]
+        if math.hypot(*offset) < self.tolerance:
+            s.room = np.full(2, np.nan)
+            s.reference, s.turning = pose.copy(), False
+            s.replan_due, s.last_replan = "room given", -math.inf
+            s.end_wait(now)
+            return
+        bearing = math.atan2(offset[1], offset[0])
+        if s.turning and abs(wrap_angle(s.reference[2] - pose[2], FLOAT)) >= TURNED:
+            return                              # (still turning to face it)
+        s.turning = abs(wrap_angle(bearing - pose[2], FLOAT)) >= TURNED
+        s.reference = (np.array([pose[0], pose[1], bearing]) if s.turning
+                       else np.array([*s.room, s.reference[2]]))
+
+    @staticmethod
+    def _extend_trail(s: PlannerState, pose, now: float) -> None:
+        """The trail and where the robot stands (not while it gives room: that way back is
+        along the trail already)."""
+        if np.all(np.isfinite(s.room)):
+            return
+        if not len(s.trail) or math.hypot(pose[0] - s.trail[-1, 0],
+                                          pose[1] - s.trail[-1, 1]) >= TRAIL_STEP:
+            s.trail = np.vstack([s.trail[-(TRAIL_POINTS - 1):], pose[:2]])
+        if not math.hypot(pose[0] - s.stood_at[0], pose[1] - s.stood_at[1]) < STAND_RADIUS:
+            s.stood_at, s.stood_since = pose[:2].copy(), now
+            s.waited_before = s.waited_by(now)
 
     def _bearing_of_the_way(self, s: PlannerState, pose) -> float:
         """The bearing from ``pose`` of the way it meant to go: the last plan's first corner
@@ -401,10 +482,15 @@ class GlobalPlanner(LeafSystem):
         if relocalizations != s.relocalizations:
             s.relocalizations = relocalizations
             s.memory = np.zeros((0, 3))
+            # (the way it came, too, was at the pose it did not have, where the estimate
+            # jumped: set anew by a few centimetres, the way back is still the way back)
+            if not math.hypot(pose[0] - s.stood_at[0],
+                              pose[1] - s.stood_at[1]) <= RELOCALIZED_JUMP:
+                s.trail, s.room = np.zeros((0, 2)), np.full(2, np.nan)
         if s.status == FOLLOWING:
             # (on the next updates, patiently: the map may still hold what was drawn at the
             # wrong pose until the projector starts it again)
-            s.replan_due, s.last_replan = True, -math.inf
+            s.replan_due, s.last_replan = "relocalized", -math.inf
             s.end_wait(now)                     # (the patience starts again from here)
         elif s.status == WAITING:
             s.reference = pose.copy()
@@ -448,11 +534,14 @@ class GlobalPlanner(LeafSystem):
                 s.reference = self._first_reference(s, pose)
         elif s.status == FOLLOWING:
             last = len(s.plan.waypoints) - 1
-            if s.turning and abs(wrap_angle(s.reference[2] - pose[2], FLOAT)) < TURNED \
+            giving_room = bool(np.all(np.isfinite(s.room)))
+            if giving_room:
+                self._follow_room(s, pose, now)
+            elif s.turning and abs(wrap_angle(s.reference[2] - pose[2], FLOAT)) < TURNED \
                     and not math.isfinite(s.no_path_since):
                 s.turning = False            # faced: on to the reference pose (not waiting)
                 s.reference = s.plan.waypoints[s.index].copy()
-            if not s.turning and s.index < last \
+            if not s.turning and not giving_room and s.index < last \
                     and math.hypot(*(pose[:2] - s.plan.waypoints[s.index, :2])) < self.tolerance:
                 s.index += 1
                 s.reference = s.plan.waypoints[s.index].copy()
@@ -468,17 +557,22 @@ class GlobalPlanner(LeafSystem):
                 s.status = REACHED
             held = (self._held_by_stop_zone(s, context, pose, now)
                     if s.status == FOLLOWING and not s.turning else None)
+            if held and giving_room:
+                s.room = np.full(2, np.nan)      # (held on the way back: it plans from here)
             if s.status == FOLLOWING and (held or now - s.last_replan >= self.replan_period):
                 sensed = np.asarray(self._obstacles.Eval(context), float).reshape(-1, 2)
                 grid = self._map.Eval(context)
-                why = (held or ("relocalized" if s.replan_due else None)
+                why = (held or s.replan_due or None
                        or ("trying again" if math.isfinite(s.no_path_since) else None)
                        or self._reason_to_replan(s, context, grid, pose, sensed))
-                s.replan_due = False
+                s.replan_due = ""
                 if why is not None:
                     s.memory = merge_points(s.memory, sensed, now, 0.5 * grid.resolution)
                     self._replan(s, grid, pose, now, why, sensed,
                                  patient=localization is not None)
+        if s.status in (WAITING, FOLLOWING) and np.all(np.isfinite(pose[:2])):
+            self._extend_trail(s, pose, now)
         # Each update makes its arrays anew, never changes them: frozen, Drake's copies of
         # the state share them.
-        freeze(s.reference, s.first_plan_points, s.memory, s.explore)
+        freeze(s.reference, s.first_plan_points, s.memory, s.explore, s.trail, s.room,
+               s.stood_at)

@@ -12,6 +12,7 @@ is x, as in :class:`~mssr_drake.messages.OccupancyGrid`):
   the segment that reaches it, the last one the goal pose itself.
 """
 
+import dataclasses as dc
 import math
 
 import numpy as np
@@ -20,6 +21,7 @@ from numba import njit
 from mssr_drake.grid_search import (  # noqa: F401  (the planner's names, re-exported)
     PlanningError,
     astar,
+    cost_to_goal,
     dilate,
     disk_offsets,
     segment_free,
@@ -117,11 +119,38 @@ def path_waypoints(points_xy: np.ndarray, goal_pose, arc_free=None) -> np.ndarra
     return np.asarray(out, float).reshape(-1, 3)
 
 
+@dc.dataclass(frozen=True)
+class GoalField:
+    """The cost to the goal cell ``goal`` from every cell (:func:`cost_to_goal`) of a static
+    map, its occupied cells ``base`` (a building's known walls, which every map the robot
+    draws on holds): :func:`plan_on_grid`'s exact lower bound of the cost still to go."""
+    goal: tuple
+    base: np.ndarray
+    cost: np.ndarray
+
+
+def goal_field(grid, goal_pose, *, robot_radius: float, margin: float,
+               lethal_radius: float | None = None) -> GoalField | None:
+    """The :class:`GoalField` of ``goal_pose`` on ``grid``'s occupied cells (its unknown ones
+    taken for free: a lower bound on any map), inflated as :func:`plan_on_grid` inflates;
+    None where the grid has no occupied cell (the straight-line bound is as good) or the
+    goal lies outside it."""
+    base = grid.occupied().copy()
+    row, col, inside = grid.cell_of(np.asarray(goal_pose, float)[None, :2])
+    if not base.any() or not inside[0]:
+        return None
+    blocked, cost = inflate(base, grid.resolution, robot_radius, margin,
+                            lethal_radius=lethal_radius)
+    goal = (int(row[0]), int(col[0]))
+    return GoalField(goal=goal, base=base, cost=cost_to_goal(blocked, cost, goal))
+
+
 def plan_on_grid(grid, obstacles_W, start_xy, goal_pose, *, robot_radius: float, margin: float,
                  unknown_is_free: bool = True, clear_start_radius: float = 0.0,
                  lethal_radius: float | None = None,
                  controller: LyapunovControllerParams | None = None,
-                 robot: RobotParams | None = None, expect_blocked: bool = False) -> Plan | None:
+                 robot: RobotParams | None = None, expect_blocked: bool = False,
+                 field: GoalField | None = None) -> Plan | None:
     """Plans from ``start_xy`` to ``goal_pose`` on an :class:`OccupancyGrid` with the sensed
     obstacle points ``obstacles_W`` (n, 2) marked too. None when no path exists.
     ``lethal_radius``: see :func:`inflate` (narrow passages). With the ``controller`` and the
@@ -132,6 +161,10 @@ def plan_on_grid(grid, obstacles_W, start_xy, goal_pose, *, robot_radius: float,
     stand inside an inflated margin, it cannot stand inside an obstacle).
     ``expect_blocked``: the caller expects no path (a way it found blocked): whether there is
     one is asked first, cheaply (:func:`astar`'s ``check_reachable``; the same plan or None).
+    ``field``: the goal's :class:`GoalField` on a static map (:func:`goal_field` of the same
+    goal, robot and margins), the search's heuristic where this map holds all of its occupied
+    cells — the same plan's cost, found visiting fewer cells (a path of equal cost may be
+    another).
     """
     occupied = grid.occupied().copy()
     if not unknown_is_free:
@@ -153,7 +186,13 @@ def plan_on_grid(grid, obstacles_W, start_xy, goal_pose, *, robot_radius: float,
         blocked, cost, smoothing = _escape(
             occupied, blocked, cost, start, grid.resolution,
             blocking_radius(robot_radius, lethal_radius), clear_start_radius)
-    cells = astar(blocked, cost, start, goal, check_reachable=expect_blocked)
+    # (the field bounds the cost still to go where this map only adds to its own: not round
+    # a start let out of the blocked ring, whose cells the field holds blocked)
+    heuristic = (field.cost if field is not None and smoothing is blocked and field.goal == goal
+                 and field.base.shape == occupied.shape and occupied[field.base].all()
+                 else None)
+    cells = astar(blocked, cost, start, goal, check_reachable=expect_blocked,
+                  heuristic=heuristic)
     if cells is None:
         return None
     corners = smooth_path(smoothing, cells)

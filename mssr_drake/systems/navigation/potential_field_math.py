@@ -96,8 +96,9 @@ def point_velocities(points_W, times, points_then, times_then, *, max_speed: flo
     frame of the same scene (scene flow by nearest neighbour, normal to the surface: a
     wall's points, sampled elsewhere along it as the robot drives, stand still; a person's
     have moved). The surface there is the line through the two nearest earlier points
-    (along it, no motion can be seen: the aperture problem). NaN where those lie farther than ``neighbour_span``
-    [m] apart (a surface sampled too sparsely to tell: a wall seen at a grazing angle), are
+    (along it, no motion can be seen: the aperture problem). NaN where those lie farther
+    than ``neighbour_span`` [m] apart (a surface sampled too sparsely to tell: a wall seen at
+    a grazing angle), are
     less than ``min_interval`` [s] older, or farther than ``max_speed`` × the interval (a
     surface the earlier frame did not see). ``times``, ``times_then``: each point's [s].
 

@@ -98,6 +98,11 @@ class HeightBandProjector(LeafSystem):
                                        prerequisites_of_calc={self.all_state_ticket()})
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, offset, self._update)
 
+    @property
+    def initial_grid(self) -> OccupancyGrid:
+        """The map it starts from (frozen): empty, or a known map's static layer."""
+        return self._initial
+
     def _get(self, context) -> _ProjectorState:
         return context.get_abstract_state(int(self._state)).get_value()
 

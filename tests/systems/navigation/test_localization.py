@@ -90,6 +90,8 @@ def test_a_diagram_built_by_hand_maps_the_building_it_is_given(building):
 
     world, known_map = building
 
+    static = {}
+
     def grid_of(*text):
         s = mssr.load_scenario(scenario_name="navigate", scenario_text=[
             f"world: '{world}'", "initial_pose: {x: -2.2, y: -3.0, theta_deg: 0.0}", *text])
@@ -97,10 +99,16 @@ def test_a_diagram_built_by_hand_maps_the_building_it_is_given(building):
         context = loop.diagram.CreateDefaultContext()
         grid = loop.navigation.GetOutputPort("navigation_map").Eval(
             loop.navigation.GetMyContextFromRoot(context))
+        static[text] = loop.navigation.GetSubsystemByName("planner").static_grid
         return grid.origin, np.array(grid.shape[::-1]) * grid.resolution   # (x0, y0), (w, h)
 
     corners = read_known_map(known_map).world_corners()
     origin, size = grid_of(f"localization: {{map: '{known_map}'}}")
+    # (the planner's search bounded by the cost to the goal on the map's static layer: the
+    # navigation map it starts from)
+    planner_static = static[(f"localization: {{map: '{known_map}'}}",)]
+    assert planner_static.occupied().sum() > 0
+    np.testing.assert_allclose(planner_static.origin, origin, atol=1e-12)
     np.testing.assert_allclose(origin, corners.min(axis=0), atol=1e-9)
     np.testing.assert_allclose(size, corners.max(axis=0) - corners.min(axis=0), atol=0.05)
     lo, hi = load_world(world).xy_bounds(1.0)
@@ -108,6 +116,7 @@ def test_a_diagram_built_by_hand_maps_the_building_it_is_given(building):
     np.testing.assert_allclose(origin, lo, atol=1e-9)
     np.testing.assert_allclose(size, np.asarray(hi) - lo, atol=0.05)
     origin, size = grid_of()
+    assert static[()] is None
     np.testing.assert_allclose(origin, (-2.2 - 10.0, -3.0 - 10.0), atol=1e-9)
     np.testing.assert_allclose(size, (20.0, 20.0), atol=1e-9)
     with pytest.raises(ScenarioError, match="map.extent known_map needs localization.map"):

@@ -4,6 +4,7 @@ import heapq
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -151,6 +152,43 @@ def test_asking_first_whether_the_goal_is_reachable_gives_the_same_answer(seed, 
         == astar(blocked, cost, start, goal)
 
 
+def _path_cost(cost, cells):
+    """A path's cost as astar counts it: each step's length times its cells' mean cost."""
+    c = np.asarray([cost[i, j] for i, j in cells])
+    steps = np.hypot(*np.diff(np.asarray(cells, float), axis=0).T)
+    return float(np.sum(steps * 0.5 * (c[1:] + c[:-1])))
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), density=st.floats(0.0, 0.45),
+       added=st.floats(0.0, 0.3))
+def test_the_cost_to_the_goal_is_the_searchs_and_bounds_it_on_a_map_that_adds_to_it(
+        seed, density, added):
+    """cost_to_goal from a cell is the cost of the search's path from there; on a map with
+    more blocked cells and costs (people on a building's walls), the search guided by it
+    finds a path of the same cost as without it, or none where there is none."""
+    from mssr_drake.grid_search import cost_to_goal
+
+    blocked, cost, start, goal = _random_search(seed, density, (2, 40), wall=True)
+    field = cost_to_goal(blocked, cost, goal)
+    path = astar(blocked, cost, start, goal)
+    if path is None:
+        assert field[start] == math.inf
+    else:
+        assert field[start] == pytest.approx(_path_cost(cost, path), rel=1e-12, abs=1e-12)
+    rng = np.random.default_rng(seed + 1)
+    more = blocked | (rng.random(blocked.shape) < added)
+    dearer = cost + 4.0 * (rng.random(cost.shape) < added)
+    plain = astar(more, dearer, start, goal)
+    guided = astar(more, dearer, start, goal, heuristic=field)
+    assert (plain is None) == (guided is None)
+    if plain is not None:
+        assert guided[0] == start and guided[-1] == goal
+        assert not any(more[i, j] for i, j in guided)
+        assert _path_cost(dearer, guided) == pytest.approx(_path_cost(dearer, plain),
+                                                           rel=1e-9)
+
+
 def reference_dilate(mask, radius_cells):
     """The disk dilation as array shifts (one per offset): the compiled one's reference."""
     from mssr_drake.systems.navigation.planner_math import disk_offsets
@@ -292,6 +330,41 @@ def test_plan_on_grid_goes_through_the_gap_and_clears_the_inflated_wall():
     # A sensed obstacle in the gap closes it too.
     assert plan_on_grid(_room_grid(True), np.array([[4.8, 3.0]]), (1.0, 1.0), (1.0, 5.0, 0.0),
                         robot_radius=0.35, margin=0.2) is None
+
+
+def test_a_plan_is_guided_by_the_static_maps_cost_to_the_goal_where_the_map_holds_it(
+        monkeypatch):
+    """The goal's field on the room's static wall (goal_field) guides the search on a map
+    that holds that wall (a person sensed in the gap too: the same answer, no way), a plan as
+    good as without; not on a map without the wall (its bound would not hold there), nor on
+    a map with no wall at all (no field)."""
+    from mssr_drake.systems.navigation import planner_math
+
+    args = dict(robot_radius=0.35, margin=0.2)
+    field = planner_math.goal_field(_room_grid(True), (1.0, 5.0, 0.0), **args)
+    assert field is not None and field.cost.shape == field.base.shape
+    assert planner_math.goal_field(OccupancyGrid.empty((0.0, 0.0), 0.05, 6.0, 6.0),
+                                   (1.0, 5.0, 0.0), **args) is None
+    given = []
+    search = planner_math.astar
+
+    def recording(*a, heuristic=None, **kw):
+        given.append(heuristic is not None)
+        return search(*a, heuristic=heuristic, **kw)
+
+    monkeypatch.setattr(planner_math, "astar", recording)
+    start, goal = (1.0, 1.0), (1.0, 5.0, 0.0)
+    guided = plan_on_grid(_room_grid(True), np.zeros((0, 2)), start, goal, field=field, **args)
+    plain = plan_on_grid(_room_grid(True), np.zeros((0, 2)), start, goal, **args)
+    # (a way of the same cost: here another of the many across the room, as long to 2 %)
+    assert guided.length == pytest.approx(plain.length, rel=0.02)
+    np.testing.assert_allclose(guided.points[[0, -1]], plain.points[[0, -1]])
+    assert plan_on_grid(_room_grid(True), np.array([[4.8, 3.0]]), start, goal, field=field,
+                        **args) is None
+    assert given == [True, False, True]
+    open_room = OccupancyGrid.empty((0.0, 0.0), 0.05, 6.0, 6.0)
+    assert plan_on_grid(open_room, np.zeros((0, 2)), start, goal, field=field, **args)
+    assert given[-1] is False
 
 
 def test_points_near_path():
@@ -579,6 +652,90 @@ def test_a_start_with_every_way_blocked_is_stood_at_within_the_patience():
     planner, context, simulator = planner_on(5.0, walled)
     simulator.AdvanceTo(6.0)
     assert state(planner, context).status == FAILED           # past the patience
+
+
+def test_a_robot_standing_at_a_blocked_way_gives_room_back_along_its_way():
+    """Driven up a corridor to a wall across it (its way blocked; the patience long): once
+    it has waited GIVE_ROOM_AFTER there, it turns to face the point GIVE_ROOM_M back along
+    the way it came, drives there — a way found meanwhile does not turn it back — and there
+    plans anew, a new wait where it finds none; it gives room once from each place it stands
+    at (a walker in a door kept its distance from the robot, and the robot waited for the
+    door until its patience ran out)."""
+    from mssr_drake.messages import (
+        FOLLOWING,
+        ControllerStatus,
+        FieldStatus,
+        OccupancyGrid,
+        PlannerState,
+        SafetyStatus,
+    )
+    from mssr_drake.systems.navigation.planner import (
+        GIVE_ROOM_AFTER,
+        GIVE_ROOM_M,
+        GlobalPlanner,
+    )
+
+    planner = GlobalPlanner(goal_pose=[2.0, 3.5, 0.0], period=0.1, plan_time=0.0,
+                            robot_radius=0.3, margin=0.1, waypoint_tolerance=0.1,
+                            replan_period=1.0, patience=60.0)
+    open_grid = OccupancyGrid.empty((0.0, 0.0), 0.05, 4.0, 4.0, 1)
+    walled = open_grid.copy()
+    wall = np.zeros(walled.shape, int)
+    wall[50:52, :] = 1                                     # across the room at y = 2.5 m
+    walled.set_counts(hits=wall)
+    context = planner.CreateDefaultContext()
+    grid = planner.GetInputPort("navigation_map")
+    grid.FixValue(context, walled)
+    planner.GetInputPort("obstacles").FixValue(context, np.zeros((0, 2)))
+    planner.GetInputPort("field_status").FixValue(
+        context, list(FieldStatus(0.0, math.inf, 0.0, math.nan, math.nan)))
+    planner.GetInputPort("controller_status").FixValue(
+        context, list(ControllerStatus(0.0, 0.0, math.nan, 0.0)))
+    planner.GetInputPort("safety_status").FixValue(
+        context, list(SafetyStatus(0.0, 0.0, 0.0, 1.0)))
+    context.SetAbstractState(0, PlannerState(status=FOLLOWING, last_replan=-math.inf,
+                                             replan_due="test"))
+    pose = planner.GetInputPort("pose")
+
+    def update(at, time):
+        context.SetTime(time)
+        pose.FixValue(context, at)
+        planner._update(context, context.get_mutable_state())
+        return context.get_abstract_state(0).get_value()
+
+    t = 0.0
+    for y in np.arange(0.5, 2.0, 0.05):                    # up the corridor, 0.5 m/s
+        s = update([2.0, y, math.pi / 2], t)
+        t += 0.1
+    up = [2.0, 1.95, math.pi / 2]
+    stood = s.stood_since
+    while t < stood + GIVE_ROOM_AFTER - 0.2:               # standing, the way blocked
+        s = update(up, t)
+        t += 0.1
+    assert s.no_path_since < t and not np.isfinite(s.room).any()
+    while t < stood + GIVE_ROOM_AFTER + 1.1:
+        s = update(up, t)
+        t += 0.1
+    assert "giving room" in s.message and s.turning
+    np.testing.assert_allclose(s.room, [2.0, 1.95 - GIVE_ROOM_M], atol=0.051)
+    assert abs(s.reference[2] + math.pi / 2) < 1e-6
+    s = update([2.0, 1.95, -math.pi / 2 + 0.1], t)         # faced: on to it
+    assert not s.turning and np.allclose(s.reference[:2], s.room)
+    grid.FixValue(context, open_grid)                      # a way found meanwhile
+    s = update([2.0, 1.5, -math.pi / 2], t + 1.0)
+    assert np.isfinite(s.room).all() and np.allclose(s.reference[:2], s.room)
+    grid.FixValue(context, walled)
+    waits = s.waits
+    s = update([2.0, 0.96, -math.pi / 2], t + 3.0)         # there: a plan anew
+    assert not np.isfinite(s.room).any()
+    s = update([2.0, 0.96, -math.pi / 2], t + 3.1)
+    # none: a new wait, its patience from the start
+    assert "room given" in s.message and s.waits == waits + 1
+    assert s.no_path_since == pytest.approx(t + 3.0)
+    for k in range(int(2 * GIVE_ROOM_AFTER * 10)):         # standing there: no second time
+        s = update([2.0, 0.96, math.pi / 2], t + 3.2 + 0.1 * k)
+    assert s.status == FOLLOWING and not np.isfinite(s.room).any()
+    assert "giving room" not in s.message
 
 
 def _merge_by_distance_matrix(memory, new, now, spacing):
