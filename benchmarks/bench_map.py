@@ -86,6 +86,12 @@ def best(f, repeat: int) -> float:
     return min(times)
 
 
+try:                                         # (a tree before the known map's bound)
+    from mssr_drake.systems.navigation.planner_math import goal_field
+except ImportError:
+    goal_field = None
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
@@ -147,6 +153,20 @@ def main():
         print(f"  plan corner to corner across {side:.0f} m x {side:.0f} m of rooms "
               f"({rooms.shape[0] * rooms.shape[1] / 1e6:.1f} x 10^6 cells): {plan_s:6.2f} s",
               flush=True)
+        if goal_field is not None:
+            # the rooms as a known map (the planner's static layer), 40 people sensed in them
+            goal = (side - 2.0, side - 2.0, 0.0)
+            start = time.perf_counter()
+            field = goal_field(rooms, goal, robot_radius=0.37, margin=0.3)
+            field_s = time.perf_counter() - start
+            people = rng.uniform(1.0, side - 1.0, (40, 2))
+            kw = dict(robot_radius=0.37, margin=0.3)
+            plain_s = best(lambda: plan_on_grid(rooms, people, (1.0, 1.0), goal, **kw), 1)
+            guided_s = best(lambda: plan_on_grid(rooms, people, (1.0, 1.0), goal, field=field,
+                                                 **kw), 1)
+            print(f"  the same with 40 people sensed: {plain_s:6.2f} s; bounded by the rooms' "
+                  f"cost to the goal {guided_s:6.2f} s ({plain_s / guided_s:.1f}x; the bound "
+                  f"made once, {field_s:.2f} s)", flush=True)
 
 
 if __name__ == "__main__":
