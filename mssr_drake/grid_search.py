@@ -125,8 +125,9 @@ def cost_to_goal(blocked: np.ndarray, cost: np.ndarray, goal) -> np.ndarray:
         raise PlanningError(f"the goal cell ({gi}, {gj}) is outside the map")
     out = np.full((ny, nx), np.inf)
     if not blocked[gi, gj]:
-        flat = _cost_to_goal(np.ascontiguousarray(blocked, bool),
-                             np.ascontiguousarray(cost, float), gi, gj, _MOVES)
+        # (the search from the goal to no cell, every cell's f its cost so far: Dijkstra's)
+        _, flat = _astar(np.ascontiguousarray(blocked, bool), np.ascontiguousarray(cost, float),
+                         gi, gj, -1, -1, _MOVES, np.zeros((ny + 2) * (nx + 2)))
         out[:] = flat.reshape(ny + 2, nx + 2)[1:-1, 1:-1]
     return out
 
@@ -156,8 +157,8 @@ def astar(blocked: np.ndarray, cost: np.ndarray, start, goal, *,
         return None             # (the same answer, without the search of all the start reaches)
     h = np.empty(0) if heuristic is None else _flat_padded(
         np.ascontiguousarray(heuristic, float), np.inf)
-    path = _astar(np.ascontiguousarray(blocked, bool), np.ascontiguousarray(cost, float),
-                  si, sj, gi, gj, _MOVES, h)
+    path, _ = _astar(np.ascontiguousarray(blocked, bool), np.ascontiguousarray(cost, float),
+                     si, sj, gi, gj, _MOVES, h)
     return None if path.shape[0] == 0 else [(int(i), int(j)) for i, j in path]
 
 
@@ -223,45 +224,12 @@ def _reachable(blocked, si, sj, gi, gj, moves):
 
 
 @njit(cache=True)
-def _cost_to_goal(blocked, cost, gi, gj, moves):
-    # Dijkstra's search from the goal over the flat padded map, as _astar's moves and costs
-    W = blocked.shape[1] + 2
-    free = _flat_padded(~blocked, False)
-    cost_k = _flat_padded(cost, 0.0)
-    g = np.full(free.shape[0], np.inf)
-    closed = np.zeros(free.shape[0], np.bool_)
-    dk, dk_i = _move_offsets(moves, W)
-    step = np.empty(8)
-    for m in range(8):
-        step[m] = math.sqrt(2.0) if moves[m, 0] != 0 and moves[m, 1] != 0 else 1.0
-    goal_k = (gi + 1) * W + gj + 1
-    g[goal_k] = 0.0
-    heap = [(0.0, goal_k)]
-    while len(heap):
-        gc, k = heapq.heappop(heap)
-        if closed[k]:
-            continue
-        closed[k] = True
-        ck = cost_k[k]
-        for m in range(8):
-            t = k + dk[m]
-            if not free[t] or closed[t]:
-                continue
-            if moves[m, 0] != 0 and moves[m, 1] != 0 \
-                    and not (free[k + moves[m, 1]] and free[k + dk_i[m]]):
-                continue
-            ng = gc + step[m] * 0.5 * (ck + cost_k[t])
-            if ng < g[t]:
-                g[t] = ng
-                heapq.heappush(heap, (ng, t))
-    return g
-
-
-@njit(cache=True)
 def _astar(blocked, cost, si, sj, gi, gj, moves, h):
     # Flat cell indices k = i·W + j over the map with a one-cell blocked border (no move
     # needs a bounds check); the heap's entries (f, g, k) break ties as (i, j) would. ``h``:
-    # the heuristic over the same flat cells (empty: the octile distance).
+    # the heuristic over the same flat cells (empty: the octile distance). Returns the path
+    # (empty: none) and every cell's cost from the start as far as the search went (the
+    # goal (-1, -1): none, the search goes on until every cell the start reaches is done).
     W = blocked.shape[1] + 2
     free = _flat_padded(~blocked, False)
     cost_k = _flat_padded(cost, 0.0)
@@ -294,7 +262,7 @@ def _astar(blocked, cost, si, sj, gi, gj, moves, h):
             for r in range(length - 1, -1, -1):
                 out[r, 0], out[r, 1] = q // W - 1, q % W - 1
                 q = parent[q]
-            return out
+            return out, g
         closed[k] = True
         ck = cost_k[k]
         for m in range(8):
@@ -316,7 +284,7 @@ def _astar(blocked, cost, si, sj, gi, gj, moves, h):
                 g[t] = ng
                 parent[t] = k
                 heapq.heappush(heap, (f, ng, t))
-    return np.empty((0, 2), np.int64)
+    return np.empty((0, 2), np.int64), g
 
 
 def segment_free(blocked: np.ndarray, a, b) -> bool:

@@ -563,21 +563,30 @@ def test_a_robot_the_stop_zone_holds_turns_to_face_its_reference_then_replans():
     assert planner._held_by_stop_zone(state, context, facing_it, 4.0) is None
     assert "stop zone" in planner._held_by_stop_zone(state, context, facing_it, 6.0)
     assert planner._held_by_stop_zone(state, context, np.array([0.0, -2.9, 0.0]), 9.0) is None
+def _open_and_walled(y: float):
+    """A 4 m × 4 m room at 5 cm, open, and the same with a wall 10 cm thick across it from y."""
+    from mssr_drake.messages import OccupancyGrid
+
+    open_grid = OccupancyGrid.empty((0.0, 0.0), 0.05, 4.0, 4.0, 1)
+    walled = open_grid.copy()
+    wall = np.zeros(walled.shape, int)
+    row = int(round(y / 0.05))
+    wall[row:row + 2, :] = 1
+    walled.set_counts(hits=wall)
+    return open_grid, walled
+
+
 def test_a_way_blocked_is_waited_for_within_the_patience_and_the_waits_counted():
     """No path round what was sensed: with a patience, the robot stands and tries again
     (a wait counted) until a way opens (its time added) or the patience runs out (a
     failure, that wait's time added too)."""
-    from mssr_drake.messages import FAILED, FOLLOWING, OccupancyGrid, PlannerState
+    from mssr_drake.messages import FAILED, FOLLOWING, PlannerState
     from mssr_drake.systems.navigation.planner import GlobalPlanner
 
     planner = GlobalPlanner(goal_pose=[2.0, 3.2, 0.0], period=0.1, plan_time=0.0,
                             robot_radius=0.3, margin=0.1, waypoint_tolerance=0.2,
                             replan_period=1.0, patience=5.0)
-    open_grid = OccupancyGrid.empty((0.0, 0.0), 0.05, 4.0, 4.0, 1)
-    walled = open_grid.copy()
-    wall = np.zeros(walled.shape, int)
-    wall[40:42, :] = 1                                     # across the room at y = 2 m
-    walled.set_counts(hits=wall)
+    open_grid, walled = _open_and_walled(2.0)
     pose = np.array([2.0, 0.8, 0.0])
     s = PlannerState(status=FOLLOWING)
     nothing = np.zeros((0, 2))
@@ -665,7 +674,6 @@ def test_a_robot_standing_at_a_blocked_way_gives_room_back_along_its_way():
         FOLLOWING,
         ControllerStatus,
         FieldStatus,
-        OccupancyGrid,
         PlannerState,
         SafetyStatus,
     )
@@ -678,11 +686,7 @@ def test_a_robot_standing_at_a_blocked_way_gives_room_back_along_its_way():
     planner = GlobalPlanner(goal_pose=[2.0, 3.5, 0.0], period=0.1, plan_time=0.0,
                             robot_radius=0.3, margin=0.1, waypoint_tolerance=0.1,
                             replan_period=1.0, patience=60.0)
-    open_grid = OccupancyGrid.empty((0.0, 0.0), 0.05, 4.0, 4.0, 1)
-    walled = open_grid.copy()
-    wall = np.zeros(walled.shape, int)
-    wall[50:52, :] = 1                                     # across the room at y = 2.5 m
-    walled.set_counts(hits=wall)
+    open_grid, walled = _open_and_walled(2.5)
     context = planner.CreateDefaultContext()
     grid = planner.GetInputPort("navigation_map")
     grid.FixValue(context, walled)
