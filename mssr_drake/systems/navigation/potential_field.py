@@ -46,9 +46,11 @@ APPROACH_FOV_MARGIN = math.radians(10.0)
 #: Where something was seen moving (a frame's moving points, three at least) is kept
 #: MOVER_MEMORY [s] — longer than a walker's pause at its points (people.pause_max, 4 s) —
 #: and a point of a new frame within MOVER_CONFIRM [m] of one is taken for a person
-#: standing there (a walker moves 0.17 m between frames: its front stands near its
-#: last-seen one), for ``navigation.social_distance``.
-MOVER_MEMORY, MOVER_CONFIRM = 5.0, 0.15
+#: standing there, for ``navigation.social_distance``: a person's width and more — the
+#: robot driving round a walker who stopped sees other sides of it than the front it saw
+#: moving (at 0.15 m the walker was no longer taken for one, 14 cm off the robot's corner,
+#: and it set off into the robot's side as it passed: seed 3685993406 of the blind study).
+MOVER_MEMORY, MOVER_CONFIRM = 5.0, 0.3
 
 
 @dc.dataclass

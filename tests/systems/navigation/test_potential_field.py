@@ -316,6 +316,26 @@ def test_a_person_walking_down_a_corridor_at_the_robot_is_not_taken_for_common_m
     assert np.median(times) == pytest.approx((2.38 - 0.25 - 0.47) / 1.0, abs=0.2)
 
 
+def test_a_walker_who_stopped_is_still_a_person_seen_from_another_side():
+    """A walker seen moving from the robot's front-left, then stopped: the robot, having
+    driven round to its side, sees its other flank (points up to a person's width from the
+    front it saw moving) — still a person at the field's MOVER_CONFIRM (seed 3685993406 of
+    the blind study: at 0.15 m the walker was no longer one, and set off into the robot's
+    side 14 cm off as it passed)."""
+    from mssr_drake.systems.navigation.potential_field import MOVER_CONFIRM
+    from mssr_drake.systems.navigation.potential_field_math import person_gap
+
+    radius = 0.4
+    centre = np.array([0.3, 0.0]) + np.array([radius + 0.15 + 0.25, 0.0])
+    a = np.linspace(-0.9, 0.9, 15) + math.pi             # its side the robot saw it by
+    front = centre + 0.25 * np.column_stack([np.cos(a), np.sin(a)])
+    side = np.linspace(1.6, 2.15, 7) + math.pi            # its flank, seen now from beside
+    flank = centre + 0.25 * np.column_stack([np.cos(side), np.sin(side)])
+    pose = (0.3 + 0.3, -0.45, math.pi / 4)               # beside it, facing across it
+    assert person_gap(flank, front, pose, radius, confirm=0.15, reach=0.5) == math.inf
+    assert person_gap(flank, front, pose, radius, confirm=MOVER_CONFIRM, reach=0.5) < 0.5
+
+
 def test_a_person_who_walked_up_and_stopped_beside_the_robot_is_kept_off():
     """A person's arc 0.25 m off the footprint's circle, ahead and to the left, where it was
     seen walking a frame before (0.15 m back along its way): its gap; not seen moving, or
