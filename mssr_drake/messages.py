@@ -674,6 +674,11 @@ class PlannerState(CheapCopy):
     room: np.ndarray = dc.field(default_factory=lambda: np.full(2, np.nan))
     gave_room_from: float = math.nan
 
+    @property
+    def giving_room(self) -> bool:
+        """Whether the robot is driving back along its way to give room (``room`` set)."""
+        return bool(np.all(np.isfinite(self.room)))
+
     def end_wait(self, now: float) -> None:
         """Ends a wait for a blocked way, where one is on: its time goes to ``waited_s``."""
         if math.isfinite(self.no_path_since):

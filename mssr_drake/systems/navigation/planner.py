@@ -360,7 +360,7 @@ class GlobalPlanner(LeafSystem):
         else:
             s.end_wait(now)
             s.plan, s.index = plan, 0
-            if np.all(np.isfinite(s.room)):     # (the room given first: planned again there)
+            if s.giving_room:                   # (the room given first: planned again there)
                 s.message = f"replanned: {why}{how}; giving room first"
                 return
             s.reference = self._first_reference(s, pose)
@@ -387,7 +387,7 @@ class GlobalPlanner(LeafSystem):
         stands, and not yet from here): it turns to face the point GIVE_ROOM_M back along its
         trail, drives there, and plans again (:meth:`_follow_room`). False where it is not
         (too early, done from here already, or no trail that long)."""
-        if np.all(np.isfinite(s.room)):
+        if s.giving_room:
             return True
         if not s.waited_by(now) - s.waited_before >= GIVE_ROOM_AFTER \
                 or s.gave_room_from == s.stood_since:
@@ -428,7 +428,7 @@ class GlobalPlanner(LeafSystem):
     def _extend_trail(s: PlannerState, pose, now: float) -> None:
         """The trail and where the robot stands (not while it gives room: that way back is
         along the trail already)."""
-        if np.all(np.isfinite(s.room)):
+        if s.giving_room:
             return
         if not len(s.trail) or math.hypot(pose[0] - s.trail[-1, 0],
                                           pose[1] - s.trail[-1, 1]) >= TRAIL_STEP:
@@ -534,7 +534,7 @@ class GlobalPlanner(LeafSystem):
                 s.reference = self._first_reference(s, pose)
         elif s.status == FOLLOWING:
             last = len(s.plan.waypoints) - 1
-            giving_room = bool(np.all(np.isfinite(s.room)))
+            giving_room = s.giving_room
             if giving_room:
                 self._follow_room(s, pose, now)
             elif s.turning and abs(wrap_angle(s.reference[2] - pose[2], FLOAT)) < TURNED \

@@ -98,9 +98,9 @@ def point_velocities(points_W, times, points_then, times_then, *, max_speed: flo
     have moved). The surface there is the line through the two nearest earlier points
     (along it, no motion can be seen: the aperture problem). NaN where those lie farther
     than ``neighbour_span`` [m] apart (a surface sampled too sparsely to tell: a wall seen at
-    a grazing angle), are
-    less than ``min_interval`` [s] older, or farther than ``max_speed`` × the interval (a
-    surface the earlier frame did not see). ``times``, ``times_then``: each point's [s].
+    a grazing angle), are less than ``min_interval`` [s] older, or farther than
+    ``max_speed`` × the interval (a surface the earlier frame did not see). ``times``,
+    ``times_then``: each point's [s].
 
     ``about`` (x, y): the frames' common turn about that point is taken out first — the
     small turn that best explains every point's motion (a robust fit, Cauchy-weighted: most
