@@ -32,6 +32,7 @@ from mssr_drake.messages import (
 )
 from mssr_drake.numeric import FLOAT, wrap_angle
 from mssr_drake.systems.navigation.planner_math import (
+    arc_key,
     blocking_radius,
     controller_arc,
     goal_field,
@@ -240,12 +241,17 @@ class GlobalPlanner(LeafSystem):
             self._goal_field = goal_field(self.static_grid, self.goal,
                                           robot_radius=self.robot_radius, margin=self.margin,
                                           lethal_radius=self.lethal_radius) or False
-        return plan_on_grid(grid, obstacles, pose[:2], self.goal, robot_radius=self.robot_radius,
+        arcs = {}
+        plan = plan_on_grid(grid, obstacles, pose[:2], self.goal, robot_radius=self.robot_radius,
                             lethal_radius=self.lethal_radius,
                             margin=self.margin, unknown_is_free=self.unknown_is_free,
                             clear_start_radius=self.robot_radius + self.margin,
                             controller=self.controller, robot=self.robot,
-                            expect_blocked=expect_blocked, field=self._goal_field or None)
+                            expect_blocked=expect_blocked, field=self._goal_field or None,
+                            arcs=arcs)
+        if plan is not None and arcs:
+            self._arcs = arcs      # (the arc it checked from its last corner: _driven_path's)
+        return plan
 
     def _held_by_stop_zone(self, s: PlannerState, context, pose, now) -> str | None:
         """The stop zone's recovery. Held for ``stop_recovery_time`` with the reference
@@ -311,7 +317,7 @@ class GlobalPlanner(LeafSystem):
         else:
             d = rest[-1] - rest[-2]
             start = (*rest[-2], math.atan2(d[1], d[0]))
-        key = (*map(float, start), *map(float, waypoints[-1]), float(s.plan.length))
+        key = arc_key(start, waypoints[-1], s.plan.length)
         arc = self._arcs.get(key)
         if arc is None:         # (from a corner the arc is the plan's own: made once per plan)
             arc = controller_arc(start, waypoints[-1], self.controller, self.robot,
@@ -328,10 +334,12 @@ class GlobalPlanner(LeafSystem):
         s.replans += 1
         s.last_replan = now
         recent = s.memory[s.memory[:, 2] >= now - self.recent_memory, :2]
+        # (a way in question — what the robot sensed or waits for may block every way: each
+        # try asks first whether there is one at all, cheaply, rather than search all the
+        # robot's side of the building to find none)
         for points, how in ((s.memory[:, :2], ""), (recent, ", round the recent obstacles only"),
                             (sensed, ", round the obstacles in view only")):
-            plan = self._plan(grid, points, pose,
-                              expect_blocked=math.isfinite(s.no_path_since))
+            plan = self._plan(grid, points, pose, expect_blocked=True)
             if plan is not None:
                 break
         if plan is None:

@@ -45,7 +45,8 @@ def blocking_radius(robot_radius: float, lethal_radius: float | None) -> float:
 
 
 def inflate(obstacles: np.ndarray, resolution: float, robot_radius: float, margin: float,
-            *, margin_cost: float = 4.0, lethal_radius: float | None = None):
+            *, margin_cost: float = 4.0, lethal_radius: float | None = None,
+            static: "Inflated | None" = None):
     """(blocked, cost): cells within ``robot_radius`` of an obstacle cell are blocked; those
     within ``robot_radius + margin`` cost ``1 + margin_cost``, the rest 1 per unit length.
     With ``lethal_radius`` (the robot's half width: what it needs driving straight through),
@@ -55,20 +56,89 @@ def inflate(obstacles: np.ndarray, resolution: float, robot_radius: float, margi
     A cell is blocked when its centre is closer than the radius to an obstacle
     cell's centre, with half a cell added so that an obstacle anywhere in its
     cell is covered.
+
+    ``static``: the :func:`inflated` masks of obstacles that ``obstacles`` all holds (a
+    building's known walls, inflated with the same radii): only the cells it adds are grown
+    (a disk grown round a set of cells is the union of the disks round each), the same
+    result.
     """
+    grown_masks = inflated(obstacles, resolution, robot_radius, margin,
+                           lethal_radius=lethal_radius, static=static).masks
+    circle, near = grown_masks[0], grown_masks[-1]
+    blocked = grown_masks[1] if len(grown_masks) == 3 else circle
+    return blocked, _costs(circle, blocked, near, float(margin_cost), TIGHT_COST)
+
+
+@njit(cache=True)
+def _costs(circle, blocked, near, margin_cost, tight_cost):
+    # 1 a cell; 1 + margin_cost in the margin (near, not in the circle); 1 + tight_cost in
+    # the circle but not blocked (in one pass: the masks' boolean indexing took 1.3 ms of a
+    # building's plan)
+    out = np.ones(circle.shape)
+    for i in range(circle.shape[0]):
+        for j in range(circle.shape[1]):
+            if circle[i, j]:
+                if not blocked[i, j]:
+                    out[i, j] += tight_cost
+            elif near[i, j]:
+                out[i, j] += margin_cost
+    return out
+
+
+@dc.dataclass(frozen=True)
+class Inflated:
+    """:func:`inflated`'s masks of ``obstacles``: the footprint's circle, [the lethal
+    radius's, with narrow passages,] and the margin's, each ``obstacles`` grown by a disk."""
+    obstacles: np.ndarray
+    masks: tuple
+
+
+def inflated(obstacles: np.ndarray, resolution: float, robot_radius: float, margin: float,
+             *, lethal_radius: float | None = None,
+             static: Inflated | None = None) -> Inflated:
+    """The grown masks :func:`inflate` makes its blocked cells and costs of (``static``: see
+    there)."""
     radius_cells = robot_radius / resolution + 0.5
     lethal = blocking_radius(robot_radius, lethal_radius)
-    if lethal == robot_radius:
-        circle, near = grown(obstacles, (radius_cells, radius_cells + margin / resolution))
-        blocked = circle
-    else:
-        circle, blocked, near = grown(obstacles, (radius_cells, lethal / resolution + 0.5,
-                                                  radius_cells + margin / resolution))
-    near &= ~circle
-    cost = np.ones(obstacles.shape)
-    cost[near] += margin_cost
-    cost[circle & ~blocked] += TIGHT_COST
-    return blocked, cost
+    radii = ((radius_cells, radius_cells + margin / resolution) if lethal == robot_radius else
+             (radius_cells, lethal / resolution + 0.5, radius_cells + margin / resolution))
+    obstacles = np.ascontiguousarray(obstacles, bool)
+    if static is None:
+        return Inflated(obstacles, tuple(grown(obstacles, radii)))
+    if static.obstacles.shape != obstacles.shape or len(static.masks) != len(radii):
+        raise ValueError(f"inflated: the static masks ({len(static.masks)} of "
+                         f"{static.obstacles.shape}) are not of this map ({len(radii)} of "
+                         f"{obstacles.shape})")
+    rows, cols = _added(obstacles, static.obstacles)
+    masks = tuple(m.copy() for m in static.masks)
+    for mask, radius in zip(masks, radii):       # (a few cells: each one's disk stamped)
+        _stamp(mask, rows, cols, disk_offsets(radius))
+    return Inflated(obstacles, masks)
+
+
+@njit(cache=True)
+def _added(obstacles, static):
+    # the cells (rows, cols) of ``obstacles`` not in ``static`` (np.nonzero of the two's
+    # difference took 1.1 ms on a building's map)
+    ny, nx = obstacles.shape
+    rows, cols = [], []
+    for i in range(ny):
+        for j in range(nx):
+            if obstacles[i, j] and not static[i, j]:
+                rows.append(i)
+                cols.append(j)
+    return np.array(rows, np.int64), np.array(cols, np.int64)
+
+
+@njit(cache=True)
+def _stamp(mask, rows, cols, offsets):
+    # the disk of ``offsets`` round each cell (rows[k], cols[k]) marked in ``mask``
+    ny, nx = mask.shape
+    for k in range(rows.shape[0]):
+        for m in range(offsets.shape[0]):
+            a, b = rows[k] + offsets[m, 0], cols[k] + offsets[m, 1]
+            if 0 <= a < ny and 0 <= b < nx:
+                mask[a, b] = True
 
 
 #: Stamping a disk round each obstacle cell costs about this share of a pass over every cell
@@ -123,10 +193,13 @@ def path_waypoints(points_xy: np.ndarray, goal_pose, arc_free=None) -> np.ndarra
 class GoalField:
     """The cost to the goal cell ``goal`` from every cell (:func:`cost_to_goal`) of a static
     map, its occupied cells ``base`` (a building's known walls, which every map the robot
-    draws on holds): :func:`plan_on_grid`'s exact lower bound of the cost still to go."""
+    draws on holds): :func:`plan_on_grid`'s exact lower bound of the cost still to go; and
+    ``inflated``, the base's :func:`inflated` masks (a plan grows only the cells its map
+    adds)."""
     goal: tuple
     base: np.ndarray
     cost: np.ndarray
+    inflated: Inflated | None = None
 
 
 def goal_field(grid, goal_pose, *, robot_radius: float, margin: float,
@@ -139,10 +212,12 @@ def goal_field(grid, goal_pose, *, robot_radius: float, margin: float,
     row, col, inside = grid.cell_of(np.asarray(goal_pose, float)[None, :2])
     if not base.any() or not inside[0]:
         return None
+    masks = inflated(base, grid.resolution, robot_radius, margin, lethal_radius=lethal_radius)
     blocked, cost = inflate(base, grid.resolution, robot_radius, margin,
-                            lethal_radius=lethal_radius)
+                            lethal_radius=lethal_radius, static=masks)
     goal = (int(row[0]), int(col[0]))
-    return GoalField(goal=goal, base=base, cost=cost_to_goal(blocked, cost, goal))
+    return GoalField(goal=goal, base=base, cost=cost_to_goal(blocked, cost, goal),
+                     inflated=masks)
 
 
 def plan_on_grid(grid, obstacles_W, start_xy, goal_pose, *, robot_radius: float, margin: float,
@@ -150,7 +225,7 @@ def plan_on_grid(grid, obstacles_W, start_xy, goal_pose, *, robot_radius: float,
                  lethal_radius: float | None = None,
                  controller: LyapunovControllerParams | None = None,
                  robot: RobotParams | None = None, expect_blocked: bool = False,
-                 field: GoalField | None = None) -> Plan | None:
+                 field: GoalField | None = None, arcs: dict | None = None) -> Plan | None:
     """Plans from ``start_xy`` to ``goal_pose`` on an :class:`OccupancyGrid` with the sensed
     obstacle points ``obstacles_W`` (n, 2) marked too. None when no path exists.
     ``lethal_radius``: see :func:`inflate` (narrow passages). With the ``controller`` and the
@@ -164,7 +239,8 @@ def plan_on_grid(grid, obstacles_W, start_xy, goal_pose, *, robot_radius: float,
     ``field``: the goal's :class:`GoalField` on a static map (:func:`goal_field` of the same
     goal, robot and margins), the search's heuristic where this map holds all of its occupied
     cells — the same plan's cost, found visiting fewer cells (a path of equal cost may be
-    another).
+    another). ``arcs``: a dict to keep the controller's arc onto the goal in, where the plan
+    asked for it (by :func:`arc_key`: a caller that checks the same arc again).
     """
     occupied = grid.occupied().copy()
     if not unknown_is_free:
@@ -172,8 +248,13 @@ def plan_on_grid(grid, obstacles_W, start_xy, goal_pose, *, robot_radius: float,
     if len(obstacles_W):
         row, col, inside = grid.cell_of(np.asarray(obstacles_W, float).reshape(-1, 2))
         occupied[row[inside], col[inside]] = True
+    # (the field's static map: where this one holds all its walls, the A*'s bound and the
+    # inflation's part that does not change)
+    static = (field is not None and field.base.shape == occupied.shape
+              and not np.any(field.base & ~occupied))
     blocked, cost = inflate(occupied, grid.resolution, robot_radius, margin,
-                            lethal_radius=lethal_radius)
+                            lethal_radius=lethal_radius,
+                            static=field.inflated if static else None)
     srow, scol, sin = grid.cell_of(np.asarray(start_xy, float)[None])
     grow, gcol, gin = grid.cell_of(np.asarray(goal_pose, float)[None, :2])
     if not sin[0]:
@@ -188,9 +269,7 @@ def plan_on_grid(grid, obstacles_W, start_xy, goal_pose, *, robot_radius: float,
             blocking_radius(robot_radius, lethal_radius), clear_start_radius)
     # (the field bounds the cost still to go where this map only adds to its own: not round
     # a start let out of the blocked ring, whose cells the field holds blocked)
-    heuristic = (field.cost if field is not None and smoothing is blocked and field.goal == goal
-                 and field.base.shape == occupied.shape and occupied[field.base].all()
-                 else None)
+    heuristic = field.cost if static and smoothing is blocked and field.goal == goal else None
     cells = astar(blocked, cost, start, goal, check_reachable=expect_blocked,
                   heuristic=heuristic)
     if cells is None:
@@ -201,7 +280,7 @@ def plan_on_grid(grid, obstacles_W, start_xy, goal_pose, *, robot_radius: float,
     points[0] = start_xy
     points[-1] = np.asarray(goal_pose, float)[:2]
     arc_free = (None if controller is None or robot is None
-                else _arc_free_on(grid, blocked, path_length(points), controller, robot))
+                else _arc_free_on(grid, blocked, path_length(points), controller, robot, arcs))
     return Plan(points=points, waypoints=path_waypoints(points, goal_pose, arc_free),
                 length=path_length(points))
 
@@ -214,11 +293,20 @@ def controller_arc(pose, goal, controller, robot, length: float) -> np.ndarray:
                          max_time=4 * length / robot.max_linear_speed + 10)
 
 
-def _arc_free_on(grid, blocked, length: float, controller, robot):
+def arc_key(pose, goal, length: float) -> tuple:
+    """The key of :func:`controller_arc`'s arc from ``pose`` onto ``goal`` for a plan of
+    ``length`` in :func:`plan_on_grid`'s ``arcs``."""
+    return (*map(float, pose), *map(float, goal), float(length))
+
+
+def _arc_free_on(grid, blocked, length: float, controller, robot, arcs: dict | None):
     """``arc_free(pose, goal)`` for :func:`path_waypoints`: whether the controller's arc
-    from ``pose`` to ``goal`` stays on the map and off its ``blocked`` cells."""
+    from ``pose`` to ``goal`` stays on the map and off its ``blocked`` cells (kept in
+    ``arcs``, by :func:`arc_key`, where given)."""
     def arc_free(pose, goal) -> bool:
         arc = controller_arc(pose, goal, controller, robot, length)
+        if arcs is not None:
+            arcs[arc_key(pose, goal, length)] = arc
         row, col, inside = grid.cell_of(arc)
         return bool(inside.all() and not blocked[row[inside], col[inside]].any())
     return arc_free

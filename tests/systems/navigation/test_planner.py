@@ -381,6 +381,29 @@ def test_inflate_blocks_the_radius_and_costs_the_margin():
     assert cost[20, 30] > 1 and cost[20, 40] == 1
 
 
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), density=st.sampled_from([0.0, 0.01, 0.05, 0.3]),
+       added=st.integers(0, 30), lethal=st.sampled_from([None, 0.2, 0.3]))
+def test_inflating_the_cells_a_static_map_lacks_is_inflating_the_whole(seed, density, added,
+                                                                       lethal):
+    """A building's known walls inflated once, and each plan's map (the walls, and what it
+    sensed) inflated by growing only the cells it adds: the same blocked cells and costs
+    as inflating the whole map — at the map's edges too."""
+    from mssr_drake.systems.navigation.planner_math import inflated
+
+    rng = np.random.default_rng(seed)
+    base = rng.random((37, 45)) < density
+    obstacles = base.copy()
+    obstacles[rng.integers(0, 37, added), rng.integers(0, 45, added)] = True
+    args = dict(lethal_radius=lethal, margin_cost=3.0)
+    static = inflated(base, 0.05, 0.3, 0.2, lethal_radius=lethal)
+    for got, want in zip(inflate(obstacles, 0.05, 0.3, 0.2, static=static, **args),
+                         inflate(obstacles, 0.05, 0.3, 0.2, **args)):
+        np.testing.assert_array_equal(got, want)
+    with pytest.raises(ValueError, match="not of this map"):
+        inflate(obstacles[:-1], 0.05, 0.3, 0.2, static=static, **args)
+
+
 def test_a_start_inside_the_inflated_ring_leaves_it_without_going_deeper():
     """The robot stands 0.25 m from a wall's end (inside its 0.35 m ring); the goal lies
     round the end, the other side: the way out goes no nearer the wall than it stands (a
