@@ -92,21 +92,21 @@ def ours() -> tuple[float, float]:
     from mssr_drake.scenario import load_scenario
 
     scenario = load_scenario(scenario_name="fig13_arch")
-    _, simulator, wall = _timed_run(scenario, build_closed_loop, make_simulator,
+    _, simulator, wall, _ = _timed_run(scenario, build_closed_loop, make_simulator,
                                     check_navigation_scenario, NAVIGATION_LOGS)
     return simulator.get_context().get_time(), wall
 
 
 def _timed_run(scenario, build_closed_loop, make_simulator, check, logs):
     """The closed loop of ``scenario`` built and run, ``AdvanceTo`` timed alone: (loop,
-    simulator, wall seconds). (The functions passed in: an older checkout has them in
-    other modules.)"""
+    simulator, wall seconds, the process's CPU seconds). (The functions passed in: an older
+    checkout has them in other modules.)"""
     check(scenario)
     loop = build_closed_loop(scenario, extra_logs=logs)
     simulator = make_simulator(scenario, loop)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     simulator.AdvanceTo(scenario.simulation_duration)
-    return loop, simulator, time.perf_counter() - start
+    return loop, simulator, time.perf_counter() - start, time.process_time() - cpu
 
 
 def irsim(sim_time: float, step: float = 0.02) -> tuple[float, float] | None:
@@ -172,13 +172,14 @@ def building(folder: Path, people: int = 0, irsim_too: bool = True,
                                    scenario_name="navigate",
                                    overrides=["navigation: {narrow_passages: true}"])
     with_people(scenario, people or None)
-    loop, simulator, wall = _timed_run(scenario, build_closed_loop, make_simulator,
+    loop, simulator, wall, cpu = _timed_run(scenario, build_closed_loop, make_simulator,
                                        check_navigation_scenario, NAVIGATION_LOGS)
     sim_s = simulator.get_context().get_time()
     ours_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     status = loop.navigation.GetOutputPort("planner_status").Eval(
         loop.navigation.GetMyContextFromRoot(simulator.get_context()))
     row = {"boxes": made["boxes"], "cells": image.size, "sim_s": sim_s, "wall_s": wall,
+           "cpu_s": cpu,
            "reached": int(status[0]) == REACHED, "rss_mb": ours_rss, "irsim": None}
     ir, _ = import_peer("irsim", "ir-sim") if irsim_too else (None, None)
     if ir is not None:
@@ -338,7 +339,8 @@ def print_people(count: int, rounds: int = 3, known_map: bool = False) -> None:
         rate = {n: r[-1]["sim_s"] / r[-1]["wall_s"] for n, r in rows.items()}
         print(f"round {k + 1}: " + ", ".join(
             f"{n} people {rate[n]:.2f} sim-s/wall-s ({r[-1]['sim_s']:.1f} s in "
-            f"{r[-1]['wall_s']:.1f} s, {'reached' if r[-1]['reached'] else 'NOT reached'})"
+            f"{r[-1]['wall_s']:.1f} s, CPU {r[-1]['cpu_s']:.1f} s, "
+            f"{'reached' if r[-1]['reached'] else 'NOT reached'})"
             for n, r in rows.items()) + f": ratio {rate[count] / rate[0]:.3f}", flush=True)
     ratios = [(b["sim_s"] / b["wall_s"]) / (a["sim_s"] / a["wall_s"])
               for a, b in zip(rows[0], rows[count])]
@@ -352,10 +354,13 @@ def print_people(count: int, rounds: int = 3, known_map: bool = False) -> None:
                      f"ours/IR-SIM {best[n] / peer[n]:.2f}")
         print(line)
     ratio = statistics.median(ratios)
+    # (the same in CPU seconds, which another process's load moves less than the wall's)
+    cpu = statistics.median((b["sim_s"] / b["cpu_s"]) / (a["sim_s"] / a["cpu_s"])
+                            for a, b in zip(rows[0], rows[count]))
     print(f"{'on the known map, ' if known_map else ''}"
           f"with {count} people / without, {rounds} rounds: median {ratio:.2f} (range "
-          f"{min(ratios):.2f}–{max(ratios):.2f}; of the best runs {best[count] / best[0]:.2f}) "
-          f"(floor >= 0.8: {'met' if ratio >= 0.8 else 'NOT met'})"
+          f"{min(ratios):.2f}–{max(ratios):.2f}; of the best runs {best[count] / best[0]:.2f}; "
+          f"in CPU seconds {cpu:.2f}) (floor >= 0.8: {'met' if ratio >= 0.8 else 'NOT met'})"
           + (f"; IR-SIM's own: {peer[count] / peer[0]:.2f}" if len(peer) == 2 else ""))
 
 
