@@ -223,6 +223,49 @@ def _reachable(blocked, si, sj, gi, gj, moves):
                     return True
 
 
+def regions(blocked: np.ndarray) -> np.ndarray:
+    """(ny, nx) int64: each free cell's region, the cells :func:`astar` can reach one from
+    the other (its moves: no blocked corner cut), numbered 0, 1, … in the order of their
+    first cell (row by row); -1 on the blocked cells."""
+    blocked = np.ascontiguousarray(blocked, bool)
+    ny, nx = blocked.shape
+    flat = _regions(blocked, _MOVES)
+    return flat.reshape(ny + 2, nx + 2)[1:-1, 1:-1].copy()
+
+
+@njit(cache=True)
+def _regions(blocked, moves):
+    # a breadth-first flood from each free cell no flood has reached yet
+    W = blocked.shape[1] + 2
+    free = _flat_padded(~blocked, False)
+    n = free.shape[0]
+    label = np.full(n, -1, np.int64)
+    queue = np.empty(n, np.int64)
+    dk, dk_i = _move_offsets(moves, W)
+    count = 0
+    for first in range(n):
+        if not free[first] or label[first] >= 0:
+            continue
+        label[first] = count
+        head, tail = 0, 1
+        queue[0] = first
+        while head < tail:
+            k = queue[head]
+            head += 1
+            for m in range(8):
+                t = k + dk[m]
+                if not free[t] or label[t] >= 0:
+                    continue
+                if moves[m, 0] != 0 and moves[m, 1] != 0 \
+                        and not (free[k + moves[m, 1]] and free[k + dk_i[m]]):
+                    continue          # (as the search: a blocked corner not cut)
+                label[t] = count
+                queue[tail] = t
+                tail += 1
+        count += 1
+    return label
+
+
 @njit(cache=True)
 def _astar(blocked, cost, si, sj, gi, gj, moves, h):
     # Flat cell indices k = i·W + j over the map with a one-cell blocked border (no move

@@ -3,6 +3,7 @@ station casts against (the math: :mod:`mssr_drake.systems.station.people_math`).
 """
 
 import dataclasses as dc
+import functools
 import math
 
 import numpy as np
@@ -10,6 +11,7 @@ from pydrake.common.value import Value
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from mssr_drake.copying import CheapCopy
+from mssr_drake.grid_search import regions
 from mssr_drake.scenario import PeopleParams, ScenarioError
 from mssr_drake.systems.station import people_math as pm
 from mssr_drake.world import World, obstacle_cells
@@ -117,11 +119,57 @@ class FloorPlan:
         return self.origin + (np.floor((xy - self.origin) / self.resolution) + 0.5) \
             * self.resolution
 
-    def walkable(self, xy) -> np.ndarray:
-        """Whether each of the points (n, 2) lies on a free cell."""
+    @functools.cached_property
+    def blocked(self) -> np.ndarray:
+        """``~free`` (a walk's search's blocked cells)."""
+        return ~self.free
+
+    @functools.cached_property
+    def unit_cost(self) -> np.ndarray:
+        """Ones (a walk's search's cell costs)."""
+        return np.ones(self.free.shape)
+
+    @functools.cached_property
+    def labels(self) -> np.ndarray:
+        """Each cell's region (:func:`~mssr_drake.grid_search.regions`; -1 not free)."""
+        return regions(self.blocked)
+
+    @functools.cached_property
+    def region(self) -> np.ndarray:
+        """Each of ``cells``' region: the cells a walk can reach one from the other
+        (:func:`~mssr_drake.grid_search.regions`) — a walker's next point is one of its
+        own region's (a pocket of the floor beside a wall, or the strip outside a building's
+        walls, walks to nowhere else)."""
+        i, j = self.cell_index(self.cells)
+        return self.labels[i, j]
+
+    @functools.cached_property
+    def members(self) -> dict:
+        """Region → the indices into ``cells`` of its cells."""
+        order = np.argsort(self.region, kind="stable")
+        cuts = np.flatnonzero(np.diff(self.region[order])) + 1
+        return {int(self.region[part[0]]): part for part in np.split(order, cuts)}
+
+    def region_cells(self, xy) -> np.ndarray:
+        """The indices into ``cells`` of the region the point (2,) lies in (all of them
+        where it lies on no free cell: a walker held off them)."""
+        i, j = self.cell_index(xy)
+        ny, nx = self.free.shape
+        if not (0 <= i[0] < ny and 0 <= j[0] < nx and self.free[i[0], j[0]]):
+            return np.arange(len(self.cells))
+        return self.members.get(int(self.labels[i[0], j[0]]), np.arange(len(self.cells)))
+
+    def cell_index(self, xy):
+        """(i, j) of the cells the points (n, 2) lie in (not checked against the plan)."""
         xy = np.atleast_2d(np.asarray(xy, float))
         j = np.floor((xy[:, 0] - self.origin[0]) / self.resolution).astype(np.int64)
         i = np.floor((xy[:, 1] - self.origin[1]) / self.resolution).astype(np.int64)
+        return i, j
+
+    def walkable(self, xy) -> np.ndarray:
+        """Whether each of the points (n, 2) lies on a free cell."""
+        xy = np.atleast_2d(np.asarray(xy, float))
+        i, j = self.cell_index(xy)
         ok = (i >= 0) & (j >= 0) & (i < self.free.shape[0]) & (j < self.free.shape[1])
         out = np.zeros(len(xy), bool)
         out[ok] = self.free[i[ok], j[ok]]
@@ -255,12 +303,12 @@ class Walkers(LeafSystem):
             s.route_pos[n] = (s.route_pos[n] + 1) % len(route)
             goals = [route[s.route_pos[n]]]
         else:
-            cells = self.plan.cells
+            cells = self.plan.cells[self.plan.region_cells(here)]
             goals = [cells[s.rng.integers(len(cells))] for _ in range(DRAWS)]
             goals = [g for g in goals if math.hypot(*(g - here)) >= MIN_WALK] or goals[:1]
         for goal in goals:
             path = pm.plan_walk(self.plan.free, self.plan.origin, self.plan.resolution, here,
-                                goal)
+                                goal, blocked=self.plan.blocked, cost=self.plan.unit_cost)
             if path is not None:
                 s.paths[n] = _frozen(path)
                 s.leg[n] = 1 if len(path) > 1 else 0
@@ -374,7 +422,7 @@ class Walkers(LeafSystem):
         if path is None or not len(path):
             return
         again = pm.plan_walk(self.plan.free, self.plan.origin, self.plan.resolution, here,
-                             path[-1, :2])
+                             path[-1, :2], blocked=self.plan.blocked, cost=self.plan.unit_cost)
         if again is not None:
             s.paths[n], s.leg[n] = _frozen(again), 1 if len(again) > 1 else 0
 

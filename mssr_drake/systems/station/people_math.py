@@ -53,9 +53,12 @@ def walkable(occupied: np.ndarray, resolution: float, radius: float) -> np.ndarr
     return ~dilate(np.asarray(occupied, bool), radius / resolution + 0.5)
 
 
-def plan_walk(free: np.ndarray, origin, resolution: float, start_xy, goal_xy):
+def plan_walk(free: np.ndarray, origin, resolution: float, start_xy, goal_xy, *,
+              blocked: np.ndarray | None = None, cost: np.ndarray | None = None):
     """The path (k, 2) [m] a person walks from ``start_xy`` to ``goal_xy`` on the ``free``
-    cells (A*, then straightened where the line of sight is free); None if there is none."""
+    cells (A*, then straightened where the line of sight is free); None if there is none.
+    ``blocked`` and ``cost``: ``~free`` and ones, where the caller keeps them (a floor plan
+    that does not change)."""
     ij = []
     for xy in (start_xy, goal_xy):
         i = int(math.floor((xy[1] - origin[1]) / resolution))
@@ -63,8 +66,8 @@ def plan_walk(free: np.ndarray, origin, resolution: float, start_xy, goal_xy):
         if not (0 <= i < free.shape[0] and 0 <= j < free.shape[1]):
             return None
         ij.append((i, j))
-    blocked = ~free
-    cells = astar(blocked, np.ones(free.shape), ij[0], ij[1])
+    blocked = ~free if blocked is None else blocked
+    cells = astar(blocked, np.ones(free.shape) if cost is None else cost, ij[0], ij[1])
     if cells is None:
         return None
     cells = smooth_path(blocked, cells)
@@ -142,8 +145,9 @@ def keep_clear_of(positions, velocities, robot_xy, keep: float, dt: float,
                   speeds) -> np.ndarray:
     """``velocities`` (n, 2) of people who give way, so that none steps nearer the robot at
     ``robot_xy`` than ``keep`` [m] (centre to centre): the part of a step towards the robot
-    that would take a person inside ``keep`` is turned along the robot's side (it walks round
-    the robot), and a
+    that would take a person inside ``keep`` — this step of ``dt`` or, moving on at the same
+    velocity as the people's output does, the next — is turned along the robot's side (it
+    walks round the robot), and a
     person the robot came nearer than that steps back, straight away from it, at its own
     ``speeds`` (n,) (the social force alone lets a hurried walker brush past the robot's
     side)."""
@@ -162,7 +166,10 @@ def _keep_clear_of(p, v, rx, ry, keep, dt, speeds):
         dist = math.hypot(dx, dy)
         ux, uy = (dx / dist, dy / dist) if dist > 1e-9 else (0.0, 0.0)
         radial = v[i, 0] * ux + v[i, 1] * uy
-        after = math.hypot(p[i, 0] + dt * v[i, 0] - rx, p[i, 1] + dt * v[i, 1] - ry)
+        # (where it would be at the end of the next period too: the people's output moves
+        # each on at its velocity until the next update)
+        after = min(math.hypot(p[i, 0] + dt * v[i, 0] - rx, p[i, 1] + dt * v[i, 1] - ry),
+                    math.hypot(p[i, 0] + 2 * dt * v[i, 0] - rx, p[i, 1] + 2 * dt * v[i, 1] - ry))
         if dist >= keep and after < keep and radial < 0:
             # round the robot: the step's part towards it turned along its side — the way
             # the step already leans, or (head on) to the walker's right, as people keep right

@@ -152,6 +152,20 @@ def test_asking_first_whether_the_goal_is_reachable_gives_the_same_answer(seed, 
         == astar(blocked, cost, start, goal)
 
 
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), density=st.floats(0.0, 0.6))
+def test_two_cells_share_a_region_where_the_search_finds_a_way_between_them(seed, density):
+    from mssr_drake.grid_search import regions
+
+    blocked, cost, start, goal = _random_search(seed, density, (1, 30), wall=True)
+    labels = regions(blocked)
+    assert np.all((labels < 0) == blocked)
+    assert set(np.unique(labels[~blocked])) == set(range(labels.max() + 1))
+    if not (blocked[start] or blocked[goal]):
+        assert (labels[start] == labels[goal]) == (astar(blocked, cost, start, goal)
+                                                   is not None)
+
+
 def _path_cost(cost, cells):
     """A path's cost as astar counts it: each step's length times its cells' mean cost."""
     c = np.asarray([cost[i, j] for i, j in cells])

@@ -161,10 +161,12 @@ def test_keep_clear_never_steps_inside_and_steps_out(seed):
     after = np.hypot(*(p + dt * out - robot).T)
     outside = before >= keep
     assert np.all(after[outside] >= keep - 1e-9)
+    # (nor moved on at that velocity for another step, as the people's output moves them)
+    assert np.all(np.hypot(*(p + 2 * dt * out - robot).T)[outside] >= keep - 1e-9)
     assert np.all(after[~outside] > before[~outside])
-    np.testing.assert_array_equal(out[outside & (after >= keep) & (np.hypot(
-        *(p + dt * v - robot).T) >= keep)], v[outside & (after >= keep) & (np.hypot(
-            *(p + dt * v - robot).T) >= keep)])
+    clear = outside & (np.hypot(*(p + dt * v - robot).T) >= keep) \
+        & (np.hypot(*(p + 2 * dt * v - robot).T) >= keep)
+    np.testing.assert_array_equal(out[clear], v[clear])
 
 
 def test_a_person_on_a_route_walks_its_waypoints_in_turn_and_pauses_there():
@@ -176,6 +178,23 @@ def test_a_person_on_a_route_walks_its_waypoints_in_turn_and_pauses_there():
     assert x.max() > 1.4 and x[x.argmax():].min() < -0.9      # there and back again
     still = np.hypot(track[:, 0, 2], track[:, 0, 3]) == 0
     assert still.sum() >= 4                                   # its pauses (0.5 s samples)
+
+
+def test_a_walker_heads_for_points_of_its_own_region_of_the_floor():
+    """Two rooms with no door between them (as a pocket of floor beside a wall, or the strip
+    outside a map's walls): a walker's next points are drawn from its own room — each a
+    walk it can make — and one off the free cells may head anywhere."""
+    free = np.zeros((10, 21), bool)
+    free[1:9, 1:10] = free[1:9, 12:20] = True
+    i, j = np.nonzero(free)
+    plan = FloorPlan(free=free, origin=np.zeros(2), resolution=0.1,
+                     cells=np.column_stack([(j + 0.5) * 0.1, (i + 0.5) * 0.1]))
+    left = plan.region_cells((0.35, 0.45))
+    right = plan.region_cells((1.55, 0.45))
+    assert (len(left), len(right)) == (8 * 9, 8 * 8)
+    assert np.all(plan.cells[left, 0] < 1.0) and np.all(plan.cells[right, 0] > 1.2)
+    assert len(left) + len(right) == len(plan.cells)
+    assert len(plan.region_cells((1.05, 0.45))) == len(plan.cells)     # (in the wall)
 
 
 def test_bad_people_get_one_line():
