@@ -310,7 +310,9 @@ def _astar(blocked, cost, si, sj, gi, gj, moves, h):
         ck = cost_k[k]
         for m in range(8):
             t = k + dk[m]
-            if not free[t] or closed[t]:
+            # (a given bound that is admissible but not consistent may find a cell done
+            # cheaper later: it is opened again — never with the octile distance)
+            if not free[t] or (closed[t] and not given):
                 continue
             if moves[m, 0] != 0 and moves[m, 1] != 0 \
                     and not (free[k + moves[m, 1]] and free[k + dk_i[m]]):
@@ -321,6 +323,7 @@ def _astar(blocked, cost, si, sj, gi, gj, moves, h):
                     if h[t] == np.inf:
                         continue            # (no way on from there)
                     f = ng + h[t]
+                    closed[t] = False
                 else:
                     di, dj = abs(t // W - gi - 1), abs(t % W - gj - 1)
                     f = ng + ((di + dj) + c2 * min(di, dj))

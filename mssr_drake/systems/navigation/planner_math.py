@@ -92,6 +92,11 @@ class Inflated:
     obstacles: np.ndarray
     masks: tuple
 
+    @property
+    def blocked(self) -> np.ndarray:
+        """The cells these obstacles block (:func:`inflate`'s)."""
+        return self.masks[1] if len(self.masks) == 3 else self.masks[0]
+
 
 def inflated(obstacles: np.ndarray, resolution: float, robot_radius: float, margin: float,
              *, lethal_radius: float | None = None,
@@ -267,9 +272,17 @@ def plan_on_grid(grid, obstacles_W, start_xy, goal_pose, *, robot_radius: float,
         blocked, cost, smoothing = _escape(
             occupied, blocked, cost, start, grid.resolution,
             blocking_radius(robot_radius, lethal_radius), clear_start_radius)
-    # (the field bounds the cost still to go where this map only adds to its own: not round
-    # a start let out of the blocked ring, whose cells the field holds blocked)
-    heuristic = field.cost if static and smoothing is blocked and field.goal == goal else None
+    heuristic = None
+    if static and field.goal == goal:
+        # (the field bounds the cost still to go where this map only adds to its own; round
+        # a start let out of a wall's blocked ring, whose cells the field holds blocked,
+        # :func:`_bound_through` bounds the ways through the cells opened)
+        opened = (None if field.inflated is None else field.inflated.blocked & ~blocked)
+        if opened is None:
+            heuristic = field.cost if smoothing is blocked else None
+        else:
+            heuristic = (field.cost if not opened.any() else None if opened[goal]
+                         else _bound_through(field.cost, opened, blocked))
     cells = astar(blocked, cost, start, goal, check_reachable=expect_blocked,
                   heuristic=heuristic)
     if cells is None:
@@ -283,6 +296,39 @@ def plan_on_grid(grid, obstacles_W, start_xy, goal_pose, *, robot_radius: float,
                 else _arc_free_on(grid, blocked, path_length(points), controller, robot, arcs))
     return Plan(points=points, waypoints=path_waypoints(points, goal_pose, arc_free),
                 length=path_length(points))
+
+
+def _bound_through(field: np.ndarray, opened: np.ndarray, blocked: np.ndarray) -> np.ndarray:
+    """:func:`plan_on_grid`'s bound of the cost still to go on a map that adds to the static
+    one but for the ``opened`` cells (a wall's blocked ring round the start, let out): a way
+    that avoids them costs no less than ``field``; one through them leaves them last onto a
+    free cell beside them (e: its last move that touches them, a corner of a diagonal one
+    too), whence its moves are the static map's: it costs no less than the octile distance
+    to the bounding box of the cells opened and those beside them plus the least ``field``
+    of such an e (each step costs at least its length). The least of the two is admissible
+    (not always consistent: :func:`astar` opens a cell again where it finds it cheaper). Not
+    for a goal among the cells opened (a way may end there)."""
+    rows, cols = np.nonzero(opened)
+    ny, nx = opened.shape
+    i0, i1 = max(int(rows.min()) - 1, 0), min(int(rows.max()) + 1, ny - 1)
+    j0, j1 = max(int(cols.min()) - 1, 0), min(int(cols.max()) + 1, nx - 1)
+    window = opened[i0:i1 + 1, j0:j1 + 1]
+    beside = dilate(window, 1.5) & ~window & ~blocked[i0:i1 + 1, j0:j1 + 1]
+    exit_cost = float(field[i0:i1 + 1, j0:j1 + 1][beside].min()) if beside.any() else math.inf
+    return _least_of_bounds(field, i0, i1, j0, j1, exit_cost)
+
+
+@njit(cache=True)
+def _least_of_bounds(field, i0, i1, j0, j1, exit_cost):
+    out = np.empty(field.shape)
+    c2 = math.sqrt(2.0) - 1.0
+    for i in range(field.shape[0]):
+        di = max(i0 - i, 0, i - i1)
+        for j in range(field.shape[1]):
+            dj = max(j0 - j, 0, j - j1)
+            through = max(di, dj) + c2 * min(di, dj) + exit_cost
+            out[i, j] = min(field[i, j], through)
+    return out
 
 
 def controller_arc(pose, goal, controller, robot, length: float) -> np.ndarray:

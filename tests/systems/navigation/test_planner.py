@@ -203,6 +203,48 @@ def test_the_cost_to_the_goal_is_the_searchs_and_bounds_it_on_a_map_that_adds_to
                                                            rel=1e-9)
 
 
+@settings(max_examples=80, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), density=st.floats(0.0, 0.45),
+       added=st.floats(0.0, 0.3), opened=st.integers(1, 60))
+def test_the_bound_through_cells_opened_round_the_start_guides_to_the_same_cost(
+        seed, density, added, opened):
+    """A start let out of a wall's blocked ring: cells the static map blocks are opened round
+    it (at a dearer cost, as the escape opens them); guided by the static field bounded
+    through them (_bound_through), the search finds a path of the same cost as without, or
+    none where there is none — the bound never exceeds the cost still to go."""
+    from mssr_drake.grid_search import cost_to_goal
+    from mssr_drake.systems.navigation.planner_math import _bound_through
+
+    blocked, cost, start, goal = _random_search(seed, density, (3, 40), wall=True)
+    field = cost_to_goal(blocked, cost, goal)
+    rng = np.random.default_rng(seed + 2)
+    more = blocked | (rng.random(blocked.shape) < added)
+    dearer = cost + 4.0 * (rng.random(cost.shape) < added)
+    # the opened cells: static-blocked ones in a window round the start, some of them
+    near = np.zeros(blocked.shape, bool)
+    near[max(start[0] - 3, 0):start[0] + 4, max(start[1] - 3, 0):start[1] + 4] = True
+    candidates = np.argwhere(near & blocked)
+    if not len(candidates):
+        return
+    pick = candidates[rng.permutation(len(candidates))[:opened]]
+    let_out = np.zeros(blocked.shape, bool)
+    let_out[pick[:, 0], pick[:, 1]] = True
+    more &= ~let_out
+    dearer = dearer + 25.0 * let_out
+    if let_out[goal]:
+        return                                    # (plan_on_grid gives no bound there)
+    bound = _bound_through(field, let_out, more)
+    plain = astar(more, dearer, start, goal)
+    guided = astar(more, dearer, start, goal, heuristic=bound)
+    assert (plain is None) == (guided is None)
+    if plain is not None:
+        assert _path_cost(dearer, guided) == pytest.approx(_path_cost(dearer, plain),
+                                                           rel=1e-9)
+    # (an exact bound: never more than the cost from any cell the plain search reaches)
+    exact = cost_to_goal(more, dearer, goal)
+    assert np.all(bound <= exact + 1e-9)
+
+
 def reference_dilate(mask, radius_cells):
     """The disk dilation as array shifts (one per offset): the compiled one's reference."""
     from mssr_drake.systems.navigation.planner_math import disk_offsets
