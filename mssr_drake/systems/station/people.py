@@ -7,6 +7,7 @@ import functools
 import math
 
 import numpy as np
+from numba import njit
 from pydrake.common.value import Value
 from pydrake.systems.framework import BasicVector, LeafSystem
 
@@ -168,12 +169,22 @@ class FloorPlan:
 
     def walkable(self, xy) -> np.ndarray:
         """Whether each of the points (n, 2) lies on a free cell."""
-        xy = np.atleast_2d(np.asarray(xy, float))
-        i, j = self.cell_index(xy)
-        ok = (i >= 0) & (j >= 0) & (i < self.free.shape[0]) & (j < self.free.shape[1])
-        out = np.zeros(len(xy), bool)
-        out[ok] = self.free[i[ok], j[ok]]
-        return out
+        xy = np.ascontiguousarray(np.atleast_2d(np.asarray(xy, float)))
+        return _walkable(self.free, float(self.origin[0]), float(self.origin[1]),
+                         float(self.resolution), xy)
+
+
+@njit(cache=True)
+def _walkable(free, ox, oy, resolution, xy):
+    # (compiled: each walker's step asks it, and each way round a wall it tries: numpy's
+    # overhead on a few points was 60 µs a call)
+    out = np.zeros(xy.shape[0], np.bool_)
+    for k in range(xy.shape[0]):
+        fj, fi = math.floor((xy[k, 0] - ox) / resolution), math.floor((xy[k, 1] - oy) / resolution)
+        if not (0 <= fi < free.shape[0] and 0 <= fj < free.shape[1]):
+            continue              # (outside, or not a number)
+        out[k] = free[int(fi), int(fj)]
+    return out
 
 
 def floor_plan(world: World, params: PeopleParams) -> FloorPlan:

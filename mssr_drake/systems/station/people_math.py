@@ -91,15 +91,17 @@ def social_force(positions, velocities, desired, others=None, other_velocities=N
     factor·exp(−d/B)·[exp(−(n′Bθ)²)·t − sign(θ)·exp(−(nBθ)²)·t⊥], t⊥ t turned left."""
     p = _points(positions)
     v = _points(velocities)
-    q_others = np.zeros((0, 2)) if others is None else _points(others)
+    q_others = _NO_POINTS if others is None else _points(others)
     vq_others = (np.zeros_like(q_others) if other_velocities is None
                  else _points(other_velocities))
-    offsets = np.concatenate([np.zeros(len(p)), np.zeros(len(q_others)) if other_offsets is None
-                              else np.asarray(other_offsets, float).reshape(-1)])
+    offsets = (np.zeros(len(q_others)) if other_offsets is None
+               else np.ascontiguousarray(np.asarray(other_offsets, float).reshape(-1)))
     a = np.empty_like(p)
-    _social_force(p, v, _points(desired), np.vstack([p, q_others]), np.vstack([v, vq_others]),
-                  offsets, float(relaxation), a)
+    _social_force(p, v, _points(desired), q_others, vq_others, offsets, float(relaxation), a)
     return a
+
+
+_NO_POINTS = np.zeros((0, 2))
 
 
 def _points(xy) -> np.ndarray:
@@ -107,8 +109,9 @@ def _points(xy) -> np.ndarray:
 
 
 @njit(cache=True)
-def _social_force(p, v, desired, q, vq, offsets, relaxation, a):
-    n, m = p.shape[0], q.shape[0]
+def _social_force(p, v, desired, others, v_others, offsets, relaxation, a):
+    # the people j < n, then the others (each ``offsets`` nearer than its centre)
+    n, m = p.shape[0], p.shape[0] + others.shape[0]
     for i in range(n):
         ax = (desired[i, 0] - v[i, 0]) / relaxation
         ay = (desired[i, 1] - v[i, 1]) / relaxation
@@ -116,13 +119,18 @@ def _social_force(p, v, desired, q, vq, offsets, relaxation, a):
         for j in range(m):
             if j == i:
                 continue
-            ex, ey = p[i, 0] - q[j, 0], p[i, 1] - q[j, 1]     # from the other to the person
+            if j < n:
+                qx, qy, vqx, vqy, offset = p[j, 0], p[j, 1], v[j, 0], v[j, 1], 0.0
+            else:
+                qx, qy = others[j - n, 0], others[j - n, 1]
+                vqx, vqy, offset = v_others[j - n, 0], v_others[j - n, 1], offsets[j - n]
+            ex, ey = p[i, 0] - qx, p[i, 1] - qy                 # from the other to the person
             length = math.hypot(ex, ey)
             if not length > 1e-9:                          # (and NaN: no pair, as numpy's)
                 continue
             ex, ey = ex / length, ey / length
-            dx = INTERACTION_LAMBDA * (vq[j, 0] - v[i, 0]) + ex
-            dy = INTERACTION_LAMBDA * (vq[j, 1] - v[i, 1]) + ey
+            dx = INTERACTION_LAMBDA * (vqx - v[i, 0]) + ex
+            dy = INTERACTION_LAMBDA * (vqy - v[i, 1]) + ey
             norm = math.hypot(dx, dy)
             if not norm > 1e-12:
                 continue
@@ -130,7 +138,7 @@ def _social_force(p, v, desired, q, vq, offsets, relaxation, a):
             B = INTERACTION_GAMMA * norm
             theta = math.atan2(ty, tx) - math.atan2(ey, ex)
             theta = (theta + math.pi) % (2 * math.pi) - math.pi
-            d = max(length - offsets[j], 0.0)
+            d = max(length - offset, 0.0)
             base = -d / B
             slow = math.exp(base - (INTERACTION_N_PRIME * B * theta) ** 2)
             sign = 1.0 if theta > 0 else (-1.0 if theta < 0 else 0.0)
