@@ -114,7 +114,9 @@ def inflated(obstacles: np.ndarray, resolution: float, robot_radius: float, marg
         raise ValueError(f"inflated: the static masks ({len(static.masks)} of "
                          f"{static.obstacles.shape}) are not of this map ({len(radii)} of "
                          f"{obstacles.shape})")
-    rows, cols = _added(obstacles, static.obstacles)
+    rows, cols, missing = _added(obstacles, static.obstacles)
+    if missing:
+        raise ValueError(f"inflated: {missing} of the static obstacles are not in this map")
     masks = tuple(m.copy() for m in static.masks)
     for mask, radius in zip(masks, radii):       # (a few cells: each one's disk stamped)
         _stamp(mask, rows, cols, disk_offsets(radius))
@@ -124,15 +126,18 @@ def inflated(obstacles: np.ndarray, resolution: float, robot_radius: float, marg
 @njit(cache=True)
 def _added(obstacles, static):
     # the cells (rows, cols) of ``obstacles`` not in ``static`` (np.nonzero of the two's
-    # difference took 1.1 ms on a building's map)
+    # difference took 1.1 ms on a building's map), and how many of ``static`` it lacks
     ny, nx = obstacles.shape
     rows, cols = [], []
+    missing = 0
     for i in range(ny):
         for j in range(nx):
             if obstacles[i, j] and not static[i, j]:
                 rows.append(i)
                 cols.append(j)
-    return np.array(rows, np.int64), np.array(cols, np.int64)
+            elif static[i, j] and not obstacles[i, j]:
+                missing += 1
+    return np.array(rows, np.int64), np.array(cols, np.int64), missing
 
 
 @njit(cache=True)

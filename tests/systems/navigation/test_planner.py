@@ -458,6 +458,9 @@ def test_inflating_the_cells_a_static_map_lacks_is_inflating_the_whole(seed, den
         np.testing.assert_array_equal(got, want)
     with pytest.raises(ValueError, match="not of this map"):
         inflate(obstacles[:-1], 0.05, 0.3, 0.2, static=static, **args)
+    if base.any():
+        with pytest.raises(ValueError, match="static obstacles are not in this map"):
+            inflate(np.zeros_like(base), 0.05, 0.3, 0.2, static=static, **args)
 
 
 def test_a_start_inside_the_inflated_ring_leaves_it_without_going_deeper():
