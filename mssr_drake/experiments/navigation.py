@@ -299,8 +299,11 @@ def run_navigation(scenario: Scenario, *, label: str = "navigate", kidnap=None,
     return run
 
 
-#: The robot counts as moving into a person above this speed toward it [m/s].
+#: The robot counts as moving into a person above this speed toward it [m/s], the person
+#: within 60° of the way it moves (its speed toward them at least MOVING_INTO of its speed):
+#: a walker who steps into its flank as it passes is a contact by people.
 AT_REST_SPEED = 0.02
+MOVING_INTO = 0.5
 #: A person counts as moving above this speed [m/s] (``closest_moving_m``).
 PERSON_MOVING = 0.05
 
@@ -309,10 +312,11 @@ def people_metrics(t, truth, people_xy, gap, s: Scenario) -> dict:
     """The run against the people walking in it, from ``people_xy`` (T, k, 2) and ``gap``
     (the robot's footprint circle to the nearest person at each time): how many, the
     closest approach, and the contacts in two kinds — the robot moving into a person (its
-    velocity toward the person's centre above AT_REST_SPEED as the contact begins:
-    ``collisions_with_people``, counted with the walls') and a person walking into the
-    robot at rest, or into its side or back as it drives on (``contacts_by_people``; of
-    them, ``contacts_while_moving`` those of a robot not at rest)."""
+    velocity toward the person's centre above AT_REST_SPEED and at least MOVING_INTO of its
+    speed as the contact begins: ``collisions_with_people``, counted with the walls') and a
+    person walking into the robot at rest, or into its side or back as it drives on
+    (``contacts_by_people``; of them, ``contacts_while_moving`` those of a robot not at
+    rest)."""
     truth = np.asarray(truth, float)
     velocity = np.zeros((len(t), 2))
     if len(t) > 1:
@@ -326,8 +330,9 @@ def people_metrics(t, truth, people_xy, gap, s: Scenario) -> dict:
         u = offsets[np.arange(len(starts)), nearest]
         u /= np.maximum(np.hypot(u[:, 0], u[:, 1]), 1e-9)[:, None]
         toward = np.einsum("ij,ij->i", velocity[starts], u)
-    into = toward > AT_REST_SPEED
-    moving = np.hypot(velocity[starts, 0], velocity[starts, 1]) > AT_REST_SPEED
+    speed = np.hypot(velocity[starts, 0], velocity[starts, 1])
+    into = (toward > AT_REST_SPEED) & (toward >= MOVING_INTO * speed)
+    moving = speed > AT_REST_SPEED
     k = int(np.argmin(gap)) if len(gap) else 0
     return {"count": s.people.count + len(s.people.routes), "give_way": bool(s.people.give_way),
             "closest_approach_m": float(gap[k]) if len(gap) else math.inf,

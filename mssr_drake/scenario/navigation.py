@@ -148,6 +148,13 @@ class NavigationParams:
         default=0.5, metadata=within(0.0, 1000.0, "m/s^2", low_open=True))
     max_angular_acceleration: float = dc.field(
         default=3.0, metadata=within(0.0, 1000.0, "rad/s^2", low_open=True))
+    # Stopping for something in the way — giving way, the stop zone, the social distance —
+    # the speed comes down at this deceleration [m/s^2] rather than max_linear_acceleration
+    # (a comfort slew: 1 s and 0.25 m from 0.5 m/s; a walker crossing at 1.3 m/s covers 1.3 m
+    # in it). An indoor base brakes at 1-2.5 m/s^2 (Nav2's velocity smoother and DWB:
+    # 2.5; its collision monitor stops at once). Never below max_linear_acceleration.
+    braking_deceleration: float = dc.field(
+        default=1.5, metadata=within(0.0, 1000.0, "m/s^2", low_open=True))
     # No forward motion while an obstacle is within stop_distance [m] ahead of the
     # body (in its width); also slower, so that it can stop within the rest.
     stop_distance: float = dc.field(default=0.1, metadata=_length(1e-3, 100.0))

@@ -30,7 +30,10 @@ interpretations).
 - no faster than ``BACKUP_SPEED`` backwards: nothing senses behind the robot;
 - a watchdog: a pose estimate or sensor that stopped coming (its latest older
   than ``watchdog_timeout``) ramps the speed to zero at the deceleration limit
-  (and holds it there until it comes again).
+  (and holds it there until it comes again);
+- braking: stopping for something in the way or coming (giving way, the stop zone, the
+  social distance), the speed comes down at ``braking_deceleration`` rather than the
+  acceleration limit's comfort slew.
 
 The math is :mod:`mssr_drake.systems.navigation.safety_math`.
 """
@@ -316,7 +319,10 @@ class SafetyArbiter(LeafSystem):
         stale = self._stale(context, status)
         if stale or give_way:
             v, omega = 0.0, 0.0
-        v, omega = limit_twist(v, omega, previous, self.period, self.params, self.robot)
+        # (stopping for what is in the way or coming: braking; a stale input ramps down)
+        braking = (give_way or keep_off or stop_zone) and not stale
+        v, omega = limit_twist(v, omega, previous, self.period, self.params, self.robot,
+                               braking=braking)
         # the wheel-speed limit, the controller's own: one factor for both wheels (the
         # path's curvature is kept)
         wR, wL, v, omega = wheel_speed_command(v, omega, self.robot, FLOAT)

@@ -86,11 +86,18 @@ def turn_sweeps_into(pose, obstacles_W, v: float, omega: float, horizon: float, 
     return bool(np.any((later < margin) & (later < now[None] - NEARER)))
 
 
-def limit_twist(v, omega, previous, dt, params: NavigationParams, robot: RobotParams):
-    """(v, ω) within the robot's speed limits and ``params``' accelerations from ``previous``."""
+def limit_twist(v, omega, previous, dt, params: NavigationParams, robot: RobotParams, *,
+                braking: bool = False):
+    """(v, ω) within the robot's speed limits and ``params``' accelerations from ``previous``;
+    ``braking`` (stopping for something in the way): the speed comes down toward zero at
+    ``params.braking_deceleration`` (never slower than the acceleration limit)."""
     v = min(max(v, -robot.max_linear_speed), robot.max_linear_speed)
     omega = min(max(omega, -robot.max_angular_speed), robot.max_angular_speed)
     dv, dw = params.max_linear_acceleration * dt, params.max_angular_acceleration * dt
-    v = min(max(v, previous[0] - dv), previous[0] + dv)
+    if braking and abs(v) < abs(previous[0]) and v * previous[0] >= 0.0:
+        brake = max(params.braking_deceleration, params.max_linear_acceleration) * dt
+        v = min(max(v, previous[0] - brake), previous[0] + brake)
+    else:
+        v = min(max(v, previous[0] - dv), previous[0] + dv)
     omega = min(max(omega, previous[1] - dw), previous[1] + dw)
     return v, omega

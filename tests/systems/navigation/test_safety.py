@@ -20,6 +20,15 @@ def test_free_distance_ahead_and_limits():
     p = NavigationParams(max_linear_acceleration=0.5, max_angular_acceleration=2.0)
     v, w = limit_twist(5.0, -5.0, (0.0, 0.0), 0.02, p, RobotParams())
     assert v == pytest.approx(0.01) and w == pytest.approx(-0.04)
+    # stopping for something in the way: down at the braking deceleration (1.5 m/s²), not
+    # faster than asked, nor past zero; speeding up, or no brake asked: the slew
+    for previous, asked, braked in ((0.5, 0.0, 0.47), (0.5, 0.49, 0.49), (-0.1, 0.0, -0.07),
+                                    (0.01, -0.2, 0.0)):
+        v, _ = limit_twist(asked, 0.0, (previous, 0.0), 0.02, p, RobotParams(), braking=True)
+        assert v == pytest.approx(braked)
+    assert limit_twist(0.0, 0.0, (0.5, 0.0), 0.02, p, RobotParams())[0] == pytest.approx(0.49)
+    assert limit_twist(0.5, 0.0, (0.0, 0.0), 0.02, p, RobotParams(),
+                       braking=True)[0] == pytest.approx(0.01)
 
 
 def test_the_turn_guard_keeps_the_corners_off_what_a_turn_sweeps():
@@ -143,6 +152,10 @@ def test_the_robot_stands_for_what_comes_at_it_and_goes_on_after():
     status.FixValue(context, list(FieldStatus(0.0, math.inf, 0.0, math.nan, math.nan, 1.5)))
     simulator.AdvanceTo(1.6)
     assert 0 < twist.Eval(context)[0] < 0.5                   # braking, at the deceleration
+    # (at braking_deceleration: stood within 0.5 / 1.5 s and a period or two, where the
+    # acceleration limit's slew would take 1 s)
+    simulator.AdvanceTo(1.5 + 0.5 / params.braking_deceleration + 0.05)
+    assert twist.Eval(context).tolist() == [0.0, 0.0]
     simulator.AdvanceTo(2.7)
     assert twist.Eval(context).tolist() == [0.0, 0.0]
     assert arbiter.GetOutputPort("wheel_speed_command").Eval(context).tolist() == [0.0, 0.0]

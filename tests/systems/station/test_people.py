@@ -284,11 +284,16 @@ def test_the_run_counts_contacts_in_two_kinds_and_the_closest_approach():
     person[20:25, 0] = truth[20:25, 0] + r - 0.05   # it drives into a person (moving)
     person[70:75, 0] = truth[70:75, 0] + r - 0.02   # a person walks into it at rest
     person[30:33, 0] = truth[30:33, 0] - r + 0.03   # and one into its back as it drives on
+    # and one into its flank, a little ahead of abeam (80° off the way it drives: its speed
+    # toward them 0.035 m/s, a sixth of its speed), as it drives on
+    flank = np.radians(80.0)
+    person[40:43, 0] = truth[40:43, 0] + (r - 0.02) * math.cos(flank)
+    person[40:43, 1] = (r - 0.02) * math.sin(flank)
     gap = pm.clearances(truth[:, :2], load_robot_geometry().footprint_radius,
                         person[:, None, :2], s.people.radius)
     m = people_metrics(t, truth, person[:, None, :2], gap, s)
-    assert m["collisions_with_people"] == 1 and m["contacts_by_people"] == 2
-    assert m["contacts_while_moving"] == 1
+    assert m["collisions_with_people"] == 1 and m["contacts_by_people"] == 3
+    assert m["contacts_while_moving"] == 2
     assert m["closest_approach_m"] == pytest.approx(-0.05)
     assert m["count"] == 1
 
