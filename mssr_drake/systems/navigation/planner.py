@@ -256,10 +256,16 @@ class GlobalPlanner(LeafSystem):
     def _held_by_stop_zone(self, s: PlannerState, context, pose, now) -> str | None:
         """The stop zone's recovery. Held for ``stop_recovery_time`` with the reference
         farther than the waypoint tolerance, the robot turns in place to face it (``s.turning``);
-        held facing it already, the reason to replan is returned (None otherwise)."""
+        held facing it already, the reason to replan is returned (None otherwise). Giving
+        room, standing for a person (the arbiter's ``give_way``: giving way, or the social
+        distance) holds it as well — people stood in the way back too (a robot stood 15 s
+        facing back, the way it meant to go behind it, where its laser could not see it
+        clear again)."""
         safety = eval_optional(self._safety_status, context)
         offset = s.reference[:2] - pose[:2]
-        if safety is None or SafetyStatus(*safety.tolist()).stop_zone < 0.5 \
+        status = None if safety is None else SafetyStatus(*safety.tolist())
+        if status is None or not (status.stop_zone > 0.5 or (
+                s.giving_room and status.give_way > 0.5)) \
                 or math.hypot(*offset) <= self.tolerance:
             s.stopped_since = math.nan
             return None
@@ -274,7 +280,8 @@ class GlobalPlanner(LeafSystem):
             s.reference = np.array([pose[0], pose[1], bearing])
             s.message = "turning to face the reference pose: the stop zone held the robot"
             return None
-        return "the stop zone held the robot facing its reference pose"
+        return ("people held the robot on its way back" if status.stop_zone < 0.5
+                else "the stop zone held the robot facing its reference pose")
 
     def _reason_to_replan(self, s: PlannerState, context, grid, pose, sensed) -> str | None:
         """Why the plan being followed needs replacing (None: it does not): a sensed obstacle

@@ -745,13 +745,10 @@ def test_a_start_with_every_way_blocked_is_stood_at_within_the_patience():
     assert state(planner, context).status == FAILED           # past the patience
 
 
-def test_a_robot_standing_at_a_blocked_way_gives_room_back_along_its_way():
-    """Driven up a corridor to a wall across it (its way blocked; the patience long): once
-    it has waited GIVE_ROOM_AFTER there, it turns to face the point GIVE_ROOM_M back along
-    the way it came, drives there — a way found meanwhile does not turn it back — and there
-    plans anew, a new wait where it finds none; it gives room once from each place it stands
-    at (a walker in a door kept its distance from the robot, and the robot waited for the
-    door until its patience ran out)."""
+def _blocked_corridor_planner():
+    """A planner whose way up a corridor is walled off (the patience long), and its update
+    at a pose and time: (update, its map's port, the open map, the walled one, the safety
+    status's port)."""
     from mssr_drake.messages import (
         FOLLOWING,
         ControllerStatus,
@@ -759,11 +756,7 @@ def test_a_robot_standing_at_a_blocked_way_gives_room_back_along_its_way():
         PlannerState,
         SafetyStatus,
     )
-    from mssr_drake.systems.navigation.planner import (
-        GIVE_ROOM_AFTER,
-        GIVE_ROOM_M,
-        GlobalPlanner,
-    )
+    from mssr_drake.systems.navigation.planner import GlobalPlanner
 
     planner = GlobalPlanner(goal_pose=[2.0, 3.5, 0.0], period=0.1, plan_time=0.0,
                             robot_radius=0.3, margin=0.1, waypoint_tolerance=0.1,
@@ -777,8 +770,8 @@ def test_a_robot_standing_at_a_blocked_way_gives_room_back_along_its_way():
         context, list(FieldStatus(0.0, math.inf, 0.0, math.nan, math.nan)))
     planner.GetInputPort("controller_status").FixValue(
         context, list(ControllerStatus(0.0, 0.0, math.nan, 0.0)))
-    planner.GetInputPort("safety_status").FixValue(
-        context, list(SafetyStatus(0.0, 0.0, 0.0, 1.0)))
+    safety = planner.GetInputPort("safety_status")
+    safety.FixValue(context, list(SafetyStatus(0.0, 0.0, 0.0, 1.0)))
     context.SetAbstractState(0, PlannerState(status=FOLLOWING, last_replan=-math.inf,
                                              replan_due="test"))
     pose = planner.GetInputPort("pose")
@@ -789,12 +782,31 @@ def test_a_robot_standing_at_a_blocked_way_gives_room_back_along_its_way():
         planner._update(context, context.get_mutable_state())
         return context.get_abstract_state(0).get_value()
 
+    return update, (grid, context), open_grid, walled, (safety, context)
+
+
+def _up_to_the_wall(update):
+    """Driven up the corridor at 0.5 m/s to 1.95 m: (the state, the time)."""
     t = 0.0
-    for y in np.arange(0.5, 2.0, 0.05):                    # up the corridor, 0.5 m/s
+    for y in np.arange(0.5, 2.0, 0.05):
         s = update([2.0, y, math.pi / 2], t)
         t += 0.1
-    up = [2.0, 1.95, math.pi / 2]
-    stood = s.stood_since
+    return s, t
+
+
+def test_a_robot_standing_at_a_blocked_way_gives_room_back_along_its_way():
+    """Driven up a corridor to a wall across it (its way blocked; the patience long): once
+    it has waited GIVE_ROOM_AFTER there, it turns to face the point GIVE_ROOM_M back along
+    the way it came, drives there — a way found meanwhile does not turn it back — and there
+    plans anew, a new wait where it finds none; it gives room once from each place it stands
+    at (a walker in a door kept its distance from the robot, and the robot waited for the
+    door until its patience ran out)."""
+    from mssr_drake.messages import FOLLOWING
+    from mssr_drake.systems.navigation.planner import GIVE_ROOM_AFTER, GIVE_ROOM_M
+
+    update, grid, open_grid, walled, _ = _blocked_corridor_planner()
+    s, t = _up_to_the_wall(update)
+    stood, up = s.stood_since, [2.0, 1.95, math.pi / 2]
     while t < stood + GIVE_ROOM_AFTER - 0.2:               # standing, the way blocked
         s = update(up, t)
         t += 0.1
@@ -807,10 +819,10 @@ def test_a_robot_standing_at_a_blocked_way_gives_room_back_along_its_way():
     assert abs(s.reference[2] + math.pi / 2) < 1e-6
     s = update([2.0, 1.95, -math.pi / 2 + 0.1], t)         # faced: on to it
     assert not s.turning and np.allclose(s.reference[:2], s.room)
-    grid.FixValue(context, open_grid)                      # a way found meanwhile
+    grid[0].FixValue(grid[1], open_grid)                      # a way found meanwhile
     s = update([2.0, 1.5, -math.pi / 2], t + 1.0)
     assert np.isfinite(s.room).all() and np.allclose(s.reference[:2], s.room)
-    grid.FixValue(context, walled)
+    grid[0].FixValue(grid[1], walled)
     waits = s.waits
     s = update([2.0, 0.96, -math.pi / 2], t + 3.0)         # there: a plan anew
     assert not np.isfinite(s.room).any()
@@ -822,6 +834,32 @@ def test_a_robot_standing_at_a_blocked_way_gives_room_back_along_its_way():
         s = update([2.0, 0.96, math.pi / 2], t + 3.2 + 0.1 * k)
     assert s.status == FOLLOWING and not np.isfinite(s.room).any()
     assert "giving room" not in s.message
+
+
+def test_giving_room_held_by_people_on_the_way_back_is_given_up_facing_the_way():
+    """Giving room, the robot stands for a person in the way back (the arbiter's give_way:
+    giving way, or the social distance) for the stop zone's recovery time: it gives the
+    room up and, the way still blocked, turns to face the way it meant to go — its laser on
+    what blocks it, not on the way it came (a robot stood facing back until its patience
+    ran out, the people in its way behind it never seen gone)."""
+    from mssr_drake.messages import SafetyStatus
+    from mssr_drake.systems.navigation.planner import STOP_RECOVERY_TIME
+
+    update, _, _, _, (safety, context) = _blocked_corridor_planner()
+    s, t = _up_to_the_wall(update)
+    up = [2.0, 1.95, math.pi / 2]
+    while not s.giving_room:
+        s = update(up, t)
+        t += 0.1
+    back = [2.0, 1.95, -math.pi / 2 + 0.05]
+    s = update(back, t)                                    # faced the room's point
+    assert s.giving_room and not s.turning
+    safety.FixValue(context, list(SafetyStatus(0.0, 0.0, 0.0, 1.0, 1.0)))
+    for k in range(int(10 * STOP_RECOVERY_TIME) + 3):      # held there by a person
+        s = update(back, t + 0.1 * (k + 1))
+    assert not s.giving_room and s.turning
+    assert abs(s.reference[2] - math.pi / 2) < 0.2        # facing the way it meant to go
+    assert "standing, facing the way" in s.message
 
 
 def _merge_by_distance_matrix(memory, new, now, spacing):
