@@ -147,6 +147,8 @@ class FloorPlan:
     @functools.cached_property
     def members(self) -> dict:
         """Region → the indices into ``cells`` of its cells."""
+        if not len(self.cells):
+            return {}
         order = np.argsort(self.region, kind="stable")
         cuts = np.flatnonzero(np.diff(self.region[order])) + 1
         return {int(self.region[part[0]]): part for part in np.split(order, cuts)}

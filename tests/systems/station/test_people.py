@@ -195,6 +195,9 @@ def test_a_walker_heads_for_points_of_its_own_region_of_the_floor():
     assert np.all(plan.cells[left, 0] < 1.0) and np.all(plan.cells[right, 0] > 1.2)
     assert len(left) + len(right) == len(plan.cells)
     assert len(plan.region_cells((1.05, 0.45))) == len(plan.cells)     # (in the wall)
+    walled = FloorPlan(free=np.zeros((4, 4), bool), origin=np.zeros(2), resolution=0.1,
+                       cells=np.zeros((0, 2)))
+    assert walled.members == {} and len(walled.region_cells((0.15, 0.15))) == 0
 
 
 def test_bad_people_get_one_line():
