@@ -62,11 +62,8 @@ def inflate(obstacles: np.ndarray, resolution: float, robot_radius: float, margi
     (a disk grown round a set of cells is the union of the disks round each), the same
     result.
     """
-    grown_masks = inflated(obstacles, resolution, robot_radius, margin,
-                           lethal_radius=lethal_radius, static=static).masks
-    circle, near = grown_masks[0], grown_masks[-1]
-    blocked = grown_masks[1] if len(grown_masks) == 3 else circle
-    return blocked, _costs(circle, blocked, near, float(margin_cost), TIGHT_COST)
+    return inflated(obstacles, resolution, robot_radius, margin, lethal_radius=lethal_radius,
+                    static=static).blocked_and_cost(margin_cost)
 
 
 @njit(cache=True)
@@ -96,6 +93,11 @@ class Inflated:
     def blocked(self) -> np.ndarray:
         """The cells these obstacles block (:func:`inflate`'s)."""
         return self.masks[1] if len(self.masks) == 3 else self.masks[0]
+
+    def blocked_and_cost(self, margin_cost: float = 4.0):
+        """:func:`inflate`'s (blocked, cost) of these masks."""
+        return self.blocked, _costs(self.masks[0], self.blocked, self.masks[-1],
+                                    float(margin_cost), TIGHT_COST)
 
 
 def inflated(obstacles: np.ndarray, resolution: float, robot_radius: float, margin: float,
@@ -207,9 +209,12 @@ class GoalField:
     ``inflated``, the base's :func:`inflated` masks (a plan grows only the cells its map
     adds)."""
     goal: tuple
-    base: np.ndarray
     cost: np.ndarray
-    inflated: Inflated | None = None
+    inflated: Inflated
+
+    @property
+    def base(self) -> np.ndarray:
+        return self.inflated.obstacles
 
 
 def goal_field(grid, goal_pose, *, robot_radius: float, margin: float,
@@ -223,10 +228,8 @@ def goal_field(grid, goal_pose, *, robot_radius: float, margin: float,
     if not base.any() or not inside[0]:
         return None
     masks = inflated(base, grid.resolution, robot_radius, margin, lethal_radius=lethal_radius)
-    blocked, cost = inflate(base, grid.resolution, robot_radius, margin,
-                            lethal_radius=lethal_radius, static=masks)
     goal = (int(row[0]), int(col[0]))
-    return GoalField(goal=goal, base=base, cost=cost_to_goal(blocked, cost, goal),
+    return GoalField(goal=goal, cost=cost_to_goal(*masks.blocked_and_cost(), goal),
                      inflated=masks)
 
 
@@ -282,12 +285,9 @@ def plan_on_grid(grid, obstacles_W, start_xy, goal_pose, *, robot_radius: float,
         # (the field bounds the cost still to go where this map only adds to its own; round
         # a start let out of a wall's blocked ring, whose cells the field holds blocked,
         # :func:`_bound_through` bounds the ways through the cells opened)
-        opened = (None if field.inflated is None else field.inflated.blocked & ~blocked)
-        if opened is None:
-            heuristic = field.cost if smoothing is blocked else None
-        else:
-            heuristic = (field.cost if not opened.any() else None if opened[goal]
-                         else _bound_through(field.cost, opened, blocked))
+        opened = None if smoothing is blocked else field.inflated.blocked & ~blocked
+        heuristic = (field.cost if opened is None or not opened.any() else None if opened[goal]
+                     else _bound_through(field.cost, opened, blocked))
     cells = astar(blocked, cost, start, goal, check_reachable=expect_blocked,
                   heuristic=heuristic)
     if cells is None:

@@ -136,22 +136,17 @@ class FloorPlan:
         return regions(self.blocked)
 
     @functools.cached_property
-    def region(self) -> np.ndarray:
-        """Each of ``cells``' region: the cells a walk can reach one from the other
-        (:func:`~mssr_drake.grid_search.regions`) — a walker's next point is one of its
-        own region's (a pocket of the floor beside a wall, or the strip outside a building's
-        walls, walks to nowhere else)."""
-        i, j = self.cell_index(self.cells)
-        return self.labels[i, j]
-
-    @functools.cached_property
     def members(self) -> dict:
-        """Region → the indices into ``cells`` of its cells."""
+        """Region → the indices into ``cells`` of its cells: the cells a walk can reach one
+        from the other (:func:`~mssr_drake.grid_search.regions`) — a walker's next point is
+        one of its own region's (a pocket of the floor beside a wall, or the strip outside a
+        building's walls, walks to nowhere else)."""
         if not len(self.cells):
             return {}
-        order = np.argsort(self.region, kind="stable")
-        cuts = np.flatnonzero(np.diff(self.region[order])) + 1
-        return {int(self.region[part[0]]): part for part in np.split(order, cuts)}
+        region = self.labels[self.cell_index(self.cells)]
+        order = np.argsort(region, kind="stable")
+        cuts = np.flatnonzero(np.diff(region[order])) + 1
+        return {int(region[part[0]]): part for part in np.split(order, cuts)}
 
     def region_cells(self, xy) -> np.ndarray:
         """The indices into ``cells`` of the region the point (2,) lies in (all of them
