@@ -52,6 +52,7 @@ from mssr_drake.systems.navigation.safety_math import (
     body_distances,
     free_distance_ahead,
     free_distance_along_arc,
+    free_distance_behind,
     in_body_frame,
     limit_twist,
     turn_sweeps_into,
@@ -196,6 +197,18 @@ class SafetyArbiter(LeafSystem):
             return None
         return cells, TURN_MARGIN + grid.resolution * math.sqrt(0.5)
 
+    def _free_behind(self, context, pose, obstacles) -> float:
+        """How far [m] the robot can back straight out, kept TURN_MARGIN clear of the sensed
+        points and of the map's walls behind it (nothing senses there: backing out along
+        the way it came, a robot that had turned in a corner met the wall behind it)."""
+        free = free_distance_behind(pose, obstacles, **self.body, margin=TURN_MARGIN)
+        map_cells = self._map_cells(context, pose, BACKUP_SPEED, BACKUP_DISTANCE / BACKUP_SPEED)
+        if map_cells is not None:
+            cells, margin = map_cells
+            free = min(free, free_distance_behind(pose, cells, **self.body,
+                                                  margin=margin))
+        return free
+
     def _gives_way(self, context, status: FieldStatus, v_now: float, discrete_state) -> bool:
         """Whether the robot stands for something coming at it (and the hold's end kept)."""
         if self.params.give_way_time <= 0:
@@ -301,10 +314,17 @@ class SafetyArbiter(LeafSystem):
             if moved_m == 0.0:
                 way = 1.0 if not stop_zone and free >= self.params.stop_distance \
                     + BACKUP_DISTANCE else -1.0
+            due = now - pinned_since >= PIN_TIME and not (
+                now < gave_way_until + BACK_OUT_AFTER_GIVE_WAY)
             if way > 0 and stop_zone:                 # (something came in ahead: stand)
                 v, omega, pinned_since, moved_m = 0.0, 0.0, math.nan, 0.0
-            elif now - pinned_since >= PIN_TIME and not (
-                    now < gave_way_until + BACK_OUT_AFTER_GIVE_WAY):
+            elif due and way < 0 and self._free_behind(context, pose, obstacles) \
+                    < BACKUP_SPEED * self.period:
+                # (a wall or a point just behind: out as far as it goes — or, not moved yet,
+                # it stands pinned and tries again after PIN_TIME: what holds it may go)
+                v, omega, pinned_since, moved_m = 0.0, 0.0, (
+                    math.nan if moved_m > 0.0 else now), 0.0
+            elif due:
                 v, omega = way * BACKUP_SPEED, 0.0
                 moved_m += BACKUP_SPEED * self.period
                 if moved_m >= BACKUP_DISTANCE:      # out: free to try again

@@ -57,6 +57,31 @@ def body_distances(points_B, *, front: float, rear: float, half_width: float) ->
 NEARER = 1e-6
 
 
+def free_distance_behind(pose, points_W, *, front: float, rear: float, half_width: float,
+                         margin: float) -> float:
+    """How far [m] the body can back straight out before it comes within ``margin`` of a
+    point in the strip its rear sweeps, or nearer than ``margin`` and than the body now is
+    to anything, of a point beside that strip (inf where nothing limits it). Straight back,
+    a point beside the body keeps its distance: a wall the robot backs along is no bar. A
+    point inside the body is not counted (the pose or the sensing is off there)."""
+    points_B = in_body_frame(pose, points_W)
+    x, y = points_B[:, 0], points_B[:, 1]
+    now = body_distances(points_B, front=front, rear=rear, half_width=half_width)
+    outside = now >= 0.0
+    if not outside.any():
+        return math.inf
+    dy = np.maximum(np.abs(y) - half_width, 0.0)
+    # (beside the strip: kept off as far as the body is now from the nearest, at most margin
+    # — less NEARER: a wall along the side is as near behind as beside)
+    keep = np.where(dy == 0.0, margin, min(margin, now[outside].min().item() - NEARER))
+    # (on the rear face's line: into the body from within the strip, beside it from without)
+    behind = outside & (dy < keep) & ((x < rear) | ((x == rear) & (dy == 0.0)))
+    if not behind.any():
+        return math.inf
+    limit = rear - x[behind] - np.sqrt(keep[behind] ** 2 - dy[behind] ** 2)
+    return max(0.0, limit.min().item())
+
+
 def turn_sweeps_into(pose, obstacles_W, v: float, omega: float, horizon: float, *, front: float,
                      rear: float, half_width: float, margin: float, steps: int = 6) -> bool:
     """Whether driving (v, ω) for up to ``horizon`` [s] brings the body within ``margin`` of

@@ -5,6 +5,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mssr_drake.scenario import NavigationParams, RobotParams
 from mssr_drake.systems.navigation.safety_math import free_distance_ahead, limit_twist
@@ -107,6 +109,104 @@ def test_a_pinned_robot_backs_out_the_way_it_came():
     assert twist.Eval(context)[0] == pytest.approx(-BACKUP_SPEED) and twist.Eval(context)[1] == 0
     simulator.AdvanceTo(PIN_TIME + BACKUP_DISTANCE / BACKUP_SPEED + 0.2)
     assert twist.Eval(context)[0] >= 0.0                          # backed out: done
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.tuples(st.floats(-1.2, 1.2), st.floats(-0.6, 0.6)), min_size=1, max_size=12),
+       st.floats(-math.pi, math.pi), st.floats(0.005, 0.05))
+def test_the_free_distance_behind_is_where_a_straight_back_out_first_comes_too_near(
+        points, heading, margin):
+    """Backed straight out by s, the body first comes within ``margin`` of a point in the
+    strip it sweeps (or of one beside it, nearer than the body now is to anything), and
+    nearer it than it is, at the free distance behind: checked against the body's distance
+    to each point, stepped back a tenth of a millimetre at a time."""
+    from mssr_drake.systems.navigation.safety_math import (
+        body_distances,
+        free_distance_behind,
+        in_body_frame,
+    )
+
+    body = dict(front=0.278, rear=-0.25, half_width=0.22)
+    pose = [0.3, -0.2, heading]
+    points_B = np.array(points)
+    c, s_ = math.cos(heading), math.sin(heading)
+    points_W = np.column_stack([0.3 + c * points_B[:, 0] - s_ * points_B[:, 1],
+                                -0.2 + s_ * points_B[:, 0] + c * points_B[:, 1]])
+    # (a point inside the body is none of a back-out's: the pose or the sensing is off)
+    points_W = points_W[body_distances(in_body_frame(pose, points_W), **body) >= 0.0]
+    points_B = in_body_frame(pose, points_W)          # (as the function sees them)
+    free = free_distance_behind(pose, points_W, **body, margin=margin)
+    now = body_distances(points_B, **body)
+    steps = np.arange(1, 20001) * 1e-4                            # up to 2 m back
+    later = body_distances(points_B[None, :, :] + np.stack(
+        [steps, np.zeros_like(steps)], axis=-1)[:, None, :], **body)
+    # within the margin of a point in the strip the rear sweeps, or beside it, nearer than
+    # the body is now to anything
+    strip = np.abs(points_B[:, 1]) <= body["half_width"]
+    keep = np.where(strip, margin, min(margin, now.min() - 1e-6) if len(now) else margin)
+    barred = np.any((later < keep[None]) & (later < now[None] - 1e-9), axis=1)
+    first = steps[np.argmax(barred)] if barred.any() else math.inf
+    if math.isinf(first):
+        assert free > 1.99
+    else:
+        assert free == pytest.approx(first, abs=2e-4)
+
+
+@pytest.mark.parametrize("gap", [0.08, 0.004])
+@pytest.mark.parametrize("on_map", [False, True])
+def test_a_back_out_stops_short_of_a_wall_behind(gap, on_map):
+    """Pinned (a wall ahead in the stop zone, one off the left side barring the turn) with a
+    wall ``gap`` [m] behind the rear — sensed, or only on the building's map: the back-out
+    goes as far as the wall lets it and keeps TURN_MARGIN off it (backing BACKUP_DISTANCE
+    along the way it came, a building run's robot that had turned in a corner hit the wall
+    behind it); with no room behind it stands, pinned."""
+    from pydrake.systems.analysis import Simulator
+
+    from mssr_drake.messages import TRACKING, FieldStatus, LocalizationStatus, OccupancyGrid
+    from mssr_drake.systems.navigation.safety import (
+        BACKUP_DISTANCE,
+        BACKUP_SPEED,
+        PIN_TIME,
+        TURN_MARGIN,
+    )
+    from mssr_drake.systems.navigation.safety_math import body_distances, in_body_frame
+    from mssr_drake.world import load_robot_geometry
+
+    geometry = load_robot_geometry()
+    body = dict(front=geometry.front, rear=geometry.rear, half_width=geometry.half_width)
+    arbiter, context = _pinned(FieldStatus(0.0, math.inf, 0.0, math.nan, math.nan))
+    ys = np.linspace(-0.6, 0.6, 241)
+    if on_map:
+        grid = OccupancyGrid.empty((-2.0, -2.0), 0.01, 4.0, 4.0, 1)
+        x = geometry.rear - gap - 0.005            # the wall's cells: their face `gap` off
+        grid.add_hits(np.column_stack([np.full(len(ys), x), ys]))
+        face = np.column_stack([np.full(len(ys), x + 0.005), ys])
+        arbiter.GetInputPort("navigation_map").FixValue(context, grid)
+        arbiter.GetInputPort("localization_status").FixValue(
+            context, list(LocalizationStatus(*[0.0] * len(LocalizationStatus._fields))
+                          ._replace(state=float(TRACKING))))
+    else:
+        face = np.column_stack([np.full(len(ys), geometry.rear - gap), ys])
+        walls = arbiter.GetInputPort("obstacles").Eval(context)
+        arbiter.GetInputPort("obstacles").FixValue(context, np.vstack([walls, face]))
+    simulator = Simulator(arbiter, context)
+    twist = arbiter.GetOutputPort("twist_command")
+    pose, backed, gaps = np.zeros(3), 0.0, []
+    end = PIN_TIME + BACKUP_DISTANCE / BACKUP_SPEED + 1.0
+    while context.get_time() < end - 1e-9:
+        arbiter.GetInputPort("pose").FixValue(context, pose)
+        simulator.AdvanceTo(context.get_time() + 0.02)
+        v = float(twist.Eval(context)[0])
+        pose = pose + [0.02 * v, 0.0, 0.0]
+        backed = max(backed, -pose[0])
+        gaps.append(float(body_distances(in_body_frame(pose, face), **body).min()))
+    assert min(gaps) >= min(TURN_MARGIN, gap) - 1e-9
+    if gap > 0.05:
+        # (a cell is kept half its diagonal more off, from its centre half a cell in)
+        kept = TURN_MARGIN + (0.01 * (math.sqrt(0.5) - 0.5) if on_map else 0.0)
+        assert backed == pytest.approx(gap - kept, abs=BACKUP_SPEED * 0.02 + 1e-9)
+    else:
+        assert backed == 0.0
 
 
 def test_the_free_distance_follows_the_arc_the_robot_turns_on():
