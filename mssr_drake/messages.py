@@ -387,8 +387,8 @@ class OccupancyGrid(CheapCopy):
 
     def forget_around(self, xy, radius: float) -> None:
         """With ``clear_moved``: forgets the returns with heights (the sensors'; a known map's
-        have none) of the cells within ``radius`` [m] of (x, y) — Nav2's clearing of the
-        costmap round the robot, for a way it has long waited for: what blocked it, gone,
+        have none) of the cells within ``radius`` [m] of (x, y) (``math.inf``: all) — Nav2's
+        clearing of its costmaps, for a way it has long waited for: what blocked it, gone,
         may lie where no beam can pass it again from where the robot stands. What is still
         there is seen again."""
         if not self.clear_moved or not self.return_tiles:
@@ -658,8 +658,8 @@ class PlannerState(CheapCopy):
     waits: int = 0
     waited_s: float = 0.0
     replan_due: str = ""                # why a new plan is due at the next update ("": none)
-    # the map's clearings round the robot asked for (one per long wait: the projector
-    # forgets what the sensors drew there), and the wait the last one was for
+    # the map's clearings asked for (one per long wait: the projector forgets what the
+    # sensors drew, the known map kept), and the wait the last one was for
     clearings: int = 0
     cleared_wait: int = 0
     # the robot's own way here: its positions, each TRAIL_STEP from the one before, the last

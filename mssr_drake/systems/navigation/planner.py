@@ -385,7 +385,7 @@ class GlobalPlanner(LeafSystem):
     def _still_waiting(s: PlannerState, now: float, patience: float) -> bool:
         """A way found blocked at ``now``: whether to stand and try again (within
         ``patience`` [s] of the first try that found none). Half the patience gone, the map
-        is cleared round the robot (the projector forgets what the sensors drew there), once
+        is cleared (the projector forgets what the sensors drew, the known map kept), once
         a wait."""
         if not math.isfinite(s.no_path_since):
             s.no_path_since = now

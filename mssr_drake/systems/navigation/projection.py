@@ -7,6 +7,7 @@ the math (frames → cloud → height band → grid) is
 """
 
 import dataclasses as dc
+import math
 
 import numpy as np
 from pydrake.common.value import Value
@@ -36,8 +37,12 @@ class _ProjectorState(CheapCopy):
     clearings: int = 0
 
 
-#: A clearing the planner asks for forgets the sensors' returns this near the robot [m].
-CLEAR_RADIUS = 3.0
+#: A clearing the planner asks for forgets the sensors' returns this near the robot [m]: all
+#: of them, the known map's walls kept — as Nav2's recovery clears its whole global costmap
+#: when the planner finds no way (a person's trace across a door mouth 7.5 m up a corridor,
+#: seen from afar where no beam from the robot passes its cells again, closed the way; it
+#: lay beyond the 3 m cleared before).
+CLEAR_RADIUS = math.inf
 
 
 class HeightBandProjector(LeafSystem):
@@ -66,9 +71,9 @@ class HeightBandProjector(LeafSystem):
       what was drawn before it may have been drawn at a wrong pose, as Nav2 clears its
       costmaps).
     - ``planner``: the planner's :class:`~mssr_drake.messages.PlannerState`, where there is
-      one: each clearing it asks for (``clearings``: a way waited for long) forgets the
-      sensors' returns within CLEAR_RADIUS of the robot
-      (:meth:`~mssr_drake.messages.OccupancyGrid.forget_around`) — with ``moved_decay``
+      one: each clearing it asks for (``clearings``: a way waited for long) forgets all the
+      sensors' returns (CLEAR_RADIUS; the known map kept: its cells have no heights,
+      :meth:`~mssr_drake.messages.OccupancyGrid.forget_around`) — with ``moved_decay``
       only, whose nodding scanner looks again (a single sweep's table tops would be lost).
     - ``occupancy_grid``: the :class:`OccupancyGrid` so far (abstract).
     - ``point_cloud``: the :class:`PointCloud` so far (abstract).

@@ -166,3 +166,45 @@ def test_the_projector_takes_in_each_new_frame_once_and_not_while_lost(robot_geo
         if drawn:
             assert cloud.points_W[0, 0] == pytest.approx(3.0 + robot_geometry.p_BP[0]
                                                          + robot_geometry.p_PL[0], abs=0.05)
+
+
+def test_a_clearing_the_planner_asks_for_forgets_every_sensed_return_not_the_known_map(
+        robot_geometry):
+    """A planner's clearing (its ``clearings`` counted up: a way waited for long) forgets the
+    sensors' returns all over the map, the known map's walls kept — as Nav2's recovery
+    clears its global costmap: a person's trace across a door 7.5 m up a corridor, where no
+    beam from the robot passed it again, closed the way, beyond the 3 m cleared before."""
+    from pydrake.common.value import AbstractValue
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantValueSource, ConstantVectorSource
+
+    from mssr_drake.messages import PlannerState
+    from mssr_drake.systems.navigation.projection import HeightBandProjector
+
+    def cleared(clearings):
+        grid = OccupancyGrid.empty((-10.0, -10.0), 0.1, 20.0, 20.0, 1, band=(0.05, 1.2),
+                                   layer_height=0.1, max_unseen_gap=0.0, clear_moved=True,
+                                   moved_decay=5.0)
+        grid.add_hits([[5.05, 0.05]])                                 # the known map's wall
+        grid.add_hits([[1.05, 0.05], [8.05, 7.55]], [0.9, 0.9], t=0.0)   # near and far
+        builder = DiagramBuilder()
+        projector = builder.AddSystem(HeightBandProjector(
+            geometry=robot_geometry, params=MapParams(hit_threshold=1, moved_decay=5.0),
+            grid=grid.frozen(), period=0.1, max_range=8.0))
+        for port, value in (("scan", LaserScan()),
+                            ("planner", PlannerState(clearings=clearings))):
+            source = builder.AddSystem(ConstantValueSource(AbstractValue.Make(value)))
+            builder.Connect(source.get_output_port(), projector.GetInputPort(port))
+        pose = builder.AddSystem(ConstantVectorSource([0.0, 0.0, 0.0]))
+        builder.Connect(pose.get_output_port(), projector.GetInputPort("pose"))
+        simulator = Simulator(builder.Build())
+        simulator.AdvanceTo(0.15)
+        out = projector.GetOutputPort("occupancy_grid").Eval(
+            projector.GetMyContextFromRoot(simulator.get_context()))
+        return [bool(out.occupied()[out.cell_of(np.array([xy]))[0][0],
+                                    out.cell_of(np.array([xy]))[1][0]])
+                for xy in ((5.05, 0.05), (1.05, 0.05), (8.05, 7.55))]
+
+    assert cleared(0) == [True, True, True]
+    assert cleared(1) == [True, False, False]          # (the wall kept; both traces gone)
