@@ -23,23 +23,34 @@ def warm_up() -> None:
     from mssr_drake.systems.navigation import ekf_math, planner_math
     from mssr_drake.systems.station import people_math
 
+    def frozen(a):
+        a = np.array(a)
+        a.flags.writeable = False   # (the states' arrays are frozen: Numba's other signature)
+        return a
+
     x = np.zeros(ekf_math.STATE_SIZE)
-    frozen = np.eye(len(x))
-    frozen.flags.writeable = False          # (the EKF's state is frozen: another signature)
-    for P in (np.eye(len(x)), frozen):
+    for x, P in ((x, np.eye(len(x))), (x, frozen(np.eye(len(x)))), (frozen(x), np.eye(len(x))),
+                 (frozen(x), frozen(np.eye(len(x))))):
         ekf_math.predict(x, P, 1.0, 1.0, 0.02, R=0.1, L=0.4, delta=0.01)
         _, A, Q = ekf_math.process_model(x, 1.0, 1.0, 0.02, R=0.1, L=0.4, delta=0.01)
         ekf_math.propagate(P, A, Q)
     z_pred, H = ekf_math.heading(x)
     ekf_math.gated_update(x, np.eye(len(x)), [0.0], z_pred, H, np.eye(1), [0], 1.0)
     grid = OccupancyGrid.empty((0.0, 0.0), 0.1, 2.0, 2.0)
-    plan = planner_math.plan_on_grid(grid, np.array([[1.0, 1.5]]), (0.5, 0.5), (1.5, 1.5, 0.0),
-                                     robot_radius=0.2, margin=0.05)
+    for expect_blocked in (False, True):        # (True: the reachability flood first)
+        plan = planner_math.plan_on_grid(grid, np.array([[1.0, 1.5]]), (0.5, 0.5),
+                                         (1.5, 1.5, 0.0), robot_radius=0.2, margin=0.05,
+                                         expect_blocked=expect_blocked)
     if plan is not None:
         planner_math.path_free_on_grid(grid, plan.points, robot_radius=0.2)
-    planner_math.merge_points(np.zeros((1, 3)), np.ones((2, 2)), 1.0, 0.05)
+    walls = np.zeros((20, 20), bool)
+    walls[::2] = True                           # (many walls: the distance transform's way)
+    planner_math.grown(walls, [4.0])
+    for new in (np.ones((2, 2)), frozen(np.ones((2, 2)))):
+        planner_math.merge_points(np.zeros((1, 3)), new, 1.0, 0.05)
     prims = Primitives([BOX], [np.eye(3)], [[2.0, 0.0, 0.0]], [[0.5, 0.5, 0.5]])
-    cast_rays(prims, [[0.0, 0.0, 0.0]], [[1.0, 0.0, 0.0]])      # (the world's grid walk)
+    for rays in ([[1.0, 0.0, 0.0]], [[1.0, 0.0, 0.0]] * 2):   # (one origin for one ray or all)
+        cast_rays(prims, [[0.0, 0.0, 0.0]], rays)   # (the world's grid walk)
     xy = np.array([[0.0, 0.0], [1.0, 0.0]])
     people_math.social_force(xy, xy, xy, xy[:1], xy[:1], [0.1])
     people_math.keep_clear_of(xy, xy, (0.5, 0.5), 0.5, 0.05, [1.0, 1.0])

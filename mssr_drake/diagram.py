@@ -22,6 +22,7 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
+from mssr_drake.compiled import warm_up as warm_up_compiled
 from mssr_drake.live_view import AddLiveView, live_meshcat_instance
 from mssr_drake.messages import (
     FAILED,
@@ -277,6 +278,9 @@ def make_simulator(scenario: Scenario, loop: ClosedLoop, initial_pose: np.ndarra
     monitor = termination_monitor(loop.diagram, scenario, loop.route_clock)
     if monitor is not None:
         simulator.set_monitor(monitor)
+    # (the compiled kernels loaded with the simulator, not at their first call in the loop: in
+    # the arch corridor's 3 s run that was 0.7–0.9 s, the first of them loading Numba itself)
+    warm_up_compiled()
     simulator.Initialize()
     return simulator
 

@@ -115,3 +115,38 @@ def test_the_route_clock_follows_the_plans():
     clock.update(60.0, 2, 12.0)                    # a long detour: more time
     assert clock.deadline == pytest.approx(60.0 + 72.0 + 20.0)
     assert clock.update(152.5, 2, 12.0) and clock.expired
+
+
+#: In a fresh process: the arch corridor's closed loop made and run, every Numba kernel
+#: compiled or loaded while it runs printed (none should be: the simulator loads them).
+_KERNELS_IN_THE_LOOP = """
+import numba.core.dispatcher as dispatcher
+from mssr_drake.diagram import build_closed_loop, make_simulator
+from mssr_drake.scenario import load_scenario
+
+scenario = load_scenario(scenario_name="fig13_arch")
+simulator = make_simulator(scenario, build_closed_loop(scenario))
+load = dispatcher.Dispatcher._compile_for_args
+def noted(self, *args, **kwargs):
+    print("loaded in the loop:", self.py_func.__module__, self.py_func.__qualname__)
+    return load(self, *args, **kwargs)
+dispatcher.Dispatcher._compile_for_args = noted
+simulator.AdvanceTo(scenario.simulation_duration)
+print("ran to", simulator.get_context().get_time())
+"""
+
+
+def test_the_simulator_loads_the_compiled_kernels_before_the_loop():
+    """No compiled kernel is loaded (or compiled) inside the closed loop's AdvanceTo: the
+    simulator loads them first (``compiled.warm_up``, with the very array types the diagram
+    passes — a frozen state is another signature). In the arch corridor's 3 s run their
+    loading had taken 0.7–0.9 s, the EKF's first kernel loading Numba itself; on the robot a
+    kernel's first call costs periods."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", _KERNELS_IN_THE_LOOP], capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "ran to" in done.stdout
+    assert "loaded in the loop" not in done.stdout, done.stdout
