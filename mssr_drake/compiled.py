@@ -12,7 +12,7 @@ it forks the workers, which inherit them).
 def warm_up() -> None:
     """Loads (or, on a fresh install, compiles) the compiled kernels the navigation diagram
     calls in its loop — the EKF's step, the planner's search and its memory of points, the
-    ray caster's grid walk (the simulated sensors) — with
+    potential field's scene flow, the ray caster's grid walk (the simulated sensors) — with
     tiny inputs of the very types it passes: the first call of each, in a period, took tens of
     milliseconds (Numba loading its cache), two or three periods lost at the start. (The map
     localizer's kernels load when its field is made, before the loop.)"""
@@ -20,7 +20,7 @@ def warm_up() -> None:
 
     from mssr_drake.messages import OccupancyGrid
     from mssr_drake.raycast import BOX, Primitives, cast_rays
-    from mssr_drake.systems.navigation import ekf_math, planner_math
+    from mssr_drake.systems.navigation import ekf_math, planner_math, potential_field_math
     from mssr_drake.systems.station import people_math
 
     def frozen(a):
@@ -52,6 +52,8 @@ def warm_up() -> None:
     for rays in ([[1.0, 0.0, 0.0]], [[1.0, 0.0, 0.0]] * 2):   # (one origin for one ray or all)
         cast_rays(prims, [[0.0, 0.0, 0.0]], rays)   # (the world's grid walk)
     xy = np.array([[0.0, 0.0], [1.0, 0.0]])
+    for then in (xy, frozen(xy)):       # (the field's scene flow: an earlier, frozen frame)
+        potential_field_math.nearest_two(xy, then)
     people_math.social_force(xy, xy, xy, xy[:1], xy[:1], [0.1])
     people_math.keep_clear_of(xy, xy, (0.5, 0.5), 0.5, 0.05, [1.0, 1.0])
     rays = np.array([[1.0, 0.0, 0.0]])

@@ -25,6 +25,7 @@ sensors saw.
 import math
 
 import numpy as np
+from numba import njit
 
 from mssr_drake.numeric import ARRAY, FLOAT, wrap_angle
 from mssr_drake.scenario import NavigationParams, RobotParams
@@ -119,22 +120,16 @@ def point_velocities(points_W, times, points_then, times_then, *, max_speed: flo
     velocities = np.full(points_W.shape, np.nan)
     if not len(points_W) or not len(points_then):
         return velocities
-    offsets = points_W[:, None, :] - points_then[None, :, :]
-    d2 = np.einsum("ijk,ijk->ij", offsets, offsets)
-    rows = np.arange(len(points_W))
     if len(points_then) < 2:
         return velocities
-    two = np.argpartition(d2, 1, axis=1)[:, :2]
-    swap = d2[rows, two[:, 1]] < d2[rows, two[:, 0]]
-    two[swap] = two[swap][:, ::-1]
-    j, k = two[:, 0], two[:, 1]
+    j, k, nearest = nearest_two(points_W, points_then)
     interval = np.asarray(times, float) - np.asarray(times_then, float)[j]
     tangent = points_then[k] - points_then[j]
     span = np.hypot(tangent[:, 0], tangent[:, 1])
-    ok = (interval >= min_interval) & (d2[rows, j] <= (max_speed * interval) ** 2) \
+    ok = (interval >= min_interval) & (nearest <= (max_speed * interval) ** 2) \
         & (span > 1e-9) & (span <= neighbour_span)
     tangent /= np.maximum(span, 1e-9)[:, None]
-    moved = offsets[rows, j]
+    moved = points_W - points_then[j]
     moved = moved - np.einsum("ij,ij->i", moved, tangent)[:, None] * tangent
     normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
     if about is not None and np.count_nonzero(ok) >= COMMON_MOTION_MIN_POINTS:
@@ -148,6 +143,36 @@ def point_velocities(points_W, times, points_then, times_then, *, max_speed: flo
         return rigid_motion(points_W, normal, flow, ok, rigid_radius)
     velocities[ok] = moved[ok] / interval[ok, None]
     return velocities
+
+
+def nearest_two(points, candidates):
+    """For each point (n, 2), its nearest and second-nearest of ``candidates`` (m ≥ 2, 2):
+    (j, k) their indices and the squared distance to the nearest (the first found of equals
+    where they tie), by one compiled pass over the pairs (the n × m offsets in numpy took
+    most of a laser frame's scene flow)."""
+    return _nearest_two(np.ascontiguousarray(points, np.float64),
+                        np.ascontiguousarray(candidates, np.float64))
+
+
+@njit(cache=True)
+def _nearest_two(points, candidates):
+    n, m = points.shape[0], candidates.shape[0]
+    j, k = np.empty(n, np.int64), np.empty(n, np.int64)
+    nearest = np.empty(n)
+    for i in range(n):
+        x, y = points[i, 0], points[i, 1]
+        d1, d2, i1, i2 = math.inf, math.inf, 0, 1
+        for q in range(m):
+            dx, dy = x - candidates[q, 0], y - candidates[q, 1]
+            d = dx * dx + dy * dy
+            if d < d1:
+                d2, i2, d1, i1 = d1, i1, d, q
+            elif d < d2:
+                d2, i2 = d, q
+        if i1 == i2:            # (every distance infinite or NaN: the first two)
+            i1, i2 = 0, 1
+        j[i], k[i], nearest[i] = i1, i2, d1
+    return j, k, nearest
 
 
 #: The rigid motion round a point is fitted from no fewer than RIGID_MIN_POINTS normal flows,

@@ -4,6 +4,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mssr_drake.scenario import NavigationParams, RobotParams
 from mssr_drake.systems.navigation.potential_field_math import (
@@ -362,3 +364,20 @@ def test_a_person_who_walked_up_and_stopped_beside_the_robot_is_kept_off():
                       reach=0.2) == math.inf                      # beyond the social distance
     assert person_gap(points[:2], walked, pose, radius, confirm=0.15,
                       reach=0.3) == math.inf                      # two points are no person
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(1, 40), st.integers(2, 40), st.integers(0, 2 ** 32 - 1))
+def test_the_nearest_two_are_the_two_least_squared_distances(n, m, seed):
+    """The compiled pass finds each point's nearest and second-nearest candidate and the
+    squared distance to the nearest, as sorting every pair's squared distance would."""
+    from mssr_drake.systems.navigation.potential_field_math import nearest_two
+
+    rng = np.random.default_rng(seed)
+    points, candidates = rng.uniform(-3, 3, (n, 2)), rng.uniform(-3, 3, (m, 2))
+    j, k, nearest = nearest_two(points, candidates)
+    offsets = points[:, None, :] - candidates[None, :, :]
+    d2 = np.einsum("ijk,ijk->ij", offsets, offsets)
+    order = np.argsort(d2, axis=1, kind="stable")
+    assert np.array_equal(j, order[:, 0]) and np.array_equal(k, order[:, 1])
+    assert np.array_equal(nearest, d2[np.arange(n), order[:, 0]])
