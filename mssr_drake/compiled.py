@@ -12,7 +12,8 @@ it forks the workers, which inherit them).
 def warm_up() -> None:
     """Loads (or, on a fresh install, compiles) the compiled kernels the navigation diagram
     calls in its loop — the EKF's step, the planner's search and its memory of points, the
-    potential field's scene flow, the ray caster's grid walk (the simulated sensors) — with
+    potential field's scene flow, the arbiter's free distances and turn guard, the ray
+    caster's grid walk (the simulated sensors) — with
     tiny inputs of the very types it passes: the first call of each, in a period, took tens of
     milliseconds (Numba loading its cache), two or three periods lost at the start. (The map
     localizer's kernels load when its field is made, before the loop.)"""
@@ -20,7 +21,12 @@ def warm_up() -> None:
 
     from mssr_drake.messages import OccupancyGrid
     from mssr_drake.raycast import BOX, Primitives, cast_rays
-    from mssr_drake.systems.navigation import ekf_math, planner_math, potential_field_math
+    from mssr_drake.systems.navigation import (
+        ekf_math,
+        planner_math,
+        potential_field_math,
+        safety_math,
+    )
     from mssr_drake.systems.station import people_math
 
     def frozen(a):
@@ -54,6 +60,11 @@ def warm_up() -> None:
     xy = np.array([[0.0, 0.0], [1.0, 0.0]])
     for then in (xy, frozen(xy)):       # (the field's scene flow: an earlier, frozen frame)
         potential_field_math.nearest_two(xy, then)
+        # (the arbiter's geometry: the field's frozen points, the map's cells)
+        safety_math.free_distances((0.0, 0.0, 0.0), then, half_width=0.2, front=0.3,
+                                   curvature=1.0)
+        safety_math.turn_sweeps_into((0.0, 0.0, 0.0), then, 0.1, 1.0, 0.5, front=0.3,
+                                     rear=-0.3, half_width=0.2, margin=0.01)
     people_math.social_force(xy, xy, xy, xy[:1], xy[:1], [0.1])
     people_math.keep_clear_of(xy, xy, (0.5, 0.5), 0.5, 0.05, [1.0, 1.0])
     rays = np.array([[1.0, 0.0, 0.0]])

@@ -50,9 +50,8 @@ from mssr_drake.scenario import NavigationParams, RobotParams
 from mssr_drake.systems.navigation.lyapunov_math import wheel_speed_command
 from mssr_drake.systems.navigation.safety_math import (
     body_distances,
-    free_distance_ahead,
-    free_distance_along_arc,
     free_distance_behind,
+    free_distances,
     in_body_frame,
     limit_twist,
     turn_sweeps_into,
@@ -239,10 +238,11 @@ class SafetyArbiter(LeafSystem):
         v = max(v, -BACKUP_SPEED)
         pose = self._pose.Eval(context).tolist()
         obstacles = self._obstacles.Eval(context)
-        free = free_distance_ahead(pose, obstacles, half_width=self.half_width, front=self.front)
-        if v > 0 and omega != 0:     # turning: what lies on the arc it turns on counts too
-            free = min(free, free_distance_along_arc(pose, obstacles, half_width=self.half_width,
-                                                     front=self.front, curvature=omega / v))
+        # (turning: what lies on the arc it turns on counts too)
+        free, on_arc = free_distances(pose, obstacles, half_width=self.half_width,
+                                      front=self.front,
+                                      curvature=omega / v if v > 0 and omega != 0 else 0.0)
+        free = min(free, on_arc)
         stop_zone = free < self.params.stop_distance
         # a person who walked here stands by (the field's person_gap): it may walk on into
         # the robot — asked to drive on at it or not, the robot does not back out past it

@@ -4,6 +4,7 @@ the speed and acceleration limits (no Drake system)."""
 import math
 
 import numpy as np
+from numba import njit
 
 from mssr_drake.scenario import NavigationParams, RobotParams
 
@@ -19,9 +20,7 @@ def free_distance_ahead(pose, obstacles_W, *, half_width: float, front: float) -
     """The distance [m] from the body's front to the nearest obstacle point in the strip of
     ``half_width`` ahead of it (inf if none). ``front``: the body's front from the base origin;
     a point beside the body (behind its front) is not ahead."""
-    x, y = in_body_frame(pose, obstacles_W).T
-    x = x[(x > front) & (np.abs(y) <= half_width)]
-    return x.min().item() - front if len(x) else math.inf
+    return free_distances(pose, obstacles_W, half_width=half_width, front=front)[0]
 
 
 def free_distance_along_arc(pose, obstacles_W, *, half_width: float, front: float,
@@ -30,17 +29,47 @@ def free_distance_along_arc(pose, obstacles_W, *, half_width: float, front: floa
     [1/m]): the arc length from the body's front to the nearest obstacle point in the band
     of ``half_width`` about the arc, up to half a turn (inf if none). A robot turning
     toward a wall meets it on its arc long before the wall is in the strip straight ahead."""
-    if abs(curvature) < 1e-3:
-        return free_distance_ahead(pose, obstacles_W, half_width=half_width, front=front)
-    x, y = in_body_frame(pose, obstacles_W).T
-    radius = 1.0 / curvature                       # the turn's centre at (0, radius)
-    # the angle turned about the centre to reach each point, and its distance from the centre
-    turned = np.arctan2(x * np.sign(radius), np.sign(radius) * (radius - y))
-    r = np.hypot(x, radius - y)
-    arc = turned * abs(radius)
-    keep = (np.abs(r - abs(radius)) <= half_width) & (turned > 0) & (turned <= math.pi) \
-        & (arc > front)
-    return (arc[keep].min().item() - front) if keep.any() else math.inf
+    return free_distances(pose, obstacles_W, half_width=half_width, front=front,
+                          curvature=curvature)[1]
+
+
+def free_distances(pose, obstacles_W, *, half_width: float, front: float,
+                   curvature: float = 0.0) -> tuple[float, float]:
+    """(:func:`free_distance_ahead`, :func:`free_distance_along_arc` on ``curvature``) in one
+    compiled pass over the points (the arbiter asks both at every period: a dozen numpy
+    calls each took a tenth of its time); the arc's is the straight one below a curvature of
+    1e-3 /m."""
+    points = np.ascontiguousarray(np.asarray(obstacles_W, np.float64).reshape(-1, 2))
+    ahead, arc = _free_distances(points, float(pose[0]), float(pose[1]), float(pose[2]),
+                                 float(half_width), float(front), float(curvature))
+    return ahead, arc
+
+
+@njit(cache=True)
+def _free_distances(points, x0, y0, theta, half_width, front, curvature):
+    c, s = math.cos(theta), math.sin(theta)
+    straight = abs(curvature) < 1e-3
+    radius = 1.0 / curvature if not straight else 0.0
+    sign = 1.0 if radius > 0 else (-1.0 if radius < 0 else 0.0)
+    ahead, arc_min = math.inf, math.inf
+    for i in range(points.shape[0]):
+        rx, ry = points[i, 0] - x0, points[i, 1] - y0
+        x, y = rx * c + ry * s, rx * -s + ry * c
+        if x > front and abs(y) <= half_width and x < ahead:
+            ahead = x
+        if not straight:
+            # the angle turned about the turn's centre (0, radius) to reach the point, and
+            # its distance from the centre
+            turned = math.atan2(x * sign, sign * (radius - y))
+            r = math.hypot(x, radius - y)
+            arc = turned * abs(radius)
+            if abs(r - abs(radius)) <= half_width and turned > 0 and turned <= math.pi \
+                    and arc > front and arc < arc_min:
+                arc_min = arc
+    ahead = ahead - front if ahead < math.inf else math.inf
+    if straight:
+        return ahead, ahead
+    return ahead, (arc_min - front if arc_min < math.inf else math.inf)
 
 
 def body_distances(points_B, *, front: float, rear: float, half_width: float) -> np.ndarray:
@@ -87,28 +116,52 @@ def turn_sweeps_into(pose, obstacles_W, v: float, omega: float, horizon: float, 
     """Whether driving (v, ω) for up to ``horizon`` [s] brings the body within ``margin`` of
     a sensed point, and nearer it than the body is now. A turn sweeps the body's corners
     round its circle: turning in place beside a post, a corner meets what the stop zone
-    (the strip ahead) does not see."""
+    (the strip ahead) does not see. (The body's pose along the arc at ``steps`` times up to
+    ``horizon``; one compiled pass over the points within reach.)"""
     if omega == 0.0:
         return False
     reach = math.hypot(max(front, -rear), half_width) + abs(v) * horizon + margin
-    points_B = in_body_frame(pose, obstacles_W)
-    points_B = points_B[np.einsum("ij,ij->i", points_B, points_B) <= reach * reach]
-    if not len(points_B):
-        return False
-    body = dict(front=front, rear=rear, half_width=half_width)
-    now = body_distances(points_B, **body)
-    t = np.linspace(horizon / steps, horizon, steps)[:, None]
+    t = np.linspace(horizon / steps, horizon, steps)
     turned = omega * t                                    # the pose along the arc, at each t
     if abs(v) > 1e-9:
         dx, dy = v * np.sin(turned) / omega, v * (1 - np.cos(turned)) / omega
     else:
         dx = dy = np.zeros_like(turned)
-    ct, st = np.cos(turned), np.sin(turned)
-    px, py = points_B[None, :, 0] - dx, points_B[None, :, 1] - dy
-    later = body_distances(np.stack([ct * px + st * py, -st * px + ct * py], axis=-1), **body)
+    points = np.ascontiguousarray(np.asarray(obstacles_W, np.float64).reshape(-1, 2))
     # (nearer by a micrometre: a slow turn's look-ahead moves a corner a few hundredths of a
     # millimetre, and a coarser tolerance let it creep in step by step)
-    return bool(np.any((later < margin) & (later < now[None] - NEARER)))
+    return _sweeps_into(points, float(pose[0]), float(pose[1]), float(pose[2]), reach * reach,
+                        dx, dy, np.cos(turned), np.sin(turned), front, rear, half_width,
+                        margin, NEARER)
+
+
+@njit(cache=True)
+def _body_distance(x, y, front, rear, half_width):
+    """:func:`body_distances` of one point."""
+    dx = max(max(rear - x, x - front), 0.0)
+    dy = max(abs(y) - half_width, 0.0)
+    if dx > 0 or dy > 0:
+        return math.hypot(dx, dy)
+    return -min(min(x - rear, front - x), half_width - abs(y))
+
+
+@njit(cache=True)
+def _sweeps_into(points, x0, y0, theta, reach2, dx, dy, ct, st, front, rear, half_width,
+                 margin, nearer):
+    c, s = math.cos(theta), math.sin(theta)
+    for i in range(points.shape[0]):
+        rx, ry = points[i, 0] - x0, points[i, 1] - y0
+        x, y = rx * c + ry * s, rx * -s + ry * c
+        if x * x + y * y > reach2:
+            continue
+        now = _body_distance(x, y, front, rear, half_width)
+        for k in range(dx.shape[0]):
+            px, py = x - dx[k], y - dy[k]
+            later = _body_distance(ct[k] * px + st[k] * py, -st[k] * px + ct[k] * py, front,
+                                   rear, half_width)
+            if later < margin and later < now - nearer:
+                return True
+    return False
 
 
 def limit_twist(v, omega, previous, dt, params: NavigationParams, robot: RobotParams, *,

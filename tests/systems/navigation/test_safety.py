@@ -571,3 +571,69 @@ def test_a_slow_turn_does_not_creep_into_a_wall_within_the_margin(asked):
         v, w = twist.Eval(context).tolist()
         pose = pose + 0.02 * np.array([v * math.cos(pose[2]), v * math.sin(pose[2]), w])
         assert float(body_distances(in_body_frame(pose, wall), **body).min()) >= start - 1e-4
+
+
+def _numpy_free_distances(pose, points_W, half_width, front, curvature):
+    """The free distances ahead and along the arc as the numpy code had them (before they
+    were compiled), for the test below."""
+    from mssr_drake.systems.navigation.safety_math import in_body_frame
+
+    x, y = in_body_frame(pose, points_W).T
+    strip = x[(x > front) & (np.abs(y) <= half_width)]
+    ahead = strip.min() - front if len(strip) else math.inf
+    if abs(curvature) < 1e-3:
+        return ahead, ahead
+    radius = 1.0 / curvature
+    turned = np.arctan2(x * np.sign(radius), np.sign(radius) * (radius - y))
+    r = np.hypot(x, radius - y)
+    arc = turned * abs(radius)
+    keep = (np.abs(r - abs(radius)) <= half_width) & (turned > 0) & (turned <= math.pi) \
+        & (arc > front)
+    return ahead, (arc[keep].min() - front if keep.any() else math.inf)
+
+
+def _numpy_turn_sweeps_into(pose, points_W, v, omega, horizon, front, rear, half_width, margin,
+                            steps=6):
+    """The turn guard's sweep as the numpy code had it."""
+    from mssr_drake.systems.navigation.safety_math import NEARER, body_distances, in_body_frame
+
+    reach = math.hypot(max(front, -rear), half_width) + abs(v) * horizon + margin
+    points_B = in_body_frame(pose, points_W)
+    points_B = points_B[np.einsum("ij,ij->i", points_B, points_B) <= reach * reach]
+    if not len(points_B):
+        return False
+    body = dict(front=front, rear=rear, half_width=half_width)
+    now = body_distances(points_B, **body)
+    turned = omega * np.linspace(horizon / steps, horizon, steps)[:, None]
+    dx, dy = ((v * np.sin(turned) / omega, v * (1 - np.cos(turned)) / omega) if abs(v) > 1e-9
+              else (np.zeros_like(turned), np.zeros_like(turned)))
+    ct, st = np.cos(turned), np.sin(turned)
+    px, py = points_B[None, :, 0] - dx, points_B[None, :, 1] - dy
+    later = body_distances(np.stack([ct * px + st * py, -st * px + ct * py], axis=-1), **body)
+    return bool(np.any((later < margin) & (later < now[None] - NEARER)))
+
+
+def test_the_compiled_free_distances_and_turn_guard_are_the_numpy_ones():
+    """The arbiter's free distances (ahead, along the arc) and its turn guard, compiled,
+    against the numpy code they replaced, over 3000 seeded scenes of points round the body:
+    the same decisions, the same distances to 1e-12 m."""
+    from mssr_drake.systems.navigation.safety_math import free_distances, turn_sweeps_into
+
+    rng = np.random.default_rng(7)
+    body = dict(front=0.278, rear=-0.25, half_width=0.22)
+    barred = 0
+    for _ in range(3000):
+        pose = [rng.uniform(-2, 2), rng.uniform(-2, 2), rng.uniform(-math.pi, math.pi)]
+        points = np.asarray(pose[:2]) + rng.uniform(-1.2, 1.2, (int(rng.integers(0, 60)), 2))
+        curvature = float(rng.choice([0.0, rng.uniform(-5, 5), rng.uniform(-1e-3, 1e-3)]))
+        got = free_distances(pose, points, half_width=0.25, front=0.278, curvature=curvature)
+        want = _numpy_free_distances(pose, points, 0.25, 0.278, curvature)
+        for g, w in zip(got, want):
+            assert (g == w == math.inf) or g == pytest.approx(w, abs=1e-12)
+        v, omega = float(rng.choice([0.0, rng.uniform(-0.5, 0.5)])), rng.uniform(-1.5, 1.5)
+        horizon, margin = rng.uniform(0.05, 1.0), rng.uniform(0.0, 0.05)
+        sweeps = turn_sweeps_into(pose, points, v, omega, horizon, **body, margin=margin)
+        assert sweeps == _numpy_turn_sweeps_into(pose, points, v, omega, horizon, **body,
+                                                 margin=margin)
+        barred += sweeps
+    assert 300 < barred < 2700            # (both answers well represented)
