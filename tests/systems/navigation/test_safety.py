@@ -87,6 +87,19 @@ def _pinned(field_status):
     return arbiter, context
 
 
+def _tracking(state=None) -> list:
+    """A map localizer's status vector, ``state`` (default tracking)."""
+    from mssr_drake.messages import TRACKING, LocalizationStatus
+
+    return list(LocalizationStatus(*[0.0] * len(LocalizationStatus._fields))._replace(
+        state=float(TRACKING if state is None else state)))
+
+
+def _body(geometry) -> dict:
+    """The body's plan-view rectangle, as the safety math takes it."""
+    return dict(front=geometry.front, rear=geometry.rear, half_width=geometry.half_width)
+
+
 def test_a_pinned_robot_backs_out_the_way_it_came():
     """A wall 5 cm ahead of the front (the stop zone) and one 5 mm off the left side (the turn
     barred both ways): after PIN_TIME the arbiter backs the robot out BACKUP_DISTANCE, slowly,
@@ -162,7 +175,7 @@ def test_a_back_out_stops_short_of_a_wall_behind(gap, on_map):
     behind it); with no room behind it stands, pinned."""
     from pydrake.systems.analysis import Simulator
 
-    from mssr_drake.messages import TRACKING, FieldStatus, LocalizationStatus, OccupancyGrid
+    from mssr_drake.messages import FieldStatus, OccupancyGrid
     from mssr_drake.systems.navigation.safety import (
         BACKUP_DISTANCE,
         BACKUP_SPEED,
@@ -172,9 +185,9 @@ def test_a_back_out_stops_short_of_a_wall_behind(gap, on_map):
     from mssr_drake.systems.navigation.safety_math import body_distances, in_body_frame
     from mssr_drake.world import load_robot_geometry
 
-    geometry = load_robot_geometry()
-    body = dict(front=geometry.front, rear=geometry.rear, half_width=geometry.half_width)
     arbiter, context = _pinned(FieldStatus(0.0, math.inf, 0.0, math.nan, math.nan))
+    geometry = load_robot_geometry()
+    body = _body(geometry)
     ys = np.linspace(-0.6, 0.6, 241)
     if on_map:
         grid = OccupancyGrid.empty((-2.0, -2.0), 0.01, 4.0, 4.0, 1)
@@ -182,9 +195,7 @@ def test_a_back_out_stops_short_of_a_wall_behind(gap, on_map):
         grid.add_hits(np.column_stack([np.full(len(ys), x), ys]))
         face = np.column_stack([np.full(len(ys), x + 0.005), ys])
         arbiter.GetInputPort("navigation_map").FixValue(context, grid)
-        arbiter.GetInputPort("localization_status").FixValue(
-            context, list(LocalizationStatus(*[0.0] * len(LocalizationStatus._fields))
-                          ._replace(state=float(TRACKING))))
+        arbiter.GetInputPort("localization_status").FixValue(context, _tracking())
     else:
         face = np.column_stack([np.full(len(ys), geometry.rear - gap), ys])
         walls = arbiter.GetInputPort("obstacles").Eval(context)
@@ -306,7 +317,6 @@ def test_the_turn_guard_keeps_the_body_off_a_wall_of_the_map_no_sensor_sees(side
         GLOBAL,
         TRACKING,
         FieldStatus,
-        LocalizationStatus,
         OccupancyGrid,
     )
     from mssr_drake.systems.navigation.safety import TURN_MARGIN, SafetyArbiter
@@ -314,7 +324,7 @@ def test_the_turn_guard_keeps_the_body_off_a_wall_of_the_map_no_sensor_sees(side
     from mssr_drake.world import load_robot_geometry
 
     geometry = load_robot_geometry()
-    body = dict(front=geometry.front, rear=geometry.rear, half_width=geometry.half_width)
+    body = _body(geometry)
     grid = OccupancyGrid.empty((-2.0, -2.0), 0.05, 4.0, 4.0, 1)
     # the wall 6-8 cm off the body's side (its cells'), along its whole length and behind it
     xs = np.arange(-1.5, 1.5, 0.01)
@@ -337,9 +347,8 @@ def test_the_turn_guard_keeps_the_body_off_a_wall_of_the_map_no_sensor_sees(side
         arbiter.GetInputPort("obstacles").FixValue(context, np.zeros((0, 2)))
         if with_map:
             arbiter.GetInputPort("navigation_map").FixValue(context, grid)
-            arbiter.GetInputPort("localization_status").FixValue(
-                context, list(LocalizationStatus(*[0.0] * len(LocalizationStatus._fields))
-                              ._replace(state=float(localized))))
+            arbiter.GetInputPort("localization_status").FixValue(context,
+                                                                 _tracking(localized))
         simulator = Simulator(arbiter, context)
         twist = arbiter.GetOutputPort("twist_command")
         pose, gap = np.zeros(3), math.inf
