@@ -12,8 +12,8 @@ it forks the workers, which inherit them).
 def warm_up() -> None:
     """Loads (or, on a fresh install, compiles) the compiled kernels the navigation diagram
     calls in its loop — the EKF's step, the planner's search and its memory of points, the
-    potential field's scene flow, the arbiter's free distances and turn guard, the ray
-    caster's grid walk (the simulated sensors) — with
+    potential field's scene flow, the arbiter's free distances and turn guard, the laser's
+    rays, the ray caster's grid walk (the simulated sensors) — with
     tiny inputs of the very types it passes: the first call of each, in a period, took tens of
     milliseconds (Numba loading its cache), two or three periods lost at the start. (The map
     localizer's kernels load when its field is made, before the loop.)"""
@@ -21,6 +21,7 @@ def warm_up() -> None:
 
     from mssr_drake.messages import OccupancyGrid
     from mssr_drake.raycast import BOX, Primitives, cast_rays
+    from mssr_drake.raycast_grid import PARALLEL_MIN_RAYS
     from mssr_drake.systems.navigation import (
         ekf_math,
         planner_math,
@@ -28,6 +29,7 @@ def warm_up() -> None:
         safety_math,
     )
     from mssr_drake.systems.station import people_math
+    from mssr_drake.world import RobotGeometry
 
     def frozen(a):
         a = np.array(a)
@@ -54,6 +56,10 @@ def warm_up() -> None:
     planner_math.grown(walls, [4.0])
     for new in (np.ones((2, 2)), frozen(np.ones((2, 2)))):
         planner_math.merge_points(np.zeros((1, 3)), new, 1.0, 0.05)
+    geometry = RobotGeometry(R_BP=np.eye(3), p_BP=np.zeros(3), R_PL=np.eye(3), p_PL=np.zeros(3),
+                             height=1.0, footprint_radius=0.3)
+    for beams in (1, PARALLEL_MIN_RAYS):        # (the laser's rays: a frame's, a sweep's)
+        geometry.laser_rays_W_stacked(np.zeros(3), np.zeros(beams), np.zeros(beams))
     prims = Primitives([BOX], [np.eye(3)], [[2.0, 0.0, 0.0]], [[0.5, 0.5, 0.5]])
     for rays in ([[1.0, 0.0, 0.0]], [[1.0, 0.0, 0.0]] * 2):   # (one origin for one ray or all)
         cast_rays(prims, [[0.0, 0.0, 0.0]], rays)   # (the world's grid walk)

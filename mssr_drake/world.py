@@ -25,9 +25,11 @@ import math
 from pathlib import Path
 
 import numpy as np
+from numba import njit, prange
 
 from mssr_drake.errors import MssrError
 from mssr_drake.raycast import BOX, CYLINDER, HALFSPACE, SPHERE, Primitives
+from mssr_drake.raycast_grid import PARALLEL_MIN_RAYS
 from mssr_drake.resources import ROBOT_SDF, WORLDS_DIR
 from mssr_drake.scenario import POSITION_LIMIT
 
@@ -542,15 +544,32 @@ class RobotGeometry:
         ``base_poses`` (..., 3) = (x, y, θ), all three broadcast together, as component
         tuples ((ox, oy, oz), (dx, dy, dz)): beam a leaves the optical centre along
         sin(a)·x_L − cos(a)·y_L (x_L ahead, y_L left)."""
+        origins, directions = self.laser_rays_W_stacked(base_poses, pitch, angles)
+        return tuple(np.moveaxis(origins, -1, 0)), tuple(np.moveaxis(directions, -1, 0))
+
+    def laser_rays_W_stacked(self, base_poses, pitch, angles):
+        """:meth:`laser_rays_W` as two arrays (..., 3), origins and unit directions, made
+        in one compiled pass over the beams (on every core from PARALLEL_MIN_RAYS beams on):
+        the same products in the same order as :meth:`laser_rays_in_base` and the turn
+        onto the base's heading — making a sweep's 14 661 rays in numpy took 0.74 ms, more
+        than half what casting them did."""
         poses = np.asarray(base_poses, float)
-        o_B, d_B = self.laser_rays_in_base(pitch, angles)
-        c, s = np.cos(poses[..., 2]), np.sin(poses[..., 2])
-        origins = (poses[..., 0] + c * o_B[0] - s * o_B[1],
-                   poses[..., 1] + s * o_B[0] + c * o_B[1],
-                   np.broadcast_to(o_B[2], np.broadcast(c, o_B[2]).shape))
-        directions = (c * d_B[0] - s * d_B[1], s * d_B[0] + c * d_B[1],
-                      np.broadcast_to(d_B[2], np.broadcast(c, d_B[2]).shape))
-        return origins, directions
+        pitch, angles = np.asarray(pitch, float), np.asarray(angles, float)
+        _, k, D = self._laser_ray_terms(angles)
+        shape = np.broadcast_shapes(poses.shape[:-1], pitch.shape, angles.shape)
+
+        def flat(a):
+            # (contiguous and writable, as a frozen one would be another compiled signature)
+            return np.require(np.broadcast_to(a, shape).reshape(-1), float, ("C", "W"))
+
+        index = np.require(np.broadcast_to(np.arange(angles.size).reshape(angles.shape),
+                                           shape).reshape(-1), np.int64, ("C", "W"))
+        rays = _laser_rays_parallel if index.size >= PARALLEL_MIN_RAYS else _laser_rays
+        origins, directions = rays(
+            flat(pitch), flat(poses[..., 0]), flat(poses[..., 1]), flat(poses[..., 2]), index,
+            np.require(D.reshape(3, 3, -1), float, ("C", "W")), np.array(k, float),
+            np.array(self.p_BP, float))
+        return origins.reshape(shape + (3,)), directions.reshape(shape + (3,))
 
     def _laser_ray_terms(self, angles):
         """The constant parts of :meth:`laser_rays_in_base`: K_m = R_BP M R_PL and
@@ -779,3 +798,42 @@ class ClearanceChecker:
             out += [self._clearance(p) for p in stretch]
             start = end
         return out
+
+
+@njit(cache=True, inline="always")
+def _laser_ray(i, pitch, x, y, heading, index, D, k, p, origins, directions):
+    """Beam i's world ray (:meth:`RobotGeometry.laser_rays_W_stacked`): the mount at
+    ``pitch[i]``, the base at (``x``, ``y``) headed ``heading``, its angle's terms
+    ``D[:, :, index[i]]``; ``k`` (3, 3), ``p`` = p_BP."""
+    c, s, a = math.cos(pitch[i]), math.sin(pitch[i]), index[i]
+    dx = c * D[0, 0, a] + s * D[1, 0, a] + D[2, 0, a]
+    dy = c * D[0, 1, a] + s * D[1, 1, a] + D[2, 1, a]
+    dz = c * D[0, 2, a] + s * D[1, 2, a] + D[2, 2, a]
+    ox = p[0] + c * k[0, 0] + s * k[1, 0] + k[2, 0]
+    oy = p[1] + c * k[0, 1] + s * k[1, 1] + k[2, 1]
+    oz = p[2] + c * k[0, 2] + s * k[1, 2] + k[2, 2]
+    cos_t, sin_t = math.cos(heading[i]), math.sin(heading[i])
+    origins[i, 0] = x[i] + cos_t * ox - sin_t * oy
+    origins[i, 1] = y[i] + sin_t * ox + cos_t * oy
+    origins[i, 2] = oz
+    directions[i, 0] = cos_t * dx - sin_t * dy
+    directions[i, 1] = sin_t * dx + cos_t * dy
+    directions[i, 2] = dz
+
+
+@njit(cache=True)
+def _laser_rays(pitch, x, y, heading, index, D, k, p):
+    n = pitch.shape[0]
+    origins, directions = np.empty((n, 3)), np.empty((n, 3))
+    for i in range(n):
+        _laser_ray(i, pitch, x, y, heading, index, D, k, p, origins, directions)
+    return origins, directions
+
+
+@njit(cache=True, parallel=True)
+def _laser_rays_parallel(pitch, x, y, heading, index, D, k, p):
+    n = pitch.shape[0]
+    origins, directions = np.empty((n, 3)), np.empty((n, 3))
+    for i in prange(n):
+        _laser_ray(i, pitch, x, y, heading, index, D, k, p, origins, directions)
+    return origins, directions

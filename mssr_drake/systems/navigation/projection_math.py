@@ -30,8 +30,8 @@ from mssr_drake.world import RobotGeometry
 
 def points_from_scan(scan: LaserScan, poses, geometry: RobotGeometry):
     """World points (A, 3) of a frame's returns (NaN rows for error codes), and the beam rays."""
-    o, d = geometry.laser_rays_W(np.atleast_2d(poses), scan.pitch, scan.angles)
-    origins, directions = np.stack(o, axis=-1), np.stack(d, axis=-1)
+    origins, directions = geometry.laser_rays_W_stacked(np.atleast_2d(poses), scan.pitch,
+                                                        scan.angles)
     points = origins + directions * scan.ranges[:, None]
     return points, origins, directions
 

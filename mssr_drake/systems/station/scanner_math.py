@@ -22,11 +22,11 @@ def cast_frames(world: World, base_poses, pitch, angles, geometry: RobotGeometry
     """
     F, A = pitch.shape
     base_poses = np.broadcast_to(base_poses, (F, A, 3))
-    origins, directions = geometry.laser_rays_W(base_poses, pitch, angles[None, :])
-    ranges, hit = cast_rays(world.primitives, np.stack([c.ravel() for c in origins], 1),
-                            np.stack([c.ravel() for c in directions], 1),
-                            max_range=2 * max_range)
-    return ranges.reshape(F, A), hit.reshape(F, A), origins, directions
+    origins, directions = geometry.laser_rays_W_stacked(base_poses, pitch, angles[None, :])
+    ranges, hit = cast_rays(world.primitives, origins.reshape(-1, 3),
+                            directions.reshape(-1, 3), max_range=2 * max_range)
+    return (ranges.reshape(F, A), hit.reshape(F, A), tuple(np.moveaxis(origins, -1, 0)),
+            tuple(np.moveaxis(directions, -1, 0)))
 
 
 def sample_frames(world: World, params, geometry: RobotGeometry, count: int, rng, *,

@@ -53,3 +53,35 @@ def test_non_finite_pose_is_refused():
     with pytest.raises(ValueError, match="base_pose is not finite"):
         _scan_once("models/worlds/arch_corridor.sdf", [np.nan, 0.0, 0.0],
                    LaserScannerParams(mode="fixed"))
+
+
+@pytest.mark.parametrize("beams", [181, 81 * 181])    # (one frame; a sweep: on every core)
+def test_the_beams_world_rays_are_the_optical_frame_turned_onto_the_base(beams):
+    """The compiled rays (each beam at its own pitch and base pose) are those of the optical
+    frame's pose (:meth:`laser_pose_in_base`, 3 × 3 matrices) turned onto the base's
+    heading and carried to its position: the beam at LMS angle a leaves the optical centre
+    along sin(a)·x_L − cos(a)·y_L."""
+    geometry = load_robot_geometry()
+    rng = np.random.default_rng(3)
+    angles = rng.uniform(0.0, math.pi, beams)
+    pitch = rng.uniform(-0.4, 0.4, beams)
+    poses = np.column_stack([rng.uniform(-5, 5, beams), rng.uniform(-5, 5, beams),
+                             rng.uniform(-math.pi, math.pi, beams)])
+    origins, directions = geometry.laser_rays_W_stacked(poses, pitch, angles)
+    R_BL, p_BL = geometry.laser_pose_in_base(pitch)
+    d_L = np.column_stack([np.sin(angles), -np.cos(angles), np.zeros(beams)])
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    R_WB = np.zeros((beams, 3, 3))
+    R_WB[:, 0, 0], R_WB[:, 0, 1], R_WB[:, 1, 0], R_WB[:, 1, 1], R_WB[:, 2, 2] = c, -s, s, c, 1.0
+    want_d = np.einsum("nij,nj->ni", R_WB, np.einsum("nij,nj->ni", R_BL, d_L))
+    want_o = np.einsum("nij,nj->ni", R_WB, p_BL) + np.column_stack([poses[:, :2],
+                                                                     np.zeros(beams)])
+    assert np.allclose(directions, want_d, atol=1e-14) and np.allclose(origins, want_o,
+                                                                        atol=1e-14)
+    assert np.allclose(np.linalg.norm(directions, axis=1), 1.0, atol=1e-14)
+    # the component tuples are the same rays, broadcast as asked (one pose for every beam)
+    (ox, oy, oz), (dx, dy, dz) = geometry.laser_rays_W(poses[0], pitch[None, :], angles)
+    assert ox.shape == (1, beams)
+    one, _ = geometry.laser_rays_W_stacked(np.broadcast_to(poses[0], (beams, 3)), pitch,
+                                           angles)
+    assert np.array_equal(np.stack([ox[0], oy[0], oz[0]], axis=-1), one)
