@@ -21,7 +21,6 @@ def warm_up() -> None:
 
     from mssr_drake.messages import OccupancyGrid
     from mssr_drake.raycast import BOX, Primitives, cast_rays
-    from mssr_drake.raycast_grid import PARALLEL_MIN_RAYS
     from mssr_drake.systems.navigation import (
         ekf_math,
         planner_math,
@@ -58,8 +57,10 @@ def warm_up() -> None:
         planner_math.merge_points(np.zeros((1, 3)), new, 1.0, 0.05)
     geometry = RobotGeometry(R_BP=np.eye(3), p_BP=np.zeros(3), R_PL=np.eye(3), p_PL=np.zeros(3),
                              height=1.0, footprint_radius=0.3)
-    for beams in (1, PARALLEL_MIN_RAYS):        # (the laser's rays: a frame's, a sweep's)
-        geometry.laser_rays_W_stacked(np.zeros(3), np.zeros(beams), np.zeros(beams))
+    # (the laser's rays, a frame's: not a sweep's, whose kernel runs on every core — the
+    # studies' fork server warms up, and a process that forks after its threads have run
+    # under GNU OpenMP is killed)
+    geometry.laser_rays_W_stacked(np.zeros(3), np.zeros(1), np.zeros(1))
     prims = Primitives([BOX], [np.eye(3)], [[2.0, 0.0, 0.0]], [[0.5, 0.5, 0.5]])
     for rays in ([[1.0, 0.0, 0.0]], [[1.0, 0.0, 0.0]] * 2):   # (one origin for one ray or all)
         cast_rays(prims, [[0.0, 0.0, 0.0]], rays)   # (the world's grid walk)
