@@ -29,7 +29,7 @@ from numba import njit, prange
 
 from mssr_drake.errors import MssrError
 from mssr_drake.raycast import BOX, CYLINDER, HALFSPACE, SPHERE, Primitives
-from mssr_drake.raycast_grid import PARALLEL_MIN_RAYS
+from mssr_drake.raycast_grid import PARALLEL_CHUNK, PARALLEL_MIN_RAYS
 from mssr_drake.resources import ROBOT_SDF, WORLDS_DIR
 from mssr_drake.scenario import POSITION_LIMIT
 
@@ -800,40 +800,41 @@ class ClearanceChecker:
         return out
 
 
-@njit(cache=True, inline="always")
-def _laser_ray(i, pitch, x, y, heading, index, D, k, p, origins, directions):
-    """Beam i's world ray (:meth:`RobotGeometry.laser_rays_W_stacked`): the mount at
-    ``pitch[i]``, the base at (``x``, ``y``) headed ``heading``, its angle's terms
-    ``D[:, :, index[i]]``; ``k`` (3, 3), ``p`` = p_BP."""
-    c, s, a = math.cos(pitch[i]), math.sin(pitch[i]), index[i]
-    dx = c * D[0, 0, a] + s * D[1, 0, a] + D[2, 0, a]
-    dy = c * D[0, 1, a] + s * D[1, 1, a] + D[2, 1, a]
-    dz = c * D[0, 2, a] + s * D[1, 2, a] + D[2, 2, a]
-    ox = p[0] + c * k[0, 0] + s * k[1, 0] + k[2, 0]
-    oy = p[1] + c * k[0, 1] + s * k[1, 1] + k[2, 1]
-    oz = p[2] + c * k[0, 2] + s * k[1, 2] + k[2, 2]
-    cos_t, sin_t = math.cos(heading[i]), math.sin(heading[i])
-    origins[i, 0] = x[i] + cos_t * ox - sin_t * oy
-    origins[i, 1] = y[i] + sin_t * ox + cos_t * oy
-    origins[i, 2] = oz
-    directions[i, 0] = cos_t * dx - sin_t * dy
-    directions[i, 1] = sin_t * dx + cos_t * dy
-    directions[i, 2] = dz
-
-
 @njit(cache=True)
 def _laser_rays(pitch, x, y, heading, index, D, k, p):
+    """The beams' world rays (:meth:`RobotGeometry.laser_rays_W_stacked`): beam i with the
+    mount at ``pitch[i]``, the base at (``x[i]``, ``y[i]``) headed ``heading[i]``, its
+    angle's terms ``D[:, :, index[i]]``; ``k`` (3, 3), ``p`` = p_BP."""
     n = pitch.shape[0]
     origins, directions = np.empty((n, 3)), np.empty((n, 3))
     for i in range(n):
-        _laser_ray(i, pitch, x, y, heading, index, D, k, p, origins, directions)
+        c, s, a = math.cos(pitch[i]), math.sin(pitch[i]), index[i]
+        dx = c * D[0, 0, a] + s * D[1, 0, a] + D[2, 0, a]
+        dy = c * D[0, 1, a] + s * D[1, 1, a] + D[2, 1, a]
+        dz = c * D[0, 2, a] + s * D[1, 2, a] + D[2, 2, a]
+        ox = p[0] + c * k[0, 0] + s * k[1, 0] + k[2, 0]
+        oy = p[1] + c * k[0, 1] + s * k[1, 1] + k[2, 1]
+        oz = p[2] + c * k[0, 2] + s * k[1, 2] + k[2, 2]
+        cos_t, sin_t = math.cos(heading[i]), math.sin(heading[i])
+        origins[i, 0] = x[i] + cos_t * ox - sin_t * oy
+        origins[i, 1] = y[i] + sin_t * ox + cos_t * oy
+        origins[i, 2] = oz
+        directions[i, 0] = cos_t * dx - sin_t * dy
+        directions[i, 1] = sin_t * dx + cos_t * dy
+        directions[i, 2] = dz
     return origins, directions
 
 
 @njit(cache=True, parallel=True)
 def _laser_rays_parallel(pitch, x, y, heading, index, D, k, p):
+    """:func:`_laser_rays` on every core, in chunks of PARALLEL_CHUNK beams."""
     n = pitch.shape[0]
     origins, directions = np.empty((n, 3)), np.empty((n, 3))
-    for i in prange(n):
-        _laser_ray(i, pitch, x, y, heading, index, D, k, p, origins, directions)
+    chunks = (n + PARALLEL_CHUNK - 1) // PARALLEL_CHUNK
+    for c in prange(chunks):
+        i0, i1 = c * PARALLEL_CHUNK, min(n, (c + 1) * PARALLEL_CHUNK)
+        o, d = _laser_rays(pitch[i0:i1], x[i0:i1], y[i0:i1], heading[i0:i1], index[i0:i1], D,
+                           k, p)
+        origins[i0:i1] = o
+        directions[i0:i1] = d
     return origins, directions
