@@ -525,19 +525,10 @@ class RobotGeometry:
         broadcast shape: beam a leaves the optical centre along
         sin(a)·x_L − cos(a)·y_L. The same transform as
         :meth:`laser_pose_in_base`, written as cos(pitch)·K₁ + sin(pitch)·K₂ + K₃
-        with constant matrices, so that no 3×3 matrix is built per beam (this
-        is the scanner's hot path).
+        with constant matrices, so that no 3×3 matrix is built per beam: the world's
+        rays (:meth:`laser_rays_W`) of a base at the origin, headed along x.
         """
-        pitch, angles = np.asarray(pitch, float), np.asarray(angles, float)
-        c, s = np.cos(pitch), np.sin(pitch)
-        K, k, D = self._laser_ray_terms(angles)   # D[m][i] = sin(a)·K_m[i, 0] − cos(a)·K_m[i, 1]
-        shape = np.broadcast_shapes(c.shape, D.shape[2:])
-        c, s = np.broadcast_to(c, shape), np.broadcast_to(s, shape)
-        directions = c * D[0] + s * D[1] + D[2]                               # (3, …)
-        p = self.p_BP.reshape((3,) + (1,) * len(shape))
-        origins = p + c * k[0].reshape(p.shape) + s * k[1].reshape(p.shape) \
-            + k[2].reshape(p.shape)
-        return tuple(origins), tuple(directions)
+        return self.laser_rays_W(np.zeros(3), pitch, angles)
 
     def laser_rays_W(self, base_poses, pitch, angles):
         """World rays of beams at LMS ``angles`` and mount ``pitch`` on a base at
@@ -550,12 +541,12 @@ class RobotGeometry:
     def laser_rays_W_stacked(self, base_poses, pitch, angles):
         """:meth:`laser_rays_W` as two arrays (..., 3), origins and unit directions, made
         in one compiled pass over the beams (on every core from PARALLEL_MIN_RAYS beams on):
-        the same products in the same order as :meth:`laser_rays_in_base` and the turn
-        onto the base's heading — making a sweep's 14 661 rays in numpy took 0.74 ms, more
+        cos(pitch)·K₁ + sin(pitch)·K₂ + K₃ (:meth:`laser_rays_in_base`) turned onto the
+        base's heading — making a sweep's 14 661 rays in numpy took 0.74 ms, more
         than half what casting them did."""
         poses = np.asarray(base_poses, float)
         pitch, angles = np.asarray(pitch, float), np.asarray(angles, float)
-        _, k, D = self._laser_ray_terms(angles)
+        k, D = self._laser_ray_terms(angles)
         shape = np.broadcast_shapes(poses.shape[:-1], pitch.shape, angles.shape)
 
         def flat(a):
@@ -586,8 +577,8 @@ class RobotGeometry:
         k = [self.R_BP @ M @ self.p_PL for M in (C, S, E)]
         sa, ca = np.sin(angles), np.cos(angles)
         D = np.array([[sa * Km[i, 0] - ca * Km[i, 1] for i in range(3)] for Km in K])
-        self.__dict__["_ray_terms"] = (key, (K, k, D))
-        return K, k, D
+        self.__dict__["_ray_terms"] = (key, (k, D))
+        return k, D
 
     def laser_pose_in_base(self, pitch):
         """(R_BL (N,3,3), p_BL (N,3)) of the optical frame for pitch angles (N,), nose up > 0."""

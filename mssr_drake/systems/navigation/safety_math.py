@@ -40,9 +40,8 @@ def free_distances(pose, obstacles_W, *, half_width: float, front: float,
     calls each took a tenth of its time); the arc's is the straight one below a curvature of
     1e-3 /m."""
     points = np.ascontiguousarray(np.asarray(obstacles_W, np.float64).reshape(-1, 2))
-    ahead, arc = _free_distances(points, float(pose[0]), float(pose[1]), float(pose[2]),
-                                 float(half_width), float(front), float(curvature))
-    return ahead, arc
+    return _free_distances(points, float(pose[0]), float(pose[1]), float(pose[2]),
+                           float(half_width), float(front), float(curvature))
 
 
 @njit(cache=True)
