@@ -41,6 +41,9 @@ def warm_up() -> None:
         ekf_math.predict(x, P, 1.0, 1.0, 0.02, R=0.1, L=0.4, delta=0.01)
         _, A, Q = ekf_math.process_model(x, 1.0, 1.0, 0.02, R=0.1, L=0.4, delta=0.01)
         ekf_math.propagate(P, A, Q)
+        ekf_math.predict_terms(x, P, 1.0, 1.0, 0.02, R=0.1, L=0.4, delta=0.01)
+        ekf_math.lag_predict(np.zeros((2, 2, len(x), len(x))), A, Q)
+        ekf_math.lag_predict(frozen(np.zeros((2, 2, len(x), len(x)))), A, Q)
     z_pred, H = ekf_math.heading(x)
     ekf_math.gated_update(x, np.eye(len(x)), [0.0], z_pred, H, np.eye(1), [0], 1.0)
     grid = OccupancyGrid.empty((0.0, 0.0), 0.1, 2.0, 2.0)
@@ -67,11 +70,13 @@ def warm_up() -> None:
     xy = np.array([[0.0, 0.0], [1.0, 0.0]])
     for then in (xy, frozen(xy)):       # (the field's scene flow: an earlier, frozen frame)
         potential_field_math.nearest_two(xy, then)
+        potential_field_math.rigid_motion(xy, then, np.zeros(2), np.ones(2, bool), 1.0)
         # (the arbiter's geometry: the field's frozen points, the map's cells)
         safety_math.free_distances((0.0, 0.0, 0.0), then, half_width=0.2, front=0.3,
                                    curvature=1.0)
         safety_math.turn_sweeps_into((0.0, 0.0, 0.0), then, 0.1, 1.0, 0.5, front=0.3,
                                      rear=-0.3, half_width=0.2, margin=0.01)
+    potential_field_math._common_turn(np.ones(2), np.zeros(2))
     people_math.social_force(xy, xy, xy, xy[:1], xy[:1], [0.1])
     people_math.keep_clear_of(xy, xy, (0.5, 0.5), 0.5, 0.05, [1.0, 1.0])
     rays = np.array([[1.0, 0.0, 0.0]])

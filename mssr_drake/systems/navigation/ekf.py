@@ -335,11 +335,9 @@ class Ekf(LeafSystem):
 
     def _predict(self, s: EkfState, omega_R, omega_L, delta, q_floor):
         """Eq. 5–7, and the lag terms carried on by the same step."""
-        s.x, A, Q = ekf_math.process_model(s.x, omega_R, omega_L, self.period,
-                                           R=self.robot.wheel_radius, L=self.robot.wheel_base,
-                                           delta=delta, q_floor=q_floor,
-                                           error_walk=self.error_walk)
-        s.P = ekf_math.propagate(s.P, A, Q)
+        s.x, s.P, A, Q = ekf_math.predict_terms(
+            s.x, s.P, omega_R, omega_L, self.period, R=self.robot.wheel_radius,
+            L=self.robot.wheel_base, delta=delta, q_floor=q_floor, error_walk=self.error_walk)
         s.lag = ekf_math.lag_predict(s.lag, A, Q)
 
     def _relocalize(self, s: EkfState, m: PoseMeasurement) -> None:

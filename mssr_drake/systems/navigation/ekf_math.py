@@ -135,11 +135,17 @@ def predict(x, P, omega_R, omega_L, dt, *, R, L, delta, q_floor=0.0, error_walk=
     ``error_walk`` [1/√s] (a scalar, or one per odometry error) lets an augmented state's
     odometry errors drift as a random walk. (One compiled step: :func:`process_model` and
     :func:`propagate` together.)"""
-    x = _checked_state(x, "predict")
-    x_next, P_next, _, _ = _predict_kernel(x, np.asarray(P, float), float(omega_R),
-                                           float(omega_L), dt, R, L, delta, q_floor,
-                                           *_walk(error_walk), True)
+    x_next, P_next, _, _ = predict_terms(x, P, omega_R, omega_L, dt, R=R, L=L, delta=delta,
+                                         q_floor=q_floor, error_walk=error_walk)
     return x_next, P_next
+
+
+def predict_terms(x, P, omega_R, omega_L, dt, *, R, L, delta, q_floor=0.0, error_walk=0.0):
+    """:func:`predict`, with the step's A and process noise (:func:`process_model`'s) too:
+    x⁺, P⁺, A, Q in one compiled step."""
+    x = _checked_state(x, "predict")
+    return _predict_kernel(x, np.asarray(P, float), float(omega_R), float(omega_L), dt, R, L,
+                           delta, q_floor, *_walk(error_walk), True)
 
 
 def propagate(P, A, Q):
@@ -168,6 +174,9 @@ def _walk(error_walk):
     """The odometry errors' random walk as three floats (a scalar is the same for all)."""
     if isinstance(error_walk, (int, float)):
         return float(error_walk), float(error_walk), float(error_walk)
+    if type(error_walk) is tuple and len(error_walk) == 3 \
+            and all(type(w) is float for w in error_walk):
+        return error_walk                           # (the filter's own, made once)
     w = np.broadcast_to(np.asarray(error_walk, float), (3,)).tolist()
     return w[0], w[1], w[2]
 
@@ -306,8 +315,38 @@ def lag_predict(lag, A, Q):
     """A predict step for the lag terms of the past times the filter keeps (``lag``: (k, 2,
     n, n), per time t_j the pair C_j = cov(e, w_j) and Q_j = cov(w_j), w_j the process noise
     from t_j to now as it moved the state, e the estimate's error): both go on as
-    A (·) Aᵀ + Q."""
-    return A @ lag @ A.T + Q
+    A (·) Aᵀ + Q (one compiled pass over the 2k matrices)."""
+    lag = np.asarray(lag, float)
+    if lag.ndim != 4 or lag.shape[1] != 2:
+        return A @ lag @ A.T + Q            # (any other stack of matrices)
+    return _lag_predict_kernel(lag, np.asarray(A, float), np.asarray(Q, float))
+
+
+@njit(cache=True)
+def _lag_predict_kernel(lag, A, Q):
+    # A is the identity but for a few terms (the pose's rows): A M Aᵀ by its nonzero terms
+    # alone, the same sums as a full product of finite M's (a zero term adds nothing)
+    k, n = lag.shape[0], A.shape[0]
+    rows, cols = np.nonzero(A)
+    out = np.empty(lag.shape)
+    AM = np.empty((n, n))
+    for j in range(k):
+        for pair in range(2):
+            M = lag[j, pair]
+            AM[:] = 0.0
+            for e in range(rows.shape[0]):
+                i, p = rows[e], cols[e]
+                a = A[i, p]
+                for c in range(n):
+                    AM[i, c] += a * M[p, c]
+            o = out[j, pair]
+            o[:] = Q
+            for e in range(rows.shape[0]):
+                i, p = rows[e], cols[e]
+                a = A[i, p]
+                for r in range(n):
+                    o[r, i] += AM[r, p] * a
+    return out
 
 
 def delayed_gated_update(x, P, z, z_pred, H, J, lag, Rm, angular, gate):

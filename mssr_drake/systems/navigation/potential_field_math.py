@@ -187,23 +187,41 @@ def rigid_motion(points_W, normals, flows, known, radius: float) -> np.ndarray:
     of it — Σ (n·u − f)² least, the aperture problem solved over a neighbourhood as
     Lucas–Kanade solves it over an image's window — with a prior of RIGID_PRIOR points of no
     motion; NaN with fewer than RIGID_MIN_POINTS of them."""
-    points_W = np.asarray(points_W, float).reshape(-1, 2)
-    velocities = np.full(points_W.shape, np.nan)
+    points_W = np.ascontiguousarray(points_W, np.float64).reshape(-1, 2)
     known = np.asarray(known, bool)
     if not known.any():
-        return velocities
-    n, f, p = normals[known], flows[known], points_W[known]
-    rel = points_W[:, None, :] - p[None, :, :]
-    near = (np.einsum("ijk,ijk->ij", rel, rel) <= radius * radius).astype(float)
-    count = near.sum(axis=1)
-    # each neighbourhood's normal equations: (Σ n nᵀ + prior I) u = Σ n f
-    nn = near @ np.column_stack([n[:, 0] * n[:, 0], n[:, 0] * n[:, 1], n[:, 1] * n[:, 1]])
-    nf = near @ (n * f[:, None])
-    a, b, c = nn[:, 0] + RIGID_PRIOR, nn[:, 1], nn[:, 2] + RIGID_PRIOR
-    det = a * c - b * b
-    fit = count >= RIGID_MIN_POINTS
-    velocities[fit, 0] = (c * nf[:, 0] - b * nf[:, 1])[fit] / det[fit]
-    velocities[fit, 1] = (a * nf[:, 1] - b * nf[:, 0])[fit] / det[fit]
+        return np.full(points_W.shape, np.nan)
+    return _rigid_motion(points_W, np.ascontiguousarray(normals[known], np.float64),
+                         np.ascontiguousarray(flows[known], np.float64),
+                         np.ascontiguousarray(points_W[known]), float(radius) ** 2,
+                         float(RIGID_PRIOR), float(RIGID_MIN_POINTS))
+
+
+@njit(cache=True)
+def _rigid_motion(points, normals, flows, known_points, radius2, prior, min_points):
+    # each neighbourhood's normal equations, (Σ n nᵀ + prior I) u = Σ n f, summed over the
+    # known points in one pass (an n × m matrix of neighbours and its products in numpy
+    # took half the scene flow)
+    velocities = np.full(points.shape, np.nan)
+    for i in range(points.shape[0]):
+        x, y = points[i, 0], points[i, 1]
+        count = a = b = c = f0 = f1 = 0.0
+        for q in range(known_points.shape[0]):
+            dx, dy = x - known_points[q, 0], y - known_points[q, 1]
+            if dx * dx + dy * dy <= radius2:
+                nx, ny, f = normals[q, 0], normals[q, 1], flows[q]
+                count += 1.0
+                a += nx * nx
+                b += nx * ny
+                c += ny * ny
+                f0 += nx * f
+                f1 += ny * f
+        if count >= min_points:
+            a += prior
+            c += prior
+            det = a * c - b * b
+            velocities[i, 0] = (c * f0 - b * f1) / det
+            velocities[i, 1] = (a * f1 - b * f0) / det
     return velocities
 
 
@@ -218,11 +236,22 @@ COMMON_TURN_PRIOR, COMMON_TURN_MAX = 10.0, 0.05
 def _common_turn(lever, flows) -> float:
     """The small turn dθ [rad] whose normal motion ``lever`` · dθ best matches ``flows``
     (each point's displacement along its surface's normal), robustly."""
-    prior = COMMON_TURN_PRIOR * float(np.median(lever * lever))
+    return _common_turn_kernel(np.ascontiguousarray(lever, np.float64),
+                               np.ascontiguousarray(flows, np.float64))
+
+
+@njit(cache=True)
+def _common_turn_kernel(lever, flows):
+    prior = COMMON_TURN_PRIOR * np.median(lever * lever)
     turn = 0.0
     for _ in range(4):                                  # iteratively reweighted
-        w = 1.0 / (1.0 + ((lever * turn - flows) / COMMON_TURN_SCALE) ** 2)
-        turn = float(np.sum(w * lever * flows) / (np.sum(w * lever * lever) + prior))
+        num = den = 0.0
+        for i in range(lever.shape[0]):
+            r = (lever[i] * turn - flows[i]) / COMMON_TURN_SCALE
+            w = 1.0 / (1.0 + r * r)
+            num += w * lever[i] * flows[i]
+            den += w * lever[i] * lever[i]
+        turn = num / (den + prior)
     return min(max(turn, -COMMON_TURN_MAX), COMMON_TURN_MAX)
 
 

@@ -2,7 +2,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mssr_drake.systems.navigation.ekf_math import (
@@ -313,3 +313,20 @@ def test_the_compiled_steps_are_the_plain_formulas(n, m, seed):
     np.testing.assert_allclose(P_new, P_ref, rtol=1e-10, atol=1e-15)
     _, P_kept, _, refused = gated_update(x, P, z, z_pred, H, Rm, [0], 0.5 * expected)
     assert not refused and P_kept is P
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(0, 30), st.sampled_from([3, 6, 7]), st.integers(0, 2 ** 32 - 1))
+def test_the_compiled_lag_predict_is_the_matrix_products(k, n, seed):
+    """The lag terms' predict by A's nonzero terms is A (·) Aᵀ + Q for each of the 2k
+    matrices, for a step's own sparse A and a dense one alike."""
+    from mssr_drake.systems.navigation.ekf_math import lag_predict, process_model
+
+    rng = np.random.default_rng(seed)
+    lag = rng.normal(size=(k, 2, n, n))
+    x = np.concatenate([rng.normal(size=3), rng.normal(0, 0.02, n - 3)])
+    _, A, Q = process_model(x, rng.normal(0, 5), rng.normal(0, 5), 0.02, R=0.1, L=0.4,
+                            delta=0.01, error_walk=0.01)
+    for A_k in (A, rng.normal(size=(n, n))):
+        np.testing.assert_allclose(lag_predict(lag, A_k, Q), A_k @ lag @ A_k.T + Q,
+                                   rtol=1e-12, atol=1e-12)

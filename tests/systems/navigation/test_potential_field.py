@@ -381,3 +381,57 @@ def test_the_nearest_two_are_the_two_least_squared_distances(n, m, seed):
     order = np.argsort(d2, axis=1, kind="stable")
     assert np.array_equal(j, order[:, 0]) and np.array_equal(k, order[:, 1])
     assert np.array_equal(nearest, d2[np.arange(n), order[:, 0]])
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(1, 60), st.integers(0, 60), st.floats(0.05, 2.0), st.integers(0, 2 ** 32 - 1))
+def test_the_compiled_rigid_motion_solves_each_neighbourhoods_normal_equations(n, m, radius,
+                                                                                seed):
+    """Each point's velocity from the compiled pass is the solution of its neighbourhood's
+    2 × 2 normal equations with the prior, as numpy solves them one by one, and NaN where
+    fewer than RIGID_MIN_POINTS known points lie within the radius."""
+    from mssr_drake.systems.navigation.potential_field_math import (
+        RIGID_MIN_POINTS,
+        RIGID_PRIOR,
+        rigid_motion,
+    )
+
+    rng = np.random.default_rng(seed)
+    points = rng.uniform(-1, 1, (n + m, 2))
+    angles = rng.uniform(-np.pi, np.pi, n + m)
+    normals = np.column_stack([np.cos(angles), np.sin(angles)])
+    flows = rng.normal(0, 0.5, n + m)
+    known = rng.random(n + m) < 0.7
+    v = rigid_motion(points, normals, flows, known, radius)
+    for i, p in enumerate(points):
+        near = known & (np.sum((points - p) ** 2, axis=1) <= radius * radius)
+        if np.count_nonzero(near) < RIGID_MIN_POINTS:
+            assert np.isnan(v[i]).all()
+            continue
+        nk = normals[near]
+        u = np.linalg.solve(nk.T @ nk + RIGID_PRIOR * np.eye(2), nk.T @ flows[near])
+        np.testing.assert_allclose(v[i], u, rtol=1e-9, atol=1e-12)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(1, 80), st.floats(-0.04, 0.04), st.integers(0, 2 ** 32 - 1))
+def test_the_common_turn_is_a_fixed_point_of_its_reweighted_fit(n, turn, seed):
+    """The compiled common turn is four rounds of the Cauchy-weighted fit with its prior,
+    as numpy's sums give them, and within COMMON_TURN_MAX."""
+    from mssr_drake.systems.navigation.potential_field_math import (
+        COMMON_TURN_MAX,
+        COMMON_TURN_PRIOR,
+        COMMON_TURN_SCALE,
+        _common_turn,
+    )
+
+    rng = np.random.default_rng(seed)
+    lever = rng.uniform(-5, 5, n)
+    flows = lever * turn + rng.normal(0, 0.01, n)
+    prior = COMMON_TURN_PRIOR * float(np.median(lever * lever))
+    expected = 0.0
+    for _ in range(4):
+        w = 1.0 / (1.0 + ((lever * expected - flows) / COMMON_TURN_SCALE) ** 2)
+        expected = float(np.sum(w * lever * flows) / (np.sum(w * lever * lever) + prior))
+    expected = min(max(expected, -COMMON_TURN_MAX), COMMON_TURN_MAX)
+    assert abs(_common_turn(lever, flows) - expected) <= 1e-12
