@@ -120,18 +120,31 @@ def turn_sweeps_into(pose, obstacles_W, v: float, omega: float, horizon: float, 
     if omega == 0.0:
         return False
     reach = math.hypot(max(front, -rear), half_width) + abs(v) * horizon + margin
-    t = np.linspace(horizon / steps, horizon, steps)
-    turned = omega * t                                    # the pose along the arc, at each t
-    if abs(v) > 1e-9:
-        dx, dy = v * np.sin(turned) / omega, v * (1 - np.cos(turned)) / omega
-    else:
-        dx = dy = np.zeros_like(turned)
-    points = np.ascontiguousarray(np.asarray(obstacles_W, np.float64).reshape(-1, 2))
+    points = obstacles_W
+    if type(points) is not np.ndarray or points.dtype != np.float64 or points.ndim != 2 \
+            or not points.flags.c_contiguous:
+        points = np.ascontiguousarray(np.asarray(obstacles_W, np.float64).reshape(-1, 2))
     # (nearer by a micrometre: a slow turn's look-ahead moves a corner a few hundredths of a
     # millimetre, and a coarser tolerance let it creep in step by step)
     return _sweeps_into(points, float(pose[0]), float(pose[1]), float(pose[2]), reach * reach,
-                        dx, dy, np.cos(turned), np.sin(turned), front, rear, half_width,
-                        margin, NEARER)
+                        float(v), float(omega), float(horizon), int(steps), front, rear,
+                        half_width, margin, NEARER)
+
+
+@njit(cache=True)
+def _arc_poses(v, omega, horizon, steps):
+    """The body's offset (dx, dy) and turn (cos, sin) along the arc at ``steps`` times
+    evenly up to ``horizon`` (numpy's linspace's times)."""
+    step = (horizon - horizon / steps) / (steps - 1) if steps > 1 else 0.0
+    dx, dy = np.zeros(steps), np.zeros(steps)
+    ct, st = np.empty(steps), np.empty(steps)
+    for k in range(steps):
+        t = k * step + horizon / steps if k < steps - 1 else horizon
+        turned = omega * t
+        ct[k], st[k] = math.cos(turned), math.sin(turned)
+        if abs(v) > 1e-9:
+            dx[k], dy[k] = v * st[k] / omega, v * (1 - ct[k]) / omega
+    return dx, dy, ct, st
 
 
 @njit(cache=True)
@@ -145,8 +158,9 @@ def _body_distance(x, y, front, rear, half_width):
 
 
 @njit(cache=True)
-def _sweeps_into(points, x0, y0, theta, reach2, dx, dy, ct, st, front, rear, half_width,
-                 margin, nearer):
+def _sweeps_into(points, x0, y0, theta, reach2, v, omega, horizon, steps, front, rear,
+                 half_width, margin, nearer):
+    dx, dy, ct, st = _arc_poses(v, omega, horizon, steps)
     c, s = math.cos(theta), math.sin(theta)
     for i in range(points.shape[0]):
         rx, ry = points[i, 0] - x0, points[i, 1] - y0

@@ -24,8 +24,12 @@ from mssr_drake.systems.station.scanner_math import cast_frames
 from mssr_drake.world import RobotGeometry, World
 
 #: How often the simulated scanner samples the robot's pose [s], to place each beam at
-#: the pose of its own time (a frame's beams span one to four mirror revolutions).
-POSE_SAMPLE_PERIOD = 0.01
+#: the pose of its own time (a frame's beams span one to four mirror revolutions): the
+#: controller's period (controller.update_period's default), on its instants. Between two
+#: of them the wheels turn at one commanded speed, so the heading interpolated linearly is
+#: the true one and the position is off the arc by v ω Δt² / 8, under 0.04 mm at full
+#: speed and turn (a 10 ms sampling called the scanner twice as often, for nothing).
+POSE_SAMPLE_PERIOD = 0.02
 
 
 class TiltingLaserScanner(LeafSystem):
