@@ -58,6 +58,8 @@ def warm_up() -> None:
     planner_math.grown(walls, [4.0])
     for new in (np.ones((2, 2)), frozen(np.ones((2, 2)))):
         planner_math.merge_points(np.zeros((1, 3)), new, 1.0, 0.05)
+        for path in (np.zeros((2, 2)), frozen(np.zeros((2, 2)))):   # (the field's path check)
+            planner_math.distances_to_path(path, new)
     geometry = RobotGeometry(R_BP=np.eye(3), p_BP=np.zeros(3), R_PL=np.eye(3), p_PL=np.zeros(3),
                              height=1.0, footprint_radius=0.3)
     # (the laser's rays, a frame's: not a sweep's, whose kernel runs on every core — the

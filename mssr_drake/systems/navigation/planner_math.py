@@ -400,18 +400,29 @@ def _escape(occupied, blocked, cost, start, resolution, robot_radius, clear_radi
 
 def distances_to_path(points_xy, obstacles_W) -> np.ndarray:
     """Each obstacle point's distance to the polyline ``points_xy`` (inf without a segment)."""
-    obstacles_W = np.asarray(obstacles_W, float).reshape(-1, 2)
-    pts = np.asarray(points_xy, float).reshape(-1, 2)
+    obstacles_W = np.ascontiguousarray(np.asarray(obstacles_W, np.float64).reshape(-1, 2))
+    pts = np.ascontiguousarray(np.asarray(points_xy, np.float64).reshape(-1, 2))
     if len(pts) < 2:
         return np.full(len(obstacles_W), np.inf)
-    a, b = pts[:-1], pts[1:]
-    d = b - a
-    L2 = np.maximum(np.sum(d * d, axis=1), 1e-12)
-    rel = obstacles_W[:, None, :] - a[None]
-    u = np.clip(np.sum(rel * d[None], axis=2) / L2[None], 0.0, 1.0)
-    closest = a[None] + u[..., None] * d[None]
-    dist = np.hypot(*(obstacles_W[:, None, :] - closest).transpose(2, 0, 1))
-    return dist.min(axis=1) if len(obstacles_W) else np.zeros(0)
+    return _distances_to_path(obstacles_W, pts)
+
+
+@njit(cache=True)
+def _distances_to_path(points, path):
+    # each point against each segment in one compiled pass (the n × m × 2 arrays of numpy's
+    # broadcasting took most of the field's path check)
+    out = np.full(points.shape[0], np.inf)
+    for s in range(path.shape[0] - 1):
+        ax, ay = path[s, 0], path[s, 1]
+        dx, dy = path[s + 1, 0] - ax, path[s + 1, 1] - ay
+        L2 = max(dx * dx + dy * dy, 1e-12)
+        for i in range(points.shape[0]):
+            rx, ry = points[i, 0] - ax, points[i, 1] - ay
+            u = min(max((rx * dx + ry * dy) / L2, 0.0), 1.0)
+            d = math.hypot(points[i, 0] - (ax + u * dx), points[i, 1] - (ay + u * dy))
+            if d < out[i]:
+                out[i] = d
+    return out
 
 
 def points_near_path(points_xy, obstacles_W, distance: float) -> bool:

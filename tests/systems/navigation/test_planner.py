@@ -890,3 +890,27 @@ def test_merging_sensed_points_is_the_distance_matrix_s(seed, m, n, spacing, on_
     new = xy[m:]
     np.testing.assert_array_equal(merge_points(memory, new, 9.0, spacing),
                                   _merge_by_distance_matrix(memory, new, 9.0, spacing))
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(0, 40), st.integers(0, 12), st.integers(0, 2 ** 32 - 1))
+def test_the_compiled_distances_to_a_path_are_the_nearest_segments(n, m, seed):
+    """Each point's distance to the polyline, from the compiled pass, is the least of its
+    distances to the segments as numpy's broadcasting finds them (a segment of no length
+    its point; no segment: inf)."""
+    from mssr_drake.systems.navigation.planner_math import distances_to_path
+
+    rng = np.random.default_rng(seed)
+    points, path = rng.uniform(-3, 3, (n, 2)), rng.uniform(-3, 3, (m, 2))
+    if m >= 3:
+        path[2] = path[1]                               # (a segment of no length)
+    got = distances_to_path(path, points)
+    if m < 2:
+        assert np.array_equal(got, np.full(n, np.inf))
+        return
+    a, d = path[:-1], np.diff(path, axis=0)
+    u = np.clip(np.einsum("ijk,jk->ij", points[:, None] - a[None], d)
+                / np.maximum(np.sum(d * d, axis=1), 1e-12), 0.0, 1.0)
+    gap = points[:, None] - (a[None] + u[..., None] * d[None])
+    np.testing.assert_allclose(got, np.hypot(gap[..., 0], gap[..., 1]).min(axis=1)
+                               if n else np.zeros(0), rtol=1e-12, atol=1e-12)
