@@ -20,6 +20,7 @@ Anything but Box, Cylinder, Sphere and a plane (HalfSpace) is refused with a
 :class:`WorldError` naming the shape, the geometry and the link.
 """
 
+import copy
 import dataclasses as dc
 import math
 from pathlib import Path
@@ -597,12 +598,29 @@ class RobotGeometry:
         return R_BL, p_BL
 
 
+#: The robots parsed in this process, by file identity (as :data:`_WORLDS`): a diagram asks
+#: for the robot's geometry four times (the scanner, the sonar, the camera, the navigation),
+#: a study's every sample again, and each parse is two of pydrake's (~0.15 s).
+_ROBOTS: dict = {}
+
+
 def load_robot_geometry(path: str | Path = ROBOT_SDF) -> RobotGeometry:
-    """Reads the laser mount and the body's size from the robot's SDF."""
+    """Reads the laser mount and the body's size from the robot's SDF (parsed once per file
+    version in a process; each call returns a copy of its own)."""
+    path = Path(path)
+    key = _file_key(path) if path.is_file() else None
+    geometry = _ROBOTS.get(key) if key is not None else None
+    if geometry is None:
+        geometry = _parse_robot(path)
+        if key is not None:
+            _keep(_ROBOTS, key, geometry)
+    return copy.deepcopy(geometry)
+
+
+def _parse_robot(path: Path) -> RobotGeometry:
     from pydrake.multibody.parsing import Parser
     from pydrake.multibody.plant import MultibodyPlant
 
-    path = Path(path)
     plant = MultibodyPlant(0.0)
     try:
         (model,) = Parser(plant).AddModels(str(path))

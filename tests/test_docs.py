@@ -223,3 +223,16 @@ def test_every_citation_in_the_docs_resolves(page):
     problems = _unresolved(str(page.relative_to(ROOT)), 1, _markdown_text(page),
                            _bibliography(), _sections())
     assert not problems, "unresolved citations:\n" + "\n".join(problems)
+
+
+def test_the_command_line_is_parsed_without_the_studies_and_the_diagram():
+    # (mssr --help, and every command before its own work: a montecarlo command starts its
+    # workers' fork server first, while it parses nothing heavier than the scenario)
+    import subprocess
+    import sys
+
+    code = ("import sys; from mssr_drake.cli import make_parser; make_parser(); "
+            "print(sorted(m for m in ('mssr_drake.experiments.studies', 'mssr_drake.diagram', "
+            "'matplotlib', 'mssr_drake.experiments.navigation') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

@@ -77,17 +77,18 @@ def _start_method() -> str:
     return "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
 
 
-def start_worker_server() -> None:
+def start_worker_server(*, preload_main: bool = True) -> None:
     """Starts the fork server now, its imports (WORKER_PRELOAD) in the background, so that
     they are done while the study's own set-up runs (the command calls this first); a later
-    :func:`local_executor` forks its workers from it at once. Idempotent; nothing on a
-    platform without fork servers."""
+    :func:`local_executor` forks its workers from it at once. ``preload_main``: the fork
+    server imports ``__main__`` too, as a spawned worker would (a script's own sample
+    function); the ``mssr`` command's studies are all in WORKER_PRELOAD. Idempotent; nothing
+    on a platform without fork servers."""
     if _start_method() != "forkserver":
         return
     from multiprocessing import forkserver
 
-    # (__main__ as well, as a spawned worker would import it: a sample function of a script)
-    multiprocessing.set_forkserver_preload(["__main__", *WORKER_PRELOAD])
+    multiprocessing.set_forkserver_preload(["__main__"] * preload_main + [*WORKER_PRELOAD])
     forkserver.ensure_running()
 
 

@@ -28,11 +28,11 @@ RUNS_AT_MOST, SEED_AT_MOST, SAMPLE_SEED_AT_MOST = 1_000_000, 2**63 - 1, 2**32 - 
 
 def add_parser(commands) -> None:
     montecarlo = commands.add_parser("montecarlo", help="a Monte Carlo study over many samples")
-    from mssr_drake.experiments.studies import STUDIES
+    from mssr_drake.experiments.study_catalog import STUDY_DESCRIPTIONS
 
-    montecarlo.add_argument("study", choices=list(STUDIES),
-                            help="; ".join(f"{s.name}: {s.description}" for s in STUDIES.values())
-                            .replace("%", "%%"))
+    montecarlo.add_argument("study", choices=list(STUDY_DESCRIPTIONS),
+                            help="; ".join(f"{name}: {description}" for name, description
+                                           in STUDY_DESCRIPTIONS.items()).replace("%", "%%"))
     montecarlo.add_argument("--runs", type=_int_at_least(1, RUNS_AT_MOST), default=20,
                             help=f"how many samples (default: 20, at most {RUNS_AT_MOST})")
     montecarlo.add_argument("--world", default=None,
@@ -94,7 +94,8 @@ def _cmd_montecarlo(args) -> int:
     )
 
     if args.dask is None and args.rerun is None:
-        start_worker_server()       # (its imports run while the study is set up here)
+        # (its imports run while the study is set up here; the studies are all its own)
+        start_worker_server(preload_main=False)
     from mssr_drake.experiments.studies import STUDIES
     from mssr_drake.scenario import load_scenario, scenario_to_text
 

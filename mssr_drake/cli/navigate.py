@@ -32,7 +32,7 @@ def add_parser(commands) -> None:
     _add_bag(navigate)
     _add_out(navigate)
     _add_meshcat(navigate)
-    from mssr_drake.experiments.navigation import DEFAULT_NAVIGATION_SCENARIO
+    from mssr_drake.scenario import DEFAULT_NAVIGATION_SCENARIO
 
     _add_scenario_options(navigate, default_name=DEFAULT_NAVIGATION_SCENARIO)
     navigate.set_defaults(run=_cmd_navigate)

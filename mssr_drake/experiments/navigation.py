@@ -43,6 +43,7 @@ from mssr_drake.numeric import path_length, wrap_angle
 from mssr_drake.plotting import draw_map, draw_pose, draw_unmapped_obstacles, plt
 from mssr_drake.results import save_figure, write_csv, write_json, write_text_atomic
 from mssr_drake.scenario import (
+    DEFAULT_NAVIGATION_SCENARIO,
     Scenario,
     ScenarioError,
     load_scenario,
@@ -67,9 +68,6 @@ FIG13_RUNS = {"arch": "fig13_arch", "arch+obstacle": "fig13_arch_obstacle",
 FIG13_MAPS = {"arch": "the 2D map of the 3D scan",
               "arch+obstacle": "the 2D map of the 3D scan, an obstacle on the way",
               "arch_2d_only": "the map of a level 2D scan (the arch's crossbar unseen)"}
-
-#: The built-in default scenario of ``mssr navigate`` (and of ``make demo``).
-DEFAULT_NAVIGATION_SCENARIO = "navigate"
 
 NAVIGATION_LOGS = ("pose_estimate", "planner_status", "field_status", "safety_status",
                    "localization_status", "ekf.covariance", "people.state")

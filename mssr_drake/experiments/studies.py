@@ -28,6 +28,7 @@ import numpy as np
 from mssr_drake.analysis.montecarlo import nees_consistency
 from mssr_drake.experiments.localization import truth_at_estimate_times
 from mssr_drake.experiments.map_localization import SETTLE_S, _percentile, _rms
+from mssr_drake.experiments.study_catalog import STUDY_DESCRIPTIONS
 from mssr_drake.maps import OCCUPIED, cells_at, read_known_map
 from mssr_drake.messages import LOCALIZATION_NAMES, TRACKING, LocalizationStatus
 from mssr_drake.numeric import wrap_angle
@@ -687,14 +688,13 @@ def _navigation_diagram(scenario):
 
 
 STUDIES = {s.name: s for s in (
-    Study("ekf", ekf_study, "fig. 11's configurations under random noise and odometry errors",
-          ekf_report, loop=_localization_diagram),
-    Study("noise", noise_study, "the final error against the noise level", noise_report,
+    Study("ekf", ekf_study, STUDY_DESCRIPTIONS["ekf"], ekf_report, loop=_localization_diagram),
+    Study("noise", noise_study, STUDY_DESCRIPTIONS["noise"], noise_report,
           settings=("noise_level",)),
-    Study("navigation", navigation_study, "random corridors, success and path length",
+    Study("navigation", navigation_study, STUDY_DESCRIPTIONS["navigation"],
           loop=_navigation_diagram),
-    Study("localization", localization_study,
-          "random routes on the building's map (--world, --map), ±2% odometry errors: the "
-          "localizer against the truth (--global, --kidnap)", localization_report,
-          settings=("global", "kidnap"), loop=_navigation_diagram),
+    Study("localization", localization_study, STUDY_DESCRIPTIONS["localization"],
+          localization_report, settings=("global", "kidnap"), loop=_navigation_diagram),
 )}
+assert list(STUDIES) == list(STUDY_DESCRIPTIONS)      # (the catalog names them all, in order)
+

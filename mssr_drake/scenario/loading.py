@@ -51,6 +51,8 @@ from mssr_drake.scenario.station import (
 #: The scenario file that ships with the package.
 DEFAULT_SCENARIO_FILE = SCENARIOS_FILE
 DEFAULT_SCENARIO_NAME = "default"
+#: The built-in default scenario of ``mssr navigate`` (and of ``make demo``).
+DEFAULT_NAVIGATION_SCENARIO = "navigate"
 
 
 # ---------------------------------------------------------------------------

@@ -85,3 +85,24 @@ def test_the_beams_world_rays_are_the_optical_frame_turned_onto_the_base(beams):
     one, _ = geometry.laser_rays_W_stacked(np.broadcast_to(poses[0], (beams, 3)), pitch,
                                            angles)
     assert np.array_equal(np.stack([ox[0], oy[0], oz[0]], axis=-1), one)
+
+
+def test_the_robot_is_parsed_once_per_file_version_and_each_caller_gets_its_own_copy(tmp_path):
+    from mssr_drake.resources import ROBOT_SDF
+    from mssr_drake.world import _ROBOTS
+
+    robot = tmp_path / "robot.sdf"
+    robot.write_text(ROBOT_SDF.read_text())
+    first = load_robot_geometry(robot)
+    assert len([k for k in _ROBOTS if k[0] == str(robot.resolve())]) == 1
+    first.p_BP[:] = 99.0                                 # (a caller's own copy)
+    first.sonars.clear()
+    second = load_robot_geometry(robot)
+    assert second is not first and second.sonars and np.all(second.p_BP < 99.0)
+    np.testing.assert_array_equal(second.p_BP, load_robot_geometry(ROBOT_SDF).p_BP)
+    # a changed file (its size: a write in the same clock tick keeps the time) is parsed
+    # again: the mirror's centre 10 cm further ahead of the pivot
+    old = '<frame name="laser_optical" attached_to="laser_mount"><pose>0.03 0 0 0 0 0</pose>'
+    assert old in robot.read_text()
+    robot.write_text(robot.read_text().replace(old, old.replace("0.03 0 0", "0.130 0 0")))
+    assert load_robot_geometry(robot).p_PL[0] == pytest.approx(second.p_PL[0] + 0.1)
