@@ -4,15 +4,30 @@ navigation map."""
 import math
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
+from mssr_drake.messages import OccupancyGrid
+from mssr_drake.results import FIGURE_DPI, save_figure
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
 
-from mssr_drake.messages import OccupancyGrid  # noqa: E402
-from mssr_drake.results import FIGURE_DPI, save_figure  # noqa: E402
+class _Pyplot:
+    """``matplotlib.pyplot`` with the headless Agg backend, imported at its first use: the
+    processes that import the experiments and draw nothing (a study's workers, a live run)
+    do not pay its 0.4 s."""
+
+    def __getattr__(self, name):
+        pyplot = self.__dict__.get("pyplot")
+        if pyplot is None:                 # (the first use)
+            import matplotlib
+
+            matplotlib.use("Agg")
+            import matplotlib.pyplot as pyplot
+
+            self.__dict__["pyplot"] = pyplot
+        return getattr(pyplot, name)
+
+
+plt = _Pyplot()
 
 __all__ = ["plt", "draw_pose", "draw_map", "draw_unmapped_obstacles", "save_map_png", "MAP_STATES",
            "LegendOnce", "primitive_footprint", "primitive_z_range"]

@@ -47,3 +47,19 @@ def test_a_wall_one_cell_thick_shows_on_a_map_of_more_cells_than_pixels():
         assert ax.images[0].get_array().shape[0] <= 600     # 2 × 2 cells a pixel, or more
     finally:
         plt.close(fig)
+
+
+def test_pyplot_is_imported_at_its_first_use_with_the_headless_backend():
+    # (a study's workers import the experiments and draw nothing: 0.4 s of their start-up)
+    import os
+    import subprocess
+    import sys
+
+    code = ("import sys; import mssr_drake.experiments.studies; "
+            "before = 'matplotlib.pyplot' in sys.modules; "
+            "from mssr_drake.plotting import plt; fig, ax = plt.subplots(); plt.close(fig); "
+            "import matplotlib; print(before, matplotlib.get_backend().lower(), "
+            "plt.figure is sys.modules['matplotlib.pyplot'].figure)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={**os.environ, "MPLBACKEND": "TkAgg"})
+    assert out.stdout.split() == ["False", "agg", "True"]
