@@ -36,6 +36,8 @@ from peers import import_peer
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")      # one core
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+# headless, as ours draws (else IR-SIM's pyplot tries Tk and Qt first, and says so)
+os.environ.setdefault("MPLBACKEND", "Agg")
 
 IRSIM_WORLD = """
 world:
