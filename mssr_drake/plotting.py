@@ -2,6 +2,7 @@
 navigation map."""
 
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -11,16 +12,18 @@ from mssr_drake.results import FIGURE_DPI, save_figure
 
 
 class _Pyplot:
-    """``matplotlib.pyplot`` with the headless Agg backend, imported at its first use: the
-    processes that import the experiments and draw nothing (a study's workers, a live run)
-    do not pay its 0.4 s."""
+    """``matplotlib.pyplot``, imported at its first use: the processes that import the
+    experiments and draw nothing (a study's workers, a live run) do not pay its 0.4 s. Its
+    backend is the headless Agg where pyplot was not imported yet; a script that imported
+    pyplot first keeps its own (the figures here are saved and closed, never shown)."""
 
     def __getattr__(self, name):
         pyplot = self.__dict__.get("pyplot")
         if pyplot is None:                 # (the first use)
             import matplotlib
 
-            matplotlib.use("Agg")
+            if "matplotlib.pyplot" not in sys.modules:
+                matplotlib.use("Agg")
             import matplotlib.pyplot as pyplot
 
             self.__dict__["pyplot"] = pyplot

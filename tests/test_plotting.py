@@ -50,7 +50,8 @@ def test_a_wall_one_cell_thick_shows_on_a_map_of_more_cells_than_pixels():
 
 
 def test_pyplot_is_imported_at_its_first_use_with_the_headless_backend():
-    # (a study's workers import the experiments and draw nothing: 0.4 s of their start-up)
+    # (a study's workers import the experiments and draw nothing: 0.4 s of their start-up;
+    # svg: a backend that matplotlib would keep, as it would not keep Tk without a display)
     import os
     import subprocess
     import sys
@@ -61,5 +62,19 @@ def test_pyplot_is_imported_at_its_first_use_with_the_headless_backend():
             "import matplotlib; print(before, matplotlib.get_backend().lower(), "
             "plt.figure is sys.modules['matplotlib.pyplot'].figure)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         env={**os.environ, "MPLBACKEND": "TkAgg"})
+                         env={**os.environ, "MPLBACKEND": "svg"})
     assert out.stdout.split() == ["False", "agg", "True"]
+
+
+def test_a_script_that_imported_pyplot_first_keeps_its_backend():
+    import os
+    import subprocess
+    import sys
+
+    code = ("import io, matplotlib, matplotlib.pyplot as mine; "
+            "from mssr_drake.plotting import plt; fig, ax = plt.subplots(); "
+            "fig.savefig(io.BytesIO(), format='png'); plt.close(fig); "
+            "print(matplotlib.get_backend().lower(), plt.figure is mine.figure)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, env={**os.environ, "MPLBACKEND": "svg"})
+    assert out.stdout.split() == ["svg", "True"]

@@ -324,8 +324,10 @@ def lag_predict(lag, A, Q):
 
 @njit(cache=True)
 def _lag_predict_kernel(lag, A, Q):
-    # A is the identity but for a few terms (the pose's rows): A M Aᵀ by its nonzero terms
-    # alone, the same sums as a full product of finite M's (a zero term adds nothing)
+    # A is the identity but for a few terms (the pose's rows): A M Aᵀ + Q by its nonzero
+    # terms alone, Q first — for finite M's the product's terms, summed in another order than
+    # BLAS sums them: within a few ulps of it, not to the bit (a non-finite M: NaN where the
+    # full product has it, and not only there)
     k, n = lag.shape[0], A.shape[0]
     rows, cols = np.nonzero(A)
     out = np.empty(lag.shape)

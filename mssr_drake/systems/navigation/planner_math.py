@@ -399,7 +399,8 @@ def _escape(occupied, blocked, cost, start, resolution, robot_radius, clear_radi
 
 
 def distances_to_path(points_xy, obstacles_W) -> np.ndarray:
-    """Each obstacle point's distance to the polyline ``points_xy`` (inf without a segment)."""
+    """Each obstacle point's distance to the polyline ``points_xy`` (inf without a segment;
+    a non-finite point is at inf, a segment with a non-finite end is left out)."""
     obstacles_W = np.ascontiguousarray(np.asarray(obstacles_W, np.float64).reshape(-1, 2))
     pts = np.ascontiguousarray(np.asarray(points_xy, np.float64).reshape(-1, 2))
     if len(pts) < 2:
