@@ -259,6 +259,12 @@ def uniform_scale(*ratios, xp: Ops | None = None):
 # Poses and paths
 
 
+def as_points_xy(points) -> np.ndarray:
+    """``points`` as a C-contiguous float64 array (n, 2), as the compiled kernels take them
+    (no copy of one that already is)."""
+    return np.ascontiguousarray(np.asarray(points, np.float64).reshape(-1, 2))
+
+
 def interpolate_poses(t, times, poses):
     """Planar poses (x, y, θ) at times ``t`` (a float or an array) interpolated in samples
     (``times`` increasing, ``poses`` (n, 3)): linearly, the heading the short way round

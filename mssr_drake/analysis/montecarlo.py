@@ -88,7 +88,8 @@ def start_worker_server(*, preload_main: bool = True) -> None:
         return
     from multiprocessing import forkserver
 
-    multiprocessing.set_forkserver_preload(["__main__"] * preload_main + [*WORKER_PRELOAD])
+    main = ["__main__"] if preload_main else []
+    multiprocessing.set_forkserver_preload(main + list(WORKER_PRELOAD))
     forkserver.ensure_running()
 
 

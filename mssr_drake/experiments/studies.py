@@ -697,4 +697,3 @@ STUDIES = {s.name: s for s in (
           localization_report, settings=("global", "kidnap"), loop=_navigation_diagram),
 )}
 assert list(STUDIES) == list(STUDY_DESCRIPTIONS)      # (the catalog names them all, in order)
-

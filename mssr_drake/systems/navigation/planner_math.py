@@ -29,7 +29,7 @@ from mssr_drake.grid_search import (  # noqa: F401  (the planner's names, re-exp
     squared_distances,
 )
 from mssr_drake.messages import Plan
-from mssr_drake.numeric import FLOAT, path_length, wrap_angle
+from mssr_drake.numeric import FLOAT, as_points_xy, path_length, wrap_angle
 from mssr_drake.scenario import LyapunovControllerParams, RobotParams
 from mssr_drake.systems.navigation.lyapunov_math import lyapunov_path
 
@@ -401,11 +401,11 @@ def _escape(occupied, blocked, cost, start, resolution, robot_radius, clear_radi
 def distances_to_path(points_xy, obstacles_W) -> np.ndarray:
     """Each obstacle point's distance to the polyline ``points_xy`` (inf without a segment;
     a non-finite point is at inf, a segment with a non-finite end is left out)."""
-    obstacles_W = np.ascontiguousarray(np.asarray(obstacles_W, np.float64).reshape(-1, 2))
-    pts = np.ascontiguousarray(np.asarray(points_xy, np.float64).reshape(-1, 2))
-    if len(pts) < 2:
-        return np.full(len(obstacles_W), np.inf)
-    return _distances_to_path(obstacles_W, pts)
+    obstacles = as_points_xy(obstacles_W)
+    path = as_points_xy(points_xy)
+    if len(path) < 2:
+        return np.full(len(obstacles), np.inf)
+    return _distances_to_path(obstacles, path)
 
 
 @njit(cache=True)

@@ -6,6 +6,7 @@ import math
 import numpy as np
 from numba import njit
 
+from mssr_drake.numeric import as_points_xy
 from mssr_drake.scenario import NavigationParams, RobotParams
 
 
@@ -39,9 +40,8 @@ def free_distances(pose, obstacles_W, *, half_width: float, front: float,
     compiled pass over the points (the arbiter asks both at every period: a dozen numpy
     calls each took a tenth of its time); the arc's is the straight one below a curvature of
     1e-3 /m."""
-    points = np.ascontiguousarray(np.asarray(obstacles_W, np.float64).reshape(-1, 2))
-    return _free_distances(points, float(pose[0]), float(pose[1]), float(pose[2]),
-                           float(half_width), float(front), float(curvature))
+    return _free_distances(as_points_xy(obstacles_W), float(pose[0]), float(pose[1]),
+                           float(pose[2]), float(half_width), float(front), float(curvature))
 
 
 @njit(cache=True)
@@ -120,10 +120,7 @@ def turn_sweeps_into(pose, obstacles_W, v: float, omega: float, horizon: float, 
     if omega == 0.0:
         return False
     reach = math.hypot(max(front, -rear), half_width) + abs(v) * horizon + margin
-    points = obstacles_W
-    if type(points) is not np.ndarray or points.dtype != np.float64 or points.ndim != 2 \
-            or not points.flags.c_contiguous:
-        points = np.ascontiguousarray(np.asarray(obstacles_W, np.float64).reshape(-1, 2))
+    points = as_points_xy(obstacles_W)
     # (nearer by a micrometre: a slow turn's look-ahead moves a corner a few hundredths of a
     # millimetre, and a coarser tolerance let it creep in step by step)
     return _sweeps_into(points, float(pose[0]), float(pose[1]), float(pose[2]), reach * reach,
