@@ -62,11 +62,12 @@ def warm_up() -> None:
             planner_math.distances_to_path(path, new)
     geometry = RobotGeometry(R_BP=np.eye(3), p_BP=np.zeros(3), R_PL=np.eye(3), p_PL=np.zeros(3),
                              height=1.0, footprint_radius=0.3)
-    # (the laser's rays, a frame's: not a sweep's, whose kernel runs on every core — the
-    # studies' fork server warms up, and a process that forks after its threads have run
-    # under GNU OpenMP is killed)
+    # (the laser's rays, a frame's, made and cast: not a sweep's, whose kernels run on every
+    # core — the studies' fork server warms up, and a process that forks after its threads
+    # have run under GNU OpenMP is killed)
     geometry.laser_rays_W_stacked(np.zeros(3), np.zeros(1), np.zeros(1))
     prims = Primitives([BOX], [np.eye(3)], [[2.0, 0.0, 0.0]], [[0.5, 0.5, 0.5]])
+    geometry.cast_laser(prims, np.zeros(3), np.zeros(1), np.zeros(1), 1.0)
     for rays in ([[1.0, 0.0, 0.0]], [[1.0, 0.0, 0.0]] * 2):   # (one origin for one ray or all)
         cast_rays(prims, [[0.0, 0.0, 0.0]], rays)   # (the world's grid walk)
     xy = np.array([[0.0, 0.0], [1.0, 0.0]])

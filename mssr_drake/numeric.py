@@ -20,6 +20,7 @@ the arguments decide. One property test per law pins FLOAT to ARRAY.
 """
 
 import dataclasses as dc
+import functools
 import math
 import operator
 import typing
@@ -294,3 +295,29 @@ def rmse(errors) -> float:
     """The root mean square of ``errors``."""
     errors = np.asarray(errors, float)
     return float(np.sqrt(np.mean(errors * errors)))
+
+
+def one_signature(signature, **options):
+    """Decorates a kernel that Numba compiles for ``signature`` alone (with ``options``, as
+    ``njit`` takes them), on its first call: arrays that differ only in layout or in being
+    writable (a broadcast view, a frame's own array) run the same machine code, where a
+    plain ``njit`` would compile (or load) one for each and
+    :func:`mssr_drake.compiled.warm_up` would have to call each. (``njit`` given signatures compiles them at import: loading four from the
+    cache added 0.37 s to every import of :mod:`mssr_drake.world`.)"""
+
+    def decorate(pyfunc):
+        compiled = None
+
+        @functools.wraps(pyfunc)
+        def call(*args):
+            nonlocal compiled
+            if compiled is None:
+                from numba import njit
+
+                compiled = njit([signature], **options)(pyfunc)
+            return compiled(*args)
+
+        call.py_func = pyfunc
+        return call
+
+    return decorate

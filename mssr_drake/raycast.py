@@ -50,11 +50,12 @@ class Primitives:
     half: np.ndarray
 
     def __post_init__(self):
-        self.kind = np.asarray(self.kind, dtype=np.int64).reshape(-1)
+        # (contiguous: the compiled walk takes them so)
+        self.kind = np.ascontiguousarray(np.asarray(self.kind, dtype=np.int64).reshape(-1))
         n = self.kind.size
-        self.R_WG = np.asarray(self.R_WG, dtype=float).reshape(n, 3, 3)
-        self.p_WG = np.asarray(self.p_WG, dtype=float).reshape(n, 3)
-        self.half = np.asarray(self.half, dtype=float).reshape(n, 3)
+        self.R_WG = np.ascontiguousarray(np.asarray(self.R_WG, dtype=float).reshape(n, 3, 3))
+        self.p_WG = np.ascontiguousarray(np.asarray(self.p_WG, dtype=float).reshape(n, 3))
+        self.half = np.ascontiguousarray(np.asarray(self.half, dtype=float).reshape(n, 3))
         # World-frame corners of each primitive's local bounding box (B, 8, 3).
         self.corners_W = self.p_WG[:, None, :] + np.einsum(
             "bij,bkj->bki", self.R_WG, _CUBE[None, :, :] * self.half[:, None, :])

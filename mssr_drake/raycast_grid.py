@@ -85,13 +85,22 @@ class PrimitiveGrid:
         frame, a sonar's cone: one thread — waking the others costs more)."""
         origins = np.ascontiguousarray(np.broadcast_to(origins, directions.shape), float)
         directions = np.ascontiguousarray(directions, float)
-        if parallel is None:
-            parallel = len(directions) >= PARALLEL_MIN_RAYS and numba.get_num_threads() > 1
-        cast = _cast_parallel if parallel else _cast
-        return cast(origins, directions, float(max_range), prims.kind, self.aligned, prims.R_WG,
-                    prims.p_WG, prims.half, self.unbounded, float(self.origin[0]),
-                    float(self.origin[1]), *self.z_range, self.cell, self.shape[0],
-                    self.shape[1], self.start, self.items)
+        cast = _cast_parallel if use_threads(len(directions), parallel) else _cast
+        return cast(origins, directions, float(max_range), *self.walk_args(prims))
+
+    def walk_args(self, prims) -> tuple:
+        """What the compiled walk (:func:`_walk`) takes after its rays and ``max_range``."""
+        return (prims.kind, self.aligned, prims.R_WG, prims.p_WG, prims.half, self.unbounded,
+                float(self.origin[0]), float(self.origin[1]), *self.z_range, self.cell,
+                self.shape[0], self.shape[1], self.start, self.items)
+
+
+def use_threads(rays: int, parallel: bool | None) -> bool:
+    """Whether ``rays`` are walked on every core: ``parallel`` as given, or where it is
+    None, from PARALLEL_MIN_RAYS rays on where Numba has more than one thread."""
+    if parallel is None:
+        return rays >= PARALLEL_MIN_RAYS and numba.get_num_threads() > 1
+    return parallel
 
 
 @njit(cache=True, error_model="numpy")
@@ -161,12 +170,15 @@ def _local(kind, o0, o1, o2, d0, d1, d2, i0, i1, i2, h0, h1, h2):
     return math.inf
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _intersect(b, kind, aligned, R, p, half, ox, oy, oz, dx, dy, dz, ix, iy, iz):
     """The distance along one ray to primitive ``b`` (inf for a miss) (the arrays indexed
     here, not sliced: a slice is a new array object per test); ``ix``, ``iy``, ``iz``:
     1 / the direction, used as it is for an aligned primitive (one branch per case: a
-    merge of the two frames' values compiles to slow code)."""
+    merge of the two frames' values compiles to slow code). Inlined where it is called:
+    a call passes its six arrays, and each costs a reference count taken and given back
+    per test — shared between the threads of a parallel walk (the lab's sweep: 2.4 → 1.75
+    ms on one thread, 1.9 → 1.3 on two)."""
     rx, ry, rz = ox - p[b, 0], oy - p[b, 1], oz - p[b, 2]
     if aligned[b]:                                    # R is the identity
         return _local(kind[b], rx, ry, rz, dx, dy, dz, ix, iy, iz, half[b, 0], half[b, 1],
@@ -182,15 +194,14 @@ def _intersect(b, kind, aligned, R, p, half, ox, oy, oz, dx, dy, dz, ix, iy, iz)
 
 
 @njit(cache=True, error_model="numpy")
-def _cast(origins, directions, max_range, kind, aligned, R, p, half, unbounded, x0, y0, z0, z1,
-          cell, nx, ny, start, items):
-    n = directions.shape[0]
-    ranges = np.full(n, math.inf)
-    hit = np.full(n, -1, np.int64)
+def _walk(origins, directions, i0, i1, ranges, hit, max_range, kind, aligned, R, p, half,
+          unbounded, x0, y0, z0, z1, cell, nx, ny, start, items):
+    """Rays ``i0`` to ``i1`` walked, their results written into ``ranges`` and ``hit`` (the
+    others left as they are)."""
     stamp = np.full(kind.shape[0], -1, np.int64)
     gx1, gy1 = x0 + nx * cell, y0 + ny * cell
     inv_cell = 1.0 / cell
-    for i in range(n):
+    for i in range(i0, i1):
         ox, oy, oz = origins[i, 0], origins[i, 1], origins[i, 2]
         dx, dy, dz = directions[i, 0], directions[i, 1], directions[i, 2]
         inv_x, inv_y, inv_z = 1.0 / dx, 1.0 / dy, 1.0 / dz
@@ -248,8 +259,16 @@ def _cast(origins, directions, max_range, kind, aligned, R, p, half, unbounded, 
                     next_y += delta_y
                     if iy < 0 or iy >= ny:
                         break
-        if which >= 0:
-            ranges[i], hit[i] = best, which
+        ranges[i], hit[i] = (best, which) if which >= 0 else (math.inf, -1)
+
+
+@njit(cache=True, error_model="numpy")
+def _cast(origins, directions, max_range, kind, aligned, R, p, half, unbounded, x0, y0, z0, z1,
+          cell, nx, ny, start, items):
+    n = directions.shape[0]
+    ranges, hit = np.empty(n), np.empty(n, np.int64)
+    _walk(origins, directions, 0, n, ranges, hit, max_range, kind, aligned, R, p, half,
+          unbounded, x0, y0, z0, z1, cell, nx, ny, start, items)
     return ranges, hit
 
 
@@ -261,16 +280,13 @@ PARALLEL_CHUNK = 512
 @njit(cache=True, error_model="numpy", parallel=True)
 def _cast_parallel(origins, directions, max_range, kind, aligned, R, p, half, unbounded, x0, y0,
                    z0, z1, cell, nx, ny, start, items):
-    """:func:`_cast` on every core: the rays in chunks of PARALLEL_CHUNK, each chunk on one
-    thread (the same walk per ray: the same results)."""
+    """:func:`_cast` on every core: the rays in chunks of PARALLEL_CHUNK, each chunk walked
+    on one thread straight into the results (the same walk per ray: the same results)."""
     n = directions.shape[0]
-    ranges = np.full(n, math.inf)
-    hit = np.full(n, -1, np.int64)
+    ranges, hit = np.empty(n), np.empty(n, np.int64)
     chunks = (n + PARALLEL_CHUNK - 1) // PARALLEL_CHUNK
     for c in prange(chunks):
-        i0, i1 = c * PARALLEL_CHUNK, min(n, (c + 1) * PARALLEL_CHUNK)
-        r, h = _cast(origins[i0:i1], directions[i0:i1], max_range, kind, aligned, R, p, half,
-                     unbounded, x0, y0, z0, z1, cell, nx, ny, start, items)
-        ranges[i0:i1] = r
-        hit[i0:i1] = h
+        _walk(origins, directions, c * PARALLEL_CHUNK, min(n, (c + 1) * PARALLEL_CHUNK), ranges,
+              hit, max_range, kind, aligned, R, p, half, unbounded, x0, y0, z0, z1, cell, nx,
+              ny, start, items)
     return ranges, hit

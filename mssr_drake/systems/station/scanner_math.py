@@ -7,7 +7,6 @@ the error codes, the reflector bits) is the data sheet's, :mod:`mssr_drake.lms`.
 
 import numpy as np
 
-from mssr_drake.raycast import cast_rays
 from mssr_drake.world import RobotGeometry, World
 
 
@@ -15,18 +14,17 @@ def cast_frames(world: World, base_poses, pitch, angles, geometry: RobotGeometry
     """True ranges and hit indices (F, A) of frames of beams, each beam at its own pose and pitch.
 
     ``base_poses`` (F, A, 3) and ``pitch`` (F, A) are per beam; each beam walks the
-    world's grid (:func:`~mssr_drake.raycast.cast_rays`: the fans' broad phase,
-    :func:`~mssr_drake.raycast.cast_fans`, finds the same at a tenth of the speed even in a
-    room of 60 primitives). Also returns the beams' world origins and directions as
+    world's grid (:meth:`~mssr_drake.world.RobotGeometry.cast_laser`: the rays made and
+    cast in one compiled pass, as :func:`~mssr_drake.raycast.cast_rays` casts them; the
+    fans' broad phase, :func:`~mssr_drake.raycast.cast_fans`, finds the same at a tenth of
+    the speed even in a room of 60 primitives). Also returns the beams' world origins and directions as
     (x, y, z) component tuples of (F, A) arrays.
     """
     F, A = pitch.shape
     base_poses = np.broadcast_to(base_poses, (F, A, 3))
-    origins, directions = geometry.laser_rays_W_stacked(base_poses, pitch, angles[None, :])
-    ranges, hit = cast_rays(world.primitives, origins.reshape(-1, 3),
-                            directions.reshape(-1, 3), max_range=2 * max_range)
-    return (ranges.reshape(F, A), hit.reshape(F, A), tuple(np.moveaxis(origins, -1, 0)),
-            tuple(np.moveaxis(directions, -1, 0)))
+    ranges, hit, origins, directions = geometry.cast_laser(
+        world.primitives, base_poses, pitch, angles[None, :], 2 * max_range)
+    return ranges, hit, tuple(np.moveaxis(origins, -1, 0)), tuple(np.moveaxis(directions, -1, 0))
 
 
 def sample_frames(world: World, params, geometry: RobotGeometry, count: int, rng, *,

@@ -87,6 +87,57 @@ def test_the_beams_world_rays_are_the_optical_frame_turned_onto_the_base(beams):
     assert np.array_equal(np.stack([ox[0], oy[0], oz[0]], axis=-1), one)
 
 
+@pytest.mark.parametrize("frames", [1, 81])           # (one frame; a sweep: on every core)
+def test_the_laser_cast_in_one_pass_is_the_rays_then_the_cast(frames):
+    """:meth:`cast_laser` (the rays made and walked in one compiled pass) gives what making
+    the rays and casting them apart gives, to the bit: for a robot that stands still (one
+    pose broadcast, the mount's trigonometry reused) and for one that moves (a pose per
+    beam), with the angles along any axis."""
+    from mssr_drake.raycast import Primitives, cast_rays
+
+    geometry = load_robot_geometry()
+    world = load_world("models/worlds/lab.sdf")
+    rng = np.random.default_rng(5)
+    angles = np.radians(np.arange(0.0, 181.0))
+    pitch = rng.uniform(-0.1, 0.5, (frames, angles.size))
+    moving = np.array([1.0, 1.0, 0.5]) + rng.normal(0.0, 0.3, (frames, angles.size, 3))
+    for poses, pitch_, angles_ in [
+            (np.broadcast_to([1.0, 1.0, 0.5], (frames, angles.size, 3)), pitch, angles[None]),
+            (moving, pitch, angles),
+            (moving, np.full_like(pitch, 0.2), angles),               # (a mount held level)
+            (moving[..., None, :], pitch[..., None], angles[:, None])]:  # (angles not last)
+        ranges, hit, origins, directions = geometry.cast_laser(world.primitives, poses, pitch_,
+                                                               angles_, 16.0)
+        o, d = geometry.laser_rays_W_stacked(poses, pitch_, angles_)
+        r, h = cast_rays(world.primitives, o.reshape(-1, 3), d.reshape(-1, 3), max_range=16.0)
+        assert ranges.shape == hit.shape == o.shape[:-1] and origins.shape == o.shape
+        np.testing.assert_array_equal(origins, o)
+        np.testing.assert_array_equal(directions, d)
+        np.testing.assert_array_equal(ranges.reshape(-1), r)
+        np.testing.assert_array_equal(hit.reshape(-1), h)
+        assert 0.5 < np.isfinite(r).mean()
+    # the rays of beams whose angles vary along another axis than the last are each its own
+    R_BL, _ = geometry.laser_pose_in_base(np.full(3, 0.2))
+    _, d = geometry.laser_rays_W_stacked(np.zeros(3), 0.2, angles[:3, None])
+    want = np.einsum("nij,nj->ni", R_BL, np.column_stack([np.sin(angles[:3]),
+                                                           -np.cos(angles[:3]), np.zeros(3)]))
+    np.testing.assert_allclose(d[:, 0], want, atol=1e-14)
+    # a world whose arrays are frozen: the same machine code, the same results
+    frozen = [np.array(a) for a in (world.primitives.kind, world.primitives.R_WG,
+                                    world.primitives.p_WG, world.primitives.half)]
+    for a in frozen:
+        a.flags.writeable = False
+    again = geometry.cast_laser(Primitives(*frozen), moving, pitch, angles, 16.0)
+    np.testing.assert_array_equal(again[0], geometry.cast_laser(world.primitives, moving, pitch,
+                                                                angles, 16.0)[0])
+    # a world with nothing in it: the rays, no hits
+    empty = Primitives(np.zeros(0), np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
+    ranges, hit, origins, _ = geometry.cast_laser(empty, moving, pitch, angles, 16.0)
+    assert np.all(np.isinf(ranges)) and np.all(hit == -1)
+    np.testing.assert_array_equal(origins, geometry.laser_rays_W_stacked(moving, pitch,
+                                                                         angles)[0])
+
+
 def test_the_robot_is_parsed_once_per_file_version_and_each_caller_gets_its_own_copy(tmp_path):
     from mssr_drake.resources import ROBOT_SDF
     from mssr_drake.world import _ROBOTS
