@@ -16,7 +16,8 @@ spheres read from the SceneGraph) and the same rays:
 Goals (issue 3): at least 2 M rays/s, and a full sweep plus projection in under 0.5 s; (issue
 14) in a building of thousands of boxes made by ``mssr world from-map``, at least 1.0x Open3D
 on one thread; (issue 26) in the lab, the scanner's path at least 0.5x Open3D, both on every
-core.
+core (the median of ``--repeats`` interleaved rounds' ratios, each side's best of
+ROUND_CALLS calls in each).
 """
 
 import argparse
@@ -35,6 +36,8 @@ from mssr_drake.world import load_robot_geometry, load_world, resolve_world_path
 from peers import import_peer
 
 POSE = np.array([1.0, 1.0, 0.5])
+#: Calls per side in each interleaved round of the lab's comparison (the best of them).
+ROUND_CALLS = 10
 
 
 def sweep(params: LaserScannerParams):
@@ -117,9 +120,6 @@ def main():
         t_fan, m_fan, _ = best(lambda: cast_fans(world.primitives, o_mid, right, forward, angles,
                                                  max_range=16.0), args.repeats)
         n = F * A
-        row = f"{fov:5.0f}°/{res:<4g}×{F:3d} {n:7d} | " \
-              f"{n / t_ours / 1e6:6.2f} ({n / m_ours / 1e6:5.2f}) " \
-              f"{n / t_fan / 1e6:10.2f} "
         if has_open3d:
             build_start = time.perf_counter()
             scene = open3d_scene(world)
@@ -127,13 +127,28 @@ def main():
             rays = o3d.core.Tensor(np.concatenate([origins.reshape(-1, 3),
                                                    directions.reshape(-1, 3)],
                                                   axis=1).astype(np.float32))
-            t_o3d, m_o3d, result = best(lambda: scene.cast_rays(rays), args.repeats)
+            # interleaved rounds, each side's best of ROUND_CALLS in each (a slow spell of
+            # the machine falls on both): the ratio is the median of the rounds'
+            ratios, ours_t, o3d_t = [], [], []
+            for _ in range(args.repeats):
+                t_a, _, _ = best(lambda: cast_frames(world, poses, pitch, angles, geometry, 8.0),
+                                 ROUND_CALLS)
+                t_b, _, result = best(lambda: scene.cast_rays(rays), ROUND_CALLS)
+                ours_t.append(t_a)
+                o3d_t.append(t_b)
+                ratios.append(t_b / t_a)
+            t_ours, m_ours = min(t_ours, *ours_t), float(np.median(ours_t))
             t_hit = result["t_hit"].numpy().reshape(F, A).astype(float)
             ours = np.where(ranges <= 16.0, ranges, np.inf)
             both = np.isfinite(ours) & np.isfinite(t_hit)
             agree = np.mean((np.isfinite(ours) == np.isfinite(t_hit))
                             & (~both | (np.abs(ours - t_hit) < 0.01)))
-            row += f"{n / t_o3d / 1e6:10.2f} {t_o3d / t_ours:8.2f}x | {100 * agree:8.2f}% | "
+        row = f"{fov:5.0f}°/{res:<4g}×{F:3d} {n:7d} | " \
+              f"{n / t_ours / 1e6:6.2f} ({n / m_ours / 1e6:5.2f}) " \
+              f"{n / t_fan / 1e6:10.2f} "
+        if has_open3d:
+            row += (f"{n / min(o3d_t) / 1e6:10.2f} {np.median(ratios):8.2f}x | "
+                    f"{100 * agree:8.2f}% | ")
         else:
             build = float("nan")
             row += f"{'-':>10s} {'-':>9s} | {'-':>9s} | "
@@ -159,7 +174,9 @@ def main():
         print(row)
         if has_open3d:
             print(f"{'':23s}  (Open3D scene build {build * 1000:.0f} ms, not counted; both "
-                  f"on every core: ours, the grid's walk on {numba.get_num_threads()} threads)")
+                  f"on every core: ours, the grid's walk on {numba.get_num_threads()} threads; "
+                  f"ours/O3D the median of {args.repeats} interleaved rounds' ratios, "
+                  f"{min(ratios):.2f}-{max(ratios):.2f})")
     print("goals: >= 2 M rays/s; a full sweep plus projection < 0.5 s; (issue 26) ours per-beam "
           ">= 0.5x Open3D, both on every core")
     if has_open3d:
