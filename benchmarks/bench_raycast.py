@@ -86,6 +86,8 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
+    if args.repeats < 1:
+        parser.error(f"--repeats must be at least 1, not {args.repeats}")
     world = load_world(resolve_world_path("lab"))
     geometry = load_robot_geometry()
     print(f"world: {world.path.name}, {len(world)} primitives; robot at {POSE.tolist()}; "

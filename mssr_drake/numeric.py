@@ -301,9 +301,10 @@ def one_signature(signature, **options):
     """Decorates a kernel that Numba compiles for ``signature`` alone (with ``options``, as
     ``njit`` takes them), on its first call: arrays that differ only in layout or in being
     writable (a broadcast view, a frame's own array) run the same machine code, where a
-    plain ``njit`` would compile (or load) one for each and
-    :func:`mssr_drake.compiled.warm_up` would have to call each. (``njit`` given signatures compiles them at import: loading four from the
-    cache added 0.37 s to every import of :mod:`mssr_drake.world`.)"""
+    plain ``njit`` would compile (or load) one for each, and
+    :func:`mssr_drake.compiled.warm_up` would have to call each. (``njit`` given signatures
+    compiles them at import: loading four from the cache added 0.37 s to every import of
+    :mod:`mssr_drake.world`.)"""
 
     def decorate(pyfunc):
         compiled = None

@@ -21,6 +21,8 @@ import numba
 import numpy as np
 from numba import njit, prange
 
+from mssr_drake.numeric import one_signature
+
 # (the kinds of mssr_drake.raycast, repeated: this module is imported from it)
 _BOX, _CYLINDER, _SPHERE = 0, 1, 2
 _T_MIN = 1e-9
@@ -290,3 +292,126 @@ def _cast_parallel(origins, directions, max_range, kind, aligned, R, p, half, un
               hit, max_range, kind, aligned, R, p, half, unbounded, x0, y0, z0, z1, cell, nx,
               ny, start, items)
     return ranges, hit
+
+
+# The laser's beams: their rays made and walked in one compiled pass. (Here, beside the
+# walk: Numba's cache checks only the file of the kernel it loads, so a kernel and what it
+# calls live in one file — else a change to the walk would leave a stale scanner path.)
+
+@njit(cache=True)
+def _laser_rays_span(pitch, x, y, heading, D, k, p, origins, directions, i0, i1):
+    """Beams ``i0`` to ``i1`` (in row order) of the beams' world rays
+    (:meth:`~mssr_drake.world.RobotGeometry.laser_rays_W_stacked`) into ``origins`` and
+    ``directions`` (n, 3): beam i = (r, a) with the mount at ``pitch[r, a]``, the base at
+    (``x[r, a]``, ``y[r, a]``) headed ``heading[r, a]``, its angle's terms ``D[:, :, a]``;
+    ``k`` (3, 3), ``p`` = p_BP. A beam at the pitch or the heading of the one before takes
+    its cosine and sine (the same values: a robot that stands still, a mount held level)."""
+    if i0 >= i1:
+        return                                   # (no beams: no columns either)
+    columns = pitch.shape[1]
+    r, a = i0 // columns, i0 % columns
+    last_pitch = last_heading = math.nan
+    c = s = cos_t = sin_t = 0.0
+    for i in range(i0, i1):
+        if pitch[r, a] != last_pitch:
+            last_pitch = pitch[r, a]
+            c, s = math.cos(last_pitch), math.sin(last_pitch)
+        if heading[r, a] != last_heading:
+            last_heading = heading[r, a]
+            cos_t, sin_t = math.cos(last_heading), math.sin(last_heading)
+        dx = c * D[0, 0, a] + s * D[1, 0, a] + D[2, 0, a]
+        dy = c * D[0, 1, a] + s * D[1, 1, a] + D[2, 1, a]
+        dz = c * D[0, 2, a] + s * D[1, 2, a] + D[2, 2, a]
+        ox = p[0] + c * k[0, 0] + s * k[1, 0] + k[2, 0]
+        oy = p[1] + c * k[0, 1] + s * k[1, 1] + k[2, 1]
+        oz = p[2] + c * k[0, 2] + s * k[1, 2] + k[2, 2]
+        origins[i, 0] = x[r, a] + cos_t * ox - sin_t * oy
+        origins[i, 1] = y[r, a] + sin_t * ox + cos_t * oy
+        origins[i, 2] = oz
+        directions[i, 0] = cos_t * dx - sin_t * dy
+        directions[i, 1] = sin_t * dx + cos_t * dy
+        directions[i, 2] = dz
+        a += 1
+        if a == columns:
+            r, a = r + 1, 0
+
+
+def _read(dtype, ndim):
+    """Numba's type of a read-only C-contiguous array."""
+    return numba.types.Array(dtype, ndim, "C", readonly=True)
+
+
+#: A beam's input (rows, columns): read-only, in any layout.
+_BEAMS = numba.types.Array(numba.float64, 2, "A", readonly=True)
+#: The compiled entry points' types, one signature each: the beams' four inputs (rows,
+#: columns) read-only in any layout (a broadcast view or an array of their own), D (3, 3, A),
+#: k (3, 3) and p_BP (3,), the rays (n, 3) written; for the casts the results (n,), the
+#: range and the world's grid (:meth:`PrimitiveGrid.walk_args`),
+#: read-only (a world's arrays may be frozen).
+_RAYS_SIGNATURE = (_BEAMS,) * 4 + (_read(numba.float64, 3), _read(numba.float64, 2),
+                                   _read(numba.float64, 1), numba.float64[:, ::1],
+                                   numba.float64[:, ::1])
+_CAST_SIGNATURE = _RAYS_SIGNATURE + (
+    numba.float64[::1], numba.int64[::1], numba.float64, _read(numba.int64, 1),
+    _read(numba.boolean, 1), _read(numba.float64, 3), _read(numba.float64, 2),
+    _read(numba.float64, 2), _read(numba.int64, 1)) + (numba.float64,) * 5 + (
+    numba.int64,) * 2 + (_read(numba.int64, 1),) * 2
+
+
+@one_signature(numba.void(*_RAYS_SIGNATURE), cache=True)
+def _laser_rays(pitch, x, y, heading, D, k, p, origins, directions):
+    """The beams' world rays, all of them (:func:`_laser_rays_span`)."""
+    _laser_rays_span(pitch, x, y, heading, D, k, p, origins, directions, 0, origins.shape[0])
+
+
+@one_signature(numba.void(*_RAYS_SIGNATURE), cache=True, parallel=True)
+def _laser_rays_parallel(pitch, x, y, heading, D, k, p, origins, directions):
+    """:func:`_laser_rays` on every core, in chunks of PARALLEL_CHUNK beams."""
+    n = origins.shape[0]
+    chunks = (n + PARALLEL_CHUNK - 1) // PARALLEL_CHUNK
+    for c in prange(chunks):
+        _laser_rays_span(pitch, x, y, heading, D, k, p, origins, directions,
+                         c * PARALLEL_CHUNK, min(n, (c + 1) * PARALLEL_CHUNK))
+
+
+@one_signature(numba.void(*_CAST_SIGNATURE), cache=True, error_model="numpy")
+def _cast_laser(pitch, x, y, heading, D, k, p, origins, directions, ranges, hit, max_range,
+                kind, aligned, R, p_WG, half, unbounded, x0, y0, z0, z1, cell, nx, ny, start,
+                items):
+    """:meth:`~mssr_drake.world.RobotGeometry.cast_laser`: the rays made
+    (:func:`_laser_rays_span`), then walked (:func:`_walk`)."""
+    n = origins.shape[0]
+    _laser_rays_span(pitch, x, y, heading, D, k, p, origins, directions, 0, n)
+    _walk(origins, directions, 0, n, ranges, hit, max_range, kind, aligned, R, p_WG, half,
+          unbounded, x0, y0, z0, z1, cell, nx, ny, start, items)
+
+
+@one_signature(numba.void(*_CAST_SIGNATURE), cache=True, error_model="numpy",
+               parallel=True)
+def _cast_laser_parallel(pitch, x, y, heading, D, k, p, origins, directions, ranges, hit,
+                         max_range, kind, aligned, R, p_WG, half, unbounded, x0, y0, z0, z1,
+                         cell, nx, ny, start, items):
+    """:func:`_cast_laser` on every core, in chunks of PARALLEL_CHUNK beams, each made and
+    walked by one thread."""
+    n = origins.shape[0]
+    chunks = (n + PARALLEL_CHUNK - 1) // PARALLEL_CHUNK
+    for c in prange(chunks):
+        i0, i1 = c * PARALLEL_CHUNK, min(n, (c + 1) * PARALLEL_CHUNK)
+        _laser_rays_span(pitch, x, y, heading, D, k, p, origins, directions, i0, i1)
+        _walk(origins, directions, i0, i1, ranges, hit, max_range, kind, aligned, R, p_WG,
+              half, unbounded, x0, y0, z0, z1, cell, nx, ny, start, items)
+
+
+def laser_rays(pitch, x, y, heading, D, k, p, origins, directions) -> None:
+    """The beams' world rays into ``origins`` and ``directions`` (:func:`_laser_rays_span`),
+    on every core from PARALLEL_MIN_RAYS beams on."""
+    rays = _laser_rays_parallel if use_threads(len(origins), None) else _laser_rays
+    rays(pitch, x, y, heading, D, k, p, origins, directions)
+
+
+def cast_laser_beams(beams: tuple, ranges, hit, max_range: float, walk: tuple) -> None:
+    """The beams' rays made (``beams``: :func:`laser_rays`'s arguments) and walked through
+    the grid (``walk``: :meth:`PrimitiveGrid.walk_args`) into ``ranges`` and ``hit``, in
+    one pass, on every core from PARALLEL_MIN_RAYS beams on."""
+    cast = _cast_laser_parallel if use_threads(len(beams[-1]), None) else _cast_laser
+    cast(*beams, ranges, hit, max_range, *walk)

@@ -25,14 +25,11 @@ import dataclasses as dc
 import math
 from pathlib import Path
 
-import numba
 import numpy as np
-from numba import njit, prange
 
 from mssr_drake.errors import MssrError
-from mssr_drake.numeric import one_signature
 from mssr_drake.raycast import BOX, CYLINDER, HALFSPACE, SPHERE, Primitives
-from mssr_drake.raycast_grid import PARALLEL_CHUNK, _walk, use_threads
+from mssr_drake.raycast_grid import cast_laser_beams, laser_rays
 from mssr_drake.resources import ROBOT_SDF, WORLDS_DIR
 from mssr_drake.scenario import POSITION_LIMIT
 
@@ -548,8 +545,7 @@ class RobotGeometry:
         base's heading — making a sweep's 14 661 rays in numpy took 0.74 ms, more
         than half what casting them did."""
         shape, args = self._laser_beams(base_poses, pitch, angles)
-        n = len(args[-1])
-        (_laser_rays_parallel if use_threads(n, None) else _laser_rays)(*args)
+        laser_rays(*args)
         return args[-2].reshape(shape + (3,)), args[-1].reshape(shape + (3,))
 
     def cast_laser(self, prims: Primitives, base_poses, pitch, angles, max_range):
@@ -562,10 +558,9 @@ class RobotGeometry:
         n = len(args[-1])
         ranges, hit = np.full(n, np.inf), np.full(n, -1, np.int64)
         if len(prims):
-            cast = _cast_laser_parallel if use_threads(n, None) else _cast_laser
-            cast(*args, ranges, hit, float(max_range), *prims.grid().walk_args(prims))
+            cast_laser_beams(args, ranges, hit, float(max_range), prims.grid().walk_args(prims))
         else:
-            _laser_rays(*args)
+            laser_rays(*args)
         return (ranges.reshape(shape), hit.reshape(shape), args[-2].reshape(shape + (3,)),
                 args[-1].reshape(shape + (3,)))
 
@@ -580,7 +575,9 @@ class RobotGeometry:
             row = angles.reshape(-1)                 # (the beams' angles along the last axis)
         elif angles.size == 1:
             row = np.full(columns, angles.reshape(-1)[0])
-        else:                                        # (each beam its own angle)
+        else:
+            # (the angles vary along another axis: each beam's angle its own, terms for
+            # every beam — rare, and n sines and cosines where the angles' would do)
             rows, columns = 1, math.prod(shape)
             row = np.broadcast_to(angles, shape).reshape(-1)
         k, D = self._laser_ray_terms(row)
@@ -596,7 +593,7 @@ class RobotGeometry:
         n = rows * columns
         origins, directions = np.empty((n, 3)), np.empty((n, 3))
         args = (beams(pitch), beams(poses[..., 0]), beams(poses[..., 1]), beams(poses[..., 2]),
-                np.require(D.reshape(3, 3, -1), float, ("C", "W")), np.array(k, float),
+                np.ascontiguousarray(D.reshape(3, 3, -1), float), np.array(k, float),
                 np.array(self.p_BP, float), origins, directions)
         return shape, args
 
@@ -844,105 +841,3 @@ class ClearanceChecker:
             out += [self._clearance(p) for p in stretch]
             start = end
         return out
-
-
-@njit(cache=True)
-def _laser_rays_span(pitch, x, y, heading, D, k, p, origins, directions, i0, i1):
-    """Beams ``i0`` to ``i1`` (in row order) of the beams' world rays
-    (:meth:`RobotGeometry.laser_rays_W_stacked`) into ``origins`` and ``directions`` (n, 3):
-    beam i = (r, a) with the mount at ``pitch[r, a]``, the base at (``x[r, a]``,
-    ``y[r, a]``) headed ``heading[r, a]``, its angle's terms ``D[:, :, a]``; ``k`` (3, 3),
-    ``p`` = p_BP. A beam at the pitch or the heading of the one before takes its cosine
-    and sine (the same values: a robot that stands still, a mount held level)."""
-    columns = pitch.shape[1]
-    r, a = i0 // columns, i0 % columns
-    last_pitch = last_heading = math.nan
-    c = s = cos_t = sin_t = 0.0
-    for i in range(i0, i1):
-        if pitch[r, a] != last_pitch:
-            last_pitch = pitch[r, a]
-            c, s = math.cos(last_pitch), math.sin(last_pitch)
-        if heading[r, a] != last_heading:
-            last_heading = heading[r, a]
-            cos_t, sin_t = math.cos(last_heading), math.sin(last_heading)
-        dx = c * D[0, 0, a] + s * D[1, 0, a] + D[2, 0, a]
-        dy = c * D[0, 1, a] + s * D[1, 1, a] + D[2, 1, a]
-        dz = c * D[0, 2, a] + s * D[1, 2, a] + D[2, 2, a]
-        ox = p[0] + c * k[0, 0] + s * k[1, 0] + k[2, 0]
-        oy = p[1] + c * k[0, 1] + s * k[1, 1] + k[2, 1]
-        oz = p[2] + c * k[0, 2] + s * k[1, 2] + k[2, 2]
-        origins[i, 0] = x[r, a] + cos_t * ox - sin_t * oy
-        origins[i, 1] = y[r, a] + sin_t * ox + cos_t * oy
-        origins[i, 2] = oz
-        directions[i, 0] = cos_t * dx - sin_t * dy
-        directions[i, 1] = sin_t * dx + cos_t * dy
-        directions[i, 2] = dz
-        a += 1
-        if a == columns:
-            r, a = r + 1, 0
-
-
-#: The compiled entry points' types, one signature each: the beams' four inputs (rows,
-#: columns) read-only in any layout (a broadcast view or an array of their own), D (3, 3, A),
-#: k (3, 3) and p_BP (3,), the rays (n, 3) written; for the casts the results (n,), the
-#: range and the world's grid (:meth:`~mssr_drake.raycast_grid.PrimitiveGrid.walk_args`),
-#: read-only (a world's arrays may be frozen).
-_BEAMS = numba.types.Array(numba.float64, 2, "A", readonly=True)
-
-
-def _read(dtype, ndim):
-    return numba.types.Array(dtype, ndim, "C", readonly=True)
-
-
-_RAYS_SIGNATURE = (_BEAMS,) * 4 + (_read(numba.float64, 3), _read(numba.float64, 2),
-                                   _read(numba.float64, 1), numba.float64[:, ::1],
-                                   numba.float64[:, ::1])
-_CAST_SIGNATURE = _RAYS_SIGNATURE + (
-    numba.float64[::1], numba.int64[::1], numba.float64, _read(numba.int64, 1),
-    _read(numba.boolean, 1), _read(numba.float64, 3), _read(numba.float64, 2),
-    _read(numba.float64, 2), _read(numba.int64, 1)) + (numba.float64,) * 5 + (
-    numba.int64,) * 2 + (_read(numba.int64, 1),) * 2
-
-
-@one_signature(numba.void(*_RAYS_SIGNATURE), cache=True)
-def _laser_rays(pitch, x, y, heading, D, k, p, origins, directions):
-    """The beams' world rays, all of them (:func:`_laser_rays_span`)."""
-    _laser_rays_span(pitch, x, y, heading, D, k, p, origins, directions, 0, origins.shape[0])
-
-
-@one_signature(numba.void(*_RAYS_SIGNATURE), cache=True, parallel=True)
-def _laser_rays_parallel(pitch, x, y, heading, D, k, p, origins, directions):
-    """:func:`_laser_rays` on every core, in chunks of PARALLEL_CHUNK beams."""
-    n = origins.shape[0]
-    chunks = (n + PARALLEL_CHUNK - 1) // PARALLEL_CHUNK
-    for c in prange(chunks):
-        _laser_rays_span(pitch, x, y, heading, D, k, p, origins, directions,
-                         c * PARALLEL_CHUNK, min(n, (c + 1) * PARALLEL_CHUNK))
-
-
-@one_signature(numba.void(*_CAST_SIGNATURE), cache=True, error_model="numpy")
-def _cast_laser(pitch, x, y, heading, D, k, p, origins, directions, ranges, hit, max_range,
-                kind, aligned, R, p_WG, half, unbounded, x0, y0, z0, z1, cell, nx, ny, start,
-                items):
-    """:meth:`RobotGeometry.cast_laser`: the rays made (:func:`_laser_rays_span`), then
-    walked (:func:`~mssr_drake.raycast_grid._walk`)."""
-    n = origins.shape[0]
-    _laser_rays_span(pitch, x, y, heading, D, k, p, origins, directions, 0, n)
-    _walk(origins, directions, 0, n, ranges, hit, max_range, kind, aligned, R, p_WG, half,
-          unbounded, x0, y0, z0, z1, cell, nx, ny, start, items)
-
-
-@one_signature(numba.void(*_CAST_SIGNATURE), cache=True, error_model="numpy",
-               parallel=True)
-def _cast_laser_parallel(pitch, x, y, heading, D, k, p, origins, directions, ranges, hit,
-                         max_range, kind, aligned, R, p_WG, half, unbounded, x0, y0, z0, z1,
-                         cell, nx, ny, start, items):
-    """:func:`_cast_laser` on every core, in chunks of PARALLEL_CHUNK beams, each made and
-    walked by one thread."""
-    n = origins.shape[0]
-    chunks = (n + PARALLEL_CHUNK - 1) // PARALLEL_CHUNK
-    for c in prange(chunks):
-        i0, i1 = c * PARALLEL_CHUNK, min(n, (c + 1) * PARALLEL_CHUNK)
-        _laser_rays_span(pitch, x, y, heading, D, k, p, origins, directions, i0, i1)
-        _walk(origins, directions, i0, i1, ranges, hit, max_range, kind, aligned, R, p_WG,
-              half, unbounded, x0, y0, z0, z1, cell, nx, ny, start, items)

@@ -126,11 +126,13 @@ from mssr_drake.scenario import load_scenario
 
 scenario = load_scenario(scenario_name="fig13_arch")
 simulator = make_simulator(scenario, build_closed_loop(scenario))
-load = dispatcher.Dispatcher._compile_for_args
+# (compile: a kernel's first call of new types comes to it, as does the first call of
+# one compiled for a signature given, numeric.one_signature's)
+load = dispatcher.Dispatcher.compile
 def noted(self, *args, **kwargs):
     print("loaded in the loop:", self.py_func.__module__, self.py_func.__qualname__)
     return load(self, *args, **kwargs)
-dispatcher.Dispatcher._compile_for_args = noted
+dispatcher.Dispatcher.compile = noted
 simulator.AdvanceTo(scenario.simulation_duration)
 print("ran to", simulator.get_context().get_time())
 """

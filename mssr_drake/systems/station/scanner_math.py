@@ -17,8 +17,8 @@ def cast_frames(world: World, base_poses, pitch, angles, geometry: RobotGeometry
     world's grid (:meth:`~mssr_drake.world.RobotGeometry.cast_laser`: the rays made and
     cast in one compiled pass, as :func:`~mssr_drake.raycast.cast_rays` casts them; the
     fans' broad phase, :func:`~mssr_drake.raycast.cast_fans`, finds the same at a tenth of
-    the speed even in a room of 60 primitives). Also returns the beams' world origins and directions as
-    (x, y, z) component tuples of (F, A) arrays.
+    the speed even in a room of 60 primitives). Also returns the beams' world origins and
+    directions as (x, y, z) component tuples of (F, A) arrays.
     """
     F, A = pitch.shape
     base_poses = np.broadcast_to(base_poses, (F, A, 3))

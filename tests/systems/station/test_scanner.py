@@ -130,6 +130,10 @@ def test_the_laser_cast_in_one_pass_is_the_rays_then_the_cast(frames):
     again = geometry.cast_laser(Primitives(*frozen), moving, pitch, angles, 16.0)
     np.testing.assert_array_equal(again[0], geometry.cast_laser(world.primitives, moving, pitch,
                                                                 angles, 16.0)[0])
+    # no beams at all: nothing, of the shapes asked for
+    ranges, hit, origins, _ = geometry.cast_laser(world.primitives, moving[:, :0], pitch[:, :0],
+                                                  angles[:0], 16.0)
+    assert ranges.shape == hit.shape == (frames, 0) and origins.shape == (frames, 0, 3)
     # a world with nothing in it: the rays, no hits
     empty = Primitives(np.zeros(0), np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
     ranges, hit, origins, _ = geometry.cast_laser(empty, moving, pitch, angles, 16.0)
