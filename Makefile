@@ -80,6 +80,7 @@ bench: $(BENCH_VENV)/bin/python
 	$(BENCH_VENV)/bin/python benchmarks/bench_ekf.py
 	$(BENCH_VENV)/bin/python benchmarks/bench_montecarlo.py
 	$(BENCH_VENV)/bin/python benchmarks/bench_navigation.py
+	$(BENCH_VENV)/bin/python benchmarks/bench_framework.py
 	$(BENCH_VENV)/bin/python benchmarks/bench_lms_codec.py
 	$(BENCH_VENV)/bin/python benchmarks/bench_lms_crc.py
 	$(BENCH_VENV)/bin/python benchmarks/bench_hw_jitter.py
