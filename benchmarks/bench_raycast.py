@@ -111,7 +111,6 @@ def main():
         poses = np.broadcast_to(POSE, (F, A, 3))
         t_ours, m_ours, (ranges, hit, origins, directions) = best(
             lambda: cast_frames(world, poses, pitch, angles, geometry, 8.0), args.repeats)
-        origins, directions = np.stack(origins, axis=-1), np.stack(directions, axis=-1)
         # The plain-fan path: each frame at its middle beam's pitch.
         mid = pitch[:, A // 2]
         o_mid = origins[:, A // 2]
@@ -228,8 +227,7 @@ def building(args, geometry):
         poses = np.broadcast_to(np.array(pose), (F, A, 3))
         t_path, _, (ranges, _, origins, directions) = best(
             lambda: cast_frames(world, poses, pitch, angles, geometry, 8.0), args.repeats)
-        O = np.stack([c.ravel() for c in origins], 1)
-        D = np.stack([c.ravel() for c in directions], 1)
+        O, D = origins.reshape(-1, 3), directions.reshape(-1, 3)
         rays = o3d.core.Tensor(np.concatenate([O, D], axis=1).astype(np.float32))
         ratios, ours_t, o3d_t = [], [], []
         for _ in range(args.repeats * 2 + 1):

@@ -318,7 +318,6 @@ def one_signature(signature, **options):
                 compiled = njit([signature], **options)(pyfunc)
             return compiled(*args)
 
-        call.py_func = pyfunc
         return call
 
     return decorate

@@ -112,9 +112,8 @@ class TiltingLaserScanner(LeafSystem):
         walkers = self._people.states(context)
         if walkers is not None:
             size = self._people.size
-            r, _, _ = cast_people(np.stack([c[0] for c in origins], 1),
-                                  np.stack([c[0] for c in directions], 1),
-                                  people_at(walkers, beam_times, t), size.radius, size.height)
+            r, _, _ = cast_people(origins[0], directions[0], people_at(walkers, beam_times, t),
+                                  size.radius, size.height)
             nearer = r < ranges[0]
             ranges[0, nearer] = r[nearer]
             hit[0, nearer] = -1                 # (a person reflects no more than a wall)

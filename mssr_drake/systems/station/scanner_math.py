@@ -18,13 +18,12 @@ def cast_frames(world: World, base_poses, pitch, angles, geometry: RobotGeometry
     cast in one compiled pass, as :func:`~mssr_drake.raycast.cast_rays` casts them; the
     fans' broad phase, :func:`~mssr_drake.raycast.cast_fans`, finds the same at a tenth of
     the speed even in a room of 60 primitives). Also returns the beams' world origins and
-    directions as (x, y, z) component tuples of (F, A) arrays.
+    unit directions, (F, A, 3) each.
     """
     F, A = pitch.shape
     base_poses = np.broadcast_to(base_poses, (F, A, 3))
-    ranges, hit, origins, directions = geometry.cast_laser(
-        world.primitives, base_poses, pitch, angles[None, :], 2 * max_range)
-    return ranges, hit, tuple(np.moveaxis(origins, -1, 0)), tuple(np.moveaxis(directions, -1, 0))
+    return geometry.cast_laser(world.primitives, base_poses, pitch, angles[None, :],
+                               2 * max_range)
 
 
 def sample_frames(world: World, params, geometry: RobotGeometry, count: int, rng, *,
